@@ -1,0 +1,351 @@
+"""The Block base: declared ports, parameters and states, and equations as CasADi expressions.
+
+A block holds structure and parameter values, never run state: a run's state vector belongs to
+the master. Subclasses declare ports/states in ``declare()`` and give their equations in
+``outputs``, ``derivatives`` (continuous blocks) or ``update`` (discrete blocks, period > 0),
+each a function of (t, x, u, p) given as dicts of CasADi ``SX`` symbols. The same expressions
+give the compiled simulation, exact Jacobians (feedthrough, linearisation) and exported C code.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Callable, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .ports import FlangeSpec, PortRef, PortSpec, Quantity
+
+SymDict = dict[str, ca.SX]
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class ModelError(ValueError):
+    """A block, port, parameter or diagram is declared or used wrongly."""
+
+
+def suggest(name: str, candidates: Sequence[str]) -> str:
+    """A ' (did you mean ...?)' hint for a mistyped name, or a list of what exists."""
+    close = difflib.get_close_matches(name, list(candidates), n=1)
+    if close:
+        return f" (did you mean '{close[0]}'?)"
+    return f" (known: {', '.join(sorted(candidates)) or 'none'})"
+
+
+def check_name(kind: str, name: str) -> str:
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ModelError(f"{kind} name {name!r} must be an identifier (letters, digits, _)")
+    return name
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A block parameter: default value, SI unit, bounds and an optional extra check.
+
+    ``check`` receives the value as a float array and returns an error text or None.
+    ``source`` cites where a paper value comes from (paper, table or equation).
+    """
+
+    name: str
+    default: float | Sequence[float] | Sequence[Sequence[float]]
+    unit: str = "1"
+    description: str = ""
+    lower: float | None = None
+    upper: float | None = None
+    positive: bool = False
+    check: Callable[[np.ndarray], str | None] | None = None
+    source: str = ""
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return np.shape(self.default)
+
+    def validate(self, block: str, value: Any) -> np.ndarray:
+        """The value as a float array of the declared shape, or a ModelError naming it."""
+        where = f"parameter {block}.{self.name} [{self.unit}]"
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"{where}: expected a number or array, got {value!r}") from None
+        if arr.shape != self.shape:
+            if arr.size == 1 and self.shape == ():
+                arr = arr.reshape(())
+            else:
+                raise ModelError(f"{where}: expected shape {self.shape or 'scalar'}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ModelError(f"{where}: must be finite, got {value!r}")
+        if self.positive and np.any(arr <= 0):
+            raise ModelError(f"{where}: must be > 0, got {_fmt(arr)}")
+        if self.lower is not None and np.any(arr < self.lower):
+            raise ModelError(f"{where}: must be >= {self.lower}, got {_fmt(arr)}")
+        if self.upper is not None and np.any(arr > self.upper):
+            raise ModelError(f"{where}: must be <= {self.upper}, got {_fmt(arr)}")
+        if self.check is not None:
+            problem = self.check(arr)
+            if problem:
+                raise ModelError(f"{where}: {problem}")
+        return arr
+
+
+def _fmt(arr: np.ndarray) -> str:
+    return f"{float(arr):g}" if arr.ndim == 0 else np.array2string(arr, precision=4)
+
+
+def symmetric_positive_definite(arr: np.ndarray) -> str | None:
+    """Check for matrix parameters such as impedance stiffness and damping."""
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        return "expected a square matrix"
+    if not np.allclose(arr, arr.T, rtol=1e-9, atol=1e-12):
+        return "must be symmetric"
+    if np.min(np.linalg.eigvalsh(arr)) <= 0:
+        return "must be positive definite"
+    return None
+
+
+@dataclass(frozen=True)
+class StateSpec:
+    """A state of a block: continuous for continuous blocks, discrete for sampled ones.
+    ``bound``: the largest physically meaningful magnitude; beyond it the run is stopped."""
+
+    name: str
+    quantity: Quantity | None
+    size: int = 1
+    start: tuple[float, ...] = (0.0,)
+    bound: float = np.inf
+
+
+@dataclass
+class Layout:
+    """Offsets of named entries inside one concatenated vector."""
+
+    slices: dict[str, slice] = field(default_factory=dict)
+    size: int = 0
+
+    def add(self, name: str, n: int) -> slice:
+        sl = slice(self.size, self.size + n)
+        self.slices[name] = sl
+        self.size += n
+        return sl
+
+
+class Block:
+    """Base of every co-simulation block. See the module docstring for the contract."""
+
+    parameters: tuple[Parameter, ...] = ()
+    sample_period: float = 0.0  # s; 0 means continuous
+    offset: float = 0.0  # s; first sample hit of a discrete block
+    is_symbolic = True
+
+    def __init__(self, name: str, *, sample_period: float | None = None,
+                 offset: float | None = None, **params: Any) -> None:
+        self.name = check_name("block", name)
+        if sample_period is not None:
+            self.sample_period = float(sample_period)
+        if offset is not None:
+            self.offset = float(offset)
+        if self.sample_period < 0 or not np.isfinite(self.sample_period):
+            raise ModelError(f"block {name}: sample_period must be >= 0 s, got {self.sample_period}")
+        if self.offset < 0 or (self.sample_period and self.offset >= self.sample_period):
+            raise ModelError(f"block {name}: offset must be in [0, sample_period), got {self.offset}")
+        specs = {p.name: p for p in self.parameters}
+        self.values: dict[str, np.ndarray] = {}
+        for pname, spec in specs.items():
+            self.values[pname] = spec.validate(name, params.pop(pname, spec.default))
+        if params:
+            unknown = next(iter(params))
+            raise ModelError(f"block {name} ({type(self).__name__}) has no parameter "
+                             f"'{unknown}'{suggest(unknown, list(specs))}")
+        self.inputs: dict[str, PortSpec] = {}
+        self.outputs_spec: dict[str, PortSpec] = {}
+        self.flanges: dict[str, FlangeSpec] = {}
+        self.states: dict[str, StateSpec] = {}
+        self.declare()
+
+    # ----- declaration -------------------------------------------------------------------
+    def declare(self) -> None:
+        """Subclasses add their ports and states here (may depend on parameter values)."""
+
+    def add_input(self, name: str, quantity: Quantity | None, size: int | None = None,
+                  default: float | Sequence[float] | None = None, description: str = "") -> None:
+        size = size or (quantity.size if quantity else 1)
+        dflt = None if default is None else tuple(np.broadcast_to(np.asarray(default, float), (size,)))
+        self._add_port(PortSpec(name, "in", _sized(quantity, size), size, dflt, description))
+
+    def add_output(self, name: str, quantity: Quantity | None, size: int | None = None,
+                   description: str = "") -> None:
+        size = size or (quantity.size if quantity else 1)
+        self._add_port(PortSpec(name, "out", _sized(quantity, size), size, None, description))
+
+    def add_flange(self, name: str, kind: str = "rotational", causality: str = "motion",
+                   size: int = 1) -> None:
+        check_name("flange", name)
+        if kind not in ("rotational", "translational") or causality not in ("motion", "force"):
+            raise ModelError(f"block {self.name}: flange {name} has kind {kind!r} / causality "
+                             f"{causality!r}; expected rotational|translational and motion|force")
+        flange = FlangeSpec(name, kind, causality, size)  # type: ignore[arg-type]
+        self.flanges[name] = flange
+        for spec in flange.signal_ports():
+            self._add_port(spec)
+
+    def add_state(self, name: str, quantity: Quantity | None, size: int | None = None,
+                  start: float | Sequence[float] = 0.0, bound: float = np.inf) -> None:
+        check_name("state", name)
+        size = size or (quantity.size if quantity else 1)
+        st = tuple(np.broadcast_to(np.asarray(start, float), (size,)))
+        self.states[name] = StateSpec(name, _sized(quantity, size), size, st, float(bound))
+
+    def _add_port(self, spec: PortSpec) -> None:
+        for part in spec.name.split("."):
+            check_name("port", part)
+        if spec.name in self.inputs or spec.name in self.outputs_spec:
+            raise ModelError(f"block {self.name}: port {spec.name} declared twice")
+        (self.inputs if spec.direction == "in" else self.outputs_spec)[spec.name] = spec
+
+    # ----- equations (override) ----------------------------------------------------------
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        """Output values; for a discrete block evaluated at its sample hits (then held)."""
+        return {}
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        """Time derivatives of the continuous states (continuous blocks)."""
+        return {}
+
+    def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        """Next values of the discrete states at a sample hit (discrete blocks)."""
+        return {}
+
+    # ----- queries -----------------------------------------------------------------------
+    @property
+    def is_discrete(self) -> bool:
+        return self.sample_period > 0
+
+    def port(self, name: str) -> PortSpec:
+        spec = self.inputs.get(name) or self.outputs_spec.get(name)
+        if spec is None:
+            known = list(self.inputs) + list(self.outputs_spec) + list(self.flanges)
+            raise ModelError(f"block {self.name} has no port '{name}'{suggest(name, known)}")
+        return spec
+
+    def __getattr__(self, name: str) -> PortRef:
+        # Only reached when normal lookup fails: block.tau -> PortRef("block", "tau").
+        d = self.__dict__
+        if name.startswith("_") or "inputs" not in d:
+            raise AttributeError(name)
+        if name in d["inputs"] or name in d["outputs_spec"] or name in d["flanges"]:
+            return PortRef(d["name"], name)
+        raise AttributeError(f"block {d['name']} has no port or attribute '{name}'")
+
+    def set_parameter(self, name: str, value: Any) -> None:
+        specs = {p.name: p for p in self.parameters}
+        if name not in specs:
+            raise ModelError(f"block {self.name} ({type(self).__name__}) has no parameter "
+                             f"'{name}'{suggest(name, list(specs))}")
+        self.values[name] = specs[name].validate(self.name, value)
+
+    @property
+    def parameter_vector(self) -> np.ndarray:
+        if not self.values:
+            return np.zeros(0)
+        return np.concatenate([np.ravel(self.values[p.name], order="F") for p in self.parameters])
+
+    def state_start(self) -> np.ndarray:
+        return np.array([v for s in self.states.values() for v in s.start], dtype=float)
+
+    # ----- symbolic model ----------------------------------------------------------------
+    @cached_property
+    def model(self) -> "SymbolicModel":
+        return SymbolicModel(self)
+
+    def feedthrough(self) -> set[tuple[str, str]]:
+        """(input, output) pairs where the output depends directly on the input."""
+        return self.model.feedthrough
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+def _sized(q: Quantity | None, size: int) -> Quantity | None:
+    return None if q is None else q(size)
+
+
+class SymbolicModel:
+    """CasADi functions of one block: ``out(t, x, u, p) -> y`` and ``dyn(t, x, u, p) -> dx | x+``."""
+
+    def __init__(self, block: Block) -> None:
+        self.block = block
+        self.u_layout, self.y_layout, self.x_layout, self.p_layout = Layout(), Layout(), Layout(), Layout()
+        for n, s in block.inputs.items():
+            self.u_layout.add(n, s.size)
+        for n, s in block.outputs_spec.items():
+            self.y_layout.add(n, s.size)
+        for n, s in block.states.items():
+            self.x_layout.add(n, s.size)
+        for prm in block.parameters:
+            self.p_layout.add(prm.name, int(np.prod(prm.shape)) if prm.shape else 1)
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", self.x_layout.size)
+        u = ca.SX.sym("u", self.u_layout.size)
+        p = ca.SX.sym("p", self.p_layout.size)
+        xd = {n: x[sl] for n, sl in self.x_layout.slices.items()}
+        ud = {n: u[sl] for n, sl in self.u_layout.slices.items()}
+        pd = {}
+        for prm in block.parameters:
+            flat = p[self.p_layout.slices[prm.name]]
+            pd[prm.name] = ca.reshape(flat, *prm.shape) if len(prm.shape) == 2 else flat
+        y = self._collect("output", block.outputs(t, xd, ud, pd), self.y_layout, block.outputs_spec)
+        if block.is_discrete:
+            dyn = self._collect("update", block.update(t, xd, ud, pd), self.x_layout, block.states, xd)
+        else:
+            dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)
+        self.out = ca.Function(f"{block.name}_out", [t, x, u, p], [y], ["t", "x", "u", "p"], ["y"])
+        self.dyn = ca.Function(f"{block.name}_dyn", [t, x, u, p], [dyn], ["t", "x", "u", "p"], ["dx"])
+        self._y_expr, self._u_sym, self._dyn_expr, self._x_sym = y, u, dyn, x
+
+    def _collect(self, what: str, values: SymDict, layout: Layout, specs: dict[str, Any],
+                 hold: SymDict | None = None) -> ca.SX:
+        """Concatenate a block's returned dict in declaration order, checking names and sizes."""
+        name = self.block.name
+        unknown = set(values) - set(layout.slices)
+        if unknown:
+            u0 = sorted(unknown)[0]
+            raise ModelError(f"block {name} returned {what} '{u0}' that is not declared"
+                             f"{suggest(u0, list(layout.slices))}")
+        parts = []
+        for key, sl in layout.slices.items():
+            if key in values:
+                v = ca.SX(values[key])
+                v = ca.reshape(v, v.numel(), 1)
+                if v.numel() != sl.stop - sl.start:
+                    raise ModelError(f"block {name}: {what} '{key}' has size {v.numel()}, "
+                                     f"declared {sl.stop - sl.start}")
+                parts.append(v)
+            elif hold is not None:
+                parts.append(hold[key])  # discrete state not updated: keeps its value
+            else:
+                raise ModelError(f"block {name} gives no {what} for '{key}'")
+        return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+
+    @cached_property
+    def feedthrough(self) -> set[tuple[str, str]]:
+        if self._y_expr.numel() == 0 or self._u_sym.numel() == 0:
+            return set()
+        sp = ca.jacobian(self._y_expr, self._u_sym).sparsity()
+        rows, cols = sp.get_triplet()
+        pairs = set()
+        uname = _index_names(self.u_layout)
+        yname = _index_names(self.y_layout)
+        for r, c in zip(rows, cols):
+            pairs.add((uname[c], yname[r]))
+        return pairs
+
+
+def _index_names(layout: Layout) -> list[str]:
+    names = [""] * layout.size
+    for n, sl in layout.slices.items():
+        for i in range(sl.start, sl.stop):
+            names[i] = n
+    return names

@@ -1,0 +1,304 @@
+"""Diagram builder: blocks, typed connections, subsystems, and the validation of a whole diagram.
+
+``Diagram.connect`` checks each connection as it is made (direction, quantity, unit, size,
+causality) and names both ends on error. ``Diagram.plan()`` flattens subsystems and validates the
+whole: every input driven, sample periods compatible, no algebraic loop; the master runs a plan.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Union
+
+from components.block import Block, ModelError, check_name, suggest
+from components.ports import FlangeSpec, PortRef, PortSpec, units_compatible
+
+if TYPE_CHECKING:
+    from .results import Result
+
+Endpoint = Union[str, PortRef]
+
+
+class UnitWarning(UserWarning):
+    """A connection where one end declares no unit (typical of third-party FMUs)."""
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A signal connection from an output port to an input port (leaf paths)."""
+
+    src: str  # leaf block path
+    src_port: str
+    dst: str
+    dst_port: str
+    unchecked_unit: bool = False  # one end declares no unit
+
+    def __str__(self) -> str:
+        return f"{self.src}.{self.src_port} -> {self.dst}.{self.dst_port}"
+
+
+@dataclass(frozen=True)
+class PhysicalConnection:
+    """A causal bond between a motion-side flange and a force-side flange."""
+
+    motion: str
+    motion_flange: str
+    force: str
+    force_flange: str
+    kind: str
+
+    @property
+    def label(self) -> str:
+        return f"{self.motion}.{self.motion_flange}<->{self.force}.{self.force_flange}"
+
+
+@dataclass
+class Flat:
+    """A diagram with subsystems flattened: leaf blocks by path, connections between them."""
+
+    blocks: dict[str, Block] = field(default_factory=dict)
+    connections: list[Connection] = field(default_factory=list)
+    physical: list[PhysicalConnection] = field(default_factory=list)
+
+
+class Diagram:
+    """A system diagram. ``add`` blocks or sub-diagrams, ``connect`` ports, ``simulate``."""
+
+    def __init__(self, name: str) -> None:
+        self.name = check_name("diagram", name)
+        self.items: dict[str, Block | Diagram] = {}
+        self.connections: list[Connection] = []
+        self.physical: list[PhysicalConnection] = []
+        self.exports: dict[str, tuple[str, str]] = {}  # exported port -> (leaf path, port)
+        self.export_flanges: dict[str, tuple[str, str, FlangeSpec]] = {}
+        self.scenario: dict[str, Any] = {}  # default simulate() arguments of an experiment
+
+    # ----- building ----------------------------------------------------------------------
+    def add(self, item: Block | Diagram) -> Any:
+        """Add a block or a sub-diagram (used as a subsystem); returns it."""
+        if not isinstance(item, (Block, Diagram)):
+            raise ModelError(f"diagram {self.name}: can only add Block or Diagram, got {item!r}")
+        if item.name in self.items:
+            raise ModelError(f"diagram {self.name} already has a block named '{item.name}'")
+        self.items[item.name] = item
+        return item
+
+    def connect(self, a: Endpoint, b: Endpoint) -> None:
+        """Connect an output to an input (either order) or a motion flange to a force flange."""
+        ra, rb = self._ref(a), self._ref(b)
+        fa, fb = self._flange(ra), self._flange(rb)
+        if fa or fb:
+            if not (fa and fb):
+                raise ModelError(f"cannot connect {ra} to {rb}: a flange connects only to a flange")
+            self._connect_flanges(ra, fa, rb, fb)
+            return
+        la, sa = self._leaf_port(ra)
+        lb, sb = self._leaf_port(rb)
+        if sa.direction == sb.direction:
+            kind = "outputs" if sa.direction == "out" else "inputs"
+            raise ModelError(f"cannot connect {ra} to {rb}: both are {kind}")
+        (src, ssrc, rsrc), (dst, sdst, rdst) = ((la, sa, ra), (lb, sb, rb))
+        if sa.direction == "in":
+            (src, ssrc, rsrc), (dst, sdst, rdst) = ((lb, sb, rb), (la, sa, ra))
+        self._add_signal(src, ssrc, rsrc, dst, sdst, rdst)
+
+    def _add_signal(self, src: tuple[str, str], ssrc: PortSpec, rsrc: PortRef,
+                    dst: tuple[str, str], sdst: PortSpec, rdst: PortRef) -> None:
+        ends = f"{rdst} [{sdst.describe()}] <- {rsrc} [{ssrc.describe()}]"
+        if not units_compatible(ssrc, sdst):
+            qs, qd = ssrc.quantity, sdst.quantity
+            raise ModelError(f"unit mismatch: {ends} ({qd.name if qd else '?'} expected, "
+                             f"{qs.name if qs else '?'} given)")
+        if ssrc.size != sdst.size:
+            raise ModelError(f"size mismatch: {ends}")
+        for c in self.connections:
+            if (c.dst, c.dst_port) == dst:
+                raise ModelError(f"input {rdst} is driven twice: by {c.src}.{c.src_port} and by {rsrc}")
+        unchecked = ssrc.quantity is None or sdst.quantity is None
+        if unchecked:
+            warnings.warn(f"connection {ends}: one end declares no unit; not checked",
+                          UnitWarning, stacklevel=3)
+        self.connections.append(Connection(src[0], src[1], dst[0], dst[1], unchecked))
+
+    def _connect_flanges(self, ra: PortRef, fa: tuple[str, FlangeSpec],
+                         rb: PortRef, fb: tuple[str, FlangeSpec]) -> None:
+        (pa, spa), (pb, spb) = fa, fb
+        if spa.kind != spb.kind:
+            raise ModelError(f"cannot connect {ra} ({spa.kind}) to {rb} ({spb.kind})")
+        if spa.size != spb.size:
+            raise ModelError(f"cannot connect {ra} (size {spa.size}) to {rb} (size {spb.size})")
+        if spa.causality == spb.causality:
+            raise ModelError(f"causality conflict: {ra} and {rb} are both {spa.causality}-causal; "
+                             "connect an inertial (motion) flange to a compliant (force) one")
+        if spa.causality == "force":
+            (ra, pa, spa), (rb, pb, spb) = (rb, pb, spb), (ra, pa, spa)
+        m_pos, m_spd, m_eff = spa.signal_names()
+        f_pos, f_spd, f_eff = spb.signal_names()
+        mblock, fblock = self._leaf_block(pa), self._leaf_block(pb)
+        for (s_path, s_port, s_blk), (d_path, d_port, d_blk) in (
+            ((pa, m_pos, mblock), (pb, f_pos, fblock)),
+            ((pa, m_spd, mblock), (pb, f_spd, fblock)),
+            ((pb, f_eff, fblock), (pa, m_eff, mblock)),
+        ):
+            self._add_signal((s_path, s_port), s_blk.port(s_port), PortRef(s_path, s_port),
+                             (d_path, d_port), d_blk.port(d_port), PortRef(d_path, d_port))
+        self.physical.append(PhysicalConnection(pa, spa.name, pb, spb.name, spa.kind))
+
+    def export(self, name: str, inner: Endpoint) -> None:
+        """Expose an inner port or flange as a port of this diagram (for use as a subsystem)."""
+        check_name("exported port", name)
+        if name in self.exports or name in self.export_flanges:
+            raise ModelError(f"diagram {self.name}: port '{name}' exported twice")
+        ref = self._ref(inner)
+        fl = self._flange(ref)
+        if fl:
+            self.export_flanges[name] = (fl[0], fl[1].name, fl[1])
+        else:
+            self.exports[name] = self._leaf_port(ref)[0]
+
+    def set(self, path: str, value: Any) -> None:
+        """Set a parameter: ``set("block.param", v)``, nested blocks as ``sub/block.param``."""
+        if "." not in path:
+            raise ModelError(f"parameter path '{path}' must look like block.param")
+        blk, pname = path.rsplit(".", 1)
+        self._leaf_block(blk).set_parameter(pname, value)
+
+    # ----- name resolution ---------------------------------------------------------------
+    def _ref(self, e: Endpoint) -> PortRef:
+        if isinstance(e, PortRef):
+            return e
+        if not isinstance(e, str) or "." not in e:
+            raise ModelError(f"endpoint {e!r} must be 'block.port' or a port object")
+        blk, port = e.split(".", 1)
+        return PortRef(blk, port)
+
+    def _item(self, name: str) -> Block | Diagram:
+        if name not in self.items:
+            raise ModelError(f"diagram {self.name} has no block '{name}'{suggest(name, list(self.items))}")
+        return self.items[name]
+
+    def _leaf_block(self, path: str) -> Block:
+        head, _, rest = path.partition("/")
+        item = self._item(head)
+        if rest:
+            if not isinstance(item, Diagram):
+                raise ModelError(f"'{head}' in {path} is a block, not a subsystem")
+            return item._leaf_block(rest)
+        if isinstance(item, Diagram):
+            raise ModelError(f"'{path}' is a subsystem; name a block inside it ({path}/...)")
+        return item
+
+    def _flange(self, ref: PortRef) -> tuple[str, FlangeSpec] | None:
+        """(leaf path, flange spec) when ref names a flange, else None."""
+        item = self._item(ref.block.partition("/")[0])
+        if "/" in ref.block:
+            if not isinstance(item, Diagram):
+                raise ModelError(f"'{ref.block}' is not a subsystem path")
+            inner = item._flange(PortRef(ref.block.partition("/")[2], ref.port))
+            return None if inner is None else (f"{item.name}/{inner[0]}", inner[1])
+        if isinstance(item, Diagram):
+            if ref.port in item.export_flanges:
+                path, _, spec = item.export_flanges[ref.port]
+                return f"{item.name}/{path}", spec
+            return None
+        spec = item.flanges.get(ref.port)
+        return None if spec is None else (item.name, spec)
+
+    def _leaf_port(self, ref: PortRef) -> tuple[tuple[str, str], PortSpec]:
+        """((leaf path, port name), spec) of a signal port, resolving subsystem exports."""
+        head, _, rest = ref.block.partition("/")
+        item = self._item(head)
+        if rest:
+            if not isinstance(item, Diagram):
+                raise ModelError(f"'{head}' in {ref} is a block, not a subsystem")
+            (p, port), spec = item._leaf_port(PortRef(rest, ref.port))
+            return (f"{head}/{p}", port), spec
+        if isinstance(item, Diagram):
+            if ref.port in item.exports:
+                path, port = item.exports[ref.port]
+                return (f"{head}/{path}", port), item._leaf_block(path).port(port)
+            fl_name, _, sig = ref.port.partition(".")
+            if fl_name in item.export_flanges and sig:
+                path, inner_fl, _ = item.export_flanges[fl_name]
+                port = f"{inner_fl}.{sig}"
+                return (f"{head}/{path}", port), item._leaf_block(path).port(port)
+            known = list(item.exports) + list(item.export_flanges)
+            raise ModelError(f"subsystem {head} exports no port '{ref.port}'{suggest(ref.port, known)}")
+        return (head, ref.port), item.port(ref.port)
+
+    def resolve(self, name: str) -> str:
+        """The leaf 'path.port' behind a (possibly exported) 'block.port' name."""
+        (path, port), _ = self._leaf_port(self._ref(name))
+        return f"{path}.{port}"
+
+    # ----- flattening and validation -----------------------------------------------------
+    def flatten(self) -> Flat:
+        flat = Flat()
+        for name, item in self.items.items():
+            if isinstance(item, Diagram):
+                sub = item.flatten()
+                for p, b in sub.blocks.items():
+                    flat.blocks[f"{name}/{p}"] = b
+                for c in sub.connections:
+                    flat.connections.append(Connection(f"{name}/{c.src}", c.src_port,
+                                                       f"{name}/{c.dst}", c.dst_port, c.unchecked_unit))
+                for pc in sub.physical:
+                    flat.physical.append(PhysicalConnection(f"{name}/{pc.motion}", pc.motion_flange,
+                                                            f"{name}/{pc.force}", pc.force_flange, pc.kind))
+            else:
+                flat.blocks[name] = item
+        flat.connections.extend(self.connections)
+        flat.physical.extend(self.physical)
+        return flat
+
+    def plan(self, step: float | None = None) -> "Plan":
+        """Flatten and validate; raises ModelError naming what is wrong."""
+        from .schedule import Plan
+
+        return Plan(self, self.flatten(), step)
+
+    def connection_table(self) -> str:
+        """The wiring, one line per driven input, with units; unchecked units are marked."""
+        flat = self.flatten()
+        driven = {(c.dst, c.dst_port): c for c in flat.connections}
+        rows = [("input", "unit", "driven by", "unit", "note")]
+        for path, blk in flat.blocks.items():
+            for pname, spec in blk.inputs.items():
+                c = driven.get((path, pname))
+                if c is None:
+                    src, su = ("(default %s)" % list(spec.default)) if spec.default else "UNCONNECTED", ""
+                    note = "" if spec.default else "error"
+                else:
+                    src = f"{c.src}.{c.src_port}"
+                    su = flat.blocks[c.src].port(c.src_port).unit or "-"
+                    note = "unit unchecked" if c.unchecked_unit else ""
+                rows.append((f"{path}.{pname}", spec.unit or "-", src, su, note))
+        widths = [max(len(r[i]) for r in rows) for i in range(5)]
+        lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
+        lines.insert(1, "  ".join("-" * w for w in widths))
+        if flat.physical:
+            lines.append("")
+            lines.append("physical connections (motion <-> force):")
+            lines.extend(f"  {pc.label} ({pc.kind})" for pc in flat.physical)
+        return "\n".join(lines)
+
+    # ----- running -----------------------------------------------------------------------
+    def simulate(self, t_end: float | None = None, step: float | None = None,
+                 output_step: float | None = None, **options: Any) -> "Result":
+        """Run the diagram from t = 0 to t_end; see ``systems.master.simulate`` for options."""
+        from .master import simulate
+
+        args = {**self.scenario, **{k: v for k, v in
+                                     dict(t_end=t_end, step=step, output_step=output_step).items()
+                                     if v is not None}, **options}
+        return simulate(self, **args)
+
+
+def is_multiple(value: float, base: float, rel: float = 1e-9) -> int | None:
+    """n when value == n * base (n >= 1 integer, within rel), else None."""
+    n = round(value / base)
+    if n >= 1 and math.isclose(n * base, value, rel_tol=rel, abs_tol=0.0):
+        return n
+    return None

@@ -1,0 +1,550 @@
+"""The master algorithm: one schedule, two engines.
+
+Semantics of one base step h, at t_k = k h (both engines execute exactly this):
+1. Output phase, in schedule order: continuous blocks' outputs from their state (and inputs where
+   they feed through); discrete blocks with a sample hit compute outputs from state and inputs,
+   others hold (zero-order hold); FMUs with a hit get their inputs set and outputs read.
+2. The energy ledger adds the interval [t_{k-1}, t_k] of every physical connection.
+3. Discrete blocks with a hit update their state (from the inputs of the output phase).
+4. All symbolic continuous blocks are integrated together over [t_k, t_k + h] (RK4 default, each
+   stage re-evaluating their outputs) with discrete and FMU outputs held; FMUs do their step,
+   Jacobi (all from t_k inputs) or Gauss-Seidel (in schedule order, each FMU seeing the new
+   outputs of FMUs stepped before it).
+
+The compiled engine fuses a hyperperiod (the common multiple of all sample periods) into one
+CasADi function and runs many of them natively; the stepwise engine loops over base steps in
+Python and calls each block (the only way to run black-box FMUs).
+"""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable
+
+import casadi as ca
+import numpy as np
+
+from components.block import Block, Layout, ModelError
+
+from .diagram import is_multiple
+from .results import LedgerEntry, Result
+from .schedule import Plan
+
+if TYPE_CHECKING:
+    from .diagram import Diagram
+
+METHODS = ("rk4", "euler", "implicit")
+MAX_RECORDS = 200_000
+
+
+class SimulationError(RuntimeError):
+    """A run could not continue; ``result`` holds the partial data recorded up to the stop."""
+
+    def __init__(self, message: str, result: Result | None = None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+class DivergenceError(SimulationError):
+    """A signal or state became NaN/inf or left its declared physical bound."""
+
+
+@dataclass
+class RunLayout:
+    """Where everything of a run lives: the signal vector, the state vector X, parameters P.
+
+    X = [k, continuous states, discrete states, held discrete outputs, ledger]; the ledger holds
+    per physical connection [E_motion, E_force, tau_prev, w_prev, phi_prev].
+    """
+
+    plan: Plan
+
+    def __post_init__(self) -> None:
+        plan = self.plan
+        self.sig = Layout()
+        for path in plan.order:
+            for port, spec in plan.blocks[path].outputs_spec.items():
+                self.sig.add(f"{path}.{port}", spec.size)
+        self.cont = [p for p in plan.order if self._sym(p) and not plan.blocks[p].is_discrete]
+        self.disc = [p for p in plan.order if self._sym(p) and plan.blocks[p].is_discrete]
+        self.black = [p for p in plan.order if not self._sym(p)]
+        self.X = Layout()
+        self.X.add("k", 1)
+        self.xc = {p: self.X.add(f"xc:{p}", plan.blocks[p].model.x_layout.size) for p in self.cont}
+        self.xd = {p: self.X.add(f"xd:{p}", plan.blocks[p].model.x_layout.size) for p in self.disc}
+        self.hold = {p: self.X.add(f"hold:{p}", plan.blocks[p].model.y_layout.size) for p in self.disc}
+        self.ledger: list[tuple[slice, int, bool]] = []
+        for pc in plan.physical:
+            n = plan.blocks[pc.motion].flanges[pc.motion_flange].size
+            coupled = pc.motion in self.cont and pc.force in self.cont
+            self.ledger.append((self.X.add(f"ledger:{pc.label}", 2 + 3 * n), n, coupled))
+        self.P = Layout()
+        self.p = {p: self.P.add(p, plan.blocks[p].model.p_layout.size)
+                  for p in plan.order if self._sym(p)}
+        # block path -> (first signal index, size) of its outputs
+        self.block_sig = {}
+        for path in plan.order:
+            names = [f"{path}.{n}" for n in plan.blocks[path].outputs_spec]
+            if names:
+                first, last = self.sig.slices[names[0]], self.sig.slices[names[-1]]
+                self.block_sig[path] = slice(first.start, last.stop)
+            else:
+                self.block_sig[path] = slice(0, 0)
+        self.inputs = {p: self._input_plan(p) for p in plan.order}
+
+    def _sym(self, path: str) -> bool:
+        return self.plan.blocks[path].is_symbolic
+
+    def _input_plan(self, path: str) -> list[tuple[str, Any, Any]]:
+        """Per input of a block, in declaration order: ('sig', source block, slice in the source's
+        outputs) or ('const', default values, None)."""
+        out = []
+        for port, spec in self.plan.blocks[path].inputs.items():
+            src = self.plan.source.get((path, port))
+            if src is None:
+                out.append(("const", np.asarray(spec.default, float), None))
+            else:
+                gsl = self.sig.slices[f"{src[0]}.{src[1]}"]
+                base = self.block_sig[src[0]].start
+                out.append(("sig", src[0], slice(gsl.start - base, gsl.stop - base)))
+        return out
+
+    def global_slice(self, src: str, local: slice) -> slice:
+        base = self.block_sig[src].start
+        return slice(base + local.start, base + local.stop)
+
+    def x0(self) -> np.ndarray:
+        x = np.zeros(self.X.size)
+        for p, sl in {**self.xc, **self.xd}.items():
+            x[sl] = self.plan.blocks[p].state_start()
+        return x
+
+    def p0(self) -> np.ndarray:
+        pv = np.zeros(self.P.size)
+        for path, sl in self.p.items():
+            pv[sl] = self.plan.blocks[path].parameter_vector
+        return pv
+
+    def bounds(self) -> np.ndarray:
+        b = np.full(self.X.size, np.inf)
+        for p, sl in {**self.xc, **self.xd}.items():
+            b[sl] = [s.bound for s in self.plan.blocks[p].states.values() for _ in range(s.size)]
+        return b
+
+    def state_name(self, index: int) -> str:
+        for name, sl in self.X.slices.items():
+            if sl.start <= index < sl.stop:
+                kind, _, path = name.partition(":")
+                if kind in ("xc", "xd"):
+                    blk = self.plan.blocks[path]
+                    off = index - sl.start
+                    for sname, ssl in blk.model.x_layout.slices.items():
+                        if ssl.start <= off < ssl.stop:
+                            return f"{path}.{sname} (state)"
+                return f"{name}"
+        return f"X[{index}]"
+
+    def signal_name(self, index: int) -> str:
+        for name, sl in self.sig.slices.items():
+            if sl.start <= index < sl.stop:
+                return name
+        return f"signal[{index}]"
+
+
+def ledger_increment(h: float, coupled: bool, tau0: Any, w0: Any, phi0: Any,
+                     tau1: Any, w1: Any, phi1: Any) -> tuple[Any, Any]:
+    """(energy received by the motion side, energy delivered by the force side) over one step.
+
+    Integrated coupling: both sides see the same trajectories, trapezoid for both. Held
+    coupling: the motion side moved under the held torque tau0, the force side saw the held
+    speed w0 while its torque went from tau0 to tau1.
+    """
+    dot = ca.dot if isinstance(tau0, (ca.SX, ca.MX)) else np.dot
+    if coupled:
+        e = 0.5 * h * (dot(tau0, w0) + dot(tau1, w1))
+        return e, e
+    return dot(tau0, phi1 - phi0), 0.5 * h * dot(w0, tau0 + tau1)
+
+
+class Stepper:
+    """Builds the CasADi pieces both engines share: block evaluation and the continuous step."""
+
+    def __init__(self, lay: RunLayout, method: str) -> None:
+        if method not in METHODS:
+            raise ModelError(f"unknown integration method '{method}'; expected one of {METHODS}")
+        self.lay, self.plan, self.h, self.method = lay, lay.plan, lay.plan.step, method
+
+    def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
+        """A block's input vector from the outputs computed so far; inputs whose source is not
+        evaluated yet are zeros (only valid where the block has no feedthrough from them)."""
+        parts = []
+        for kind, ref, sl in self.lay.inputs[path]:
+            if kind == "const":
+                parts.append(ca.MX(ref))
+            elif ref in outs:
+                parts.append(outs[ref][sl])
+            else:
+                parts.append(ca.MX.zeros(sl.stop - sl.start))
+        return ca.vertcat(*parts) if parts else ca.MX(0, 1)
+
+    def eval_symbolic(self, t: Any, X: Any, P: Any, base: dict[str, Any], evaluate: list[str],
+                      ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Evaluate blocks ``evaluate`` in schedule order over outputs ``base`` of the others.
+        Returns (outputs per block, complete inputs per evaluated block)."""
+        lay = self.lay
+        outs = dict(base)
+        for path in evaluate:
+            x = X[lay.xc[path]] if path in lay.xc else X[lay.xd[path]]
+            outs[path] = self.plan.blocks[path].model.out(t, x, self.inputs_of(path, outs),
+                                                          P[lay.p[path]])
+        return outs, {path: self.inputs_of(path, outs) for path in evaluate}
+
+    def continuous_rhs(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        """d(continuous states)/dt with outputs of non-continuous blocks held at ``held``."""
+        lay = self.lay
+        Xs = self._with_xc(X, xc)
+        outs, ins = self.eval_symbolic(t, Xs, P, held, lay.cont)
+        parts = [self.plan.blocks[p].model.dyn(t, Xs[lay.xc[p]], ins[p], P[lay.p[p]]) for p in lay.cont]
+        return ca.vertcat(*parts) if parts else ca.MX(0, 1)
+
+    def _with_xc(self, X: Any, xc: Any) -> Any:
+        if not self.lay.cont:
+            return X
+        lo = self.lay.xc[self.lay.cont[0]].start
+        hi = self.lay.xc[self.lay.cont[-1]].stop
+        return ca.vertcat(X[:lo], xc, X[hi:])
+
+    def xc_of(self, X: Any) -> Any:
+        if not self.lay.cont:
+            return X[0:0]
+        return X[self.lay.xc[self.lay.cont[0]].start: self.lay.xc[self.lay.cont[-1]].stop]
+
+    def integrate(self, t: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        """Continuous states after one base step (RK4, explicit Euler or backward Euler)."""
+        h = self.h
+        xc = self.xc_of(X)
+        if xc.numel() == 0:
+            return xc
+
+        def f(tt: Any, xx: Any) -> Any:
+            return self.continuous_rhs(tt, xx, X, P, held)
+
+        if self.method == "euler":
+            return xc + h * f(t, xc)
+        if self.method == "rk4":
+            k1 = f(t, xc)
+            k2 = f(t + h / 2, xc + h / 2 * k1)
+            k3 = f(t + h / 2, xc + h / 2 * k2)
+            k4 = f(t + h, xc + h * k3)
+            return xc + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # backward Euler with Newton's method (for stiff contact): solve z = xc + h f(t + h, z)
+        names = list(held)
+        ts, Xs, Ps = ca.MX.sym("t"), ca.MX.sym("X", X.numel()), ca.MX.sym("P", P.numel())
+        hs = {p: ca.MX.sym(f"held_{i}", held[p].numel()) for i, p in enumerate(names)}
+        z = ca.MX.sym("z", xc.numel())
+        xcs = self.xc_of(Xs)
+        res = z - xcs - h * self.continuous_rhs(ts + h, z, Xs, Ps, hs)
+        args = ca.vertcat(ts, Xs, Ps, *[hs[p] for p in names])
+        residual = ca.Function("be_residual", [z, args], [res])
+        solver = ca.rootfinder("be_newton", "newton", residual, {"abstol": 1e-12, "max_iter": 50})
+        return solver(xc, ca.vertcat(t, X, P, *[held[p] for p in names]))
+
+    def continuous_step_function(self) -> ca.Function:
+        """(t, X, P, sig) -> continuous states at t + h, non-continuous outputs taken from sig."""
+        lay = self.lay
+        t = ca.MX.sym("t")
+        X = ca.MX.sym("X", lay.X.size)
+        P = ca.MX.sym("P", lay.P.size)
+        S = ca.MX.sym("sig", lay.sig.size)
+        held = {p: S[lay.block_sig[p]] for p in self.plan.order if p not in lay.cont}
+        xc1 = self.integrate(t, X, P, held)
+        return _maybe_expand(ca.Function("cont_step", [t, X, P, S], [xc1]), self.method)
+
+
+def _maybe_expand(f: ca.Function, method: str) -> ca.Function:
+    return f if method == "implicit" else f.expand()
+
+
+# =========================================================================================
+# compiled engine
+# =========================================================================================
+class CompiledEngine:
+    """Fuses one hyperperiod of the diagram into a CasADi function; runs many natively."""
+
+    def __init__(self, lay: RunLayout, method: str) -> None:
+        self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
+        self.method = method
+        X = ca.MX.sym("X", lay.X.size)
+        P = ca.MX.sym("P", lay.P.size)
+        self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [self._hyperperiod(X, P)]), method)
+        sig0 = self._output_phase(0, X, P)[0]
+        self.record = _maybe_expand(ca.Function("record", [X, P], [sig0]), method)
+        self._chunks: dict[tuple[int, int], ca.Function] = {}
+
+    def _output_phase(self, j: int, X: Any, P: Any) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+        lay, plan = self.lay, self.plan
+        k = X[0] + j
+        t = k * plan.step
+        hits = [p for p in lay.disc if plan.rates[p].hit(j)]
+        base = {p: X[lay.hold[p]] for p in lay.disc if p not in hits}
+        evaluate = [p for p in plan.order if p in lay.cont or p in hits]
+        outs, ins = self.st.eval_symbolic(t, X, P, base, evaluate)
+        parts = [outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start]
+        sig = ca.vertcat(*parts) if parts else ca.MX(0, 1)
+        return sig, outs, {p: ins[p] for p in hits}
+
+    def _hyperperiod(self, X: Any, P: Any) -> Any:
+        lay, plan, h = self.lay, self.plan, self.plan.step
+        for j in range(plan.hyperperiod):
+            k = X[0]
+            t = (k + j) * h
+            sig, outs, hit_inputs = self._output_phase(j, X, P)
+            X = _ledger_update(lay, X, sig, k + j, h)
+            pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
+            for p, u in hit_inputs.items():
+                blk = plan.blocks[p]
+                pieces[f"xd:{p}"] = blk.model.dyn(t, X[lay.xd[p]], u, P[lay.p[p]])
+                pieces[f"hold:{p}"] = outs[p]
+            held = {p: outs[p] for p in plan.order if p not in lay.cont}
+            xc1 = self.st.integrate(t, X, P, held)
+            off = 0
+            for p in lay.cont:
+                n = lay.xc[p].stop - lay.xc[p].start
+                pieces[f"xc:{p}"] = xc1[off: off + n]
+                off += n
+            new = [pieces[name] for name in lay.X.slices]
+            X = ca.vertcat(*new)
+        return ca.vertcat(X[0] + plan.hyperperiod, X[1:])
+
+    def chunk(self, hyper_per_record: int, records: int) -> ca.Function:
+        """(X, P) -> (X after `records` records, signals at each record start)."""
+        key = (hyper_per_record, records)
+        if key not in self._chunks:
+            X = ca.MX.sym("X", self.lay.X.size)
+            P = ca.MX.sym("P", self.lay.P.size)
+            inner = self.hyper if hyper_per_record == 1 else self.hyper.fold(hyper_per_record)
+            rec = ca.Function("rec_step", [X, P], [inner(X, P), self.record(X, P)])
+            self._chunks[key] = rec if records == 1 else rec.mapaccum(records)
+        return self._chunks[key]
+
+
+def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
+    """Add the interval [t_{k-1}, t_k] to every physical connection's ledger (no-op at k=0)."""
+    if not lay.ledger:
+        return X
+    plan = lay.plan
+    pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
+    valid = k > 0
+    for pc, (lsl, n, coupled) in zip(plan.physical, lay.ledger):
+        tau1, w1, phi1 = _flange_signals(lay, pc, sig)
+        L = X[lsl]
+        tau0, w0, phi0 = L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n]
+        em, ef = ledger_increment(h, coupled, tau0, w0, phi0, tau1, w1, phi1)
+        pieces[f"ledger:{pc.label}"] = ca.vertcat(L[0] + valid * em, L[1] + valid * ef, tau1, w1, phi1)
+    return ca.vertcat(*[pieces[name] for name in lay.X.slices])
+
+
+def _flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
+    fl = lay.plan.blocks[pc.motion].flanges[pc.motion_flange]
+    pos, spd, eff = fl.signal_names()
+    fforce = lay.plan.blocks[pc.force].flanges[pc.force_flange]
+    eff = f"{pc.force}.{fforce.signal_names()[2]}"
+    return (sig[lay.sig.slices[eff]], sig[lay.sig.slices[f"{pc.motion}.{spd}"]],
+            sig[lay.sig.slices[f"{pc.motion}.{pos}"]])
+
+
+# =========================================================================================
+# public entry point
+# =========================================================================================
+def simulate(diagram: "Diagram", t_end: float, step: float | None = None,
+             output_step: float | None = None, engine: str = "auto", method: str = "rk4",
+             coupling: str = "gauss-seidel", progress: bool | None = None) -> Result:
+    """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
+    fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
+    at most 200 000 records). ``engine``: auto | compiled | stepwise."""
+    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
+        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    if engine not in ("auto", "compiled", "stepwise"):
+        raise ModelError(f"unknown engine '{engine}'; expected auto, compiled or stepwise")
+    if coupling not in ("gauss-seidel", "jacobi"):
+        raise ModelError(f"unknown coupling '{coupling}'; expected gauss-seidel or jacobi")
+    plan = diagram.plan(step)
+    if engine == "auto":
+        engine = "compiled" if plan.symbolic else "stepwise"
+    if engine == "compiled" and not plan.symbolic:
+        black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
+        raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
+    h = plan.step
+    hyper_t = h * plan.hyperperiod
+    n_hyper = is_multiple(t_end, hyper_t, rel=1e-9)
+    if n_hyper is None:
+        raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
+                         f"({plan.hyperperiod} x {h:g} s = {hyper_t:g} s)")
+    if output_step is None:
+        per = max(1, -(-n_hyper // MAX_RECORDS))
+    else:
+        per = is_multiple(output_step, hyper_t, rel=1e-9) or 0
+        if per == 0:
+            raise ModelError(f"output_step {output_step:g} s must be a whole multiple of "
+                             f"{hyper_t:g} s (base step x hyperperiod)")
+    n_rec = n_hyper // per
+    if n_rec * per != n_hyper:
+        raise ModelError(f"t_end {t_end:g} s must be a whole multiple of output_step {per * hyper_t:g} s")
+    if progress is None:
+        progress = sys.stderr.isatty() and n_hyper * plan.hyperperiod > 200_000
+    lay = RunLayout(plan)
+    started = _time.perf_counter()
+    if engine == "compiled":
+        X_hist, sig_hist, stopped = _run_compiled(lay, method, per, n_rec, progress)
+    else:
+        from .stepwise import run_stepwise
+
+        X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, per, n_rec, progress)
+    result = _make_result(diagram, lay, X_hist, sig_hist, per * hyper_t)
+    result.info.update(engine=engine, method=method, step=h, coupling=coupling,
+                       wall_time_s=_time.perf_counter() - started)
+    if stopped is not None:
+        result.partial = True
+        result.info["stopped"] = stopped
+        raise DivergenceError(stopped, result)
+    return result
+
+
+def _run_compiled(lay: RunLayout, method: str, per: int, n_rec: int, progress: bool,
+                  ) -> tuple[np.ndarray, np.ndarray, str | None]:
+    eng = CompiledEngine(lay, method)
+    X = lay.x0()
+    P = lay.p0()
+    bounds = lay.bounds()
+    X_hist = np.empty((n_rec + 1, lay.X.size))
+    sig_hist = np.empty((n_rec + 1, lay.sig.size))
+    done = 0
+    batch = max(1, min(n_rec, 2000 // per if per < 2000 else 1, 500))
+    bar = Progress(n_rec, progress)
+    while done < n_rec:
+        m = min(batch, n_rec - done)
+        Xs, S = eng.chunk(per, m)(X, P)
+        Xs, S = np.asarray(Xs), np.asarray(S)
+        X_hist[done] = X
+        X_hist[done + 1: done + m + 1] = Xs.T
+        sig_hist[done: done + m] = S.T
+        bad = _first_bad(X_hist[done: done + m + 1], sig_hist[done: done + m], bounds)
+        if bad is not None:
+            row, what = bad
+            stop = _locate_compiled(eng, lay, X_hist[done + row - 1] if row > 0 else X, P, bounds,
+                                    done + row, per, what)
+            return X_hist[: done + row], sig_hist[: done + row], stop
+        X = Xs[:, -1]
+        done += m
+        bar.update(done)
+    sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
+    bar.close()
+    bad = _first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
+    if bad is not None:
+        return X_hist[:n_rec], sig_hist[:n_rec], _describe_bad(lay, bad[1], n_rec * per * lay.plan.step
+                                                                * lay.plan.hyperperiod)
+    return X_hist, sig_hist, None
+
+
+def _first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
+    """(row, ('state'|'signal', index)) of the first non-finite or out-of-bound entry."""
+    n = max(len(Xs), len(S))
+    for i in range(n):
+        if i < len(S) and not np.all(np.isfinite(S[i])):
+            return i, ("signal", int(np.flatnonzero(~np.isfinite(S[i]))[0]))
+        if i < len(Xs):
+            bad = ~np.isfinite(Xs[i]) | (np.abs(Xs[i]) > bounds)
+            if bad.any():
+                return i, ("state", int(np.flatnonzero(bad)[0]))
+    return None
+
+
+def _describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
+    kind, idx = what
+    name = lay.signal_name(idx) if kind == "signal" else lay.state_name(idx)
+    return f"diverged at t = {t:.9g} s: {name} became non-finite or left its bound"
+
+
+def _locate_compiled(eng: CompiledEngine, lay: RunLayout, X: np.ndarray, P: np.ndarray,
+                     bounds: np.ndarray, row: int, per: int, what: tuple[str, int]) -> str:
+    """Re-run the last record interval one hyperperiod at a time to time the divergence."""
+    hyper_t = lay.plan.step * lay.plan.hyperperiod
+    t0 = max(row - 1, 0) * per * hyper_t
+    for j in range(per + 1):
+        S = np.asarray(eng.record(X, P)).ravel()
+        bad = _first_bad(X[None, :], S[None, :], bounds)
+        if bad is not None:
+            return _describe_bad(lay, bad[1], t0 + j * hyper_t)
+        X = np.asarray(eng.hyper(X, P)).ravel()
+    return _describe_bad(lay, what, row * per * hyper_t)
+
+
+def _make_result(diagram: "Diagram", lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
+                 dt_rec: float) -> Result:
+    n = len(sig_hist)
+    time = np.arange(n) * dt_rec
+    signals, units = {}, {}
+    for name, sl in lay.sig.slices.items():
+        path, port = name.split(".", 1)
+        signals[name] = sig_hist[:, sl].copy()
+        units[name] = lay.plan.blocks[path].port(port).unit or ""
+    for path in lay.cont + lay.disc:
+        blk = lay.plan.blocks[path]
+        base = (lay.xc.get(path) or lay.xd[path]).start
+        for sname, ssl in blk.model.x_layout.slices.items():
+            key = f"{path}.{sname}"
+            if key not in signals and len(X_hist):
+                signals[key] = X_hist[:n, base + ssl.start: base + ssl.stop].copy()
+                q = blk.states[sname].quantity
+                units[key] = q.unit if q else ""
+    ledger, power = [], {}
+    last = X_hist[min(n, len(X_hist)) - 1] if len(X_hist) else None
+    for pc, (lsl, nf, coupled) in zip(lay.plan.physical, lay.ledger):
+        e_m, e_f = (float(last[lsl][0]), float(last[lsl][1])) if last is not None else (0.0, 0.0)
+        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled))
+        tau, w, _ = _flange_signals(lay, pc, sig_hist.T)
+        power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
+    aliases = _aliases(diagram)
+    return Result(time, signals, units, ledger, power, aliases)
+
+
+def _aliases(diagram: "Diagram", prefix: str = "") -> dict[str, str]:
+    """Exported subsystem port names -> leaf names, so r['joint1.tau'] works."""
+    from .diagram import Diagram as _D
+
+    out: dict[str, str] = {}
+    for name, item in diagram.items.items():
+        if isinstance(item, _D):
+            for exp, (path, port) in item.exports.items():
+                out[f"{prefix}{name}.{exp}"] = f"{prefix}{name}/{path}.{port}"
+            out.update(_aliases(item, f"{prefix}{name}/"))
+    return out
+
+
+class Progress:
+    """A minimal progress bar on stderr for long runs."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.t0, self.last = total, enabled, _time.perf_counter(), -1
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * done / max(self.total, 1))
+        if pct != self.last:
+            self.last = pct
+            el = _time.perf_counter() - self.t0
+            eta = el / max(done, 1) * (self.total - done)
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  {el:6.1f}s elapsed, {eta:6.1f}s left")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def block_of(lay: RunLayout, path: str) -> Block:
+    return lay.plan.blocks[path]

@@ -1,0 +1,143 @@
+"""Simulation results: time series with units, the energy ledger, and atomic CSV/NPZ/MAT writers."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from components.block import suggest
+
+
+@dataclass
+class LedgerEntry:
+    """Energy bookkeeping of one physical connection over a run (paper B's virtual power flows).
+
+    ``energy_motion_j``: energy received by the motion side; ``energy_force_j``: energy delivered
+    by the force side; ``created_j`` = received - delivered, the energy the coupling created
+    (zero within one integrated symbolic group, non-zero across held co-simulation couplings).
+    """
+
+    connection: str
+    energy_motion_j: float
+    energy_force_j: float
+    coupled: bool
+
+    @property
+    def created_j(self) -> float:
+        return self.energy_motion_j - self.energy_force_j
+
+
+@dataclass
+class Result:
+    """Recorded signals of a run: ``r.time`` and ``r["block.port"]`` as numpy arrays."""
+
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, str]
+    ledger: list[LedgerEntry] = field(default_factory=list)
+    power: dict[str, np.ndarray] = field(default_factory=dict)  # connection -> tau*w at records
+    aliases: dict[str, str] = field(default_factory=dict)  # exported name -> leaf name
+    partial: bool = False  # the run stopped early (divergence); data up to the stop
+    info: dict[str, object] = field(default_factory=dict)
+
+    def _key(self, name: str) -> str:
+        if name in self.signals:
+            return name
+        if name in self.aliases:
+            return self.aliases[name]
+        raise KeyError(f"result has no signal '{name}'{suggest(name, list(self.signals))}")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        arr = self.signals[self._key(name)]
+        return arr[:, 0] if arr.shape[1] == 1 else arr
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.signals or name in self.aliases
+
+    def unit(self, name: str) -> str:
+        return self.units[self._key(name)]
+
+    def columns(self) -> Iterator[tuple[str, str, np.ndarray]]:
+        """(column name, unit, values) per scalar column, vectors as name[i]."""
+        for name, arr in self.signals.items():
+            unit = self.units.get(name, "")
+            if arr.shape[1] == 1:
+                yield name, unit, arr[:, 0]
+            else:
+                for i in range(arr.shape[1]):
+                    yield f"{name}[{i}]", unit, arr[:, i]
+
+    # ----- writers (atomic: temp file in the target folder, then rename) -----------------
+    def write_csv(self, path: str | Path) -> Path:
+        cols = list(self.columns())
+        header = ",".join(["time[s]"] + [f"{n}[{u}]" if u else n for n, u, _ in cols])
+        data = np.column_stack([self.time] + [c for _, _, c in cols])
+        buf = io.StringIO()
+        if self.partial:
+            buf.write("# PARTIAL RESULT: the run stopped early; see info\n")
+        np.savetxt(buf, data, delimiter=",", header=header, comments="", fmt="%.17g")
+        with atomic_write(path, "w") as f:
+            f.write(buf.getvalue())
+        return Path(path)
+
+    def write_npz(self, path: str | Path) -> Path:
+        arrays = {"time": self.time, "partial": np.array(self.partial)}
+        for name, arr in self.signals.items():
+            arrays[name] = arr
+        arrays["units"] = np.array([f"{k}={v}" for k, v in self.units.items()])
+        with atomic_write(path, "wb") as f:
+            np.savez(f, **arrays)
+        return Path(path)
+
+    def write_mat(self, path: str | Path) -> Path:
+        import scipy.io
+
+        def mat_name(n: str) -> str:
+            return "".join(ch if ch.isalnum() else "_" for ch in n)[:63]
+
+        data = {"time": self.time, "partial": int(self.partial)}
+        for name, arr in self.signals.items():
+            data[mat_name(name)] = arr
+        with atomic_write(path, "wb") as f:
+            scipy.io.savemat(f, data)
+        return Path(path)
+
+    def write(self, path: str | Path) -> Path:
+        """Write by suffix: .csv, .npz or .mat."""
+        suffix = Path(path).suffix.lower()
+        writers = {".csv": self.write_csv, ".npz": self.write_npz, ".mat": self.write_mat}
+        if suffix not in writers:
+            raise ValueError(f"result file {path}: unknown format '{suffix}'; use .csv, .npz or .mat")
+        return writers[suffix](path)
+
+    def ledger_table(self) -> str:
+        rows = ["connection | received [J] | delivered [J] | created [J] | coupling"]
+        for e in self.ledger:
+            rows.append(f"{e.connection} | {e.energy_motion_j:.6g} | {e.energy_force_j:.6g} | "
+                        f"{e.created_j:.3g} | {'integrated' if e.coupled else 'held'}")
+        return "\n".join(rows)
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | Path, mode: str = "w") -> Iterator[io.IOBase]:
+    """Write to a temporary file beside ``path`` and rename it into place on success only."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise

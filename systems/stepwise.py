@@ -1,0 +1,121 @@
+"""The stepwise engine: a Python loop over base steps that calls every block, black boxes
+(FMUs) included. It executes the same base-step semantics as the compiled engine (see
+``systems.master``), so on a symbolic diagram both agree to round-off."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .master import Progress, RunLayout, SimulationError, Stepper, _describe_bad, _first_bad, ledger_increment
+
+
+def _gather(lay: RunLayout, path: str, sig: np.ndarray) -> np.ndarray:
+    parts = [ref if kind == "const" else sig[lay.global_slice(ref, sl)]
+             for kind, ref, sl in lay.inputs[path]]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _ledger_update(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int, h: float) -> None:
+    from .master import _flange_signals
+
+    for pc, (lsl, n, coupled) in zip(lay.plan.physical, lay.ledger):
+        tau1, w1, phi1 = (np.asarray(v, float) for v in _flange_signals(lay, pc, sig))
+        L = X[lsl]
+        if k > 0:
+            em, ef = ledger_increment(h, coupled, L[2:2 + n], L[2 + n:2 + 2 * n],
+                                      L[2 + 2 * n:2 + 3 * n], tau1, w1, phi1)
+            L[0] += em
+            L[1] += ef
+        L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n] = tau1, w1, phi1
+
+
+def run_stepwise(lay: RunLayout, method: str, coupling: str, per: int, n_rec: int,
+                 progress: bool) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Run and return (state history, signal history, stop message or None)."""
+    plan = lay.plan
+    h, m = plan.step, plan.hyperperiod
+    steps_per_rec = per * m
+    n_steps = n_rec * steps_per_rec
+    cont_step = Stepper(lay, method).continuous_step_function() if lay.cont else None
+    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
+    xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else None)
+    sig = np.zeros(lay.sig.size)
+    X_hist = np.empty((n_rec + 1, lay.X.size))
+    sig_hist = np.empty((n_rec + 1, lay.sig.size))
+    fns = {p: (plan.blocks[p].model.out, plan.blocks[p].model.dyn) for p in lay.cont + lay.disc}
+    runtimes: dict[str, Any] = {}
+    bar = Progress(n_rec, progress)
+    rec = 0
+    try:
+        for p in lay.black:
+            runtimes[p] = plan.blocks[p].instantiate(plan.rates[p].period * h, n_steps * h)
+        for k in range(n_steps + 1):
+            t = k * h
+            X[0] = k
+            X_start = X.copy()
+            hits: list[str] = []
+            for path in plan.order:  # 1. output phase
+                bs = lay.block_sig[path]
+                if path in lay.xc:
+                    y = fns[path][0](t, X[lay.xc[path]], _gather(lay, path, sig), P[lay.p[path]])
+                    sig[bs] = np.asarray(y).ravel()
+                elif path in lay.xd:
+                    if plan.rates[path].hit(k):
+                        u = _gather(lay, path, sig)
+                        y = np.asarray(fns[path][0](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
+                        hits.append(path)
+                        sig[bs] = y
+                    else:
+                        sig[bs] = X[lay.hold[path]]
+                elif plan.rates[path].hit(k):
+                    rt = runtimes[path]
+                    try:
+                        rt.set_inputs(_gather(lay, path, sig))
+                        sig[bs] = rt.get_outputs()
+                    except SimulationError as exc:
+                        raise SimulationError(f"{exc} at t = {t:.9g} s") from exc
+            if k % steps_per_rec == 0:
+                X_hist[rec], sig_hist[rec] = X_start, sig
+                bad = _first_bad(X_start[None, :], sig[None, :], bounds)
+                if bad is not None:
+                    return X_hist[:rec], sig_hist[:rec], _describe_bad(lay, bad[1], t)
+                rec += 1
+                bar.update(rec - 1)
+            elif not np.all(np.isfinite(sig)):
+                bad = _first_bad(X[None, :], sig[None, :], bounds)
+                return X_hist[:rec], sig_hist[:rec], _describe_bad(lay, bad[1], t)  # type: ignore[index]
+            if k == n_steps:
+                break
+            _ledger_update(lay, X, sig, k, h)  # 2.
+            for path in hits:  # 3. discrete updates, from the complete inputs at t_k
+                u = _gather(lay, path, sig)
+                X[lay.hold[path]] = sig[lay.block_sig[path]]
+                X[lay.xd[path]] = np.asarray(fns[path][1](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
+            if cont_step is not None:  # 4. continuous group, then black boxes
+                X[xc_sl] = np.asarray(cont_step(t, X, P, sig)).ravel()
+            _step_black_boxes(lay, runtimes, sig, k, t, coupling)
+        bar.close()
+        return X_hist, sig_hist, None
+    finally:
+        for rt in runtimes.values():
+            rt.free()
+
+
+def _step_black_boxes(lay: RunLayout, runtimes: dict[str, Any], sig: np.ndarray, k: int,
+                      t: float, coupling: str) -> None:
+    plan, h = lay.plan, lay.plan.step
+    for path in lay.black:
+        rate = plan.rates[path]
+        if not rate.hit(k):
+            continue
+        rt = runtimes[path]
+        try:
+            if coupling == "gauss-seidel":
+                rt.set_inputs(_gather(lay, path, sig))  # sees outputs of FMUs already stepped
+            rt.do_step(t, rate.period * h)
+            if coupling == "gauss-seidel":
+                sig[lay.block_sig[path]] = rt.get_outputs()
+        except SimulationError as exc:
+            raise SimulationError(f"{exc} (step from t = {t:.9g} s; last good step ended there)") from exc
