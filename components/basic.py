@@ -59,7 +59,7 @@ class Integrator(Block):
     def declare(self) -> None:
         self.add_input("u", None)
         self.add_output("y", self.quantity)
-        self.add_state("x", self.quantity, start=float(self.values["x0"]))
+        self.add_state("x", self.quantity, start="x0")
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"y": x["x"]}
@@ -83,8 +83,8 @@ class MassSpringDamper(Block):
         self.add_input("f", Force, default=0.0)
         self.add_output("x", Position)
         self.add_output("v", Velocity)
-        self.add_state("x", Position, start=float(self.values["x0"]))
-        self.add_state("v", Velocity, start=float(self.values["v0"]))
+        self.add_state("x", Position, start="x0")
+        self.add_state("v", Velocity, start="v0")
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"x": x["x"], "v": x["v"]}
@@ -107,7 +107,7 @@ class Rotor(Block):
         self.add_input("tau", Torque)
         self.add_output("phi", Angle)
         self.add_output("w", AngularVelocity)
-        self.add_state("phi", Angle, start=float(self.values["phi0"]), bound=1e6)
+        self.add_state("phi", Angle, start="phi0", bound=1e6)
         self.add_state("w", AngularVelocity, bound=1e6)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
@@ -162,3 +162,24 @@ class DiscretePI(Block):
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"integral": x["integral"] + self.sample_period * (u["ref"] - u["meas"])}
+
+
+class FirstOrderLag(Block):
+    """T dy/dt = u - y (a low-pass filter; chained in the core benchmark)."""
+
+    parameters = (Parameter("T", 0.01, "s", "time constant", positive=True),)
+
+    def __init__(self, name: str, quantity: Quantity | None = Dimensionless, **params: Any) -> None:
+        self.quantity = quantity
+        super().__init__(name, **params)
+
+    def declare(self) -> None:
+        self.add_input("u", self.quantity)
+        self.add_output("y", self.quantity)
+        self.add_state("y", self.quantity)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"y": x["y"]}
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"y": (u["u"] - x["y"]) / p["T"]}

@@ -114,7 +114,7 @@ class StateSpec:
     name: str
     quantity: Quantity | None
     size: int = 1
-    start: tuple[float, ...] = (0.0,)
+    start: tuple[float, ...] | str = (0.0,)  # values, or the name of a parameter holding them
     bound: float = np.inf
 
 
@@ -192,10 +192,16 @@ class Block:
             self._add_port(spec)
 
     def add_state(self, name: str, quantity: Quantity | None, size: int | None = None,
-                  start: float | Sequence[float] = 0.0, bound: float = np.inf) -> None:
+                  start: float | Sequence[float] | str = 0.0, bound: float = np.inf) -> None:
+        """Declare a state; ``start`` may name a parameter so that overrides move it."""
         check_name("state", name)
         size = size or (quantity.size if quantity else 1)
-        st = tuple(np.broadcast_to(np.asarray(start, float), (size,)))
+        if isinstance(start, str):
+            if start not in self.values:
+                raise ModelError(f"block {self.name}: state {name} starts from unknown parameter {start}")
+            st: tuple[float, ...] | str = start
+        else:
+            st = tuple(np.broadcast_to(np.asarray(start, float), (size,)))
         self.states[name] = StateSpec(name, _sized(quantity, size), size, st, float(bound))
 
     def _add_port(self, spec: PortSpec) -> None:
@@ -253,7 +259,9 @@ class Block:
         return np.concatenate([np.ravel(self.values[p.name], order="F") for p in self.parameters])
 
     def state_start(self) -> np.ndarray:
-        return np.array([v for s in self.states.values() for v in s.start], dtype=float)
+        parts = [np.broadcast_to(self.values[s.start], (s.size,)) if isinstance(s.start, str)
+                 else np.asarray(s.start) for s in self.states.values()]
+        return np.concatenate(parts).astype(float) if parts else np.zeros(0)
 
     # ----- symbolic model ----------------------------------------------------------------
     @cached_property
@@ -298,6 +306,10 @@ class SymbolicModel:
             pd[prm.name] = ca.reshape(flat, *prm.shape) if len(prm.shape) == 2 else flat
         y = self._collect("output", block.outputs(t, xd, ud, pd), self.y_layout, block.outputs_spec)
         if block.is_discrete:
+            if block.derivatives(t, xd, ud, pd):
+                raise ModelError(f"block {block.name} has continuous states but a sample period "
+                                 f"of {block.sample_period:g} s; only stateless or discrete blocks "
+                                 "can be sampled")
             dyn = self._collect("update", block.update(t, xd, ud, pd), self.x_layout, block.states, xd)
         else:
             dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)

@@ -82,7 +82,8 @@ class Result:
         buf = io.StringIO()
         if self.partial:
             buf.write("# PARTIAL RESULT: the run stopped early; see info\n")
-        np.savetxt(buf, data, delimiter=",", header=header, comments="", fmt="%.17g")
+        np.savetxt(buf, data, delimiter=",", header=header, comments="",
+                   fmt=["%.12g"] + ["%.17g"] * (data.shape[1] - 1))
         with atomic_write(path, "w") as f:
             f.write(buf.getvalue())
         return Path(path)

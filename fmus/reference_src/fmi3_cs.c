@@ -1,0 +1,70 @@
+/* A minimal FMI 3.0 co-simulation wrapper around models.h (value reference NV is time). */
+#include <stdlib.h>
+#include <string.h>
+#include "fmi3Functions.h"
+#include "models.h"
+
+typedef struct { ModelState s; char name[128]; } Inst;
+
+const char* fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) {
+    (void)c; (void)on; (void)n; (void)cat; return fmi3OK;
+}
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res,
+        fmi3Boolean vis, fmi3Boolean log, fmi3Boolean eventMode, fmi3Boolean earlyReturn,
+        const fmi3ValueReference req[], size_t nreq, fmi3InstanceEnvironment env,
+        fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback upd) {
+    (void)res; (void)vis; (void)log; (void)eventMode; (void)earlyReturn; (void)req; (void)nreq;
+    (void)env; (void)logMessage; (void)upd;
+    if (token == NULL || strcmp(token, MODEL_GUID) != 0) return NULL;
+    Inst* inst = (Inst*)calloc(1, sizeof(Inst));
+    if (!inst) return NULL;
+    strncpy(inst->name, name ? name : "", sizeof(inst->name) - 1);
+    model_init(&inst->s);
+    return inst;
+}
+void fmi3FreeInstance(fmi3Instance c) { free(c); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tolDef, fmi3Float64 tol,
+        fmi3Float64 t0, fmi3Boolean stopDef, fmi3Float64 stop) {
+    (void)tolDef; (void)tol; (void)stopDef; (void)stop; ((Inst*)c)->s.time = t0; return fmi3OK;
+}
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    Inst* i = (Inst*)c; model_start(&i->s); model_outputs(&i->s); return fmi3OK;
+}
+fmi3Status fmi3EnterStepMode(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance c) { model_init(&((Inst*)c)->s); return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+    Inst* i = (Inst*)c; (void)nv;
+    model_outputs(&i->s);
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] == NV) v[k] = i->s.time;
+        else if (vr[k] < NV) v[k] = i->s.r[vr[k]];
+        else return fmi3Error;
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
+    Inst* i = (Inst*)c; (void)nv;
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NV) return fmi3Error; i->s.r[vr[k]] = v[k]; }
+    return fmi3OK;
+}
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet,
+        fmi3Boolean* eventNeeded, fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {
+    (void)noSet;
+    Inst* i = (Inst*)c;
+    int rc = model_do_step(&i->s, t, h);
+    if (eventNeeded) *eventNeeded = fmi3False;
+    if (terminate) *terminate = fmi3False;
+    if (early) *early = fmi3False;
+    if (last) *last = i->s.time;
+    return rc == 0 ? fmi3OK : (rc == 1 ? fmi3Error : fmi3Fatal);
+}
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState* st) {
+    if (*st == NULL) *st = malloc(sizeof(ModelState));
+    memcpy(*st, &((Inst*)c)->s, sizeof(ModelState)); return fmi3OK;
+}
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState st) {
+    memcpy(&((Inst*)c)->s, st, sizeof(ModelState)); return fmi3OK;
+}
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState* st) { (void)c; free(*st); *st = NULL; return fmi3OK; }

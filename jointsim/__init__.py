@@ -1,0 +1,1 @@
+"""jointsim: co-simulation of joint-torque-controlled robots (command-line entry point)."""

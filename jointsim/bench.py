@@ -1,0 +1,89 @@
+"""``jointsim bench core``: steps per second of both engines on a chain of N blocks, their ratio,
+and the cost of one FMU step (set + doStep + get) through our buffers versus fmpy's convenience
+calls. Ratios are taken in one process on one machine, so they do not depend on its speed."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from typing import Any
+
+from components.basic import FirstOrderLag
+from components.sources import Sine
+from systems.diagram import Diagram
+
+
+def chain(n: int) -> Diagram:
+    """A sine source driving n first-order lags in series (n continuous states)."""
+    d = Diagram(f"chain{n}")
+    d.add(Sine("src", amplitude=1.0, frequency=2.0))
+    prev = "src.y"
+    for i in range(n):
+        d.add(FirstOrderLag(f"lag{i}", T=0.01 + 0.001 * i))
+        d.connect(prev, f"lag{i}.u")
+        prev = f"lag{i}.y"
+    return d
+
+
+def _rate(d: Diagram, engine: str, steps: int, h: float) -> tuple[float, float]:
+    """(steps per second excluding set-up, set-up seconds) for one engine."""
+    t0 = time.perf_counter()
+    d.simulate(t_end=h, step=h, engine=engine)  # builds and caches the symbolic models
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    d.simulate(t_end=steps * h, step=h, engine=engine, output_step=steps * h / 10)
+    return steps / (time.perf_counter() - t0), setup
+
+
+def fmu_step_cost(quick: bool = False) -> dict[str, float]:
+    """Microseconds per set + doStep + get on the reference rotor FMU, ours vs fmpy's."""
+    import fmpy.fmi2
+    import numpy as np
+
+    from fmus import FMUBlock
+    from fmus.reference_fmus import build_reference_fmu
+
+    n = 2000 if quick else 20000
+    with tempfile.TemporaryDirectory() as tmp:
+        path = build_reference_fmu("rotor", tmp, fmi_version=2)
+        rt = FMUBlock("rotor", path).instantiate(1e-4, 10.0)
+        u = np.array([0.1])
+        try:
+            t0 = time.perf_counter()
+            for k in range(n):
+                rt.set_inputs(u)
+                rt.do_step(k * 1e-4, 1e-4)
+                rt.get_outputs()
+            ours = (time.perf_counter() - t0) / n * 1e6
+            fmu: fmpy.fmi2.FMU2Slave = rt.fmu  # same instance through fmpy's convenience API
+            t0 = time.perf_counter()
+            for k in range(n):
+                fmu.setReal([0], [0.1])
+                fmu.doStep(k * 1e-4 + n * 1e-4, 1e-4)
+                fmu.getReal([1, 2])
+            theirs = (time.perf_counter() - t0) / n * 1e6
+        finally:
+            rt.free()
+    return {"ours_us": ours, "fmpy_us": theirs}
+
+
+def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
+    figures: dict[str, dict[str, Any]] = {}
+    h = 1e-4
+    for n in (10, 100):
+        d = chain(n)
+        comp, comp_setup = _rate(d, "compiled", 2000 if quick else 20000, h)
+        step, _ = _rate(d, "stepwise", 100 if quick else 1000, h)
+        figures[f"chain{n}.compiled_steps_per_s"] = {"value": comp, "unit": "steps/s"}
+        figures[f"chain{n}.compiled_setup_s"] = {"value": comp_setup, "unit": "s"}
+        figures[f"chain{n}.stepwise_steps_per_s"] = {"value": step, "unit": "steps/s"}
+        figures[f"chain{n}.compiled_over_stepwise"] = {"value": comp / step, "unit": "x"}
+    try:
+        cost = fmu_step_cost(quick)
+    except RuntimeError as exc:  # no compiler: report, do not fail the other figures
+        figures["fmu_step.error"] = {"value": float("nan"), "unit": str(exc)}
+    else:
+        figures["fmu_step.ours_us"] = {"value": cost["ours_us"], "unit": "us/step"}
+        figures["fmu_step.fmpy_convenience_us"] = {"value": cost["fmpy_us"], "unit": "us/step"}
+        figures["fmu_step.speedup"] = {"value": cost["fmpy_us"] / cost["ours_us"], "unit": "x"}
+    return figures

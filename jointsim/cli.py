@@ -1,0 +1,136 @@
+"""The ``jointsim`` command: list | run | bench. Bad input gives a one-line error and exit code 2,
+and leaves no output files behind (results are written only after a run, each atomically)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+from components.block import ModelError
+from systems import registry
+from systems.master import SimulationError
+from systems.overrides import apply_sets
+from systems.results import Result, atomic_write
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except SimulationError as exc:
+        if exc.result is not None and getattr(args, "out", None):
+            out = Path(args.out)
+            exc.result.write_npz(out / "result.partial.npz")
+            print(f"jointsim: partial result saved to {out / 'result.partial.npz'}", file=sys.stderr)
+        print(f"jointsim: error: {exc}", file=sys.stderr)
+        return 1
+    except (ModelError, ValueError, OSError) as exc:
+        print(f"jointsim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jointsim: interrupted", file=sys.stderr)
+        return 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="jointsim", description=__doc__)
+    sub = p.add_subparsers(dest="command")
+    sp = sub.add_parser("list", help="list the runnable systems")
+    sp.set_defaults(func=cmd_list)
+
+    sp = sub.add_parser("run", help="run a system and write results + a figure")
+    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
+                    help="override a parameter (repeatable)")
+    sp.add_argument("--t-end", type=float, help="end time [s]")
+    sp.add_argument("--step", type=float, help="base step [s]")
+    sp.add_argument("--output-step", type=float, help="recording interval [s]")
+    sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
+    sp.add_argument("--method", choices=["rk4", "euler", "implicit"], default="rk4")
+    sp.add_argument("--progress", action="store_true", help="force the progress bar on")
+    sp.add_argument("--out", default="out", help="output folder (default ./out)")
+    sp.set_defaults(func=cmd_run)
+
+    sp = sub.add_parser("bench", help="benchmarks that print their figures")
+    sp.add_argument("which", nargs="?", default="core", choices=["core"])
+    sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
+    sp.set_defaults(func=cmd_bench)
+    return p
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    for name in registry.SYSTEMS:
+        print(f"{name:16s} {registry.describe(name)}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    module = registry.load(args.system)
+    diagram = module.build()
+    apply_sets(diagram, args.set)
+    options = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
+               .items() if v is not None}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = diagram.simulate(engine=args.engine, method=args.method,
+                                  progress=True if args.progress else None, **options)
+    out = Path(args.out)
+    written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
+    written.append(plot_result(result, getattr(module, "MAIN_SIGNALS", []), out / "signals.png",
+                               title=args.system))
+    summary = {"system": args.system, "info": result.info,
+               "ledger": [dict(connection=e.connection, received_j=e.energy_motion_j,
+                               delivered_j=e.energy_force_j, created_j=e.created_j) for e in result.ledger]}
+    with atomic_write(out / "run.json") as f:
+        json.dump(summary, f, indent=2, default=str)
+    written.append(out / "run.json")
+    print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
+          f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
+
+
+def plot_result(result: Result, signals: list[str], path: Path, title: str = "") -> Path:
+    """A PNG with one axis per signal (units on the labels), written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [s for s in signals if s in result] or list(result.signals)[:4]
+    fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 1.8 * len(names) + 0.6), squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        ax.plot(result.time, result[name])
+        ax.set_ylabel(f"{name}\n[{result.unit(name)}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    if title:
+        axes[0, 0].set_title(title)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+    return path
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_core
+
+    figures = run_core(quick=args.quick)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        for name, f in figures.items():
+            target = "" if f.get("target") is None else f"  (target {f['target']}, met: {f['met']})"
+            print(f"{name:40s} {f['value']:14.6g} {f['unit']}{target}")
+    return 0 if all(f.get("met", True) for f in figures.values()) else 1

@@ -1,0 +1,71 @@
+"""Parsing of ``--set block.param=value`` overrides: numbers, lists, optional unit in brackets
+(``arm.K=72.154[kN.m/rad]``), converted to the parameter's SI unit where the factor is known."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+from components.block import ModelError
+
+# (given unit, SI unit) -> factor; degrees and millimetres only at the edges, converted once.
+CONVERSIONS: dict[tuple[str, str], float] = {
+    ("mm", "m"): 1e-3, ("cm", "m"): 1e-2, ("deg", "rad"): math.pi / 180,
+    ("deg/s", "rad/s"): math.pi / 180, ("ms", "s"): 1e-3, ("us", "s"): 1e-6, ("g", "kg"): 1e-3,
+    ("kN.m/rad", "N.m/rad"): 1e3, ("N.m/deg", "N.m/rad"): 180 / math.pi, ("kHz", "Hz"): 1e3,
+    ("N/mm", "N/m"): 1e3, ("mm/s", "m/s"): 1e-3,
+}
+_PATH = re.compile(r"^[A-Za-z_][\w/]*\.[A-Za-z_]\w*$")
+
+
+def parse_set(text: str) -> tuple[str, float | list, str | None]:
+    """'block.param=value[unit]' -> (path, value, unit or None); a clear error otherwise."""
+    path, eq, rest = text.strip().partition("=")
+    if not eq or not _PATH.match(path):
+        raise ModelError(f"--set '{text}': expected block.param=value or block.param=value[unit]")
+    raw, unit = rest.strip(), None
+    cut = raw.rfind("[")
+    if raw.endswith("]") and cut > 0:
+        raw, unit = raw[:cut].strip(), raw[cut + 1:-1].strip()
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        raise ModelError(f"--set '{text}': value '{raw}' is not a number or a [list]") from None
+    if not _numeric(value):
+        raise ModelError(f"--set '{text}': value '{raw}' is not a number or a list of numbers")
+    return path, value, unit
+
+
+def _numeric(v: object) -> bool:
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, (int, float)):
+        return True
+    return isinstance(v, list) and all(_numeric(x) for x in v)
+
+
+def to_si(value: float | list, unit: str | None, expected: str, where: str) -> float | list:
+    """Convert ``value`` given in ``unit`` to the parameter's unit ``expected``."""
+    if unit is None or unit == expected:
+        return value
+    factor = CONVERSIONS.get((unit, expected))
+    if factor is None:
+        raise ModelError(f"{where}: unit [{unit}] does not convert to the parameter's unit [{expected}]")
+    return _scale(value, factor)
+
+
+def _scale(v: float | list, f: float) -> float | list:
+    return [_scale(x, f) for x in v] if isinstance(v, list) else v * f
+
+
+def apply_sets(diagram: "object", sets: list[str]) -> None:
+    """Apply CLI overrides to a built diagram, checking the unit against each parameter's."""
+    for text in sets:
+        path, value, unit = parse_set(text)
+        blk_path, pname = path.rsplit(".", 1)
+        blk = diagram._leaf_block(blk_path)  # type: ignore[attr-defined]
+        spec = next((p for p in blk.parameters if p.name == pname), None)
+        if spec is not None:
+            value = to_si(value, unit, spec.unit, f"--set {path}")
+        blk.set_parameter(pname, value)

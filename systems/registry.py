@@ -1,0 +1,24 @@
+"""The runnable systems of the CLI: each a module with ``build(**overrides) -> Diagram``,
+``DEFAULTS`` (simulate arguments) and ``MAIN_SIGNALS`` (what the PNG shows)."""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from components.block import ModelError, suggest
+
+SYSTEMS: dict[str, str] = {
+    "rotor_pd": "systems.rotor_pd",
+}
+
+
+def load(name: str) -> ModuleType:
+    if name not in SYSTEMS:
+        raise ModelError(f"unknown system '{name}'{suggest(name, list(SYSTEMS))}")
+    return importlib.import_module(SYSTEMS[name])
+
+
+def describe(name: str) -> str:
+    doc = (load(name).__doc__ or "").strip().splitlines()
+    return doc[0] if doc else ""
