@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import difflib
 import re
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -141,12 +142,12 @@ class Block:
     is_symbolic = True
 
     def __init__(self, name: str, *, sample_period: float | None = None,
-                 offset: float | None = None, **params: Any) -> None:
+                 sample_offset: float | None = None, **params: Any) -> None:
         self.name = check_name("block", name)
         if sample_period is not None:
             self.sample_period = float(sample_period)
-        if offset is not None:
-            self.offset = float(offset)
+        if sample_offset is not None:
+            self.offset = float(sample_offset)
         if self.sample_period < 0 or not np.isfinite(self.sample_period):
             raise ModelError(f"block {name}: sample_period must be >= 0 s, got {self.sample_period}")
         if self.offset < 0 or (self.sample_period and self.offset >= self.sample_period):
@@ -265,7 +266,7 @@ class Block:
 
     # ----- symbolic model ----------------------------------------------------------------
     @cached_property
-    def model(self) -> "SymbolicModel":
+    def model(self) -> SymbolicModel:
         return SymbolicModel(self)
 
     def feedthrough(self) -> set[tuple[str, str]]:

@@ -23,7 +23,7 @@ class Quantity:
     unit: str
     size: int = 1
 
-    def __call__(self, size: int) -> "Quantity":
+    def __call__(self, size: int) -> Quantity:
         """The same quantity as a vector of ``size`` elements (e.g. ``Torque(4)``)."""
         return Quantity(self.name, self.unit, size)
 

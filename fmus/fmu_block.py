@@ -97,7 +97,7 @@ class FMUBlock(Block):
             pairs.update((u, out) for u in names)
         return pairs
 
-    def instantiate(self, step: float, t_end: float) -> "FMURuntime":
+    def instantiate(self, step: float, t_end: float) -> FMURuntime:
         return FMURuntime(self, step, t_end)
 
 

@@ -7,8 +7,8 @@ import argparse
 import json
 import sys
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from components.block import ModelError
 from systems import registry

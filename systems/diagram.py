@@ -10,15 +10,16 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Union
+from typing import TYPE_CHECKING, Any
 
 from components.block import Block, ModelError, check_name, suggest
 from components.ports import FlangeSpec, PortRef, PortSpec, units_compatible
 
 if TYPE_CHECKING:
     from .results import Result
+    from .schedule import Plan
 
-Endpoint = Union[str, PortRef]
+Endpoint = str | PortRef
 
 
 class UnitWarning(UserWarning):
@@ -253,7 +254,7 @@ class Diagram:
         flat.physical.extend(self.physical)
         return flat
 
-    def plan(self, step: float | None = None) -> "Plan":
+    def plan(self, step: float | None = None) -> Plan:
         """Flatten and validate; raises ModelError naming what is wrong."""
         from .schedule import Plan
 
@@ -268,7 +269,9 @@ class Diagram:
             for pname, spec in blk.inputs.items():
                 c = driven.get((path, pname))
                 if c is None:
-                    src, su = ("(default %s)" % list(spec.default)) if spec.default else "UNCONNECTED", ""
+                    src = (f"(default {', '.join(f'{v:g}' for v in spec.default)})" if spec.default
+                           else "UNCONNECTED")
+                    su = ""
                     note = "" if spec.default else "error"
                 else:
                     src = f"{c.src}.{c.src_port}"
@@ -286,7 +289,7 @@ class Diagram:
 
     # ----- running -----------------------------------------------------------------------
     def simulate(self, t_end: float | None = None, step: float | None = None,
-                 output_step: float | None = None, **options: Any) -> "Result":
+                 output_step: float | None = None, **options: Any) -> Result:
         """Run the diagram from t = 0 to t_end; see ``systems.master.simulate`` for options."""
         from .master import simulate
 

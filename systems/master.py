@@ -21,7 +21,7 @@ from __future__ import annotations
 import sys
 import time as _time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -271,17 +271,29 @@ def _maybe_expand(f: ca.Function, method: str) -> ca.Function:
 # compiled engine
 # =========================================================================================
 class CompiledEngine:
-    """Fuses one hyperperiod of the diagram into a CasADi function; runs many natively."""
+    """Fuses one hyperperiod of the diagram into a CasADi function; runs many natively.
 
-    def __init__(self, lay: RunLayout, method: str) -> None:
+    ``rec`` is the recording interval in base steps: a multiple of the hyperperiod, or a divisor
+    of it (then one hyperperiod yields several records)."""
+
+    def __init__(self, lay: RunLayout, method: str, rec: int) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
-        self.method = method
+        m = self.plan.hyperperiod
+        self.rec = rec
+        self.sub = list(range(0, m, rec)) if rec < m else [0]
+        self.per = rec // m if rec >= m else 1  # hyperperiods per mapped unit
         X = ca.MX.sym("X", lay.X.size)
         P = ca.MX.sym("P", lay.P.size)
-        self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [self._hyperperiod(X, P)]), method)
-        sig0 = self._output_phase(0, X, P)[0]
-        self.record = _maybe_expand(ca.Function("record", [X, P], [sig0]), method)
-        self._chunks: dict[tuple[int, int], ca.Function] = {}
+        Xn, sigs, xs = self._hyperperiod(X, P)
+        self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
+        self.hyper_rec = _maybe_expand(ca.Function(
+            "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)
+        self.record = _maybe_expand(ca.Function("record", [X, P], [self._output_phase(0, X, P)[0]]), method)
+        self._chunks: dict[int, ca.Function] = {}
+
+    @property
+    def records_per_unit(self) -> int:
+        return len(self.sub)
 
     def _output_phase(self, j: int, X: Any, P: Any) -> tuple[Any, dict[str, Any], dict[str, Any]]:
         lay, plan = self.lay, self.plan
@@ -295,13 +307,19 @@ class CompiledEngine:
         sig = ca.vertcat(*parts) if parts else ca.MX(0, 1)
         return sig, outs, {p: ins[p] for p in hits}
 
-    def _hyperperiod(self, X: Any, P: Any) -> Any:
+    def _hyperperiod(self, X: Any, P: Any) -> tuple[Any, list[Any], list[Any]]:
+        """(X after one hyperperiod, signals at the recorded sub-steps, X at those sub-steps)."""
         lay, plan, h = self.lay, self.plan, self.plan.step
+        k0 = X[0]
+        sigs, xs = [], []
         for j in range(plan.hyperperiod):
-            k = X[0]
-            t = (k + j) * h
+            t = (k0 + j) * h
+            Xj = ca.vertcat(k0 + j, X[1:])
             sig, outs, hit_inputs = self._output_phase(j, X, P)
-            X = _ledger_update(lay, X, sig, k + j, h)
+            if j in self.sub:
+                sigs.append(sig)
+                xs.append(Xj)
+            X = _ledger_update(lay, X, sig, k0 + j, h)
             pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
             for p, u in hit_inputs.items():
                 blk = plan.blocks[p]
@@ -314,20 +332,23 @@ class CompiledEngine:
                 n = lay.xc[p].stop - lay.xc[p].start
                 pieces[f"xc:{p}"] = xc1[off: off + n]
                 off += n
-            new = [pieces[name] for name in lay.X.slices]
-            X = ca.vertcat(*new)
-        return ca.vertcat(X[0] + plan.hyperperiod, X[1:])
+            X = ca.vertcat(*[pieces[name] for name in lay.X.slices])
+        return ca.vertcat(k0 + plan.hyperperiod, X[1:]), sigs, xs
 
-    def chunk(self, hyper_per_record: int, records: int) -> ca.Function:
-        """(X, P) -> (X after `records` records, signals at each record start)."""
-        key = (hyper_per_record, records)
-        if key not in self._chunks:
-            X = ca.MX.sym("X", self.lay.X.size)
-            P = ca.MX.sym("P", self.lay.P.size)
-            inner = self.hyper if hyper_per_record == 1 else self.hyper.fold(hyper_per_record)
-            rec = ca.Function("rec_step", [X, P], [inner(X, P), self.record(X, P)])
-            self._chunks[key] = rec if records == 1 else rec.mapaccum(records)
-        return self._chunks[key]
+    def chunk(self, units: int) -> ca.Function:
+        """(X, P) -> (X after each unit, signals and states at each record) for ``units`` units
+        (a unit is one record interval, or one hyperperiod when that holds several records)."""
+        if units not in self._chunks:
+            if self.per > 1:
+                X = ca.MX.sym("X", self.lay.X.size)
+                P = ca.MX.sym("P", self.lay.P.size)
+                X1, S0, XS0 = self.hyper_rec(X, P)
+                rest = self.hyper if self.per == 2 else self.hyper.fold(self.per - 1)
+                unit = ca.Function("unit", [X, P], [rest(X1, P), S0, XS0])
+            else:
+                unit = self.hyper_rec
+            self._chunks[units] = unit if units == 1 else unit.mapaccum(units)
+        return self._chunks[units]
 
 
 def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
@@ -346,6 +367,19 @@ def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
     return ca.vertcat(*[pieces[name] for name in lay.X.slices])
 
 
+def ledger_update_numeric(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int, h: float) -> None:
+    """The numeric twin of ``_ledger_update`` (stepwise engine, and the final interval)."""
+    for pc, (lsl, n, coupled) in zip(lay.plan.physical, lay.ledger):
+        tau1, w1, phi1 = (np.asarray(v, float) for v in _flange_signals(lay, pc, sig))
+        L = X[lsl]
+        if k > 0:
+            em, ef = ledger_increment(h, coupled, L[2:2 + n], L[2 + n:2 + 2 * n],
+                                      L[2 + 2 * n:2 + 3 * n], tau1, w1, phi1)
+            L[0] += em
+            L[1] += ef
+        L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n] = tau1, w1, phi1
+
+
 def _flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
     fl = lay.plan.blocks[pc.motion].flanges[pc.motion_flange]
     pos, spd, eff = fl.signal_names()
@@ -358,7 +392,7 @@ def _flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
 # =========================================================================================
 # public entry point
 # =========================================================================================
-def simulate(diagram: "Diagram", t_end: float, step: float | None = None,
+def simulate(diagram: Diagram, t_end: float, step: float | None = None,
              output_step: float | None = None, engine: str = "auto", method: str = "rk4",
              coupling: str = "gauss-seidel", progress: bool | None = None) -> Result:
     """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
@@ -376,33 +410,25 @@ def simulate(diagram: "Diagram", t_end: float, step: float | None = None,
     if engine == "compiled" and not plan.symbolic:
         black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
         raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
-    h = plan.step
-    hyper_t = h * plan.hyperperiod
-    n_hyper = is_multiple(t_end, hyper_t, rel=1e-9)
-    if n_hyper is None:
+    h, m = plan.step, plan.hyperperiod
+    n_steps = is_multiple(t_end, h * m, rel=1e-9)
+    if n_steps is None:
         raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
-                         f"({plan.hyperperiod} x {h:g} s = {hyper_t:g} s)")
-    if output_step is None:
-        per = max(1, -(-n_hyper // MAX_RECORDS))
-    else:
-        per = is_multiple(output_step, hyper_t, rel=1e-9) or 0
-        if per == 0:
-            raise ModelError(f"output_step {output_step:g} s must be a whole multiple of "
-                             f"{hyper_t:g} s (base step x hyperperiod)")
-    n_rec = n_hyper // per
-    if n_rec * per != n_hyper:
-        raise ModelError(f"t_end {t_end:g} s must be a whole multiple of output_step {per * hyper_t:g} s")
+                         f"({m} x {h:g} s = {h * m:g} s)")
+    n_steps *= m
+    rec = record_interval(output_step, h, m, n_steps)
+    n_rec = n_steps // rec
     if progress is None:
-        progress = sys.stderr.isatty() and n_hyper * plan.hyperperiod > 200_000
+        progress = sys.stderr.isatty() and n_steps > 200_000
     lay = RunLayout(plan)
     started = _time.perf_counter()
     if engine == "compiled":
-        X_hist, sig_hist, stopped = _run_compiled(lay, method, per, n_rec, progress)
+        X_hist, sig_hist, stopped = _run_compiled(lay, method, rec, n_rec, progress)
     else:
         from .stepwise import run_stepwise
 
-        X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, per, n_rec, progress)
-    result = _make_result(diagram, lay, X_hist, sig_hist, per * hyper_t)
+        X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
+    result = _make_result(diagram, lay, X_hist, sig_hist, rec * h)
     result.info.update(engine=engine, method=method, step=h, coupling=coupling,
                        wall_time_s=_time.perf_counter() - started)
     if stopped is not None:
@@ -412,39 +438,52 @@ def simulate(diagram: "Diagram", t_end: float, step: float | None = None,
     return result
 
 
-def _run_compiled(lay: RunLayout, method: str, per: int, n_rec: int, progress: bool,
+def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -> int:
+    """Recording interval in base steps: a multiple or a divisor of the hyperperiod m that
+    divides the run; by default every hyperperiod, coarsened to at most MAX_RECORDS records."""
+    if output_step is None:
+        n_hyper = n_steps // m
+        return m * max(1, -(-n_hyper // MAX_RECORDS))
+    rec = is_multiple(output_step, h, rel=1e-9)
+    if rec is None or not (rec % m == 0 or m % rec == 0):
+        raise ModelError(f"output_step {output_step:g} s must be a whole number of base steps "
+                         f"({h:g} s) that divides or is a multiple of the hyperperiod ({m} steps)")
+    if n_steps % rec:
+        raise ModelError(f"t_end must be a whole multiple of output_step {output_step:g} s")
+    return rec
+
+
+def _run_compiled(lay: RunLayout, method: str, rec: int, n_rec: int, progress: bool,
                   ) -> tuple[np.ndarray, np.ndarray, str | None]:
-    eng = CompiledEngine(lay, method)
-    X = lay.x0()
-    P = lay.p0()
-    bounds = lay.bounds()
+    eng = CompiledEngine(lay, method, rec)
+    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
+    rpu = eng.records_per_unit
+    n_units = n_rec // rpu
     X_hist = np.empty((n_rec + 1, lay.X.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
+    steps_per_unit = rec * rpu
+    batch = max(1, min(n_units, 20_000 // steps_per_unit, 1000))
+    bar = Progress(n_units, progress)
     done = 0
-    batch = max(1, min(n_rec, 2000 // per if per < 2000 else 1, 500))
-    bar = Progress(n_rec, progress)
-    while done < n_rec:
-        m = min(batch, n_rec - done)
-        Xs, S = eng.chunk(per, m)(X, P)
-        Xs, S = np.asarray(Xs), np.asarray(S)
-        X_hist[done] = X
-        X_hist[done + 1: done + m + 1] = Xs.T
-        sig_hist[done: done + m] = S.T
-        bad = _first_bad(X_hist[done: done + m + 1], sig_hist[done: done + m], bounds)
+    while done < n_units:
+        units = min(batch, n_units - done)
+        Xs, S, XS = (np.asarray(v) for v in eng.chunk(units)(X, P))
+        r0, r1 = done * rpu, (done + units) * rpu
+        sig_hist[r0:r1], X_hist[r0:r1] = S.T, XS.T
+        bad = _first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
         if bad is not None:
-            row, what = bad
-            stop = _locate_compiled(eng, lay, X_hist[done + row - 1] if row > 0 else X, P, bounds,
-                                    done + row, per, what)
-            return X_hist[: done + row], sig_hist[: done + row], stop
+            row = r0 + bad[0]
+            return X_hist[:row], sig_hist[:row], _describe_bad(lay, bad[1], row * rec * lay.plan.step)
         X = Xs[:, -1]
-        done += m
+        done += units
         bar.update(done)
-    sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
     bar.close()
+    X_hist[n_rec] = X
+    sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
+    ledger_update_numeric(lay, X_hist[n_rec], sig_hist[n_rec], int(X[0]), lay.plan.step)
     bad = _first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
     if bad is not None:
-        return X_hist[:n_rec], sig_hist[:n_rec], _describe_bad(lay, bad[1], n_rec * per * lay.plan.step
-                                                                * lay.plan.hyperperiod)
+        return X_hist[:n_rec], sig_hist[:n_rec], _describe_bad(lay, bad[1], n_rec * rec * lay.plan.step)
     return X_hist, sig_hist, None
 
 
@@ -463,25 +502,13 @@ def _first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, 
 
 def _describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
     kind, idx = what
-    name = lay.signal_name(idx) if kind == "signal" else lay.state_name(idx)
-    return f"diverged at t = {t:.9g} s: {name} became non-finite or left its bound"
+    if kind == "signal":
+        name = lay.signal_name(idx)
+        return f"diverged at t = {t:.9g} s: signal {name} is not finite"
+    return f"diverged at t = {t:.9g} s: {lay.state_name(idx)} is not finite or beyond its bound"
 
 
-def _locate_compiled(eng: CompiledEngine, lay: RunLayout, X: np.ndarray, P: np.ndarray,
-                     bounds: np.ndarray, row: int, per: int, what: tuple[str, int]) -> str:
-    """Re-run the last record interval one hyperperiod at a time to time the divergence."""
-    hyper_t = lay.plan.step * lay.plan.hyperperiod
-    t0 = max(row - 1, 0) * per * hyper_t
-    for j in range(per + 1):
-        S = np.asarray(eng.record(X, P)).ravel()
-        bad = _first_bad(X[None, :], S[None, :], bounds)
-        if bad is not None:
-            return _describe_bad(lay, bad[1], t0 + j * hyper_t)
-        X = np.asarray(eng.hyper(X, P)).ravel()
-    return _describe_bad(lay, what, row * per * hyper_t)
-
-
-def _make_result(diagram: "Diagram", lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
+def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
                  dt_rec: float) -> Result:
     n = len(sig_hist)
     time = np.arange(n) * dt_rec
@@ -501,7 +528,7 @@ def _make_result(diagram: "Diagram", lay: RunLayout, X_hist: np.ndarray, sig_his
                 units[key] = q.unit if q else ""
     ledger, power = [], {}
     last = X_hist[min(n, len(X_hist)) - 1] if len(X_hist) else None
-    for pc, (lsl, nf, coupled) in zip(lay.plan.physical, lay.ledger):
+    for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
         e_m, e_f = (float(last[lsl][0]), float(last[lsl][1])) if last is not None else (0.0, 0.0)
         ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled))
         tau, w, _ = _flange_signals(lay, pc, sig_hist.T)
@@ -510,7 +537,7 @@ def _make_result(diagram: "Diagram", lay: RunLayout, X_hist: np.ndarray, sig_his
     return Result(time, signals, units, ledger, power, aliases)
 
 
-def _aliases(diagram: "Diagram", prefix: str = "") -> dict[str, str]:
+def _aliases(diagram: Diagram, prefix: str = "") -> dict[str, str]:
     """Exported subsystem port names -> leaf names, so r['joint1.tau'] works."""
     from .diagram import Diagram as _D
 

@@ -59,7 +59,7 @@ def _scale(v: float | list, f: float) -> float | list:
     return [_scale(x, f) for x in v] if isinstance(v, list) else v * f
 
 
-def apply_sets(diagram: "object", sets: list[str]) -> None:
+def apply_sets(diagram: object, sets: list[str]) -> None:
     """Apply CLI overrides to a built diagram, checking the unit against each parameter's."""
     for text in sets:
         path, value, unit = parse_set(text)

@@ -33,7 +33,7 @@ class Rate:
 class Plan:
     """Flattened + validated diagram: schedule order, input sources, rates, base step."""
 
-    def __init__(self, diagram: "Diagram", flat: Flat, step: float | None) -> None:
+    def __init__(self, diagram: Diagram, flat: Flat, step: float | None) -> None:
         self.diagram = diagram
         self.blocks: dict[str, Block] = flat.blocks
         self.physical: list[PhysicalConnection] = flat.physical

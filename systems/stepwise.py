@@ -8,7 +8,15 @@ from typing import Any
 
 import numpy as np
 
-from .master import Progress, RunLayout, SimulationError, Stepper, _describe_bad, _first_bad, ledger_increment
+from .master import (
+    Progress,
+    RunLayout,
+    SimulationError,
+    Stepper,
+    _describe_bad,
+    _first_bad,
+    ledger_update_numeric,
+)
 
 
 def _gather(lay: RunLayout, path: str, sig: np.ndarray) -> np.ndarray:
@@ -17,27 +25,13 @@ def _gather(lay: RunLayout, path: str, sig: np.ndarray) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def _ledger_update(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int, h: float) -> None:
-    from .master import _flange_signals
-
-    for pc, (lsl, n, coupled) in zip(lay.plan.physical, lay.ledger):
-        tau1, w1, phi1 = (np.asarray(v, float) for v in _flange_signals(lay, pc, sig))
-        L = X[lsl]
-        if k > 0:
-            em, ef = ledger_increment(h, coupled, L[2:2 + n], L[2 + n:2 + 2 * n],
-                                      L[2 + 2 * n:2 + 3 * n], tau1, w1, phi1)
-            L[0] += em
-            L[1] += ef
-        L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n] = tau1, w1, phi1
-
-
-def run_stepwise(lay: RunLayout, method: str, coupling: str, per: int, n_rec: int,
+def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: int,
                  progress: bool) -> tuple[np.ndarray, np.ndarray, str | None]:
     """Run and return (state history, signal history, stop message or None)."""
     plan = lay.plan
-    h, m = plan.step, plan.hyperperiod
-    steps_per_rec = per * m
-    n_steps = n_rec * steps_per_rec
+    h = plan.step
+    steps_per_rec = rec
+    n_steps = n_rec * rec
     cont_step = Stepper(lay, method).continuous_step_function() if lay.cont else None
     X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
     xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else None)
@@ -86,9 +80,10 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, per: int, n_rec: in
             elif not np.all(np.isfinite(sig)):
                 bad = _first_bad(X[None, :], sig[None, :], bounds)
                 return X_hist[:rec], sig_hist[:rec], _describe_bad(lay, bad[1], t)  # type: ignore[index]
+            ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:
+                X_hist[rec - 1, 1:] = X[1:]  # the final record carries the complete ledger
                 break
-            _ledger_update(lay, X, sig, k, h)  # 2.
             for path in hits:  # 3. discrete updates, from the complete inputs at t_k
                 u = _gather(lay, path, sig)
                 X[lay.hold[path]] = sig[lay.block_sig[path]]

@@ -1,0 +1,1 @@
+"""Linearisation, loop margins, passivity, friction identification (later issues)."""

@@ -1,0 +1,47 @@
+"""Rotational mechanics with flanges: an inertia (motion-causal) and a spring-damper to ground
+(force-causal). Sign convention: a flange's ``tau`` is the cut torque acting on the motion-side
+component, so ``tau * w`` is the power delivered into it."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from components.block import Block, Parameter, SymDict
+from components.ports import Angle, AngularVelocity, Torque
+
+
+class Inertia(Block):
+    """J dw/dt = flange.tau + tau_drive; sends (phi, w) through ``flange``."""
+
+    parameters = (
+        Parameter("J", 0.01, "kg.m2", "moment of inertia", positive=True),
+        Parameter("phi0", 0.0, "rad", "initial angle"),
+        Parameter("w0", 0.0, "rad/s", "initial speed"),
+    )
+
+    def declare(self) -> None:
+        self.add_flange("flange", "rotational", "motion")
+        self.add_input("tau_drive", Torque, default=0.0, description="external driving torque")
+        self.add_state("phi", Angle, start="phi0", bound=1e7)
+        self.add_state("w", AngularVelocity, start="w0", bound=1e6)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"flange.phi": x["phi"], "flange.w": x["w"]}
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"phi": x["w"], "w": (u["flange.tau"] + u["tau_drive"]) / p["J"]}
+
+
+class SpringDamperToGround(Block):
+    """tau = -(k phi + d w) on the connected component (a shaft fixed at its far end)."""
+
+    parameters = (
+        Parameter("k", 1.0, "N.m/rad", "torsional stiffness", lower=0.0),
+        Parameter("d", 0.0, "N.m.s/rad", "torsional damping", lower=0.0),
+    )
+
+    def declare(self) -> None:
+        self.add_flange("flange", "rotational", "force")
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"flange.tau": -(p["k"] * u["flange.phi"] + p["d"] * u["flange.w"])}
