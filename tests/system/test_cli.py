@@ -1,0 +1,53 @@
+"""The jointsim command as a user runs it."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from jointsim.cli import main
+
+
+def test_list_names_the_example_system(capsys):
+    assert main(["list"]) == 0
+    assert "rotor_pd" in capsys.readouterr().out
+
+
+def test_run_writes_results_figure_and_summary(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "rotor_pd", "--set", "plant.phi0=10[deg]", "--t-end", "1", "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["result.csv", "result.npz", "run.json", "signals.png"]
+    assert (out / "signals.png").read_bytes()[:4] == b"\x89PNG"
+    first = (out / "result.csv").read_text().splitlines()[1].split(",")
+    assert float(first[1]) == pytest.approx(0.17453292519943295)  # 10 deg in rad
+    assert json.loads((out / "run.json").read_text())["info"]["engine"] == "compiled"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "rotor_pdd"], "unknown system 'rotor_pdd' (did you mean 'rotor_pd'?)"),
+    (["run", "rotor_pd", "--set", "plant.J=-1"], "parameter plant.J [kg.m2]: must be > 0"),
+    (["run", "rotor_pd", "--set", "plant.J=abc"], "value 'abc' is not a number"),
+    (["run", "rotor_pd", "--set", "plant.J=1[N]"], "unit [N] does not convert to the parameter's unit [kg.m2]"),
+    (["run", "rotor_pd", "--set", "plant.Jx=1"], "has no parameter 'Jx' (did you mean 'J'?)"),
+    (["run", "rotor_pd", "--set", "plant"], "expected block.param=value"),
+    (["run", "rotor_pd", "--t-end", "0"], "t_end must be a positive number"),
+    (["run", "rotor_pd", "--step", "0.01"], "larger than the fastest sample period"),
+])
+def test_bad_input_exit_code_2_one_line_no_files(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main(args + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_bench_core_prints_json_figures():
+    proc = subprocess.run([sys.executable, "-m", "jointsim", "bench", "core", "--quick", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    figures = json.loads(proc.stdout)
+    for n in (10, 100):
+        assert figures[f"chain{n}.compiled_over_stepwise"]["value"] > 1
+    assert figures["fmu_step.ours_us"]["value"] > 0

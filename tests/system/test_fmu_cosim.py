@@ -1,0 +1,189 @@
+"""Co-simulation of FMUs written in plain C elsewhere (fmus/reference_src), built in the test run."""
+
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from components.block import ModelError
+from components.ports import Angle, Torque
+from components.sources import Step
+from fmus import FMUBlock, FMUError
+from fmus.reference_fmus import build_reference_fmu
+from systems import Diagram, DivergenceError, SimulationError
+from systems.diagram import UnitWarning
+
+J, C, K, KP, KD = 0.01, 0.02, 1.0, 2.0, 0.1
+
+
+def loop(fmu_dir, version=2, units=True, **plant_params) -> Diagram:
+    tag = f"fmi{version}{'' if units else '_nounits'}"
+    d = Diagram("fmu_loop")
+    d.add(FMUBlock("plant", fmu_dir / f"rotor_{tag}.fmu", **plant_params))
+    d.add(FMUBlock("pd", fmu_dir / f"pd_{tag}.fmu"))
+    d.add(Step("ref", 0.0, 0.0, 1.0, quantity=Angle))
+    d.connect("plant.phi", "pd.phi")
+    d.connect("plant.w", "pd.w")
+    d.connect("pd.tau", "plant.tau")
+    d.connect("ref.y", "pd.ref")
+    return d
+
+
+def continuous_solution(t):
+    def f(_, x):
+        return [x[1], (KP * (1.0 - x[0]) - KD * x[1] - C * x[1] - K * x[0]) / J]
+
+    return solve_ivp(f, [0, t[-1]], [0.0, 0.0], t_eval=t, rtol=1e-12, atol=1e-12).y[0]
+
+
+@pytest.mark.parametrize("version, units", [(2, True), (3, True), (2, False), (3, False)])
+def test_fmu_loop_converges_first_order_to_the_continuous_solution(fmu_dir, version, units, quiet_units):
+    errors = []
+    steps = (4e-3, 2e-3, 1e-3)
+    for h in steps:
+        r = loop(fmu_dir, version, units).simulate(t_end=2.0, step=h, output_step=4e-3)
+        errors.append(np.max(np.abs(r["plant.phi"] - continuous_solution(r.time))))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all((orders > 0.85) & (orders < 1.2)), (errors, orders)
+    assert errors[-1] < 5e-3  # ZOH lag ~ h/2 at a 17 rad/s closed loop
+
+
+def test_gauss_seidel_and_jacobi_both_converge(fmu_dir):
+    a = loop(fmu_dir).simulate(t_end=1.0, step=1e-3, coupling="jacobi")
+    b = loop(fmu_dir).simulate(t_end=1.0, step=1e-3, coupling="gauss-seidel")
+    exact = continuous_solution(a.time)
+    assert np.max(np.abs(a["plant.phi"] - exact)) < 1e-2
+    assert np.max(np.abs(b["plant.phi"] - exact)) < 1e-2
+
+
+def test_fmu_ports_units_feedthrough_and_parameters(fmu_dir):
+    plant = FMUBlock("plant", fmu_dir / "rotor_fmi2.fmu")
+    pd = FMUBlock("pd", fmu_dir / "pd_fmi3.fmu")
+    assert plant.port("phi").unit == "rad" and plant.port("tau").unit == "N.m"
+    assert plant.feedthrough() == set()
+    assert pd.feedthrough() == {("ref", "tau"), ("phi", "tau"), ("w", "tau")}
+    assert {p.name for p in plant.parameters} >= {"J", "c", "k"}
+    stiff = loop(fmu_dir, k=4.0).simulate(t_end=3.0, step=1e-3)
+    assert stiff["plant.phi"][-1] == pytest.approx(KP / (KP + 4.0), rel=1e-2)
+    with pytest.raises(ModelError, match="no parameter 'kk' \\(did you mean 'k'\\?\\)"):
+        FMUBlock("plant", fmu_dir / "rotor_fmi2.fmu", kk=1.0)
+
+
+def test_fmu_unit_mismatch_names_both_ends_and_units(fmu_dir):
+    d = Diagram("bad")
+    d.add(FMUBlock("plant", fmu_dir / "rotor_fmi2.fmu"))
+    d.add(FMUBlock("pd", fmu_dir / "pd_fmi2.fmu"))
+    with pytest.raises(ModelError, match=r"unit mismatch: pd.w \[rad/s\] <- plant.phi \[rad\]"):
+        d.connect("plant.phi", "pd.w")
+
+
+def test_fmu_without_units_connects_with_a_warning_and_is_marked(fmu_dir):
+    d = Diagram("nounits")
+    d.add(FMUBlock("plant", fmu_dir / "rotor_fmi2_nounits.fmu"))
+    d.add(FMUBlock("pd", fmu_dir / "pd_fmi2.fmu"))
+    with pytest.warns(UnitWarning, match="declares no unit"):
+        d.connect("plant.phi", "pd.phi")
+    assert "unit unchecked" in d.connection_table()
+
+
+def test_symbolic_plant_with_fmu_controller_matches_fmu_plant(fmu_dir):
+    from components.basic import Rotor
+
+    d = Diagram("mixed")
+    d.add(Rotor("plant", J=J, c=C, k=K))
+    d.add(FMUBlock("pd", fmu_dir / "pd_fmi2.fmu"))
+    d.add(Step("ref", 0.0, 0.0, 1.0, quantity=Angle))
+    d.connect("plant.phi", "pd.phi")
+    d.connect("plant.w", "pd.w")
+    d.connect("pd.tau", "plant.tau")
+    d.connect("ref.y", "pd.ref")
+    mixed = d.simulate(t_end=1.0, step=1e-3)
+    pure = loop(fmu_dir).simulate(t_end=1.0, step=1e-3)
+    assert mixed.info["engine"] == "stepwise"
+    assert np.max(np.abs(mixed["plant.phi"] - pure["plant.phi"])) < 1e-6  # RK4 vs 50 RK4 substeps
+
+
+def _rewrite(src, dst, drop=(), replace=None):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            if any(item.filename.startswith(d) for d in drop):
+                continue
+            data = zin.read(item)
+            if replace and item.filename == "modelDescription.xml":
+                data = replace(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def test_fmu_file_errors_name_the_file(fmu_dir, tmp_path):
+    with pytest.raises(FMUError, match="FMU file not found: .*missing.fmu"):
+        FMUBlock("x", tmp_path / "missing.fmu")
+    trunc = tmp_path / "truncated.fmu"
+    trunc.write_bytes((fmu_dir / "rotor_fmi2.fmu").read_bytes()[:300])
+    with pytest.raises(FMUError, match="truncated.fmu: not a readable zip archive"):
+        FMUBlock("x", trunc)
+    nobin = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "nobin.fmu", drop=("binaries/",))
+    with pytest.raises(FMUError, match="nobin.fmu: no binary for this platform"):
+        FMUBlock("x", nobin)
+    me = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "me.fmu",
+                  replace=lambda x: x.replace("<CoSimulation", "<ModelExchange"))
+    with pytest.raises(FMUError, match="me.fmu: not a co-simulation FMU"):
+        FMUBlock("x", me)
+    v1 = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "v1.fmu",
+                  replace=lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))
+    with pytest.raises(FMUError):
+        FMUBlock("x", v1)
+
+
+def test_guid_mismatch_is_reported_at_instantiation(tmp_path):
+    path = build_reference_fmu("rotor", tmp_path, guid_in_xml="{00000000-0000-0000-0000-000000000000}")
+    d = Diagram("guid")
+    d.add(FMUBlock("plant", path))
+    d.add(Step("tau", 0.0, 0.0, 1.0, quantity=Torque))
+    d.connect("tau.y", "plant.tau")
+    with pytest.raises(SimulationError, match="FMU plant .*instantiation failed.*GUID"):
+        d.simulate(t_end=0.1, step=1e-3)
+
+
+def test_fault_injection_error_stops_the_run_and_frees_every_fmu(fmu_dir, monkeypatch):
+    import fmus.fmu_block as fb
+
+    freed = []
+    original = fb.FMURuntime.free
+
+    def tracking_free(self):
+        freed.append(self.block.name)
+        original(self)
+
+    monkeypatch.setattr(fb.FMURuntime, "free", tracking_free)
+    d = loop(fmu_dir, fail_at_step=120.0)
+    with pytest.raises(SimulationError) as err:
+        d.simulate(t_end=1.0, step=1e-3)
+    msg = str(err.value)
+    assert "FMU plant" in msg and "rotor_fmi2.fmu" in msg and "doStep returned Error" in msg
+    assert "t = 0.12 s" in msg
+    assert sorted(freed) == ["pd", "plant"]
+    d = loop(fmu_dir, fatal_at_step=5.0)
+    with pytest.raises(SimulationError, match="doStep returned Fatal"):
+        d.simulate(t_end=1.0, step=1e-3)
+
+
+def test_nan_outputs_stop_the_run_with_block_signal_time_and_partial_result(fmu_dir):
+    d = loop(fmu_dir, nan_after=0.25)
+    with pytest.raises(DivergenceError) as err:
+        d.simulate(t_end=1.0, step=1e-3)
+    msg = str(err.value)
+    assert "plant.phi" in msg and "t = 0.25" in msg
+    partial = err.value.result
+    assert partial.partial and partial.time[-1] < 0.25 and np.all(np.isfinite(partial["plant.phi"]))
+
+
+def test_extraction_leaves_no_temporary_folder(fmu_dir, tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    loop(fmu_dir).simulate(t_end=0.01, step=1e-3)
+    assert not any(p.name.startswith("jointsim_fmu_") for p in tmp_path.iterdir())
+    _ = shutil
