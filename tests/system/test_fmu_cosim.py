@@ -187,3 +187,18 @@ def test_extraction_leaves_no_temporary_folder(fmu_dir, tmp_path, monkeypatch):
     loop(fmu_dir).simulate(t_end=0.01, step=1e-3)
     assert not any(p.name.startswith("jointsim_fmu_") for p in tmp_path.iterdir())
     _ = shutil
+
+
+@pytest.mark.parametrize("version, units", [(2, True), (3, False)])
+def test_fmu_alone_driven_by_a_step_matches_the_exact_response(fmu_dir, version, units, quiet_units):
+    tag = f"fmi{version}{'' if units else '_nounits'}"
+    d = Diagram("alone")
+    d.add(FMUBlock("plant", fmu_dir / f"rotor_{tag}.fmu"))
+    d.add(Step("tau", t_step=0.0, before=0.0, after=0.5, quantity=Torque))
+    d.connect("tau.y", "plant.tau")
+    r = d.simulate(t_end=1.0, step=1e-3)
+    wn, zeta = np.sqrt(K / J), C / (2 * np.sqrt(K * J))
+    wd = wn * np.sqrt(1 - zeta**2)
+    t = r.time
+    exact = 0.5 / K * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
+    assert np.max(np.abs(r["plant.phi"] - exact)) < 1e-9  # constant input: no coupling error

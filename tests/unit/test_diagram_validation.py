@@ -18,6 +18,15 @@ def rotor_loop() -> Diagram:
     return d
 
 
+def wired_rotor_loop() -> Diagram:
+    d = rotor_loop()
+    d.connect("plant.phi", "pd.phi")
+    d.connect("plant.w", "pd.w")
+    d.connect("pd.tau", "plant.tau")
+    d.connect("ref.y", "pd.ref")
+    return d
+
+
 def test_unit_mismatch_names_both_ends_and_units():
     d = rotor_loop()
     with pytest.raises(ModelError) as err:
@@ -83,11 +92,7 @@ def test_algebraic_loop_is_reported_port_by_port():
 
 
 def test_no_false_loop_through_a_state():
-    d = rotor_loop()
-    d.connect("plant.phi", "pd.phi")
-    d.connect("plant.w", "pd.w")
-    d.connect("pd.tau", "plant.tau")
-    d.connect("ref.y", "pd.ref")
+    d = wired_rotor_loop()
     assert d.plan(step=1e-3).order.index("plant") < d.plan(step=1e-3).order.index("pd")
 
 
@@ -106,11 +111,7 @@ def test_sample_periods_must_be_multiples_of_the_base_step():
 
 
 def test_t_end_must_be_positive():
-    d = rotor_loop()
-    d.connect("plant.phi", "pd.phi")
-    d.connect("plant.w", "pd.w")
-    d.connect("pd.tau", "plant.tau")
-    d.connect("ref.y", "pd.ref")
+    d = wired_rotor_loop()
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ModelError, match="t_end must be a positive number of seconds"):
             d.simulate(bad, step=1e-3)
@@ -158,11 +159,7 @@ def test_subsystem_exports_and_connection_table():
 
 
 def test_unknown_engine_method_and_coupling():
-    d = rotor_loop()
-    d.connect("plant.phi", "pd.phi")
-    d.connect("plant.w", "pd.w")
-    d.connect("pd.tau", "plant.tau")
-    d.connect("ref.y", "pd.ref")
+    d = wired_rotor_loop()
     with pytest.raises(ModelError, match="unknown engine 'fast'"):
         d.simulate(1.0, step=1e-3, engine="fast")
     with pytest.raises(ModelError, match="unknown integration method 'rk45'"):
