@@ -25,14 +25,19 @@ def chain(n: int) -> Diagram:
     return d
 
 
-def _rate(d: Diagram, engine: str, steps: int, h: float) -> tuple[float, float]:
-    """(steps per second excluding set-up, set-up seconds) for one engine."""
-    t0 = time.perf_counter()
-    d.simulate(t_end=h, step=h, engine=engine)  # builds and caches the symbolic models
-    setup = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    d.simulate(t_end=steps * h, step=h, engine=engine, output_step=steps * h / 10)
-    return steps / (time.perf_counter() - t0), setup
+def _rate(d: Diagram, engine: str, steps: int, h: float, native: bool = False) -> tuple[float, float]:
+    """(steps per second of a warm run, seconds of the cold first run's extra set-up).
+
+    The first run builds the block models and, if native, compiles C (cached by content hash);
+    the second, identical run is timed whole (it still builds the fused CasADi graph)."""
+    def run() -> float:
+        t0 = time.perf_counter()
+        d.simulate(t_end=steps * h, step=h, engine=engine, output_step=steps * h / 10, native=native)
+        return time.perf_counter() - t0
+
+    cold = run() if engine != "stepwise" else 0.0
+    warm = run()
+    return steps / warm, max(cold - warm, 0.0)
 
 
 def fmu_step_cost(quick: bool = False) -> dict[str, float]:
@@ -72,10 +77,17 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
     h = 1e-4
     for n in (10, 100):
         d = chain(n)
-        comp, comp_setup = _rate(d, "compiled", 2000 if quick else 20000, h)
+        comp, comp_setup = _rate(d, "compiled", 2000 if quick else 50000, h)
         step, _ = _rate(d, "stepwise", 100 if quick else 1000, h)
         figures[f"chain{n}.compiled_steps_per_s"] = {"value": comp, "unit": "steps/s"}
-        figures[f"chain{n}.compiled_setup_s"] = {"value": comp_setup, "unit": "s"}
+        figures[f"chain{n}.compiled_cold_extra_s"] = {"value": comp_setup, "unit": "s"}
+        try:
+            nat, nat_cold = _rate(d, "compiled", 2000 if quick else 50000, h, native=True)
+        except RuntimeError:
+            nat, nat_cold = float("nan"), float("nan")
+        figures[f"chain{n}.native_steps_per_s"] = {"value": nat, "unit": "steps/s"}
+        figures[f"chain{n}.native_cold_extra_s"] = {"value": nat_cold, "unit": "s (C compile, first run)"}
+        figures[f"chain{n}.native_over_stepwise"] = {"value": nat / step, "unit": "x"}
         figures[f"chain{n}.stepwise_steps_per_s"] = {"value": step, "unit": "steps/s"}
         figures[f"chain{n}.compiled_over_stepwise"] = {"value": comp / step, "unit": "x"}
     try:

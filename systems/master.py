@@ -276,8 +276,10 @@ class CompiledEngine:
     ``rec`` is the recording interval in base steps: a multiple of the hyperperiod, or a divisor
     of it (then one hyperperiod yields several records)."""
 
-    def __init__(self, lay: RunLayout, method: str, rec: int) -> None:
+    def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
+        self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
+        self.codegen: dict[str, float | bool] = {}
         m = self.plan.hyperperiod
         self.rec = rec
         self.sub = list(range(0, m, rec)) if rec < m else [0]
@@ -347,7 +349,12 @@ class CompiledEngine:
                 unit = ca.Function("unit", [X, P], [rest(X1, P), S0, XS0])
             else:
                 unit = self.hyper_rec
-            self._chunks[units] = unit if units == 1 else unit.mapaccum(units)
+            fn = unit if units == 1 else unit.mapaccum(units)
+            if self.native:
+                from .codegen import native
+
+                fn, self.codegen = native(fn)
+            self._chunks[units] = fn
         return self._chunks[units]
 
 
@@ -394,10 +401,12 @@ def _flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
 # =========================================================================================
 def simulate(diagram: Diagram, t_end: float, step: float | None = None,
              output_step: float | None = None, engine: str = "auto", method: str = "rk4",
-             coupling: str = "gauss-seidel", progress: bool | None = None) -> Result:
+             coupling: str = "gauss-seidel", progress: bool | None = None,
+             native: bool = False) -> Result:
     """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
     fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
-    at most 200 000 records). ``engine``: auto | compiled | stepwise."""
+    at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
+    engine runs generated C (built by gcc once, cached by content hash)."""
     if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
         raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
     if engine not in ("auto", "compiled", "stepwise"):
@@ -422,15 +431,16 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         progress = sys.stderr.isatty() and n_steps > 200_000
     lay = RunLayout(plan)
     started = _time.perf_counter()
+    codegen: dict[str, Any] = {}
     if engine == "compiled":
-        X_hist, sig_hist, stopped = _run_compiled(lay, method, rec, n_rec, progress)
+        X_hist, sig_hist, stopped = _run_compiled(lay, method, rec, n_rec, progress, native, codegen)
     else:
         from .stepwise import run_stepwise
 
         X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h)
     result.info.update(engine=engine, method=method, step=h, coupling=coupling,
-                       wall_time_s=_time.perf_counter() - started)
+                       wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
     if stopped is not None:
         result.partial = True
         result.info["stopped"] = stopped
@@ -454,8 +464,9 @@ def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -
 
 
 def _run_compiled(lay: RunLayout, method: str, rec: int, n_rec: int, progress: bool,
+                  native: bool = False, info: dict | None = None,
                   ) -> tuple[np.ndarray, np.ndarray, str | None]:
-    eng = CompiledEngine(lay, method, rec)
+    eng = CompiledEngine(lay, method, rec, native)
     X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
     rpu = eng.records_per_unit
     n_units = n_rec // rpu
@@ -478,6 +489,8 @@ def _run_compiled(lay: RunLayout, method: str, rec: int, n_rec: int, progress: b
         done += units
         bar.update(done)
     bar.close()
+    if info is not None:
+        info.update(eng.codegen)
     X_hist[n_rec] = X
     sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
     ledger_update_numeric(lay, X_hist[n_rec], sig_hist[n_rec], int(X[0]), lay.plan.step)

@@ -138,3 +138,14 @@ def test_output_step_records_less():
     r = d.simulate(2.0, step=2.5e-4, output_step=0.02)
     assert len(r.time) == 101 and r.time[-1] == pytest.approx(2.0)
     _ = Torque
+
+
+def test_native_code_gives_the_vm_result_and_is_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("JOINTSIM_CACHE", str(tmp_path))
+    d = multirate()
+    vm = d.simulate(0.5, step=2.5e-4)
+    cold = d.simulate(0.5, step=2.5e-4, native=True)
+    warm = d.simulate(0.5, step=2.5e-4, native=True)
+    assert cold.info["native"] and cold.info["cached"] is False and warm.info["cached"] is True
+    assert np.max(np.abs(cold["plant.phi"] - vm["plant.phi"])) < 1e-12
+    assert len(list(tmp_path.glob("js_*.so"))) >= 1
