@@ -55,6 +55,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
     sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
     sp.add_argument("--method", choices=["rk4", "euler", "implicit"], default="rk4")
+    sp.add_argument("--native", action="store_true",
+                    help="compiled engine in generated C (gcc; cached by content hash)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
@@ -81,7 +83,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                .items() if v is not None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = diagram.simulate(engine=args.engine, method=args.method,
+        result = diagram.simulate(engine=args.engine, method=args.method, native=args.native,
                                   progress=True if args.progress else None, **options)
     out = Path(args.out)
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
