@@ -117,7 +117,9 @@ class FlangeSpec:
         return [
             PortSpec(f"{self.name}.{pos}", motion_dir, qpos(self.size), self.size),
             PortSpec(f"{self.name}.{spd}", motion_dir, qspd(self.size), self.size),
-            PortSpec(f"{self.name}.{eff}", effort_dir, qeff(self.size), self.size),
+            # an unconnected motion flange is free: no torque/force acts on it
+            PortSpec(f"{self.name}.{eff}", effort_dir, qeff(self.size), self.size,
+                     (0.0,) * self.size if self.causality == "motion" else None),
         ]
 
     def signal_names(self) -> tuple[str, str, str]:

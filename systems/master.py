@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from components.block import Block, Layout, ModelError
+from components.block import Layout, ModelError
 
 from .diagram import is_multiple
 from .results import LedgerEntry, Result
@@ -585,6 +585,3 @@ class Progress:
         if self.enabled:
             sys.stderr.write("\n")
 
-
-def block_of(lay: RunLayout, path: str) -> Block:
-    return lay.plan.blocks[path]

@@ -1,0 +1,295 @@
+"""Rigid-body dynamics of a serial arm from its standard-DH table, built symbolically in CasADi.
+
+Inverse dynamics is the recursive Newton-Euler algorithm (Luh, Walker, Paul), O(n); from it:
+M(q) (exact Jacobian of RNEA in ddq), g(q), C(q, dq) from the Christoffel symbols of M (so that
+dM/dt - 2C is skew-symmetric), forward kinematics, the geometric Jacobian and dJ/dt. The block
+integrates M ddq = tau + J^T F_ext - C dq - g with the joint torques arriving through one
+motion-causal flange per joint (an unconnected flange is a free joint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from components import params as param_sets
+from components.block import Block, ModelError, Parameter, SymDict
+from components.ports import Position, Velocity, Wrench
+
+
+@dataclass(frozen=True)
+class Link:
+    """One link: standard-DH a, alpha, d, offset [m, rad], mass [kg], centre of mass in the
+    link's DH frame [m] and inertia about the centre of mass in that frame [kg m^2]."""
+
+    a: float
+    alpha: float
+    d: float
+    offset: float
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+
+
+def links_from_params(arm: dict[str, Any], where: str) -> list[Link]:
+    """Links of a parameter set's [arm] section (see components/params/*.toml)."""
+    try:
+        a, alpha, d, off, mass = (np.asarray(arm[k], float) for k in
+                                  ("a_m", "alpha_rad", "d_m", "offset_rad", "mass_kg"))
+    except KeyError as exc:
+        raise ModelError(f"{where}: [arm] lacks {exc.args[0]}") from None
+    n = len(a)
+    if not all(len(v) == n for v in (alpha, d, off, mass)):
+        raise ModelError(f"{where}: [arm] lists must all have {n} entries (one per link)")
+    if np.any(mass <= 0):
+        raise ModelError(f"{where}: [arm] mass_kg must be > 0, got {mass.tolist()}")
+    if "com_m" in arm and "inertia_kgm2" in arm:
+        com = np.asarray(arm["com_m"], float)
+        inertia = np.asarray(arm["inertia_kgm2"], float)
+    elif arm.get("inertia_model") == "uniform_cylinders":
+        com, inertia = _uniform_cylinders(a, mass, np.asarray(arm["link_radius_m"], float),
+                                          float(arm.get("link1_length_m", 0.1)))
+    else:
+        raise ModelError(f"{where}: [arm] needs com_m and inertia_kgm2, or inertia_model = "
+                         "\"uniform_cylinders\" with link_radius_m")
+    for i in range(n):
+        ev = np.linalg.eigvalsh(inertia[i])
+        if not np.allclose(inertia[i], inertia[i].T) or ev.min() <= 0:
+            raise ModelError(f"{where}: inertia of link {i + 1} must be symmetric positive definite")
+    return [Link(float(a[i]), float(alpha[i]), float(d[i]), float(off[i]), float(mass[i]),
+                 tuple(com[i]), tuple(map(tuple, inertia[i]))) for i in range(n)]
+
+
+def _uniform_cylinders(a: np.ndarray, mass: np.ndarray, radius: np.ndarray, l1: float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Solid cylinders along x_i of length a_i (com at -a_i/2); a link with a = 0 is a cylinder
+    of length l1 along its joint axis (y_i after alpha = -90 deg), centred on the origin."""
+    n = len(a)
+    com = np.zeros((n, 3))
+    inertia = np.zeros((n, 3, 3))
+    for i in range(n):
+        m, r = mass[i], radius[i]
+        length = a[i] if a[i] > 0 else l1
+        axial, transverse = 0.5 * m * r**2, m * (3 * r**2 + length**2) / 12
+        if a[i] > 0:
+            com[i] = (-a[i] / 2, 0.0, 0.0)
+            inertia[i] = np.diag([axial, transverse, transverse])
+        else:
+            inertia[i] = np.diag([transverse, axial, transverse])
+    return com, inertia
+
+
+def _dh(theta: Any, link: Link) -> tuple[Any, Any]:
+    """(R, p) of frame i in frame i-1 for standard DH."""
+    ct, st = ca.cos(theta), ca.sin(theta)
+    ca_, sa = np.cos(link.alpha), np.sin(link.alpha)
+    R = ca.vertcat(ca.horzcat(ct, -st * ca_, st * sa),
+                   ca.horzcat(st, ct * ca_, -ct * sa),
+                   ca.horzcat(0, sa, ca_))
+    p = ca.vertcat(link.a * ct, link.a * st, link.d)
+    return R, p
+
+
+class RigidArm:
+    """Symbolic and numeric dynamics of a serial arm (numpy in, numpy out for the public API)."""
+
+    def __init__(self, links: list[Link], gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+        self.links = links
+        self.n = n = len(links)
+        self.gravity_vector = np.asarray(gravity, float)
+        q, dq, ddq = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n)
+        g = ca.SX.sym("g", 3)
+        self.q, self.dq = q, dq
+        tau = self.rnea(q, dq, ddq, g)
+        self._rnea = ca.Function("rnea", [q, dq, ddq, g], [tau])
+        M = ca.jacobian(self.rnea(q, ca.SX.zeros(n), ddq, ca.SX.zeros(3)), ddq)
+        M = ca.substitute(M, ddq, ca.SX.zeros(n))
+        self.M_expr = 0.5 * (M + M.T)
+        self._M = ca.Function("M", [q], [self.M_expr])
+        self.g_expr = self.rnea(q, ca.SX.zeros(n), ca.SX.zeros(n), g)
+        self._g = ca.Function("gravity", [q, g], [self.g_expr])
+        C = ca.SX.zeros(n, n)
+        dM = [ca.jacobian(self.M_expr[:, j], q) for j in range(n)]  # dM[j][i, k] = dM_ij/dq_k
+        for i in range(n):
+            for j in range(n):
+                for k in range(n):
+                    gamma = 0.5 * (dM[j][i, k] + dM[k][i, j] - dM[k][j, i])  # Christoffel
+                    C[i, j] += gamma * dq[k]
+        self._C = ca.Function("C", [q, dq], [C])
+        T, frames = self.fk_expr(q)
+        self.T_expr, self.frames = T, frames
+        self._T = ca.Function("fk", [q], [T])
+        J = self.jacobian_expr(q)
+        self.J_expr = J
+        self._J = ca.Function("J", [q], [J])
+        dJ = ca.reshape(ca.jtimes(ca.reshape(J, 6 * n, 1), q, dq), 6, n)
+        self._dJ = ca.Function("dJ", [q, dq], [dJ])
+        self._energy = ca.Function("energy", [q, dq, g], [self.energy_expr(q, dq, g)])
+
+    # ----- symbolic ----------------------------------------------------------------------
+    def rnea(self, q: Any, dq: Any, ddq: Any, g: Any) -> Any:
+        """Joint torques for motion (q, dq, ddq) under gravity acceleration g (base frame)."""
+        n = self.n
+        z = ca.DM([0, 0, 1])
+        w, dw, a = ca.SX.zeros(3), ca.SX.zeros(3), -g  # base acceleration -g carries gravity
+        Rs, ps, Fs, Ns, coms = [], [], [], [], []
+        for i, L in enumerate(self.links):
+            R, p = _dh(q[i] + L.offset, L)
+            Rt = R.T
+            pstar = ca.mtimes(Rt, p)  # origin i from origin i-1, in frame i
+            w_new = ca.mtimes(Rt, w + z * dq[i])
+            dw = ca.mtimes(Rt, dw + z * ddq[i] + ca.cross(w, z * dq[i]))
+            w = w_new
+            a = ca.mtimes(Rt, a) + ca.cross(dw, pstar) + ca.cross(w, ca.cross(w, pstar))
+            s = ca.DM(L.com)
+            ac = a + ca.cross(dw, s) + ca.cross(w, ca.cross(w, s))
+            I = ca.DM(np.array(L.inertia))
+            Fs.append(L.mass * ac)
+            Ns.append(ca.mtimes(I, dw) + ca.cross(w, ca.mtimes(I, w)))
+            Rs.append(R)
+            ps.append(pstar)
+            coms.append(s)
+        tau = [None] * n
+        f, nm = ca.SX.zeros(3), ca.SX.zeros(3)
+        for i in reversed(range(n)):
+            if i + 1 < n:
+                f_next = ca.mtimes(Rs[i + 1], f)
+                n_next = ca.mtimes(Rs[i + 1], nm)
+            else:
+                f_next, n_next = ca.SX.zeros(3), ca.SX.zeros(3)
+            nm = n_next + ca.cross(ps[i], f_next) + ca.cross(ps[i] + coms[i], Fs[i]) + Ns[i]
+            f = f_next + Fs[i]
+            tau[i] = ca.dot(nm, ca.mtimes(Rs[i].T, z))  # joint axis z_{i-1} in frame i
+        return ca.vertcat(*tau)
+
+    def fk_expr(self, q: Any) -> tuple[Any, list[Any]]:
+        """(tool pose 4x4, [pose of frames 0..n]) in the base frame."""
+        T = ca.SX.eye(4)
+        frames = [T]
+        for i, L in enumerate(self.links):
+            R, p = _dh(q[i] + L.offset, L)
+            A = ca.vertcat(ca.horzcat(R, p), ca.horzcat(ca.SX.zeros(1, 3), 1))
+            T = ca.mtimes(T, A)
+            frames.append(T)
+        return T, frames
+
+    def jacobian_expr(self, q: Any) -> Any:
+        """Geometric Jacobian (6 x n: linear rows first) of the tool frame origin."""
+        _, frames = self.fk_expr(q)
+        pe = frames[-1][:3, 3]
+        cols = []
+        for i in range(self.n):
+            zi, pi = frames[i][:3, 2], frames[i][:3, 3]
+            cols.append(ca.vertcat(ca.cross(zi, pe - pi), zi))
+        return ca.horzcat(*cols)
+
+    def energy_expr(self, q: Any, dq: Any, g: Any) -> Any:
+        """Kinetic + gravitational potential energy [J]."""
+        _, frames = self.fk_expr(q)
+        M = ca.substitute(self.M_expr, self.q, q)
+        pot = 0
+        for i, L in enumerate(self.links):
+            pc = ca.mtimes(frames[i + 1], ca.vertcat(ca.DM(L.com), 1))[:3]
+            pot -= L.mass * ca.dot(g, pc)
+        return 0.5 * ca.mtimes([dq.T, M, dq]) + pot
+
+    def forward_dynamics_expr(self, q: Any, dq: Any, tau: Any, f_ext: Any, g: Any) -> Any:
+        """ddq from M ddq = tau + J^T F_ext - (C dq + g) (RNEA with ddq = 0 gives C dq + g)."""
+        M = ca.substitute(self.M_expr, self.q, q)
+        J = ca.substitute(self.J_expr, self.q, q)
+        bias = self.rnea(q, dq, ca.SX.zeros(self.n), g)
+        return ca.solve(M, tau + ca.mtimes(J.T, f_ext) - bias)
+
+    # ----- numeric API -------------------------------------------------------------------
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        return np.array(self._M(q))
+
+    def coriolis(self, q: Any, dq: Any) -> np.ndarray:
+        return np.array(self._C(q, dq))
+
+    def gravity(self, q: Any) -> np.ndarray:
+        return np.array(self._g(q, self.gravity_vector)).ravel()
+
+    def inverse_dynamics(self, q: Any, dq: Any, ddq: Any) -> np.ndarray:
+        return np.array(self._rnea(q, dq, ddq, self.gravity_vector)).ravel()
+
+    def forward_kinematics(self, q: Any) -> np.ndarray:
+        return np.array(self._T(q))
+
+    def jacobian(self, q: Any) -> np.ndarray:
+        return np.array(self._J(q))
+
+    def jacobian_dot(self, q: Any, dq: Any) -> np.ndarray:
+        return np.array(self._dJ(q, dq))
+
+    def energy(self, q: Any, dq: Any) -> float:
+        return float(self._energy(q, dq, self.gravity_vector))
+
+
+class Manipulator(Block):
+    """The arm as a block: flanges ``j1..jn`` (motion-causal, link side), input ``f_ext`` (tool
+    wrench from the environment, base frame, [N, N.m]); outputs tool position/velocity [m, m/s].
+
+    ``Manipulator.from_params("sooss_4dof")`` builds it from a parameter set; the numeric API
+    (mass_matrix, coriolis, gravity, inverse_dynamics, forward_kinematics, jacobian) is that of
+    its ``RigidArm``."""
+
+    def __init__(self, name: str, links: list[Link], gravity: tuple[float, float, float] = (0, 0, -9.81),
+                 q0: Any = None, dq0: Any = None) -> None:
+        self.arm = RigidArm(links, gravity)
+        self.links = links
+        n = len(links)
+        self.parameters = (
+            Parameter("gravity", tuple(float(v) for v in gravity), "m/s2", "gravity acceleration, base frame"),
+            Parameter("q0", tuple(np.zeros(n) if q0 is None else np.asarray(q0, float)), "rad", "initial angles"),
+            Parameter("dq0", tuple(np.zeros(n) if dq0 is None else np.asarray(dq0, float)), "rad/s",
+                      "initial speeds"),
+        )
+        super().__init__(name)
+
+    @classmethod
+    def from_params(cls, name_or_path: str | Path = "sooss_4dof", name: str = "arm", **kw: Any) -> "Manipulator":
+        data = param_sets.load(name_or_path)
+        where = f"parameter set {data['meta'].get('file', name_or_path)}"
+        arm = data.get("arm") or {}
+        links = links_from_params(arm, where)
+        gravity = tuple(arm.get("gravity_m_per_s2", (0.0, 0.0, -9.81)))
+        return cls(name, links, gravity, **kw)  # type: ignore[arg-type]
+
+    def declare(self) -> None:
+        n = len(self.links)
+        for i in range(n):
+            self.add_flange(f"j{i + 1}", "rotational", "motion")
+        self.add_input("f_ext", Wrench, default=0.0, description="wrench on the tool, base frame")
+        self.add_output("tool_pos", Position(3))
+        self.add_output("tool_vel", Velocity(3))
+        self.add_state("q", None, size=n, start="q0", bound=1e4)
+        self.add_state("dq", None, size=n, start="dq0", bound=1e3)
+
+    def __getattr__(self, name: str) -> Any:
+        arm = self.__dict__.get("arm")
+        if arm is not None and name in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics",
+                                        "forward_kinematics", "jacobian", "jacobian_dot", "energy", "n"):
+            return getattr(arm, name)
+        return super().__getattr__(name)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        q, dq = x["q"], x["dq"]
+        n = len(self.links)
+        T = ca.substitute(self.arm.T_expr, self.arm.q, q)
+        J = ca.substitute(self.arm.J_expr, self.arm.q, q)
+        out = {f"j{i + 1}.phi": q[i] for i in range(n)}
+        out.update({f"j{i + 1}.w": dq[i] for i in range(n)})
+        out["tool_pos"] = T[:3, 3]
+        out["tool_vel"] = ca.mtimes(J[:3, :], dq)
+        return out
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        n = len(self.links)
+        tau = ca.vertcat(*[u[f"j{i + 1}.tau"] for i in range(n)])
+        ddq = self.arm.forward_dynamics_expr(x["q"], x["dq"], tau, u["f_ext"], p["gravity"])
+        return {"q": x["dq"], "dq": ddq}
