@@ -112,7 +112,11 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
     names = [s for s in signals if s in result] or list(result.signals)[:4]
     fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 1.8 * len(names) + 0.6), squeeze=False)
     for ax, name in zip(axes[:, 0], names):
-        ax.plot(result.time, result[name])
+        values = result[name]
+        lines = ax.plot(result.time, values)
+        if values.ndim == 2:
+            ax.legend(lines, [f"[{i}]" for i in range(values.shape[1])], fontsize=7, ncol=values.shape[1],
+                      loc="best")
         ax.set_ylabel(f"{name}\n[{result.unit(name)}]", fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")

@@ -334,7 +334,7 @@ class CompiledEngine:
                 n = lay.xc[p].stop - lay.xc[p].start
                 pieces[f"xc:{p}"] = xc1[off: off + n]
                 off += n
-            X = ca.vertcat(*[pieces[name] for name in lay.X.slices])
+            X = _assemble(lay, pieces)
         return ca.vertcat(k0 + plan.hyperperiod, X[1:]), sigs, xs
 
     def chunk(self, units: int) -> ca.Function:
@@ -358,6 +358,11 @@ class CompiledEngine:
         return self._chunks[units]
 
 
+def _assemble(lay: RunLayout, pieces: dict[str, Any]) -> Any:
+    """The state vector from its named pieces (empty pieces left out: CasADi may shape them 1x0)."""
+    return ca.vertcat(*[pieces[name] for name, sl in lay.X.slices.items() if sl.stop > sl.start])
+
+
 def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
     """Add the interval [t_{k-1}, t_k] to every physical connection's ledger (no-op at k=0)."""
     if not lay.ledger:
@@ -371,7 +376,7 @@ def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
         tau0, w0, phi0 = L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n]
         em, ef = ledger_increment(h, coupled, tau0, w0, phi0, tau1, w1, phi1)
         pieces[f"ledger:{pc.label}"] = ca.vertcat(L[0] + valid * em, L[1] + valid * ef, tau1, w1, phi1)
-    return ca.vertcat(*[pieces[name] for name in lay.X.slices])
+    return _assemble(lay, pieces)
 
 
 def ledger_update_numeric(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int, h: float) -> None:

@@ -10,6 +10,8 @@ from components.block import ModelError, suggest
 
 SYSTEMS: dict[str, str] = {
     "rotor_pd": "systems.rotor_pd",
+    "joint_step": "systems.joint_step",
+    "arm_free_swing": "systems.arm_free_swing",
 }
 
 

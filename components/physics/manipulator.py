@@ -18,7 +18,7 @@ import numpy as np
 
 from components import params as param_sets
 from components.block import Block, ModelError, Parameter, SymDict
-from components.ports import Position, Velocity, Wrench
+from components.ports import Angle, Position, Velocity, Wrench
 
 
 @dataclass(frozen=True)
@@ -252,7 +252,7 @@ class Manipulator(Block):
         super().__init__(name)
 
     @classmethod
-    def from_params(cls, name_or_path: str | Path = "sooss_4dof", name: str = "arm", **kw: Any) -> "Manipulator":
+    def from_params(cls, name_or_path: str | Path = "sooss_4dof", name: str = "arm", **kw: Any) -> Manipulator:
         data = param_sets.load(name_or_path)
         where = f"parameter set {data['meta'].get('file', name_or_path)}"
         arm = data.get("arm") or {}
@@ -265,6 +265,7 @@ class Manipulator(Block):
         for i in range(n):
             self.add_flange(f"j{i + 1}", "rotational", "motion")
         self.add_input("f_ext", Wrench, default=0.0, description="wrench on the tool, base frame")
+        self.add_output("q", Angle(n), description="link angles")
         self.add_output("tool_pos", Position(3))
         self.add_output("tool_vel", Velocity(3))
         self.add_state("q", None, size=n, start="q0", bound=1e4)
@@ -284,6 +285,7 @@ class Manipulator(Block):
         J = ca.substitute(self.arm.J_expr, self.arm.q, q)
         out = {f"j{i + 1}.phi": q[i] for i in range(n)}
         out.update({f"j{i + 1}.w": dq[i] for i in range(n)})
+        out["q"] = q
         out["tool_pos"] = T[:3, 3]
         out["tool_vel"] = ca.mtimes(J[:3, :], dq)
         return out

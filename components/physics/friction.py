@@ -1,0 +1,205 @@
+"""Pluggable joint friction models (link-side torque that opposes motion), as CasADi expressions.
+
+Each model gives its parameters (merged into the harmonic drive's), its kinetic friction
+``kinetic(v, p, ctx)`` for v != 0, and its breakaway level ``breakaway(sign, p, ctx)`` used by the
+stick logic of static models (Karnopp): while |v| < v_eps and the applied torque stays below
+breakaway, the joint sticks. LuGre instead carries a bristle state and sticks by itself.
+``ctx`` holds the load torque ``tau`` [N.m] and the link-side angle ``theta`` [rad].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from components.block import ModelError, Parameter
+
+Ctx = dict[str, Any]
+
+
+class FrictionModel:
+    """Base: no friction. ``states`` are extra continuous states (LuGre's bristle deflection)."""
+
+    name = "none"
+    parameters: tuple[Parameter, ...] = ()
+    states: tuple[str, ...] = ()
+    sticks = True  # static model: the harmonic drive applies the Karnopp stick logic
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        return 0 * v
+
+    def breakaway(self, sign: int, p: dict[str, Any], ctx: Ctx) -> Any:
+        """Largest static friction for motion starting in direction ``sign`` (+1 / -1), >= 0."""
+        return sign * self.kinetic(sign * 1e-9, p, ctx)
+
+    def state_derivatives(self, v: Any, x: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
+        return {}
+
+    def torque_with_state(self, v: Any, x: dict[str, Any], p: dict[str, Any], ctx: Ctx) -> Any:
+        raise NotImplementedError
+
+
+def _directional(v: Any, pos: Any, neg: Any) -> Any:
+    return ca.if_else(v >= 0, pos, neg)
+
+
+class ViscousCoulomb(FrictionModel):
+    """Paper A model 1 (kinetic + viscous, 2 parameters per direction): T = c v + d."""
+
+    name = "viscous"
+
+    def __init__(self, c_pos: float = 10.0, d_pos: float = 5.0, c_neg: float = 10.0, d_neg: float = -5.0) -> None:
+        self.parameters = (
+            Parameter("fr_c_pos", c_pos, "N.m.s/rad", "viscous coefficient, v > 0", lower=0.0),
+            Parameter("fr_d_pos", d_pos, "N.m", "kinetic level, v > 0", lower=0.0),
+            Parameter("fr_c_neg", c_neg, "N.m.s/rad", "viscous coefficient, v < 0", lower=0.0),
+            Parameter("fr_d_neg", d_neg, "N.m", "kinetic level, v < 0", upper=0.0),
+        )
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        return _directional(v, p["fr_c_pos"] * v + p["fr_d_pos"], p["fr_c_neg"] * v + p["fr_d_neg"])
+
+
+class Cubic(FrictionModel):
+    """Paper A model 2 (Tuttle's cubic, 4 parameters per direction): T = k0 + k1 v + k2 v^2 + k3 v^3."""
+
+    name = "cubic"
+
+    def __init__(self, pos: tuple[float, float, float, float] = (5.0, 10.0, 0.0, 0.0),
+                 neg: tuple[float, float, float, float] = (-5.0, 10.0, 0.0, 0.0)) -> None:
+        self.parameters = (
+            Parameter("fr_pos", tuple(pos), "N.m, N.m.s/rad, ...", "k0..k3 for v > 0"),
+            Parameter("fr_neg", tuple(neg), "N.m, N.m.s/rad, ...", "k0..k3 for v < 0"),
+        )
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        def poly(k: Any) -> Any:
+            return k[0] + k[1] * v + k[2] * v**2 + k[3] * v**3
+
+        return _directional(v, poly(p["fr_pos"]), poly(p["fr_neg"]))
+
+
+class Stribeck(FrictionModel):
+    """Paper A Eq. 6 (4 parameters per direction, Tab. 2 layout): T(v) = a exp(-b v) + c v + d."""
+
+    name = "stribeck"
+
+    def __init__(self, pos: tuple[float, float, float, float] = (4.0, 50.0, 10.0, 5.0),
+                 neg: tuple[float, float, float, float] = (-4.0, -50.0, 10.0, -5.0)) -> None:
+        for label, coef in (("positive", pos), ("negative", neg)):
+            if len(coef) != 4:
+                raise ModelError(f"Stribeck friction ({label} direction) needs 4 coefficients a, b, c, d; "
+                                 f"got {len(coef)}")
+        self.parameters = (
+            Parameter("fr_pos", tuple(pos), "N.m, s/rad, N.m.s/rad, N.m", "a, b, c, d for v > 0"),
+            Parameter("fr_neg", tuple(neg), "N.m, s/rad, N.m.s/rad, N.m", "a, b, c, d for v < 0"),
+        )
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        def curve(k: Any) -> Any:
+            return k[0] * ca.exp(-k[1] * v) + k[2] * v + k[3]
+
+        return _directional(v, curve(p["fr_pos"]), curve(p["fr_neg"]))
+
+
+class LuGre(FrictionModel):
+    """LuGre (Canudas de Wit et al. 1995): dz/dt = v - sigma0 |v| z / g(v),
+    F = sigma0 z + sigma1 dz/dt + sigma2 v, g(v) = Fc + (Fs - Fc) exp(-(v/vs)^2)."""
+
+    name = "lugre"
+    states = ("z",)
+    sticks = False
+
+    def __init__(self, Fc: float = 5.0, Fs: float = 7.0, vs: float = 0.01, sigma0: float = 1e5,
+                 sigma1: float = 300.0, sigma2: float = 10.0) -> None:
+        self.parameters = (
+            Parameter("fr_Fc", Fc, "N.m", "Coulomb level", positive=True),
+            Parameter("fr_Fs", Fs, "N.m", "static level (>= Fc)", positive=True),
+            Parameter("fr_vs", vs, "rad/s", "Stribeck velocity", positive=True),
+            Parameter("fr_sigma0", sigma0, "N.m/rad", "bristle stiffness", positive=True),
+            Parameter("fr_sigma1", sigma1, "N.m.s/rad", "bristle damping", lower=0.0),
+            Parameter("fr_sigma2", sigma2, "N.m.s/rad", "viscous coefficient", lower=0.0),
+        )
+
+    def _g(self, v: Any, p: dict[str, Any]) -> Any:
+        return p["fr_Fc"] + (p["fr_Fs"] - p["fr_Fc"]) * ca.exp(-((v / p["fr_vs"]) ** 2))
+
+    def state_derivatives(self, v: Any, x: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
+        return {"z": v - p["fr_sigma0"] * ca.fabs(v) * x["z"] / self._g(v, p)}
+
+    def torque_with_state(self, v: Any, x: dict[str, Any], p: dict[str, Any], ctx: Ctx) -> Any:
+        dz = self.state_derivatives(v, x, p)["z"]
+        return p["fr_sigma0"] * x["z"] + p["fr_sigma1"] * dz + p["fr_sigma2"] * v
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        """Steady-state curve (dz/dt = 0): g(v) sgn(v) + sigma2 v."""
+        return self._g(v, p) * ca.sign(v) + p["fr_sigma2"] * v
+
+
+class PaperBFriction(FrictionModel):
+    """Paper B Eq. 14-16 (reconstructed): F = Y(v, tau, theta) K_F with
+    Y = [sgn v, g(tau) exp(-(v/v_s)^2) sgn v, v, sin(n_r N theta)], K_F = [a0, a1, a2, H],
+    g(tau) = 1 + g1 |tau| (our choice of the garbled load factor: g(0) = 1, rising with |tau|).
+    Static friction at zero load is a0 + a1; the ripple is n_r periods per wave-generator turn."""
+
+    name = "paper_b"
+
+    def __init__(self, a0: float = 6.0, a1: float = 3.0, a2: float = 12.0, H: float = 0.6, v_s: float = 0.0065,
+                 g1: float = 0.002, ratio: float = 160.0, ripple_periods: float = 2.0) -> None:
+        self.ratio, self.ripple_periods = ratio, ripple_periods
+        self.parameters = (
+            Parameter("fr_a0", a0, "N.m", "Coulomb level (paper B alpha_0)", lower=0.0),
+            Parameter("fr_a1", a1, "N.m", "Stribeck excess at zero load (alpha_1)", lower=0.0),
+            Parameter("fr_a2", a2, "N.m.s/rad", "viscous coefficient (alpha_2)", lower=0.0),
+            Parameter("fr_H", H, "N.m", "position ripple amplitude H(theta)", lower=0.0),
+            Parameter("fr_vs", v_s, "rad/s", "Stribeck velocity (paper B Tab. 2)", positive=True),
+            Parameter("fr_g1", g1, "1/(N.m)", "load factor slope g1", lower=0.0),
+        )
+
+    def regressor(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        """Y(v, tau, theta) as a 1 x 4 row (the adaptive compensator uses the same Y)."""
+        sgn = ca.sign(v)
+        load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
+        ripple = ca.sin(self.ripple_periods * self.ratio * ctx["theta"])
+        return ca.horzcat(sgn, load * ca.exp(-((v / p["fr_vs"]) ** 2)) * sgn, v, ripple)
+
+    def coefficients(self, p: dict[str, Any]) -> Any:
+        return ca.vertcat(p["fr_a0"], p["fr_a1"], p["fr_a2"], p["fr_H"])
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        return ca.mtimes(self.regressor(v, p, ctx), self.coefficients(p))
+
+    def breakaway(self, sign: int, p: dict[str, Any], ctx: Ctx) -> Any:
+        load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
+        ripple = p["fr_H"] * ca.sin(self.ripple_periods * self.ratio * ctx["theta"])
+        return ca.fmax(p["fr_a0"] + p["fr_a1"] * load + sign * ripple, 0)
+
+
+MODELS = {m.name: m for m in (FrictionModel, ViscousCoulomb, Cubic, Stribeck, LuGre, PaperBFriction)}
+
+
+def from_params(section: dict[str, Any], joint: int, ratio: float) -> FrictionModel:
+    """The friction of joint ``joint`` (0-based) from a parameter set's [friction] section."""
+    model = section.get("model", "none")
+
+    def pick(key: str, default: float) -> float:
+        v = section.get(key, default)
+        return float(np.atleast_1d(v)[joint] if np.ndim(v) else v)
+
+    if model == "paper_b":
+        return PaperBFriction(a0=pick("coulomb_Nm", 6.0), a1=pick("static_Nm", 9.0) - pick("coulomb_Nm", 6.0),
+                              a2=pick("viscous_Nms_per_rad", 12.0), H=pick("ripple_Nm", 0.0),
+                              v_s=pick("stribeck_velocity_rad_per_s", 0.0065), g1=pick("load_factor", 0.0),
+                              ratio=ratio, ripple_periods=pick("ripple_periods_per_rev", 2.0))
+    if model == "lugre":
+        return LuGre(Fc=pick("coulomb_Nm", 5.0), Fs=pick("static_Nm", 7.0),
+                     vs=pick("stribeck_velocity_rad_per_s", 0.01), sigma0=pick("sigma0_Nm_per_rad", 1e5),
+                     sigma1=pick("sigma1_Nms_per_rad", 300.0), sigma2=pick("viscous_Nms_per_rad", 10.0))
+    if model == "viscous":
+        c, d = pick("viscous_Nms_per_rad", 10.0), pick("coulomb_Nm", 5.0)
+        return ViscousCoulomb(c, d, c, -d)
+    if model == "none":
+        return FrictionModel()
+    raise ModelError(f"[friction] model '{model}' is not one of {', '.join(MODELS)}")

@@ -1,0 +1,88 @@
+"""Motors: the BLDC in the dq frame, and a torque source with a first-order lag for fast studies.
+
+BLDC (amplitude-invariant Park transform, per-phase R and L):
+  L_d di_d/dt = v_d - R i_d + w_e L_q i_q,  L_q di_q/dt = v_q - R i_q - w_e (L_d i_d + psi),
+  tau = 1.5 p (psi i_q + (L_d - L_q) i_d i_q) - b w_m,  w_e = p w_m,  k_t = 1.5 p psi.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from components.block import Block, Parameter, SymDict
+from components.ports import Angle, AngularVelocity, Current, Torque, Voltage
+
+
+class BLDCMotor(Block):
+    """Electrical dq model with back-EMF; shaft torque out. Default constants: maxon EC 45 flat
+    30 W, 24 V winding (see components/params/sooss_4dof.toml)."""
+
+    parameters = (
+        Parameter("R", 2.415, "Ohm", "phase resistance (half the phase-phase value)", positive=True),
+        Parameter("Ld", 1.15e-3, "H", "d-axis inductance (per phase)", positive=True),
+        Parameter("Lq", 1.15e-3, "H", "q-axis inductance (per phase)", positive=True),
+        Parameter("kt", 0.0509, "N.m/A", "torque constant, k_t = 1.5 p psi", positive=True),
+        Parameter("pole_pairs", 8.0, "1", "pole pairs", positive=True),
+        Parameter("b", 0.0, "N.m.s/rad", "viscous loss on the shaft", lower=0.0),
+    )
+
+    def declare(self) -> None:
+        self.add_input("v_d", Voltage)
+        self.add_input("v_q", Voltage)
+        self.add_input("theta_m", Angle, default=0.0, description="rotor angle (mechanical)")
+        self.add_input("w_m", AngularVelocity, description="rotor speed (mechanical)")
+        self.add_output("i_d", Current)
+        self.add_output("i_q", Current)
+        self.add_output("i_abc", Current(3), description="phase currents")
+        self.add_output("tau", Torque, description="shaft torque")
+        self.add_state("i_d", Current, bound=1e4)
+        self.add_state("i_q", Current, bound=1e4)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        psi = p["kt"] / (1.5 * p["pole_pairs"])
+        th = p["pole_pairs"] * u["theta_m"]
+        i_d, i_q = x["i_d"], x["i_q"]
+        phases = [i_d * ca.cos(th - k * 2 * np.pi / 3) - i_q * ca.sin(th - k * 2 * np.pi / 3) for k in range(3)]
+        tau = 1.5 * p["pole_pairs"] * (psi * i_q + (p["Ld"] - p["Lq"]) * i_d * i_q) - p["b"] * u["w_m"]
+        return {"i_d": i_d, "i_q": i_q, "i_abc": ca.vertcat(*phases), "tau": tau}
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        psi = p["kt"] / (1.5 * p["pole_pairs"])
+        we = p["pole_pairs"] * u["w_m"]
+        i_d, i_q = x["i_d"], x["i_q"]
+        return {"i_d": (u["v_d"] - p["R"] * i_d + we * p["Lq"] * i_q) / p["Ld"],
+                "i_q": (u["v_q"] - p["R"] * i_q - we * (p["Ld"] * i_d + psi)) / p["Lq"]}
+
+
+class TorqueLagMotor(Block):
+    """Shaft torque follows the command through a first-order lag of the current-loop bandwidth:
+    the fast stand-in for motor + FOC."""
+
+    parameters = (
+        Parameter("bandwidth", 1000.0, "Hz", "closed current-loop bandwidth", positive=True),
+        Parameter("tau_max", 1e3, "N.m", "torque limit", positive=True),
+    )
+
+    def declare(self) -> None:
+        self.add_input("tau_ref", Torque)
+        self.add_output("tau", Torque)
+        self.add_state("tau", Torque, bound=1e6)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"tau": x["tau"]}
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        ref = ca.fmin(ca.fmax(u["tau_ref"], -p["tau_max"]), p["tau_max"])
+        return {"tau": 2 * np.pi * p["bandwidth"] * (ref - x["tau"])}
+
+
+def motor_params(section: dict[str, Any], joint: int) -> dict[str, float]:
+    """BLDC parameters of joint ``joint`` (0-based) from a parameter set's [motor] section."""
+    def pick(key: str) -> float:
+        return float(np.atleast_1d(section[key])[joint])
+
+    return {"R": pick("resistance_ohm") / 2, "Ld": pick("inductance_H") / 2, "Lq": pick("inductance_H") / 2,
+            "kt": pick("torque_constant_Nm_per_A"), "pole_pairs": pick("pole_pairs")}

@@ -1,0 +1,73 @@
+"""Sensors, seeded so a run is reproducible: the joint torque sensor (noise + low-pass filter,
+sampled) and quantising encoders. Noise comes from a Park-Miller generator kept as a discrete
+state (exact in double precision) and Box-Muller, so it is part of the CasADi model itself."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from components.block import Block, Parameter, SymDict
+from components.ports import Angle, Torque
+
+LCG_A, LCG_M = 16807.0, 2147483647.0  # Park & Miller (1988) minimal standard
+
+
+def lcg_normal(state: Any) -> tuple[Any, Any]:
+    """(standard normal sample, next generator state) from two uniforms (Box-Muller)."""
+    s1 = ca.fmod(LCG_A * state, LCG_M)
+    s2 = ca.fmod(LCG_A * s1, LCG_M)
+    u1, u2 = s1 / LCG_M, s2 / LCG_M
+    return ca.sqrt(-2 * ca.log(u1)) * ca.cos(2 * np.pi * u2), s2
+
+
+class TorqueSensor(Block):
+    """Measures the spring torque: y[k+1] = y[k] + alpha (tau + noise - y[k]), alpha from the
+    filter cut-off; output y (one sample of lag)."""
+
+    parameters = (
+        Parameter("noise", 0.05, "N.m", "noise standard deviation", lower=0.0),
+        Parameter("cutoff", 2000.0, "Hz", "first-order low-pass cut-off", positive=True),
+        Parameter("seed", 1.0, "1", "generator seed (1 .. 2^31 - 2)", lower=1.0, upper=LCG_M - 1),
+    )
+    sample_period = 50e-6
+
+    def declare(self) -> None:
+        self.add_input("tau", Torque)
+        self.add_output("tau_meas", Torque)
+        self.add_state("y", Torque)
+        self.add_state("rng", None, start="seed")
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"tau_meas": x["y"]}
+
+    def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        n, nxt = lcg_normal(x["rng"])
+        alpha = 1 - ca.exp(-2 * np.pi * p["cutoff"] * self.sample_period)
+        return {"y": x["y"] + alpha * (u["tau"] + p["noise"] * n - x["y"]), "rng": nxt}
+
+
+class Encoder(Block):
+    """Quantised angle: floor(phi cpr / 2 pi) 2 pi / cpr, divided by ``ratio`` (a motor encoder
+    reporting the link-side angle uses ratio = gear ratio). Vector inputs with ``size``."""
+
+    parameters = (
+        Parameter("counts", 4096.0, "1", "counts per revolution", positive=True),
+        Parameter("ratio", 1.0, "1", "divide the measured angle by this", positive=True),
+    )
+
+    def __init__(self, name: str, size: int = 1, **params: Any) -> None:
+        self.size = size
+        super().__init__(name, **params)
+
+    def declare(self) -> None:
+        self.add_input("phi", Angle(self.size))
+        self.add_output("phi_meas", Angle(self.size))
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        step = 2 * np.pi / p["counts"]
+        return {"phi_meas": ca.floor(u["phi"] / step) * step / p["ratio"]}
+
+

@@ -1,0 +1,149 @@
+"""Assemblies of the physics library: the flexible joint as a reusable subsystem, and the full
+4-DOF arm (4 joints + rigid-body links), both built from a parameter set.
+
+Joint (paper B Eq. 12-13): torque command tau_m [N.m, link side] -> 1/N -> FOC current loop ->
+BLDC motor -> harmonic drive (B, friction) -> torsional spring (K, D) -> flange ``link``.
+Exports: input ``tau_m``; flange ``link``; outputs ``tau`` (true spring torque), ``tau_meas``
+(torque sensor), ``theta_meas`` (motor encoder, link side), ``theta``, ``dtheta``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from components import params as param_sets
+from components.basic import Gain, Sum
+from components.block import Block
+from components.control import FOCCurrentController
+from components.physics import (
+    BLDCMotor,
+    Encoder,
+    HarmonicDrive,
+    Manipulator,
+    TorqueLagMotor,
+    TorqueSensor,
+    TorsionalSpring,
+)
+from components.physics.friction import FrictionModel
+from components.physics.friction import from_params as friction_from_params
+from components.physics.motor import motor_params
+from components.ports import Torque, Wrench
+
+from .diagram import Diagram
+
+MOTORS = ("bldc", "lag")
+
+
+def _at(section: dict[str, Any], key: str, joint: int, default: float | None = None) -> float:
+    if key not in section:
+        if default is None:
+            raise KeyError(key)
+        return default
+    v = section[key]
+    return float(np.atleast_1d(v)[joint]) if np.ndim(v) else float(v)
+
+
+def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor: str = "bldc",
+                   friction: FrictionModel | None = None, theta0: float = 0.0) -> Diagram:
+    """Joint ``joint`` (0-based) of parameter set ``data`` as a subsystem."""
+    if motor not in MOTORS:
+        from components.block import ModelError
+
+        raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
+    jp, cl = data["joint"], data.get("current_loop", {})
+    sp, fp = data.get("sensors", {}), data.get("friction", {"model": "none"})
+    ratio = _at(jp, "gear_ratio", joint)
+    stiffness = _at(jp, "stiffness_Nm_per_rad", joint)
+    d = Diagram(name)
+    d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
+    hd = d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
+                             B=_at(jp, "motor_side_inertia_kgm2", joint), theta0=theta0))
+    d.add(TorsionalSpring("spring", K=stiffness, D=_at(jp, "spring_damping_Nms_per_rad", joint, 0.0)))
+    d.add(TorqueSensor("tsens", noise=_at(sp, "torque_noise_Nm", joint, 0.0),
+                       cutoff=_at(sp, "torque_filter_Hz", joint, 2000.0),
+                       seed=float(int(_at(sp, "seed", joint, 1.0)) * 97 + joint + 1),
+                       sample_period=_at(cl, "sample_period_s", joint, 50e-6)))
+    d.add(Encoder("enc_m", counts=_at(sp, "motor_encoder_counts", joint, 4096.0), ratio=ratio))
+    bandwidth = _at(cl, "bandwidth_Hz", joint, 1000.0)
+    if motor == "bldc":
+        mp = motor_params(data["motor"], joint)
+        d.add(BLDCMotor("motor", **mp))
+        d.add(FOCCurrentController("foc", R=mp["R"], L=mp["Lq"], kt=mp["kt"], pole_pairs=mp["pole_pairs"],
+                                   bandwidth=bandwidth, v_dc=_at(data["motor"], "voltage_V", joint),
+                                   i_max=_at(data["motor"], "current_limit_A", joint),
+                                   sample_period=_at(cl, "sample_period_s", joint, 50e-6)))
+        d.connect("gear.y", "foc.tau_ref")
+        d.connect("foc.v_d", "motor.v_d")
+        d.connect("foc.v_q", "motor.v_q")
+        d.connect("motor.i_d", "foc.i_d")
+        d.connect("motor.i_q", "foc.i_q")
+        d.connect("hd.motor_speed", "foc.w_m")
+        d.connect("hd.motor_speed", "motor.w_m")
+        d.connect("hd.motor_angle", "motor.theta_m")
+    else:
+        d.add(TorqueLagMotor("motor", bandwidth=bandwidth))
+        d.connect("gear.y", "motor.tau_ref")
+    d.connect("motor.tau", "hd.tau_motor")
+    d.connect("hd.out", "spring.a")
+    d.connect("spring.tau", "tsens.tau")
+    d.connect("hd.motor_angle", "enc_m.phi")
+    d.export("tau_m", "gear.u")
+    d.export("link", "spring.b")
+    d.export("tau", "spring.tau")
+    d.export("tau_meas", "tsens.tau_meas")
+    d.export("theta_meas", "enc_m.phi_meas")
+    d.export("theta", "hd.out.phi")
+    d.export("dtheta", "hd.out.w")
+    _ = hd
+    return d
+
+
+def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "arm_system",
+                 q0: Any = None, preload: bool = True, environment: Sequence[Block] = ()) -> Diagram:
+    """The full arm: ``arm`` (links) + ``joint1..n`` + link encoders ``enc_q`` + ``environment``
+    blocks (each reads the tool's ``pos``/``vel`` and gives a ``wrench``; their sum drives the
+    arm's f_ext). With ``preload`` each motor-side angle starts at theta0 = q0 + g(q0)/K, so the
+    springs already hold gravity. Joint commands ``jointI.tau_m`` are left for a controller."""
+    data = param_sets.load(params)
+    arm = Manipulator.from_params(params, name="arm", q0=q0)
+    n = arm.arm.n
+    q0v = np.zeros(n) if q0 is None else np.asarray(q0, float)
+    K = np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"]).astype(float)
+    theta0 = q0v + (arm.arm.gravity(q0v) / K if preload else 0.0)
+    d = Diagram(name)
+    d.add(arm)
+    for i in range(n):
+        d.add(flexible_joint(f"joint{i + 1}", data, i, motor, theta0=float(theta0[i])))
+        d.connect(f"joint{i + 1}.link", f"arm.j{i + 1}")
+    d.add(Encoder("enc_q", size=n, counts=float(data.get("sensors", {}).get("link_encoder_counts", 2**19))))
+    d.connect("arm.q", "enc_q.phi")
+    for env in environment:
+        d.add(env)
+        for out, inp in (("tool_pos", "pos"), ("tool_vel", "vel")):
+            if inp in env.inputs:  # a force source reads nothing
+                d.connect(f"arm.{out}", f"{env.name}.{inp}")
+    if len(environment) == 1:
+        d.connect(f"{environment[0].name}.wrench", "arm.f_ext")
+    elif environment:
+        d.add(Sum("env_sum", signs="+" * len(environment), quantity=Wrench))
+        for i, env in enumerate(environment):
+            d.connect(f"{env.name}.wrench", f"env_sum.u{i + 1}")
+        d.connect("env_sum.y", "arm.f_ext")
+    return d
+
+
+def mechanical_energy(result: Any, diagram: Diagram, prefix: str = "") -> np.ndarray:
+    """Total mechanical energy [J] of a flexible arm run: links (kinetic + gravity), motor-side
+    inertias and (linear) springs, at every record."""
+    arm = diagram._leaf_block(f"{prefix}arm")
+    q, dq = result[f"{prefix}arm.q"], result[f"{prefix}arm.dq"]
+    E = np.array([arm.arm.energy(q[k], dq[k]) for k in range(len(result.time))])
+    for i in range(arm.arm.n):
+        hd = diagram._leaf_block(f"{prefix}joint{i + 1}/hd")
+        sp = diagram._leaf_block(f"{prefix}joint{i + 1}/spring")
+        th, dth = result[f"{prefix}joint{i + 1}/hd.theta"], result[f"{prefix}joint{i + 1}/hd.dtheta"]
+        E = E + 0.5 * float(hd.values["B"]) * dth**2 + 0.5 * float(sp.values["K"]) * (th - q[:, i]) ** 2
+    return E

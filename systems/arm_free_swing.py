@@ -1,0 +1,28 @@
+"""The 4-DOF flexible-joint arm (paper B Tab. 2) released from a raised pose with its motors
+off: it swings down under gravity through compliant joints, damped by harmonic-drive friction
+and spring damping."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from components.ports import Torque
+from components.sources import Constant
+from systems.arm import flexible_arm
+from systems.diagram import Diagram
+
+DEFAULTS = {"t_end": 2.0, "step": 50e-6, "output_step": 1e-3}
+MAIN_SIGNALS = ["arm.q", "arm.tool_pos", "joint2.tau", "joint2/hd.dtheta"]
+Q0 = (0.0, -0.6, 0.9, 0.3)
+
+
+def build(params: str = "sooss_4dof", motor: str = "lag", **overrides: Any) -> Diagram:
+    """Arm + joints with zero torque commands; ``motor``: lag (fast) or bldc (FOC at 20 kHz)."""
+    d = flexible_arm(params, motor=motor, name="arm_free_swing", q0=Q0)
+    for i in range(4):
+        d.add(Constant(f"off{i + 1}", 0.0, quantity=Torque))
+        d.connect(f"off{i + 1}.y", f"joint{i + 1}.tau_m")
+    for path, value in overrides.items():
+        d.set(path, value)
+    d.scenario = dict(DEFAULTS)
+    return d

@@ -1,0 +1,31 @@
+"""One flexible joint of the arm (BLDC + FOC at 20 kHz, harmonic drive with friction, torsional
+spring, torque sensor) driving a link inertia, under a step of motor torque command."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from components import params as param_sets
+from components.physics import Inertia
+from components.ports import Torque
+from components.sources import Step
+from systems.arm import flexible_joint
+from systems.diagram import Diagram
+
+DEFAULTS = {"t_end": 0.3, "step": 50e-6, "output_step": 50e-6}
+MAIN_SIGNALS = ["cmd.y", "joint/motor.i_q", "joint.tau", "joint.tau_meas", "link.flange.w"]
+
+
+def build(params: str = "sooss_4dof", joint: int = 1, motor: str = "bldc", **overrides: Any) -> Diagram:
+    """Joint ``joint`` (0-based; default the elbow-sized joint 2) with a 2 kg m^2 link, 30 N.m step."""
+    data = param_sets.load(params)
+    d = Diagram("joint_step")
+    d.add(flexible_joint("joint", data, joint, motor))
+    d.add(Inertia("link", J=2.0))
+    d.add(Step("cmd", t_step=0.01, before=0.0, after=30.0, quantity=Torque))
+    d.connect("cmd.y", "joint.tau_m")
+    d.connect("joint.link", "link.flange")
+    for path, value in overrides.items():
+        d.set(path, value)
+    d.scenario = dict(DEFAULTS)
+    return d

@@ -1,0 +1,153 @@
+"""Friction models in the harmonic drive: stiction, steady-state (Stribeck) curves measured at
+constant velocity, dissipation; the torsional spring's curves."""
+
+import numpy as np
+import pytest
+
+from components.basic import DiscretePI
+from components.block import ModelError
+from components.physics import (
+    Cubic,
+    HarmonicDrive,
+    LuGre,
+    PaperBFriction,
+    Stribeck,
+    TorsionalSpring,
+    ViscousCoulomb,
+)
+from components.ports import AngularVelocity, Torque
+from components.sources import Constant
+from systems import Diagram
+
+RATIO, B = 160.0, 1.857
+
+MODELS = {
+    "viscous": lambda: ViscousCoulomb(12.0, 6.0, 11.0, -5.5),
+    "cubic": lambda: Cubic((6.0, 14.0, -8.0, 4.0), (-5.5, 13.0, 7.0, 3.0)),
+    "stribeck": lambda: Stribeck((3.0, 40.0, 12.0, 6.0), (-3.5, -35.0, 11.0, -5.0)),
+    "lugre": lambda: LuGre(Fc=6.0, Fs=9.0, vs=0.02, sigma0=1e5, sigma1=300.0, sigma2=12.0),
+    "paper_b": lambda: PaperBFriction(a0=6.0, a1=3.0, a2=12.0, H=0.0, v_s=0.02, g1=0.002),
+}
+
+
+def expected(name, v):
+    """The same curves written independently in numpy (steady state, free output flange)."""
+    if name == "viscous":
+        return 12.0 * v + 6.0 if v > 0 else 11.0 * v - 5.5
+    if name == "cubic":
+        k = (6.0, 14.0, -8.0, 4.0) if v > 0 else (-5.5, 13.0, 7.0, 3.0)
+        return k[0] + k[1] * v + k[2] * v**2 + k[3] * v**3
+    if name == "stribeck":
+        a, b, c, d = (3.0, 40.0, 12.0, 6.0) if v > 0 else (-3.5, -35.0, 11.0, -5.0)
+        return a * np.exp(-b * v) + c * v + d
+    if name == "lugre":
+        return (6.0 + 3.0 * np.exp(-((v / 0.02) ** 2))) * np.sign(v) + 12.0 * v
+    return (6.0 + 3.0 * np.exp(-((v / 0.02) ** 2))) * np.sign(v) + 12.0 * v  # paper_b, no load/ripple
+
+
+def velocity_loop(friction, v_ref):
+    """The drive under a high-gain PI velocity loop (1 kHz) with its output flange free."""
+    d = Diagram("vel_loop")
+    d.add(HarmonicDrive("hd", friction=friction, ratio=RATIO, B=B))
+    d.add(Constant("ref", v_ref, quantity=AngularVelocity))
+    d.add(DiscretePI("pi", sample_period=1e-3, in_quantity=AngularVelocity, out_quantity=Torque,
+                     kp=0.6, ki=6.0))
+    d.connect("ref.y", "pi.ref")
+    d.connect("hd.out.w", "pi.meas")
+    d.connect("pi.y", "hd.tau_motor")
+    return d
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_steady_state_friction_curve_at_constant_velocity(name):
+    for v in (0.03, 0.2, -0.1, -0.5):
+        r = velocity_loop(MODELS[name](), v).simulate(3.0, step=1e-4, output_step=1e-3)
+        steady = r.time > 2.0
+        assert np.max(np.abs(r["hd.dtheta"][steady] - v)) < 1e-3 * max(1, abs(v))
+        measured = RATIO * np.mean(r["pi.y"][steady])
+        assert measured == pytest.approx(expected(name, v), rel=5e-3, abs=5e-3), (name, v)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_stiction_holds_below_breakaway_and_slips_above(name):
+    model = MODELS[name]()
+    breakaway = 9.0 if name in ("lugre", "paper_b") else abs(expected(name, 1e-9))
+    for fraction, moves in ((0.8, False), (1.2, True)):
+        d = Diagram("static")
+        d.add(HarmonicDrive("hd", friction=MODELS[name](), ratio=RATIO, B=B))
+        d.add(Constant("u", fraction * breakaway / RATIO, quantity=Torque))
+        d.connect("u.y", "hd.tau_motor")
+        r = d.simulate(1.0, step=1e-4, output_step=1e-2)
+        travel = np.max(np.abs(r["hd.theta"]))
+        if moves:
+            assert travel > 1e-3, name
+        elif name == "lugre":
+            # pre-sliding only: bristle-scale travel (Fs / sigma0 = 9e-5 rad) that stops; no creep
+            assert travel < 10 * breakaway / 1e5
+            late = r.time >= 0.5
+            assert np.ptp(r["hd.theta"][late]) < 1e-9
+        else:
+            assert travel < 1e-12, name
+    _ = model
+
+
+@pytest.mark.parametrize("name", [n for n in MODELS if n != "lugre"])
+def test_kinetic_friction_dissipates(name):
+    import casadi as ca
+
+    model = MODELS[name]()
+    p = {prm.name: ca.DM(prm.default) for prm in model.parameters}
+    for v in np.linspace(-2, 2, 81):
+        if v == 0:
+            continue
+        F = float(model.kinetic(ca.DM(v), p, {"tau": ca.DM(30.0), "theta": ca.DM(0.3)}))
+        assert F * v > 0
+
+
+def test_lugre_dissipates_over_a_cycle():
+    d = Diagram("lugre_cycle")
+    d.add(HarmonicDrive("hd", friction=MODELS["lugre"](), ratio=RATIO, B=B))
+    from components.sources import Sine
+
+    d.add(Sine("u", amplitude=20.0 / RATIO, frequency=1.0, quantity=Torque))
+    d.connect("u.y", "hd.tau_motor")
+    r = d.simulate(3.0, step=1e-4, output_step=1e-4)
+    work_in = np.sum(RATIO * r["u.y"][:-1] * np.diff(r["hd.theta"]))
+    kinetic = 0.5 * B * r["hd.dtheta"] ** 2
+    assert work_in > kinetic[-1] - kinetic[0]  # the rest went into friction: it only dissipates
+
+
+def test_paper_b_regressor_reproduces_the_friction():
+    import casadi as ca
+
+    fr = PaperBFriction(a0=6.0, a1=3.0, a2=12.0, H=0.6, v_s=0.0065, g1=0.002)
+    p = {prm.name: ca.DM(prm.default) for prm in fr.parameters}
+    ctx = {"tau": ca.DM(40.0), "theta": ca.DM(0.01)}
+    Y = np.array(fr.regressor(ca.DM(0.3), p, ctx)).ravel()
+    K = np.array([6.0, 3.0, 12.0, 0.6])
+    assert Y @ K == pytest.approx(float(fr.kinetic(ca.DM(0.3), p, ctx)))
+    assert Y[1] == pytest.approx((1 + 0.002 * 40) * np.exp(-((0.3 / 0.0065) ** 2)))
+
+
+def test_friction_coefficient_count_is_checked():
+    with pytest.raises(ModelError, match="needs 4 coefficients a, b, c, d; got 3"):
+        Stribeck((1.0, 2.0, 3.0), (1.0, 2.0, 3.0, 4.0))
+
+
+def test_three_segment_spring_curve():
+    import casadi as ca
+
+    s = TorsionalSpring("s", curve="three_segment", K1=3e4, K2=5e4, K3=6e4, T1=10.0, T2=40.0, D=0.0)
+    p = {k: ca.DM(v) for k, v in s.values.items()}
+
+    def tau(delta):
+        return float(s.elastic_torque(ca.DM(delta), p))
+
+    d1 = 10.0 / 3e4
+    d2 = d1 + 30.0 / 5e4
+    assert tau(d1) == pytest.approx(10.0) and tau(d2) == pytest.approx(40.0)
+    assert (tau(d2 + 1e-4) - tau(d2)) / 1e-4 == pytest.approx(6e4)
+    assert (tau(d1 / 2) - tau(0)) / (d1 / 2) == pytest.approx(3e4)
+    assert tau(-d2) == pytest.approx(-40.0)
+    with pytest.raises(ModelError, match="T2 must be larger than T1"):
+        TorsionalSpring("s", curve="three_segment", T1=50.0, T2=40.0)
