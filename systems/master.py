@@ -434,14 +434,15 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     n_rec = n_steps // rec
     if progress is None:
         progress = sys.stderr.isatty() and n_steps > 200_000
-    lay = RunLayout(plan)
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     if engine == "compiled":
-        X_hist, sig_hist, stopped = _run_compiled(lay, method, rec, n_rec, progress, native, codegen)
+        lay, eng = _cached_engine(diagram, plan, method, rec, native)
+        X_hist, sig_hist, stopped = _run_compiled(eng, n_rec, progress, codegen)
     else:
         from .stepwise import run_stepwise
 
+        lay = RunLayout(plan)
         X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h)
     result.info.update(engine=engine, method=method, step=h, coupling=coupling,
@@ -468,10 +469,28 @@ def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -
     return rec
 
 
-def _run_compiled(lay: RunLayout, method: str, rec: int, n_rec: int, progress: bool,
-                  native: bool = False, info: dict | None = None,
+MAX_CACHED_ENGINES = 8
+
+
+def _cached_engine(diagram: "Diagram", plan: Plan, method: str, rec: int, native: bool,
+                   ) -> tuple[RunLayout, "CompiledEngine"]:
+    """The compiled engine of this diagram's structure, built once: parameter values and start
+    states are inputs, so a new run with other values reuses it (sweeps, repeated trials)."""
+    key = (tuple((p, id(b), id(b.model)) for p, b in plan.blocks.items()),
+           tuple(sorted(plan.source.items())), plan.step, method, rec, native)
+    cache = diagram.__dict__.setdefault("_engines", {})
+    if key not in cache:
+        if len(cache) >= MAX_CACHED_ENGINES:
+            cache.pop(next(iter(cache)))
+        lay = RunLayout(plan)
+        cache[key] = (lay, CompiledEngine(lay, method, rec, native))
+    return cache[key]
+
+
+def _run_compiled(eng: "CompiledEngine", n_rec: int, progress: bool, info: dict | None = None,
                   ) -> tuple[np.ndarray, np.ndarray, str | None]:
-    eng = CompiledEngine(lay, method, rec, native)
+    lay, rec = eng.lay, eng.rec
+    eng.codegen = {"cached": True, "compile_s": 0.0} if eng.native else {}  # until chunk() builds C
     X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
     rpu = eng.records_per_unit
     n_units = n_rec // rpu
