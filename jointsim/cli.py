@@ -61,6 +61,15 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
 
+    sp = sub.add_parser("identify", help="fit friction models (paper A) to measured or simulated data")
+    sp.add_argument("data", nargs="?", help="CSV with velocity[rad/s], torque[N.m], optional joint, direction")
+    sp.add_argument("--simulate", action="store_true", help="run the paper's identification experiment first")
+    sp.add_argument("--params", default="sooss_4dof", help="parameter set of the simulated arm")
+    sp.add_argument("--joints", default="1,2,3,4", help="joints to identify in simulation (1-based)")
+    sp.add_argument("--trials", type=int, default=3, help="trials per velocity and direction")
+    sp.add_argument("--out", default="out", help="output folder (default ./out)")
+    sp.set_defaults(func=cmd_identify)
+
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
     sp.add_argument("which", nargs="?", default="core", choices=["core"])
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
@@ -127,6 +136,39 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
         fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
     return path
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from analysis import friction_id as fid
+
+    if bool(args.data) == bool(args.simulate):
+        raise ModelError("identify: give either a DATA.csv file or --simulate")
+    out = Path(args.out)
+    if args.simulate:
+        try:
+            joints = [int(j) - 1 for j in args.joints.split(",")]
+        except ValueError:
+            raise ModelError(f"--joints '{args.joints}': expected numbers like 1,2,3,4") from None
+        if args.trials < 1:
+            raise ModelError(f"--trials must be >= 1, got {args.trials}")
+        points = fid.simulate_experiment(args.params, joints, args.trials, progress=sys.stderr.isatty())
+        source = f"simulated experiment on {args.params}"
+    else:
+        points = fid.read_csv(args.data)
+        source = str(args.data)
+    doc = fid.identify(points, out, source)
+    written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
+    if args.simulate:
+        fid.write_csv(points, out / "measurements.csv")
+        written.append("measurements.csv")
+        if sorted(doc["joints"]) == ["1", "2", "3", "4"]:
+            fits = fid.fit_all(points)
+            fid.write_stribeck_parameter_set(fits, args.params, out / "friction_params.toml")
+            written.append("friction_params.toml")
+    print((out / "friction_table.md").read_text())
+    for name in written:
+        print(f"  wrote {out / name}")
+    return 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -47,8 +47,10 @@ def _at(section: dict[str, Any], key: str, joint: int, default: float | None = N
 
 
 def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor: str = "bldc",
-                   friction: FrictionModel | None = None, theta0: float = 0.0) -> Diagram:
-    """Joint ``joint`` (0-based) of parameter set ``data`` as a subsystem."""
+                   friction: FrictionModel | None = None, theta0: float = 0.0,
+                   sensor_period: float | None = None) -> Diagram:
+    """Joint ``joint`` (0-based) of parameter set ``data`` as a subsystem; ``sensor_period``
+    overrides the torque sensor's sampling (default: the current loop's)."""
     if motor not in MOTORS:
         from components.block import ModelError
 
@@ -65,7 +67,7 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     d.add(TorqueSensor("tsens", noise=_at(sp, "torque_noise_Nm", joint, 0.0),
                        cutoff=_at(sp, "torque_filter_Hz", joint, 2000.0),
                        seed=float(int(_at(sp, "seed", joint, 1.0)) * 97 + joint + 1),
-                       sample_period=_at(cl, "sample_period_s", joint, 50e-6)))
+                       sample_period=sensor_period or _at(cl, "sample_period_s", joint, 50e-6)))
     d.add(Encoder("enc_m", counts=_at(sp, "motor_encoder_counts", joint, 4096.0), ratio=ratio))
     bandwidth = _at(cl, "bandwidth_Hz", joint, 1000.0)
     if motor == "bldc":

@@ -472,8 +472,8 @@ def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -
 MAX_CACHED_ENGINES = 8
 
 
-def _cached_engine(diagram: "Diagram", plan: Plan, method: str, rec: int, native: bool,
-                   ) -> tuple[RunLayout, "CompiledEngine"]:
+def _cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool,
+                   ) -> tuple[RunLayout, CompiledEngine]:
     """The compiled engine of this diagram's structure, built once: parameter values and start
     states are inputs, so a new run with other values reuses it (sweeps, repeated trials)."""
     key = (tuple((p, id(b), id(b.model)) for p, b in plan.blocks.items()),
@@ -487,7 +487,7 @@ def _cached_engine(diagram: "Diagram", plan: Plan, method: str, rec: int, native
     return cache[key]
 
 
-def _run_compiled(eng: "CompiledEngine", n_rec: int, progress: bool, info: dict | None = None,
+def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
                   ) -> tuple[np.ndarray, np.ndarray, str | None]:
     lay, rec = eng.lay, eng.rec
     eng.codegen = {"cached": True, "compile_s": 0.0} if eng.native else {}  # until chunk() builds C

@@ -1,5 +1,6 @@
-"""Controllers: the FOC current loop (more in the paper issues: impedance schemes, VDC, ...)."""
+"""Controllers: the FOC current loop and joint tracking (more in the paper issues)."""
 
 from .foc import FOCCurrentController
+from .tracking import RampTrackingPD
 
-__all__ = ["FOCCurrentController"]
+__all__ = ["FOCCurrentController", "RampTrackingPD"]

@@ -34,7 +34,7 @@ SCHEMA: dict[str, set[str]] = {
     "current_loop": {"sample_period_us", "bandwidth_Hz"},
     "friction": {"model", "coulomb_Nm", "static_Nm", "viscous_Nms_per_rad", "stribeck_velocity_rad_per_s",
                  "ripple_Nm", "ripple_periods_per_rev", "load_factor", "sigma0_Nm_per_rad",
-                 "sigma1_Nms_per_rad"},
+                 "sigma1_Nms_per_rad", "stribeck_pos", "stribeck_neg"},
     "sensors": {"torque_noise_Nm", "torque_filter_Hz", "motor_encoder_counts", "link_encoder_counts",
                 "seed"},
 }

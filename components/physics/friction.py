@@ -197,6 +197,13 @@ def from_params(section: dict[str, Any], joint: int, ratio: float) -> FrictionMo
         return LuGre(Fc=pick("coulomb_Nm", 5.0), Fs=pick("static_Nm", 7.0),
                      vs=pick("stribeck_velocity_rad_per_s", 0.01), sigma0=pick("sigma0_Nm_per_rad", 1e5),
                      sigma1=pick("sigma1_Nms_per_rad", 300.0), sigma2=pick("viscous_Nms_per_rad", 10.0))
+    if model == "stribeck":  # paper A Eq. 6, one [a, b, c, d] per joint and direction
+        try:
+            pos, neg = section["stribeck_pos"][joint], section["stribeck_neg"][joint]
+        except (KeyError, IndexError):
+            raise ModelError(f"[friction] model 'stribeck' needs stribeck_pos and stribeck_neg with an "
+                             f"[a, b, c, d] for joint {joint + 1}") from None
+        return Stribeck(tuple(pos), tuple(neg))
     if model == "viscous":
         c, d = pick("viscous_Nms_per_rad", 10.0), pick("coulomb_Nm", 5.0)
         return ViscousCoulomb(c, d, c, -d)

@@ -1,0 +1,34 @@
+"""The identification experiment in simulation (one joint, one trial per point, for speed; the
+full 4 x 96 runs: `jointsim identify --simulate`)."""
+
+import numpy as np
+import pytest
+
+from analysis import friction_id as fid
+
+
+@pytest.fixture(scope="module")
+def points():
+    return fid.simulate_experiment("sooss_4dof", joints=(2,), trials=1, progress=False)
+
+
+def test_experiment_has_the_papers_design(points):
+    assert len(points) == 32  # 16 velocities x 2 directions (x 3 trials in the full run)
+    assert sorted({round(abs(np.rad2deg(m.velocity)), 6) for m in points}) == list(map(float, fid.PAPER_VELOCITIES_DEG))
+
+
+def test_measured_friction_follows_the_true_curve(points):
+    # joint 3 of sooss_4dof: Coulomb 2.5, viscous 4.0 N m s/rad (plus Stribeck excess and ripple)
+    fast = [m for m in points if abs(m.velocity) > 0.1]
+    for m in fast:
+        assert m.torque == pytest.approx(np.sign(m.velocity) * 2.5 + 4.0 * m.velocity, abs=0.05)
+
+
+def test_sse_pattern_and_extrapolation(points):
+    fits = fid.fit_all(points)
+    for direction in ("positive", "negative"):
+        f = fits["3"][direction]
+        assert f["viscous"].sse > f["cubic"].sse and f["viscous"].sse > f["stribeck"].sse
+        (_, _, v, T), = [g for g in fid.grouped(points) if g[1] == direction]
+        ext = fid.extrapolation(v, T, direction)
+        assert ext["cubic"]["max_divergence_nm"] > 5 * ext["stribeck"]["max_divergence_nm"]

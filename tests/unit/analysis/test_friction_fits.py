@@ -1,0 +1,121 @@
+"""Friction fits on data with a known answer, and the measured-data reader."""
+
+import json
+
+import numpy as np
+import pytest
+
+from analysis import friction_id as fid
+from components import params as param_sets
+from components.block import ModelError
+from components.physics import Stribeck
+from jointsim.cli import main
+from systems.arm import flexible_joint
+
+V = np.deg2rad(fid.PAPER_VELOCITIES_DEG)
+TRUE = {"a": 3.0, "b": 20.0, "c": 10.0, "d": 5.0}
+
+
+def synthetic(seed, noise=0.02, sign=1.0):
+    rng = np.random.default_rng(seed)
+    v = sign * V
+    T = fid._stribeck(v, TRUE["a"] * sign, TRUE["b"] * sign, TRUE["c"], TRUE["d"] * sign)
+    return v, T + noise * rng.standard_normal(v.size)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_stribeck_fit_recovers_known_parameters_within_standard_errors(seed):
+    v, T = synthetic(seed)
+    f = fid.fit(v, T, "stribeck", "positive")
+    for k, true in TRUE.items():
+        assert abs(f.params[k] - true) < 3.5 * f.stderr[k], (k, f.params[k], f.stderr[k])
+    assert f.dof == 4 and f.n == 16
+    assert f.rmse == pytest.approx(np.sqrt(f.sse / 12))
+
+
+def test_negative_direction_keeps_the_papers_sign_convention():
+    v, T = synthetic(9, sign=-1.0)
+    f = fid.fit(v, T, "stribeck", "negative")
+    assert f.params["b"] < 0 and f.params["a"] < 0 and f.params["d"] < 0
+    assert f.params["b"] == pytest.approx(-20.0, rel=0.2)
+
+
+def test_linear_models_are_exact_least_squares():
+    v = np.linspace(0.01, 0.5, 16)
+    T = 2.0 + 3.0 * v
+    vis = fid.fit(v, T, "viscous", "positive")
+    assert vis.params == pytest.approx({"c": 3.0, "d": 2.0}) and vis.sse < 1e-20
+    cub = fid.fit(v, 1 + v - v**2 + 2 * v**3, "cubic", "positive")
+    assert [cub.params[k] for k in ("k0", "k1", "k2", "k3")] == pytest.approx([1, 1, -1, 2])
+
+
+def test_too_few_points_is_an_error():
+    with pytest.raises(ModelError, match="4 velocities, the stribeck model needs at least 5"):
+        fid.fit(V[:4], V[:4], "stribeck", "positive")
+
+
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
+def csv_text(unit="rad/s", scale=1.0, joints=("1",)):
+    lines = [f"joint,velocity[{unit}],torque[N.m]"]
+    for j in joints:
+        for sign in (1.0, -1.0):
+            v, T = synthetic(int(j), sign=sign)
+            lines += [f"{j},{float(vi) / scale!r},{float(Ti)!r}" for vi, Ti in zip(v, T)]
+    return "\n".join(lines) + "\n"
+
+
+def test_identify_cli_writes_the_documented_json(tmp_path, capsys):
+    data = write(tmp_path / "m.csv", csv_text())
+    out = tmp_path / "out"
+    assert main(["identify", str(data), "--out", str(out)]) == 0
+    doc = json.loads((out / "friction_fit.json").read_text())
+    entry = doc["joints"]["1"]["positive"]["stribeck"]
+    assert set(entry) >= {"params", "dof", "sse", "rmse"} and set(entry["params"]) == {"a", "b", "c", "d"}
+    assert set(doc["joints"]["1"]) == {"positive", "negative"}
+    assert set(doc["joints"]["1"]["negative"]) == {"viscous", "cubic", "stribeck"}
+    assert (out / "friction_fit.png").read_bytes()[:4] == b"\x89PNG"
+    assert "| 1 | positive |" in (out / "friction_table.md").read_text()
+    ext = doc["extrapolation_14_of_16"]["1"]["positive"]
+    assert ext["cubic"]["max_divergence_nm"] > 0
+
+
+def test_degrees_per_second_header_is_converted(tmp_path):
+    a = fid.fit_all(fid.read_csv(write(tmp_path / "a.csv", csv_text())))
+    b = fid.fit_all(fid.read_csv(write(tmp_path / "b.csv", csv_text("deg/s", np.pi / 180))))
+    assert b["1"]["positive"]["stribeck"].params["c"] == pytest.approx(a["1"]["positive"]["stribeck"].params["c"])
+
+
+@pytest.mark.parametrize("text, message", [
+    ("velocity,torque\n0.1,abc\n", "line 2: velocity '0.1' or torque 'abc' is not a number"),
+    ("velocity,torque\n0.1,1\nnan,2\n", "line 3: velocity and torque must be finite"),
+    ("velocity,torque\n0.0,1\n", "line 2: velocity 0.0 cannot be fitted"),
+    ("velocity,torque,direction\n0.1,1,negative\n", "line 2: velocity 0.1 cannot be fitted in the negative"),
+    ("velocity,torque,direction\n0.1,1,up\n", "line 2: direction 'up' must be positive or negative"),
+    ("speed,torque\n0.1,1\n", "no 'velocity' column"),
+    ("velocity[m/s],torque\n0.1,1\n", "unit [m/s] is not one of"),
+    ("velocity,torque\n0.1,1,3\n", "line 2: 3 fields, expected 2"),
+    ("velocity,torque\n0.1,1\n0.2,2\n0.3,3\n", "3 velocities, the cubic model needs at least 5"),
+])
+def test_bad_csv_rows_name_the_line_and_leave_nothing(tmp_path, capsys, text, message):
+    data = write(tmp_path / "bad.csv", text)
+    out = tmp_path / "out"
+    assert main(["identify", str(data), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "bad.csv" in err
+    assert not out.exists()
+
+
+def test_identified_stribeck_set_is_used_by_the_arm(tmp_path):
+    points = fid.read_csv(write(tmp_path / "m.csv", csv_text(joints=("1", "2", "3", "4"))))
+    fits = fid.fit_all(points)
+    path = fid.write_stribeck_parameter_set(fits, "sooss_4dof", tmp_path / "identified.toml")
+    data = param_sets.load(path)
+    assert data["friction"]["model"] == "stribeck" and data["arm"]["mass_kg"][0] == pytest.approx(4.229)
+    joint = flexible_joint("j", data, 2, motor="lag")
+    hd = joint._leaf_block("hd")
+    assert isinstance(hd.friction, Stribeck)
+    assert hd.values["fr_pos"][2] == pytest.approx(fits["3"]["positive"]["stribeck"].params["c"])
