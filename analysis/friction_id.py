@@ -256,6 +256,7 @@ def simulate_experiment(params: str = "sooss_4dof", joints: Sequence[int] = (0, 
 # ----------------------------------------------------------------------------------------
 # measured data
 # ----------------------------------------------------------------------------------------
+DIRECTION_ALIASES = {"+": "positive", "-": "negative", "pos": "positive", "neg": "negative"}
 VELOCITY_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180, "rpm": 2 * math.pi / 60}
 TORQUE_UNITS = {"N.m": 1.0, "Nm": 1.0, "N m": 1.0, "mN.m": 1e-3, "mNm": 1e-3}
 
@@ -302,7 +303,7 @@ def read_csv(path: str | Path) -> list[Measurement]:
             raise ModelError(f"{path}, line {line}: velocity and torque must be finite numbers")
         if idr is not None:
             direction = r[idr].strip().lower()
-            direction = {"+": "positive", "-": "negative", "pos": "positive", "neg": "negative"}.get(direction, direction)
+            direction = DIRECTION_ALIASES.get(direction, direction)
             if direction not in DIRECTIONS:
                 raise ModelError(f"{path}, line {line}: direction '{r[idr]}' must be positive or negative")
         else:
@@ -371,7 +372,8 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
                     f"{s.params[k]:.4g} ± {s.stderr[k]:.2g}" for k in "abcd") + " |")
     if extra:
         lines += ["", "Extrapolation (Fig. 5): fit on the first 14 velocities vs all 16, largest gap beyond "
-                  "the 14th velocity [N m].", "", "| joint | direction | viscous | cubic | Stribeck | cubic / Stribeck |",
+                  "the 14th velocity [N m].", "",
+                  "| joint | direction | viscous | cubic | Stribeck | cubic / Stribeck |",
                   "|---|---|---|---|---|---|"]
         for j, by_d in extra.items():
             for d, e in by_d.items():
