@@ -117,6 +117,7 @@ class StateSpec:
     size: int = 1
     start: tuple[float, ...] | str = (0.0,)  # values, or the name of a parameter holding them
     bound: float = np.inf
+    exogenous: bool = False  # e.g. a noise generator: not part of a linearisation or steady state
 
 
 @dataclass
@@ -193,7 +194,8 @@ class Block:
             self._add_port(spec)
 
     def add_state(self, name: str, quantity: Quantity | None, size: int | None = None,
-                  start: float | Sequence[float] | str = 0.0, bound: float = np.inf) -> None:
+                  start: float | Sequence[float] | str = 0.0, bound: float = np.inf,
+                  exogenous: bool = False) -> None:
         """Declare a state; ``start`` may name a parameter so that overrides move it."""
         check_name("state", name)
         size = size or (quantity.size if quantity else 1)
@@ -203,7 +205,7 @@ class Block:
             st: tuple[float, ...] | str = start
         else:
             st = tuple(np.broadcast_to(np.asarray(start, float), (size,)))
-        self.states[name] = StateSpec(name, _sized(quantity, size), size, st, float(bound))
+        self.states[name] = StateSpec(name, _sized(quantity, size), size, st, float(bound), exogenous)
 
     def _add_port(self, spec: PortSpec) -> None:
         for part in spec.name.split("."):

@@ -61,6 +61,13 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
 
+    sp = sub.add_parser("analyse", help="loop margins and passivity of a system, as margins.json + report.html")
+    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
+                    help="override a parameter (repeatable)")
+    sp.add_argument("--out", default="out", help="output folder (default ./out)")
+    sp.set_defaults(func=cmd_analyse)
+
     sp = sub.add_parser("identify", help="fit friction models (paper A) to measured or simulated data")
     sp.add_argument("data", nargs="?", help="CSV with velocity[rad/s], torque[N.m], optional joint, direction")
     sp.add_argument("--simulate", action="store_true", help="run the paper's identification experiment first")
@@ -136,6 +143,34 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
         fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
     return path
+
+
+def cmd_analyse(args: argparse.Namespace) -> int:
+    import time
+
+    from analysis import report
+
+    module = registry.load(args.system)
+    if not getattr(module, "LOOPS", None) and not getattr(module, "PASSIVITY", None):
+        raise ModelError(f"system '{args.system}' declares no loops to analyse")
+    diagram = module.build()
+    apply_sets(diagram, args.set)
+    started = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        results = report.analyse(module, diagram)
+    written = report.write(args.system, results, Path(args.out))
+    for name, m in results["loops"].items():
+        print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  PM {m.phase_margin_deg:7.3g} deg  "
+              f"crossover {m.crossover_hz:8.4g} Hz  delay margin {m.delay_margin_s * 1e3:8.3g} ms  "
+              f"{'stable' if m.stable else 'UNSTABLE'}")
+    for name, p in results["passivity"].items():
+        print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test), {p.passive_lmi} (LMI), "
+              f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz")
+    print(f"analysed in {time.perf_counter() - started:.2f} s")
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
 
 
 def cmd_identify(args: argparse.Namespace) -> int:

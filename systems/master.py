@@ -175,13 +175,16 @@ class Stepper:
         if method not in METHODS:
             raise ModelError(f"unknown integration method '{method}'; expected one of {METHODS}")
         self.lay, self.plan, self.h, self.method = lay, lay.plan, lay.plan.step, method
+        self.inject: dict[tuple[str, str], Any] = {}  # opened connections: (block, input) -> value
 
     def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
         """A block's input vector from the outputs computed so far; inputs whose source is not
         evaluated yet are zeros (only valid where the block has no feedthrough from them)."""
         parts = []
-        for kind, ref, sl in self.lay.inputs[path]:
-            if kind == "const":
+        for port, (kind, ref, sl) in zip(self.plan.blocks[path].inputs, self.lay.inputs[path]):
+            if (path, port) in self.inject:
+                parts.append(self.inject[(path, port)])
+            elif kind == "const":
                 parts.append(ca.MX(ref))
             elif ref in outs:
                 parts.append(outs[ref][sl])
@@ -276,10 +279,17 @@ class CompiledEngine:
     ``rec`` is the recording interval in base steps: a multiple of the hyperperiod, or a divisor
     of it (then one hyperperiod yields several records)."""
 
-    def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False) -> None:
+    def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
+                 inject: dict[tuple[str, str], int] | None = None) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
         self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
         self.codegen: dict[str, float | bool] = {}
+        # analysis: opened connections get their value from an extra input W, held over a hyperperiod
+        self.W = ca.MX.sym("W", sum((inject or {}).values()))
+        off = 0
+        for key, n in (inject or {}).items():
+            self.st.inject[key] = self.W[off: off + n]
+            off += n
         m = self.plan.hyperperiod
         self.rec = rec
         self.sub = list(range(0, m, rec)) if rec < m else [0]
@@ -287,6 +297,9 @@ class CompiledEngine:
         X = ca.MX.sym("X", lay.X.size)
         P = ca.MX.sym("P", lay.P.size)
         Xn, sigs, xs = self._hyperperiod(X, P)
+        if inject:
+            self.hyper_w = _maybe_expand(ca.Function("hyper_w", [X, P, self.W], [Xn, sigs[0]]), method)
+            return
         self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
         self.hyper_rec = _maybe_expand(ca.Function(
             "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)

@@ -12,6 +12,7 @@ SYSTEMS: dict[str, str] = {
     "rotor_pd": "systems.rotor_pd",
     "joint_step": "systems.joint_step",
     "arm_free_swing": "systems.arm_free_swing",
+    "joint_torque": "systems.joint_torque",
 }
 
 

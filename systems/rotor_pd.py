@@ -13,6 +13,7 @@ from systems.diagram import Diagram
 
 DEFAULTS = {"t_end": 2.0, "step": 1e-4}
 MAIN_SIGNALS = ["ref.y", "plant.phi", "pd.tau"]
+LOOPS = {"position": {"at": "plant.tau", "kind": "joint position"}}
 
 
 def build(**overrides: Any) -> Diagram:

@@ -1,6 +1,7 @@
 """Controllers: the FOC current loop and joint tracking (more in the paper issues)."""
 
 from .foc import FOCCurrentController
+from .joint_torque import JointTorquePD
 from .tracking import RampTrackingPD
 
-__all__ = ["FOCCurrentController", "RampTrackingPD"]
+__all__ = ["FOCCurrentController", "JointTorquePD", "RampTrackingPD"]

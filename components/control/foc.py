@@ -50,7 +50,7 @@ class FOCCurrentController(Block):
         vd = kp * e_d + x["int_d"] - we * p["L"] * u["i_q"]
         vq = kp * e_q + x["int_q"] + we * (p["L"] * u["i_d"] + psi)
         vmax = p["v_dc"] / np.sqrt(3)
-        scale = ca.fmin(1, vmax / ca.fmax(ca.sqrt(vd**2 + vq**2), 1e-12))
+        scale = ca.fmin(1, vmax / ca.sqrt(ca.fmax(vd**2 + vq**2, 1e-24)))  # smooth at v = 0
         return {"vd": vd, "vq": vq, "vd_s": scale * vd, "vq_s": scale * vq, "e_d": e_d, "e_q": e_q,
                 "ki": p["R"] * wc, "iq_ref": iq_ref}
 

@@ -11,10 +11,13 @@ from components.ports import Angle, AngularVelocity, Torque
 
 
 class Inertia(Block):
-    """J dw/dt = flange.tau + tau_drive; sends (phi, w) through ``flange``."""
+    """J dw/dt = flange.tau + tau_drive - k_ground phi - d_ground w; sends (phi, w) through
+    ``flange`` (k_ground, d_ground: an optional spring-damper holding it to ground)."""
 
     parameters = (
         Parameter("J", 0.01, "kg.m2", "moment of inertia", positive=True),
+        Parameter("k_ground", 0.0, "N.m/rad", "stiffness to ground", lower=0.0),
+        Parameter("d_ground", 0.0, "N.m.s/rad", "damping to ground", lower=0.0),
         Parameter("phi0", 0.0, "rad", "initial angle"),
         Parameter("w0", 0.0, "rad/s", "initial speed"),
     )
@@ -29,7 +32,8 @@ class Inertia(Block):
         return {"flange.phi": x["phi"], "flange.w": x["w"]}
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return {"phi": x["w"], "w": (u["flange.tau"] + u["tau_drive"]) / p["J"]}
+        ground = p["k_ground"] * x["phi"] + p["d_ground"] * x["w"]
+        return {"phi": x["w"], "w": (u["flange.tau"] + u["tau_drive"] - ground) / p["J"]}
 
 
 class SpringDamperToGround(Block):

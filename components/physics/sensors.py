@@ -38,7 +38,7 @@ class TorqueSensor(Block):
         self.add_input("tau", Torque)
         self.add_output("tau_meas", Torque)
         self.add_state("y", Torque)
-        self.add_state("rng", None, start="seed")
+        self.add_state("rng", None, start="seed", exogenous=True)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"tau_meas": x["y"]}

@@ -1,0 +1,243 @@
+"""Exact linearisation of a symbolic diagram from its CasADi expressions.
+
+Two models of the same diagram, both with named states, inputs and outputs:
+- ``continuous``: d/dt x = f(x, w) for the plant, with each sampled block replaced by its
+  continuous equivalent (stateless: the same map; with states: dx/dt = (x+ - x) / Ts, exact for
+  forward-Euler discretisations such as our PI blocks).
+- ``discrete``: the exact lifted model over one hyperperiod (the base steps of the multi-rate
+  schedule, zero-order holds and RK4 included): X[n+1] = F(X[n], w[n]), y[n] = Y(X[n], w[n]).
+  The injected input is held over the hyperperiod, which is exact when the opened signal comes
+  from a block sampled at the hyperperiod (the slowest loop) and an approximation otherwise.
+
+Inputs ``w`` are opened connections: the named block input receives ``w`` instead of its source.
+Outputs are signal names ("block.port"). ``at`` of a loop is such a connection: the loop transfer
+L = -dy/dw with y the source of that connection, in python-control's negative-feedback sense.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+
+from components.block import ModelError, suggest
+
+if TYPE_CHECKING:
+    import control
+
+    from systems.diagram import Diagram
+
+
+class LinearizationWarning(UserWarning):
+    """The operating point was not a steady state, or a block was linearised numerically."""
+
+
+@dataclass
+class Linearization:
+    """A linear model with names; ``ss`` gives the python-control StateSpace."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float  # 0: continuous time
+    states: list[str]
+    inputs: list[str]
+    outputs: list[str]
+    operating_point: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ss(self) -> control.StateSpace:
+        import control
+
+        def names(xs: list[str]) -> list[str]:  # python-control refuses '.' in signal names
+            return [x.replace(".", ":") for x in xs]
+
+        return control.ss(self.A, self.B, self.C, self.D, self.dt if self.dt else 0,
+                          states=names(self.states), inputs=names(self.inputs), outputs=names(self.outputs))
+
+    def closed_loop_A(self) -> np.ndarray:
+        """State matrix with every opened connection closed again (w = y, same order)."""
+        n = len(self.inputs)
+        return self.A + self.B @ np.linalg.solve(np.eye(n) - self.D, self.C)
+
+
+def connection(diagram: Diagram, at: str) -> tuple[tuple[str, str], tuple[str, str], int]:
+    """((dst block, input), (src block, output), size) of a named connection: ``at`` names the
+    destination input (or a source output that drives exactly one input)."""
+    if "." not in at:
+        raise ModelError(f"analysis point '{at}' must look like block.port")
+    flat = diagram.flatten()
+    source = {(c.dst, c.dst_port): (c.src, c.src_port) for c in flat.connections}
+    leaf = diagram.resolve(at)
+    path, port = leaf.split(".", 1)
+    blk = flat.blocks[path]
+    if port in blk.inputs:
+        if (path, port) not in source:
+            if blk.inputs[port].default is None:
+                raise ModelError(f"analysis point '{at}' is an unconnected input: nothing to open")
+            return (path, port), None, blk.inputs[port].size  # an input port left at its default
+        return (path, port), source[(path, port)], blk.inputs[port].size
+    if port in blk.outputs_spec:
+        dsts = [d for d, s in source.items() if s == (path, port)]
+        if len(dsts) != 1:
+            names = ", ".join(f"{d[0]}.{d[1]}" for d in dsts) or "nothing"
+            raise ModelError(f"analysis point '{at}' drives {names}: name the input to open instead")
+        return dsts[0], (path, port), blk.outputs_spec[port].size
+    known = list(blk.inputs) + list(blk.outputs_spec)
+    raise ModelError(f"analysis point '{at}': block {path} has no port '{port}'{suggest(port, known)}")
+
+
+def _dynamic_indices(lay: Any, kind: str) -> list[int]:
+    """X entries that are dynamic states (no step counter, no energy ledger; held outputs only
+    in discrete time, where they carry the zero-order holds)."""
+    kinds = ("xc:", "xd:", "hold:") if kind == "discrete" else ("xc:", "xd:")
+    idx = []
+    for name, sl in lay.X.slices.items():
+        prefix, _, path = name.partition(":")
+        if prefix in ("xc", "xd"):
+            blk = lay.plan.blocks[path]
+            for sname, ssl in blk.model.x_layout.slices.items():
+                if not blk.states[sname].exogenous:
+                    idx.extend(range(sl.start + ssl.start, sl.start + ssl.stop))
+        elif name.startswith(kinds):
+            idx.extend(range(sl.start, sl.stop))
+    return idx
+
+
+def _state_names(lay: Any, idx: list[int]) -> list[str]:
+    names = []
+    for i in idx:
+        name = lay.state_name(i)
+        if name.startswith("hold:"):
+            name = f"{name[5:]}.held_output[{i - lay.X.slices[name].start}]"
+        names.append(name.replace(" (state)", ""))
+    seen: dict[str, int] = {}
+    out = []
+    for n in names:  # vector states: number their elements
+        seen[n] = seen.get(n, -1) + 1
+        out.append(n if names.count(n) == 1 else f"{n}[{seen[n]}]")
+    return out
+
+
+def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
+              kind: str = "discrete", step: float | None = None, t_op: float = 0.0,
+              x_op: np.ndarray | None = None, steady: bool = True) -> Linearization:
+    """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
+    point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
+    loops closed), at time ``t_op``. ``kind``: discrete (exact lifted) | continuous."""
+    from systems.master import CompiledEngine, RunLayout, Stepper
+
+    if kind not in ("discrete", "continuous"):
+        raise ModelError(f"linearize: kind '{kind}' must be discrete or continuous")
+    plan = diagram.plan(step)
+    if not plan.symbolic:
+        return _linearize_numerically(diagram, inputs, outputs, step, t_op)
+    lay = RunLayout(plan)
+    opened = [connection(diagram, a) for a in inputs]
+    inject = {dst: n for dst, _, n in opened}
+    out_slices = []
+    for name in outputs:
+        leaf = diagram.resolve(name)
+        if leaf not in lay.sig.slices:
+            raise ModelError(f"linearize: output '{name}' is not a signal{suggest(leaf, list(lay.sig.slices))}")
+        out_slices.append((leaf, lay.sig.slices[leaf]))
+    X = ca.MX.sym("X", lay.X.size)
+    P = lay.p0()
+    m, h = plan.hyperperiod, plan.step
+    k_op = round(t_op / h)
+    if k_op % m:
+        raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
+    if kind == "discrete":
+        eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0})
+        F_x, sig0 = eng.hyper_w(X, P, eng.W)
+        F_x = F_x - ca.vertcat(m, ca.MX.zeros(lay.X.size - 1))  # the step counter is not a state
+        W, dt = eng.W, m * h
+    else:
+        st = Stepper(lay, "rk4")
+        W = ca.MX.sym("W", sum(inject.values()))
+        off = 0
+        for key, n in inject.items():
+            st.inject[key] = W[off: off + n]
+            off += n
+        t = X[0] * h
+        outs, ins = st.eval_symbolic(t, X, P, {}, plan.order)
+        parts = [ca.MX.zeros(1)]  # the step counter
+        for name, sl in lay.X.slices.items():
+            kind_, _, path = name.partition(":")
+            if name == "k":
+                continue
+            blk = plan.blocks.get(path)
+            if kind_ == "xc":
+                parts.append(blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]))
+            elif kind_ == "xd":
+                parts.append((blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]) - X[sl]) / blk.sample_period)
+            elif sl.stop > sl.start:  # held outputs follow the block's output; ledger: not dynamic
+                parts.append(outs[path] - X[sl] if kind_ == "hold" else ca.MX.zeros(sl.stop - sl.start))
+        F_x = ca.vertcat(*parts)
+        sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
+        dt = 0.0
+    y = ca.vertcat(*[sig0[sl] for _, sl in out_slices]) if out_slices else ca.MX(0, 1)
+    src_vals = ca.vertcat(*[sig0[lay.global_slice(src[0], _local(lay, src))] if src is not None
+                            else ca.MX(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
+                            for dst, src, _ in opened]) if opened else ca.MX(0, 1)
+    idx = _dynamic_indices(lay, kind)
+    f_all = ca.Function("lin", [X, W], [F_x, y, src_vals])
+    X0 = lay.x0() if x_op is None else np.asarray(x_op, float).copy()
+    X0[0] = k_op
+    if steady and x_op is None:
+        X0 = _steady_state(f_all, X0, idx, W.numel(), kind)
+    w0 = np.asarray(f_all(X0, np.zeros(W.numel()))[2]).ravel() if W.numel() else np.zeros(0)
+    jac = ca.Function("lin_jacobians", [X, W], [ca.jacobian(F_x, X), ca.jacobian(F_x, W), ca.jacobian(y, X),
+                                      ca.jacobian(y, W)])
+    A, B, C, D = (np.array(M) for M in jac(X0, w0))
+    A, B, C = A[np.ix_(idx, idx)], B[idx, :], C[:, idx]
+    in_names = [f"{dst[0]}.{dst[1]}" + (f"[{i}]" if n > 1 else "") for dst, _, n in opened for i in range(n)]
+    out_names = [f"{name}" + (f"[{i}]" if sl.stop - sl.start > 1 else "")
+                 for name, sl in out_slices for i in range(sl.stop - sl.start)]
+    op = {"t": t_op, "states": dict(zip(_state_names(lay, idx), map(float, X0[idx]))),
+          "opened": {n: float(v) for n, v in zip(in_names, w0)}}
+    return Linearization(A, B, C, D, dt, _state_names(lay, idx), in_names, out_names, op)
+
+
+def _local(lay: Any, src: tuple[str, str]) -> slice:
+    gsl = lay.sig.slices[f"{src[0]}.{src[1]}"]
+    base = lay.block_sig[src[0]].start
+    return slice(gsl.start - base, gsl.stop - base)
+
+
+def _steady_state(f_all: ca.Function, X0: np.ndarray, idx: list[int], nw: int, kind: str) -> np.ndarray:
+    """Gauss-Newton on the closed loop (w = source values): F(X) = X (discrete) or f(X) = 0."""
+    X = X0.copy()
+    sel = np.array(idx, int)
+    Xs = ca.MX.sym("Xs", X.size)
+
+    def closed(Xv: Any) -> Any:
+        w = f_all(Xv, ca.MX.zeros(nw))[2] if nw else ca.MX(0, 1)
+        F = f_all(Xv, w)[0]
+        return F - Xv if kind == "discrete" else F
+
+    res = closed(Xs)[sel]
+    R = ca.Function("res", [Xs], [res, ca.jacobian(res, Xs)[:, sel]])
+    for _ in range(30):
+        r, J = (np.array(v) for v in R(X))
+        r = r.ravel()
+        if np.linalg.norm(r) < 1e-12 * max(1.0, np.linalg.norm(X[sel])):
+            return X
+        dx, *_ = np.linalg.lstsq(J, -r, rcond=None)
+        X[sel] += dx
+    if np.linalg.norm(np.array(R(X)[0])) > 1e-6 * max(1.0, np.linalg.norm(X[sel])):
+        warnings.warn("no steady state found from the start state; linearising there", LinearizationWarning,
+                      stacklevel=3)
+        return X0
+    return X
+
+
+def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str],
+                           step: float | None, t_op: float) -> Linearization:
+    raise ModelError("linearize: diagrams with FMU blocks are linearised by finite differences, which "
+                     "is not implemented yet; replace the FMU by a symbolic block")

@@ -1,0 +1,60 @@
+"""Analysis predicts simulation, and the analyse command's outputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from analysis.margins import loop_margins
+from jointsim.cli import main
+from systems import joint_torque
+
+
+@pytest.fixture(scope="module")
+def torque_loop():
+    d = joint_torque.build()
+    d.set("joint/tsens.noise", 0.0)
+    d.set("ref.after", 0.01)  # a small step: stays far from the current and voltage limits
+    return d
+
+
+def test_gain_margin_predicts_simulated_stability(torque_loop):
+    d = torque_loop
+    gm = loop_margins(d, "joint.tau_m").gain_margin
+    assert 10 < gm < 1e3
+    verdicts = {}
+    for factor in (0.8, 1.2):
+        d.set("ctrl.k_loop", factor * gm)
+        predicted = loop_margins(d, "joint.tau_m").stable
+        r = d.simulate(t_end=0.2)
+        tau, t = r["joint.tau"], r.time
+        early, late = np.ptp(tau[(t > 0.02) & (t < 0.04)]), np.ptp(tau[t > 0.18])
+        verdicts[factor] = (predicted, late < early and late < 1e-3 * 0.01 * factor * gm)
+        if factor > 1:
+            assert late > 10 * 0.01  # an oscillation far beyond the step, sustained
+    d.set("ctrl.k_loop", 1.0)
+    assert verdicts[0.8] == (True, True)
+    assert verdicts[1.2] == (False, False)
+
+
+def test_analyse_writes_margins_and_a_self_contained_report(tmp_path, capsys):
+    out = tmp_path / "an"
+    assert main(["analyse", "joint_torque", "--out", str(out)]) == 0
+    doc = json.loads((out / "margins.json").read_text())
+    loop = doc["loops"]["joint torque"]
+    for key in ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "crossover_hz", "stable", "A", "B", "C",
+                "D", "dt"):
+        assert key in loop
+    assert loop["dt"] == pytest.approx(50e-6)
+    A, B, C, D = (np.array(loop[k]) for k in "ABCD")
+    assert A.shape[0] == A.shape[1] == B.shape[0] == C.shape[1]
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 2 and "<script" not in page
+    assert "passivity: link port" in page
+    printed = capsys.readouterr().out
+    assert "joint torque" in printed and "current (q axis)" in printed
+
+
+def test_analyse_refuses_a_system_without_loops(tmp_path, capsys):
+    assert main(["analyse", "arm_free_swing", "--out", str(tmp_path / "x")]) == 2
+    assert "declares no loops" in capsys.readouterr().err
