@@ -132,7 +132,8 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
             f"<tr><td>{html.escape(k)}</td><td>{v:.6g}</td></tr>" for k, v in op.items()) + "</table></details>")
     for name, p in ports.items():
         parts.append(f"<h2>passivity: {html.escape(name)}</h2><table>")
-        rows = [("port", f"{p.input} -> {p.output}"), ("min eig (G + G^H)/2", f"{p.min_eig:.4g} at {p.worst_hz:.4g} Hz"),
+        rows = [("port", f"{p.input} -> {p.output}"),
+                ("min eig (G + G^H)/2", f"{p.min_eig:.4g} at {p.worst_hz:.4g} Hz"),
                 ("frequency test", "passive" if p.passive_frequency_test else "not passive"),
                 ("LMI test", {True: "passive", False: "not passive", None: "unavailable (cvxopt)"}[p.passive_lmi]),
                 ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}")]
