@@ -183,3 +183,35 @@ class FirstOrderLag(Block):
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"y": (u["u"] - x["y"]) / p["T"]}
+
+
+class Mux(Block):
+    """n scalar inputs u1..un -> one vector y (size n)."""
+
+    def __init__(self, name: str, n: int, quantity: Quantity | None = Dimensionless) -> None:
+        self.n, self.quantity = n, quantity
+        super().__init__(name)
+
+    def declare(self) -> None:
+        for i in range(self.n):
+            self.add_input(f"u{i + 1}", self.quantity(1) if self.quantity else None, size=1)
+        self.add_output("y", self.quantity(self.n) if self.quantity else None, size=self.n)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"y": ca.vertcat(*[u[f"u{i + 1}"] for i in range(self.n)])}
+
+
+class Demux(Block):
+    """One vector u (size n) -> n scalar outputs y1..yn."""
+
+    def __init__(self, name: str, n: int, quantity: Quantity | None = Dimensionless) -> None:
+        self.n, self.quantity = n, quantity
+        super().__init__(name)
+
+    def declare(self) -> None:
+        self.add_input("u", self.quantity(self.n) if self.quantity else None, size=self.n)
+        for i in range(self.n):
+            self.add_output(f"y{i + 1}", self.quantity(1) if self.quantity else None, size=1)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {f"y{i + 1}": u["u"][i] for i in range(self.n)}

@@ -143,3 +143,33 @@ class Table(Source):
             seg = v[i] + (v[i + 1] - v[i]) * (t - tt[i]) / (tt[i + 1] - tt[i])
             y = ca.if_else(t >= tt[i], seg, y)
         return {"y": ca.if_else(t >= tt[-1], v[-1], y)}
+
+
+class VectorRamp(Block):
+    """A vector reference moving at constant speed from ``start`` to ``end`` over
+    [t_start, t_start + duration], holding before and after; outputs y and its rate dy."""
+
+    def __init__(self, name: str, start: Sequence[float], end: Sequence[float], t_start: float = 0.0,
+                 duration: float = 1.0, quantity: Quantity | None = None,
+                 rate_quantity: Quantity | None = None) -> None:
+        n = len(start)
+        if len(end) != n:
+            raise ModelError(f"block {name}: start and end must have the same size")
+        self.n, self.quantity, self.rate_quantity = n, quantity, rate_quantity
+        self.parameters = (
+            Parameter("start", tuple(map(float, start)), "(of y)", "value before t_start"),
+            Parameter("end", tuple(map(float, end)), "(of y)", "value after the ramp"),
+            Parameter("t_start", float(t_start), "s", "start of the motion", lower=0.0),
+            Parameter("duration", float(duration), "s", "duration of the motion", positive=True),
+        )
+        super().__init__(name)
+
+    def declare(self) -> None:
+        self.add_output("y", self.quantity, size=self.n)
+        self.add_output("dy", self.rate_quantity, size=self.n)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        s = ca.fmin(ca.fmax((t - p["t_start"]) / p["duration"], 0), 1)
+        moving = ca.logic_and(t >= p["t_start"], t < p["t_start"] + p["duration"])
+        rate = (p["end"] - p["start"]) / p["duration"]
+        return {"y": p["start"] + s * (p["end"] - p["start"]), "dy": ca.if_else(moving, rate, 0 * rate)}

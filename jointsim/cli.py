@@ -58,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--native", action="store_true",
                     help="compiled engine in generated C (gcc; cached by content hash)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
+    sp.add_argument("--scheme", help="impact: fb-cs-ic | fb-js-ic | pb-cs-ic | pb-js-ic | stiffness")
+    sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
+    sp.add_argument("--all", action="store_true", help="impact: every scheme with and without compensation")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
 
@@ -91,9 +94,35 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _system_options(module: object, args: argparse.Namespace) -> dict[str, object]:
+    """--scheme / --friction-comp for systems whose build() takes them."""
+    import inspect
+
+    options: dict[str, object] = {}
+    accepted = inspect.signature(module.build).parameters  # type: ignore[attr-defined]
+    for flag, key, value in (("--scheme", "scheme", args.scheme),
+                             ("--friction-comp", "friction_comp",
+                              None if args.friction_comp is None else args.friction_comp == "on")):
+        if value is not None:
+            if key not in accepted:
+                raise ModelError(f"system '{args.system}' has no {flag} option")
+            options[key] = value
+    return options
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     module = registry.load(args.system)
-    diagram = module.build()
+    options = _system_options(module, args)
+    if args.all:
+        if not hasattr(module, "run_all"):
+            raise ModelError(f"system '{args.system}' has no --all matrix")
+        if args.set:
+            raise ModelError("--all runs the embedded defaults; --set is not supported with it")
+        table = module.run_all(Path(args.out))
+        print((Path(args.out) / "impact.md").read_text())
+        print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, impact.md, impact_z_force.png")
+        return 0
+    diagram = module.build(**options)
     apply_sets(diagram, args.set)
     options = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
                .items() if v is not None}
@@ -111,6 +140,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     with atomic_write(out / "run.json") as f:
         json.dump(summary, f, indent=2, default=str)
     written.append(out / "run.json")
+    if hasattr(module, "metrics"):
+        with atomic_write(out / "metrics.json") as f:
+            json.dump(module.metrics(result, diagram), f, indent=2, default=float)
+        written.append(out / "metrics.json")
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
           f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")
     for path in written:

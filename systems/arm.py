@@ -104,11 +104,13 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
 
 
 def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "arm_system",
-                 q0: Any = None, preload: bool = True, environment: Sequence[Block] = ()) -> Diagram:
+                 q0: Any = None, preload: bool = True, environment: Sequence[Block] = (),
+                 friction: FrictionModel | None = None) -> Diagram:
     """The full arm: ``arm`` (links) + ``joint1..n`` + link encoders ``enc_q`` + ``environment``
     blocks (each reads the tool's ``pos``/``vel`` and gives a ``wrench``; their sum drives the
     arm's f_ext). With ``preload`` each motor-side angle starts at theta0 = q0 + g(q0)/K, so the
-    springs already hold gravity. Joint commands ``jointI.tau_m`` are left for a controller."""
+    springs already hold gravity. Joint commands ``jointI.tau_m`` are left for a controller.
+    ``friction`` replaces every joint's friction model (e.g. FrictionModel() for none)."""
     data = param_sets.load(params)
     arm = Manipulator.from_params(params, name="arm", q0=q0)
     n = arm.arm.n
@@ -118,7 +120,7 @@ def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "a
     d = Diagram(name)
     d.add(arm)
     for i in range(n):
-        d.add(flexible_joint(f"joint{i + 1}", data, i, motor, theta0=float(theta0[i])))
+        d.add(flexible_joint(f"joint{i + 1}", data, i, motor, friction=friction, theta0=float(theta0[i])))
         d.connect(f"joint{i + 1}.link", f"arm.j{i + 1}")
     d.add(Encoder("enc_q", size=n, counts=float(data.get("sensors", {}).get("link_encoder_counts", 2**19))))
     d.connect("arm.q", "enc_q.phi")

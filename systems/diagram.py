@@ -75,6 +75,7 @@ class Diagram:
         self.exports: dict[str, tuple[str, str]] = {}  # exported port -> (leaf path, port)
         self.export_flanges: dict[str, tuple[str, str, FlangeSpec]] = {}
         self.scenario: dict[str, Any] = {}  # default simulate() arguments of an experiment
+        self.experiment: dict[str, Any] = {}  # what an experiment module needs to measure its runs
 
     # ----- building ----------------------------------------------------------------------
     def add(self, item: Block | Diagram) -> Any:

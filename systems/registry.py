@@ -13,6 +13,7 @@ SYSTEMS: dict[str, str] = {
     "joint_step": "systems.joint_step",
     "arm_free_swing": "systems.arm_free_swing",
     "joint_torque": "systems.joint_torque",
+    "impact": "systems.impact",
 }
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from components import params as param_sets
 from components.block import Block, ModelError, Parameter, SymDict
-from components.ports import Angle, Position, Velocity, Wrench
+from components.ports import Angle, AngularVelocity, Position, Velocity, Wrench
 
 
 @dataclass(frozen=True)
@@ -129,6 +129,9 @@ class RigidArm:
         dJ = ca.reshape(ca.jtimes(ca.reshape(J, 6 * n, 1), q, dq), 6, n)
         self._dJ = ca.Function("dJ", [q, dq], [dJ])
         self._energy = ca.Function("energy", [q, dq, g], [self.energy_expr(q, dq, g)])
+        xt = self.task_expr(q)
+        self._task = ca.Function("task", [q], [xt])
+        self._task_J = ca.Function("task_J", [q], [ca.jacobian(xt, q)])
 
     # ----- symbolic ----------------------------------------------------------------------
     def rnea(self, q: Any, dq: Any, ddq: Any, g: Any) -> Any:
@@ -187,6 +190,13 @@ class RigidArm:
             cols.append(ca.vertcat(ca.cross(zi, pe - pi), zi))
         return ca.horzcat(*cols)
 
+    def task_expr(self, q: Any) -> Any:
+        """Task coordinates of the 4-DOF arm (paper B Tab. 3: x, y, z and Ry): tool position [m]
+        and the pitch of the last link about the parallel joint axes 2..n [rad]."""
+        T = ca.substitute(self.T_expr, self.q, q)
+        pitch = sum(q[i] + self.links[i].offset for i in range(1, self.n))
+        return ca.vertcat(T[:3, 3], pitch)
+
     def energy_expr(self, q: Any, dq: Any, g: Any) -> Any:
         """Kinetic + gravitational potential energy [J]."""
         _, frames = self.fk_expr(q)
@@ -229,6 +239,23 @@ class RigidArm:
     def energy(self, q: Any, dq: Any) -> float:
         return float(self._energy(q, dq, self.gravity_vector))
 
+    def task(self, q: Any) -> np.ndarray:
+        """[x, y, z, pitch] of the tool."""
+        return np.array(self._task(q)).ravel()
+
+    def task_jacobian(self, q: Any) -> np.ndarray:
+        return np.array(self._task_J(q))
+
+    def inverse_task(self, x: Any, q_guess: Any, iterations: int = 50) -> np.ndarray:
+        """Joint angles reaching task coordinates x (Newton from q_guess)."""
+        q = np.asarray(q_guess, float).copy()
+        for _ in range(iterations):
+            err = np.asarray(x, float) - self.task(q)
+            if np.linalg.norm(err) < 1e-12:
+                break
+            q += np.linalg.solve(self.task_jacobian(q), err)
+        return q
+
 
 class Manipulator(Block):
     """The arm as a block: flanges ``j1..jn`` (motion-causal, link side), input ``f_ext`` (tool
@@ -266,6 +293,7 @@ class Manipulator(Block):
             self.add_flange(f"j{i + 1}", "rotational", "motion")
         self.add_input("f_ext", Wrench, default=0.0, description="wrench on the tool, base frame")
         self.add_output("q", Angle(n), description="link angles")
+        self.add_output("dq", AngularVelocity(n), description="link speeds")
         self.add_output("tool_pos", Position(3))
         self.add_output("tool_vel", Velocity(3))
         self.add_state("q", None, size=n, start="q0", bound=1e4)
@@ -274,7 +302,8 @@ class Manipulator(Block):
     def __getattr__(self, name: str) -> Any:
         arm = self.__dict__.get("arm")
         if arm is not None and name in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics",
-                                        "forward_kinematics", "jacobian", "jacobian_dot", "energy", "n"):
+                                        "forward_kinematics", "jacobian", "jacobian_dot", "energy", "n",
+                                        "task", "task_jacobian", "inverse_task"):
             return getattr(arm, name)
         return super().__getattr__(name)
 
@@ -286,6 +315,7 @@ class Manipulator(Block):
         out = {f"j{i + 1}.phi": q[i] for i in range(n)}
         out.update({f"j{i + 1}.w": dq[i] for i in range(n)})
         out["q"] = q
+        out["dq"] = dq
         out["tool_pos"] = T[:3, 3]
         out["tool_vel"] = ca.mtimes(J[:3, :], dq)
         return out

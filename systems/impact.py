@@ -1,0 +1,332 @@
+"""Paper A Section 3: the arm moves down in z onto a stiff aluminium surface under Cartesian
+impedance control, commanded stiffness 5000, 5000, 500 N/m (x, y, z); each scheme with and
+without friction compensation (Fig. 7, 8). The reference starts 3 cm above the surface and ends
+``penetration`` below it, so an ideal impedance presses with K_z * penetration (less the
+environment's own compliance).
+
+Friction compensation uses a Stribeck model (paper A Eq. 6) identified on the rig's friction
+without noise (``ideal_identification``), or the coefficients of a ``jointsim identify`` run.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from components import params as param_sets
+from components.basic import Demux, Mux, Sum
+from components.block import ModelError, suggest
+from components.control import JointTorquePD
+from components.control.impedance import (
+    FBCSIC,
+    FBJSIC,
+    PBCSIC,
+    PBJSIC,
+    FrictionCompensation,
+    GravityCompensation,
+    StiffnessControl,
+    TaskPosition,
+    TaskVelocity,
+)
+from components.physics import ContactPlane
+from components.ports import Angle, AngularVelocity, Torque
+from components.sources import VectorRamp
+from systems.arm import flexible_arm
+from systems.diagram import Diagram
+
+SCHEMES = {"fb-cs-ic": FBCSIC, "fb-js-ic": FBJSIC, "pb-cs-ic": PBCSIC, "pb-js-ic": PBJSIC,
+           "stiffness": StiffnessControl}
+DEFAULTS = {"t_end": 2.5, "step": 50e-6, "output_step": 1e-3}
+MAIN_SIGNALS = ["arm.tool_pos", "surface.force_n", "ref.y"]
+Q0 = (0.0, -0.8, 1.6, -0.8)  # tool about 0.86 m out, 5 cm above the base plane
+GAP = 0.03  # m, tool above the surface at the start
+SPEED = 0.05  # m/s, approach speed of the reference
+T_MOVE = 0.2  # s, the reference starts moving
+
+
+@functools.lru_cache(maxsize=8)
+def ideal_identification(params: str) -> tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]:
+    """Stribeck coefficients (a, b, c, d) per joint and direction, fitted (analysis.friction_id)
+    to the drive friction of ``params`` sampled at the paper's 16 velocities, without noise."""
+    import casadi as ca
+
+    from analysis.friction_id import PAPER_VELOCITIES_DEG, fit
+    from components.physics.friction import from_params
+
+    data = param_sets.load(params)
+    ratio = float(data["joint"]["gear_ratio"])
+    pos, neg = [], []
+    v = np.deg2rad(np.array(PAPER_VELOCITIES_DEG))
+    for j in range(len(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"]))):
+        model = from_params(data.get("friction", {"model": "none"}), j, ratio)
+        p = {prm.name: ca.DM(prm.default) for prm in model.parameters}
+        ctx = {"tau": ca.DM(0.0), "theta": ca.DM(0.0)}
+        for sign, out, direction in ((1.0, pos, "positive"), (-1.0, neg, "negative")):
+            T = np.array([float(model.kinetic(ca.DM(sign * vi), p, ctx)) for vi in v])
+            f = fit(sign * v, T, "stribeck", direction)
+            out.append(tuple(f.params[k] for k in "abcd"))
+    return tuple(pos), tuple(neg)
+
+
+def coefficients_from_fit(path: str | Path) -> tuple[list[list[float]], list[list[float]]]:
+    """Stribeck coefficients of joints 1..4 from a ``jointsim identify`` friction_fit.json."""
+    doc = json.loads(Path(path).read_text())
+    try:
+        rows = [(doc["joints"][str(j)]["positive"]["stribeck"]["params"],
+                 doc["joints"][str(j)]["negative"]["stribeck"]["params"]) for j in range(1, 5)]
+    except KeyError as exc:
+        raise ModelError(f"friction fit {path}: no Stribeck fit for {exc.args[0]}") from None
+    return [[p[k] for k in "abcd"] for p, _ in rows], [[n[k] for k in "abcd"] for _, n in rows]
+
+
+def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "sooss_4dof", motor: str = "lag",
+          penetration: float = 0.02, surface_k: float = 1.0e6, surface_c: float = 100.0,
+          friction_fit: str | None = None, contact: bool = True, joint_friction: bool = True,
+          **overrides: Any) -> Diagram:
+    """The impact experiment for one scheme; ``friction_comp`` switches the compensation only
+    (same gains either way, as the paper requires). ``contact=False`` removes the surface (free
+    space); ``joint_friction=False`` makes the drives frictionless (physics checks)."""
+    if scheme not in SCHEMES:
+        raise ModelError(f"unknown scheme '{scheme}'{suggest(scheme, list(SCHEMES))}")
+    probe = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm
+    x0 = probe.task(np.array(Q0))
+    z_surface = x0[2] - GAP
+    surface = ContactPlane("surface", point=(0.0, 0.0, z_surface), normal=(0.0, 0.0, 1.0), k=surface_k,
+                           c=surface_c)  # aluminium-like: stiff and lightly damped
+    from components.physics import FrictionModel
+
+    d = flexible_arm(params, motor, name="impact", q0=Q0, environment=[surface] if contact else [],
+                     friction=None if joint_friction else FrictionModel())
+    arm = d._leaf_block("arm").arm
+    end = x0 - np.array([0.0, 0.0, GAP + penetration, 0.0])
+    d.add(VectorRamp("ref", x0, end, t_start=T_MOVE, duration=(GAP + penetration) / SPEED,
+                     quantity=TaskPosition, rate_quantity=TaskVelocity))
+    d.add(Mux("tau_meas", 4, Torque))
+    d.add(Mux("dtheta", 4, AngularVelocity))
+    d.add(Mux("theta", 4, Angle))
+    for i in range(4):
+        d.connect(f"joint{i + 1}.tau_meas", f"tau_meas.u{i + 1}")
+        d.connect(f"joint{i + 1}.dtheta", f"dtheta.u{i + 1}")
+        d.connect(f"joint{i + 1}.theta_meas", f"theta.u{i + 1}")
+    d.add(GravityCompensation("gravity", arm))
+    d.connect("enc_q.phi_meas", "gravity.q")
+    pos, neg = coefficients_from_fit(friction_fit) if friction_fit else ideal_identification(params)
+    d.add(FrictionCompensation("fcomp", 4, pos, neg, enabled=1.0 if friction_comp else 0.0))
+    d.connect("dtheta.y", "fcomp.dtheta")
+    cls = SCHEMES[scheme]
+    names = {p.name for p in cls.parameters}
+    kw: dict[str, Any] = {"q0": Q0} if "q0" in names else {}
+    if "K_joint" in names:
+        kw["K_joint"] = tuple(np.atleast_1d(param_sets.load(params)["joint"]["stiffness_Nm_per_rad"]).tolist())
+    d.add(cls("ctrl", arm, **kw))
+    for src, dst in (("enc_q.phi_meas", "q"), ("arm.dq", "dq"), ("tau_meas.y", "tau_meas"), ("gravity.tau_g", "tau_g"),
+                     ("ref.y", "x_ref"), ("ref.dy", "dx_ref"), ("theta.y", "theta"), ("dtheta.y", "dtheta")):
+        d.connect(src, f"ctrl.{dst}")
+    d.add(Demux("fc", 4, Torque))
+    d.connect("fcomp.tau_fc", "fc.u")
+    d.add(Demux("cmd", 4, Torque))
+    d.connect("ctrl.tau", "cmd.u")
+    for i in range(4):
+        d.add(Sum(f"motor{i + 1}", "++", Torque))
+        d.connect(f"fc.y{i + 1}", f"motor{i + 1}.u2")
+        d.connect(f"motor{i + 1}.y", f"joint{i + 1}.tau_m")
+        if scheme == "fb-js-ic":  # joint torque loops at 20 kHz track tau_d = J^T F_d + g
+            d.add(JointTorquePD(f"tq{i + 1}"))
+            d.connect(f"cmd.y{i + 1}", f"tq{i + 1}.tau_d")
+            d.connect(f"joint{i + 1}.tau_meas", f"tq{i + 1}.tau")
+            d.connect(f"tq{i + 1}.tau_m", f"motor{i + 1}.u1")
+        else:
+            d.connect(f"cmd.y{i + 1}", f"motor{i + 1}.u1")
+    for path, value in overrides.items():
+        d.set(path, value)
+    d.scenario = dict(DEFAULTS)
+    d.experiment = {"scheme": scheme, "friction_comp": friction_comp, "penetration": penetration,
+                    "surface_k": surface_k, "z_surface": z_surface, "x0": x0.tolist(), "z_ref_end": float(end[2])}
+    return d
+
+
+def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
+    """Stability and contact figures of one run (keys as in the issue, SI units)."""
+    exp = diagram.experiment
+    K = np.asarray(diagram._leaf_block("ctrl").values["K"])
+    kz = float(K[2, 2])
+    t = result.time
+    z = result["arm.tool_pos"][:, 2]
+    F = result["surface.force_n"] if "surface.force_n" in result else np.zeros_like(t)
+    finite = bool(np.all(np.isfinite(z)) and np.all(np.isfinite(F)))
+    contact = F > 0.1
+    tail = t >= t[-1] - 0.2 * (t[-1] - t[0])
+    steady = float(np.mean(F[tail])) if finite else float("nan")
+    peak = float(np.max(F)) if finite else float("nan")
+    first = int(np.argmax(contact)) if contact.any() else None
+    bounces = int(np.sum(contact[:-1] & ~contact[1:])) if contact.any() else 0
+    expected = kz * exp["penetration"] / (1 + kz / exp["surface_k"])
+    settle = float("nan")
+    if first is not None and finite and steady > 0:
+        band = max(0.05 * steady, 0.5)
+        outside = np.flatnonzero(np.abs(F - steady) > band)
+        last = outside[-1] if outside.size else first
+        settle = float(t[min(last + 1, len(t) - 1)] - t[first])
+    ripple = float(np.ptp(F[tail])) if finite else float("inf")
+    contact_kept = bool(contact[tail].all())
+    # stable: bounded, in contact at the end, and any remaining oscillation decaying (the last
+    # tenth of the run ripples less than the tenth before it) or small (a friction limit cycle
+    # under 10 % of the contact force)
+    span = t[-1] - t[0]
+    late, mid = t >= t[-1] - 0.1 * span, (t >= t[-1] - 0.2 * span) & (t < t[-1] - 0.1 * span)
+    r_late = float(np.ptp(F[late])) if finite else float("inf")
+    r_mid = float(np.ptp(F[mid])) if finite else float("inf")
+    decaying = r_late < 0.9 * r_mid or r_late < max(0.1 * steady, 0.2)
+    stable = finite and contact_kept and decaying
+    z_ref = result["ref.y"][:, 2]
+    approach = (t > T_MOVE) & (t < (t[first] if first is not None else t[-1]))
+    track = float(np.sqrt(np.mean((z[approach] - z_ref[approach]) ** 2))) if approach.any() else float("nan")
+    impedance_error = float(np.mean(z[tail]) - (exp["z_ref_end"] + steady / kz)) if finite else float("nan")
+    return {"scheme": exp["scheme"], "friction_comp": exp["friction_comp"], "stable": bool(stable),
+            "steady_force_n": steady, "expected_force_n": float(expected), "peak_force_n": peak,
+            "force_overshoot": float((peak - steady) / steady) if steady > 0 else float("nan"),
+            "settling_time_s": settle, "steady_position_error_m": impedance_error,
+            "approach_tracking_rms_m": track, "contact_losses": bounces, "final_force_ripple_n": ripple,
+            "contact_at_end": contact_kept, "stiffness_z": kz, "reference_penetration_m": exp["penetration"],
+            "surface_stiffness_n_per_m": exp["surface_k"], "diverged": not finite}
+
+
+def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
+        ) -> tuple[dict[str, Any], Any, Diagram]:
+    """One run: (metrics, result, diagram); a divergence is a run that is not stable."""
+    from systems.master import SimulationError
+
+    d = build(scheme, friction_comp, **kw)
+    try:
+        r = d.simulate(t_end=t_end)
+    except SimulationError as exc:
+        r = exc.result
+        if r is None or len(r.time) < 2:
+            raise
+    m = metrics(r, d)
+    if r.partial:
+        m.update(stable=False, diverged=True, stopped=str(r.info.get("stopped", "")))
+    return m, r, d
+
+
+def run_all(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES), **kw: Any) -> list[dict[str, Any]]:
+    """The full matrix: every scheme with and without friction compensation; writes
+    metrics.json (all runs), impact.md (table and the paper's conclusions checked) and
+    impact_z_force.png (Fig. 7/8 style)."""
+    from systems.results import atomic_write
+
+    runs = []
+    for scheme in schemes:
+        for fc in (True, False):
+            m, r, _ = run(scheme, fc, **kw)
+            runs.append({"metrics": m, "time": r.time, "z": r["arm.tool_pos"][:, 2],
+                         "force": r["surface.force_n"]})
+    table = [x["metrics"] for x in runs]
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out / "metrics.json") as f:
+        json.dump(table, f, indent=2, default=float)
+    with atomic_write(out / "impact.md") as f:
+        f.write(markdown(table))
+    plot(runs, out / "impact_z_force.png")
+    return table
+
+
+def _by(table: list[dict[str, Any]], scheme: str, fc: bool) -> dict[str, Any]:
+    return next(m for m in table if m["scheme"] == scheme and m["friction_comp"] == fc)
+
+
+def conclusions(table: list[dict[str, Any]]) -> list[tuple[str, bool, str]]:
+    """Paper A's four conclusions (DIGEST), each (claim, agrees, the numbers that say so)."""
+    def m(s: str, fc: bool) -> dict[str, Any]:
+        return _by(table, s, fc)
+
+    def st(s: str, fc: bool) -> str:
+        x = m(s, fc)
+        return (f"{s} {'with' if fc else 'without'} FC: {'stable' if x['stable'] else 'unstable'}, steady "
+                f"{x['steady_force_n']:.3g} N (ripple {x['final_force_ripple_n']:.3g} N), impedance error "
+                f"{x['steady_position_error_m'] * 1e3:.3g} mm, tracking {x['approach_tracking_rms_m'] * 1e3:.3g} mm")
+
+    out = []
+    c1 = m("fb-cs-ic", True)["stable"] and m("fb-cs-ic", False)["stable"]
+    out.append(("1. FB-CS-IC is stable at low stiffness, small steady error; without FC more stable but "
+                "worse tracking", c1, f"{st('fb-cs-ic', True)}; {st('fb-cs-ic', False)}"))
+    c2 = m("fb-js-ic", True)["stable"] and m("fb-js-ic", False)["stable"]
+    out.append(("2. FB-JS-IC is the best trade-off: stable with and without FC", c2,
+                f"{st('fb-js-ic', True)}; {st('fb-js-ic', False)}"))
+    pb_track = all(m(s, True)["approach_tracking_rms_m"] < m(s, False)["approach_tracking_rms_m"]
+                   for s in ("pb-cs-ic", "pb-js-ic"))
+    pb_contact = not m("pb-cs-ic", True)["stable"] and not m("pb-js-ic", True)["stable"]
+    pb_without = not m("pb-js-ic", False)["stable"]
+    out.append(("3. PB-CS-IC / PB-JS-IC track well with FC, but contact with the stiff surface is unstable "
+                "with the same gains; without FC PB-CS-IC tracks worse and PB-JS-IC is unstable",
+                pb_track and pb_contact and pb_without,
+                f"{st('pb-cs-ic', True)}; {st('pb-cs-ic', False)}; {st('pb-js-ic', True)}; {st('pb-js-ic', False)}"))
+    better_tracking = sum(m(s, True)["approach_tracking_rms_m"] < m(s, False)["approach_tracking_rms_m"]
+                          for s in SCHEMES if any(x["scheme"] == s for x in table))
+    less_stable = sum(m(s, False)["stable"] and not m(s, True)["stable"] for s in SCHEMES
+                      if any(x["scheme"] == s for x in table))
+    more_stable = sum(m(s, True)["stable"] and not m(s, False)["stable"] for s in SCHEMES
+                      if any(x["scheme"] == s for x in table))
+    out.append(("4. Friction compensation improves tracking but reduces stability", better_tracking >= 3
+                and less_stable >= 1 and more_stable == 0,
+                f"FC improved approach tracking in {better_tracking} of {len(SCHEMES)} schemes; removed stability in "
+                f"{less_stable}, added it in {more_stable}"))
+    return out
+
+
+def markdown(table: list[dict[str, Any]]) -> str:
+    lines = ["# Impact experiment (paper A Sec. 3)", "",
+             "Commanded stiffness 5000, 5000, 500 N/m; reference "
+             f"{table[0]['reference_penetration_m'] * 1e3:.0f} mm below a {table[0]['surface_stiffness_n_per_m']:.0e} "
+             "N/m surface. Same gains with and without friction compensation (FC).", "",
+             "| scheme | FC | stable | steady F [N] | expected [N] | peak [N] | overshoot | settling [s] | "
+             "impedance error [mm] | approach rms [mm] | contact losses |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for m in table:
+        lines.append(f"| {m['scheme']} | {'on' if m['friction_comp'] else 'off'} | {'yes' if m['stable'] else 'NO'} | "
+                     f"{m['steady_force_n']:.3g} | {m['expected_force_n']:.3g} | {m['peak_force_n']:.3g} | "
+                     f"{m['force_overshoot']:.3g} | {m['settling_time_s']:.3g} | "
+                     f"{m['steady_position_error_m'] * 1e3:.3g} | {m['approach_tracking_rms_m'] * 1e3:.3g} | "
+                     f"{m['contact_losses']} |")
+    complete = {(m["scheme"], m["friction_comp"]) for m in table} >= {(s, fc) for s in SCHEMES for fc in (True, False)}
+    lines += ["", "## The paper's conclusions, checked against these runs", ""]
+    if not complete:
+        lines.append("(needs the full matrix: `jointsim run impact --all`)")
+    for claim, agrees, numbers in conclusions(table) if complete else []:
+        lines.append(f"- **{'agrees' if agrees else 'disagrees'}**: {claim}. {numbers}.")
+    return "\n".join(lines) + "\n"
+
+
+def plot(runs: list[dict[str, Any]], path: Path) -> None:
+    """Fig. 7/8 style: z position and z force of the four schemes, with and without FC."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from systems.results import atomic_write
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
+    for col, fc in enumerate((True, False)):
+        for run_ in runs:
+            m = run_["metrics"]
+            if m["friction_comp"] != fc or m["scheme"] == "stiffness":
+                continue
+            label = m["scheme"] + ("" if m["stable"] else " (unstable)")
+            axes[0, col].plot(run_["time"], run_["z"] * 1e3, lw=1, label=label)
+            axes[1, col].plot(run_["time"], np.clip(run_["force"], 0, 200), lw=1, label=label)
+        axes[0, col].set_title(f"friction compensation {'on' if fc else 'off'}")
+        axes[0, col].set_ylabel("z [mm]")
+        axes[1, col].set_ylabel("contact force z [N] (clipped at 200)")
+        axes[1, col].set_xlabel("time [s]")
+        for a in axes[:, col]:
+            a.grid(True, alpha=0.3)
+        axes[0, col].legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,51 @@
+"""Paper A's schemes and the impact experiment: physics first, then free space, then contact."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jointsim.cli import main
+from systems import impact
+
+
+@pytest.mark.parametrize("penetration, surface_k", [(0.01, 1e6), (0.02, 1e5)])
+def test_steady_force_is_stiffness_times_penetration(penetration, surface_k):
+    """FB-JS-IC on frictionless drives: F = K_z d / (1 + K_z / k_env) (the surface's own give)."""
+    m, _, _ = impact.run("fb-js-ic", False, joint_friction=False, penetration=penetration, surface_k=surface_k)
+    expected = 500.0 * penetration / (1 + 500.0 / surface_k)
+    assert m["stable"] and m["steady_force_n"] == pytest.approx(expected, rel=0.02)
+    assert m["expected_force_n"] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("scheme", list(impact.SCHEMES))
+def test_free_space_motion_is_tracked(scheme):
+    m, r, _ = impact.run(scheme, True, contact=False, t_end=1.6)
+    z, zr = r["arm.tool_pos"][:, 2], r["ref.y"][:, 2]
+    assert not m["diverged"]
+    # settled after a 5 cm move: a compliant 500 N/m in z holds ~2-3 N of residual friction (< 6 mm)
+    assert abs(z[-1] - zr[-1]) < 6e-3
+    assert np.max(np.abs(r["arm.tool_pos"][:, :2] - r["ref.y"][:, :2])) < 5e-3
+
+
+def test_impact_verdicts_come_from_the_metrics():
+    good, _, _ = impact.run("fb-js-ic", True)
+    bad, _, _ = impact.run("pb-js-ic", True)
+    assert good["stable"] and good["contact_at_end"] and good["final_force_ripple_n"] < 0.2 * good["steady_force_n"]
+    assert not bad["stable"] and bad["contact_losses"] > 5
+    table = [good, bad]
+    md = impact.markdown(table)
+    assert "| fb-js-ic | on | yes |" in md and "| pb-js-ic | on | NO |" in md
+
+
+def test_cli_runs_one_scheme_and_writes_metrics(tmp_path, capsys):
+    out = tmp_path / "imp"
+    assert main(["run", "impact", "--scheme", "fb-js-ic", "--friction-comp", "off", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("stable", "steady_force_n", "stiffness_z", "reference_penetration_m", "force_overshoot",
+                "settling_time_s", "steady_position_error_m", "contact_losses", "peak_force_n"):
+        assert key in m
+    assert m["stiffness_z"] == 500.0 and m["reference_penetration_m"] == 0.02 and m["friction_comp"] is False
+    assert main(["run", "impact", "--scheme", "fb-xx-ic", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown scheme 'fb-xx-ic'" in capsys.readouterr().err
+    assert main(["run", "rotor_pd", "--scheme", "fb-js-ic", "--out", str(tmp_path / "y")]) == 2
