@@ -159,6 +159,7 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
         W, dt = eng.W, m * h
     else:
         st = Stepper(lay, "rk4")
+        st.small_signal = True
         W = ca.MX.sym("W", sum(inject.values()))
         off = 0
         for key, n in inject.items():

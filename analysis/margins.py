@@ -144,7 +144,8 @@ class PassivityResult:
 
 
 def passivity(diagram: Diagram, input: str, output: str, channels: Sequence[tuple[int, int]] | None = None,
-              kind: str = "continuous", omega: np.ndarray | None = None, **kw: Any) -> PassivityResult:
+              kind: str = "continuous", omega: np.ndarray | None = None, lmi: bool = True,
+              **kw: Any) -> PassivityResult:
     """Frequency-domain test (min eigenvalue of G + G^H over a dense grid) and python-control's
     exact LMI test of the linearised port map; ``channels`` picks (input, output) element pairs."""
     G = linearize(diagram, [input], [output], kind=kind, **kw)
@@ -156,11 +157,12 @@ def passivity(diagram: Diagram, input: str, output: str, channels: Sequence[tupl
     if G.B.shape[1] != G.C.shape[0]:
         raise ModelError(f"passivity of {input} -> {output}: the port map is {G.C.shape[0]}x{G.B.shape[1]}; "
                          "choose channels that make it square")
-    return passivity_of(G, input, output, omega)
+    return passivity_of(G, input, output, omega, lmi)
 
 
 def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: np.ndarray | None = None,
-                 ) -> PassivityResult:
+                 lmi: bool = True) -> PassivityResult:
+    """``lmi=False`` skips python-control's LMI (seconds for tens of states)."""
     import control
 
     sys = G.ss
@@ -176,6 +178,8 @@ def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: n
     passive_lmi: bool | None
     index: float | None
     try:
+        if not lmi:
+            raise ImportError("LMI not requested")
         import cvxopt  # noqa: F401
 
         with warnings.catch_warnings():

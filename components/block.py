@@ -227,6 +227,11 @@ class Block:
         """Next values of the discrete states at a sample hit (discrete blocks)."""
         return {}
 
+    def small_signal_outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict | None:
+        """Outputs for linearisation where ``outputs`` has no useful derivative (a quantiser:
+        floor() differentiates to zero); None: linearise ``outputs`` itself."""
+        return None
+
     # ----- queries -----------------------------------------------------------------------
     @property
     def is_discrete(self) -> bool:
@@ -317,6 +322,10 @@ class SymbolicModel:
         else:
             dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)
         self.out = ca.Function(f"{block.name}_out", [t, x, u, p], [y], ["t", "x", "u", "p"], ["y"])
+        small = block.small_signal_outputs(t, xd, ud, pd)
+        y_lin = y if small is None else self._collect("output", small, self.y_layout, block.outputs_spec)
+        self.out_small_signal = ca.Function(f"{block.name}_out_lin", [t, x, u, p], [y_lin],
+                                            ["t", "x", "u", "p"], ["y"])
         self.dyn = ca.Function(f"{block.name}_dyn", [t, x, u, p], [dyn], ["t", "x", "u", "p"], ["dx"])
         self._y_expr, self._u_sym, self._dyn_expr, self._x_sym = y, u, dyn, x
 

@@ -184,6 +184,13 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     from analysis import report
 
     module = registry.load(args.system)
+    if hasattr(module, "analyse_matrix"):
+        if args.set:
+            raise ModelError(f"analyse {args.system} runs its embedded matrix; --set is not supported")
+        rows = module.analyse_matrix(Path(args.out))
+        print((Path(args.out) / "analysis.md").read_text())
+        print(f"{len(rows)} runs analysed; wrote {Path(args.out) / 'analysis.json'}, analysis.md")
+        return 0
     if not getattr(module, "LOOPS", None) and not getattr(module, "PASSIVITY", None):
         raise ModelError(f"system '{args.system}' declares no loops to analyse")
     diagram = module.build()

@@ -330,3 +330,65 @@ def plot(runs: list[dict[str, Any]], path: Path) -> None:
     with atomic_write(path, "wb") as f:
         fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
+
+
+def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bool = False) -> dict[str, Any]:
+    """Paper A's claims as analysis: linearise the run at its last state (friction linearised at
+    the operating velocity: a stuck drive gives a neutral pole at z = 1) and report the
+    closed-loop spectral radius, the margins of joint 2's motor-command loop and the passivity of
+    the tool's z port (force in, velocity out), beside the simulated verdict."""
+    import warnings
+
+    from analysis.linearize import linearize
+    from analysis.margins import loop_margins, passivity
+
+    op = {"x_op": result.final_state, "t_op": float(result.time[-1]), "steady": False}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lin = linearize(diagram, **op)
+        ev = np.linalg.eigvals(lin.A)
+        i = int(np.argmax(np.abs(ev)))
+        rho = float(np.abs(ev[i]))
+        loop = loop_margins(diagram, "joint2.tau_m", **op)
+        port = passivity(diagram, "arm.f_ext", "arm.tool_vel", channels=[(2, 2)], lmi=lmi, **op)
+    stable = rho <= 1 + 1e-6
+    return {"scheme": metrics_["scheme"], "friction_comp": metrics_["friction_comp"],
+            "simulated_stable": metrics_["stable"], "analysis_stable": stable,
+            "agree": stable == metrics_["stable"], "spectral_radius": rho,
+            "dominant_hz": float(abs(np.angle(ev[i])) / (2 * np.pi * lin.dt)),
+            "joint2_gain_margin_db": loop.gain_margin_db, "joint2_phase_margin_deg": loop.phase_margin_deg,
+            "joint2_crossover_hz": loop.crossover_hz,
+            "z_port_passive": port.passive_frequency_test if not lmi else bool(port.passive_lmi),
+            "z_port_min_eig": port.min_eig, "z_port_worst_hz": port.worst_hz,
+            "operating_time_s": float(result.time[-1])}
+
+
+def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list[dict[str, Any]]:
+    """Every scheme with and without compensation: simulate, linearise at the end, compare."""
+    from systems.results import atomic_write
+
+    rows = []
+    for scheme in schemes:
+        for fc in (True, False):
+            m, r, d = run(scheme, fc)
+            rows.append(analyse_run(m, r, d))
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out / "analysis.json") as f:
+        json.dump(rows, f, indent=2, default=float)
+    lines = ["# Impact schemes: analysis against simulation", "",
+             "Linearised (exact, lifted over 200 us) at each run's last state; stable when the closed-loop "
+             "spectral radius is <= 1 (a stuck drive is a neutral pole at z = 1).", "",
+             "| scheme | FC | simulated | analysis | agree | spectral radius | at [Hz] | joint 2 GM [dB] | "
+             "PM [deg] | z port passive | min eig |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for x in rows:
+        lines.append(f"| {x['scheme']} | {'on' if x['friction_comp'] else 'off'} | "
+                     f"{'stable' if x['simulated_stable'] else 'unstable'} | "
+                     f"{'stable' if x['analysis_stable'] else 'unstable'} | {'yes' if x['agree'] else 'no'} | "
+                     f"{x['spectral_radius']:.6f} | {x['dominant_hz']:.3g} | {x['joint2_gain_margin_db']:.3g} | "
+                     f"{x['joint2_phase_margin_deg']:.3g} | {'yes' if x['z_port_passive'] else 'no'} | "
+                     f"{x['z_port_min_eig']:.3g} |")
+    n_agree = sum(x["agree"] for x in rows)
+    lines += ["", f"Analysis and simulation agree on {n_agree} of {len(rows)} runs."]
+    with atomic_write(out / "analysis.md") as f:
+        f.write("\n".join(lines) + "\n")
+    return rows

@@ -176,6 +176,7 @@ class Stepper:
             raise ModelError(f"unknown integration method '{method}'; expected one of {METHODS}")
         self.lay, self.plan, self.h, self.method = lay, lay.plan, lay.plan.step, method
         self.inject: dict[tuple[str, str], Any] = {}  # opened connections: (block, input) -> value
+        self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
 
     def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
         """A block's input vector from the outputs computed so far; inputs whose source is not
@@ -200,8 +201,9 @@ class Stepper:
         outs = dict(base)
         for path in evaluate:
             x = X[lay.xc[path]] if path in lay.xc else X[lay.xd[path]]
-            outs[path] = self.plan.blocks[path].model.out(t, x, self.inputs_of(path, outs),
-                                                          P[lay.p[path]])
+            model = self.plan.blocks[path].model
+            fn = model.out_small_signal if self.small_signal else model.out
+            outs[path] = fn(t, x, self.inputs_of(path, outs), P[lay.p[path]])
         return outs, {path: self.inputs_of(path, outs) for path in evaluate}
 
     def continuous_rhs(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
@@ -282,6 +284,7 @@ class CompiledEngine:
     def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
                  inject: dict[tuple[str, str], int] | None = None) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
+        self.st.small_signal = inject is not None  # built for analysis
         self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
         self.codegen: dict[str, float | bool] = {}
         # analysis: opened connections get their value from an extra input W, held over a hyperperiod
@@ -584,7 +587,8 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
         tau, w, _ = _flange_signals(lay, pc, sig_hist.T)
         power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
     aliases = _aliases(diagram)
-    return Result(time, signals, units, ledger, power, aliases)
+    final = X_hist[min(n, len(X_hist)) - 1].copy() if len(X_hist) else None
+    return Result(time, signals, units, ledger, power, aliases, final_state=final)
 
 
 def _aliases(diagram: Diagram, prefix: str = "") -> dict[str, str]:

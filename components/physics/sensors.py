@@ -70,4 +70,7 @@ class Encoder(Block):
         step = 2 * np.pi / p["counts"]
         return {"phi_meas": ca.floor(u["phi"] / step) * step / p["ratio"]}
 
+    def small_signal_outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"phi_meas": u["phi"] / p["ratio"]}  # a quantiser is unity gain for small signals
+
 

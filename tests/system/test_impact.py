@@ -49,3 +49,11 @@ def test_cli_runs_one_scheme_and_writes_metrics(tmp_path, capsys):
     assert main(["run", "impact", "--scheme", "fb-xx-ic", "--out", str(tmp_path / "x")]) == 2
     assert "unknown scheme 'fb-xx-ic'" in capsys.readouterr().err
     assert main(["run", "rotor_pd", "--scheme", "fb-js-ic", "--out", str(tmp_path / "y")]) == 2
+
+
+def test_analysis_at_the_operating_point_agrees_with_simulation():
+    good = impact.analyse_run(*impact.run("fb-js-ic", False))
+    bad = impact.analyse_run(*impact.run("fb-cs-ic", True))
+    assert good["simulated_stable"] and good["analysis_stable"] and good["agree"]
+    assert not bad["simulated_stable"] and not bad["analysis_stable"] and bad["spectral_radius"] > 1.01
+    assert 50 < bad["dominant_hz"] < 200  # the growing oscillation the simulation shows
