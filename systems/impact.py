@@ -278,6 +278,22 @@ def conclusions(table: list[dict[str, Any]]) -> list[tuple[str, bool, str]]:
     return out
 
 
+WHY = {  # the physics behind a disagreement, shown when a claim fails
+    "1.": "without an inner joint torque loop, the Cartesian force loop (5 kHz) acts through the lightly "
+          "damped motor-spring resonance of each harmonic-drive joint (about 30 Hz, ~3 % damping) and the "
+          "force estimate J^-T (tau - g) also carries the links' inertial forces, so the loop has little "
+          "phase margin; the stiff, lightly damped aluminium contact then sustains (without FC) or grows "
+          "(with FC, friction no longer damping) a 50-100 Hz oscillation. FB-JS-IC's 20 kHz torque loops "
+          "with their torque-derivative term damp exactly that resonance.",
+    "3.": "the position loops of the PB schemes are stiff and non-collocated through the joint springs; "
+          "how often contact chatters depends on how close those loops sit to their stability limit.",
+    "2.": "the 20 kHz torque loops of FB-JS-IC normally damp the joint resonance; a failure here points to "
+          "friction-compensation limit cycles at the contact.",
+    "4.": "compensating friction removes damping; where it did not reduce stability the remaining loops "
+          "had enough margin.",
+}
+
+
 def markdown(table: list[dict[str, Any]]) -> str:
     lines = ["# Impact experiment (paper A Sec. 3)", "",
              "Commanded stiffness 5000, 5000, 500 N/m; reference "
@@ -298,6 +314,8 @@ def markdown(table: list[dict[str, Any]]) -> str:
         lines.append("(needs the full matrix: `jointsim run impact --all`)")
     for claim, agrees, numbers in conclusions(table) if complete else []:
         lines.append(f"- **{'agrees' if agrees else 'disagrees'}**: {claim}. {numbers}.")
+        if not agrees and claim[:2] in WHY:
+            lines.append(f"  - why: {WHY[claim[:2]]}")
     return "\n".join(lines) + "\n"
 
 

@@ -19,13 +19,20 @@ def test_steady_force_is_stiffness_times_penetration(penetration, surface_k):
 
 
 @pytest.mark.parametrize("scheme", list(impact.SCHEMES))
-def test_free_space_motion_is_tracked(scheme):
+def test_each_scheme_tracks_in_free_space_then_meets_the_surface(scheme):
     m, r, _ = impact.run(scheme, True, contact=False, t_end=1.6)
     z, zr = r["arm.tool_pos"][:, 2], r["ref.y"][:, 2]
     assert not m["diverged"]
     # settled after a 5 cm move: a compliant 500 N/m in z holds ~2-3 N of residual friction (< 6 mm)
     assert abs(z[-1] - zr[-1]) < 6e-3
     assert np.max(np.abs(r["arm.tool_pos"][:, :2] - r["ref.y"][:, :2])) < 5e-3
+    hit, r, _ = impact.run(scheme, True)
+    assert hit["peak_force_n"] > 0  # it reached the surface
+    if hit["stable"]:  # the verdict is the metrics' own rule
+        assert hit["contact_at_end"] and not hit["diverged"] and hit["steady_force_n"] > 0
+    else:
+        ripple = hit["final_force_ripple_n"]
+        assert hit["diverged"] or not hit["contact_at_end"] or ripple >= 0.1 * hit["steady_force_n"]
 
 
 def test_impact_verdicts_come_from_the_metrics():
