@@ -153,7 +153,7 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
     if k_op % m:
         raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
     if kind == "discrete":
-        eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0})
+        eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True)
         F_x, sig0 = eng.hyper_w(X, P, eng.W)
         F_x = F_x - ca.vertcat(m, ca.MX.zeros(lay.X.size - 1))  # the step counter is not a state
         W, dt = eng.W, m * h

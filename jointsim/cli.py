@@ -71,6 +71,16 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_analyse)
 
+    sp = sub.add_parser("export", help="export a system's closed-loop run as an FMI 2.0 co-simulation FMU")
+    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
+                    help="override a parameter (repeatable)")
+    sp.add_argument("--scheme", help="impact: the scheme to export")
+    sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
+    sp.add_argument("--fmi", choices=["2"], default="2", help="FMI version (2.0; 3.0 is not built yet)")
+    sp.add_argument("--out", required=True, help="the .fmu file to write")
+    sp.set_defaults(func=cmd_export, all=False)
+
     sp = sub.add_parser("identify", help="fit friction models (paper A) to measured or simulated data")
     sp.add_argument("data", nargs="?", help="CSV with velocity[rad/s], torque[N.m], optional joint, direction")
     sp.add_argument("--simulate", action="store_true", help="run the paper's identification experiment first")
@@ -210,6 +220,18 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     print(f"analysed in {time.perf_counter() - started:.2f} s")
     for path in written:
         print(f"  wrote {path}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from fmus.export import export_fmu
+
+    module = registry.load(args.system)
+    diagram = module.build(**_system_options(module, args))
+    apply_sets(diagram, args.set)
+    outputs = [s for s in getattr(module, "MAIN_SIGNALS", [])] or None
+    path = export_fmu(diagram, args.out, outputs=outputs)
+    print(f"wrote {path} (FMI 2.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")
     return 0
 
 

@@ -282,9 +282,9 @@ class CompiledEngine:
     of it (then one hyperperiod yields several records)."""
 
     def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
-                 inject: dict[tuple[str, str], int] | None = None) -> None:
+                 inject: dict[tuple[str, str], int] | None = None, small_signal: bool = False) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
-        self.st.small_signal = inject is not None  # built for analysis
+        self.st.small_signal = small_signal  # analysis: quantisers as identity
         self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
         self.codegen: dict[str, float | bool] = {}
         # analysis: opened connections get their value from an extra input W, held over a hyperperiod

@@ -1,0 +1,229 @@
+"""Export a symbolic diagram (a closed-loop run with its scenario) as a standalone FMI 2.0
+co-simulation FMU: CasADi generates C for one hyperperiod of the master algorithm and for the
+exported outputs, our wrapper (export_src/fmi2_export.c) implements the FMI API, gcc builds a
+binary that needs only libc and libm, and the FMU carries its C sources to be rebuilt elsewhere.
+
+Inputs of the FMU are the diagram's unconnected inputs that have defaults (references, external
+forces) unless others are named; they are held over each hyperperiod. Parameters are every
+scalar of every block parameter, tunable. The FMU state is the master's state vector.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+from xml.sax.saxutils import escape
+
+import casadi as ca
+import fmpy
+import numpy as np
+
+from components.block import ModelError
+
+if TYPE_CHECKING:
+    from systems.diagram import Diagram
+
+SRC = Path(__file__).with_name("export_src")
+REF_SRC = Path(__file__).with_name("reference_src")
+
+
+@dataclass
+class Variable:
+    name: str
+    causality: str  # output | input | parameter
+    unit: str
+    start: float
+
+
+def _free_inputs(diagram: Diagram) -> list[str]:
+    flat = diagram.flatten()
+    driven = {(c.dst, c.dst_port) for c in flat.connections}
+    return [f"{p}.{n}" for p, b in flat.blocks.items() for n, s in b.inputs.items()
+            if (p, n) not in driven and s.default is not None]
+
+
+def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
+               inputs: Sequence[str] | None = None, step: float | None = None,
+               model_name: str | None = None) -> Path:
+    """Build ``path`` (.fmu). ``outputs``: signal names (default: every block output);
+    ``inputs``: block inputs to expose (default: the unconnected ones with defaults)."""
+    from systems.master import CompiledEngine, RunLayout
+
+    path = Path(path)
+    if path.suffix != ".fmu":
+        raise ModelError(f"export: {path} must end in .fmu")
+    plan = diagram.plan(step or diagram.scenario.get("step"))
+    if not plan.symbolic:
+        raise ModelError("export: only diagrams of symbolic blocks can be exported (FMU blocks inside)")
+    lay = RunLayout(plan)
+    in_names = list(_free_inputs(diagram) if inputs is None else inputs)
+    inject: dict[tuple[str, str], int] = {}
+    variables: list[Variable] = []
+    w0: list[float] = []
+    for name in in_names:
+        leaf = diagram.resolve(name)
+        pth, port = leaf.split(".", 1)
+        spec = plan.blocks[pth].inputs.get(port)
+        if spec is None:
+            raise ModelError(f"export: '{name}' is not an input")
+        inject[(pth, port)] = spec.size
+        default = spec.default or (0.0,) * spec.size
+        for i in range(spec.size):
+            w0.append(float(default[i]))
+    out_names = list(outputs) if outputs else list(lay.sig.slices)
+    out_slices = []
+    for name in out_names:
+        leaf = diagram.resolve(name) if "." in name else name
+        if leaf not in lay.sig.slices:
+            raise ModelError(f"export: output '{name}' is not a signal of the diagram")
+        out_slices.append((name, leaf, lay.sig.slices[leaf]))
+    eng = CompiledEngine(lay, "rk4", plan.hyperperiod, inject=inject or {("", ""): 0})
+    X = ca.MX.sym("X", lay.X.size)
+    P = ca.MX.sym("P", lay.P.size)
+    Xn, sig0 = eng.hyper_w(X, P, eng.W)
+    y = ca.vertcat(*[sig0[sl] for _, _, sl in out_slices]) if out_slices else ca.MX(0, 1)
+    f_step = ca.Function("js_step", [X, P, eng.W], [Xn]).expand()
+    f_out = ca.Function("js_out", [X, P, eng.W], [y]).expand()
+
+    def unit_of(leaf: str) -> str:
+        pth, port = leaf.split(".", 1)
+        return plan.blocks[pth].port(port).unit or ""
+
+    y_vars = [Variable(f"{name}[{i}]" if sl.stop - sl.start > 1 else name, "output", unit_of(leaf), 0.0)
+              for name, leaf, sl in out_slices for i in range(sl.stop - sl.start)]
+    w_vars = []
+    for name in in_names:
+        leaf = diagram.resolve(name)
+        pth, port = leaf.split(".", 1)
+        spec = plan.blocks[pth].inputs[port]
+        for i in range(spec.size):
+            w_vars.append(Variable(f"{name}[{i}]" if spec.size > 1 else name, "input", spec.unit or "", 0.0))
+    for v, s0 in zip(w_vars, w0):
+        v.start = s0
+    p_vars, p0 = [], lay.p0()
+    for pth, sl in lay.p.items():
+        blk = plan.blocks[pth]
+        for prm in blk.parameters:
+            psl = blk.model.p_layout.slices[prm.name]
+            n = psl.stop - psl.start
+            for i in range(n):
+                p_vars.append(Variable(f"{pth}.{prm.name}" + (f"[{i}]" if n > 1 else ""), "parameter",
+                                       prm.unit, float(p0[sl.start + psl.start + i])))
+    variables = y_vars + w_vars + p_vars
+    # output dependencies on inputs: the Jacobian's sparsity (direct feedthrough)
+    dep = ca.jacobian(y, eng.W).sparsity() if eng.W.numel() and y.numel() else None
+    feed = {r: [] for r in range(len(y_vars))}
+    if dep is not None:
+        rows, cols = dep.get_triplet()
+        for r, c in zip(rows, cols):
+            feed[r].append(c)
+    name = model_name or diagram.name
+    ident = "".join(ch if ch.isalnum() else "_" for ch in name)
+    gen = ca.CodeGenerator("model", {})
+    gen.add(f_step)
+    gen.add(f_out)
+    code = gen.dump()
+    digest = hashlib.sha256((code + repr(lay.x0().tolist())).encode()).hexdigest()
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    scenario = diagram.scenario
+    h_hyper = plan.step * plan.hyperperiod
+    info = _model_info(lay.x0(), p0, np.asarray(w0), len(y_vars), plan.step, h_hyper, guid)
+    xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        (work / "model.c").write_text(code)
+        (work / "model_info.h").write_text(info)
+        so = work / f"{ident}.so"
+        _compile(work, so)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        part = path.with_name(f".{path.name}.part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(so, f"binaries/{fmpy.platform}/{ident}.so")
+            for f in ("model.c", "model_info.h"):
+                zf.write(work / f, f"sources/{f}")
+            zf.write(SRC / "fmi2_export.c", "sources/fmi2_export.c")
+            zf.write(REF_SRC / "fmi2_unsupported.c", "sources/fmi2_unsupported.c")
+            zf.writestr("sources/README.txt", "Rebuild: cc -shared -fPIC -O2 -I<FMI 2.0 headers> model.c "
+                        f"fmi2_export.c fmi2_unsupported.c -o {ident}.so -lm\n")
+        part.replace(path)  # atomic: a failed export leaves no half-written FMU
+    return path
+
+
+def _compile(work: Path, so: Path) -> None:
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    if gcc is None:
+        raise ModelError("export: building an FMU needs gcc on PATH")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    cmd = [gcc, "-shared", "-fPIC", "-O1", f"-I{work}", f"-I{headers}", str(work / "model.c"),
+           str(SRC / "fmi2_export.c"), str(REF_SRC / "fmi2_unsupported.c"), "-o", str(so), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise ModelError(f"export: gcc failed:\n{proc.stderr[-3000:]}")
+
+
+def _c_array(values: np.ndarray) -> str:
+    vals = ", ".join(repr(float(v)) for v in np.ravel(values)) or "0.0"
+    return "{" + vals + "}"
+
+
+def _model_info(x0: np.ndarray, p0: np.ndarray, w0: np.ndarray, ny: int, h_base: float, h_hyper: float,
+                guid: str) -> str:
+    return "\n".join([
+        "/* generated by fmus/export.py */",
+        f"#define NX {x0.size}", f"#define NP {p0.size}", f"#define NW {w0.size}", f"#define NY {ny}",
+        f"#define H_BASE {h_base!r}", f"#define H_HYPER {h_hyper!r}", f'#define MODEL_GUID "{guid}"',
+        f"#define X0_VALUES {_c_array(x0)}", f"#define P0_VALUES {_c_array(p0)}",
+        f"#define W0_VALUES {_c_array(w0)}", ""])
+
+
+def _model_description(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
+                       ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
+    units = sorted({v.unit for v in variables if v.unit and v.unit != "1" and "|" not in v.unit})
+    rows = []
+    for vr, v in enumerate(variables):
+        unit = f' unit="{escape(v.unit)}"' if v.unit in units else ""
+        if v.causality == "output":
+            rows.append(f'    <ScalarVariable name="{escape(v.name)}" valueReference="{vr}" causality="output" '
+                        f'variability="continuous" initial="calculated"><Real{unit}/></ScalarVariable>')
+        elif v.causality == "input":
+            rows.append(f'    <ScalarVariable name="{escape(v.name)}" valueReference="{vr}" causality="input" '
+                        f'variability="continuous"><Real{unit} start="{v.start!r}"/></ScalarVariable>')
+        else:
+            rows.append(f'    <ScalarVariable name="{escape(v.name)}" valueReference="{vr}" causality="parameter" '
+                        f'variability="tunable"><Real{unit} start="{v.start!r}"/></ScalarVariable>')
+    first_input = ny + 1
+    outs = "\n".join(f'      <Unknown index="{i + 1}" dependencies="'
+                     + " ".join(str(first_input + c) for c in sorted(feed[i])) + '"/>' for i in range(ny))
+    step = scenario.get("output_step") or h_hyper
+    n = max(1, round(step / h_hyper))
+    stop = scenario.get("t_end", 1.0)
+    unit_defs = ("  <UnitDefinitions>\n" + "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
+                 + "  </UnitDefinitions>\n") if units else ""
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
+  numberOfEventIndicators="0" variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" canBeInstantiatedOnlyOncePerProcess="false"/>
+{unit_defs}  <DefaultExperiment startTime="0" stopTime="{float(stop)!r}" stepSize="{n * h_hyper!r}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{outs}
+    </Outputs>
+    <InitialUnknowns>
+{outs}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""

@@ -1,0 +1,114 @@
+"""FMUs exported from our diagrams, checked with fmpy (validation, simulation, state) and re-imported."""
+
+import shutil
+import subprocess
+import zipfile
+
+import fmpy
+import fmpy.fmi2
+import fmpy.validation
+import numpy as np
+import pytest
+
+from fmus import FMUBlock
+from fmus.export import export_fmu
+from jointsim.cli import main
+from systems import Diagram, impact, joint_torque, rotor_pd
+
+SIGNALS = ["plant.phi", "plant.w", "pd.tau"]
+
+
+@pytest.fixture(scope="module")
+def rotor_fmu(tmp_path_factory):
+    return export_fmu(rotor_pd.build(), tmp_path_factory.mktemp("exp") / "rotor_pd.fmu", outputs=SIGNALS)
+
+
+def test_exported_fmu_validates_and_reproduces_the_run(rotor_fmu):
+    assert fmpy.validation.validate_fmu(str(rotor_fmu)) == []
+    r = rotor_pd.build().simulate(t_end=2.0, output_step=1e-3)
+    res = fmpy.simulate_fmu(str(rotor_fmu), stop_time=2.0, step_size=1e-3, output_interval=1e-3, output=SIGNALS)
+    for name in SIGNALS:
+        assert np.max(np.abs(res[name] - r[name])) <= 1e-8
+    md = fmpy.read_model_description(str(rotor_fmu))
+    units = {v.name: v.unit for v in md.modelVariables}
+    assert units["plant.phi"] == "rad" and units["pd.tau"] == "N.m" and units["plant.J"] == "kg.m2"
+    assert float(md.defaultExperiment.stopTime) == pytest.approx(2.0)
+    assert md.coSimulation.canGetAndSetFMUstate
+
+
+def test_reimported_as_an_fmublock_gives_the_same_result(rotor_fmu):
+    d = Diagram("again")
+    d.add(FMUBlock("rotor", rotor_fmu))
+    again = d.simulate(t_end=2.0, step=1e-3)
+    r = rotor_pd.build().simulate(t_end=2.0, output_step=1e-3)
+    assert np.max(np.abs(again["rotor.plant.phi"] - r["plant.phi"])) <= 1e-8
+
+
+def test_fmu_state_save_and_restore_is_exact(rotor_fmu, tmp_path):
+    md = fmpy.read_model_description(str(rotor_fmu))
+    unzipped = fmpy.extract(str(rotor_fmu), str(tmp_path / "x"))
+    vr = [v.valueReference for v in md.modelVariables if v.name == "plant.phi"]
+    fmu = fmpy.fmi2.FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+
+    def run(t0, seconds):
+        out = []
+        for k in range(int(round(seconds / 1e-3))):
+            fmu.doStep(t0 + k * 1e-3, 1e-3)
+            out.append(fmu.getReal(vr)[0])
+        return np.array(out)
+
+    run(0.0, 1.0)
+    state = fmu.getFMUstate()
+    first = run(1.0, 1.0)
+    fmu.setFMUstate(state)
+    second = run(1.0, 1.0)
+    fmu.freeFMUstate(state)
+    assert np.array_equal(first, second) and np.ptp(first) > 0
+    other = fmpy.fmi2.FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="b")
+    other.instantiate()  # a second instance in the same process is independent
+    other.setupExperiment(startTime=0.0)
+    other.enterInitializationMode()
+    other.exitInitializationMode()
+    assert other.getReal(vr)[0] == 0.0 and fmu.getReal(vr)[0] != 0.0
+    other.terminate()
+    other.freeInstance()
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_binary_needs_only_libc_and_libm(rotor_fmu, tmp_path):
+    with zipfile.ZipFile(rotor_fmu) as zf:
+        names = zf.namelist()
+        so = next(n for n in names if n.startswith("binaries/") and n.endswith(".so"))
+        zf.extract(so, tmp_path)
+    assert "sources/model.c" in names and "sources/fmi2_export.c" in names
+    if shutil.which("ldd"):
+        libs = subprocess.run(["ldd", str(tmp_path / so)], capture_output=True, text=True).stdout
+        assert "python" not in libs.lower() and "casadi" not in libs.lower()
+
+
+def test_inputs_stay_inputs_and_act(tmp_path):
+    path = export_fmu(joint_torque.build(), tmp_path / "jt.fmu", outputs=["link.flange.phi"])
+    md = fmpy.read_model_description(str(path))
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["link.tau_drive"]
+    free = fmpy.simulate_fmu(str(path), stop_time=0.1, step_size=50e-6, output=["link.flange.phi"])
+    pushed = fmpy.simulate_fmu(str(path), stop_time=0.1, step_size=50e-6, output=["link.flange.phi"],
+                               start_values={"link.tau_drive": 10.0})
+    assert abs(pushed["link.flange.phi"][-1] - free["link.flange.phi"][-1]) > 1e-3
+
+
+def test_exported_impact_run_reproduces_jointsim(tmp_path, capsys):
+    out = tmp_path / "impact.fmu"
+    assert main(["export", "impact", "--scheme", "fb-js-ic", "--out", str(out)]) == 0
+    r = impact.build("fb-js-ic", True).simulate()
+    res = fmpy.simulate_fmu(str(out), stop_time=2.5, step_size=1e-3, output_interval=1e-3,
+                            output=["arm.tool_pos[2]", "surface.force_n"])
+    assert np.max(np.abs(res["arm.tool_pos[2]"] - r["arm.tool_pos"][:, 2])) <= 1e-8
+    assert np.max(np.abs(res["surface.force_n"] - r["surface.force_n"])) <= 1e-8
+    assert fmpy.validation.validate_fmu(str(out)) == []
