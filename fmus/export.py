@@ -52,14 +52,17 @@ def _free_inputs(diagram: Diagram) -> list[str]:
 
 def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
                inputs: Sequence[str] | None = None, step: float | None = None,
-               model_name: str | None = None) -> Path:
-    """Build ``path`` (.fmu). ``outputs``: signal names (default: every block output);
-    ``inputs``: block inputs to expose (default: the unconnected ones with defaults)."""
+               model_name: str | None = None, fmi_version: int = 2) -> Path:
+    """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
+    names (default: every block output); ``inputs``: block inputs to expose (default: the
+    unconnected ones with defaults)."""
     from systems.master import CompiledEngine, RunLayout
 
     path = Path(path)
     if path.suffix != ".fmu":
         raise ModelError(f"export: {path} must end in .fmu")
+    if fmi_version not in (2, 3):
+        raise ModelError(f"export: FMI version {fmi_version} is not supported (2 or 3)")
     plan = diagram.plan(step or diagram.scenario.get("step"))
     if not plan.symbolic:
         raise ModelError("export: only diagrams of symbolic blocks can be exported (FMU blocks inside)")
@@ -136,35 +139,56 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     scenario = diagram.scenario
     h_hyper = plan.step * plan.hyperperiod
     info = _model_info(lay.x0(), p0, np.asarray(w0), len(y_vars), plan.step, h_hyper, guid)
-    xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
+    if fmi_version == 2:
+        xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
+        wrapper, stubs, plat = SRC / "fmi2_export.c", REF_SRC / "fmi2_unsupported.c", fmpy.platform
+    else:
+        xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
+        wrapper, stubs, plat = SRC / "fmi3_export.c", SRC / "fmi3_unsupported.c", fmpy.platform_tuple
+    sources = ["model.c", wrapper.name, stubs.name]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         (work / "model.c").write_text(code)
         (work / "model_info.h").write_text(info)
         so = work / f"{ident}.so"
-        _compile(work, so)
+        _compile(work, so, wrapper, stubs)
         path.parent.mkdir(parents=True, exist_ok=True)
         part = path.with_name(f".{path.name}.part")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
-            zf.write(so, f"binaries/{fmpy.platform}/{ident}.so")
+            zf.write(so, f"binaries/{plat}/{ident}.so")
             for f in ("model.c", "model_info.h"):
                 zf.write(work / f, f"sources/{f}")
-            zf.write(SRC / "fmi2_export.c", "sources/fmi2_export.c")
-            zf.write(REF_SRC / "fmi2_unsupported.c", "sources/fmi2_unsupported.c")
-            zf.writestr("sources/README.txt", "Rebuild: cc -shared -fPIC -O2 -I<FMI 2.0 headers> model.c "
-                        f"fmi2_export.c fmi2_unsupported.c -o {ident}.so -lm\n")
+            zf.write(wrapper, f"sources/{wrapper.name}")
+            zf.write(stubs, f"sources/{stubs.name}")
+            if fmi_version == 3:
+                zf.writestr("sources/buildDescription.xml", _build_description(ident, sources))
+            zf.writestr("sources/README.txt", f"Rebuild: cc -shared -fPIC -O2 -I<FMI {fmi_version} headers> "
+                        f"{' '.join(sources)} -o {ident}.so -lm\n")
         part.replace(path)  # atomic: a failed export leaves no half-written FMU
     return path
 
 
-def _compile(work: Path, so: Path) -> None:
+def _build_description(ident: str, sources: list[str]) -> str:
+    files = "".join(f'      <SourceFile name="{f}"/>\n' for f in sources)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="{ident}">
+    <SourceFileSet language="C99">
+{files}    </SourceFileSet>
+    <Library name="m"/>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
+
+
+def _compile(work: Path, so: Path, wrapper: Path, stubs: Path) -> None:
     gcc = shutil.which("gcc") or shutil.which("cc")
     if gcc is None:
         raise ModelError("export: building an FMU needs gcc on PATH")
     headers = Path(fmpy.__file__).parent / "c-code"
     cmd = [gcc, "-shared", "-fPIC", "-O1", f"-I{work}", f"-I{headers}", str(work / "model.c"),
-           str(SRC / "fmi2_export.c"), str(REF_SRC / "fmi2_unsupported.c"), "-o", str(so), "-lm"]
+           str(wrapper), str(stubs), "-o", str(so), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise ModelError(f"export: gcc failed:\n{proc.stderr[-3000:]}")
@@ -224,6 +248,48 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
     <InitialUnknowns>
 {outs}
     </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def _model_description3(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
+                        ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
+    units = sorted({v.unit for v in variables if v.unit and v.unit != "1" and "|" not in v.unit})
+    rows = [f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
+            'variability="continuous"/>']
+    for vr, v in enumerate(variables):
+        unit = f' unit="{escape(v.unit)}"' if v.unit in units else ""
+        if v.causality == "output":
+            rows.append(f'    <Float64 name="{escape(v.name)}" valueReference="{vr}" causality="output" '
+                        f'variability="continuous" initial="calculated"{unit}/>')
+        elif v.causality == "input":
+            rows.append(f'    <Float64 name="{escape(v.name)}" valueReference="{vr}" causality="input" '
+                        f'variability="continuous"{unit} start="{v.start!r}"/>')
+        else:
+            rows.append(f'    <Float64 name="{escape(v.name)}" valueReference="{vr}" causality="parameter" '
+                        f'variability="tunable"{unit} start="{v.start!r}"/>')
+    deps = {i: " ".join(str(ny + c) for c in sorted(feed[i])) for i in range(ny)}
+    outs = "\n".join(f'    <Output valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
+    inits = "\n".join(f'    <InitialUnknown valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
+    step = scenario.get("output_step") or h_hyper
+    n = max(1, round(step / h_hyper))
+    stop = scenario.get("t_end", 1.0)
+    unit_defs = ("  <UnitDefinitions>\n" + "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
+                 + "  </UnitDefinitions>\n") if units else ""
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{escape(name)}" instantiationToken="{guid}"
+  generationTool="jointsim" variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="true" canSerializeFMUState="true" canBeInstantiatedOnlyOncePerProcess="false"
+    providesIntermediateUpdate="false" hasEventMode="false"/>
+{unit_defs}  <DefaultExperiment startTime="0" stopTime="{float(stop)!r}" stepSize="{n * h_hyper!r}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{outs}
+{inits}
   </ModelStructure>
 </fmiModelDescription>
 """

@@ -77,7 +77,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="override a parameter (repeatable)")
     sp.add_argument("--scheme", help="impact: the scheme to export")
     sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
-    sp.add_argument("--fmi", choices=["2"], default="2", help="FMI version (2.0; 3.0 is not built yet)")
+    sp.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version: 2.0 (default) or 3.0")
     sp.add_argument("--out", required=True, help="the .fmu file to write")
     sp.set_defaults(func=cmd_export, all=False)
 
@@ -230,8 +230,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     diagram = module.build(**_system_options(module, args))
     apply_sets(diagram, args.set)
     outputs = [s for s in getattr(module, "MAIN_SIGNALS", [])] or None
-    path = export_fmu(diagram, args.out, outputs=outputs)
-    print(f"wrote {path} (FMI 2.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")
+    path = export_fmu(diagram, args.out, outputs=outputs, fmi_version=int(args.fmi))
+    print(f"wrote {path} (FMI {args.fmi}.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")
     return 0
 
 

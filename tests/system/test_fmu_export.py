@@ -112,3 +112,50 @@ def test_exported_impact_run_reproduces_jointsim(tmp_path, capsys):
     assert np.max(np.abs(res["arm.tool_pos[2]"] - r["arm.tool_pos"][:, 2])) <= 1e-8
     assert np.max(np.abs(res["surface.force_n"] - r["surface.force_n"])) <= 1e-8
     assert fmpy.validation.validate_fmu(str(out)) == []
+
+
+def test_crafted_archives_are_refused_and_nothing_escapes(rotor_fmu, tmp_path):
+    from fmus import FMUError
+
+    evil = tmp_path / "evil.fmu"
+    with zipfile.ZipFile(rotor_fmu) as src, zipfile.ZipFile(evil, "w") as dst:
+        for item in src.infolist():
+            dst.writestr(item, src.read(item))
+        dst.writestr("../escaped.txt", "should never be written")
+    with pytest.raises(FMUError, match="unsafe member path '../escaped.txt'"):
+        FMUBlock("x", evil)
+    absolute = tmp_path / "abs.fmu"
+    with zipfile.ZipFile(rotor_fmu) as src, zipfile.ZipFile(absolute, "w") as dst:
+        for item in src.infolist():
+            dst.writestr(item, src.read(item))
+        dst.writestr("/tmp/escaped_abs.txt", "never")
+    with pytest.raises(FMUError, match="unsafe member path"):
+        FMUBlock("x", absolute)
+    nobin = tmp_path / "nobin.fmu"
+    with zipfile.ZipFile(rotor_fmu) as src, zipfile.ZipFile(nobin, "w") as dst:
+        for item in src.infolist():
+            if not item.filename.startswith("binaries/"):
+                dst.writestr(item, src.read(item))
+    with pytest.raises(FMUError, match="no binary for this platform"):
+        FMUBlock("x", nobin)
+    truncated = tmp_path / "cut.fmu"
+    truncated.write_bytes(rotor_fmu.read_bytes()[:-200])
+    with pytest.raises(FMUError, match="not a readable zip archive"):
+        FMUBlock("x", truncated)
+    assert not (tmp_path.parent / "escaped.txt").exists() and not (tmp_path / "escaped.txt").exists()
+
+
+def test_fmi3_export_validates_reproduces_and_carries_a_build_description(tmp_path):
+    path = export_fmu(rotor_pd.build(), tmp_path / "rotor3.fmu", outputs=SIGNALS, fmi_version=3)
+    assert fmpy.validation.validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(path))
+    assert md.fmiVersion == "3.0" and md.coSimulation.canGetAndSetFMUstate
+    with zipfile.ZipFile(path) as zf:
+        assert "sources/buildDescription.xml" in zf.namelist()
+        assert any(n.startswith(f"binaries/{fmpy.platform_tuple}/") for n in zf.namelist())
+    r = rotor_pd.build().simulate(t_end=2.0, output_step=1e-3)
+    res = fmpy.simulate_fmu(str(path), stop_time=2.0, step_size=1e-3, output_interval=1e-3, output=SIGNALS)
+    assert np.max(np.abs(res["plant.phi"] - r["plant.phi"])) <= 1e-8
+    d = Diagram("again3")
+    d.add(FMUBlock("rotor", path))
+    assert np.max(np.abs(d.simulate(t_end=2.0, step=1e-3)["rotor.plant.phi"] - r["plant.phi"])) <= 1e-8
