@@ -63,11 +63,12 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         raise ModelError(f"export: {path} must end in .fmu")
     if fmi_version not in (2, 3):
         raise ModelError(f"export: FMI version {fmi_version} is not supported (2 or 3)")
-    plan = diagram.plan(step or diagram.scenario.get("step"))
+    in_names = list(_free_inputs(diagram) if inputs is None else inputs)
+    opened = {tuple(diagram.resolve(n).split(".", 1)) for n in in_names}
+    plan = diagram.plan(step or diagram.scenario.get("step"), open_inputs=opened)  # type: ignore[arg-type]
     if not plan.symbolic:
         raise ModelError("export: only diagrams of symbolic blocks can be exported (FMU blocks inside)")
     lay = RunLayout(plan)
-    in_names = list(_free_inputs(diagram) if inputs is None else inputs)
     inject: dict[tuple[str, str], int] = {}
     variables: list[Variable] = []
     w0: list[float] = []

@@ -80,25 +80,30 @@ class FMUBlock(Block):
 
     def declare(self) -> None:
         for v in self._in:
-            self._add_port(PortSpec(v.name, "in", quantity_for_unit(_unit(v)), 1))
+            self._add_port(PortSpec(port_name(v.name), "in", quantity_for_unit(_unit(v)), 1))
         for v in self._out:
-            self._add_port(PortSpec(v.name, "out", quantity_for_unit(_unit(v)), 1))
+            self._add_port(PortSpec(port_name(v.name), "out", quantity_for_unit(_unit(v)), 1))
 
     def feedthrough(self) -> set[tuple[str, str]]:
         """From the modelDescription's output dependencies (undeclared: every input)."""
-        inputs = {v.name for v in self._in}
+        inputs = {port_name(v.name) for v in self._in}
         pairs = set()
         for unknown in self.md.outputs:
-            out = unknown.variable.name
+            out = port_name(unknown.variable.name)
             if out not in self.outputs_spec:
                 continue
             deps = unknown.dependencies
-            names = inputs if deps is None else {d.name for d in deps} & inputs
+            names = inputs if deps is None else {port_name(d.name) for d in deps} & inputs
             pairs.update((u, out) for u in names)
         return pairs
 
     def instantiate(self, step: float, t_end: float) -> FMURuntime:
         return FMURuntime(self, step, t_end)
+
+
+def port_name(variable: str) -> str:
+    """Our port name for an FMU variable: array elements 'q[2]' become 'q_2'."""
+    return variable.replace("[", "_").replace("]", "")
 
 
 def _unit(v: Any) -> str | None:

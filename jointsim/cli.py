@@ -78,7 +78,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--scheme", help="impact: the scheme to export")
     sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
     sp.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version: 2.0 (default) or 3.0")
-    sp.add_argument("--out", required=True, help="the .fmu file to write")
+    target = sp.add_mutually_exclusive_group(required=True)
+    target.add_argument("--out", help="the .fmu file to write (the whole closed loop as one FMU)")
+    target.add_argument("--ssp", help="the .ssp file to write (one FMU per block + SystemStructure.ssd)")
     sp.set_defaults(func=cmd_export, all=False)
 
     sp = sub.add_parser("identify", help="fit friction models (paper A) to measured or simulated data")
@@ -229,6 +231,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     module = registry.load(args.system)
     diagram = module.build(**_system_options(module, args))
     apply_sets(diagram, args.set)
+    if args.ssp:
+        if args.fmi != "2":
+            raise ModelError("--ssp writes FMI 2.0 components (fmpy's SSP simulator runs FMI 2)")
+        path = diagram.to_ssp(args.ssp)
+        print(f"wrote {path} (SSP 1.0, {len(diagram.flatten().blocks)} FMI 2.0 components)")
+        return 0
     outputs = [s for s in getattr(module, "MAIN_SIGNALS", [])] or None
     path = export_fmu(diagram, args.out, outputs=outputs, fmi_version=int(args.fmi))
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from components.block import Block, ModelError, check_name, suggest
@@ -255,11 +256,12 @@ class Diagram:
         flat.physical.extend(self.physical)
         return flat
 
-    def plan(self, step: float | None = None) -> Plan:
-        """Flatten and validate; raises ModelError naming what is wrong."""
+    def plan(self, step: float | None = None, open_inputs: set[tuple[str, str]] | None = None) -> Plan:
+        """Flatten and validate; raises ModelError naming what is wrong. ``open_inputs``:
+        (block, input) pairs that will be driven from outside (exported FMU inputs)."""
         from .schedule import Plan
 
-        return Plan(self, self.flatten(), step)
+        return Plan(self, self.flatten(), step, open_inputs)
 
     def connection_table(self) -> str:
         """The wiring, one line per driven input, with units; unchecked units are marked."""
@@ -287,6 +289,20 @@ class Diagram:
             lines.append("physical connections (motion <-> force):")
             lines.extend(f"  {pc.label} ({pc.kind})" for pc in flat.physical)
         return "\n".join(lines)
+
+    # ----- SSP -------------------------------------------------------------------------
+    def to_ssp(self, path: str | Path, step: float | None = None) -> Path:
+        """Write an SSP: SystemStructure.ssd + one FMU per block (see fmus.ssp)."""
+        from fmus.ssp import to_ssp
+
+        return to_ssp(self, path, step)
+
+    @staticmethod
+    def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
+        """A diagram of FMUBlocks read from an SSP (see fmus.ssp)."""
+        from fmus.ssp import from_ssp
+
+        return from_ssp(path, name)
 
     # ----- running -----------------------------------------------------------------------
     def simulate(self, t_end: float | None = None, step: float | None = None,

@@ -103,8 +103,8 @@ class RunLayout:
         out = []
         for port, spec in self.plan.blocks[path].inputs.items():
             src = self.plan.source.get((path, port))
-            if src is None:
-                out.append(("const", np.asarray(spec.default, float), None))
+            if src is None:  # a default, or zeros for an input driven from outside (export)
+                out.append(("const", np.asarray(spec.default if spec.default else [0.0] * spec.size, float), None))
             else:
                 gsl = self.sig.slices[f"{src[0]}.{src[1]}"]
                 base = self.block_sig[src[0]].start
@@ -219,7 +219,7 @@ class Stepper:
             return X
         lo = self.lay.xc[self.lay.cont[0]].start
         hi = self.lay.xc[self.lay.cont[-1]].stop
-        return ca.vertcat(X[:lo], xc, X[hi:])
+        return ca.vertcat(_rows(X, 0, lo), xc, _rows(X, hi))
 
     def xc_of(self, X: Any) -> Any:
         if not self.lay.cont:
@@ -266,6 +266,12 @@ class Stepper:
         held = {p: S[lay.block_sig[p]] for p in self.plan.order if p not in lay.cont}
         xc1 = self.integrate(t, X, P, held)
         return _maybe_expand(ca.Function("cont_step", [t, X, P, S], [xc1]), self.method)
+
+
+def _rows(X: Any, start: int, stop: int | None = None) -> Any:
+    """X[start:stop] as a column; CasADi shapes an empty slice 1x0, which vertcat refuses."""
+    stop = X.numel() if stop is None else stop
+    return X[start:stop] if stop > start else ca.MX(0, 1)
 
 
 def _maybe_expand(f: ca.Function, method: str) -> ca.Function:
@@ -332,7 +338,7 @@ class CompiledEngine:
         sigs, xs = [], []
         for j in range(plan.hyperperiod):
             t = (k0 + j) * h
-            Xj = ca.vertcat(k0 + j, X[1:])
+            Xj = ca.vertcat(k0 + j, _rows(X, 1))
             sig, outs, hit_inputs = self._output_phase(j, X, P)
             if j in self.sub:
                 sigs.append(sig)
@@ -351,7 +357,7 @@ class CompiledEngine:
                 pieces[f"xc:{p}"] = xc1[off: off + n]
                 off += n
             X = _assemble(lay, pieces)
-        return ca.vertcat(k0 + plan.hyperperiod, X[1:]), sigs, xs
+        return ca.vertcat(k0 + plan.hyperperiod, _rows(X, 1)), sigs, xs
 
     def chunk(self, units: int) -> ca.Function:
         """(X, P) -> (X after each unit, signals and states at each record) for ``units`` units

@@ -33,7 +33,8 @@ class Rate:
 class Plan:
     """Flattened + validated diagram: schedule order, input sources, rates, base step."""
 
-    def __init__(self, diagram: Diagram, flat: Flat, step: float | None) -> None:
+    def __init__(self, diagram: Diagram, flat: Flat, step: float | None,
+                 open_inputs: set[tuple[str, str]] | None = None) -> None:
         self.diagram = diagram
         self.blocks: dict[str, Block] = flat.blocks
         self.physical: list[PhysicalConnection] = flat.physical
@@ -43,8 +44,10 @@ class Plan:
         self.source: dict[tuple[str, str], tuple[str, str]] = {}
         for c in flat.connections:
             self.source[(c.dst, c.dst_port)] = (c.src, c.src_port)
+        exempt = open_inputs or set()  # inputs an exported FMU or an analysis drives from outside
         missing = [f"{p}.{n} [{s.describe()}]" for p, b in self.blocks.items()
-                   for n, s in b.inputs.items() if (p, n) not in self.source and s.default is None]
+                   for n, s in b.inputs.items()
+                   if (p, n) not in self.source and s.default is None and (p, n) not in exempt]
         if missing:
             raise ModelError(f"diagram {diagram.name}: unconnected input(s): {', '.join(missing)}")
         self.step = self._base_step(step)

@@ -159,3 +159,39 @@ def test_fmi3_export_validates_reproduces_and_carries_a_build_description(tmp_pa
     d = Diagram("again3")
     d.add(FMUBlock("rotor", path))
     assert np.max(np.abs(d.simulate(t_end=2.0, step=1e-3)["rotor.plant.phi"] - r["plant.phi"])) <= 1e-8
+
+
+def test_ssp_round_trip_and_fmpy_ssp_simulation(tmp_path, capsys):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    ssp = tmp_path / "rotor_pd.ssp"
+    assert main(["export", "rotor_pd", "--ssp", str(ssp)]) == 0
+    with zipfile.ZipFile(ssp) as zf:
+        names = zf.namelist()
+    assert "SystemStructure.ssd" in names
+    assert {"resources/plant.fmu", "resources/pd.fmu", "resources/ref.fmu"} <= set(names)
+    symbolic = rotor_pd.build().simulate(t_end=2.0, output_step=1e-3)
+    back = Diagram.from_ssp(ssp)
+    assert set(back.items) == {"plant", "pd", "ref"}
+    ours = back.simulate(t_end=2.0, step=1e-3)
+    assert np.max(np.abs(ours["plant.plant.phi"] - symbolic["plant.phi"])) <= 1e-10  # same master semantics
+    res = simulate_ssp(str(ssp), stop_time=2.0, step_size=1e-3)
+    swing = np.ptp(symbolic["plant.phi"])
+    # fmpy's SSP master adds one step of delay in the loop (Jacobi on previous outputs): 1 % of the swing
+    assert np.max(np.abs(res["plant.plant.phi"] - symbolic["plant.phi"])) < 0.01 * swing
+
+
+def test_bad_ssp_files_are_refused(tmp_path):
+    from components.block import ModelError
+
+    with pytest.raises(ModelError, match="SSP file not found"):
+        Diagram.from_ssp(tmp_path / "missing.ssp")
+    cut = tmp_path / "cut.ssp"
+    cut.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(ModelError, match="not a readable zip archive"):
+        Diagram.from_ssp(cut)
+    empty = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(empty, "w") as zf:
+        zf.writestr("README", "no structure")
+    with pytest.raises(ModelError, match="no SystemStructure.ssd"):
+        Diagram.from_ssp(empty)
