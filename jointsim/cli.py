@@ -93,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_identify)
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
-    sp.add_argument("which", nargs="?", default="core", choices=["core"])
+    sp.add_argument("which", nargs="?", default="core", choices=["core", "opcount"])
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
@@ -278,6 +278,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_core
+
+    if args.which == "opcount":
+        from analysis import opcount
+
+        t = opcount.table()
+        if args.json:
+            print(json.dumps({"n": t["n"], "exponents": t["exponents"],
+                              "ours": {str(n): v for n, v in t["ours"].items()}}, indent=2))
+        else:
+            print("Computation load (paper B Tab. 1): CasADi SX instructions of each controller, generic chain")
+            print(opcount.markdown(t))
+        vdc, lag = t["exponents"]["vdc"]["ours_total"], t["exponents"]["lagrangian"]["ours_total"]
+        return 0 if vdc < lag else 1
 
     figures = run_core(quick=args.quick)
     if args.json:

@@ -1,0 +1,126 @@
+"""Virtual decomposition control (paper B Eq. 7-11; W.-H. Zhu's VDC) for a serial chain, and the
+classical Cartesian impedance law it is compared with (Eq. 6), both as CasADi expressions.
+
+Frames per link i: A(i) on joint i's axis, attached to link i (DH frame i-1 turned by q_i about
+z), and B(i) at the link end (DH frame i). Twists V = [v; w] and wrenches F = [f; m] are expressed
+in the local frame; U is the force/moment transformation F_a = aU_b F_b, and twists go the other
+way, V_b = aU_b^T V_a.
+- required joint motion (Eq. 7): dq_r = dq_d + lambda (q_d - q), ddq_r = ddq_d + lambda (dq_d - dq)
+- twists base to tip (Eq. 8): V_A(i) = U^T V_B(i-1) + z dq_i, V_B(i) = U^T V_A(i), also for V_r;
+  dV_r is their exact time derivative (q moves with dq, dq_r with ddq_r)
+- rigid-body required wrench (Eq. 10): f_r = M_A dV_r + V x* (M_A V_r) + M_A [-R^T g; 0]
+- wrenches tip to base (Eq. 9): F_B(n) = the tip wrench, F_A(i) = f_r(i) + U F_B(i),
+  F_B(i-1) = U F_A(i); required torque (Eq. 11): tau_r(i) = z^T F_A(i).
+The Coriolis term V x* M V_r is linear in V_r and equals the Newton-Euler bias when V_r = V, so
+with dq_r = dq VDC is exactly inverse dynamics; for dq_r != dq it equals the joint-space law
+M ddq_r + C_vdc(q, dq) dq_r + g with the C_vdc this wrench induces (``matrix_form``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from components.physics.manipulator import Link
+
+Z = ca.DM([0, 0, 0, 0, 0, 1])  # joint axis in twist coordinates [v; w]
+
+
+def skew(v: Any) -> Any:
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
+
+
+def force_transform(R: Any, r: Any) -> Any:
+    """aU_b: wrench in frame b -> frame a (R = aR_b, r = origin of b in a)."""
+    return ca.vertcat(ca.horzcat(R, ca.DM.zeros(3, 3)), ca.horzcat(ca.mtimes(skew(r), R), R))
+
+
+def cross_force(V: Any) -> Any:
+    """The spatial force cross product V x* for V = [v; w]."""
+    v, w = V[:3], V[3:]
+    return ca.vertcat(ca.horzcat(skew(w), ca.DM.zeros(3, 3)), ca.horzcat(skew(v), skew(w)))
+
+
+class VDCChain:
+    """The VDC recursion of one serial chain (standard DH links with masses and inertias)."""
+
+    def __init__(self, links: list[Link]) -> None:
+        self.links = links
+        self.n = len(links)
+        self.M_A, self.AU_B = [], []
+        for L in links:
+            ca_, sa = np.cos(L.alpha), np.sin(L.alpha)
+            R_AB = np.array([[1, 0, 0], [0, ca_, -sa], [0, sa, ca_]])  # Tz(d) Tx(a) Rx(alpha)
+            p_AB = np.array([L.a, 0.0, L.d])
+            self.AU_B.append(force_transform(ca.DM(R_AB), ca.DM(p_AB)))
+            c = R_AB @ np.asarray(L.com) + p_AB  # centre of mass in A
+            Ic = R_AB @ np.asarray(L.inertia) @ R_AB.T
+            S = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+            self.M_A.append(ca.DM(np.block([[L.mass * np.eye(3), -L.mass * S],
+                                             [L.mass * S, Ic - L.mass * S @ S]])))
+
+    def _joint_transform(self, i: int, q: Any) -> tuple[Any, Any]:
+        """B(i-1)U_A(i) (pure rotation about z by q_i + offset) and A(i)R_B(i-1)."""
+        th = q[i] + self.links[i].offset
+        c, s = ca.cos(th), ca.sin(th)
+        R = ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+        return force_transform(R, ca.DM.zeros(3)), R
+
+    def twists(self, q: Any, dq: Any) -> list[Any]:
+        """V_A(i) for i = 1..n (base to tip, Eq. 8)."""
+        out, VB = [], ca.DM.zeros(6)
+        for i in range(self.n):
+            U, _ = self._joint_transform(i, q)
+            VA = ca.mtimes(U.T, VB) + Z * dq[i]
+            out.append(VA)
+            VB = ca.mtimes(self.AU_B[i].T, VA)
+        return out
+
+    def gravity_twists(self, q: Any, g: Any) -> list[Any]:
+        """The base's gravity acceleration (as -g, like RNEA) carried into every A(i) frame."""
+        out, GB = [], ca.vertcat(-g, ca.DM.zeros(3))
+        for i in range(self.n):
+            U, _ = self._joint_transform(i, q)
+            GA = ca.mtimes(U.T, GB)
+            out.append(GA)
+            GB = ca.mtimes(self.AU_B[i].T, GA)
+        return out
+
+    def required_torque(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
+        """tau_r (Eq. 11) for the required motion and a tip wrench F_tip expressed in B(n)."""
+        V = self.twists(q, dq)
+        Vr = ca.vertcat(*self.twists(q, dq_r))
+        dVr = ca.jtimes(Vr, q, dq) + ca.jtimes(Vr, dq_r, ddq_r)  # exact time derivative of V_r
+        G = self.gravity_twists(q, g)
+        FB = F_tip
+        tau = [None] * self.n
+        for i in reversed(range(self.n)):
+            M = self.M_A[i]
+            vr, dvr = Vr[6 * i: 6 * i + 6], dVr[6 * i: 6 * i + 6]
+            f_r = ca.mtimes(M, dvr) + ca.mtimes(cross_force(V[i]), ca.mtimes(M, vr)) + ca.mtimes(M, G[i])  # Eq. 10
+            FA = f_r + ca.mtimes(self.AU_B[i], FB)  # Eq. 9
+            tau[i] = ca.dot(Z, FA)  # Eq. 11
+            U, _ = self._joint_transform(i, q)
+            FB = ca.mtimes(U, FA)  # F_B(i-1)
+        return ca.vertcat(*tau)
+
+    def matrix_form(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
+        """The same law in joint-space matrices: sum_i J_i^T (M_i (J_i ddq_r + dJ_i dq_r)
+        + (J_i dq) x* M_i J_i dq_r + M_i G_i) + J_tip^T F_tip, with J_i the body Jacobian of A(i)."""
+        n = self.n
+        qs, vs = ca.SX.sym("qs", n), ca.SX.sym("vs", n)
+        twists = self.twists(qs, vs)
+        G = self.gravity_twists(q, g)
+        tau = 0
+        for i in range(n):
+            Ji = ca.substitute(ca.jacobian(twists[i], vs), qs, q)
+            dJi = ca.substitute(ca.jtimes(ca.jacobian(twists[i], vs), qs, dq), qs, q)
+            M = self.M_A[i]
+            term = ca.mtimes(M, ca.mtimes(Ji, ddq_r) + ca.mtimes(dJi, dq_r))
+            term += ca.mtimes(cross_force(ca.mtimes(Ji, dq)), ca.mtimes(M, ca.mtimes(Ji, dq_r)))
+            tau = tau + ca.mtimes(Ji.T, term + ca.mtimes(M, G[i]))
+        # tip wrench in B(n): its body Jacobian is U(A(n)->B(n))^T J_n
+        Jn = ca.substitute(ca.jacobian(ca.mtimes(self.AU_B[-1].T, twists[-1]), vs), qs, q)
+        return tau + ca.mtimes(Jn.T, F_tip)
