@@ -173,3 +173,33 @@ class VectorRamp(Block):
         moving = ca.logic_and(t >= p["t_start"], t < p["t_start"] + p["duration"])
         rate = (p["end"] - p["start"]) / p["duration"]
         return {"y": p["start"] + s * (p["end"] - p["start"]), "dy": ca.if_else(moving, rate, 0 * rate)}
+
+
+class ChirpTrajectory(Block):
+    """A variable-frequency sine trajectory with its analytic rates (paper B 6.2):
+    y = A sin(phi(t)), phi = 2 pi (f0 t + (f1 - f0) t^2 / (2 T)) for t <= T, outputs y, dy, ddy."""
+
+    parameters = (
+        Parameter("amplitude", 0.5, "(of y)"),
+        Parameter("f0", 0.1, "Hz", lower=0.0),
+        Parameter("f1", 1.0, "Hz", lower=0.0),
+        Parameter("duration", 20.0, "s", positive=True),
+    )
+
+    def __init__(self, name: str, quantity: Quantity | None = None, rate: Quantity | None = None,
+                 accel: Quantity | None = None, **params: Any) -> None:
+        self.q, self.qd, self.qdd = quantity, rate, accel
+        super().__init__(name, **params)
+
+    def declare(self) -> None:
+        self.add_output("y", self.q)
+        self.add_output("dy", self.qd)
+        self.add_output("ddy", self.qdd)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        T, f0, f1, A = p["duration"], p["f0"], p["f1"], p["amplitude"]
+        tc = ca.fmin(t, T)
+        phi = 2 * np.pi * (f0 * tc + (f1 - f0) * tc**2 / (2 * T)) + 2 * np.pi * f1 * ca.fmax(t - T, 0)
+        w = 2 * np.pi * ca.if_else(t < T, f0 + (f1 - f0) * t / T, f1)
+        dw = ca.if_else(t < T, 2 * np.pi * (f1 - f0) / T, 0)
+        return {"y": A * ca.sin(phi), "dy": A * w * ca.cos(phi), "ddy": A * (dw * ca.cos(phi) - w**2 * ca.sin(phi))}

@@ -60,7 +60,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
     sp.add_argument("--scheme", help="impact: fb-cs-ic | fb-js-ic | pb-cs-ic | pb-js-ic | stiffness")
     sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
-    sp.add_argument("--all", action="store_true", help="impact: every scheme with and without compensation")
+    sp.add_argument("--mode", help="joint_adaptive: adaptive | fixed | none")
+    sp.add_argument("--all", action="store_true", help="impact / joint_adaptive: the full comparison matrix")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
 
@@ -112,7 +113,7 @@ def _system_options(module: object, args: argparse.Namespace) -> dict[str, objec
 
     options: dict[str, object] = {}
     accepted = inspect.signature(module.build).parameters  # type: ignore[attr-defined]
-    for flag, key, value in (("--scheme", "scheme", args.scheme),
+    for flag, key, value in (("--scheme", "scheme", args.scheme), ("--mode", "mode", getattr(args, "mode", None)),
                              ("--friction-comp", "friction_comp",
                               None if args.friction_comp is None else args.friction_comp == "on")):
         if value is not None:
@@ -131,8 +132,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.set:
             raise ModelError("--all runs the embedded defaults; --set is not supported with it")
         table = module.run_all(Path(args.out))
-        print((Path(args.out) / "impact.md").read_text())
-        print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, impact.md, impact_z_force.png")
+        print((Path(args.out) / module.REPORT).read_text())
+        print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, {module.REPORT} and the figure")
         return 0
     diagram = module.build(**options)
     apply_sets(diagram, args.set)

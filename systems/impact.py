@@ -38,6 +38,7 @@ from components.sources import VectorRamp
 from systems.arm import flexible_arm
 from systems.diagram import Diagram
 
+REPORT = "impact.md"
 SCHEMES = {"fb-cs-ic": FBCSIC, "fb-js-ic": FBJSIC, "pb-cs-ic": PBCSIC, "pb-js-ic": PBJSIC,
            "stiffness": StiffnessControl}
 DEFAULTS = {"t_end": 2.5, "step": 50e-6, "output_step": 1e-3}

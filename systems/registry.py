@@ -14,6 +14,7 @@ SYSTEMS: dict[str, str] = {
     "arm_free_swing": "systems.arm_free_swing",
     "joint_torque": "systems.joint_torque",
     "impact": "systems.impact",
+    "joint_adaptive": "systems.joint_adaptive",
 }
 
 

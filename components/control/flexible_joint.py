@@ -1,0 +1,81 @@
+"""Flexible-joint control with adaptive friction compensation (paper B Eq. 12-19), one joint.
+
+Link side (VDC for one rigid link of inertia J_l): dq_r = dq_d + lambda (q_d - q),
+ddq_r = ddq_d + lambda (dq_d - dq), required joint torque tau_r = J_l ddq_r + k_l (dq_r - dq).
+Motor side: theta_d = q_d + tau_r / K (Eq. 18), dtheta_r = dq_d + lambda_m (theta_d - theta)
+(dtheta_d taken as dq_d: the spring's own rate dtau_r/K is neglected), ddtheta_r = ddq_d +
+lambda_m (dq_d - dtheta), and the control torque (Eq. 19)
+tau_m = B ddtheta_r + F_hat + tau_r + k (dtheta_r - dtheta).
+Friction estimate F_hat = Y(dtheta, tau) K_hat with paper B's regressor (Eq. 14-16, the same Y as
+components.physics.PaperBFriction); adaptation (Eq. 17) K_hat' = Gamma Y^T (dtheta_r - dtheta),
+projected onto [K_min, K_max] (clamped after each update). ``mode``: 2 adaptive, 1 fixed
+(K_hat stays at K_nominal), 0 no compensation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from components.block import Block, Parameter, SymDict
+from components.physics.friction import PaperBFriction
+from components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
+
+
+class AdaptiveJointController(Block):
+    sample_period = 50e-6  # paper B Tab. 4: joint controllers at 20 kHz
+
+    def __init__(self, name: str, friction: PaperBFriction, **params: Any) -> None:
+        self.friction = friction
+        self.parameters = (
+            Parameter("J_link", 2.0, "kg.m2", "link inertia about the joint", positive=True),
+            Parameter("B", 1.857, "kg.m2", "motor-side inertia, link units (paper B Tab. 2)", positive=True),
+            Parameter("K", 72154.0, "N.m/rad", "joint stiffness", positive=True),
+            Parameter("lam", 20.0, "1/s", "link-side lambda (Eq. 7)", positive=True),
+            Parameter("k_link", 40.0, "N.m.s/rad", "link-side velocity gain", lower=0.0),
+            Parameter("lam_m", 60.0, "1/s", "motor-side lambda", positive=True),
+            Parameter("k", 150.0, "N.m.s/rad", "motor velocity gain (Eq. 19)", lower=0.0),
+            Parameter("K_nominal", (6.0, 3.0, 12.0, 0.0), "N.m, N.m, N.m.s/rad, N.m", "a0, a1, a2, H"),
+            Parameter("K_min", (0.0, 0.0, 0.0, -2.0), "N.m, N.m, N.m.s/rad, N.m", "lower bounds"),
+            Parameter("K_max", (30.0, 30.0, 60.0, 2.0), "N.m, N.m, N.m.s/rad, N.m", "upper bounds"),
+            Parameter("gamma", (200.0, 200.0, 500.0, 50.0), "1", "adaptation gains Gamma (diagonal)", lower=0.0),
+            Parameter("mode", 2.0, "1", "2 adaptive, 1 fixed parameters, 0 no compensation", lower=0.0, upper=2.0),
+        ) + friction.parameters
+        super().__init__(name, **params)
+
+    def declare(self) -> None:
+        self.add_input("q", Angle, description="link angle")
+        self.add_input("dq", AngularVelocity, description="link speed")
+        self.add_input("theta", Angle, description="motor-side angle (link units)")
+        self.add_input("dtheta", AngularVelocity, description="motor-side speed")
+        self.add_input("tau", Torque, description="measured joint torque")
+        self.add_input("q_d", Angle)
+        self.add_input("dq_d", AngularVelocity)
+        self.add_input("ddq_d", AngularAcceleration)
+        self.add_output("tau_m", Torque, description="motor torque command (link side)")
+        self.add_output("F_hat", Torque, description="friction estimate")
+        self.add_state("K_hat", None, size=4, start="K_nominal", bound=1e6)
+
+    def _law(self, x: SymDict, u: SymDict, p: SymDict) -> dict[str, Any]:
+        dq_r = u["dq_d"] + p["lam"] * (u["q_d"] - u["q"])
+        ddq_r = u["ddq_d"] + p["lam"] * (u["dq_d"] - u["dq"])
+        tau_r = p["J_link"] * ddq_r + p["k_link"] * (dq_r - u["dq"])
+        theta_d = u["q_d"] + tau_r / p["K"]  # Eq. 18
+        dth_r = u["dq_d"] + p["lam_m"] * (theta_d - u["theta"])
+        ddth_r = u["ddq_d"] + p["lam_m"] * (u["dq_d"] - u["dtheta"])
+        Y = self.friction.regressor(u["dtheta"], p, {"tau": u["tau"], "theta": u["theta"]})
+        use = ca.fmin(p["mode"], 1)  # 0: no compensation
+        F_hat = use * ca.mtimes(Y, x["K_hat"])
+        tau_m = p["B"] * ddth_r + F_hat + tau_r + p["k"] * (dth_r - u["dtheta"])  # Eq. 19
+        return {"tau_m": tau_m, "F_hat": F_hat, "Y": Y, "s": dth_r - u["dtheta"]}
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        law = self._law(x, u, p)
+        return {"tau_m": law["tau_m"], "F_hat": law["F_hat"]}
+
+    def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        law = self._law(x, u, p)
+        adapt = ca.fmax(p["mode"] - 1, 0)  # only in mode 2
+        step = adapt * self.sample_period * p["gamma"] * law["Y"].T * law["s"]
+        return {"K_hat": ca.fmin(ca.fmax(x["K_hat"] + step, p["K_min"]), p["K_max"])}  # projection

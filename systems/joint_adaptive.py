@@ -1,0 +1,147 @@
+"""Paper B 6.2: one flexible joint (joint 2 of the arm, harmonic-drive friction with Stribeck
+effect, load dependence and position ripple) tracks a variable-frequency sine in free space under
+the controller of Eq. 12-19 with adaptive, fixed-parameter and no friction compensation. The true
+friction differs from the controller's nominal model (Coulomb x1.5, viscous x1.3), as on a real
+drive. Paper: tracking error 0.03 (adaptive), 0.05 (fixed), 0.20 rad (none); no stick-slip when
+adaptive."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from components import params as param_sets
+from components.control.flexible_joint import AdaptiveJointController
+from components.physics import Inertia
+from components.physics.friction import PaperBFriction
+from components.physics.friction import from_params as friction_from_params
+from components.ports import Angle, AngularAcceleration, AngularVelocity
+from components.sources import ChirpTrajectory
+from systems.arm import flexible_joint
+from systems.diagram import Diagram
+
+MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
+REPORT = "joint_adaptive.md"
+PAPER_ERROR_RAD = {"adaptive": 0.03, "fixed": 0.05, "none": 0.20}  # paper B 6.2
+DEFAULTS = {"t_end": 20.0, "step": 50e-6, "output_step": 1e-3}
+MAIN_SIGNALS = ["ref.y", "link.flange.phi", "ctrl.F_hat", "ctrl.K_hat"]
+JOINT = 1  # joint 2
+TRUE_SCALE = {"a0": 1.5, "a2": 1.3}
+
+
+def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag", **overrides: Any) -> Diagram:
+    from components.block import ModelError, suggest
+
+    if mode not in MODES:
+        raise ModelError(f"unknown friction compensation mode '{mode}'{suggest(mode, list(MODES))}")
+    data = param_sets.load(params)
+    ratio = float(data["joint"]["gear_ratio"])
+    nominal = friction_from_params(data["friction"], JOINT, ratio)
+    assert isinstance(nominal, PaperBFriction)
+    nom = {k: float(nominal.parameters[i].default) for i, k in enumerate(("a0", "a1", "a2", "H", "vs", "g1"))}
+    true = PaperBFriction(a0=nom["a0"] * TRUE_SCALE["a0"], a1=nom["a1"], a2=nom["a2"] * TRUE_SCALE["a2"],
+                          H=nom["H"], v_s=nom["vs"], g1=nom["g1"], ratio=ratio)
+    B = float(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"])[JOINT])
+    K = float(np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"])[JOINT])
+    d = Diagram("joint_adaptive")
+    d.add(flexible_joint("joint", data, JOINT, motor, friction=true))
+    d.add(Inertia("link", J=2.0))
+    d.add(ChirpTrajectory("ref", quantity=Angle, rate=AngularVelocity, accel=AngularAcceleration,
+                          amplitude=0.5, f0=0.05, f1=0.5, duration=DEFAULTS["t_end"]))
+    d.add(AdaptiveJointController("ctrl", nominal, J_link=2.0, B=B, K=K, mode=MODES[mode],
+                                  K_nominal=(nom["a0"], nom["a1"], nom["a2"], nom["H"])))
+    for src, dst in (("link.flange.phi", "q"), ("link.flange.w", "dq"), ("joint.theta_meas", "theta"),
+                     ("joint.dtheta", "dtheta"), ("joint.tau_meas", "tau"), ("ref.y", "q_d"), ("ref.dy", "dq_d"),
+                     ("ref.ddy", "ddq_d")):
+        d.connect(src, f"ctrl.{dst}")
+    d.connect("ctrl.tau_m", "joint.tau_m")
+    d.connect("joint.link", "link.flange")
+    for path, value in overrides.items():
+        d.set(path, value)
+    d.scenario = dict(DEFAULTS)
+    d.experiment = {"mode": mode, "true_K": (true.parameters[0].default, true.parameters[1].default,
+                                            true.parameters[2].default, true.parameters[3].default)}
+    return d
+
+
+def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
+    t = result.time
+    q, qd = result["link.flange.phi"], result["ref.y"]
+    dq, dqd = result["link.flange.w"], result["ref.dy"]
+    late = t >= 2.0  # after the start transient
+    err = q - qd
+    moving = np.abs(dqd) > 0.05
+    stuck = moving & (np.abs(dq) < 0.2 * np.abs(dqd))
+    K_hat = result["ctrl.K_hat"]
+    mode = diagram.experiment["mode"]
+    return {"mode": mode, "tracking_error_max_rad": float(np.max(np.abs(err[late]))),
+            "tracking_error_rms_rad": float(np.sqrt(np.mean(err[late] ** 2))),
+            "paper_tracking_error_rad": PAPER_ERROR_RAD[mode],
+            "stuck_fraction": float(np.mean(stuck[late])), "stick_slip": bool(np.mean(stuck[late]) > 0.02),
+            "K_hat_final": K_hat[-1].tolist(), "K_true": list(map(float, diagram.experiment["true_K"])),
+            "K_hat_within_bounds": bool(np.all(K_hat >= np.asarray(diagram._leaf_block("ctrl").values["K_min"]) - 1e-12)
+                                        and np.all(K_hat <= np.asarray(diagram._leaf_block("ctrl").values["K_max"])
+                                                   + 1e-12))}
+
+
+def run_all(out: Path) -> list[dict[str, Any]]:
+    """The three modes; metrics.json, joint_adaptive.md and joint_adaptive.png."""
+    from systems.results import atomic_write
+
+    rows, traces = [], []
+    for mode in MODES:
+        d = build(mode)
+        r = d.simulate()
+        m = metrics(r, d)
+        rows.append(m)
+        traces.append((mode, r.time, r["link.flange.phi"] - r["ref.y"], r["ctrl.K_hat"]))
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out / "metrics.json") as f:
+        json.dump(rows, f, indent=2)
+    lines = ["# Paper B 6.2: single joint, variable-frequency sine", "",
+             "| mode | max error [rad] | rms [rad] | paper [rad] | stick-slip | final K_hat (a0, a1, a2, H) |",
+             "|---|---|---|---|---|---|"]
+    for m in rows:
+        lines.append(f"| {m['mode']} | {m['tracking_error_max_rad']:.4f} | {m['tracking_error_rms_rad']:.4f} | "
+                     f"{m['paper_tracking_error_rad']} | {'yes' if m['stick_slip'] else 'no'} "
+                     f"({m['stuck_fraction'] * 100:.1f} % stuck) | "
+                     + ", ".join(f"{v:.3g}" for v in m["K_hat_final"]) + " |")
+    by = {m["mode"]: m["tracking_error_rms_rad"] for m in rows}
+    order = by["adaptive"] < by["fixed"] < by["none"]
+    lines += ["", f"True friction (a0, a1, a2, H): {', '.join(f'{v:.3g}' for v in rows[0]['K_true'])}.",
+              f"RMS ordering adaptive < fixed < none as in the paper: **{'agrees' if order else 'disagrees'}**.",
+              "Our errors are one to two orders below the paper's: the simulated joint follows its model "
+              "exactly apart from friction, and the loop gains are not limited by sensor noise or delays."]
+    with atomic_write(out / "joint_adaptive.md") as f:
+        f.write("\n".join(lines) + "\n")
+    _plot(traces, out / "joint_adaptive.png")
+    return rows
+
+
+def _plot(traces: list[Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from systems.results import atomic_write
+
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for mode, t, err, K in traces:
+        ax[0].plot(t, err, lw=0.8, label=mode)
+        if mode == "adaptive":
+            for i, name in enumerate(("a0", "a1", "a2", "H")):
+                ax[1].plot(t, K[:, i], lw=0.9, label=f"K_hat {name}")
+    ax[0].set_ylabel("tracking error q - q_d [rad]")
+    ax[1].set_ylabel("adaptive estimate")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,43 @@
+"""Paper B 6.2 and Eq. 12-19: adaptive friction compensation on one flexible joint."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jointsim.cli import main
+from systems import joint_adaptive as ja
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for mode in ja.MODES:
+        d = ja.build(mode)
+        r = d.simulate(t_end=10.0)
+        out[mode] = (ja.metrics(r, d), r)
+    return out
+
+
+def test_adaptive_beats_fixed_beats_none_when_the_true_friction_differs(runs):
+    rms = {m: runs[m][0]["tracking_error_rms_rad"] for m in ja.MODES}
+    assert rms["adaptive"] < 0.5 * rms["fixed"] and rms["fixed"] < rms["none"]
+
+
+def test_estimate_stays_within_bounds_and_moves_towards_the_truth(runs):
+    m, r = runs["adaptive"]
+    assert m["K_hat_within_bounds"]
+    K = r["ctrl.K_hat"]
+    true = np.array(m["K_true"])
+    # Coulomb level and viscous coefficient (the well-excited parameters) approach the truth
+    for i in (0, 2):
+        assert abs(K[-1, i] - true[i]) < 0.5 * abs(K[0, i] - true[i])
+    fixed = runs["fixed"][1]["ctrl.K_hat"]
+    assert np.ptp(fixed, axis=0).max() == 0.0  # fixed parameters stay put
+
+
+def test_cli_matrix_writes_metrics_and_report(tmp_path, capsys):
+    assert main(["run", "joint_adaptive", "--mode", "fixed", "--t-end", "2", "--out", str(tmp_path / "one")]) == 0
+    one = json.loads((tmp_path / "one" / "metrics.json").read_text())
+    assert one["mode"] == "fixed" and one["paper_tracking_error_rad"] == 0.05
+    assert main(["run", "joint_adaptive", "--mode", "sometimes", "--out", str(tmp_path / "bad")]) == 2
