@@ -61,6 +61,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--scheme", help="impact: fb-cs-ic | fb-js-ic | pb-cs-ic | pb-js-ic | stiffness")
     sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
     sp.add_argument("--mode", help="joint_adaptive: adaptive | fixed | none")
+    sp.add_argument("--law", help="collision: vdc | classical | curtailed")
     sp.add_argument("--all", action="store_true", help="impact / joint_adaptive: the full comparison matrix")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
@@ -114,6 +115,7 @@ def _system_options(module: object, args: argparse.Namespace) -> dict[str, objec
     options: dict[str, object] = {}
     accepted = inspect.signature(module.build).parameters  # type: ignore[attr-defined]
     for flag, key, value in (("--scheme", "scheme", args.scheme), ("--mode", "mode", getattr(args, "mode", None)),
+                             ("--law", "law", getattr(args, "law", None)),
                              ("--friction-comp", "friction_comp",
                               None if args.friction_comp is None else args.friction_comp == "on")):
         if value is not None:

@@ -15,6 +15,7 @@ SYSTEMS: dict[str, str] = {
     "joint_torque": "systems.joint_torque",
     "impact": "systems.impact",
     "joint_adaptive": "systems.joint_adaptive",
+    "collision": "systems.collision",
 }
 
 

@@ -24,10 +24,14 @@ from components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
 
 
 class AdaptiveJointController(Block):
+    """``external_tau_r``: the required joint torque and the joint references come from a
+    Cartesian-level controller (input ``tau_r``) instead of the one-link model."""
+
     sample_period = 50e-6  # paper B Tab. 4: joint controllers at 20 kHz
 
-    def __init__(self, name: str, friction: PaperBFriction, **params: Any) -> None:
+    def __init__(self, name: str, friction: PaperBFriction, external_tau_r: bool = False, **params: Any) -> None:
         self.friction = friction
+        self.external_tau_r = external_tau_r
         self.parameters = (
             Parameter("J_link", 2.0, "kg.m2", "link inertia about the joint", positive=True),
             Parameter("B", 1.857, "kg.m2", "motor-side inertia, link units (paper B Tab. 2)", positive=True),
@@ -53,6 +57,8 @@ class AdaptiveJointController(Block):
         self.add_input("q_d", Angle)
         self.add_input("dq_d", AngularVelocity)
         self.add_input("ddq_d", AngularAcceleration)
+        if self.external_tau_r:
+            self.add_input("tau_r", Torque, description="required joint torque (Cartesian level)")
         self.add_output("tau_m", Torque, description="motor torque command (link side)")
         self.add_output("F_hat", Torque, description="friction estimate")
         self.add_state("K_hat", None, size=4, start="K_nominal", bound=1e6)
@@ -60,7 +66,7 @@ class AdaptiveJointController(Block):
     def _law(self, x: SymDict, u: SymDict, p: SymDict) -> dict[str, Any]:
         dq_r = u["dq_d"] + p["lam"] * (u["q_d"] - u["q"])
         ddq_r = u["ddq_d"] + p["lam"] * (u["dq_d"] - u["dq"])
-        tau_r = p["J_link"] * ddq_r + p["k_link"] * (dq_r - u["dq"])
+        tau_r = u["tau_r"] if self.external_tau_r else p["J_link"] * ddq_r + p["k_link"] * (dq_r - u["dq"])
         theta_d = u["q_d"] + tau_r / p["K"]  # Eq. 18
         dth_r = u["dq_d"] + p["lam_m"] * (theta_d - u["theta"])
         ddth_r = u["ddq_d"] + p["lam_m"] * (u["dq_d"] - u["dtheta"])

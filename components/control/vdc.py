@@ -89,7 +89,16 @@ class VDCChain:
         return out
 
     def required_torque(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
-        """tau_r (Eq. 11) for the required motion and a tip wrench F_tip expressed in B(n)."""
+        """tau_r (Eq. 11) for the required motion and a tip wrench F_tip expressed in B(n)
+        (any expressions: the recursion is built once on symbols and called)."""
+        if not hasattr(self, "_fn"):
+            n = self.n
+            args = [ca.SX.sym(s, k) for s, k in (("q", n), ("dq", n), ("dq_r", n), ("ddq_r", n), ("F", 6),
+                                                  ("g", 3))]
+            self._fn = ca.Function("vdc_tau", args, [self._recursion(*args)])
+        return self._fn(q, dq, dq_r, ddq_r, F_tip, g)
+
+    def _recursion(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
         V = self.twists(q, dq)
         Vr = ca.vertcat(*self.twists(q, dq_r))
         dVr = ca.jtimes(Vr, q, dq) + ca.jtimes(Vr, dq_r, ddq_r)  # exact time derivative of V_r

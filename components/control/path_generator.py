@@ -1,0 +1,100 @@
+"""Force-feedback path generation with collision detection (paper B Eq. 24-29, reconstructed).
+
+Per task axis (x, y, z, Ry), at the Cartesian rate:
+- the estimated external force f_hat = D ddx + K dx (Eq. 24) is averaged over a window Dt
+  (Eq. 25; "10 s" as printed, read as 10 ms) with a ring buffer;
+- a collision is declared when |mean| reaches F_cd, and released when the unmodified reference
+  would press with less than ``release`` x F_cd (its own impedance force K dx + D ddx);
+- the generated path blends the reference with a holding target (Eq. 27-28):
+  x_pg = C1 x_d + C2 x_h, C1 = 1 - c, C2 = c, so C1 + C2 = I and both lie in [0, 1] (we read the
+  paper's C2 in [-1, 0] as a sign convention on its second term). The holding target
+  x_h = x - sign(f) F_cd / K is the pose at which the impedance presses with exactly F_cd
+  (Eq. 26 at rest), low-pass filtered; c follows the collision flag through a third-order filter,
+  so x_pg, dx_pg and ddx_pg stay continuous and bounded. Without collision c = 0: x_pg = x_d.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from components.block import Block, Parameter, SymDict
+
+from .cartesian_b import D_PAPER_B, K_PAPER_B, TaskAcceleration
+from .impedance import TaskPosition, TaskVelocity
+
+
+class PathGenerator(Block):
+    cartesian_period = 200e-6
+
+    def __init__(self, name: str, window: float = 10e-3, **params: Any) -> None:
+        self.n_window = max(1, int(round(window / self.cartesian_period)))
+        self.parameters = (
+            Parameter("K", np.diag(K_PAPER_B).tolist(), "N/m|N.m/rad", "impedance stiffness per axis", positive=True),
+            Parameter("D", np.diag(D_PAPER_B).tolist(), "N.s/m|N.m.s/rad", "impedance damping per axis", lower=0.0),
+            Parameter("F_cd", (10.0, 10.0, 10.0, 1.0), "N|N.m", "collision threshold (paper B Tab. 3)", positive=True),
+            Parameter("release", 0.9, "1", "release when the reference presses below this x F_cd", lower=0.0,
+                      upper=1.0),
+            Parameter("w_blend", 30.0, "rad/s", "bandwidth of the blend c (third order)", positive=True),
+            Parameter("w_hold", 30.0, "rad/s", "bandwidth of the holding target", positive=True),
+            Parameter("enabled", 1.0, "1", "1: collision detection on, 0: x_pg = x_d", lower=0.0, upper=1.0),
+        )
+        super().__init__(name, sample_period=self.cartesian_period, **params)
+
+    def declare(self) -> None:
+        self.add_input("x_d", TaskPosition)
+        self.add_input("dx_d", TaskVelocity, default=0.0)
+        self.add_input("ddx_d", TaskAcceleration, default=0.0)
+        self.add_input("x", TaskPosition, description="measured task pose")
+        self.add_input("dx", TaskVelocity, description="measured task velocity")
+        self.add_output("x_pg", TaskPosition)
+        self.add_output("dx_pg", TaskVelocity)
+        self.add_output("ddx_pg", TaskAcceleration)
+        self.add_output("collision", None, size=4, description="collision flag per axis")
+        self.add_output("f_mean", None, size=4, description="windowed mean of f_hat (Eq. 25)")
+        self.add_state("buffer", None, size=4 * self.n_window)
+        self.add_state("flag", None, size=4)
+        self.add_state("c", None, size=4)
+        self.add_state("dc", None, size=4)
+        self.add_state("ddc", None, size=4)
+        self.add_state("x_h", None, size=4)
+        self.add_state("dx_h", None, size=4)
+        self.add_state("started", None)  # the holding target starts at the first measured pose
+
+    def _pg(self, x: SymDict, u: SymDict) -> dict[str, Any]:
+        c, dc, ddc = x["c"], x["dc"], x["ddc"]
+        xh, dxh = x["x_h"], x["dx_h"]
+        x_pg = (1 - c) * u["x_d"] + c * xh
+        dx_pg = (1 - c) * u["dx_d"] + c * dxh + dc * (xh - u["x_d"])
+        ddx_pg = (1 - c) * u["ddx_d"] + 2 * dc * (dxh - u["dx_d"]) + ddc * (xh - u["x_d"])
+        return {"x_pg": x_pg, "dx_pg": dx_pg, "ddx_pg": ddx_pg}
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        mean = ca.sum2(ca.reshape(x["buffer"], 4, self.n_window)) / self.n_window
+        return {**self._pg(x, u), "collision": x["flag"], "f_mean": mean}
+
+    def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        ts = self.sample_period
+        pg = self._pg(x, u)
+        f_hat = p["D"] * (u["dx"] - pg["dx_pg"]) + p["K"] * (u["x"] - pg["x_pg"])  # Eq. 24
+        buf = ca.vertcat(x["buffer"][4:], f_hat) if self.n_window > 1 else f_hat
+        mean = ca.sum2(ca.reshape(buf, 4, self.n_window)) / self.n_window  # Eq. 25
+        hit = ca.fabs(mean) >= p["F_cd"]
+        ref_force = p["D"] * (u["dx"] - u["dx_d"]) + p["K"] * (u["x"] - u["x_d"])
+        low = ca.fabs(ref_force) < p["release"] * p["F_cd"]
+        flag = p["enabled"] * ca.if_else(hit, 1, ca.if_else(low * (1 - hit), 0, x["flag"]))
+        w = p["w_blend"]  # third-order critically damped filter: c, dc, ddc continuous
+        dddc = w**3 * (flag - x["c"]) - 3 * w**2 * x["dc"] - 3 * w * x["ddc"]
+        ddc1 = x["ddc"] + ts * dddc
+        dc1 = x["dc"] + ts * ddc1
+        c1 = ca.fmin(ca.fmax(x["c"] + ts * dc1, 0), 1)
+        target = u["x"] - ca.sign(mean) * p["F_cd"] / p["K"]  # the pose that presses with F_cd (Eq. 26)
+        target = ca.if_else(flag > 0, target, u["x"])
+        wh = p["w_hold"]
+        xh = ca.if_else(x["started"] > 0, x["x_h"], u["x"])
+        ddxh = wh**2 * (target - xh) - 2 * wh * x["dx_h"]
+        dxh1 = x["dx_h"] + ts * ddxh
+        return {"buffer": buf, "flag": flag, "c": c1, "dc": dc1, "ddc": ddc1, "x_h": xh + ts * dxh1,
+                "dx_h": dxh1, "started": 1}

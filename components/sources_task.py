@@ -1,0 +1,51 @@
+"""Piecewise smooth task-space trajectories: a list of waypoints reached by quintic (minimum-jerk)
+segments, with analytic rates and accelerations (continuous position, velocity, acceleration)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .block import Block, ModelError, Parameter, SymDict
+from .ports import Quantity
+
+
+class Waypoints(Block):
+    """y(t) through ``points`` (one row per waypoint) at ``times``; holds after the last."""
+
+    def __init__(self, name: str, times: Sequence[float], points: Sequence[Sequence[float]],
+                 quantity: Quantity | None = None, rate: Quantity | None = None,
+                 accel: Quantity | None = None) -> None:
+        tt, pp = np.asarray(times, float), np.asarray(points, float)
+        if tt.ndim != 1 or pp.ndim != 2 or len(tt) != len(pp) or len(tt) < 2 or np.any(np.diff(tt) <= 0):
+            raise ModelError(f"block {name}: Waypoints needs increasing times and one point row per time")
+        self.times, self.n = tt, pp.shape[1]
+        self.q, self.qd, self.qdd = quantity, rate, accel
+        self.parameters = (Parameter("points", pp.tolist(), "(of y)", "waypoints, one row per time"),)
+        super().__init__(name)
+
+    def declare(self) -> None:
+        self.add_output("y", self.q, size=self.n)
+        self.add_output("dy", self.qd, size=self.n)
+        self.add_output("ddy", self.qdd, size=self.n)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        P = p["points"]
+        y, dy, ddy = P[0, :].T, ca.SX.zeros(self.n), ca.SX.zeros(self.n)
+        for i in range(len(self.times) - 1):
+            t0, t1 = self.times[i], self.times[i + 1]
+            T = t1 - t0
+            s = ca.fmin(ca.fmax((t - t0) / T, 0), 1)
+            blend = 10 * s**3 - 15 * s**4 + 6 * s**5
+            dblend = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+            ddblend = (60 * s - 180 * s**2 + 120 * s**3) / T**2
+            delta = (P[i + 1, :] - P[i, :]).T
+            inside = ca.logic_and(t >= t0, t < t1)
+            y = ca.if_else(t >= t0, P[i, :].T + blend * delta, y)
+            dy = ca.if_else(inside, dblend * delta, ca.if_else(t >= t0, 0 * delta, dy))
+            ddy = ca.if_else(inside, ddblend * delta, ca.if_else(t >= t0, 0 * delta, ddy))
+        return {"y": y, "dy": dy, "ddy": ddy}
+
+

@@ -1,0 +1,79 @@
+"""The controlled arm of paper B: flexible joints with the joint controllers of Eq. 12-19 (20 kHz,
+adaptive friction compensation), the Cartesian impedance controller (VDC, classical or
+curtailed classical, 5 kHz) and the force-feedback path generator with collision detection
+(Eq. 24-29) between the reference and the controller."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from components import params as param_sets
+from components.basic import Demux
+from components.block import Block, ModelError, suggest
+from components.control.cartesian_b import LAWS, CartesianImpedanceB, TaskKinematics
+from components.control.flexible_joint import AdaptiveJointController
+from components.control.path_generator import PathGenerator
+from components.physics.friction import PaperBFriction
+from components.physics.friction import from_params as friction_from_params
+from components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
+from systems.arm import flexible_arm
+from systems.diagram import Diagram
+
+FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
+
+
+def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: Sequence[Block] = (),
+                law: str = "vdc", friction_mode: str = "adaptive", collision_detection: bool = True,
+                params: str = "sooss_4dof", motor: str = "lag") -> Diagram:
+    """``reference`` has outputs y, dy, ddy (task x, y, z, Ry and rates)."""
+    if law not in LAWS:
+        raise ModelError(f"unknown impedance law '{law}'{suggest(law, list(LAWS))}")
+    if friction_mode not in FRICTION_MODES:
+        hint = suggest(friction_mode, list(FRICTION_MODES))
+        raise ModelError(f"unknown friction compensation '{friction_mode}'{hint}")
+    data = param_sets.load(params)
+    d = flexible_arm(params, motor, name=name, q0=q0, environment=environment)
+    arm = d._leaf_block("arm").arm
+    d.add(reference)
+    d.add(TaskKinematics("task", arm))
+    d.connect("enc_q.phi_meas", "task.q")
+    d.connect("arm.dq", "task.dq")
+    d.add(PathGenerator("pg", enabled=1.0 if collision_detection else 0.0))
+    for src, dst in ((f"{reference.name}.y", "x_d"), (f"{reference.name}.dy", "dx_d"),
+                     (f"{reference.name}.ddy", "ddx_d"), ("task.x", "x"), ("task.dx", "dx")):
+        d.connect(src, f"pg.{dst}")
+    d.add(CartesianImpedanceB("cart", arm, law=law, q0=tuple(q0)))
+    for src, dst in (("enc_q.phi_meas", "q"), ("arm.dq", "dq"), ("pg.x_pg", "x_d"), ("pg.dx_pg", "dx_d"),
+                     ("pg.ddx_pg", "ddx_d")):
+        d.connect(src, f"cart.{dst}")
+    for sig, q in (("tau_r", Torque), ("dq_r", AngularVelocity), ("ddq_r", AngularAcceleration),
+                   ("q_meas", Angle), ("dq_meas", AngularVelocity)):
+        d.add(Demux(f"{sig}_j", arm.n, q))
+    for sig in ("tau_r", "dq_r", "ddq_r"):
+        d.connect(f"cart.{sig}", f"{sig}_j.u")
+    d.connect("enc_q.phi_meas", "q_meas_j.u")
+    d.connect("arm.dq", "dq_meas_j.u")
+    ratio = float(data["joint"]["gear_ratio"])
+    for i in range(arm.n):
+        nominal = friction_from_params(data["friction"], i, ratio)
+        if not isinstance(nominal, PaperBFriction):
+            raise ModelError(f"paper B joint control needs the paper-B friction model in {params} [friction]")
+        vals = [float(p.default) for p in nominal.parameters[:4]]
+        jc = AdaptiveJointController(
+            f"jc{i + 1}", nominal, external_tau_r=True, mode=FRICTION_MODES[friction_mode],
+            B=float(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"])[i]),
+            K=float(np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"])[i]), K_nominal=tuple(vals))
+        d.add(jc)
+        j = f"joint{i + 1}"
+        # the joint level realises tau_r around the measured link angle with the required rates
+        for src, dst in ((f"q_meas_j.y{i + 1}", "q"), (f"dq_meas_j.y{i + 1}", "dq"), (f"{j}.theta_meas", "theta"),
+                         (f"{j}.dtheta", "dtheta"), (f"{j}.tau_meas", "tau"), (f"q_meas_j.y{i + 1}", "q_d"),
+                         (f"dq_r_j.y{i + 1}", "dq_d"), (f"ddq_r_j.y{i + 1}", "ddq_d"),
+                         (f"tau_r_j.y{i + 1}", "tau_r")):
+            d.connect(src, f"jc{i + 1}.{dst}")
+        d.connect(f"jc{i + 1}.tau_m", f"{j}.tau_m")
+    return d
+
+
