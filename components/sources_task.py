@@ -49,3 +49,30 @@ class Waypoints(Block):
         return {"y": y, "dy": dy, "ddy": ddy}
 
 
+
+
+class VectorSine(Block):
+    """y = center + amplitude * direction * sin(2 pi f t), with rates (continuous)."""
+
+    def __init__(self, name: str, center: Sequence[float], direction: Sequence[float], amplitude: float,
+                 frequency: float, quantity: Quantity | None = None, rate: Quantity | None = None,
+                 accel: Quantity | None = None) -> None:
+        self.n = len(center)
+        self.q, self.qd, self.qdd = quantity, rate, accel
+        self.parameters = (
+            Parameter("center", tuple(map(float, center)), "(of y)"),
+            Parameter("direction", tuple(map(float, direction)), "1"),
+            Parameter("amplitude", float(amplitude), "(of y)", lower=0.0),
+            Parameter("frequency", float(frequency), "Hz", positive=True),
+        )
+        super().__init__(name)
+
+    def declare(self) -> None:
+        self.add_output("y", self.q, size=self.n)
+        self.add_output("dy", self.qd, size=self.n)
+        self.add_output("ddy", self.qdd, size=self.n)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        w = 2 * np.pi * p["frequency"]
+        a = p["amplitude"] * p["direction"]
+        return {"y": p["center"] + a * ca.sin(w * t), "dy": a * w * ca.cos(w * t), "ddy": -a * w**2 * ca.sin(w * t)}

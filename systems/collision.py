@@ -111,9 +111,11 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     from systems.results import atomic_write
 
     rows, runs = [], []
+    import shutil
+
     for law, cd in (("vdc", True), ("vdc", False), ("curtailed", True)):
         d = build(law, cd)
-        r = d.simulate()
+        r = d.simulate(native=shutil.which("gcc") is not None)  # generated C: about 6x faster here
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
     out.mkdir(parents=True, exist_ok=True)

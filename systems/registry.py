@@ -16,6 +16,7 @@ SYSTEMS: dict[str, str] = {
     "impact": "systems.impact",
     "joint_adaptive": "systems.joint_adaptive",
     "collision": "systems.collision",
+    "z_sine_baffle": "systems.z_sine_baffle",
 }
 
 

@@ -1,0 +1,120 @@
+"""Paper B 6.3: the tool follows a sine along z of 70 mm amplitude, and a baffle 52 mm below the
+sine's centre (the paper's z = -357 mm) stops the downward swing. VDC impedance against the
+curtailed classical law (Eq. 6 without Lambda and mu). Paper: the classical law leaves the plane
+with a large bias and dithers at high acceleration; VDC does not."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from components.control.cartesian_b import TaskAcceleration
+from components.control.impedance import TaskPosition, TaskVelocity
+from components.physics import Baffle
+from components.sources_task import VectorSine
+from systems.diagram import Diagram
+from systems.paper_b import build_arm_b
+
+REPORT = "z_sine_baffle.md"
+DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
+MAIN_SIGNALS = ["arm.tool_pos", "ref.y", "baffle.force_n"]
+Q0 = (0.0, -0.8, 1.6, -0.8)
+AMPLITUDE, LIMIT, FREQUENCY = 0.070, 0.052, 0.5
+
+
+def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag",
+          **overrides: Any) -> Diagram:
+    from systems.arm import flexible_arm
+
+    x0 = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm.task(np.array(Q0))
+    baffle = Baffle("baffle", z=float(x0[2] - LIMIT), k=2e5, c=200.0)
+    ref = VectorSine("ref", x0, (0.0, 0.0, 1.0, 0.0), AMPLITUDE, FREQUENCY, TaskPosition, TaskVelocity, TaskAcceleration)
+    d = build_arm_b("z_sine_baffle", Q0, ref, [baffle], law, friction_mode, False, params, motor)
+    for path, value in overrides.items():
+        d.set(path, value)
+    d.scenario = dict(DEFAULTS)
+    d.experiment = {"law": law, "z_baffle": float(x0[2] - LIMIT)}
+    return d
+
+
+def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
+    t = result.time
+    z, zr = result["arm.tool_pos"][:, 2], result["ref.y"][:, 2]
+    F = result["baffle.force_n"]
+    zb = diagram.experiment["z_baffle"]
+    late = t >= 1.0 / FREQUENCY  # after the first cycle
+    free = late & (zr > zb + 0.01)  # the reference is above the plane: the tool should follow it
+    leaving = late & (zr > zb) & (zr < zb + 0.02) & (np.gradient(zr) > 0)  # just after lift-off
+    from scipy.signal import butter, sosfiltfilt
+
+    sos = butter(2, 5.0, fs=1.0 / (t[1] - t[0]), output="sos")
+    dither = z - sosfiltfilt(sos, z)
+    contact = late & (F > 0.1)
+    return {"law": diagram.experiment["law"],
+            "free_tracking_rms_m": float(np.sqrt(np.mean((z[free] - zr[free]) ** 2))),
+            "leaving_bias_m": float(np.mean(np.abs(z[leaving] - zr[leaving]))) if leaving.any() else float("nan"),
+            "dither_rms_m": float(np.sqrt(np.mean(dither[late] ** 2))),
+            "contact_fraction": float(np.mean(F[late] > 0.1)),
+            "peak_force_n": float(np.max(F[late])), "mean_contact_force_n":
+                float(np.mean(F[contact])) if contact.any() else 0.0,
+            "contact_losses": int(np.sum((F[late][:-1] > 0.1) & (F[late][1:] <= 0.1)))}
+
+
+def run_all(out: Path) -> list[dict[str, Any]]:
+    from systems.results import atomic_write
+
+    rows, runs = [], []
+    for law in ("vdc", "curtailed"):
+        d = build(law)
+        r = d.simulate(native=shutil.which("gcc") is not None)
+        rows.append(metrics(r, d))
+        runs.append((law, r))
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out / "metrics.json") as f:
+        json.dump(rows, f, indent=2)
+    v, c = rows
+    lines = ["# Paper B 6.3: z sine against a baffle", "",
+             "| law | free tracking rms [mm] | bias leaving the plane [mm] | dither rms [mm] | contact losses | "
+             "peak force [N] |", "|---|---|---|---|---|---|"]
+    for m in rows:
+        lines.append(f"| {m['law']} | {m['free_tracking_rms_m'] * 1e3:.3g} | {m['leaving_bias_m'] * 1e3:.3g} | "
+                     f"{m['dither_rms_m'] * 1e3:.3g} | {m['contact_losses']} | {m['peak_force_n']:.3g} |")
+    bias = c["leaving_bias_m"] > v["leaving_bias_m"]
+    dith = c["dither_rms_m"] > v["dither_rms_m"]
+    lines += ["", f"- the curtailed classical law leaves the plane with a larger bias than VDC: "
+              f"**{'agrees' if bias else 'disagrees'}**",
+              f"- it dithers more: **{'agrees' if dith else 'disagrees'}**"]
+    with atomic_write(out / REPORT) as f:
+        f.write("\n".join(lines) + "\n")
+    _plot(runs, diagram_z=build().experiment["z_baffle"], path=out / "z_sine_baffle.png")
+    return rows
+
+
+def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from systems.results import atomic_write
+
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    ax[0].plot(runs[0][1].time, runs[0][1]["ref.y"][:, 2] * 1e3, "k--", lw=0.8, label="reference")
+    ax[0].axhline(diagram_z * 1e3, color="gray", lw=2, label="baffle")
+    for law, r in runs:
+        ax[0].plot(r.time, r["arm.tool_pos"][:, 2] * 1e3, lw=1, label=law)
+        ax[1].plot(r.time, r["baffle.force_n"], lw=0.8, label=law)
+    ax[0].set_ylabel("tool z [mm]")
+    ax[1].set_ylabel("baffle force [N]")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
