@@ -32,7 +32,8 @@ def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "soos
 
     x0 = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm.task(np.array(Q0))
     baffle = Baffle("baffle", z=float(x0[2] - LIMIT), k=2e5, c=200.0)
-    ref = VectorSine("ref", x0, (0.0, 0.0, 1.0, 0.0), AMPLITUDE, FREQUENCY, TaskPosition, TaskVelocity, TaskAcceleration)
+    ref = VectorSine("ref", x0, (0.0, 0.0, 1.0, 0.0), AMPLITUDE, FREQUENCY, TaskPosition, TaskVelocity,
+                     TaskAcceleration)
     d = build_arm_b("z_sine_baffle", Q0, ref, [baffle], law, friction_mode, False, params, motor)
     for path, value in overrides.items():
         d.set(path, value)
