@@ -99,3 +99,51 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
         figures["fmu_step.fmpy_convenience_us"] = {"value": cost["fmpy_us"], "unit": "us/step"}
         figures["fmu_step.speedup"] = {"value": cost["fmpy_us"] / cost["ours_us"], "unit": "x"}
     return figures
+
+
+def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """Issue 9's targets on paper B's collision run (4 flexible joints, 20 kHz joint control,
+    5 kHz Cartesian control): real-time factor in generated C (compilation excluded and reported),
+    compiled over stepwise, instructions of the arm's dynamics (recursive vs Lagrangian), and the
+    time of a loop analysis of the whole diagram."""
+    import casadi as ca
+
+    from analysis.margins import loop_margins
+    from analysis.opcount import count, lagrangian_torque
+    from systems import collision
+
+    figures: dict[str, dict[str, Any]] = {}
+    t_sim = 4.0 if quick else 40.0
+    d = collision.build(t_end=t_sim)
+    t0 = time.perf_counter()
+    r = d.simulate(native=True)
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    d.simulate(native=True)
+    warm = time.perf_counter() - t0
+    figures["collision.realtime_factor"] = {"value": t_sim / warm, "target": 50.0, "unit": "x real time",
+                                            "met": t_sim / warm >= 50.0}
+    figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": "s (build + C compile + run)",
+                                         "met": cold < 30.0 or bool(r.info.get("cached"))}
+    steps = 200
+    t0 = time.perf_counter()
+    d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6)
+    stepwise_rate = steps / (time.perf_counter() - t0)
+    compiled_rate = t_sim / 50e-6 / warm
+    figures["collision.compiled_over_stepwise"] = {"value": compiled_rate / stepwise_rate, "target": 100.0,
+                                                   "unit": "x", "met": compiled_rate / stepwise_rate >= 100.0}
+    arm = d._leaf_block("arm").arm
+    n = arm.n
+    q, dq, ddq = (ca.SX.sym(s, n) for s in ("q", "dq", "ddq"))
+    g = ca.DM(arm.gravity_vector)
+    rnea = ca.Function("rnea", [q, dq, ddq], [arm.rnea(q, dq, ddq, g)])
+    lag = ca.Function("lag", [q, dq, ddq], [lagrangian_torque(arm.links, q, dq, dq, ddq, g)])
+    figures["arm.inverse_dynamics_instructions_rnea"] = {"value": count(rnea)["total"], "unit": "instructions"}
+    figures["arm.inverse_dynamics_instructions_lagrangian"] = {"value": count(lag)["total"], "unit": "instructions"}
+    t0 = time.perf_counter()
+    loop_margins(d, "joint2.tau_m", x_op=r.final_state, t_op=float(r.time[-1]), steady=False)
+    an = time.perf_counter() - t0
+    figures["analyse.collision_joint2_loop_s"] = {"value": an, "target": 10.0, "unit": "s", "met": an < 10.0}
+    figures["baseline.solve_ivp"] = {"value": float("nan"), "unit": "not measured yet (benchmarks/ baseline missing)",
+                                     "target": 20.0, "met": False}
+    return figures

@@ -95,7 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_identify)
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
-    sp.add_argument("which", nargs="?", default="core", choices=["core", "opcount"])
+    sp.add_argument("which", nargs="?", default="core", choices=["core", "opcount", "flagship"])
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
@@ -295,7 +295,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         vdc, lag = t["exponents"]["vdc"]["ours_total"], t["exponents"]["lagrangian"]["ours_total"]
         return 0 if vdc < lag else 1
 
-    figures = run_core(quick=args.quick)
+    if args.which == "flagship":
+        from .bench import run_flagship
+
+        figures = run_flagship(quick=args.quick)
+    else:
+        figures = run_core(quick=args.quick)
     if args.json:
         print(json.dumps(figures, indent=2))
     else:
