@@ -195,3 +195,16 @@ def test_bad_ssp_files_are_refused(tmp_path):
         zf.writestr("README", "no structure")
     with pytest.raises(ModelError, match="no SystemStructure.ssd"):
         Diagram.from_ssp(empty)
+
+
+def test_exported_collision_run_reproduces_jointsim(tmp_path):
+    from systems import collision
+
+    d = collision.build(t_end=1.0)
+    path = export_fmu(d, tmp_path / "collision.fmu", outputs=["arm.tool_pos", "table.force_n"])
+    assert fmpy.validation.validate_fmu(str(path)) == []
+    r = d.simulate(t_end=1.0)
+    res = fmpy.simulate_fmu(str(path), stop_time=1.0, step_size=1e-3, output_interval=1e-3,
+                            output=["arm.tool_pos[1]", "arm.tool_pos[2]"])
+    for i in (1, 2):
+        assert np.max(np.abs(res[f"arm.tool_pos[{i}]"] - r["arm.tool_pos"][:, i])) <= 1e-8
