@@ -294,3 +294,149 @@ def _model_description3(ident: str, name: str, guid: str, variables: list[Variab
   </ModelStructure>
 </fmiModelDescription>
 """
+
+
+def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
+                          inputs: Sequence[str] | None = None, model_name: str | None = None) -> Path:
+    """FMI 2.0 model exchange for a purely continuous symbolic diagram: the importer integrates
+    the continuous states; our generated C gives the derivatives and the outputs."""
+    from systems.master import RunLayout, Stepper
+
+    path = Path(path)
+    in_names = list(_free_inputs(diagram) if inputs is None else inputs)
+    opened = list(dict.fromkeys(tuple(diagram.resolve(n).split(".", 1)) for n in in_names))  # ordered
+    sampled = [p for p, b in diagram.flatten().blocks.items() if not b.is_symbolic or b.is_discrete]
+    if sampled:
+        raise ModelError(f"export (model exchange): only continuous symbolic blocks, not {', '.join(sampled)}")
+    plan = diagram.plan(1.0, open_inputs=set(opened))  # type: ignore[arg-type]  # any step: no sampling
+    lay = RunLayout(plan)
+    st = Stepper(lay, "rk4")
+    sizes = [plan.blocks[p].inputs[port].size for p, port in opened]
+    W = ca.MX.sym("W", sum(sizes))
+    off = 0
+    for key, n in zip(opened, sizes):
+        st.inject[key] = W[off: off + n]  # type: ignore[index]
+        off += n
+    t = ca.MX.sym("t")
+    xc = ca.MX.sym("x", sum(sl.stop - sl.start for sl in lay.xc.values()))
+    P = ca.MX.sym("P", lay.P.size)
+    X = ca.vertcat(ca.MX.zeros(1), xc, ca.MX.zeros(lay.X.size - 1 - xc.numel()))
+    der = st.continuous_rhs(t, xc, X, P, {})
+    outs, _ = st.eval_symbolic(t, X, P, {}, plan.order)
+    sig = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
+    out_names = list(outputs) if outputs else list(lay.sig.slices)
+    slices = [(n, diagram.resolve(n), lay.sig.slices[diagram.resolve(n)]) for n in out_names]
+    y = ca.vertcat(*[sig[sl] for _, _, sl in slices])
+    f_der = ca.Function("js_der", [t, xc, P, W], [der]).expand()
+    f_out = ca.Function("js_out", [t, xc, P, W], [y]).expand()
+    gen = ca.CodeGenerator("model", {})
+    gen.add(f_der)
+    gen.add(f_out)
+    code = gen.dump()
+    x0 = lay.x0()[1: 1 + xc.numel()]
+    w0 = np.concatenate([np.asarray(plan.blocks[p].inputs[port].default or [0.0] * plan.blocks[p].inputs[port].size,
+                                    float) for p, port in opened]) if opened else np.zeros(0)
+    guid = "{" + str(uuid.UUID(hashlib.sha256((code + repr(x0.tolist())).encode()).hexdigest()[:32])) + "}"
+    name = model_name or diagram.name
+    ident = "".join(ch if ch.isalnum() else "_" for ch in name)
+    unit = {n: plan.blocks[leaf.split(".", 1)[0]].port(leaf.split(".", 1)[1]).unit or "" for n, leaf, _ in slices}
+    rows, vr = [], 0
+    ny = sum(sl.stop - sl.start for _, _, sl in slices)
+    for n, _, sl in slices:
+        for i in range(sl.stop - sl.start):
+            rows.append(("output", f"{n}[{i}]" if sl.stop - sl.start > 1 else n, unit[n], None))
+    for (p, port), n_in in zip(opened, sizes):
+        for i in range(n_in):
+            rows.append(("input", f"{p}.{port}" + (f"[{i}]" if n_in > 1 else ""),
+                         plan.blocks[p].inputs[port].unit or "", float(w0[len([r for r in rows if r[0] == 'input'])])))
+    p0 = lay.p0()
+    for pth, sl in lay.p.items():
+        blk = plan.blocks[pth]
+        for prm in blk.parameters:
+            psl = blk.model.p_layout.slices[prm.name]
+            for i in range(psl.stop - psl.start):
+                rows.append(("parameter", f"{pth}.{prm.name}" + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
+                             prm.unit, float(p0[sl.start + psl.start + i])))
+    s0 = len(rows)
+    state_names = []
+    for pth in lay.xc:
+        blk = plan.blocks[pth]
+        for sname, ssl in blk.model.x_layout.slices.items():
+            for i in range(ssl.stop - ssl.start):
+                state_names.append(f"state({pth}.{sname}" + (f"[{i}]" if ssl.stop - ssl.start > 1 else "") + ")")
+    for i, sn in enumerate(state_names):
+        rows.append(("state", sn, "", float(x0[i])))
+    for i, sn in enumerate(state_names):
+        rows.append(("derivative", f"der({sn[6:-1]})", "", s0 + i + 1))
+    units = sorted({r[2] for r in rows if r[2] and r[2] != "1" and "|" not in r[2] and "(" not in r[2]})
+    xml_vars = []
+    for vr, (kind, vname, u, extra) in enumerate(rows):
+        ua = f' unit="{escape(u)}"' if u in units else ""
+        if kind == "output":
+            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="output" '
+                            f'variability="continuous" initial="calculated"><Real{ua}/></ScalarVariable>')
+        elif kind == "input":
+            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="input" '
+                            f'variability="continuous"><Real{ua} start="{extra!r}"/></ScalarVariable>')
+        elif kind == "parameter":
+            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="parameter" '
+                            f'variability="tunable"><Real{ua} start="{extra!r}"/></ScalarVariable>')
+        elif kind == "state":
+            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="local" '
+                            f'variability="continuous" initial="exact"><Real start="{extra!r}"/></ScalarVariable>')
+        else:
+            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="local" '
+                            f'variability="continuous" initial="calculated"><Real derivative="{extra}"/>'
+                            '</ScalarVariable>')
+    nx = len(state_names)
+    outs_xml = "\n".join(f'      <Unknown index="{i + 1}"/>' for i in range(ny))
+    ders_xml = "\n".join(f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx))
+    init_xml = "\n".join([f'      <Unknown index="{i + 1}"/>' for i in range(ny)]
+                         + [f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx)])
+    unit_defs = ("  <UnitDefinitions>\n" + "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
+                 + "  </UnitDefinitions>\n") if units else ""
+    stop = float(diagram.scenario.get("t_end", 1.0))
+    xml = f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
+  numberOfEventIndicators="0" variableNamingConvention="flat">
+  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
+    completedIntegratorStepNotNeeded="true"/>
+{unit_defs}  <DefaultExperiment startTime="0" stopTime="{stop!r}"/>
+  <ModelVariables>
+{chr(10).join(xml_vars)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{outs_xml}
+    </Outputs>
+    <Derivatives>
+{ders_xml}
+    </Derivatives>
+    <InitialUnknowns>
+{init_xml}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+    info = "\n".join(["/* generated by fmus/export.py (model exchange) */", f"#define NX {nx}", f"#define NP {p0.size}",
+                      f"#define NW {w0.size}", f"#define NY {ny}", f'#define MODEL_GUID "{guid}"',
+                      f"#define X0_VALUES {_c_array(x0)}", f"#define P0_VALUES {_c_array(p0)}",
+                      f"#define W0_VALUES {_c_array(w0)}", ""])
+    wrapper, stubs = SRC / "fmi2_me_export.c", SRC / "fmi2_me_unsupported.c"
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        (work / "model.c").write_text(code)
+        (work / "model_info.h").write_text(info)
+        so = work / f"{ident}.so"
+        _compile(work, so, wrapper, stubs)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        part = path.with_name(f".{path.name}.part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(so, f"binaries/{fmpy.platform}/{ident}.so")
+            for f in ("model.c", "model_info.h"):
+                zf.write(work / f, f"sources/{f}")
+            zf.write(wrapper, f"sources/{wrapper.name}")
+            zf.write(stubs, f"sources/{stubs.name}")
+        part.replace(path)
+    return path

@@ -208,3 +208,31 @@ def test_exported_collision_run_reproduces_jointsim(tmp_path):
                             output=["arm.tool_pos[1]", "arm.tool_pos[2]"])
     for i in (1, 2):
         assert np.max(np.abs(res[f"arm.tool_pos[{i}]"] - r["arm.tool_pos"][:, i])) <= 1e-8
+
+
+def test_model_exchange_export_of_continuous_blocks(tmp_path):
+    from components.basic import MassSpringDamper
+    from components.block import ModelError
+    from components.physics import Manipulator
+    from fmus.export import export_model_exchange
+
+    d = Diagram("msd")
+    d.add(MassSpringDamper("msd", m=2.0, c=0.8, k=50.0, x0=0.1))
+    path = export_model_exchange(d, tmp_path / "msd.fmu", outputs=["msd.x"])
+    assert fmpy.validation.validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(path))
+    assert md.modelExchange is not None and len(md.derivatives) == 2
+    res = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=3.0, output_interval=1e-3,
+                            relative_tolerance=1e-10, output=["msd.x"])
+    ours = d.simulate(3.0, step=1e-3)
+    assert np.max(np.abs(res["msd.x"] - ours["msd.x"])) < 1e-7  # CVode vs our RK4 at 1 ms
+    arm = Diagram("arm")
+    arm.add(Manipulator.from_params("sooss_4dof", q0=[0.3, 0.8, -0.6, 0.4]))
+    path = export_model_exchange(arm, tmp_path / "arm.fmu", outputs=["arm.q"])
+    names = [v.name for v in fmpy.read_model_description(str(path)).modelVariables if v.causality == "input"]
+    assert names[:4] == ["arm.j1.tau", "arm.j2.tau", "arm.j3.tau", "arm.j4.tau"]
+    res = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=1.0, output_interval=1e-3,
+                            relative_tolerance=1e-10, output=["arm.q[1]"])
+    assert np.max(np.abs(res["arm.q[1]"] - arm.simulate(1.0, step=1e-3)["arm.q"][:, 1])) < 1e-7
+    with pytest.raises(ModelError, match="only continuous symbolic blocks, not pd"):
+        export_model_exchange(rotor_pd.build(), tmp_path / "no.fmu")
