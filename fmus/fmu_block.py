@@ -40,13 +40,20 @@ class FMUBlock(Block):
     is_symbolic = False
 
     def __init__(self, name: str, path: str | Path, communication_step: float | None = None,
-                 **params: Any) -> None:
+                 input_defaults: bool = False, **params: Any) -> None:
+        """``input_defaults``: inputs left unconnected take their start values (running an FMU alone)."""
         self.path = Path(path)
+        self.input_defaults = input_defaults
         try:
             members = {m.filename for m in check_archive(self.path, "FMU")}
+            version = _declared_version(self.path)
+            if version not in ("2.0", "3.0"):
+                raise FMUError(f"FMU {self.path}: FMI version {version} is not supported (expected 2.0 or 3.0)")
             md = read_model_description(str(self.path), validate=False)
         except ArchiveError as exc:
             raise FMUError(str(exc)) from None
+        except FMUError:
+            raise
         except Exception as exc:  # fmpy raises plain exceptions for bad XML
             raise FMUError(f"FMU {self.path}: cannot read modelDescription.xml: {exc}") from None
         self.md = md
@@ -80,7 +87,8 @@ class FMUBlock(Block):
 
     def declare(self) -> None:
         for v in self._in:
-            self._add_port(PortSpec(port_name(v.name), "in", quantity_for_unit(_unit(v)), 1))
+            default = (float(v.start),) if self.input_defaults and v.start is not None else None
+            self._add_port(PortSpec(port_name(v.name), "in", quantity_for_unit(_unit(v)), 1, default))
         for v in self._out:
             self._add_port(PortSpec(port_name(v.name), "out", quantity_for_unit(_unit(v)), 1))
 
@@ -99,6 +107,21 @@ class FMUBlock(Block):
 
     def instantiate(self, step: float, t_end: float) -> FMURuntime:
         return FMURuntime(self, step, t_end)
+
+
+def _declared_version(path: Path) -> str:
+    """fmiVersion of modelDescription.xml, read before fmpy parses the rest."""
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    with zipfile.ZipFile(path) as zf:
+        if "modelDescription.xml" not in zf.namelist():
+            raise FMUError(f"FMU {path}: no modelDescription.xml")
+        try:
+            root = ET.fromstring(zf.read("modelDescription.xml"))
+        except ET.ParseError as exc:
+            raise FMUError(f"FMU {path}: modelDescription.xml is not valid XML: {exc}") from None
+    return root.get("fmiVersion", "unknown")
 
 
 def port_name(variable: str) -> str:

@@ -46,8 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("list", help="list the runnable systems")
     sp.set_defaults(func=cmd_list)
 
-    sp = sub.add_parser("run", help="run a system and write results + a figure")
-    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp = sub.add_parser("run", help="run a system (or an .fmu / .ssp file) and write results + a figure")
+    sp.add_argument("system", help="system name (see `jointsim list`), or an .fmu or .ssp file")
     sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
                     help="override a parameter (repeatable)")
     sp.add_argument("--t-end", type=float, help="end time [s]")
@@ -125,8 +125,30 @@ def _system_options(module: object, args: argparse.Namespace) -> dict[str, objec
     return options
 
 
+def _file_system(path: str) -> object:
+    """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
+    from types import SimpleNamespace
+
+    from fmus import FMUBlock
+    from systems.diagram import Diagram
+
+    def build() -> Diagram:
+        if path.endswith(".ssp"):
+            return Diagram.from_ssp(path)
+        d = Diagram("fmu")
+        d.add(FMUBlock("fmu", path, input_defaults=True))
+        return d
+
+    return SimpleNamespace(build=build, MAIN_SIGNALS=[], __doc__=f"the file {path}")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    module = registry.load(args.system)
+    if args.system.endswith((".fmu", ".ssp")):
+        module = _file_system(args.system)
+        if args.step is None or args.t_end is None:
+            raise ModelError(f"running {args.system} needs --t-end and --step (the communication step)")
+    else:
+        module = registry.load(args.system)
     options = _system_options(module, args)
     if args.all:
         if not hasattr(module, "run_all"):

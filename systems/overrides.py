@@ -26,7 +26,7 @@ def parse_set(text: str) -> tuple[str, float | list, str | None]:
         raise ModelError(f"--set '{text}': expected block.param=value or block.param=value[unit]")
     raw, unit = rest.strip(), None
     cut = raw.rfind("[")
-    if raw.endswith("]") and cut > 0:
+    if raw.endswith("]") and cut > 0 and not _parses(raw):  # 'value[unit]', not a (nested) list
         raw, unit = raw[:cut].strip(), raw[cut + 1:-1].strip()
     try:
         value = json.loads(raw)
@@ -35,6 +35,14 @@ def parse_set(text: str) -> tuple[str, float | list, str | None]:
     if not _numeric(value):
         raise ModelError(f"--set '{text}': value '{raw}' is not a number or a list of numbers")
     return path, value, unit
+
+
+def _parses(text: str) -> bool:
+    try:
+        json.loads(text)
+    except json.JSONDecodeError:
+        return False
+    return True
 
 
 def _numeric(v: object) -> bool:

@@ -74,12 +74,14 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 X_hist[rec], sig_hist[rec] = X_start, sig
                 bad = _first_bad(X_start[None, :], sig[None, :], bounds)
                 if bad is not None:
-                    return X_hist[:rec], sig_hist[:rec], _describe_bad(lay, bad[1], t)
+                    return X_hist[:rec], sig_hist[:rec], (_describe_bad(lay, bad[1], t)
+                                                          + f" (last good step ended at t = {max(t - h, 0):.9g} s)")
                 rec += 1
                 bar.update(rec - 1)
             elif not np.all(np.isfinite(sig)):
                 bad = _first_bad(X[None, :], sig[None, :], bounds)
-                return X_hist[:rec], sig_hist[:rec], _describe_bad(lay, bad[1], t)  # type: ignore[index]
+                return X_hist[:rec], sig_hist[:rec], (_describe_bad(lay, bad[1], t)  # type: ignore[index]
+                                                      + f" (last good step ended at t = {max(t - h, 0):.9g} s)")
             ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:
                 X_hist[rec - 1, 1:] = X[1:]  # the final record carries the complete ledger
