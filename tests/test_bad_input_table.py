@@ -111,6 +111,7 @@ CASES = [
     Case("unknown port with a suggestion", lambda f: ["run", str(_ssp(f, lambda s: s.replace(
         'startConnector="plant.w"', 'startConnector="plant.ww"'), "port.ssp"))] + FMU_RUN,
         lambda f: rotor_pd.build().connect("plant.ww", "pd.w"), r"no port '.*ww' \(did you mean"),
+    Case("shape mismatch", None, lambda f: _shape_mismatch(), r"size mismatch: g\.u .* <- c\.y"),
     Case("unknown block", lambda f: RUN + ["--set", "plnt.J=1"],
          lambda f: rotor_pd.build().set("plnt.J", 1.0), r"no block 'plnt' \(did you mean 'plant'\?\)"),
     Case("unknown parameter", lambda f: RUN + ["--set", "plant.Jj=1"], lambda f: rotor_pd.build().set("plant.Jj", 1),
@@ -158,6 +159,11 @@ CASES = [
          lambda f: Diagram.from_ssp(f / "nothing.ssp"), r"SSP file not found"),
     Case("corrupt SSP", lambda f: ["run", str(_truncated(f, "rotor_pd.ssp"))] + FMU_RUN,
          lambda f: Diagram.from_ssp(_truncated(f, "rotor_pd.ssp")), r"not a readable zip archive"),
+    Case("missing CSV", lambda f: ["identify", str(f / "nothing.csv")], lambda f: _read_csv(f / "nothing.csv"),
+         r"measurement file not found: .*nothing\.csv"),
+    Case("missing parameter set", lambda f: ["identify", "--simulate", "--params", "sooss_4dfo"],
+         lambda f: _manipulator(Path("sooss_4dfo")),
+         r"parameter set 'sooss_4dfo' not found \(did you mean 'sooss_4dof'\?\)"),
     Case("corrupt CSV", lambda f: ["identify", str(_csv(f))], lambda f: _read_csv(_csv(f)),
          r"line 2: velocity 'fast' or torque"),
     Case("FMU for another FMI version", lambda f: ["run", str(_fmu_variant(f, "v1.fmu", lambda s: s.replace(
@@ -183,6 +189,16 @@ PARTIAL_CASES = [  # the run stops and the partial result is saved as such and m
     Case("divergence", lambda f: RUN + ["--set", "pd.kp=20000"], lambda f: _diverge(),
          r"diverged at t = .*plant\.(phi|w)", code=1),
 ]
+
+
+def _shape_mismatch() -> None:
+    from components.basic import Gain
+    from components.sources import Constant
+
+    d = Diagram("sizes")
+    d.add(Constant("c", [1.0, 2.0]))
+    d.add(Gain("g"))
+    d.connect("c.y", "g.u")
 
 
 def _unconnected() -> None:
@@ -286,7 +302,7 @@ def _cli(args: list[str], out: Path, capsys: pytest.CaptureFixture) -> tuple[int
     return code, capsys.readouterr().err.strip()
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+@pytest.mark.parametrize("case", [c for c in CASES if c.cli], ids=lambda c: c.name)
 def test_cli_reports_one_line_and_leaves_nothing(case, files, tmp_path, capsys):
     out = tmp_path / "out"
     code, err = _cli(case.cli(files), out, capsys)
@@ -332,4 +348,4 @@ def test_ctrl_c_leaves_no_half_written_files(tmp_path):
 
 
 def test_the_table_covers_the_issue():
-    assert len(CASES) + len(PARTIAL_CASES) >= 30
+    assert len(CASES) + len(PARTIAL_CASES) == 36
