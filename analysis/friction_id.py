@@ -390,7 +390,7 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import atomic_write
+    from systems.results import save_png
 
     groups = grouped(points)
     joints = sorted({g[0] for g in groups})
@@ -419,9 +419,7 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def write_stribeck_parameter_set(fits: dict[str, dict[str, dict[str, Fit]]], base: str, path: Path) -> Path:

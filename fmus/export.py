@@ -146,6 +146,14 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     else:
         xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
         wrapper, stubs, plat = SRC / "fmi3_export.c", SRC / "fmi3_unsupported.c", fmpy.platform_tuple
+    extra = {"sources/buildDescription.xml": _build_description(ident, ["model.c", wrapper.name, stubs.name])} \
+        if fmi_version == 3 else {}
+    return _package(path, ident, xml, code, info, wrapper, stubs, plat, extra)
+
+
+def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Path, stubs: Path, plat: str,
+             extra: dict[str, str]) -> Path:
+    """Compile the generated model with its wrapper and zip the FMU (binary + sources), atomically."""
     sources = ["model.c", wrapper.name, stubs.name]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -162,9 +170,9 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
                 zf.write(work / f, f"sources/{f}")
             zf.write(wrapper, f"sources/{wrapper.name}")
             zf.write(stubs, f"sources/{stubs.name}")
-            if fmi_version == 3:
-                zf.writestr("sources/buildDescription.xml", _build_description(ident, sources))
-            zf.writestr("sources/README.txt", f"Rebuild: cc -shared -fPIC -O2 -I<FMI {fmi_version} headers> "
+            for name, text in extra.items():
+                zf.writestr(name, text)
+            zf.writestr("sources/README.txt", f"Rebuild: cc -shared -fPIC -O2 -I<FMI headers> "
                         f"{' '.join(sources)} -o {ident}.so -lm\n")
         part.replace(path)  # atomic: a failed export leaves no half-written FMU
     return path
@@ -422,21 +430,5 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                       f"#define NW {w0.size}", f"#define NY {ny}", f'#define MODEL_GUID "{guid}"',
                       f"#define X0_VALUES {_c_array(x0)}", f"#define P0_VALUES {_c_array(p0)}",
                       f"#define W0_VALUES {_c_array(w0)}", ""])
-    wrapper, stubs = SRC / "fmi2_me_export.c", SRC / "fmi2_me_unsupported.c"
-    with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp)
-        (work / "model.c").write_text(code)
-        (work / "model_info.h").write_text(info)
-        so = work / f"{ident}.so"
-        _compile(work, so, wrapper, stubs)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        part = path.with_name(f".{path.name}.part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
-            zf.write(so, f"binaries/{fmpy.platform}/{ident}.so")
-            for f in ("model.c", "model_info.h"):
-                zf.write(work / f, f"sources/{f}")
-            zf.write(wrapper, f"sources/{wrapper.name}")
-            zf.write(stubs, f"sources/{stubs.name}")
-        part.replace(path)
-    return path
+    return _package(path, ident, xml, code, info, SRC / "fmi2_me_export.c", SRC / "fmi2_me_unsupported.c",
+                    fmpy.platform, {})

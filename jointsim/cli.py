@@ -14,7 +14,7 @@ from components.block import ModelError
 from systems import registry
 from systems.master import SimulationError
 from systems.overrides import apply_sets
-from systems.results import Result, atomic_write
+from systems.results import Result, atomic_write, save_png
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -209,10 +209,7 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
     if title:
         axes[0, 0].set_title(title)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def cmd_analyse(args: argparse.Namespace) -> int:

@@ -157,7 +157,7 @@ def _plot(runs: list[Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import atomic_write
+    from systems.results import save_png
 
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for label, r in runs:
@@ -172,6 +172,4 @@ def _plot(runs: list[Any], path: Path) -> None:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_png(fig, path)

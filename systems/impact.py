@@ -327,7 +327,7 @@ def plot(runs: list[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import atomic_write
+    from systems.results import save_png
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
     for col, fc in enumerate((True, False)):
@@ -346,9 +346,7 @@ def plot(runs: list[dict[str, Any]], path: Path) -> None:
             a.grid(True, alpha=0.3)
         axes[0, col].legend(fontsize=7)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bool = False) -> dict[str, Any]:

@@ -127,7 +127,7 @@ def _plot(traces: list[Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import atomic_write
+    from systems.results import save_png
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for mode, t, err, K in traces:
@@ -142,6 +142,4 @@ def _plot(traces: list[Any], path: Path) -> None:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_png(fig, path)

@@ -127,6 +127,16 @@ class Result:
         return "\n".join(rows)
 
 
+def save_png(fig: object, path: str | Path, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=dpi)  # type: ignore[attr-defined]
+    plt.close(fig)  # type: ignore[arg-type]
+    return Path(path)
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | Path, mode: str = "w") -> Iterator[io.IOBase]:
     """Write to a temporary file beside ``path`` and rename it into place on success only."""

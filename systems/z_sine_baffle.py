@@ -101,7 +101,7 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import atomic_write
+    from systems.results import save_png
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     ax[0].plot(runs[0][1].time, runs[0][1]["ref.y"][:, 2] * 1e3, "k--", lw=0.8, label="reference")
@@ -116,6 +116,4 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_png(fig, path)
