@@ -38,6 +38,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("jointsim: interrupted", file=sys.stderr)
         return 130
+    except RuntimeError as exc:  # CasADi turns Ctrl-C inside its evaluation into a RuntimeError
+        if "interrupt" in str(exc).lower() or isinstance(exc.__context__, KeyboardInterrupt):
+            print("jointsim: interrupted", file=sys.stderr)
+            return 130
+        raise
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -343,7 +343,7 @@ def test_ctrl_c_leaves_no_half_written_files(tmp_path):
     time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "interrupted" in err
+    assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
     assert not out.exists() or not any(out.iterdir())
 
 
