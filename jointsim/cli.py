@@ -1,5 +1,6 @@
-"""The ``jointsim`` command: list | run | bench. Bad input gives a one-line error and exit code 2,
-and leaves no output files behind (results are written only after a run, each atomically)."""
+"""The ``jointsim`` command: list | run | analyse | export | identify | bench. Bad input gives a
+one-line error and exit code 2, and leaves no output files behind (results are written only after a
+run, each atomically)."""
 
 from __future__ import annotations
 

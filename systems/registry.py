@@ -27,5 +27,7 @@ def load(name: str) -> ModuleType:
 
 
 def describe(name: str) -> str:
-    doc = (load(name).__doc__ or "").strip().splitlines()
-    return doc[0] if doc else ""
+    """The first sentence of the system module's docstring."""
+    doc = " ".join((load(name).__doc__ or "").split())
+    end = doc.find(". ")
+    return doc if end < 0 else doc[: end + 1]
