@@ -28,6 +28,8 @@ def load(name: str) -> ModuleType:
 
 def describe(name: str) -> str:
     """The first sentence of the system module's docstring."""
+    import re
+
     doc = " ".join((load(name).__doc__ or "").split())
-    end = doc.find(". ")
-    return doc if end < 0 else doc[: end + 1]
+    end = re.search(r"\.\s+[A-Z]", doc)  # "Tab. 2" is not the end of a sentence
+    return doc if end is None else doc[: end.start() + 1]
