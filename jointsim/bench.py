@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from components.basic import FirstOrderLag
 from components.sources import Sine
@@ -147,3 +150,22 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     figures["baseline.solve_ivp"] = {"value": float("nan"), "unit": "not measured yet (benchmarks/ baseline missing)",
                                      "target": 20.0, "met": False}
     return figures
+
+
+def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """Throughput of a 64-run sweep (joint_step, stiffness grid) with 2 workers against 1."""
+    from analysis import sweep as sw
+
+    n = 16 if quick else 64
+    values = ",".join(f"{v:.1f}" for v in np.linspace(4e4, 9e4, n))
+    spec = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid(f"joint/spring.K={values}")]), t_end=0.2)
+    rates = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            table = sw.sweep(spec, Path(tmp) / str(workers), workers=workers, progress=False)
+            rates[workers] = len(table) / (time.perf_counter() - t0)
+    ratio = rates[2] / rates[1]
+    return {"sweep.runs_per_s_1_worker": {"value": rates[1], "unit": "runs/s"},
+            "sweep.runs_per_s_2_workers": {"value": rates[2], "unit": "runs/s"},
+            "sweep.scaling_2_over_1": {"value": ratio, "target": 1.7, "unit": "x", "met": ratio >= 1.7}}

@@ -100,8 +100,21 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_identify)
 
+    sp = sub.add_parser("sweep", help="parameter sweeps on a dask.distributed cluster")
+    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.add_argument("--grid", action="append", default=[], metavar="BLOCK.PARAM=V1,V2,...[UNIT]")
+    sp.add_argument("--samples", type=int, default=0, help="Monte-Carlo samples of the --vary distributions")
+    sp.add_argument("--vary", action="append", default=[], metavar="BLOCK.PARAM=uniform(A,B)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--t-end", type=float, help="end time of every run [s]")
+    sp.add_argument("--scheduler", help="tcp://HOST:PORT of an existing dask scheduler")
+    sp.add_argument("--workers", type=int, help="local workers (default: one per core)")
+    sp.add_argument("--metric", help="the metric the figure shows")
+    sp.add_argument("--out", default="out", help="output folder (default ./out)")
+    sp.set_defaults(func=cmd_sweep)
+
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
-    sp.add_argument("which", nargs="?", default="core", choices=["core", "opcount", "flagship"])
+    sp.add_argument("which", nargs="?", default="core", choices=["core", "opcount", "flagship", "sweep"])
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
@@ -304,6 +317,26 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from analysis import sweep as sw
+
+    if not args.grid and not args.samples:
+        raise ModelError("sweep: give --grid block.param=v1,v2,... and/or --samples N with --vary")
+    if args.samples and not args.vary:
+        raise ModelError("sweep: --samples needs at least one --vary block.param=dist(...)")
+    if args.samples < 0:
+        raise ModelError(f"--samples must be >= 0, got {args.samples}")
+    spec = sw.SweepSpec(args.system, dict(sw.parse_grid(g) for g in args.grid),
+                        dict(sw.parse_vary(v) for v in args.vary), args.samples, args.seed, args.t_end)
+    registry.load(args.system)
+    started = __import__("time").perf_counter()
+    table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)
+    failed = sum(1 for r in table if r.get("error"))
+    print(f"{len(table)} runs ({failed} failed) in {__import__('time').perf_counter() - started:.1f} s; "
+          f"wrote {Path(args.out) / 'sweep.csv'}")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_core
 
@@ -324,6 +357,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from .bench import run_flagship
 
         figures = run_flagship(quick=args.quick)
+    elif args.which == "sweep":
+        from .bench import run_sweep_scaling
+
+        figures = run_sweep_scaling(quick=args.quick)
     else:
         figures = run_core(quick=args.quick)
     if args.json:

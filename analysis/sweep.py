@@ -1,0 +1,218 @@
+"""Parameter sweeps on dask.distributed (the field's standard for Python task farms): every
+combination of ``--grid`` values, or N Monte-Carlo samples of ``--vary`` distributions, each run
+on a worker. Embedded default: a local cluster with one single-threaded worker process per core;
+``scheduler="tcp://HOST:PORT"`` uses an existing cluster. A failed run is a row with its error;
+the same seed gives the same table; the table (sweep.csv, and sweep.parquet when pyarrow is
+installed) is written atomically after the last run, so an interrupted sweep leaves none."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from components.block import ModelError
+
+DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2}
+
+
+@dataclass
+class SweepSpec:
+    system: str
+    grid: dict[str, list[Any]] = field(default_factory=dict)
+    vary: dict[str, tuple[str, tuple[float, ...]]] = field(default_factory=dict)
+    samples: int = 0
+    seed: int = 0
+    t_end: float | None = None
+
+
+def parse_grid(text: str) -> tuple[str, list[Any]]:
+    """'block.param=v1,v2,...' (optional [unit] after the last value applies to all)."""
+    from systems.overrides import parse_set
+
+    path, eq, rest = text.partition("=")
+    unit = ""
+    if rest.endswith("]") and "[" in rest:
+        rest, unit = rest[: rest.rfind("[")], rest[rest.rfind("["):]
+    values = [v.strip() for v in rest.split(",") if v.strip()]
+    if not eq or not values:
+        raise ModelError(f"--grid '{text}': expected block.param=v1,v2,...")
+    return path, [parse_set(f"{path}={v}{unit}")[1:] for v in values]
+
+
+def parse_vary(text: str) -> tuple[str, tuple[str, tuple[float, ...]]]:
+    """'block.param=uniform(a,b)' | normal(mean,std) | loguniform(a,b)."""
+    m = re.match(r"^([\w/]+\.\w+)=(\w+)\(([^)]*)\)$", text.strip())
+    if not m or m.group(2) not in DISTRIBUTIONS:
+        raise ModelError(f"--vary '{text}': expected block.param=uniform(a,b), normal(mean,std) or loguniform(a,b)")
+    try:
+        args = tuple(float(a) for a in m.group(3).split(","))
+    except ValueError:
+        raise ModelError(f"--vary '{text}': the distribution's arguments must be numbers") from None
+    if len(args) != DISTRIBUTIONS[m.group(2)]:
+        raise ModelError(f"--vary '{text}': {m.group(2)} takes {DISTRIBUTIONS[m.group(2)]} arguments")
+    return m.group(1), (m.group(2), args)
+
+
+def points(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The runs' parameter sets: the grid's product, or seeded Monte-Carlo samples (per-run
+    streams from one SeedSequence, so a row does not depend on how many runs there are)."""
+    if spec.samples:
+        seqs = np.random.SeedSequence(spec.seed).spawn(spec.samples)
+        out = []
+        for s in seqs:
+            rng = np.random.default_rng(s)
+            row: dict[str, Any] = {}
+            for path, (dist, (a, b)) in sorted(spec.vary.items()):
+                row[path] = (float(rng.uniform(a, b)) if dist == "uniform" else float(rng.normal(a, b))
+                             if dist == "normal" else float(math.exp(rng.uniform(math.log(a), math.log(b)))), None)
+            for path, values in spec.grid.items():  # a grid with samples: every sample at every value
+                row[path] = values[0]
+            out.append(row)
+        return out
+    keys = list(spec.grid)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(spec.grid[k] for k in keys))] or [{}]
+
+
+def run_one(system: str, params: dict[str, Any], t_end: float | None) -> dict[str, Any]:
+    """One run on a worker: build, override, simulate, measure; never raises."""
+    import warnings
+
+    from systems import registry
+    from systems.overrides import apply_sets
+
+    started = time.perf_counter()
+    row: dict[str, Any] = {}
+    try:
+        module = registry.load(system)
+        d = module.build()
+        sets = []
+        for path, (value, unit) in params.items():
+            sets.append(f"{path}={value!r}" + (f"[{unit}]" if unit else ""))
+        apply_sets(d, sets)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = d.simulate(**({"t_end": t_end} if t_end else {}))
+        if hasattr(module, "metrics"):
+            m = module.metrics(r, d)
+            row.update({k: v for k, v in m.items() if isinstance(v, (int, float, bool)) and not isinstance(v, bool)})
+            row.update({k: int(v) for k, v in m.items() if isinstance(v, bool)})
+        for name in getattr(module, "MAIN_SIGNALS", []):
+            v = np.atleast_2d(r[name].T).T if name in r else None
+            if v is not None:
+                for i in range(v.shape[1]):
+                    sfx = f"[{i}]" if v.shape[1] > 1 else ""
+                    row[f"{name}{sfx}.final"] = float(v[-1, i])
+                    row[f"{name}{sfx}.max_abs"] = float(np.max(np.abs(v[:, i])))
+        row["error"] = ""
+    except Exception as exc:  # a failed run is a row with its error, not a lost sweep
+        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")[:500]
+    row["wall_s"] = time.perf_counter() - started
+    return row
+
+
+def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
+          progress: bool | None = None, metric: str | None = None) -> list[dict[str, Any]]:
+    """Run the sweep and write DIR/sweep.csv (+ .parquet with pyarrow) and DIR/sweep.png."""
+    from distributed import Client, LocalCluster, as_completed
+
+    from systems import registry
+
+    registry.load(spec.system)  # fail early on an unknown system
+    pts = points(spec)
+    if progress is None:
+        progress = sys.stderr.isatty()
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout=30)
+    else:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = client.map(run_one, [spec.system] * len(pts), pts, [spec.t_end] * len(pts),
+                             key=[f"run-{spec.system}-{spec.seed}-{i}-{time.time_ns()}" for i in range(len(pts))])
+        index = {f.key: i for i, f in enumerate(futures)}
+        rows: list[dict[str, Any] | None] = [None] * len(pts)
+        done = 0
+        for fut in as_completed(futures):
+            rows[index[fut.key]] = fut.result()
+            done += 1
+            if progress:
+                bar = "#" * int(25 * done / len(pts))
+                sys.stderr.write(f"\r[{bar:<25}] {done}/{len(pts)} runs")
+                sys.stderr.flush()
+        if progress:
+            sys.stderr.write("\n")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    table = []
+    for i, (p, r) in enumerate(zip(pts, rows)):
+        table.append({"run": i, **{k: v[0] for k, v in p.items()}, **(r or {"error": "lost"})})
+    write_table(table, Path(out), list(pts[0]) if pts else [], metric)
+    return table
+
+
+def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], metric: str | None) -> None:
+    import csv
+    import io
+
+    from systems.results import atomic_write
+
+    cols = ["run"] + param_cols + sorted({k for row in table for k in row} - {"run", "error", "wall_s", *param_cols}) \
+        + ["wall_s", "error"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for row in table:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out / "sweep.csv") as f:
+        f.write(buf.getvalue())
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        data = pa.table({c: [row.get(c) for row in table] for c in cols})
+        with atomic_write(out / "sweep.parquet", "wb") as f:
+            pq.write_table(data, f)
+    except ImportError:
+        pass
+    if param_cols:
+        _plot(table, param_cols[0], metric, out / "sweep.png")
+
+
+def _plot(table: list[dict[str, Any]], x: str, metric: str | None, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from systems.results import save_png
+
+    numeric = [k for k in table[0] if k not in ("run", "error", "wall_s", x)
+               and all(isinstance(r.get(k), (int, float)) for r in table)]
+    y = metric if metric in numeric else (numeric[0] if numeric else None)
+    if y is None:
+        return
+    fig, ax = plt.subplots(figsize=(6, 4))
+    xs = [r[x] for r in table]
+    ax.plot(xs, [r[y] for r in table], "o")
+    failed = [r[x] for r in table if r.get("error")]
+    if failed:
+        ax.plot(failed, [0] * len(failed), "rx", label="failed")
+        ax.legend()
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.grid(True, alpha=0.3)
+    save_png(fig, path)

@@ -1,0 +1,80 @@
+"""Parameter sweeps on dask.distributed: grids, seeded Monte-Carlo samples, failed runs, and an
+existing cluster started on 127.0.0.1."""
+
+import csv
+import socket
+import subprocess
+import sys
+import time
+
+from analysis import sweep as sw
+from jointsim.cli import main
+
+
+def read(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_grid_sweep_table_and_figure(tmp_path, capsys):
+    out = tmp_path / "grid"
+    assert main(["sweep", "rotor_pd", "--grid", "pd.kp=1,2,4", "--grid", "plant.J=0.01,0.02", "--t-end", "1",
+                 "--workers", "2", "--out", str(out)]) == 0
+    rows = read(out / "sweep.csv")
+    assert len(rows) == 6 and {r["pd.kp"] for r in rows} == {"1", "2", "4"}
+    finals = {(r["pd.kp"], r["plant.J"]): float(r["plant.phi.final"]) for r in rows}
+    assert finals[("4", "0.01")] > finals[("1", "0.01")]  # stiffer PD, closer to the reference
+    assert all(r["error"] == "" for r in rows)
+    assert (out / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_monte_carlo_is_reproducible_and_failures_are_rows(tmp_path):
+    spec = sw.SweepSpec("rotor_pd", vary=dict([sw.parse_vary("plant.J=uniform(0.005,0.05)")]), samples=6, seed=7,
+                        t_end=0.5)
+    a = sw.sweep(spec, tmp_path / "a", workers=2)
+    b = sw.sweep(spec, tmp_path / "b", workers=1)
+    assert [r["plant.J"] for r in a] == [r["plant.J"] for r in b]
+    assert [r["plant.phi.final"] for r in a] == [r["plant.phi.final"] for r in b]
+    assert (tmp_path / "a" / "sweep.csv").read_text().splitlines()[1].split(",")[:2] == \
+        (tmp_path / "b" / "sweep.csv").read_text().splitlines()[1].split(",")[:2]
+    bad = sw.sweep(sw.SweepSpec("rotor_pd", grid=dict([sw.parse_grid("plant.J=0.01,-1")]), t_end=0.5),
+                   tmp_path / "bad", workers=1)
+    assert bad[0]["error"] == "" and "must be > 0" in bad[1]["error"]
+
+
+def test_sweep_input_errors(tmp_path, capsys):
+    assert main(["sweep", "rotor_pd", "--out", str(tmp_path / "x")]) == 2
+    assert main(["sweep", "rotor_pd", "--samples", "3", "--vary", "plant.J=gamma(1,2)",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "uniform(a,b)" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_existing_cluster_gives_the_same_table(tmp_path):
+    port = _free_port()
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    sched = subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
+                               "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(3.0)
+        grid = ["--grid", "pd.kp=1,3", "--t-end", "0.5"]
+        assert main(["sweep", "rotor_pd", *grid, "--scheduler", f"tcp://127.0.0.1:{port}",
+                     "--out", str(tmp_path / "remote")]) == 0
+        assert main(["sweep", "rotor_pd", *grid, "--workers", "1", "--out", str(tmp_path / "local")]) == 0
+        strip = [{k: v for k, v in r.items() if k != "wall_s"} for r in read(tmp_path / "remote" / "sweep.csv")]
+        local = [{k: v for k, v in r.items() if k != "wall_s"} for r in read(tmp_path / "local" / "sweep.csv")]
+        assert strip == local
+    finally:
+        worker.terminate()
+        sched.terminate()
+        worker.wait(timeout=30)
+        sched.wait(timeout=30)
