@@ -136,6 +136,8 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
         raise ModelError(f"linearize: kind '{kind}' must be discrete or continuous")
     plan = diagram.plan(step)
     if not plan.symbolic:
+        if kind == "continuous":
+            raise ModelError("linearize: diagrams with FMU blocks give discrete-time models (kind='discrete')")
         return _linearize_numerically(diagram, inputs, outputs, step, t_op)
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
@@ -239,6 +241,71 @@ def _steady_state(f_all: ca.Function, X0: np.ndarray, idx: list[int], nw: int, k
 
 
 def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str],
-                           step: float | None, t_op: float) -> Linearization:
-    raise ModelError("linearize: diagrams with FMU blocks are linearised by finite differences, which "
-                     "is not implemented yet; replace the FMU by a symbolic block")
+                           step: float | None, t_op: float, horizon: int = 400) -> Linearization:
+    """Finite-difference linearisation of a diagram with FMU blocks (their states are hidden):
+    the response of the lifted map to an impulse on the opened input, held for one hyperperiod at
+    t_op, from two deterministic stepwise runs (with and without it), realised as a state-space
+    model by the eigensystem realisation algorithm (ERA). ``horizon``: hyperperiods recorded."""
+    from systems.master import RunLayout
+    from systems.stepwise import run_stepwise
+
+    plan = diagram.plan(step)
+    fmus = [p for p, b in plan.blocks.items() if not b.is_symbolic]
+    warnings.warn(f"diagram {diagram.name}: FMU blocks {', '.join(fmus)} have no symbolic equations; "
+                  "linearised by finite differences (impulse response + ERA)", LinearizationWarning, stacklevel=3)
+    if len(inputs) != 1:
+        raise ModelError("finite-difference linearisation opens one connection at a time")
+    dst, src, size = connection(diagram, inputs[0])
+    if size != 1:
+        raise ModelError(f"finite-difference linearisation: '{inputs[0]}' must carry one signal")
+    lay = RunLayout(plan)
+    m, h = plan.hyperperiod, plan.step
+    k_op = round(t_op / h)
+    if k_op % m:
+        raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
+    n_steps = k_op + horizon * m
+    out_slices = [lay.sig.slices[diagram.resolve(o)] for o in outputs]
+    # the operating trajectory: the closed loop up to t_op, then the opened input held at its value
+    _, S0, stop = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False)
+    if stop:
+        raise ModelError(f"finite-difference linearisation: the closed loop stopped: {stop}")
+    if src is None:
+        w_base = np.full(n_steps + 1, float(plan.blocks[dst[0]].inputs[dst[1]].default[0]))
+    else:
+        w_base = S0[:, lay.sig.slices[f"{src[0]}.{src[1]}"]][:, 0].copy()
+    w_base[k_op:] = w_base[k_op]
+    delta = 1e-4 * max(1.0, abs(w_base[k_op]))
+
+    def response(pulse: float) -> np.ndarray:
+        def w(k: int) -> float:
+            return w_base[min(k, n_steps)] + (pulse if k_op <= k < k_op + m else 0.0)
+
+        _, S, halted = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False, inject={dst: w})
+        if halted:
+            raise ModelError(f"finite-difference linearisation: a perturbed run stopped: {halted}")
+        return np.column_stack([S[k_op::m, sl] for sl in out_slices])
+
+    markov = (response(delta) - response(0.0)) / delta  # row j: y[k_op + j m] per unit input at k_op
+    A, B, C, D = _era(markov)
+    names = [f"era[{i}]" for i in range(A.shape[0])]
+    out_names = [str(o) for o in outputs]
+    return Linearization(A, B, C, D, m * h, names, [f"{dst[0]}.{dst[1]}"], out_names,
+                         {"t": t_op, "method": "finite differences + ERA", "states": {}})
+
+
+def _era(markov: np.ndarray, tol: float = 1e-7, max_order: int = 60) -> tuple[np.ndarray, ...]:
+    """Minimal realisation (A, B, C, D) of a single-input impulse response (rows: time, cols: outputs)."""
+    p = markov.shape[1]
+    D = markov[0][:, None]
+    h = markov[1:]
+    r = (len(h) - 1) // 2
+    H0 = np.vstack([np.hstack([h[i + j][:, None] for j in range(r)]) for i in range(r)])
+    H1 = np.vstack([np.hstack([h[i + j + 1][:, None] for j in range(r)]) for i in range(r)])
+    U, sv, Vt = np.linalg.svd(H0)
+    n = int(min(max_order, max(1, np.sum(sv > tol * sv[0])))) if sv[0] > 0 else 1
+    Si = np.diag(1 / np.sqrt(sv[:n]))
+    Sh = np.diag(np.sqrt(sv[:n]))
+    A = Si @ U[:, :n].T @ H1 @ Vt[:n].T @ Si
+    B = (Sh @ Vt[:n])[:, :1]
+    C = (U[:, :n] @ Sh)[:p]
+    return A, B, C, D

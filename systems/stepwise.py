@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from components.block import ModelError
+
 from .master import (
     Progress,
     RunLayout,
@@ -18,17 +20,27 @@ from .master import (
     ledger_update_numeric,
 )
 
+Inject = dict[tuple[str, str], Any]  # (block, input) -> f(step index) -> value (analysis)
 
-def _gather(lay: RunLayout, path: str, sig: np.ndarray) -> np.ndarray:
+
+def _gather(lay: RunLayout, path: str, sig: np.ndarray, inject: Inject | None = None, k: int = 0) -> np.ndarray:
     parts = [ref if kind == "const" else sig[lay.global_slice(ref, sl)]
              for kind, ref, sl in lay.inputs[path]]
+    if inject:
+        for i, port in enumerate(lay.plan.blocks[path].inputs):
+            if (path, port) in inject:
+                parts[i] = np.atleast_1d(np.asarray(inject[(path, port)](k), float))
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
 def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: int,
-                 progress: bool) -> tuple[np.ndarray, np.ndarray, str | None]:
-    """Run and return (state history, signal history, stop message or None)."""
+                 progress: bool, inject: Inject | None = None) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Run and return (state history, signal history, stop message or None). ``inject`` replaces
+    inputs of FMU or sampled blocks by functions of the step index (finite-difference analysis)."""
     plan = lay.plan
+    for (path, port) in inject or {}:
+        if path in lay.cont:
+            raise ModelError(f"injecting into {path}.{port}: only inputs of FMU or sampled blocks can be driven")
     h = plan.step
     steps_per_rec = rec
     n_steps = n_rec * rec
@@ -57,7 +69,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                     sig[bs] = np.asarray(y).ravel()
                 elif path in lay.xd:
                     if plan.rates[path].hit(k):
-                        u = _gather(lay, path, sig)
+                        u = _gather(lay, path, sig, inject, k)
                         y = np.asarray(fns[path][0](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
                         hits.append(path)
                         sig[bs] = y
@@ -66,7 +78,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 elif plan.rates[path].hit(k):
                     rt = runtimes[path]
                     try:
-                        rt.set_inputs(_gather(lay, path, sig))
+                        rt.set_inputs(_gather(lay, path, sig, inject, k))
                         sig[bs] = rt.get_outputs()
                     except SimulationError as exc:
                         raise SimulationError(f"{exc} at t = {t:.9g} s") from exc
@@ -87,12 +99,12 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 X_hist[rec - 1, 1:] = X[1:]  # the final record carries the complete ledger
                 break
             for path in hits:  # 3. discrete updates, from the complete inputs at t_k
-                u = _gather(lay, path, sig)
+                u = _gather(lay, path, sig, inject, k)
                 X[lay.hold[path]] = sig[lay.block_sig[path]]
                 X[lay.xd[path]] = np.asarray(fns[path][1](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
             if cont_step is not None:  # 4. continuous group, then black boxes
                 X[xc_sl] = np.asarray(cont_step(t, X, P, sig)).ravel()
-            _step_black_boxes(lay, runtimes, sig, k, t, coupling)
+            _step_black_boxes(lay, runtimes, sig, k, t, coupling, inject)
         bar.close()
         return X_hist, sig_hist, None
     finally:
@@ -101,7 +113,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
 
 
 def _step_black_boxes(lay: RunLayout, runtimes: dict[str, Any], sig: np.ndarray, k: int,
-                      t: float, coupling: str) -> None:
+                      t: float, coupling: str, inject: Inject | None = None) -> None:
     plan, h = lay.plan, lay.plan.step
     for path in lay.black:
         rate = plan.rates[path]
@@ -110,7 +122,7 @@ def _step_black_boxes(lay: RunLayout, runtimes: dict[str, Any], sig: np.ndarray,
         rt = runtimes[path]
         try:
             if coupling == "gauss-seidel":
-                rt.set_inputs(_gather(lay, path, sig))  # sees outputs of FMUs already stepped
+                rt.set_inputs(_gather(lay, path, sig, inject, k))  # sees outputs of FMUs already stepped
             rt.do_step(t, rate.period * h)
             if coupling == "gauss-seidel":
                 sig[lay.block_sig[path]] = rt.get_outputs()

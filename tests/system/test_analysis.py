@@ -58,3 +58,34 @@ def test_analyse_writes_margins_and_a_self_contained_report(tmp_path, capsys):
 def test_analyse_refuses_a_system_without_loops(tmp_path, capsys):
     assert main(["analyse", "arm_free_swing", "--out", str(tmp_path / "x")]) == 2
     assert "declares no loops" in capsys.readouterr().err
+
+
+def test_fmu_loops_are_linearised_by_finite_differences_with_a_warning(fmu_dir):
+    from analysis.linearize import LinearizationWarning, linearize
+    from components.basic import PDController, Rotor
+    from components.block import ModelError
+    from components.ports import Angle
+    from components.sources import Step
+    from fmus import FMUBlock
+    from systems import Diagram
+
+    def loop(fmu: bool) -> Diagram:
+        d = Diagram("fmu_loop" if fmu else "symbolic_loop")
+        d.add(FMUBlock("plant", fmu_dir / "rotor_fmi2.fmu") if fmu else Rotor("plant"))
+        d.add(FMUBlock("pd", fmu_dir / "pd_fmi2.fmu") if fmu else PDController("pd", sample_period=1e-3))
+        d.add(Step("ref", 0.0, 0.0, 0.0, quantity=Angle))
+        d.connect("plant.phi", "pd.phi")
+        d.connect("plant.w", "pd.w")
+        d.connect("pd.tau", "plant.tau")
+        d.connect("ref.y", "pd.ref")
+        return d
+
+    with pytest.warns(LinearizationWarning, match="linearised by finite differences"):
+        fd = loop_margins(loop(True), "plant.tau", step=1e-3)
+    exact = loop_margins(loop(False), "plant.tau", step=1e-4)  # same 1 ms sampling, plant at 0.1 ms
+    assert fd.loop.dt == pytest.approx(exact.loop.dt)
+    assert fd.phase_margin_deg == pytest.approx(exact.phase_margin_deg, rel=1e-6)
+    assert fd.crossover_hz == pytest.approx(exact.crossover_hz, rel=1e-6)
+    assert fd.stable and exact.stable
+    with pytest.raises(ModelError, match="kind='discrete'"):
+        linearize(loop(True), ["plant.tau"], ["pd.tau"], kind="continuous", step=1e-3)
