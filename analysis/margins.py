@@ -120,7 +120,8 @@ def loop_margins(diagram: Diagram, at: str, kind: str = "discrete", **kw: Any) -
     delay = math.radians(pm) / wgc if np.isfinite(pm) and pm > 0 and np.isfinite(wgc) else 0.0 if gains else math.inf
     Acl = L.A - L.B @ np.linalg.solve(np.eye(1) + L.D, L.C)  # L was negated: close w = -L-output
     poles = np.linalg.eigvals(Acl) if Acl.size else np.zeros(0)
-    stable = bool(np.all(np.abs(poles) < 1 - 1e-12)) if L.dt else bool(np.all(poles.real < -1e-12))
+    # neutral poles (a stuck drive, a free integrator) count as marginally stable
+    stable = bool(np.all(np.abs(poles) <= 1 + 1e-9)) if L.dt else bool(np.all(poles.real <= 1e-9))
     return LoopMargins(at, gm, pm, delay, wgc, wpc, poles, stable, L)
 
 

@@ -23,8 +23,15 @@ if TYPE_CHECKING:
 def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
     """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``."""
     loops: dict[str, LoopMargins] = {}
+    ops: dict[float, dict[str, Any]] = {}
     for name, spec in getattr(module, "LOOPS", {}).items():
-        loops[name] = loop_margins(diagram, spec["at"], spec.get("model", "discrete"))
+        op: dict[str, Any] = {}
+        if "t_op" in spec:  # linearise on the run's trajectory at t_op (e.g. drives moving, not stuck)
+            if spec["t_op"] not in ops:
+                r = diagram.simulate(t_end=spec["t_op"])
+                ops[spec["t_op"]] = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
+            op = ops[spec["t_op"]]
+        loops[name] = loop_margins(diagram, spec["at"], spec.get("model", "discrete"), **op)
     ports: dict[str, PassivityResult] = {}
     for name, spec in getattr(module, "PASSIVITY", {}).items():
         ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"))
