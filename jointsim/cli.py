@@ -26,24 +26,34 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except SimulationError as exc:
-        if exc.result is not None and getattr(args, "out", None):
-            out = Path(args.out)
-            exc.result.write_npz(out / "result.partial.npz")
-            print(f"jointsim: partial result saved to {out / 'result.partial.npz'}", file=sys.stderr)
-        print(f"jointsim: error: {exc}", file=sys.stderr)
-        return 1
-    except (ModelError, ValueError, OSError) as exc:
-        print(f"jointsim: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("jointsim: interrupted", file=sys.stderr)
         return 130
-    except RuntimeError as exc:  # CasADi turns Ctrl-C inside its evaluation into a RuntimeError
-        if "interrupt" in str(exc).lower() or isinstance(exc.__context__, KeyboardInterrupt):
+    except Exception as exc:
+        if _interrupted(exc):  # Ctrl-C inside CasADi or its numpy conversion arrives wrapped
             print("jointsim: interrupted", file=sys.stderr)
             return 130
+        if isinstance(exc, SimulationError):
+            if exc.result is not None and getattr(args, "out", None):
+                out = Path(args.out)
+                exc.result.write_npz(out / "result.partial.npz")
+                print(f"jointsim: partial result saved to {out / 'result.partial.npz'}", file=sys.stderr)
+            print(f"jointsim: error: {exc}", file=sys.stderr)
+            return 1
+        if isinstance(exc, (ModelError, ValueError, OSError)):
+            print(f"jointsim: error: {exc}", file=sys.stderr)
+            return 2
         raise
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """True when a Ctrl-C caused this exception (CasADi and numpy wrap KeyboardInterrupt)."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt) or "keyboardinterrupt" in str(seen).lower():
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
 
 
 def _parser() -> argparse.ArgumentParser:
