@@ -185,7 +185,7 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
         sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
         dt = 0.0
     y = ca.vertcat(*[sig0[sl] for _, sl in out_slices]) if out_slices else ca.MX(0, 1)
-    src_vals = ca.vertcat(*[sig0[lay.global_slice(src[0], _local(lay, src))] if src is not None
+    src_vals = ca.vertcat(*[sig0[lay.sig.slices[f"{src[0]}.{src[1]}"]] if src is not None
                             else ca.MX(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
                             for dst, src, _ in opened]) if opened else ca.MX(0, 1)
     idx = _dynamic_indices(lay, kind)
@@ -205,12 +205,6 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
     op = {"t": t_op, "states": dict(zip(_state_names(lay, idx), map(float, X0[idx]))),
           "opened": {n: float(v) for n, v in zip(in_names, w0)}}
     return Linearization(A, B, C, D, dt, _state_names(lay, idx), in_names, out_names, op)
-
-
-def _local(lay: Any, src: tuple[str, str]) -> slice:
-    gsl = lay.sig.slices[f"{src[0]}.{src[1]}"]
-    base = lay.block_sig[src[0]].start
-    return slice(gsl.start - base, gsl.stop - base)
 
 
 def _steady_state(f_all: ca.Function, X0: np.ndarray, idx: list[int], nw: int, kind: str) -> np.ndarray:

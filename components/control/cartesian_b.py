@@ -17,11 +17,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from components.block import Block, ModelError, Parameter, SymDict, symmetric_positive_definite
+from components.block import Block, ModelError, Parameter, SymDict
 from components.physics.manipulator import RigidArm
 from components.ports import Angle, AngularAcceleration, AngularVelocity, Quantity, Torque
 
-from .impedance import TaskPosition, TaskVelocity
+from .impedance import TaskPosition, TaskVelocity, spd_parameter
 from .vdc import VDCChain
 
 TaskAcceleration = Quantity("TaskAcceleration", "m/s2|rad/s2", 4)
@@ -41,10 +41,8 @@ class CartesianImpedanceB(Block):
         self.arm, self.law = arm, law
         self.vdc = VDCChain(arm.links)
         self.parameters = (
-            Parameter("K", K_PAPER_B, "N/m|N.m/rad", "target stiffness (paper B Tab. 3)",
-                      check=symmetric_positive_definite),
-            Parameter("D", D_PAPER_B, "N.s/m|N.m.s/rad", "target damping (paper B Tab. 3)",
-                      check=symmetric_positive_definite),
+            spd_parameter("K", K_PAPER_B, "N/m|N.m/rad", "target stiffness (paper B Tab. 3)"),
+            spd_parameter("D", D_PAPER_B, "N.s/m|N.m.s/rad", "target damping (paper B Tab. 3)"),
             # lambda = 0 by default: the impedance (Eq. 1) alone sets the position behaviour; with
             # lambda > 0, x - x_d in a static contact keeps demanding motion, which the joint
             # velocity loop turns into extra contact force beyond K dx
@@ -93,7 +91,7 @@ class CartesianImpedanceB(Block):
             F = ca.solve(J.T, grav) + F_imp
             if self.law == "classical":  # Eq. 6: + Lambda ddx_r + mu dx_r
                 M = ca.substitute(arm.M_expr, arm.q, q)
-                C = self._coriolis(q, dq)
+                C = arm.coriolis_expr(q, dq)
                 Ji = ca.inv(J)
                 Lam = ca.mtimes([Ji.T, M, Ji])
                 mu = ca.mtimes([Ji.T, C - ca.mtimes([M, Ji, dJ]), Ji])
@@ -110,16 +108,6 @@ class CartesianImpedanceB(Block):
     def _pitch_axis(self) -> Any:
         _, frames = self.arm.fk_expr(self.arm.q)
         return frames[1][:3, 2]  # joint 2's axis (parallel to joints 3, 4) in the base frame
-
-    def _coriolis(self, q: Any, dq: Any) -> Any:
-        qs, vs = ca.SX.sym("qs", self.arm.n), ca.SX.sym("vs", self.arm.n)
-        Cf = ca.Function("C_of", [qs, vs], [ca.substitute(ca.substitute(self._C_expr(), self.arm.q, qs),
-                                                             self._v, vs)])
-        return Cf(q, dq)
-
-    def _C_expr(self) -> Any:
-        self._v = ca.SX.sym("v", self.arm.n)
-        return self.arm._C(self.arm.q, self._v)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         law = self._law(x, u, p)

@@ -29,7 +29,8 @@ D_DEFAULT = np.diag([300.0, 300.0, 100.0, 5.0]).tolist()  # assumed: ~critical f
 M_DEFAULT = np.diag([5.0, 5.0, 5.0, 0.05]).tolist()  # admittance mass (Eq. 2), assumed
 
 
-def _spd(name: str, default: Any, unit: str, text: str) -> Parameter:
+def spd_parameter(name: str, default: Any, unit: str, text: str) -> Parameter:
+    """A matrix parameter that must be symmetric positive definite (stiffness, damping, inertia)."""
     return Parameter(name, default, unit, text, check=symmetric_positive_definite)
 
 
@@ -38,8 +39,8 @@ class _TaskController(Block):
 
     cartesian_period = 200e-6  # paper B Tab. 4: Cartesian controller at 5 kHz
     parameters: tuple[Parameter, ...] = (
-        _spd("K", K_PAPER_A, "N/m|N.m/rad", "target stiffness (Eq. 1)"),
-        _spd("D", D_DEFAULT, "N.s/m|N.m.s/rad", "target damping (Eq. 1)"),
+        spd_parameter("K", K_PAPER_A, "N/m|N.m/rad", "target stiffness (Eq. 1)"),
+        spd_parameter("D", D_DEFAULT, "N.s/m|N.m.s/rad", "target damping (Eq. 1)"),
     )
 
     def __init__(self, name: str, arm: RigidArm, sample_period: float | None = None, **params: Any) -> None:
@@ -123,7 +124,7 @@ class _Admittance(_TaskController):
     """Admittance filter (paper A Eq. 2): M ddx_a + D dx_a + K x_a = F, x_d = x_f - x_a, integrated
     semi-implicitly at the controller's rate."""
 
-    parameters = _TaskController.parameters + (_spd("M", M_DEFAULT, "kg|kg.m2", "target inertia (Eq. 2)"),)
+    parameters = _TaskController.parameters + (spd_parameter("M", M_DEFAULT, "kg|kg.m2", "target inertia (Eq. 2)"),)
 
     def declare_states(self) -> None:
         self.add_state("x_a", None, size=4, bound=10.0)
@@ -144,8 +145,8 @@ class PBCSIC(_Admittance):
     parameters = _Admittance.parameters + (
         # the stiffest Cartesian position loop that is stable in free space on these flexible joints
         # (1e4 N/m already diverges: the loop is non-collocated through the joint springs)
-        _spd("Kp", np.diag([5e3, 5e3, 5e3, 50.0]).tolist(), "N/m|N.m/rad", "position loop stiffness"),
-        _spd("Kd", np.diag([200.0, 200.0, 200.0, 2.0]).tolist(), "N.s/m|N.m.s/rad", "position loop damping"),
+        spd_parameter("Kp", np.diag([5e3, 5e3, 5e3, 50.0]).tolist(), "N/m|N.m/rad", "position loop stiffness"),
+        spd_parameter("Kd", np.diag([200.0, 200.0, 200.0, 2.0]).tolist(), "N.s/m|N.m.s/rad", "position loop damping"),
     )
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:

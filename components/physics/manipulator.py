@@ -221,6 +221,10 @@ class RigidArm:
     def coriolis(self, q: Any, dq: Any) -> np.ndarray:
         return np.array(self._C(q, dq))
 
+    def coriolis_expr(self, q: Any, dq: Any) -> Any:
+        """C(q, dq) for symbolic q, dq (Christoffel symbols of M), for controllers built in CasADi."""
+        return self._C(q, dq)
+
     def gravity(self, q: Any) -> np.ndarray:
         return np.array(self._g(q, self.gravity_vector)).ravel()
 
