@@ -6,13 +6,10 @@
  * reference layout: outputs [0, NY), inputs [NY, NY + NW), parameters [NY + NW, NY + NW + NP).
  * The FMU state is the state vector X (plus inputs and parameters), so get/set/serialise state is a copy.
  * Only libc and libm are needed. */
-#include <math.h>
-#include <stdlib.h>
-#include <string.h>
 #include "fmi2Functions.h"
 #include "model_info.h"
+#include "js_runtime.h"
 
-typedef long long int js_int;
 int js_step(const double** arg, double** res, js_int* iw, double* w, int mem);
 int js_step_work(js_int* sz_arg, js_int* sz_res, js_int* sz_iw, js_int* sz_w);
 int js_out(const double** arg, double** res, js_int* iw, double* w, int mem);
@@ -26,10 +23,7 @@ typedef struct {
 typedef struct {
     State s;
     double Xn[NX > 0 ? NX : 1];
-    js_int *iw;
-    double *w;
-    const double **arg;
-    double **res;
+    Work wk;
     fmi2CallbackFunctions cb;
     char name[128];
 } Inst;
@@ -51,9 +45,9 @@ static void reset(Inst* in) {
 
 static void outputs(Inst* in) {
     if (in->s.y_valid) return;
-    in->arg[0] = in->s.X; in->arg[1] = in->s.P; in->arg[2] = in->s.W;
-    in->res[0] = in->s.Y;
-    js_out(in->arg, in->res, in->iw, in->w, 0);
+    in->wk.arg[0] = in->s.X; in->wk.arg[1] = in->s.P; in->wk.arg[2] = in->s.W;
+    in->wk.res[0] = in->s.Y;
+    js_out(in->wk.arg, in->wk.res, in->wk.iw, in->wk.w, 0);
     in->s.y_valid = 1;
 }
 
@@ -71,15 +65,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (!in) return NULL;
     if (cb) in->cb = *cb;
     strncpy(in->name, name ? name : "", sizeof(in->name) - 1);
-    js_int a1, r1, i1, w1, a2, r2, i2, w2;
-    js_step_work(&a1, &r1, &i1, &w1);
-    js_out_work(&a2, &r2, &i2, &w2);
-    js_int na = a1 > a2 ? a1 : a2, nr = r1 > r2 ? r1 : r2, ni = i1 > i2 ? i1 : i2, nw = w1 > w2 ? w1 : w2;
-    in->arg = (const double**)calloc(na > 3 ? na : 3, sizeof(double*));
-    in->res = (double**)calloc(nr > 1 ? nr : 1, sizeof(double*));
-    in->iw = (js_int*)calloc(ni > 1 ? ni : 1, sizeof(js_int));
-    in->w = (double*)calloc(nw > 1 ? nw : 1, sizeof(double));
-    if (!in->arg || !in->res || !in->iw || !in->w) { free(in); return NULL; }
+    if (!work_alloc(&in->wk, js_step_work, js_out_work, 3)) { free(in); return NULL; }
     reset(in);
     return in;
 }
@@ -87,7 +73,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
 void fmi2FreeInstance(fmi2Component c) {
     Inst* in = (Inst*)c;
     if (!in) return;
-    free(in->arg); free(in->res); free(in->iw); free(in->w); free(in);
+    work_free(&in->wk); free(in);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0,
@@ -130,16 +116,15 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
     (void)t; (void)noSet;
     Inst* in = (Inst*)c;
-    double steps = h / H_HYPER;
-    long n = lround(steps);
-    if (n < 1 || fabs(steps - (double)n) > 1e-9 * (steps > 1 ? steps : 1)) {
+    long n = hyperperiods_in(h, H_HYPER);
+    if (n < 0) {
         log_error(in, "communication step must be a whole multiple of the model's hyperperiod");
         return fmi2Error;
     }
     for (long i = 0; i < n; i++) {
-        in->arg[0] = in->s.X; in->arg[1] = in->s.P; in->arg[2] = in->s.W;
-        in->res[0] = in->Xn;
-        if (js_step(in->arg, in->res, in->iw, in->w, 0)) { log_error(in, "step evaluation failed"); return fmi2Error; }
+        in->wk.arg[0] = in->s.X; in->wk.arg[1] = in->s.P; in->wk.arg[2] = in->s.W;
+        in->wk.res[0] = in->Xn;
+        if (js_step(in->wk.arg, in->wk.res, in->wk.iw, in->wk.w, 0)) { log_error(in, "step evaluation failed"); return fmi2Error; }
         for (int j = 0; j < NX; j++) {
             if (!isfinite(in->Xn[j])) { log_error(in, "state became non-finite (diverged)"); return fmi2Error; }
         }
@@ -150,9 +135,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* st) {
-    if (*st == NULL) *st = malloc(sizeof(State));
-    if (*st == NULL) return fmi2Error;
-    memcpy(*st, &((Inst*)c)->s, sizeof(State)); return fmi2OK;
+    return state_copy_out(st, &((Inst*)c)->s, sizeof(State)) ? fmi2OK : fmi2Error;
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { memcpy(&((Inst*)c)->s, st, sizeof(State)); return fmi2OK; }
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* st) { (void)c; free(*st); *st = NULL; return fmi2OK; }
@@ -160,13 +143,10 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t* 
     (void)c; (void)st; *n = sizeof(State); return fmi2OK;
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n) {
-    (void)c; if (n < sizeof(State)) return fmi2Error; memcpy(b, st, sizeof(State)); return fmi2OK;
+    (void)c; return state_serialize(b, n, st, sizeof(State)) ? fmi2OK : fmi2Error;
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* st) {
-    (void)c; if (n < sizeof(State)) return fmi2Error;
-    if (*st == NULL) *st = malloc(sizeof(State));
-    if (*st == NULL) return fmi2Error;
-    memcpy(*st, b, sizeof(State)); return fmi2OK;
+    (void)c; return state_deserialize(st, b, n, sizeof(State)) ? fmi2OK : fmi2Error;
 }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status* v) { (void)c; (void)k; *v = fmi2OK; return fmi2OK; }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real* v) {

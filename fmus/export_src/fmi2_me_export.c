@@ -2,13 +2,10 @@
  * diagrams: js_der(t, x, P, W) -> dx and js_out(t, x, P, W) -> Y. The importer integrates.
  * Value references: outputs [0, NY), inputs [NY, NY+NW), parameters [NY+NW, NY+NW+NP),
  * states [S0, S0+NX), derivatives [S0+NX, S0+2NX) with S0 = NY+NW+NP. No events. */
-#include <math.h>
-#include <stdlib.h>
-#include <string.h>
 #include "fmi2Functions.h"
 #include "model_info.h"
+#include "js_runtime.h"
 
-typedef long long int js_int;
 int js_der(const double** arg, double** res, js_int* iw, double* w, int mem);
 int js_der_work(js_int* sz_arg, js_int* sz_res, js_int* sz_iw, js_int* sz_w);
 int js_out(const double** arg, double** res, js_int* iw, double* w, int mem);
@@ -23,10 +20,7 @@ typedef struct {
 
 typedef struct {
     State s;
-    js_int* iw;
-    double* w;
-    const double** arg;
-    double** res;
+    Work wk;
     fmi2CallbackFunctions cb;
     char name[128];
 } Inst;
@@ -45,11 +39,11 @@ static void reset(Inst* in) {
 
 static void evaluate(Inst* in) {
     if (in->s.valid) return;
-    in->arg[0] = &in->s.t; in->arg[1] = in->s.x; in->arg[2] = in->s.P; in->arg[3] = in->s.W;
-    in->res[0] = in->s.dx;
-    js_der(in->arg, in->res, in->iw, in->w, 0);
-    in->res[0] = in->s.Y;
-    js_out(in->arg, in->res, in->iw, in->w, 0);
+    in->wk.arg[0] = &in->s.t; in->wk.arg[1] = in->s.x; in->wk.arg[2] = in->s.P; in->wk.arg[3] = in->s.W;
+    in->wk.res[0] = in->s.dx;
+    js_der(in->wk.arg, in->wk.res, in->wk.iw, in->wk.w, 0);
+    in->wk.res[0] = in->s.Y;
+    js_out(in->wk.arg, in->wk.res, in->wk.iw, in->wk.w, 0);
     in->s.valid = 1;
 }
 
@@ -66,22 +60,14 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (!in) return NULL;
     if (cb) in->cb = *cb;
     strncpy(in->name, name ? name : "", sizeof(in->name) - 1);
-    js_int a1, r1, i1, w1, a2, r2, i2, w2;
-    js_der_work(&a1, &r1, &i1, &w1);
-    js_out_work(&a2, &r2, &i2, &w2);
-    js_int na = a1 > a2 ? a1 : a2, nr = r1 > r2 ? r1 : r2, ni = i1 > i2 ? i1 : i2, nw = w1 > w2 ? w1 : w2;
-    in->arg = (const double**)calloc(na > 4 ? na : 4, sizeof(double*));
-    in->res = (double**)calloc(nr > 1 ? nr : 1, sizeof(double*));
-    in->iw = (js_int*)calloc(ni > 1 ? ni : 1, sizeof(js_int));
-    in->w = (double*)calloc(nw > 1 ? nw : 1, sizeof(double));
-    if (!in->arg || !in->res || !in->iw || !in->w) { free(in); return NULL; }
+    if (!work_alloc(&in->wk, js_der_work, js_out_work, 4)) { free(in); return NULL; }
     reset(in);
     return in;
 }
 void fmi2FreeInstance(fmi2Component c) {
     Inst* in = (Inst*)c;
     if (!in) return;
-    free(in->arg); free(in->res); free(in->iw); free(in->w); free(in);
+    work_free(&in->wk); free(in);
 }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean stopDef, fmi2Real tStop) {
@@ -155,19 +141,14 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* st) {
-    if (*st == NULL) *st = malloc(sizeof(State));
-    if (*st == NULL) return fmi2Error;
-    memcpy(*st, &((Inst*)c)->s, sizeof(State)); return fmi2OK;
+    return state_copy_out(st, &((Inst*)c)->s, sizeof(State)) ? fmi2OK : fmi2Error;
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { memcpy(&((Inst*)c)->s, st, sizeof(State)); return fmi2OK; }
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* st) { (void)c; free(*st); *st = NULL; return fmi2OK; }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t* n) { (void)c; (void)st; *n = sizeof(State); return fmi2OK; }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n) {
-    (void)c; if (n < sizeof(State)) return fmi2Error; memcpy(b, st, sizeof(State)); return fmi2OK;
+    (void)c; return state_serialize(b, n, st, sizeof(State)) ? fmi2OK : fmi2Error;
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* st) {
-    (void)c; if (n < sizeof(State)) return fmi2Error;
-    if (*st == NULL) *st = malloc(sizeof(State));
-    if (*st == NULL) return fmi2Error;
-    memcpy(*st, b, sizeof(State)); return fmi2OK;
+    (void)c; return state_deserialize(st, b, n, sizeof(State)) ? fmi2OK : fmi2Error;
 }

@@ -6,13 +6,10 @@
  * reference layout: outputs [0, NY), inputs [NY, NY + NW), parameters [NY + NW, NY + NW + NP).
  * The FMU state is the state vector X (plus inputs and parameters), so get/set/serialise state is a copy.
  * Only libc and libm are needed. */
-#include <math.h>
-#include <stdlib.h>
-#include <string.h>
 #include "fmi3Functions.h"
 #include "model_info.h"
+#include "js_runtime.h"
 
-typedef long long int js_int;
 int js_step(const double** arg, double** res, js_int* iw, double* w, int mem);
 int js_step_work(js_int* sz_arg, js_int* sz_res, js_int* sz_iw, js_int* sz_w);
 int js_out(const double** arg, double** res, js_int* iw, double* w, int mem);
@@ -26,10 +23,7 @@ typedef struct {
 typedef struct {
     State s;
     double Xn[NX > 0 ? NX : 1];
-    js_int *iw;
-    double *w;
-    const double **arg;
-    double **res;
+    Work wk;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logger;
     char name[128];
@@ -52,9 +46,9 @@ static void reset(Inst* in) {
 
 static void outputs(Inst* in) {
     if (in->s.y_valid) return;
-    in->arg[0] = in->s.X; in->arg[1] = in->s.P; in->arg[2] = in->s.W;
-    in->res[0] = in->s.Y;
-    js_out(in->arg, in->res, in->iw, in->w, 0);
+    in->wk.arg[0] = in->s.X; in->wk.arg[1] = in->s.P; in->wk.arg[2] = in->s.W;
+    in->wk.res[0] = in->s.Y;
+    js_out(in->wk.arg, in->wk.res, in->wk.iw, in->wk.w, 0);
     in->s.y_valid = 1;
 }
 
@@ -77,15 +71,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     in->env = env;
     in->logger = logMessage;
     strncpy(in->name, name ? name : "", sizeof(in->name) - 1);
-    js_int a1, r1, i1, w1, a2, r2, i2, w2;
-    js_step_work(&a1, &r1, &i1, &w1);
-    js_out_work(&a2, &r2, &i2, &w2);
-    js_int na = a1 > a2 ? a1 : a2, nr = r1 > r2 ? r1 : r2, ni = i1 > i2 ? i1 : i2, nw = w1 > w2 ? w1 : w2;
-    in->arg = (const double**)calloc(na > 3 ? na : 3, sizeof(double*));
-    in->res = (double**)calloc(nr > 1 ? nr : 1, sizeof(double*));
-    in->iw = (js_int*)calloc(ni > 1 ? ni : 1, sizeof(js_int));
-    in->w = (double*)calloc(nw > 1 ? nw : 1, sizeof(double));
-    if (!in->arg || !in->res || !in->iw || !in->w) { free(in); return NULL; }
+    if (!work_alloc(&in->wk, js_step_work, js_out_work, 3)) { free(in); return NULL; }
     reset(in);
     return in;
 }
@@ -93,7 +79,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
 void fmi3FreeInstance(fmi3Instance c) {
     Inst* in = (Inst*)c;
     if (!in) return;
-    free(in->arg); free(in->res); free(in->iw); free(in->w); free(in);
+    work_free(&in->wk); free(in);
 }
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tolDef, fmi3Float64 tol,
         fmi3Float64 t0, fmi3Boolean stopDef, fmi3Float64 stop) {
@@ -138,16 +124,15 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     if (eventNeeded) *eventNeeded = fmi3False;
     if (terminate) *terminate = fmi3False;
     if (early) *early = fmi3False;
-    double steps = h / H_HYPER;
-    long n = lround(steps);
-    if (n < 1 || fabs(steps - (double)n) > 1e-9 * (steps > 1 ? steps : 1)) {
+    long n = hyperperiods_in(h, H_HYPER);
+    if (n < 0) {
         log_error(in, "communication step must be a whole multiple of the model's hyperperiod");
         return fmi3Error;
     }
     for (long i = 0; i < n; i++) {
-        in->arg[0] = in->s.X; in->arg[1] = in->s.P; in->arg[2] = in->s.W;
-        in->res[0] = in->Xn;
-        if (js_step(in->arg, in->res, in->iw, in->w, 0)) { log_error(in, "step evaluation failed"); return fmi3Error; }
+        in->wk.arg[0] = in->s.X; in->wk.arg[1] = in->s.P; in->wk.arg[2] = in->s.W;
+        in->wk.res[0] = in->Xn;
+        if (js_step(in->wk.arg, in->wk.res, in->wk.iw, in->wk.w, 0)) { log_error(in, "step evaluation failed"); return fmi3Error; }
         for (int j = 0; j < NX; j++) {
             if (!isfinite(in->Xn[j])) { log_error(in, "state became non-finite (diverged)"); return fmi3Error; }
         }
@@ -158,9 +143,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     return fmi3OK;
 }
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState* st) {
-    if (*st == NULL) *st = malloc(sizeof(State));
-    if (*st == NULL) return fmi3Error;
-    memcpy(*st, &((Inst*)c)->s, sizeof(State)); return fmi3OK;
+    return state_copy_out(st, &((Inst*)c)->s, sizeof(State)) ? fmi3OK : fmi3Error;
 }
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState st) { memcpy(&((Inst*)c)->s, st, sizeof(State)); return fmi3OK; }
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState* st) { (void)c; free(*st); *st = NULL; return fmi3OK; }
@@ -168,11 +151,8 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState st, size_t* n
     (void)c; (void)st; *n = sizeof(State); return fmi3OK;
 }
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState st, fmi3Byte b[], size_t n) {
-    (void)c; if (n < sizeof(State)) return fmi3Error; memcpy(b, st, sizeof(State)); return fmi3OK;
+    (void)c; return state_serialize(b, n, st, sizeof(State)) ? fmi3OK : fmi3Error;
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte b[], size_t n, fmi3FMUState* st) {
-    (void)c; if (n < sizeof(State)) return fmi3Error;
-    if (*st == NULL) *st = malloc(sizeof(State));
-    if (*st == NULL) return fmi3Error;
-    memcpy(*st, b, sizeof(State)); return fmi3OK;
+    (void)c; return state_deserialize(st, b, n, sizeof(State)) ? fmi3OK : fmi3Error;
 }

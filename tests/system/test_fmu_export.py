@@ -93,6 +93,25 @@ def test_binary_needs_only_libc_and_libm(rotor_fmu, tmp_path):
         assert "python" not in libs.lower() and "casadi" not in libs.lower()
 
 
+def test_the_shipped_sources_rebuild_the_same_fmu(rotor_fmu, tmp_path):
+    """sources/ alone (plus the FMI headers) must compile into a binary that runs exactly like ours."""
+    with zipfile.ZipFile(rotor_fmu) as zf:
+        names = zf.namelist()
+        zf.extractall(tmp_path / "unz")
+    so = next(n for n in names if n.startswith("binaries/") and n.endswith(".so"))
+    c_files = sorted(str(p) for p in (tmp_path / "unz" / "sources").glob("*.c"))
+    headers = f"-I{fmpy.__path__[0]}/c-code"
+    proc = subprocess.run(["gcc", "-shared", "-fPIC", "-O1", headers, *c_files, "-o", str(tmp_path / "unz" / so),
+                           "-lm"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for n in names:
+            zf.write(tmp_path / "unz" / n, n)
+    a, b = (fmpy.simulate_fmu(str(f), stop_time=0.2, output=SIGNALS) for f in (rotor_fmu, rebuilt))
+    assert all(np.array_equal(a[s], b[s]) for s in SIGNALS)
+
+
 def test_inputs_stay_inputs_and_act(tmp_path):
     path = export_fmu(joint_torque.build(), tmp_path / "jt.fmu", outputs=["link.flange.phi"])
     md = fmpy.read_model_description(str(path))
