@@ -157,7 +157,7 @@ def _plot(runs: list[Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import save_png
+    from systems.results import save_panels
 
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for label, r in runs:
@@ -168,8 +168,4 @@ def _plot(runs: list[Any], path: Path) -> None:
     ax[1].set_ylabel("table force [N]")
     ax[2].set_ylabel("push force on the box [N]")
     ax[2].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    save_png(fig, path)
+    save_panels(fig, ax, path)

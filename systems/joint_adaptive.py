@@ -127,7 +127,7 @@ def _plot(traces: list[Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import save_png
+    from systems.results import save_panels
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for mode, t, err, K in traces:
@@ -138,8 +138,4 @@ def _plot(traces: list[Any], path: Path) -> None:
     ax[0].set_ylabel("tracking error q - q_d [rad]")
     ax[1].set_ylabel("adaptive estimate")
     ax[1].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    save_png(fig, path)
+    save_panels(fig, ax, path)

@@ -6,7 +6,7 @@ import contextlib
 import io
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,6 +135,15 @@ def save_png(fig: object, path: str | Path, dpi: int = 110) -> Path:
         fig.savefig(f, format="png", dpi=dpi)  # type: ignore[attr-defined]
     plt.close(fig)  # type: ignore[arg-type]
     return Path(path)
+
+
+def save_panels(fig: object, axes: Iterable[object], path: str | Path) -> Path:
+    """Grid and legend on every panel, tight layout, then :func:`save_png` (the systems' figure style)."""
+    for a in axes:
+        a.grid(True, alpha=0.3)  # type: ignore[attr-defined]
+        a.legend(fontsize=7)  # type: ignore[attr-defined]
+    fig.tight_layout()  # type: ignore[attr-defined]
+    return save_png(fig, path)
 
 
 @contextlib.contextmanager

@@ -101,7 +101,7 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from systems.results import save_png
+    from systems.results import save_panels
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     ax[0].plot(runs[0][1].time, runs[0][1]["ref.y"][:, 2] * 1e3, "k--", lw=0.8, label="reference")
@@ -112,8 +112,4 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
     ax[0].set_ylabel("tool z [mm]")
     ax[1].set_ylabel("baffle force [N]")
     ax[1].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    save_png(fig, path)
+    save_panels(fig, ax, path)
