@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from systems.diagram import Diagram
 
 SRC = Path(__file__).with_name("export_src")
-RUNTIME_HEADER = SRC / "js_runtime.h"  # included by every wrapper, so shipped in sources/ too
+HEADERS = (SRC / "js_runtime.h", SRC / "cs_core.h")  # included by the wrappers, so shipped in sources/ too
 REF_SRC = Path(__file__).with_name("reference_src")
 
 
@@ -169,7 +169,7 @@ def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Pa
             zf.write(so, f"binaries/{plat}/{ident}.so")
             for f in ("model.c", "model_info.h"):
                 zf.write(work / f, f"sources/{f}")
-            for f in (wrapper, stubs, RUNTIME_HEADER):
+            for f in (wrapper, stubs, *HEADERS):
                 zf.write(f, f"sources/{f.name}")
             for name, text in extra.items():
                 zf.writestr(name, text)
