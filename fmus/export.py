@@ -16,7 +16,7 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -219,9 +219,28 @@ def _model_info(x0: np.ndarray, p0: np.ndarray, w0: np.ndarray, ny: int, h_base:
         f"#define W0_VALUES {_c_array(w0)}", ""])
 
 
+def _fmi_units(units: Iterable[str]) -> list[str]:
+    """The units worth declaring: not dimensionless "1", alternatives "a|b" or placeholders "(of y)"."""
+    return sorted({u for u in units if u and u != "1" and "|" not in u and "(" not in u})
+
+
+def _unit_definitions(units: list[str]) -> str:
+    if not units:
+        return ""
+    rows = "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
+    return f"  <UnitDefinitions>\n{rows}  </UnitDefinitions>\n"
+
+
+def _cs_default_experiment(scenario: dict[str, Any], h_hyper: float) -> str:
+    """The scenario's stop time, and its output step rounded to whole hyperperiods (co-simulation)."""
+    n = max(1, round((scenario.get("output_step") or h_hyper) / h_hyper))
+    stop = float(scenario.get("t_end", 1.0))
+    return f'  <DefaultExperiment startTime="0" stopTime="{stop!r}" stepSize="{n * h_hyper!r}"/>'
+
+
 def _model_description(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
                        ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
-    units = sorted({v.unit for v in variables if v.unit and v.unit != "1" and "|" not in v.unit})
+    units = _fmi_units(v.unit for v in variables)
     rows = []
     for vr, v in enumerate(variables):
         unit = f' unit="{escape(v.unit)}"' if v.unit in units else ""
@@ -237,17 +256,12 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
     first_input = ny + 1
     outs = "\n".join(f'      <Unknown index="{i + 1}" dependencies="'
                      + " ".join(str(first_input + c) for c in sorted(feed[i])) + '"/>' for i in range(ny))
-    step = scenario.get("output_step") or h_hyper
-    n = max(1, round(step / h_hyper))
-    stop = scenario.get("t_end", 1.0)
-    unit_defs = ("  <UnitDefinitions>\n" + "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
-                 + "  </UnitDefinitions>\n") if units else ""
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
   numberOfEventIndicators="0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUstate="true" canSerializeFMUstate="true" canBeInstantiatedOnlyOncePerProcess="false"/>
-{unit_defs}  <DefaultExperiment startTime="0" stopTime="{float(stop)!r}" stepSize="{n * h_hyper!r}"/>
+{_unit_definitions(units)}{_cs_default_experiment(scenario, h_hyper)}
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -265,7 +279,7 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
 
 def _model_description3(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
                         ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
-    units = sorted({v.unit for v in variables if v.unit and v.unit != "1" and "|" not in v.unit})
+    units = _fmi_units(v.unit for v in variables)
     rows = [f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
             'variability="continuous"/>']
     for vr, v in enumerate(variables):
@@ -282,18 +296,13 @@ def _model_description3(ident: str, name: str, guid: str, variables: list[Variab
     deps = {i: " ".join(str(ny + c) for c in sorted(feed[i])) for i in range(ny)}
     outs = "\n".join(f'    <Output valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
     inits = "\n".join(f'    <InitialUnknown valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
-    step = scenario.get("output_step") or h_hyper
-    n = max(1, round(step / h_hyper))
-    stop = scenario.get("t_end", 1.0)
-    unit_defs = ("  <UnitDefinitions>\n" + "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
-                 + "  </UnitDefinitions>\n") if units else ""
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{escape(name)}" instantiationToken="{guid}"
   generationTool="jointsim" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUState="true" canSerializeFMUState="true" canBeInstantiatedOnlyOncePerProcess="false"
     providesIntermediateUpdate="false" hasEventMode="false"/>
-{unit_defs}  <DefaultExperiment startTime="0" stopTime="{float(stop)!r}" stepSize="{n * h_hyper!r}"/>
+{_unit_definitions(units)}{_cs_default_experiment(scenario, h_hyper)}
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -377,7 +386,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
         rows.append(("state", sn, "", float(x0[i])))
     for i, sn in enumerate(state_names):
         rows.append(("derivative", f"der({sn[6:-1]})", "", s0 + i + 1))
-    units = sorted({r[2] for r in rows if r[2] and r[2] != "1" and "|" not in r[2] and "(" not in r[2]})
+    units = _fmi_units(r[2] for r in rows)
     xml_vars = []
     for vr, (kind, vname, u, extra) in enumerate(rows):
         ua = f' unit="{escape(u)}"' if u in units else ""
@@ -402,15 +411,13 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     ders_xml = "\n".join(f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx))
     init_xml = "\n".join([f'      <Unknown index="{i + 1}"/>' for i in range(ny)]
                          + [f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx)])
-    unit_defs = ("  <UnitDefinitions>\n" + "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
-                 + "  </UnitDefinitions>\n") if units else ""
     stop = float(diagram.scenario.get("t_end", 1.0))
     xml = f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
   numberOfEventIndicators="0" variableNamingConvention="flat">
   <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
     completedIntegratorStepNotNeeded="true"/>
-{unit_defs}  <DefaultExperiment startTime="0" stopTime="{stop!r}"/>
+{_unit_definitions(units)}  <DefaultExperiment startTime="0" stopTime="{stop!r}"/>
   <ModelVariables>
 {chr(10).join(xml_vars)}
   </ModelVariables>

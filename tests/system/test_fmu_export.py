@@ -32,6 +32,7 @@ def test_exported_fmu_validates_and_reproduces_the_run(rotor_fmu):
     md = fmpy.read_model_description(str(rotor_fmu))
     units = {v.name: v.unit for v in md.modelVariables}
     assert units["plant.phi"] == "rad" and units["pd.tau"] == "N.m" and units["plant.J"] == "kg.m2"
+    assert units["ref.before"] is None  # "(of y)" is a placeholder, not a unit to declare
     assert float(md.defaultExperiment.stopTime) == pytest.approx(2.0)
     assert md.coSimulation.canGetAndSetFMUstate
 
