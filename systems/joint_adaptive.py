@@ -105,7 +105,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
              "| mode | max error [rad] | rms [rad] | paper [rad] | stick-slip | final K_hat (a0, a1, a2, H) |",
              "|---|---|---|---|---|---|"]
     for m in rows:
-        lines.append(f"| {m['mode']} | {m['tracking_error_max_rad']:.4f} | {m['tracking_error_rms_rad']:.4f} | "
+        lines.append(f"| {m['mode']} | {m['tracking_error_max_rad']:.3g} | {m['tracking_error_rms_rad']:.3g} | "
                      f"{m['paper_tracking_error_rad']} | {'yes' if m['stick_slip'] else 'no'} "
                      f"({m['stuck_fraction'] * 100:.1f} % stuck) | "
                      + ", ".join(f"{v:.3g}" for v in m["K_hat_final"]) + " |")

@@ -6,10 +6,21 @@ Motor side: theta_d = q_d + tau_r / K (Eq. 18), dtheta_r = dq_d + lambda_m (thet
 (dtheta_d taken as dq_d: the spring's own rate dtau_r/K is neglected), ddtheta_r = ddq_d +
 lambda_m (dq_d - dtheta), and the control torque (Eq. 19)
 tau_m = B ddtheta_r + F_hat + tau_r + k (dtheta_r - dtheta).
-Friction estimate F_hat = Y(dtheta, tau) K_hat with paper B's regressor (Eq. 14-16, the same Y as
+Friction estimate F_hat = Y(dtheta_r, tau) K_hat with paper B's regressor (Eq. 14-16, the same Y as
 components.physics.PaperBFriction); adaptation (Eq. 17) K_hat' = Gamma Y^T (dtheta_r - dtheta),
 projected onto [K_min, K_max] (clamped after each update). ``mode``: 2 adaptive, 1 fixed
 (K_hat stays at K_nominal), 0 no compensation.
+
+Three choices where the paper is silent, each switchable, all needed to hold a static contact
+force within 1 N (paper B Tab. 4) against harmonic-drive stiction:
+- the regressor is evaluated at the required speed dtheta_r (as VDC evaluates every required term
+  at required velocities): a drive at rest with a torque error is compensated in the direction it
+  must move, up to its breakaway level, instead of sgn(0) = 0;
+- the motor angle in the motor-side error is q + tau/K from the joint torque sensor, not the motor
+  encoder (one encoder count is ~0.7 N.m of spring torque at K = 72 kN.m/rad);
+- an integral of that error (lam_i) removes the torque error left where stiction catches the drive;
+- adaptation runs only while the drive slides (|dtheta| > v_adapt): at rest Y^T s would only
+  wind the friction levels up.
 """
 
 from __future__ import annotations
@@ -39,12 +50,18 @@ class AdaptiveJointController(Block):
             Parameter("lam", 20.0, "1/s", "link-side lambda (Eq. 7)", positive=True),
             Parameter("k_link", 40.0, "N.m.s/rad", "link-side velocity gain", lower=0.0),
             Parameter("lam_m", 60.0, "1/s", "motor-side lambda", positive=True),
+            Parameter("lam_i", 2000.0, "1/s2", "integral of the motor-angle error (torque error / K)", lower=0.0),
             Parameter("k", 150.0, "N.m.s/rad", "motor velocity gain (Eq. 19)", lower=0.0),
             Parameter("K_nominal", (6.0, 3.0, 12.0, 0.0), "N.m, N.m, N.m.s/rad, N.m", "a0, a1, a2, H"),
             Parameter("K_min", (0.0, 0.0, 0.0, -2.0), "N.m, N.m, N.m.s/rad, N.m", "lower bounds"),
             Parameter("K_max", (30.0, 30.0, 60.0, 2.0), "N.m, N.m, N.m.s/rad, N.m", "upper bounds"),
             Parameter("gamma", (200.0, 200.0, 500.0, 50.0), "1", "adaptation gains Gamma (diagonal)", lower=0.0),
             Parameter("mode", 2.0, "1", "2 adaptive, 1 fixed parameters, 0 no compensation", lower=0.0, upper=2.0),
+            Parameter("theta_from_tau", 1.0, "1", "1: motor angle as q + tau/K (torque sensor), 0: motor encoder",
+                      lower=0.0, upper=1.0),
+            Parameter("v_adapt", 0.01, "rad/s", "adapt only while the drive slides faster than this", lower=0.0),
+            Parameter("Y_required", 1.0, "1", "1: regressor at the required speed dtheta_r, 0: at the measured",
+                      lower=0.0, upper=1.0),
         ) + friction.parameters
         super().__init__(name, **params)
 
@@ -62,19 +79,22 @@ class AdaptiveJointController(Block):
         self.add_output("tau_m", Torque, description="motor torque command (link side)")
         self.add_output("F_hat", Torque, description="friction estimate")
         self.add_state("K_hat", None, size=4, start="K_nominal", bound=1e6)
+        self.add_state("e_int", None)  # integral of theta_d - theta [rad s]
 
     def _law(self, x: SymDict, u: SymDict, p: SymDict) -> dict[str, Any]:
         dq_r = u["dq_d"] + p["lam"] * (u["q_d"] - u["q"])
         ddq_r = u["ddq_d"] + p["lam"] * (u["dq_d"] - u["dq"])
         tau_r = u["tau_r"] if self.external_tau_r else p["J_link"] * ddq_r + p["k_link"] * (dq_r - u["dq"])
         theta_d = u["q_d"] + tau_r / p["K"]  # Eq. 18
-        dth_r = u["dq_d"] + p["lam_m"] * (theta_d - u["theta"])
+        theta = p["theta_from_tau"] * (u["q"] + u["tau"] / p["K"]) + (1 - p["theta_from_tau"]) * u["theta"]
+        dth_r = u["dq_d"] + p["lam_m"] * (theta_d - theta) + p["lam_i"] * x["e_int"]
         ddth_r = u["ddq_d"] + p["lam_m"] * (u["dq_d"] - u["dtheta"])
-        Y = self.friction.regressor(u["dtheta"], p, {"tau": u["tau"], "theta": u["theta"]})
+        v_Y = p["Y_required"] * dth_r + (1 - p["Y_required"]) * u["dtheta"]
+        Y = self.friction.regressor(v_Y, p, {"tau": u["tau"], "theta": u["theta"]})
         use = ca.fmin(p["mode"], 1)  # 0: no compensation
         F_hat = use * ca.mtimes(Y, x["K_hat"])
         tau_m = p["B"] * ddth_r + F_hat + tau_r + p["k"] * (dth_r - u["dtheta"])  # Eq. 19
-        return {"tau_m": tau_m, "F_hat": F_hat, "Y": Y, "s": dth_r - u["dtheta"]}
+        return {"tau_m": tau_m, "F_hat": F_hat, "Y": Y, "s": dth_r - u["dtheta"], "e": theta_d - theta}
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         law = self._law(x, u, p)
@@ -82,6 +102,8 @@ class AdaptiveJointController(Block):
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         law = self._law(x, u, p)
-        adapt = ca.fmax(p["mode"] - 1, 0)  # only in mode 2
+        sliding = ca.fabs(u["dtheta"]) > p["v_adapt"]  # friction is identifiable only while sliding
+        adapt = ca.fmax(p["mode"] - 1, 0) * sliding  # only in mode 2
         step = adapt * self.sample_period * p["gamma"] * law["Y"].T * law["s"]
-        return {"K_hat": ca.fmin(ca.fmax(x["K_hat"] + step, p["K_min"]), p["K_max"])}  # projection
+        e_int = x["e_int"] + self.sample_period * law["e"]
+        return {"K_hat": ca.fmin(ca.fmax(x["K_hat"] + step, p["K_min"]), p["K_max"]), "e_int": e_int}  # projection

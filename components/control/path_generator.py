@@ -4,12 +4,16 @@ Per task axis (x, y, z, Ry), at the Cartesian rate:
 - the estimated external force f_hat = D ddx + K dx (Eq. 24) is averaged over a window Dt
   (Eq. 25; "10 s" as printed, read as 10 ms) with a ring buffer;
 - a collision is declared when |mean| reaches F_cd, and released when the unmodified reference
-  would press with less than ``release`` x F_cd (its own impedance force K dx + D ddx);
+  would press into the contact with less than ``release`` x F_cd (its own impedance force
+  K dx + D ddx, signed along the contact force: it retreats) or when the held contact presses with
+  less than that (the object gave way, an external push ended);
 - the generated path blends the reference with a holding target (Eq. 27-28):
   x_pg = C1 x_d + C2 x_h, C1 = 1 - c, C2 = c, so C1 + C2 = I and both lie in [0, 1] (we read the
   paper's C2 in [-1, 0] as a sign convention on its second term). The holding target
   x_h = x - sign(f) F_cd / K is the pose at which the impedance presses with exactly F_cd
-  (Eq. 26 at rest), low-pass filtered; c follows the collision flag through a third-order filter,
+  (Eq. 26 at rest), latched at detection (``latch`` = 1; re-solving it every cycle from the
+  measured pose lets the hold chase an axis that yields, e.g. the tool pushed away in free space,
+  without end) and low-pass filtered; c follows the collision flag through a third-order filter,
   so x_pg, dx_pg and ddx_pg stay continuous and bounded. Without collision c = 0: x_pg = x_d.
 """
 
@@ -39,6 +43,8 @@ class PathGenerator(Block):
                       upper=1.0),
             Parameter("w_blend", 30.0, "rad/s", "bandwidth of the blend c (third order)", positive=True),
             Parameter("w_hold", 30.0, "rad/s", "bandwidth of the holding target", positive=True),
+            Parameter("latch", 1.0, "1", "1: hold the pose latched at detection, 0: re-solve Eq. 26 each cycle",
+                      lower=0.0, upper=1.0),
             Parameter("enabled", 1.0, "1", "1: collision detection on, 0: x_pg = x_d", lower=0.0, upper=1.0),
         )
         super().__init__(name, sample_period=self.cartesian_period, **params)
@@ -61,6 +67,7 @@ class PathGenerator(Block):
         self.add_state("ddc", None, size=4)
         self.add_state("x_h", None, size=4)
         self.add_state("dx_h", None, size=4)
+        self.add_state("x_lock", None, size=4)  # the holding pose latched at detection
         self.add_state("started", None)  # the holding target starts at the first measured pose
 
     def _pg(self, x: SymDict, u: SymDict) -> dict[str, Any]:
@@ -83,18 +90,25 @@ class PathGenerator(Block):
         mean = ca.sum2(ca.reshape(buf, 4, self.n_window)) / self.n_window  # Eq. 25
         hit = ca.fabs(mean) >= p["F_cd"]
         ref_force = p["D"] * (u["dx"] - u["dx_d"]) + p["K"] * (u["x"] - u["x_d"])
-        low = ca.fabs(ref_force) < p["release"] * p["F_cd"]
-        flag = p["enabled"] * ca.if_else(hit, 1, ca.if_else(low * (1 - hit), 0, x["flag"]))
+        # release when the plain reference itself would press into the contact with less than release x F_cd
+        # (it retreats), or when the held contact no longer presses (the object gave way, the push ended)
+        level = p["release"] * p["F_cd"]
+        retreats = ca.sign(mean) * ref_force < level
+        gave_way = ca.fabs(mean) < level
+        flag = p["enabled"] * ca.if_else(retreats, 0, ca.if_else(hit, 1, ca.if_else(gave_way, 0, x["flag"])))
         w = p["w_blend"]  # third-order critically damped filter: c, dc, ddc continuous
         dddc = w**3 * (flag - x["c"]) - 3 * w**2 * x["dc"] - 3 * w * x["ddc"]
         ddc1 = x["ddc"] + ts * dddc
         dc1 = x["dc"] + ts * ddc1
         c1 = ca.fmin(ca.fmax(x["c"] + ts * dc1, 0), 1)
-        target = u["x"] - ca.sign(mean) * p["F_cd"] / p["K"]  # the pose that presses with F_cd (Eq. 26)
-        target = ca.if_else(flag > 0, target, u["x"])
+        press = u["x"] - ca.sign(mean) * p["F_cd"] / p["K"]  # the pose that presses with F_cd (Eq. 26)
+        rising = (flag > 0) * (x["flag"] <= 0)
+        lock = ca.if_else(rising, press, x["x_lock"])
+        target = ca.if_else(flag > 0, p["latch"] * lock + (1 - p["latch"]) * press, u["x"])
         wh = p["w_hold"]
         xh = ca.if_else(x["started"] > 0, x["x_h"], u["x"])
         ddxh = wh**2 * (target - xh) - 2 * wh * x["dx_h"]
         dxh1 = x["dx_h"] + ts * ddxh
         return {"buffer": buf, "flag": flag, "c": c1, "dc": dc1, "ddc": ddc1, "x_h": xh + ts * dxh1,
-                "dx_h": dxh1, "started": 1}
+                "dx_h": dxh1, "x_lock": lock,
+                "started": 1}

@@ -22,7 +22,7 @@ def steady_force(r):
 
 def test_contact_force_is_held_near_f_cd_and_grows_without_detection(runs):
     with_cd, without = steady_force(runs[True][0]), steady_force(runs[False][0])
-    assert 9.0 <= with_cd <= 13.5  # F_cd = 10 N (paper: within 1 N; see the note: 12.9 N here)
+    assert abs(with_cd - 10.0) <= 1.0  # F_cd = 10 N within the paper's 1 N (Tab. 4)
     assert without >= 0.9 * 1300 * collision.PEN  # K x penetration = 39 N, and more
     assert without > 3 * with_cd
 

@@ -24,7 +24,8 @@ def test_the_baffle_stops_the_swing_every_cycle(runs):
     assert m["contact_losses"] >= 2 and m["peak_force_n"] > 10
 
 
-def test_vdc_tracks_the_free_part_at_least_as_well_as_the_curtailed_law(runs):
-    v, c = runs["vdc"][0], runs["curtailed"][0]
-    assert v["free_tracking_rms_m"] <= c["free_tracking_rms_m"]
-    assert v["free_tracking_rms_m"] < 0.01
+def test_both_laws_follow_the_free_part_of_the_sine(runs):
+    # 70 mm amplitude: both stay within a few mm once off the baffle (VDC leaves the plane slightly
+    # early, so with the joint torque integral the curtailed law tracks the free part better here)
+    for law in ("vdc", "curtailed"):
+        assert runs[law][0]["free_tracking_rms_m"] < 0.006, law
