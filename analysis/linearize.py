@@ -156,9 +156,12 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
         raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
     if kind == "discrete":
         eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True)
-        F_x, sig0 = eng.hyper_w(X, P, eng.W)
-        F_x = F_x - ca.vertcat(m, ca.MX.zeros(lay.X.size - 1))  # the step counter is not a state
-        W, dt = eng.W, m * h
+        # the expanded hyperperiod called on SX symbols: its Jacobians are sparse SX AD, several
+        # times faster than MX AD through the call
+        X, W = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel())
+        F_x, sig0 = eng.hyper_w(X, P, W)
+        F_x = F_x - ca.vertcat(m, ca.DM.zeros(lay.X.size - 1))  # the step counter is not a state
+        dt = m * h
     else:
         st = Stepper(lay, "rk4")
         st.small_signal = True
@@ -184,10 +187,10 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
         F_x = ca.vertcat(*parts)
         sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
         dt = 0.0
-    y = ca.vertcat(*[sig0[sl] for _, sl in out_slices]) if out_slices else ca.MX(0, 1)
+    y = ca.vertcat(*[sig0[sl] for _, sl in out_slices]) if out_slices else ca.DM(0, 1)
     src_vals = ca.vertcat(*[sig0[lay.sig.slices[f"{src[0]}.{src[1]}"]] if src is not None
-                            else ca.MX(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
-                            for dst, src, _ in opened]) if opened else ca.MX(0, 1)
+                            else ca.DM(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
+                            for dst, src, _ in opened]) if opened else ca.DM(0, 1)
     idx = _dynamic_indices(lay, kind)
     f_all = ca.Function("lin", [X, W], [F_x, y, src_vals])
     X0 = lay.x0() if x_op is None else np.asarray(x_op, float).copy()

@@ -71,11 +71,24 @@ def open_loop(diagram: Diagram, at: str, kind: str = "discrete", **kw: Any) -> L
 def frequency_response(L: Linearization, omega: np.ndarray) -> np.ndarray:
     """L(jw) (or L(e^{jw dt})) of a SISO model, evaluated from the state space (well
     conditioned, unlike transfer-function polynomials of many states)."""
+    from scipy.linalg import schur, solve_triangular
+
     n = L.A.shape[0]
     pts = np.exp(1j * omega * L.dt) if L.dt else 1j * omega
+    if not n:
+        return np.full(len(pts), complex(L.D[0, 0]))
+    # A = Q T Q^H once per model (unitary, so as well conditioned as A itself); each point is then
+    # one triangular solve, O(n^2) instead of an O(n^3) dense solve (hundreds of states in the arm)
+    key = (L.A.ctypes.data, L.B.ctypes.data, L.C.ctypes.data)
+    if L.__dict__.get("_schur_key") != key:
+        T, Q = schur(L.A.astype(complex), output="complex")
+        L.__dict__.update(_schur_key=key, _schur=(-T, np.diag(T).copy(), Q.conj().T @ L.B[:, 0], L.C[0, :] @ Q))
+    M, t_diag, Bq, Cq = L.__dict__["_schur"]
+    diag = np.diag_indices(n)
     out = np.empty(len(pts), complex)
     for k, z in enumerate(pts):
-        out[k] = (L.C @ np.linalg.solve(z * np.eye(n) - L.A, L.B))[0, 0] + L.D[0, 0] if n else L.D[0, 0]
+        M[diag] = z - t_diag
+        out[k] = Cq @ solve_triangular(M, Bq, check_finite=False) + L.D[0, 0]
     return out
 
 

@@ -8,6 +8,7 @@ import html
 import io
 import json
 import math
+import shutil
 from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
@@ -28,7 +29,7 @@ def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
         op: dict[str, Any] = {}
         if "t_op" in spec:  # linearise on the run's trajectory at t_op (e.g. drives moving, not stuck)
             if spec["t_op"] not in ops:
-                r = diagram.simulate(t_end=spec["t_op"])
+                r = diagram.simulate(t_end=spec["t_op"], native=shutil.which("gcc") is not None)
                 ops[spec["t_op"]] = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
             op = ops[spec["t_op"]]
         loops[name] = loop_margins(diagram, spec["at"], spec.get("model", "discrete"), **op)

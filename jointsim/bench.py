@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -111,21 +112,27 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     time of a loop analysis of the whole diagram."""
     import casadi as ca
 
-    from analysis.margins import loop_margins
+    from analysis import report
     from analysis.opcount import count, lagrangian_torque
     from systems import collision
 
     figures: dict[str, dict[str, Any]] = {}
     t_sim = 4.0 if quick else 40.0
-    d = collision.build(t_end=t_sim)
+    lag = collision.build(t_end=t_sim)  # the default: the current loops as a first-order lag
+    lag.simulate(native=True)
+    t0 = time.perf_counter()
+    lag.simulate(native=True)
+    figures["collision_lag_motor.realtime_factor"] = {"value": t_sim / (time.perf_counter() - t0),
+                                                      "unit": "x real time (current loops as a lag)"}
+    d = collision.build(t_end=t_sim, motor="bldc")  # the flagship: BLDC dq models with 20 kHz FOC
     t0 = time.perf_counter()
     r = d.simulate(native=True)
     cold = time.perf_counter() - t0
     t0 = time.perf_counter()
     d.simulate(native=True)
     warm = time.perf_counter() - t0
-    figures["collision.realtime_factor"] = {"value": t_sim / warm, "target": 50.0, "unit": "x real time",
-                                            "met": t_sim / warm >= 50.0}
+    figures["collision.realtime_factor"] = {"value": t_sim / warm, "target": 50.0,
+                                            "unit": "x real time (BLDC + FOC joints)", "met": t_sim / warm >= 50.0}
     figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": "s (build + C compile + run)",
                                          "met": cold < 30.0 or bool(r.info.get("cached"))}
     steps = 200
@@ -144,9 +151,12 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     figures["arm.inverse_dynamics_instructions_rnea"] = {"value": count(rnea)["total"], "unit": "instructions"}
     figures["arm.inverse_dynamics_instructions_lagrangian"] = {"value": count(lag)["total"], "unit": "instructions"}
     t0 = time.perf_counter()
-    loop_margins(d, "joint2.tau_m", x_op=r.final_state, t_op=float(r.time[-1]), steady=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        report.analyse(collision, collision.build())  # what `jointsim analyse collision` computes
     an = time.perf_counter() - t0
-    figures["analyse.collision_joint2_loop_s"] = {"value": an, "target": 10.0, "unit": "s", "met": an < 10.0}
+    figures["analyse.collision_s"] = {"value": an, "target": 10.0, "unit": f"s ({len(collision.LOOPS)} loops)",
+                                      "met": an < 10.0}
     figures["baseline.solve_ivp"] = {"value": float("nan"), "unit": "not measured yet (benchmarks/ baseline missing)",
                                      "target": 20.0, "met": False}
     return figures

@@ -28,6 +28,9 @@ Q0 = (0.0, -0.8, 1.6, -0.8)
 PAPER_TAB4 = {"steady_force_n": 10.0, "steady_position_error_m": 0.002, "response_time_s": 0.2,
               "position_overshoot": 0.005, "force_overshoot": 0.20, "force_tolerance_n": 1.0}
 GAP, PEN, PUSH = 0.03, 0.03, 0.06
+# `jointsim analyse collision`: each joint's motor-torque loop (Eq. 19 around the flexible joint, the
+# Cartesian impedance closed around it), linearised during the free-space sideways move (drives sliding)
+LOOPS = {f"joint {i} torque": {"at": f"joint{i}.tau_m", "kind": "joint torque", "t_op": 1.0} for i in range(1, 5)}
 
 
 def scenario_points(x0: np.ndarray) -> tuple[list[float], list[list[float]]]:

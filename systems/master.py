@@ -314,6 +314,7 @@ class CompiledEngine:
             "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)
         self.record = _maybe_expand(ca.Function("record", [X, P], [self._output_phase(0, X, P)[0]]), method)
         self._chunks: dict[int, ca.Function] = {}
+        self._callers: dict[int, BufferedCall] = {}
 
     @property
     def records_per_unit(self) -> int:
@@ -359,6 +360,14 @@ class CompiledEngine:
             X = _assemble(lay, pieces)
         return ca.vertcat(k0 + plan.hyperperiod, _rows(X, 1)), sigs, xs
 
+    def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray) -> list[np.ndarray]:
+        """chunk(units)(X, P) as numpy arrays, through preallocated buffers: converting CasADi's
+        DM results element by element costs as much as a native chunk itself. The arrays are
+        overwritten by the next call."""
+        if units not in self._callers:
+            self._callers[units] = BufferedCall(self.chunk(units))
+        return self._callers[units](X, P)
+
     def chunk(self, units: int) -> ca.Function:
         """(X, P) -> (X after each unit, signals and states at each record) for ``units`` units
         (a unit is one record interval, or one hyperperiod when that holds several records)."""
@@ -378,6 +387,34 @@ class CompiledEngine:
                 fn, self.codegen = native(fn)
             self._chunks[units] = fn
         return self._chunks[units]
+
+
+class BufferedCall:
+    """Calls a CasADi function with dense inputs and outputs through numpy buffers it owns."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        self.dense = all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out()))
+        if not self.dense:
+            return
+        self.buf, self.run = fn.buffer()
+        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.outs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i, a in enumerate(self.ins):
+            self.buf.set_arg(i, memoryview(a))
+        for i, a in enumerate(self.outs):
+            self.buf.set_res(i, memoryview(a))
+        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        if not self.dense:
+            return [np.asarray(v) for v in self.fn(*args)]
+        for buf, a in zip(self.ins, args):
+            flat = np.ravel(a, order="F")
+            # a mapped input given once (e.g. the parameters of every unit of a mapaccum) is repeated
+            buf[:] = flat if flat.size == buf.size else np.tile(flat, buf.size // max(flat.size, 1))
+        self.run()
+        return [o.reshape(shape, order="F") for o, shape in zip(self.outs, self.shapes)]
 
 
 def _assemble(lay: RunLayout, pieces: dict[str, Any]) -> Any:
@@ -524,14 +561,14 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
     done = 0
     while done < n_units:
         units = min(batch, n_units - done)
-        Xs, S, XS = (np.asarray(v) for v in eng.chunk(units)(X, P))
+        Xs, S, XS = eng.call_chunk(units, X, P)
         r0, r1 = done * rpu, (done + units) * rpu
         sig_hist[r0:r1], X_hist[r0:r1] = S.T, XS.T
         bad = _first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
         if bad is not None:
             row = r0 + bad[0]
             return X_hist[:row], sig_hist[:row], _describe_bad(lay, bad[1], row * rec * lay.plan.step)
-        X = Xs[:, -1]
+        X = Xs[:, -1].copy()
         done += units
         bar.update(done)
     bar.close()
