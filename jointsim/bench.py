@@ -157,9 +157,36 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     an = time.perf_counter() - t0
     figures["analyse.collision_s"] = {"value": an, "target": 10.0, "unit": f"s ({len(collision.LOOPS)} loops)",
                                       "met": an < 10.0}
-    figures["baseline.solve_ivp"] = {"value": float("nan"), "unit": "not measured yet (benchmarks/ baseline missing)",
-                                     "target": 20.0, "met": False}
+    figures.update(solve_ivp_baseline(quick))
     return figures
+
+
+def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """The joint_torque closed loop (BLDC + FOC + torque PD at 20 kHz around a flexible joint) in the
+    compiled engine against benchmarks/joint_torque_solve_ivp.py, both recording every sample."""
+    import shutil
+
+    from benchmarks import joint_torque_solve_ivp as baseline
+    from systems import joint_torque
+
+    t_end = 0.1 if quick else 0.5
+    d = joint_torque.build(**{"joint/tsens.noise": 0.0})  # the baseline has no sensor noise
+    native = shutil.which("gcc") is not None
+    d.simulate(t_end=t_end, output_step=50e-6, native=native)
+    t0 = time.perf_counter()
+    r = d.simulate(t_end=t_end, output_step=50e-6, native=native)
+    ours = time.perf_counter() - t0
+    baseline.simulate(0.005)  # warm-up (imports, first calls)
+    t0 = time.perf_counter()
+    b = baseline.simulate(t_end)
+    theirs = time.perf_counter() - t0
+    diff = float(np.max(np.abs(r["joint.tau"] - b["tau"])))
+    return {"baseline.solve_ivp_s": {"value": theirs, "unit": f"s for {t_end:g} s of joint_torque"},
+            "baseline.compiled_s": {"value": ours, "unit": "s, same run" + (" (generated C)" if native else "")},
+            "baseline.compiled_over_solve_ivp": {"value": theirs / ours, "target": 20.0, "unit": "x",
+                                                 "met": theirs / ours >= 20.0},
+            "baseline.max_torque_difference_nm": {"value": diff, "target": 1e-3, "unit": "N.m (of ~28 N.m)",
+                                                  "met": diff < 1e-3}}
 
 
 def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:

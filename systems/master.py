@@ -560,7 +560,10 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
     bar = Progress(n_units, progress)
     done = 0
     while done < n_units:
-        units = min(batch, n_units - done)
+        left = n_units - done
+        # the tail runs in power-of-two chunks: a few chunk sizes per engine (each one is a mapaccum
+        # and, native, a C build), not one per run length
+        units = batch if left >= batch else 1 << (left.bit_length() - 1)
         Xs, S, XS = eng.call_chunk(units, X, P)
         r0, r1 = done * rpu, (done + units) * rpu
         sig_hist[r0:r1], X_hist[r0:r1] = S.T, XS.T
@@ -585,6 +588,8 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
 
 def _first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
     """(row, ('state'|'signal', index)) of the first non-finite or out-of-bound entry."""
+    if np.isfinite(S).all() and (np.abs(Xs) <= bounds).all():  # the usual case, vectorised (NaN fails <=)
+        return None
     n = max(len(Xs), len(S))
     for i in range(n):
         if i < len(S) and not np.all(np.isfinite(S[i])):
