@@ -25,8 +25,10 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
-def native(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> tuple[ca.Function, dict[str, float | bool]]:
-    """The same function as compiled C; returns (function, {'cached': bool, 'compile_s': s})."""
+def native(f: ca.Function, flags: tuple[str, ...] = ("-O3",)) -> tuple[ca.Function, dict[str, float | bool]]:
+    """The same function as compiled C; returns (function, {'cached': bool, 'compile_s': s}).
+    -O3: ~1.3x faster than -O2 on the collision flagship; no -march=native or -ffast-math, which
+    would change rounding (FMA contraction) or NaN handling and so the results."""
     import time
 
     cc = compiler()
