@@ -124,21 +124,28 @@ def _state_names(lay: Any, idx: list[int]) -> list[str]:
     return out
 
 
-def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
-              kind: str = "discrete", step: float | None = None, t_op: float = 0.0,
-              x_op: np.ndarray | None = None, steady: bool = True) -> Linearization:
-    """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
-    point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
-    loops closed), at time ``t_op``. ``kind``: discrete (exact lifted) | continuous."""
+@dataclass
+class _Model:
+    """The symbolic one-step map of a diagram with opened connections, before differentiation."""
+
+    lay: Any
+    opened: list[tuple[tuple[str, str], tuple[str, str] | None, int]]
+    out_slices: list[tuple[str, slice]]
+    X: Any
+    W: Any
+    S: Any  # selection of the opened connections (selectable models), else empty
+    F_x: Any
+    y: Any
+    src_vals: Any
+    dt: float
+    k_op: int
+
+
+def _model(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str], kind: str, step: float | None,
+           t_op: float, selectable: bool = False) -> _Model:
     from systems.master import CompiledEngine, RunLayout, Stepper
 
-    if kind not in ("discrete", "continuous"):
-        raise ModelError(f"linearize: kind '{kind}' must be discrete or continuous")
     plan = diagram.plan(step)
-    if not plan.symbolic:
-        if kind == "continuous":
-            raise ModelError("linearize: diagrams with FMU blocks give discrete-time models (kind='discrete')")
-        return _linearize_numerically(diagram, inputs, outputs, step, t_op)
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
     inject = {dst: n for dst, _, n in opened}
@@ -148,24 +155,25 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
         if leaf not in lay.sig.slices:
             raise ModelError(f"linearize: output '{name}' is not a signal{suggest(leaf, list(lay.sig.slices))}")
         out_slices.append((leaf, lay.sig.slices[leaf]))
-    X = ca.MX.sym("X", lay.X.size)
     P = lay.p0()
     m, h = plan.hyperperiod, plan.step
     k_op = round(t_op / h)
     if k_op % m:
         raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
     if kind == "discrete":
-        eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True)
+        eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True,
+                             selectable=selectable and bool(inject))
         # the expanded hyperperiod called on SX symbols: its Jacobians are sparse SX AD, several
         # times faster than MX AD through the call
-        X, W = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel())
-        F_x, sig0 = eng.hyper_w(X, P, W)
+        X, W, S = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel()), ca.SX.sym("S", eng.S.numel())
+        F_x, sig0 = eng.hyper_w(X, P, W, S) if S.numel() else eng.hyper_w(X, P, W)
         F_x = F_x - ca.vertcat(m, ca.DM.zeros(lay.X.size - 1))  # the step counter is not a state
         dt = m * h
     else:
+        X = ca.MX.sym("X", lay.X.size)
         st = Stepper(lay, "rk4")
         st.small_signal = True
-        W = ca.MX.sym("W", sum(inject.values()))
+        W, S = ca.MX.sym("W", sum(inject.values())), ca.MX.sym("S", 0)
         off = 0
         for key, n in inject.items():
             st.inject[key] = W[off: off + n]
@@ -191,23 +199,86 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
     src_vals = ca.vertcat(*[sig0[lay.sig.slices[f"{src[0]}.{src[1]}"]] if src is not None
                             else ca.DM(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
                             for dst, src, _ in opened]) if opened else ca.DM(0, 1)
-    idx = _dynamic_indices(lay, kind)
-    f_all = ca.Function("lin", [X, W], [F_x, y, src_vals])
-    X0 = lay.x0() if x_op is None else np.asarray(x_op, float).copy()
-    X0[0] = k_op
+    return _Model(lay, opened, out_slices, X, W, S, F_x, y, src_vals, dt, k_op)
+
+
+def _operating_point(md: _Model, kind: str, x_op: np.ndarray | None, steady: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(X0, w0): the given state or a steady state with every loop closed, and the opened signals there."""
+    closed = ca.DM.zeros(md.S.numel())  # selectable models: every connection on its own source
+    f_all = ca.Function("lin", [md.X, md.W], [ca.substitute(e, md.S, closed) for e in (md.F_x, md.y, md.src_vals)])
+    X0 = md.lay.x0() if x_op is None else np.asarray(x_op, float).copy()
+    X0[0] = md.k_op
     if steady and x_op is None:
-        X0 = _steady_state(f_all, X0, idx, W.numel(), kind)
-    w0 = np.asarray(f_all(X0, np.zeros(W.numel()))[2]).ravel() if W.numel() else np.zeros(0)
-    jac = ca.Function("lin_jacobians", [X, W], [ca.jacobian(F_x, X), ca.jacobian(F_x, W), ca.jacobian(y, X),
-                                      ca.jacobian(y, W)])
-    A, B, C, D = (np.array(M) for M in jac(X0, w0))
+        X0 = _steady_state(f_all, X0, _dynamic_indices(md.lay, kind), md.W.numel(), kind)
+    w0 = np.asarray(f_all(X0, np.zeros(md.W.numel()))[2]).ravel() if md.W.numel() else np.zeros(0)
+    return X0, w0
+
+
+def _jacobians(md: _Model) -> ca.Function:
+    return ca.Function("lin_jacobians", [md.X, md.W, md.S], [ca.jacobian(md.F_x, md.X), ca.jacobian(md.F_x, md.W),
+                                                             ca.jacobian(md.y, md.X), ca.jacobian(md.y, md.W)])
+
+
+def _assemble(md: _Model, kind: str, ABCD: Sequence[np.ndarray], X0: np.ndarray, w0: np.ndarray, t_op: float,
+              opened: Sequence[Any], out_slices: Sequence[Any]) -> Linearization:
+    idx = _dynamic_indices(md.lay, kind)
+    A, B, C, D = ABCD
     A, B, C = A[np.ix_(idx, idx)], B[idx, :], C[:, idx]
     in_names = [f"{dst[0]}.{dst[1]}" + (f"[{i}]" if n > 1 else "") for dst, _, n in opened for i in range(n)]
     out_names = [f"{name}" + (f"[{i}]" if sl.stop - sl.start > 1 else "")
                  for name, sl in out_slices for i in range(sl.stop - sl.start)]
-    op = {"t": t_op, "states": dict(zip(_state_names(lay, idx), map(float, X0[idx]))),
+    names = _state_names(md.lay, idx)
+    op = {"t": t_op, "states": dict(zip(names, map(float, X0[idx]))),
           "opened": {n: float(v) for n, v in zip(in_names, w0)}}
-    return Linearization(A, B, C, D, dt, _state_names(lay, idx), in_names, out_names, op)
+    return Linearization(A, B, C, D, md.dt, names, in_names, out_names, op)
+
+
+def _check(diagram: Diagram, kind: str, step: float | None) -> bool:
+    """True when the diagram is symbolic (exact linearisation); FMU diagrams are discrete only."""
+    if kind not in ("discrete", "continuous"):
+        raise ModelError(f"linearize: kind '{kind}' must be discrete or continuous")
+    if diagram.plan(step).symbolic:
+        return True
+    if kind == "continuous":
+        raise ModelError("linearize: diagrams with FMU blocks give discrete-time models (kind='discrete')")
+    return False
+
+
+def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
+              kind: str = "discrete", step: float | None = None, t_op: float = 0.0,
+              x_op: np.ndarray | None = None, steady: bool = True) -> Linearization:
+    """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
+    point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
+    loops closed), at time ``t_op``. ``kind``: discrete (exact lifted) | continuous."""
+    if not _check(diagram, kind, step):
+        return _linearize_numerically(diagram, inputs, outputs, step, t_op)
+    md = _model(diagram, inputs, outputs, kind, step, t_op)
+    X0, w0 = _operating_point(md, kind, x_op, steady)
+    ABCD = [np.array(M) for M in _jacobians(md)(X0, w0, np.zeros(0))]
+    return _assemble(md, kind, ABCD, X0, w0, t_op, md.opened, md.out_slices)
+
+
+def linearize_each(diagram: Diagram, pairs: Sequence[tuple[str, str]], kind: str = "discrete",
+                   step: float | None = None, t_op: float = 0.0, x_op: np.ndarray | None = None,
+                   steady: bool = True) -> list[Linearization]:
+    """One model per (input, output) pair with only that input opened, the other connections closed:
+    the same as ``linearize(diagram, [input], [output])`` for each pair, from one symbolic build and
+    one differentiation (each opened connection is switched by a 0/1 selector)."""
+    inputs = [i for i, _ in pairs]
+    if len(pairs) < 2 or len(set(inputs)) < len(inputs) or kind != "discrete" or not _check(diagram, kind, step):
+        return [linearize(diagram, [i], [o], kind, step, t_op, x_op, steady) for i, o in pairs]
+    md = _model(diagram, inputs, [o for _, o in pairs], kind, step, t_op, selectable=True)
+    X0, w0 = _operating_point(md, kind, x_op, steady)
+    jac = _jacobians(md)
+    models, col, row = [], 0, 0
+    for k, (opened, out) in enumerate(zip(md.opened, md.out_slices)):
+        n_in, n_out = opened[2], out[1].stop - out[1].start
+        A, B, C, D = (np.array(M) for M in jac(X0, w0, np.eye(len(pairs))[k]))
+        cols, rows = slice(col, col + n_in), slice(row, row + n_out)
+        models.append(_assemble(md, kind, [A, B[:, cols], C[rows, :], D[rows, cols]], X0, w0[cols], t_op,
+                                [opened], [out]))
+        col, row = col + n_in, row + n_out
+    return models
 
 
 def _steady_state(f_all: ca.Function, X0: np.ndarray, idx: list[int], nw: int, kind: str) -> np.ndarray:

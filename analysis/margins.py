@@ -12,7 +12,7 @@ import numpy as np
 
 from components.block import ModelError
 
-from .linearize import Linearization, connection, linearize
+from .linearize import Linearization, connection, linearize, linearize_each
 
 if TYPE_CHECKING:
     from systems.diagram import Diagram
@@ -57,15 +57,29 @@ def _num(x: float) -> float | str:
     return float(x) if np.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
-def open_loop(diagram: Diagram, at: str, kind: str = "discrete", **kw: Any) -> Linearization:
-    """L = -dy/dw at the connection ``at`` (w injected at its input, y read at its source)."""
+def _loop_pair(diagram: Diagram, at: str) -> tuple[str, str]:
+    """(opened input, its source) of the scalar connection ``at``."""
     (dst, src, size) = connection(diagram, at)
     if size != 1:
         raise ModelError(f"loop at '{at}' carries {size} signals; margins are for single loops "
                          "(open one element through a scalar connection)")
-    lin = linearize(diagram, [f"{dst[0]}.{dst[1]}"], [f"{src[0]}.{src[1]}"], kind=kind, **kw)
+    return f"{dst[0]}.{dst[1]}", f"{src[0]}.{src[1]}"
+
+
+def _negated(lin: Linearization) -> Linearization:
     lin.C, lin.D = -lin.C, -lin.D
     return lin
+
+
+def open_loop(diagram: Diagram, at: str, kind: str = "discrete", **kw: Any) -> Linearization:
+    """L = -dy/dw at the connection ``at`` (w injected at its input, y read at its source)."""
+    w, y = _loop_pair(diagram, at)
+    return _negated(linearize(diagram, [w], [y], kind=kind, **kw))
+
+
+def open_loops(diagram: Diagram, ats: Sequence[str], kind: str = "discrete", **kw: Any) -> list[Linearization]:
+    """``open_loop`` for each connection in ``ats`` (the others closed), from one symbolic build."""
+    return [_negated(lin) for lin in linearize_each(diagram, [_loop_pair(diagram, a) for a in ats], kind, **kw)]
 
 
 def frequency_response(L: Linearization, omega: np.ndarray) -> np.ndarray:
@@ -125,7 +139,16 @@ def loop_margins(diagram: Diagram, at: str, kind: str = "discrete", **kw: Any) -
 
     The gain margin is the smallest factor > 1 that brings a phase crossover to -1 (raising the
     gain destabilises); the phase margin is the smallest over all gain crossovers."""
-    L = open_loop(diagram, at, kind, **kw)
+    return margins_of(at, open_loop(diagram, at, kind, **kw))
+
+
+def loop_margins_each(diagram: Diagram, ats: Sequence[str], kind: str = "discrete", **kw: Any) -> list[LoopMargins]:
+    """``loop_margins`` of several loops at one operating point, linearised together."""
+    return [margins_of(at, L) for at, L in zip(ats, open_loops(diagram, ats, kind, **kw))]
+
+
+def margins_of(at: str, L: Linearization) -> LoopMargins:
+    """Margins, crossovers and closed-loop poles of the open loop ``L`` (negative feedback)."""
     gains, phases = crossovers(L)
     upper = [(w, g) for w, g in phases if g > 1]
     gm, wpc = min(upper, key=lambda t: t[1])[::-1] if upper else (math.inf, math.nan)

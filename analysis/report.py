@@ -8,14 +8,13 @@ import html
 import io
 import json
 import math
-import shutil
 from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .margins import LoopMargins, PassivityResult, frequency_response, loop_margins, passivity
+from .margins import LoopMargins, PassivityResult, frequency_response, loop_margins_each, passivity
 
 if TYPE_CHECKING:
     from systems.diagram import Diagram
@@ -23,16 +22,19 @@ if TYPE_CHECKING:
 
 def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
     """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``."""
-    loops: dict[str, LoopMargins] = {}
-    ops: dict[float, dict[str, Any]] = {}
-    for name, spec in getattr(module, "LOOPS", {}).items():
+    specs: dict[str, dict[str, Any]] = getattr(module, "LOOPS", {})
+    groups: dict[tuple[Any, str], list[str]] = {}  # loops at one operating point are linearised together
+    for name, spec in specs.items():
+        groups.setdefault((spec.get("t_op"), spec.get("model", "discrete")), []).append(name)
+    found: dict[str, LoopMargins] = {}
+    for (t_op, kind), names in groups.items():
         op: dict[str, Any] = {}
-        if "t_op" in spec:  # linearise on the run's trajectory at t_op (e.g. drives moving, not stuck)
-            if spec["t_op"] not in ops:
-                r = diagram.simulate(t_end=spec["t_op"], native=shutil.which("gcc") is not None)
-                ops[spec["t_op"]] = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
-            op = ops[spec["t_op"]]
-        loops[name] = loop_margins(diagram, spec["at"], spec.get("model", "discrete"), **op)
+        if t_op is not None:  # linearise on the run's trajectory at t_op (e.g. drives moving, not stuck)
+            r = diagram.simulate(t_end=t_op)
+            op = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
+        for name, m in zip(names, loop_margins_each(diagram, [specs[n]["at"] for n in names], kind, **op)):
+            found[name] = m
+    loops = {name: found[name] for name in specs}  # declaration order
     ports: dict[str, PassivityResult] = {}
     for name, spec in getattr(module, "PASSIVITY", {}).items():
         ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"))

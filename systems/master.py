@@ -176,6 +176,9 @@ class Stepper:
             raise ModelError(f"unknown integration method '{method}'; expected one of {METHODS}")
         self.lay, self.plan, self.h, self.method = lay, lay.plan, lay.plan.step, method
         self.inject: dict[tuple[str, str], Any] = {}  # opened connections: (block, input) -> value
+        # analysis of several loops at once: (block, input) -> 0/1 symbol choosing its own source (0)
+        # or the injected value (1), so one model holds every single-opened variant
+        self.select: dict[tuple[str, str], Any] = {}
         self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
 
     def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
@@ -183,14 +186,19 @@ class Stepper:
         evaluated yet are zeros (only valid where the block has no feedthrough from them)."""
         parts = []
         for port, (kind, ref, sl) in zip(self.plan.blocks[path].inputs, self.lay.inputs[path]):
-            if (path, port) in self.inject:
-                parts.append(self.inject[(path, port)])
-            elif kind == "const":
-                parts.append(ca.MX(ref))
+            key = (path, port)
+            if key in self.inject and key not in self.select:
+                parts.append(self.inject[key])
+                continue
+            if kind == "const":
+                own = ca.MX(ref)
             elif ref in outs:
-                parts.append(outs[ref][sl])
+                own = outs[ref][sl]
             else:
-                parts.append(ca.MX.zeros(sl.stop - sl.start))
+                own = ca.MX.zeros(sl.stop - sl.start)
+            if key in self.select:
+                own = self.select[key] * self.inject[key] + (1 - self.select[key]) * own
+            parts.append(own)
         return ca.vertcat(*parts) if parts else ca.MX(0, 1)
 
     def eval_symbolic(self, t: Any, X: Any, P: Any, base: dict[str, Any], evaluate: list[str],
@@ -288,7 +296,8 @@ class CompiledEngine:
     of it (then one hyperperiod yields several records)."""
 
     def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
-                 inject: dict[tuple[str, str], int] | None = None, small_signal: bool = False) -> None:
+                 inject: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
+                 selectable: bool = False) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
         self.st.small_signal = small_signal  # analysis: quantisers as identity
         self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
@@ -296,8 +305,12 @@ class CompiledEngine:
         # analysis: opened connections get their value from an extra input W, held over a hyperperiod
         self.W = ca.MX.sym("W", sum((inject or {}).values()))
         off = 0
-        for key, n in (inject or {}).items():
+        # selectable: each opened connection is switched by an entry of S (hyper_w(X, P, W, S))
+        self.S = ca.MX.sym("S", len(inject or {}) if selectable else 0)
+        for i, (key, n) in enumerate((inject or {}).items()):
             self.st.inject[key] = self.W[off: off + n]
+            if selectable:
+                self.st.select[key] = self.S[i]
             off += n
         m = self.plan.hyperperiod
         self.rec = rec
@@ -307,7 +320,8 @@ class CompiledEngine:
         P = ca.MX.sym("P", lay.P.size)
         Xn, sigs, xs = self._hyperperiod(X, P)
         if inject:
-            self.hyper_w = _maybe_expand(ca.Function("hyper_w", [X, P, self.W], [Xn, sigs[0]]), method)
+            args = [X, P, self.W] + ([self.S] if selectable else [])
+            self.hyper_w = _maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method)
             return
         self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
         self.hyper_rec = _maybe_expand(ca.Function(

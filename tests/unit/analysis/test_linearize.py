@@ -129,3 +129,20 @@ def test_analysis_point_errors():
         loop_margins(d, "plant.phi", kind="continuous", step=1e-3)
     with pytest.raises(ModelError, match="kind 'laplace'"):
         linearize(d, kind="laplace", step=1e-3)
+
+
+def test_loops_linearised_together_equal_each_loop_opened_alone():
+    from analysis.margins import loop_margins_each
+    from systems import joint_torque
+
+    d = joint_torque.build()
+    ats = [spec["at"] for spec in joint_torque.LOOPS.values()]  # torque loop and the q-current loop
+    together = loop_margins_each(d, ats)
+    for at, m in zip(ats, together):
+        alone = loop_margins(d, at)
+        for name in "ABCD":
+            assert np.allclose(getattr(m.loop, name), getattr(alone.loop, name), rtol=1e-12, atol=1e-12), (at, name)
+        assert m.loop.inputs == alone.loop.inputs and m.loop.outputs == alone.loop.outputs
+        assert m.phase_margin_deg == pytest.approx(alone.phase_margin_deg, rel=1e-9)
+    # the two loops really are different models (each opened alone, the other closed)
+    assert not np.allclose(together[0].loop.B, together[1].loop.B)
