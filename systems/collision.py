@@ -89,13 +89,14 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     held = max(out["steady_force_n"], 1e-9)
     out["force_overshoot"] = float(max(out["peak_force_n"] - out["steady_force_n"], 0.0) / held)
     touch = np.flatnonzero(contact & (Fz > 0.1))
-    if touch.size:
+    out["response_time_s"] = out["force_rise_time_s"] = float("nan")
+    if touch.size:  # from the first touch: settled = stays within 10 % of the steady force from then on
         t0 = t[touch[0]]
-        close = np.abs(Fz - out["steady_force_n"]) <= 0.1 * max(out["steady_force_n"], 1)
-        near = np.flatnonzero((t > t0) & contact & close)
-        out["response_time_s"] = float(t[near[0]] - t0) if near.size else float("nan")
-    else:
-        out["response_time_s"] = float("nan")
+        far = np.abs(Fz - out["steady_force_n"]) > 0.1 * max(out["steady_force_n"], 1)
+        after = (t > t0) & contact
+        near, outside = np.flatnonzero(after & ~far), np.flatnonzero(after & far)
+        out["force_rise_time_s"] = float(t[near[0]] - t0) if near.size else float("nan")
+        out["response_time_s"] = float(t[outside[-1]] - t0) if outside.size else 0.0
     # pushing the box (13 .. 30 s): horizontal contact force and how far the box moved
     push = (t >= 20.0) & (t < 30.0)
     box_force = -result["box.wrench"][:, 0]
@@ -132,7 +133,8 @@ def run_all(out: Path) -> list[dict[str, Any]]:
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     keys = [("steady_force_n", "steady table force [N]", "10 +- 1"), ("force_overshoot", "force overshoot", "0.20"),
-            ("response_time_s", "force response time [s]", "0.2"),
+            ("response_time_s", "force settling time, 10 % band [s]", "0.2"),
+            ("force_rise_time_s", "force first within 10 % [s]", "-"),
             ("position_overshoot", "position overshoot", "0.005"),
             ("steady_position_error_m", "free-space position error [m]", "0.002"),
             ("push_force_n", "push force on the box [N]", "10 (F_cd)"), ("box_travel_m", "box travel [m]", "-"),

@@ -570,14 +570,13 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
     X_hist = np.empty((n_rec + 1, lay.X.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
     steps_per_unit = rec * rpu
-    batch = max(1, min(n_units, 20_000 // steps_per_unit, 1000))
+    batch = max(1, min(20_000 // steps_per_unit, 1000))
     bar = Progress(n_units, progress)
     done = 0
     while done < n_units:
-        left = n_units - done
-        # the tail runs in power-of-two chunks: a few chunk sizes per engine (each one is a mapaccum
-        # and, native, a C build), not one per run length
-        units = batch if left >= batch else 1 << (left.bit_length() - 1)
+        # two chunk sizes per engine whatever the run length (each size is a mapaccum and, native,
+        # a C build): full batches, then single units for the rest
+        units = batch if n_units - done >= batch else 1
         Xs, S, XS = eng.call_chunk(units, X, P)
         r0, r1 = done * rpu, (done + units) * rpu
         sig_hist[r0:r1], X_hist[r0:r1] = S.T, XS.T

@@ -50,7 +50,7 @@ class AdaptiveJointController(Block):
             Parameter("lam", 20.0, "1/s", "link-side lambda (Eq. 7)", positive=True),
             Parameter("k_link", 40.0, "N.m.s/rad", "link-side velocity gain", lower=0.0),
             Parameter("lam_m", 60.0, "1/s", "motor-side lambda", positive=True),
-            Parameter("lam_i", 2000.0, "1/s2", "integral of the motor-angle error (torque error / K)", lower=0.0),
+            Parameter("lam_i", 5000.0, "1/s2", "integral of the motor-angle error (torque error / K)", lower=0.0),
             Parameter("k", 150.0, "N.m.s/rad", "motor velocity gain (Eq. 19)", lower=0.0),
             Parameter("K_nominal", (6.0, 3.0, 12.0, 0.0), "N.m, N.m, N.m.s/rad, N.m", "a0, a1, a2, H"),
             Parameter("K_min", (0.0, 0.0, 0.0, -2.0), "N.m, N.m, N.m.s/rad, N.m", "lower bounds"),
