@@ -38,6 +38,14 @@ class LoopMargins:
             else math.inf
 
     @property
+    def verdict(self) -> str:
+        """'stable', 'UNSTABLE', or 'stable, conditionally' when a gain crossover has a negative
+        phase margin (several crossovers around a resonance: lowering the gain can destabilise)."""
+        if not self.stable:
+            return "UNSTABLE"
+        return "stable, conditionally" if np.isfinite(self.phase_margin_deg) and self.phase_margin_deg < 0 else "stable"
+
+    @property
     def crossover_hz(self) -> float:
         return self.gain_crossover_rad_s / (2 * math.pi)
 
@@ -153,11 +161,15 @@ def margins_of(at: str, L: Linearization) -> LoopMargins:
     upper = [(w, g) for w, g in phases if g > 1]
     gm, wpc = min(upper, key=lambda t: t[1])[::-1] if upper else (math.inf, math.nan)
     pm, wgc = min(gains, key=lambda t: t[1])[::-1] if gains else (math.inf, math.nan)
-    delay = math.radians(pm) / wgc if np.isfinite(pm) and pm > 0 and np.isfinite(wgc) else 0.0 if gains else math.inf
     Acl = L.A - L.B @ np.linalg.solve(np.eye(1) + L.D, L.C)  # L was negated: close w = -L-output
     poles = np.linalg.eigvals(Acl) if Acl.size else np.zeros(0)
     # neutral poles (a stuck drive, a free integrator) count as marginally stable
     stable = bool(np.all(np.abs(poles) <= 1 + 1e-9)) if L.dt else bool(np.all(poles.real <= 1e-9))
+    # the smallest delay that turns some gain crossover onto -1: its phase lag to -180 deg over its
+    # frequency. With several crossovers (a joint resonance) the one with the least phase margin
+    # is not always the one with the least delay margin; a negative margin there (conditionally
+    # stable loop) still needs 360 deg + PM of lag.
+    delay = (min(math.radians(p % 360.0) / w for w, p in gains) if stable else 0.0) if gains else math.inf
     return LoopMargins(at, gm, pm, delay, wgc, wpc, poles, stable, L)
 
 

@@ -132,7 +132,7 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                 ("phase margin", _fmt(m.phase_margin_deg, " deg")),
                 ("delay margin", _fmt(m.delay_margin_s * 1e3, " ms")),
                 ("gain crossover", _fmt(m.crossover_hz, " Hz")),
-                ("closed loop", "stable" if m.stable else "UNSTABLE"),
+                ("closed loop", m.verdict),
                 ("model", f"{'discrete, dt = ' + _fmt(L.dt, ' s') if L.dt else 'continuous'}, {len(L.states)} states")]
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")

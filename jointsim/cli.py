@@ -266,7 +266,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     for name, m in results["loops"].items():
         print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  PM {m.phase_margin_deg:7.3g} deg  "
               f"crossover {m.crossover_hz:8.4g} Hz  delay margin {m.delay_margin_s * 1e3:8.3g} ms  "
-              f"{'stable' if m.stable else 'UNSTABLE'}")
+              f"{m.verdict}")
     for name, p in results["passivity"].items():
         print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test), {p.passive_lmi} (LMI), "
               f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz")

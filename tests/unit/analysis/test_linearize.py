@@ -146,3 +146,28 @@ def test_loops_linearised_together_equal_each_loop_opened_alone():
         assert m.phase_margin_deg == pytest.approx(alone.phase_margin_deg, rel=1e-9)
     # the two loops really are different models (each opened alone, the other closed)
     assert not np.allclose(together[0].loop.B, together[1].loop.B)
+
+
+def test_delay_margin_with_several_crossovers_matches_delayed_closed_loops():
+    from analysis.margins import crossovers, margins_of
+
+    # a collocated joint-like loop (anti-resonance at 40, resonance at 60 rad/s): |L| crosses 1 three
+    # times, the middle crossover with a negative phase margin, and the closed loop is stable
+    s = control.tf("s")
+    Lc = 5 / s / (0.005 * s + 1) * (s**2 + 4 * s + 1600) / 1600 * 3600 / (s**2 + 2.4 * s + 3600)
+    dt = 1e-3
+    Ld = control.ss(control.c2d(Lc, dt, "zoh"))
+    L = Linearization(np.asarray(Ld.A), np.asarray(Ld.B), np.asarray(Ld.C), np.asarray(Ld.D), dt,
+                      [f"x{i}" for i in range(Ld.nstates)], ["w"], ["y"])
+    gains, _ = crossovers(L)
+    m = margins_of("loop", L)
+    assert len(gains) == 3 and m.stable and m.phase_margin_deg < 0
+    samples = m.delay_margin_s / dt
+    assert samples > 1
+
+    def stable_with_delay(d: int) -> bool:
+        delayed = control.ss(control.tf([1], [1] + [0] * d, dt)) * Ld
+        return bool(np.all(np.abs(control.feedback(delayed, 1).poles()) < 1))
+
+    assert stable_with_delay(int(np.floor(samples)))
+    assert not stable_with_delay(int(np.ceil(samples)) + 1)
