@@ -25,7 +25,7 @@ def test_the_baffle_stops_the_swing_every_cycle(runs):
 
 
 def test_both_laws_follow_the_free_part_of_the_sine(runs):
-    # 70 mm amplitude: both stay within a few mm once off the baffle (VDC leaves the plane slightly
-    # early, so with the joint torque integral the curtailed law tracks the free part better here)
+    # 70 mm amplitude: both stay within a few mm once off the baffle (which law tracks the free part
+    # better flips with the joint controller's gains: 4.6 vs 4.9 mm at lam_i = 5000, 4.1 vs 2.5 at 2000)
     for law in ("vdc", "curtailed"):
         assert runs[law][0]["free_tracking_rms_m"] < 0.006, law
