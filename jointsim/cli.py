@@ -70,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--step", type=float, help="base step [s]")
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
     sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
-    sp.add_argument("--method", choices=["rk4", "euler", "implicit"], default="rk4")
+    sp.add_argument("--method", choices=["rk4", "euler", "symplectic", "implicit"], default="rk4")
     sp.add_argument("--native", action="store_true",
                     help="compiled engine in generated C (gcc; cached by content hash)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")

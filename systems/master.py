@@ -35,7 +35,7 @@ from .schedule import Plan
 if TYPE_CHECKING:
     from .diagram import Diagram
 
-METHODS = ("rk4", "euler", "implicit")
+METHODS = ("rk4", "euler", "symplectic", "implicit")
 MAX_RECORDS = 200_000
 
 
@@ -180,6 +180,7 @@ class Stepper:
         # or the injected value (1), so one model holds every single-opened variant
         self.select: dict[tuple[str, str], Any] = {}
         self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
+        self.kinematic_pairs = _kinematic_pairs(lay) if method == "symplectic" else []
 
     def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
         """A block's input vector from the outputs computed so far; inputs whose source is not
@@ -246,6 +247,14 @@ class Stepper:
 
         if self.method == "euler":
             return xc + h * f(t, xc)
+        if self.method == "symplectic":  # semi-implicit Euler: positions move with the new velocities
+            x1 = xc + h * f(t, xc)
+            if not self.kinematic_pairs:
+                return x1
+            parts = [x1[i] for i in range(xc.numel())]
+            for i, j in self.kinematic_pairs:
+                parts[i] = xc[i] + h * x1[j]
+            return ca.vertcat(*parts)
         if self.method == "rk4":
             k1 = f(t, xc)
             k2 = f(t + h / 2, xc + h / 2 * k1)
@@ -274,6 +283,22 @@ class Stepper:
         held = {p: S[lay.block_sig[p]] for p in self.plan.order if p not in lay.cont}
         xc1 = self.integrate(t, X, P, held)
         return _maybe_expand(ca.Function("cont_step", [t, X, P, S], [xc1]), self.method)
+
+
+def _kinematic_pairs(lay: RunLayout) -> list[tuple[int, int]]:
+    """(i, j) in the continuous-state vector where d x_i/dt is exactly the state x_j (an angle and
+    its speed, a position and its velocity): the pairs semi-implicit Euler updates in order."""
+    pairs, off = [], 0
+    for path in lay.cont:
+        model = lay.plan.blocks[path].model
+        x, dx = model._x_sym, model._dyn_expr
+        local = {x[k].name(): k for k in range(x.numel())} if x.numel() else {}
+        for i in range(dx.numel()):
+            e = dx[i]
+            if e.is_symbolic() and e.name() in local and local[e.name()] != i:
+                pairs.append((off + i, off + local[e.name()]))
+        off += lay.xc[path].stop - lay.xc[path].start
+    return pairs
 
 
 def _rows(X: Any, start: int, stop: int | None = None) -> Any:

@@ -149,3 +149,26 @@ def test_native_code_gives_the_vm_result_and_is_cached(tmp_path, monkeypatch):
     assert cold.info["native"] and cold.info["cached"] is False and warm.info["cached"] is True
     assert np.max(np.abs(cold["plant.phi"] - vm["plant.phi"])) < 1e-12
     assert len(list(tmp_path.glob("js_*.so"))) >= 1
+
+
+def test_symplectic_euler_keeps_an_undamped_oscillator_bounded_where_euler_grows():
+    # semi-implicit Euler moves the position with the new velocity (x' = v is found symbolically):
+    # its energy oscillates within O(h w) of the truth; explicit Euler's grows by (1 + (h w)^2) per step
+    m, k, x0, h = 1.0, 400.0, 0.1, 1e-3  # w = 20 rad/s, h w = 0.02
+    d = Diagram("osc")
+    d.add(MassSpringDamper("msd", m=m, c=0.0, k=k, x0=x0))
+
+    def energy(r):
+        return 0.5 * m * r["msd.v"] ** 2 + 0.5 * k * r["msd.x"] ** 2
+
+    e0 = 0.5 * k * x0**2
+    sym = d.simulate(20.0, step=h, method="symplectic")
+    eul = d.simulate(20.0, step=h, method="euler")
+    assert np.max(np.abs(energy(sym) / e0 - 1)) < 0.03
+    assert energy(eul)[-1] / e0 > 2.0  # (1 + 4e-4)^20000 ~ e^8
+    wd = np.sqrt(k / m)  # and it still oscillates at the right frequency
+    zero_crossings = np.flatnonzero(np.diff(np.sign(sym["msd.x"])) != 0)
+    assert abs(len(zero_crossings) - 2 * 20.0 * wd / (2 * np.pi)) <= 2
+    stepwise = d.simulate(2.0, step=h, method="symplectic", engine="stepwise")
+    compiled = d.simulate(2.0, step=h, method="symplectic")
+    assert np.max(np.abs(stepwise["msd.x"] - compiled["msd.x"])) <= 1e-12
