@@ -133,8 +133,15 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     warm = time.perf_counter() - t0
     figures["collision.realtime_factor"] = {"value": t_sim / warm, "target": 50.0,
                                             "unit": "x real time (BLDC + FOC joints)", "met": t_sim / warm >= 50.0}
-    figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": "s (build + C compile + run)",
-                                         "met": cold < 30.0 or bool(r.info.get("cached"))}
+    d.simulate(native=True, method="symplectic")
+    t0 = time.perf_counter()
+    d.simulate(native=True, method="symplectic")
+    figures["collision_symplectic.realtime_factor"] = {"value": t_sim / (time.perf_counter() - t0),
+                                                       "unit": "x real time (BLDC joints, semi-implicit Euler)"}
+    cached = bool(r.info.get("cached"))
+    what = "build + run; C found in the cache (empty JOINTSIM_CACHE to time the compile)" if cached \
+        else "build + C compile + run"
+    figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": f"s ({what})", "met": cold < 30.0}
     steps = 200
     t0 = time.perf_counter()
     d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6)
