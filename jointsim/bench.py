@@ -157,6 +157,15 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     lag = ca.Function("lag", [q, dq, ddq], [lagrangian_torque(arm.links, q, dq, dq, ddq, g)])
     figures["arm.inverse_dynamics_instructions_rnea"] = {"value": count(rnea)["total"], "unit": "instructions"}
     figures["arm.inverse_dynamics_instructions_lagrangian"] = {"value": count(lag)["total"], "unit": "instructions"}
+    # forward dynamics, what the simulation evaluates per RK4 stage: ours (M from the RNEA, bias RNEA, solve)
+    # against M, C dq + g of the Lagrangian and the same solve
+    tau = ca.SX.sym("tau", n)
+    fd = ca.Function("fd", [q, dq, tau], [arm.forward_dynamics_expr(q, dq, tau, ca.SX.zeros(6), g)])
+    lag_bias = lagrangian_torque(arm.links, q, dq, dq, ca.SX.zeros(n), g)
+    lag_M = ca.jacobian(lagrangian_torque(arm.links, q, dq, dq, ddq, g), ddq)
+    fd_lag = ca.Function("fd_lag", [q, dq, tau], [ca.solve(ca.substitute(lag_M, ddq, ca.SX.zeros(n)), tau - lag_bias)])
+    figures["arm.forward_dynamics_instructions_recursive"] = {"value": count(fd)["total"], "unit": "instructions"}
+    figures["arm.forward_dynamics_instructions_lagrangian"] = {"value": count(fd_lag)["total"], "unit": "instructions"}
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
