@@ -18,7 +18,8 @@ force within 1 N (paper B Tab. 4) against harmonic-drive stiction:
   must move, up to its breakaway level, instead of sgn(0) = 0;
 - the motor angle in the motor-side error is q + tau/K from the joint torque sensor, not the motor
   encoder (one encoder count is ~0.7 N.m of spring torque at K = 72 kN.m/rad);
-- an integral of that error (lam_i) removes the torque error left where stiction catches the drive;
+- an integral of that error (lam_i) removes the torque error left where stiction catches the drive
+  (clamped: its torque k lam_i e_int stays within tau_i_max);
 - adaptation runs only while the drive slides (|dtheta| > v_adapt): at rest Y^T s would only
   wind the friction levels up.
 """
@@ -51,6 +52,8 @@ class AdaptiveJointController(Block):
             Parameter("k_link", 40.0, "N.m.s/rad", "link-side velocity gain", lower=0.0),
             Parameter("lam_m", 60.0, "1/s", "motor-side lambda", positive=True),
             Parameter("lam_i", 5000.0, "1/s2", "integral of the motor-angle error (torque error / K)", lower=0.0),
+            Parameter("tau_i_max", 20.0, "N.m", "anti-windup: the integral's torque k lam_i e_int is clamped to this",
+                      positive=True),
             Parameter("k", 150.0, "N.m.s/rad", "motor velocity gain (Eq. 19)", lower=0.0),
             Parameter("K_nominal", (6.0, 3.0, 12.0, 0.0), "N.m, N.m, N.m.s/rad, N.m", "a0, a1, a2, H"),
             Parameter("K_min", (0.0, 0.0, 0.0, -2.0), "N.m, N.m, N.m.s/rad, N.m", "lower bounds"),
@@ -105,5 +108,6 @@ class AdaptiveJointController(Block):
         sliding = ca.fabs(u["dtheta"]) > p["v_adapt"]  # friction is identifiable only while sliding
         adapt = ca.fmax(p["mode"] - 1, 0) * sliding  # only in mode 2
         step = adapt * self.sample_period * p["gamma"] * law["Y"].T * law["s"]
-        e_int = x["e_int"] + self.sample_period * law["e"]
+        e_max = p["tau_i_max"] / ca.fmax(p["k"] * p["lam_i"], 1e-12)
+        e_int = ca.fmin(ca.fmax(x["e_int"] + self.sample_period * law["e"], -e_max), e_max)
         return {"K_hat": ca.fmin(ca.fmax(x["K_hat"] + step, p["K_min"]), p["K_max"]), "e_int": e_int}  # projection
