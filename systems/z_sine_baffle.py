@@ -1,7 +1,13 @@
 """Paper B 6.3: the tool follows a sine along z of 70 mm amplitude, and a baffle 52 mm below the
 sine's centre (the paper's z = -357 mm) stops the downward swing. VDC impedance against the
 curtailed classical law (Eq. 6 without Lambda and mu). Paper: the classical law leaves the plane
-with a large bias and dithers at high acceleration; VDC does not."""
+with a large bias and dithers at high acceleration; VDC does not.
+
+By default the whole paper-B controller runs, path generator with collision detection included
+("all x_d in the controllers are replaced by the generated ones"); ``collision_detection=False``
+gives the bare impedance laws. The paper's claims hold with it and not without: without it VDC's
+required-motion feed-forward (M ddx_d of the sine) keeps acting on the blocked arm and lifts it off
+the baffle early."""
 
 from __future__ import annotations
 
@@ -24,21 +30,22 @@ DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
 MAIN_SIGNALS = ["arm.tool_pos", "ref.y", "baffle.force_n"]
 Q0 = (0.0, -0.8, 1.6, -0.8)
 AMPLITUDE, LIMIT, FREQUENCY = 0.070, 0.052, 0.5
+BIAS_CLAIM = "the curtailed classical law leaves the plane with a larger bias than VDC"
 
 
 def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag",
-          **overrides: Any) -> Diagram:
+          collision_detection: bool = True, **overrides: Any) -> Diagram:
     from systems.arm import flexible_arm
 
     x0 = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm.task(np.array(Q0))
     baffle = Baffle("baffle", z=float(x0[2] - LIMIT), k=2e5, c=200.0)
     ref = VectorSine("ref", x0, (0.0, 0.0, 1.0, 0.0), AMPLITUDE, FREQUENCY, TaskPosition, TaskVelocity,
                      TaskAcceleration)
-    d = build_arm_b("z_sine_baffle", Q0, ref, [baffle], law, friction_mode, False, params, motor)
+    d = build_arm_b("z_sine_baffle", Q0, ref, [baffle], law, friction_mode, collision_detection, params, motor)
     for path, value in overrides.items():
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
-    d.experiment = {"law": law, "z_baffle": float(x0[2] - LIMIT)}
+    d.experiment = {"law": law, "z_baffle": float(x0[2] - LIMIT), "collision_detection": collision_detection}
     return d
 
 
@@ -55,7 +62,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     sos = butter(2, 5.0, fs=1.0 / (t[1] - t[0]), output="sos")
     dither = z - sosfiltfilt(sos, z)
     contact = late & (F > 0.1)
-    return {"law": diagram.experiment["law"],
+    return {"law": diagram.experiment["law"], "collision_detection": diagram.experiment["collision_detection"],
             "free_tracking_rms_m": float(np.sqrt(np.mean((z[free] - zr[free]) ** 2))),
             "leaving_bias_m": float(np.mean(np.abs(z[leaving] - zr[leaving]))) if leaving.any() else float("nan"),
             "dither_rms_m": float(np.sqrt(np.mean(dither[late] ** 2))),
@@ -66,33 +73,50 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 
 def run_all(out: Path) -> list[dict[str, Any]]:
+    """Both laws with the path generator (the paper's controller) and without it (bare laws)."""
     from systems.results import atomic_write
 
     rows, runs = [], []
-    for law in ("vdc", "curtailed"):
-        d = build(law)
-        r = d.simulate(native=shutil.which("gcc") is not None)
-        rows.append(metrics(r, d))
-        runs.append((law, r))
+    for cd in (True, False):
+        for law in ("vdc", "curtailed"):
+            d = build(law, collision_detection=cd)
+            r = d.simulate(native=shutil.which("gcc") is not None)
+            rows.append(metrics(r, d))
+            runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
     out.mkdir(parents=True, exist_ok=True)
     with atomic_write(out / "metrics.json") as f:
         json.dump(rows, f, indent=2)
-    v, c = rows
-    lines = ["# Paper B 6.3: z sine against a baffle", "",
-             "| law | free tracking rms [mm] | bias leaving the plane [mm] | dither rms [mm] | contact losses | "
-             "peak force [N] |", "|---|---|---|---|---|---|"]
-    for m in rows:
-        lines.append(f"| {m['law']} | {m['free_tracking_rms_m'] * 1e3:.3g} | {m['leaving_bias_m'] * 1e3:.3g} | "
-                     f"{m['dither_rms_m'] * 1e3:.3g} | {m['contact_losses']} | {m['peak_force_n']:.3g} |")
-    bias = c["leaving_bias_m"] > v["leaving_bias_m"]
-    dith = c["dither_rms_m"] > v["dither_rms_m"]
-    lines += ["", f"- the curtailed classical law leaves the plane with a larger bias than VDC: "
-              f"**{'agrees' if bias else 'disagrees'}**",
-              f"- it dithers more: **{'agrees' if dith else 'disagrees'}**"]
     with atomic_write(out / REPORT) as f:
-        f.write("\n".join(lines) + "\n")
+        f.write(markdown(rows))
     _plot(runs, diagram_z=build().experiment["z_baffle"], path=out / "z_sine_baffle.png")
     return rows
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    lines = ["# Paper B 6.3: z sine against a baffle", "",
+             "| law | collision detection | free tracking rms [mm] | bias leaving the plane [mm] | dither rms [mm] | "
+             "contact losses | peak force [N] |", "|---|---|---|---|---|---|---|"]
+    for m in rows:
+        lines.append(f"| {m['law']} | {'on' if m['collision_detection'] else 'off'} | "
+                     f"{m['free_tracking_rms_m'] * 1e3:.3g} | {m['leaving_bias_m'] * 1e3:.3g} | "
+                     f"{m['dither_rms_m'] * 1e3:.3g} | {m['contact_losses']} | {m['peak_force_n']:.3g} |")
+    lines.append("")
+    for cd in (True, False):
+        pair = {m["law"]: m for m in rows if m["collision_detection"] == cd}
+        if set(pair) != {"vdc", "curtailed"}:
+            continue
+        v, c = pair["vdc"], pair["curtailed"]
+        setting = "on (the paper's controller)" if cd else "off (bare laws)"
+        lines += [f"With collision detection {setting}:",
+                  _claim(v, c, "leaving_bias_m", BIAS_CLAIM),
+                  _claim(v, c, "dither_rms_m", "it dithers more"), ""]
+    return "\n".join(lines)
+
+
+def _claim(v: dict[str, Any], c: dict[str, Any], key: str, text: str) -> str:
+    """A paper claim that the curtailed law (c) has the larger figure than VDC (v), checked."""
+    verdict = "agrees" if c[key] > v[key] else "disagrees"
+    return f"- {text}: **{verdict}** ({c[key] * 1e3:.3g} vs {v[key] * 1e3:.3g} mm)"
 
 
 def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:

@@ -24,8 +24,10 @@ def test_the_baffle_stops_the_swing_every_cycle(runs):
     assert m["contact_losses"] >= 2 and m["peak_force_n"] > 10
 
 
-def test_both_laws_follow_the_free_part_of_the_sine(runs):
-    # 70 mm amplitude: both stay within a few mm once off the baffle (which law tracks the free part
-    # better flips with the joint controller's gains: 4.6 vs 4.9 mm at lam_i = 5000, 4.1 vs 2.5 at 2000)
-    for law in ("vdc", "curtailed"):
-        assert runs[law][0]["free_tracking_rms_m"] < 0.006, law
+def test_with_the_path_generator_vdc_follows_better_and_dithers_less(runs):
+    # the paper's controller (path generator with collision detection on, the default): VDC follows the
+    # free part of the sine several times better and dithers less than the curtailed law (paper 6.3)
+    v, c = runs["vdc"][0], runs["curtailed"][0]
+    assert v["collision_detection"] and c["collision_detection"]
+    assert v["free_tracking_rms_m"] < 0.5 * c["free_tracking_rms_m"] and v["free_tracking_rms_m"] < 3e-3
+    assert v["dither_rms_m"] < c["dither_rms_m"]
