@@ -20,6 +20,7 @@ from components.physics import ContactPlane, ForcePulse, InclinedObject
 from components.sources_task import Waypoints
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
+from systems.results import over
 
 REPORT = "collision.md"
 DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3}
@@ -78,16 +79,16 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     step = 0.02
     y = pos[:, 1] - pos[0, 1]
     window = (t >= 0.5) & (t < 4.0)
-    out["position_overshoot"] = float(max(np.max(y[window]) - step, 0.0) / step)
+    out["position_overshoot"] = float(np.fmax(over(window, y, np.max) - step, 0.0) / step)
     settled = (t >= 3.0) & (t < 4.0)
-    out["steady_position_error_m"] = float(np.max(np.linalg.norm(pos[settled] - ref[settled, :3], axis=1)))
+    out["steady_position_error_m"] = over(settled, np.linalg.norm(pos - ref[:, :3], axis=1), np.max)
     # table contact (4 .. 12 s)
     contact = (t >= 4.0) & (t < 12.0)
     steady = (t >= 10.0) & (t < 12.0)
-    out["steady_force_n"] = float(np.mean(Fz[steady]))
-    out["peak_force_n"] = float(np.max(Fz[contact]))
-    held = max(out["steady_force_n"], 1e-9)
-    out["force_overshoot"] = float(max(out["peak_force_n"] - out["steady_force_n"], 0.0) / held)
+    out["steady_force_n"] = over(steady, Fz)
+    out["peak_force_n"] = over(contact, Fz, np.max)
+    held = np.fmax(out["steady_force_n"], 1e-9)
+    out["force_overshoot"] = float(np.fmax(out["peak_force_n"] - out["steady_force_n"], 0.0) / held)
     touch = np.flatnonzero(contact & (Fz > 0.1))
     out["response_time_s"] = out["force_rise_time_s"] = float("nan")
     if touch.size:  # from the first touch: settled = stays within 10 % of the steady force from then on

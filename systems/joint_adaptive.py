@@ -22,6 +22,7 @@ from components.ports import Angle, AngularAcceleration, AngularVelocity
 from components.sources import ChirpTrajectory
 from systems.arm import flexible_joint
 from systems.diagram import Diagram
+from systems.results import over
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
@@ -77,10 +78,11 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     stuck = moving & (np.abs(dq) < 0.2 * np.abs(dqd))
     K_hat = result["ctrl.K_hat"]
     mode = diagram.experiment["mode"]
-    return {"mode": mode, "tracking_error_max_rad": float(np.max(np.abs(err[late]))),
-            "tracking_error_rms_rad": float(np.sqrt(np.mean(err[late] ** 2))),
+    stuck_fraction = over(late, stuck.astype(float))
+    return {"mode": mode, "tracking_error_max_rad": over(late, np.abs(err), np.max),
+            "tracking_error_rms_rad": float(np.sqrt(over(late, err**2))),
             "paper_tracking_error_rad": PAPER_ERROR_RAD[mode],
-            "stuck_fraction": float(np.mean(stuck[late])), "stick_slip": bool(np.mean(stuck[late]) > 0.02),
+            "stuck_fraction": stuck_fraction, "stick_slip": bool(stuck_fraction > 0.02),
             "K_hat_final": K_hat[-1].tolist(), "K_true": list(map(float, diagram.experiment["true_K"])),
             "K_hat_within_bounds": bool(np.all(K_hat >= np.asarray(diagram._leaf_block("ctrl").values["K_min"]) - 1e-12)
                                         and np.all(K_hat <= np.asarray(diagram._leaf_block("ctrl").values["K_max"])

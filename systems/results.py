@@ -6,9 +6,10 @@ import contextlib
 import io
 import os
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -125,6 +126,12 @@ class Result:
             rows.append(f"{e.connection} | {e.energy_motion_j:.6g} | {e.energy_force_j:.6g} | "
                         f"{e.created_j:.3g} | {'integrated' if e.coupled else 'held'}")
         return "\n".join(rows)
+
+
+def over(mask: np.ndarray, values: np.ndarray, how: Callable[[np.ndarray], Any] = np.mean) -> float:
+    """``how`` of ``values[mask]`` (a metric over a time window), NaN when the run ends before the
+    window: a run shortened with --t-end still gets its metrics, with the missing ones as NaN."""
+    return float(how(values[mask])) if np.any(mask) else float("nan")
 
 
 def save_png(fig: object, path: str | Path, dpi: int = 110) -> Path:

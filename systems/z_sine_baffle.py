@@ -24,6 +24,7 @@ from components.physics import Baffle
 from components.sources_task import VectorSine
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
+from systems.results import over
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
@@ -63,11 +64,11 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     dither = z - sosfiltfilt(sos, z)
     contact = late & (F > 0.1)
     return {"law": diagram.experiment["law"], "collision_detection": diagram.experiment["collision_detection"],
-            "free_tracking_rms_m": float(np.sqrt(np.mean((z[free] - zr[free]) ** 2))),
-            "leaving_bias_m": float(np.mean(np.abs(z[leaving] - zr[leaving]))) if leaving.any() else float("nan"),
-            "dither_rms_m": float(np.sqrt(np.mean(dither[late] ** 2))),
-            "contact_fraction": float(np.mean(F[late] > 0.1)),
-            "peak_force_n": float(np.max(F[late])), "mean_contact_force_n":
+            "free_tracking_rms_m": float(np.sqrt(over(free, (z - zr) ** 2))),
+            "leaving_bias_m": over(leaving, np.abs(z - zr)),
+            "dither_rms_m": float(np.sqrt(over(late, dither**2))),
+            "contact_fraction": over(late, (F > 0.1).astype(float)),
+            "peak_force_n": over(late, F, np.max), "mean_contact_force_n":
                 float(np.mean(F[contact])) if contact.any() else 0.0,
             "contact_losses": int(np.sum((F[late][:-1] > 0.1) & (F[late][1:] <= 0.1)))}
 

@@ -46,3 +46,10 @@ def test_free_space_response_matches_tab4(runs):
     m = collision.metrics(r, d)
     assert m["steady_position_error_m"] < collision.PAPER_TAB4["steady_position_error_m"]
     assert m["position_overshoot"] < collision.PAPER_TAB4["position_overshoot"]
+
+
+def test_a_shortened_run_gets_its_metrics_with_the_unreached_windows_as_nan():
+    d = collision.build(t_end=0.6)
+    m = collision.metrics(d.simulate(), d)  # the sideways move starts at 0.5 s; contact only after 4 s
+    assert np.isnan(m["steady_force_n"]) and np.isnan(m["steady_position_error_m"])
+    assert np.isfinite(m["position_overshoot"]) and m["finite"]
