@@ -15,10 +15,17 @@ from components.ports import Angle, Torque
 LCG_A, LCG_M = 16807.0, 2147483647.0  # Park & Miller (1988) minimal standard
 
 
+def _mod_m(x: Any) -> Any:
+    """x mod LCG_M for the integers x = A s < 2^46 the generator makes: x - M floor(x / M) is exact
+    here (a non-zero remainder is >= 1, far above the quotient's rounding), bit for bit the same
+    as fmod and several times faster in generated C (fmod of large arguments is a slow libm loop)."""
+    return x - LCG_M * ca.floor(x / LCG_M)
+
+
 def lcg_normal(state: Any) -> tuple[Any, Any]:
     """(standard normal sample, next generator state) from two uniforms (Box-Muller)."""
-    s1 = ca.fmod(LCG_A * state, LCG_M)
-    s2 = ca.fmod(LCG_A * s1, LCG_M)
+    s1 = _mod_m(LCG_A * state)
+    s2 = _mod_m(LCG_A * s1)
     u1, u2 = s1 / LCG_M, s2 / LCG_M
     return ca.sqrt(-2 * ca.log(u1)) * ca.cos(2 * np.pi * u2), s2
 
