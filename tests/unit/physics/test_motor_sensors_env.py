@@ -141,3 +141,21 @@ def test_force_pulse_timing():
     fp = ForcePulse("f", wrench=(0, 0, -10, 0, 0, 0), t_start=1.0, duration=0.5)
     val = [float(fp.model.out(t, [], [], fp.parameter_vector)[2]) for t in (0.99, 1.0, 1.49, 1.5)]
     assert val == [0.0, -10.0, -10.0, 0.0]
+
+
+def test_generator_step_is_fmod_bit_for_bit():
+    # the sensor's x mod M (floor form, fast in C) equals fmod exactly for every state the generator
+    # can be in (1 .. M - 1): checked on random states, the extremes and a long sequence
+    import casadi as ca
+
+    from components.physics.sensors import LCG_A, LCG_M, _mod_m
+
+    s = ca.SX.sym("s")
+    step = ca.Function("step", [s], [_mod_m(LCG_A * s)])
+    states = np.concatenate([np.random.default_rng(3).integers(1, int(LCG_M), 100_000), [1, LCG_M - 1]]).astype(float)
+    assert np.array_equal(np.asarray(step(states.reshape(1, -1))).ravel(), np.fmod(LCG_A * states, LCG_M))
+    seq = ca.Function("seq", [s], [step(s)]).fold(100_000)
+    x = 1.0
+    for _ in range(100_000):
+        x = float(np.fmod(LCG_A * x, LCG_M))
+    assert float(seq(1.0)[0, -1]) == x
