@@ -143,7 +143,7 @@ class _Model:
 
 def _model(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str], kind: str, step: float | None,
            t_op: float, selectable: bool = False) -> _Model:
-    from systems.master import CompiledEngine, RunLayout, Stepper
+    from systems.master import RunLayout
 
     plan = diagram.plan(step)
     lay = RunLayout(plan)
@@ -161,45 +161,62 @@ def _model(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str], kind
     if k_op % m:
         raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
     if kind == "discrete":
-        eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True,
-                             selectable=selectable and bool(inject))
-        # the expanded hyperperiod called on SX symbols: its Jacobians are sparse SX AD, several
-        # times faster than MX AD through the call
-        X, W, S = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel()), ca.SX.sym("S", eng.S.numel())
-        F_x, sig0 = eng.hyper_w(X, P, W, S) if S.numel() else eng.hyper_w(X, P, W)
-        F_x = F_x - ca.vertcat(m, ca.DM.zeros(lay.X.size - 1))  # the step counter is not a state
+        X, W, S, F_x, sig0 = _discrete_map(lay, inject, P, selectable)
         dt = m * h
     else:
-        X = ca.MX.sym("X", lay.X.size)
-        st = Stepper(lay, "rk4")
-        st.small_signal = True
-        W, S = ca.MX.sym("W", sum(inject.values())), ca.MX.sym("S", 0)
-        off = 0
-        for key, n in inject.items():
-            st.inject[key] = W[off: off + n]
-            off += n
-        t = X[0] * h
-        outs, ins = st.eval_symbolic(t, X, P, {}, plan.order)
-        parts = [ca.MX.zeros(1)]  # the step counter
-        for name, sl in lay.X.slices.items():
-            kind_, _, path = name.partition(":")
-            if name == "k":
-                continue
-            blk = plan.blocks.get(path)
-            if kind_ == "xc":
-                parts.append(blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]))
-            elif kind_ == "xd":
-                parts.append((blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]) - X[sl]) / blk.sample_period)
-            elif sl.stop > sl.start:  # held outputs follow the block's output; ledger: not dynamic
-                parts.append(outs[path] - X[sl] if kind_ == "hold" else ca.MX.zeros(sl.stop - sl.start))
-        F_x = ca.vertcat(*parts)
-        sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
+        X, W, S, F_x, sig0 = _continuous_map(lay, inject, P)
         dt = 0.0
     y = ca.vertcat(*[sig0[sl] for _, sl in out_slices]) if out_slices else ca.DM(0, 1)
     src_vals = ca.vertcat(*[sig0[lay.sig.slices[f"{src[0]}.{src[1]}"]] if src is not None
                             else ca.DM(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
                             for dst, src, _ in opened]) if opened else ca.DM(0, 1)
     return _Model(lay, opened, out_slices, X, W, S, F_x, y, src_vals, dt, k_op)
+
+
+def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool) -> tuple[Any, ...]:
+    """(X, W, S, X after one hyperperiod, signals at its start): the exact lifted model in SX."""
+    from systems.master import CompiledEngine
+
+    m = lay.plan.hyperperiod
+    eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True,
+                         selectable=selectable and bool(inject))
+    # the expanded hyperperiod called on SX symbols: its Jacobians are sparse SX AD, several
+    # times faster than MX AD through the call
+    X, W, S = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel()), ca.SX.sym("S", eng.S.numel())
+    F_x, sig0 = eng.hyper_w(X, P, W, S) if S.numel() else eng.hyper_w(X, P, W)
+    F_x = F_x - ca.vertcat(m, ca.DM.zeros(lay.X.size - 1))  # the step counter is not a state
+    return X, W, S, F_x, sig0
+
+
+def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray) -> tuple[Any, ...]:
+    """(X, W, S, dX/dt, signals): sampled blocks replaced by their continuous equivalents, in MX."""
+    from systems.master import Stepper
+
+    plan, h = lay.plan, lay.plan.step
+    X = ca.MX.sym("X", lay.X.size)
+    st = Stepper(lay, "rk4")
+    st.small_signal = True
+    W, S = ca.MX.sym("W", sum(inject.values())), ca.MX.sym("S", 0)
+    off = 0
+    for key, n in inject.items():
+        st.inject[key] = W[off: off + n]
+        off += n
+    t = X[0] * h
+    outs, ins = st.eval_symbolic(t, X, P, {}, plan.order)
+    parts = [ca.MX.zeros(1)]  # the step counter
+    for name, sl in lay.X.slices.items():
+        kind_, _, path = name.partition(":")
+        if name == "k":
+            continue
+        blk = plan.blocks.get(path)
+        if kind_ == "xc":
+            parts.append(blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]))
+        elif kind_ == "xd":
+            parts.append((blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]) - X[sl]) / blk.sample_period)
+        elif sl.stop > sl.start:  # held outputs follow the block's output; ledger: not dynamic
+            parts.append(outs[path] - X[sl] if kind_ == "hold" else ca.MX.zeros(sl.stop - sl.start))
+    sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
+    return X, W, S, ca.vertcat(*parts), sig0
 
 
 def _operating_point(md: _Model, kind: str, x_op: np.ndarray | None, steady: bool) -> tuple[np.ndarray, np.ndarray]:
