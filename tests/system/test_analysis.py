@@ -89,3 +89,13 @@ def test_fmu_loops_are_linearised_by_finite_differences_with_a_warning(fmu_dir):
     assert fd.stable and exact.stable
     with pytest.raises(ModelError, match="kind='discrete'"):
         linearize(loop(True), ["plant.tau"], ["pd.tau"], kind="continuous", step=1e-3)
+
+
+def test_analyse_collision_gives_every_joint_torque_loop(tmp_path, capsys):
+    # the flagship's four joint loops, linearised together during the free-space move
+    assert main(["analyse", "collision", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "margins.json").read_text())
+    assert sorted(doc["loops"]) == [f"joint {i} torque" for i in range(1, 5)]
+    for loop in doc["loops"].values():
+        assert loop["stable"] and float(loop["delay_margin_s"]) > 1e-4  # > 0.1 ms everywhere
+    assert "conditionally" in capsys.readouterr().out  # joints 1-3 cross unity gain three times
