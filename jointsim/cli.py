@@ -15,7 +15,7 @@ from components.block import ModelError
 from systems import registry
 from systems.master import SimulationError
 from systems.overrides import apply_sets
-from systems.results import Result, atomic_write, save_png
+from systems.results import Result, atomic_write, save_png, write_json
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -207,8 +207,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         json.dump(summary, f, indent=2, default=str)
     written.append(out / "run.json")
     if hasattr(module, "metrics"):
-        with atomic_write(out / "metrics.json") as f:
-            json.dump(module.metrics(result, diagram), f, indent=2, default=float)
+        write_json(out / "metrics.json", module.metrics(result, diagram))
         written.append(out / "metrics.json")
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
           f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")

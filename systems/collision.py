@@ -8,7 +8,6 @@ reference's penetration (K x 30 mm = 39 N on the table)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +19,7 @@ from components.physics import ContactPlane, ForcePulse, InclinedObject
 from components.sources_task import Waypoints
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
-from systems.results import over
+from systems.results import over, write_json
 
 REPORT = "collision.md"
 DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3}
@@ -79,7 +78,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     step = 0.02
     y = pos[:, 1] - pos[0, 1]
     window = (t >= 0.5) & (t < 4.0)
-    out["position_overshoot"] = float(np.fmax(over(window, y, np.max) - step, 0.0) / step)
+    out["position_overshoot"] = float(np.maximum(over(window, y, np.max) - step, 0.0) / step)
     settled = (t >= 3.0) & (t < 4.0)
     out["steady_position_error_m"] = over(settled, np.linalg.norm(pos - ref[:, :3], axis=1), np.max)
     # table contact (4 .. 12 s)
@@ -87,8 +86,8 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     steady = (t >= 10.0) & (t < 12.0)
     out["steady_force_n"] = over(steady, Fz)
     out["peak_force_n"] = over(contact, Fz, np.max)
-    held = np.fmax(out["steady_force_n"], 1e-9)
-    out["force_overshoot"] = float(np.fmax(out["peak_force_n"] - out["steady_force_n"], 0.0) / held)
+    held = np.maximum(out["steady_force_n"], 1e-9)  # maximum, not fmax: NaN (window not reached) stays NaN
+    out["force_overshoot"] = float(np.maximum(out["peak_force_n"] - out["steady_force_n"], 0.0) / held)
     touch = np.flatnonzero(contact & (Fz > 0.1))
     out["response_time_s"] = out["force_rise_time_s"] = float("nan")
     if touch.size:  # from the first touch: settled = stays within 10 % of the steady force from then on
@@ -124,8 +123,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
     out.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out / "metrics.json") as f:
-        json.dump(rows, f, indent=2, default=float)
+    write_json(out / "metrics.json", rows)
     with atomic_write(out / REPORT) as f:
         f.write(markdown(rows))
     _plot(runs, out / "collision.png")

@@ -7,7 +7,6 @@ adaptive."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +21,7 @@ from components.ports import Angle, AngularAcceleration, AngularVelocity
 from components.sources import ChirpTrajectory
 from systems.arm import flexible_joint
 from systems.diagram import Diagram
-from systems.results import over
+from systems.results import over, write_json
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
@@ -101,8 +100,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
         rows.append(m)
         traces.append((mode, r.time, r["link.flange.phi"] - r["ref.y"], r["ctrl.K_hat"]))
     out.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out / "metrics.json") as f:
-        json.dump(rows, f, indent=2)
+    write_json(out / "metrics.json", rows)
     lines = ["# Paper B 6.2: single joint, variable-frequency sine", "",
              "| mode | max error [rad] | rms [rad] | paper [rad] | stick-slip | final K_hat (a0, a1, a2, H) |",
              "|---|---|---|---|---|---|"]

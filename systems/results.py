@@ -134,6 +134,31 @@ def over(mask: np.ndarray, values: np.ndarray, how: Callable[[np.ndarray], Any] 
     return float(how(values[mask])) if np.any(mask) else float("nan")
 
 
+def json_safe(obj: Any) -> Any:
+    """``obj`` with numpy values as Python ones and NaN / infinity as None, so the file is strict
+    JSON that any tool parses (a metric a shortened run cannot compute is null, not NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if np.isfinite(obj) else None
+    return obj
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """``obj`` as strict JSON (see ``json_safe``), written atomically."""
+    import json
+
+    with atomic_write(path) as f:
+        json.dump(json_safe(obj), f, indent=2, allow_nan=False)
+    return Path(path)
+
+
 def save_png(fig: object, path: str | Path, dpi: int = 110) -> Path:
     """Save a matplotlib figure as PNG atomically and close it."""
     import matplotlib.pyplot as plt

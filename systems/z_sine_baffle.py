@@ -11,7 +11,6 @@ the baffle early."""
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 from typing import Any
@@ -24,7 +23,7 @@ from components.physics import Baffle
 from components.sources_task import VectorSine
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
-from systems.results import over
+from systems.results import over, write_json
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
@@ -85,8 +84,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
             rows.append(metrics(r, d))
             runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
     out.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out / "metrics.json") as f:
-        json.dump(rows, f, indent=2)
+    write_json(out / "metrics.json", rows)
     with atomic_write(out / REPORT) as f:
         f.write(markdown(rows))
     _plot(runs, diagram_z=build().experiment["z_baffle"], path=out / "z_sine_baffle.png")

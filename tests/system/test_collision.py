@@ -52,4 +52,7 @@ def test_a_shortened_run_gets_its_metrics_with_the_unreached_windows_as_nan():
     d = collision.build(t_end=0.6)
     m = collision.metrics(d.simulate(), d)  # the sideways move starts at 0.5 s; contact only after 4 s
     assert np.isnan(m["steady_force_n"]) and np.isnan(m["steady_position_error_m"])
+    assert np.isnan(m["force_overshoot"])  # derived from a missing window: missing too, not 0
     assert np.isfinite(m["position_overshoot"]) and m["finite"]
+    short = collision.metrics(d.simulate(t_end=0.3), d)  # before the sideways move
+    assert np.isnan(short["position_overshoot"])
