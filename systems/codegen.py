@@ -25,10 +25,15 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
-def native(f: ca.Function, flags: tuple[str, ...] = ("-O3",)) -> tuple[ca.Function, dict[str, float | bool]]:
+FLAGS = ("-O3", "-fno-semantic-interposition")
+
+
+def native(f: ca.Function, flags: tuple[str, ...] = FLAGS) -> tuple[ca.Function, dict[str, float | bool]]:
     """The same function as compiled C; returns (function, {'cached': bool, 'compile_s': s}).
-    -O3: ~1.3x faster than -O2 on the collision flagship; no -march=native or -ffast-math, which
-    would change rounding (FMA contraction) or NaN handling and so the results."""
+    -fno-semantic-interposition lets gcc call (and inline) the file's own helpers (casadi_sq, ...)
+    directly instead of through the PLT that -fPIC implies: ~18 % on the collision flagship, same
+    results bit for bit. No -march=native or -ffast-math: they change rounding (FMA contraction) or
+    NaN handling, and so the results."""
     import time
 
     cc = compiler()
