@@ -652,9 +652,10 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
     n = len(sig_hist)
     time = np.arange(n) * dt_rec
     signals, units = {}, {}
+    # signals are views into the two histories (no copy per signal: a tenth of a long flagship run)
     for name, sl in lay.sig.slices.items():
         path, port = name.split(".", 1)
-        signals[name] = sig_hist[:, sl].copy()
+        signals[name] = sig_hist[:, sl]
         units[name] = lay.plan.blocks[path].port(port).unit or ""
     for path in lay.cont + lay.disc:
         blk = lay.plan.blocks[path]
@@ -662,7 +663,7 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
         for sname, ssl in blk.model.x_layout.slices.items():
             key = f"{path}.{sname}"
             if key not in signals and len(X_hist):
-                signals[key] = X_hist[:n, base + ssl.start: base + ssl.stop].copy()
+                signals[key] = X_hist[:n, base + ssl.start: base + ssl.stop]
                 q = blk.states[sname].quantity
                 units[key] = q.unit if q else ""
     ledger, power = [], {}
