@@ -25,15 +25,16 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
-FLAGS = ("-O3", "-fno-semantic-interposition")
+FLAGS = ("-O3", "-fno-semantic-interposition", "-fno-math-errno")
 
 
 def native(f: ca.Function, flags: tuple[str, ...] = FLAGS) -> tuple[ca.Function, dict[str, float | bool]]:
     """The same function as compiled C; returns (function, {'cached': bool, 'compile_s': s}).
     -fno-semantic-interposition lets gcc call (and inline) the file's own helpers (casadi_sq, ...)
-    directly instead of through the PLT that -fPIC implies: ~18 % on the collision flagship, same
-    results bit for bit. No -march=native or -ffast-math: they change rounding (FMA contraction) or
-    NaN handling, and so the results."""
+    directly instead of through the PLT that -fPIC implies: ~18 % on the collision flagship;
+    -fno-math-errno (nothing reads errno) lets it treat sin, exp, ... as pure: ~5 % more with RK4.
+    Both leave the results bit for bit. No -march=native or -ffast-math: they change rounding (FMA
+    contraction) or NaN handling, and so the results."""
     import time
 
     cc = compiler()
