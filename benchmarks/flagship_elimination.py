@@ -1,0 +1,95 @@
+"""Where the collision flagship's time goes: time one fused hyperperiod in generated C with one model
+part replaced by a trivial stand-in at a time. More reliable than instruction counts (gcc merges
+much; libm calls and PLT calls cost far more than their count says).
+
+    python -m benchmarks.flagship_elimination [--method rk4|symplectic] [PART ...]
+
+PART: base (nothing replaced), noise (torque-sensor noise), friction_exp (the Stribeck exponential),
+arm (the rigid arm's forward dynamics), encoder (quantisers), curtailed (the curtailed law instead of
+VDC). Each part runs in a fresh process, because the stand-ins patch model classes. The stand-ins
+change the dynamics, so read differences of a few per cent as noise."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+
+PARTS = ("base", "noise", "friction_exp", "arm", "encoder", "curtailed")
+
+
+def _patch(part: str) -> str:
+    """Replace one model part by a trivial stand-in; returns the Cartesian law to build."""
+    import casadi as ca
+
+    if part == "noise":
+        from components.physics import sensors
+
+        sensors.lcg_normal = lambda state: (0 * state, state)
+    elif part == "friction_exp":
+        from components.physics import friction
+
+        def regressor(self, v, p, ctx):  # noqa: ANN001, ANN202 - same signature as the patched method
+            sgn = ca.sign(v)
+            return ca.horzcat(sgn, sgn, v, 0 * v)
+
+        friction.PaperBFriction.regressor = regressor
+    elif part == "arm":
+        from components.physics import manipulator
+
+        manipulator.RigidArm.forward_dynamics_expr = lambda self, q, dq, tau, f_ext, g: (tau - 0.1 * dq) / 3.0
+    elif part == "encoder":
+        from components.physics import sensors
+
+        sensors.Encoder.outputs = lambda self, t, x, u, p: {"phi_meas": u["phi"] / p["ratio"]}
+    return "curtailed" if part == "curtailed" else "vdc"
+
+
+def hyperperiod_us(part: str, method: str, n: int = 5000, repeats: int = 7) -> float:
+    """Microseconds per hyperperiod (4 base steps) of the collision diagram, native, folded n times;
+    the best of ``repeats`` (this machine's timing noise is +-10 %)."""
+    from systems import codegen, collision
+    from systems.master import BufferedCall, CompiledEngine, RunLayout
+
+    law = _patch(part)
+    d = collision.build(law=law, motor="bldc", t_end=0.01)
+    lay = RunLayout(d.plan(None))
+    eng = CompiledEngine(lay, method, 20)
+    fn, _ = codegen.native(eng.hyper.fold(n))
+    call = BufferedCall(fn)
+    X, P = lay.x0(), lay.p0()
+    call(X, P)
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        call(X, P)
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("parts", nargs="*", help=f"any of {', '.join(PARTS)} (default: all)")
+    ap.add_argument("--method", default="symplectic", choices=("rk4", "symplectic"))
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # the child process: time this part and print it
+    args = ap.parse_args(argv)
+    if args.one:
+        print(hyperperiod_us(args.one, args.method))
+        return 0
+    unknown = [p for p in args.parts if p not in PARTS]
+    if unknown:
+        ap.error(f"unknown part {unknown[0]!r}; expected one of {', '.join(PARTS)}")
+    base = None
+    for part in args.parts or PARTS:
+        out = subprocess.run([sys.executable, "-m", "benchmarks.flagship_elimination", "--one", part,
+                              "--method", args.method], capture_output=True, text=True, check=True)
+        us = float(out.stdout.strip().splitlines()[-1])
+        base = us if part == "base" else base
+        delta = f"  ({us - base:+.2f} us against base)" if base is not None and part != "base" else ""
+        print(f"{part:14s} {us:6.2f} us per hyperperiod ({args.method}){delta}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
