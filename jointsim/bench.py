@@ -107,74 +107,89 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
 
 def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     """Issue 9's targets on paper B's collision run (4 flexible joints, 20 kHz joint control,
-    5 kHz Cartesian control): real-time factor in generated C (compilation excluded and reported),
-    compiled over stepwise, instructions of the arm's dynamics (recursive vs Lagrangian), and the
-    time of a loop analysis of the whole diagram."""
-    import casadi as ca
+    5 kHz Cartesian control): real-time factors in generated C (compilation excluded and reported),
+    compiled over stepwise, instructions of the arm's dynamics (recursive vs Lagrangian), the time of
+    `jointsim analyse collision`, and the compiled engine against a hand-written solve_ivp loop."""
+    figures = _flagship_speed(4.0 if quick else 40.0)
+    figures.update(_arm_instructions())
+    figures.update(_analysis_time())
+    figures.update(solve_ivp_baseline(quick))
+    return figures
 
-    from analysis import report
-    from analysis.opcount import count, lagrangian_torque
+
+def _warm_rate(d: Any, t_sim: float, **options: Any) -> float:
+    """Simulated seconds per wall second of a second, identical run (the engine and C cached)."""
+    d.simulate(native=True, **options)
+    t0 = time.perf_counter()
+    d.simulate(native=True, **options)
+    return t_sim / (time.perf_counter() - t0)
+
+
+def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     from systems import collision
 
     figures: dict[str, dict[str, Any]] = {}
-    t_sim = 4.0 if quick else 40.0
     lag = collision.build(t_end=t_sim)  # the default: the current loops as a first-order lag
-    lag.simulate(native=True)
-    t0 = time.perf_counter()
-    lag.simulate(native=True)
-    figures["collision_lag_motor.realtime_factor"] = {"value": t_sim / (time.perf_counter() - t0),
+    figures["collision_lag_motor.realtime_factor"] = {"value": _warm_rate(lag, t_sim),
                                                       "unit": "x real time (current loops as a lag)"}
     d = collision.build(t_end=t_sim, motor="bldc")  # the flagship: BLDC dq models with 20 kHz FOC
     t0 = time.perf_counter()
     r = d.simulate(native=True)
     cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    d.simulate(native=True)
-    warm = time.perf_counter() - t0
-    figures["collision.realtime_factor"] = {"value": t_sim / warm, "target": 50.0,
-                                            "unit": "x real time (BLDC + FOC joints)", "met": t_sim / warm >= 50.0}
-    d.simulate(native=True, method="symplectic")
-    t0 = time.perf_counter()
-    d.simulate(native=True, method="symplectic")
-    figures["collision_symplectic.realtime_factor"] = {"value": t_sim / (time.perf_counter() - t0),
+    rate = _warm_rate(d, t_sim)
+    figures["collision.realtime_factor"] = {"value": rate, "target": 50.0, "unit": "x real time (BLDC + FOC joints)",
+                                            "met": rate >= 50.0}
+    figures["collision_symplectic.realtime_factor"] = {"value": _warm_rate(d, t_sim, method="symplectic"),
                                                        "unit": "x real time (BLDC joints, semi-implicit Euler)"}
-    cached = bool(r.info.get("cached"))
-    what = "build + run; C found in the cache (empty JOINTSIM_CACHE to time the compile)" if cached \
+    what = "build + run; C found in the cache (empty JOINTSIM_CACHE to time the compile)" if r.info.get("cached") \
         else "build + C compile + run"
     figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": f"s ({what})", "met": cold < 30.0}
     steps = 200
     t0 = time.perf_counter()
     d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6)
     stepwise_rate = steps / (time.perf_counter() - t0)
-    compiled_rate = t_sim / 50e-6 / warm
+    compiled_rate = rate / 50e-6
     figures["collision.compiled_over_stepwise"] = {"value": compiled_rate / stepwise_rate, "target": 100.0,
                                                    "unit": "x", "met": compiled_rate / stepwise_rate >= 100.0}
-    arm = d._leaf_block("arm").arm
+    return figures
+
+
+def _arm_instructions() -> dict[str, dict[str, Any]]:
+    """Instructions of the arm's inverse dynamics (RNEA vs symbolic Lagrangian) and of its forward
+    dynamics, what each integration stage evaluates (M from the RNEA + bias + solve vs Lagrangian)."""
+    import casadi as ca
+
+    from analysis.opcount import count, lagrangian_torque
+    from systems import collision
+
+    arm = collision.build(t_end=0.01)._leaf_block("arm").arm
     n = arm.n
-    q, dq, ddq = (ca.SX.sym(s, n) for s in ("q", "dq", "ddq"))
+    q, dq, ddq, tau = (ca.SX.sym(s, n) for s in ("q", "dq", "ddq", "tau"))
     g = ca.DM(arm.gravity_vector)
     rnea = ca.Function("rnea", [q, dq, ddq], [arm.rnea(q, dq, ddq, g)])
     lag = ca.Function("lag", [q, dq, ddq], [lagrangian_torque(arm.links, q, dq, dq, ddq, g)])
-    figures["arm.inverse_dynamics_instructions_rnea"] = {"value": count(rnea)["total"], "unit": "instructions"}
-    figures["arm.inverse_dynamics_instructions_lagrangian"] = {"value": count(lag)["total"], "unit": "instructions"}
-    # forward dynamics, what the simulation evaluates per RK4 stage: ours (M from the RNEA, bias RNEA, solve)
-    # against M, C dq + g of the Lagrangian and the same solve
-    tau = ca.SX.sym("tau", n)
     fd = ca.Function("fd", [q, dq, tau], [arm.forward_dynamics_expr(q, dq, tau, ca.SX.zeros(6), g)])
     lag_bias = lagrangian_torque(arm.links, q, dq, dq, ca.SX.zeros(n), g)
-    lag_M = ca.jacobian(lagrangian_torque(arm.links, q, dq, dq, ddq, g), ddq)
-    fd_lag = ca.Function("fd_lag", [q, dq, tau], [ca.solve(ca.substitute(lag_M, ddq, ca.SX.zeros(n)), tau - lag_bias)])
-    figures["arm.forward_dynamics_instructions_recursive"] = {"value": count(fd)["total"], "unit": "instructions"}
-    figures["arm.forward_dynamics_instructions_lagrangian"] = {"value": count(fd_lag)["total"], "unit": "instructions"}
+    lag_M = ca.substitute(ca.jacobian(lagrangian_torque(arm.links, q, dq, dq, ddq, g), ddq), ddq, ca.SX.zeros(n))
+    fd_lag = ca.Function("fd_lag", [q, dq, tau], [ca.solve(lag_M, tau - lag_bias)])
+    unit = {"unit": "instructions"}
+    return {"arm.inverse_dynamics_instructions_rnea": {"value": count(rnea)["total"], **unit},
+            "arm.inverse_dynamics_instructions_lagrangian": {"value": count(lag)["total"], **unit},
+            "arm.forward_dynamics_instructions_recursive": {"value": count(fd)["total"], **unit},
+            "arm.forward_dynamics_instructions_lagrangian": {"value": count(fd_lag)["total"], **unit}}
+
+
+def _analysis_time() -> dict[str, dict[str, Any]]:
+    from analysis import report
+    from systems import collision
+
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         report.analyse(collision, collision.build())  # what `jointsim analyse collision` computes
     an = time.perf_counter() - t0
-    figures["analyse.collision_s"] = {"value": an, "target": 10.0, "unit": f"s ({len(collision.LOOPS)} loops)",
-                                      "met": an < 10.0}
-    figures.update(solve_ivp_baseline(quick))
-    return figures
+    return {"analyse.collision_s": {"value": an, "target": 10.0, "unit": f"s ({len(collision.LOOPS)} loops)",
+                                    "met": an < 10.0}}
 
 
 def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
