@@ -51,3 +51,17 @@ def test_bench_core_prints_json_figures():
     for n in (10, 100):
         assert figures[f"chain{n}.compiled_over_stepwise"]["value"] > 1
     assert figures["fmu_step.ours_us"]["value"] > 0
+
+
+def test_bench_flagship_reports_every_issue_9_target():
+    proc = subprocess.run([sys.executable, "-m", "jointsim", "bench", "flagship", "--quick", "--json"],
+                          capture_output=True, text=True, timeout=600)
+    figures = json.loads(proc.stdout)
+    targets = {k: v for k, v in figures.items() if "target" in v}
+    assert set(targets) >= {"collision.realtime_factor", "collision.cold_start_s", "collision.compiled_over_stepwise",
+                            "analyse.collision_s", "baseline.compiled_over_solve_ivp"}
+    times = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm"}  # lower is better
+    for name, fig in targets.items():
+        assert fig["met"] == (fig["value"] < fig["target"] if name in times else fig["value"] >= fig["target"]), name
+    assert proc.returncode == (0 if all(f["met"] for f in targets.values()) else 1)  # exits 1 while one is missed
+    assert figures["baseline.max_torque_difference_nm"]["value"] < 1e-3  # the baseline integrates the same loop
