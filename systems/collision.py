@@ -8,6 +8,7 @@ reference's penetration (K x 30 mm = 39 N on the table)."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from components.physics import ContactPlane, ForcePulse, InclinedObject
 from components.sources_task import Waypoints
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
-from systems.results import over, write_json
+from systems.results import over, write_experiment
 
 REPORT = "collision.md"
 DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3}
@@ -112,20 +113,14 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def run_all(out: Path) -> list[dict[str, Any]]:
     """VDC with and without collision detection (and the curtailed classical law with it)."""
-    from systems.results import atomic_write
 
     rows, runs = [], []
-    import shutil
-
     for law, cd in (("vdc", True), ("vdc", False), ("curtailed", True)):
         d = build(law, cd)
         r = d.simulate(native=shutil.which("gcc") is not None)  # generated C: about 6x faster here
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", rows)
-    with atomic_write(out / REPORT) as f:
-        f.write(markdown(rows))
+    write_experiment(out, rows, REPORT, markdown(rows))
     _plot(runs, out / "collision.png")
     return rows
 

@@ -218,7 +218,7 @@ def run_all(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES), **kw: Any) -> 
     """The full matrix: every scheme with and without friction compensation; writes
     metrics.json (all runs), impact.md (table and the paper's conclusions checked) and
     impact_z_force.png (Fig. 7/8 style)."""
-    from systems.results import atomic_write, write_json
+    from systems.results import write_experiment
 
     runs = []
     for scheme in schemes:
@@ -227,10 +227,7 @@ def run_all(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES), **kw: Any) -> 
             runs.append({"metrics": m, "time": r.time, "z": r["arm.tool_pos"][:, 2],
                          "force": r["surface.force_n"]})
     table = [x["metrics"] for x in runs]
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", table)
-    with atomic_write(out / "impact.md") as f:
-        f.write(markdown(table))
+    write_experiment(out, table, REPORT, markdown(table))
     plot(runs, out / "impact_z_force.png")
     return table
 

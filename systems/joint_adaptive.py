@@ -21,7 +21,7 @@ from components.ports import Angle, AngularAcceleration, AngularVelocity
 from components.sources import ChirpTrajectory
 from systems.arm import flexible_joint
 from systems.diagram import Diagram
-from systems.results import over, write_json
+from systems.results import over, write_experiment
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
@@ -90,7 +90,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def run_all(out: Path) -> list[dict[str, Any]]:
     """The three modes; metrics.json, joint_adaptive.md and joint_adaptive.png."""
-    from systems.results import atomic_write
 
     rows, traces = [], []
     for mode in MODES:
@@ -99,8 +98,6 @@ def run_all(out: Path) -> list[dict[str, Any]]:
         m = metrics(r, d)
         rows.append(m)
         traces.append((mode, r.time, r["link.flange.phi"] - r["ref.y"], r["ctrl.K_hat"]))
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", rows)
     lines = ["# Paper B 6.2: single joint, variable-frequency sine", "",
              "| mode | max error [rad] | rms [rad] | paper [rad] | stick-slip | final K_hat (a0, a1, a2, H) |",
              "|---|---|---|---|---|---|"]
@@ -115,8 +112,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
               f"RMS ordering adaptive < fixed < none as in the paper: **{'agrees' if order else 'disagrees'}**.",
               "Our errors are one to two orders below the paper's: the simulated joint follows its model "
               "exactly apart from friction, and the loop gains are not limited by sensor noise or delays."]
-    with atomic_write(out / "joint_adaptive.md") as f:
-        f.write("\n".join(lines) + "\n")
+    write_experiment(out, rows, REPORT, "\n".join(lines) + "\n")
     _plot(traces, out / "joint_adaptive.png")
     return rows
 

@@ -159,6 +159,16 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return Path(path)
 
 
+def write_experiment(out: str | Path, rows: Any, report: str, text: str) -> None:
+    """An experiment's ``--all`` outputs: ``metrics.json`` (strict JSON) and its Markdown report,
+    both written atomically into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "metrics.json", rows)
+    with atomic_write(out / report) as f:
+        f.write(text)
+
+
 def save_png(fig: object, path: str | Path, dpi: int = 110) -> Path:
     """Save a matplotlib figure as PNG atomically and close it."""
     import matplotlib.pyplot as plt

@@ -23,7 +23,7 @@ from components.physics import Baffle
 from components.sources_task import VectorSine
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
-from systems.results import over, write_json
+from systems.results import over, write_experiment
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
@@ -74,7 +74,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def run_all(out: Path) -> list[dict[str, Any]]:
     """Both laws with the path generator (the paper's controller) and without it (bare laws)."""
-    from systems.results import atomic_write
 
     rows, runs = [], []
     for cd in (True, False):
@@ -83,10 +82,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
             r = d.simulate(native=shutil.which("gcc") is not None)
             rows.append(metrics(r, d))
             runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", rows)
-    with atomic_write(out / REPORT) as f:
-        f.write(markdown(rows))
+    write_experiment(out, rows, REPORT, markdown(rows))
     _plot(runs, diagram_z=build().experiment["z_baffle"], path=out / "z_sine_baffle.png")
     return rows
 
