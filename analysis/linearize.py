@@ -141,11 +141,10 @@ class _Model:
     k_op: int
 
 
-def _model(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str], kind: str, step: float | None,
+def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence[str], kind: str,
            t_op: float, selectable: bool = False) -> _Model:
     from systems.master import RunLayout
 
-    plan = diagram.plan(step)
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
     inject = {dst: n for dst, _, n in opened}
@@ -250,11 +249,11 @@ def _assemble(md: _Model, kind: str, ABCD: Sequence[np.ndarray], X0: np.ndarray,
     return Linearization(A, B, C, D, md.dt, names, in_names, out_names, op)
 
 
-def _check(diagram: Diagram, kind: str, step: float | None) -> bool:
-    """True when the diagram is symbolic (exact linearisation); FMU diagrams are discrete only."""
+def _symbolic(plan: Any, kind: str) -> bool:
+    """True when the planned diagram is symbolic (exact linearisation); FMU diagrams are discrete only."""
     if kind not in ("discrete", "continuous"):
         raise ModelError(f"linearize: kind '{kind}' must be discrete or continuous")
-    if diagram.plan(step).symbolic:
+    if plan.symbolic:
         return True
     if kind == "continuous":
         raise ModelError("linearize: diagrams with FMU blocks give discrete-time models (kind='discrete')")
@@ -267,9 +266,10 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
     """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
     point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
     loops closed), at time ``t_op``. ``kind``: discrete (exact lifted) | continuous."""
-    if not _check(diagram, kind, step):
+    plan = diagram.plan(step)
+    if not _symbolic(plan, kind):
         return _linearize_numerically(diagram, inputs, outputs, step, t_op)
-    md = _model(diagram, inputs, outputs, kind, step, t_op)
+    md = _model(diagram, plan, inputs, outputs, kind, t_op)
     X0, w0 = _operating_point(md, kind, x_op, steady)
     ABCD = [np.array(M) for M in _jacobians(md)(X0, w0, np.zeros(0))]
     return _assemble(md, kind, ABCD, X0, w0, t_op, md.opened, md.out_slices)
@@ -282,9 +282,10 @@ def linearize_each(diagram: Diagram, pairs: Sequence[tuple[str, str]], kind: str
     the same as ``linearize(diagram, [input], [output])`` for each pair, from one symbolic build and
     one differentiation (each opened connection is switched by a 0/1 selector)."""
     inputs = [i for i, _ in pairs]
-    if len(pairs) < 2 or len(set(inputs)) < len(inputs) or kind != "discrete" or not _check(diagram, kind, step):
+    plan = diagram.plan(step) if len(set(inputs)) == len(inputs) > 1 and kind == "discrete" else None
+    if plan is None or not _symbolic(plan, kind):  # one loop, a repeated input, continuous, FMUs: one by one
         return [linearize(diagram, [i], [o], kind, step, t_op, x_op, steady) for i, o in pairs]
-    md = _model(diagram, inputs, [o for _, o in pairs], kind, step, t_op, selectable=True)
+    md = _model(diagram, plan, inputs, [o for _, o in pairs], kind, t_op, selectable=True)
     X0, w0 = _operating_point(md, kind, x_op, steady)
     jac = _jacobians(md)
     models, col, row = [], 0, 0
