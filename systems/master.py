@@ -444,14 +444,20 @@ class BufferedCall:
         for i, a in enumerate(self.outs):
             self.buf.set_res(i, memoryview(a))
         self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        self.given: list[np.ndarray | None] = [None] * fn.n_in()  # last value of each tiled input
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         if not self.dense:
             return [np.asarray(v) for v in self.fn(*args)]
-        for buf, a in zip(self.ins, args):
+        for i, (buf, a) in enumerate(zip(self.ins, args)):
             flat = np.ravel(a, order="F")
-            # a mapped input given once (e.g. the parameters of every unit of a mapaccum) is repeated
-            buf[:] = flat if flat.size == buf.size else np.tile(flat, buf.size // max(flat.size, 1))
+            if flat.size == buf.size:
+                buf[:] = flat
+            elif self.given[i] is None or not np.array_equal(flat, self.given[i]):
+                # a mapped input given once (the parameters of every unit of a mapaccum) is repeated;
+                # the parameters rarely change between chunks, so only a new value is tiled again
+                buf[:] = np.tile(flat, buf.size // max(flat.size, 1))
+                self.given[i] = flat.copy()
         self.run()
         return [o.reshape(shape, order="F") for o, shape in zip(self.outs, self.shapes)]
 
