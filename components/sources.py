@@ -175,7 +175,22 @@ class VectorRamp(Block):
         return {"y": p["start"] + s * (p["end"] - p["start"]), "dy": ca.if_else(moving, rate, 0 * rate)}
 
 
-class ChirpTrajectory(Block):
+class Trajectory(Block):
+    """A reference with its analytic rates: outputs y, dy, ddy in the quantities given (``n``
+    elements each, or scalars)."""
+
+    n: int | None = None
+    q: Quantity | None = None
+    qd: Quantity | None = None
+    qdd: Quantity | None = None
+
+    def declare(self) -> None:
+        self.add_output("y", self.q, size=self.n)
+        self.add_output("dy", self.qd, size=self.n)
+        self.add_output("ddy", self.qdd, size=self.n)
+
+
+class ChirpTrajectory(Trajectory):
     """A variable-frequency sine trajectory with its analytic rates (paper B 6.2):
     y = A sin(phi(t)), phi = 2 pi (f0 t + (f1 - f0) t^2 / (2 T)) for t <= T, outputs y, dy, ddy."""
 
@@ -190,11 +205,6 @@ class ChirpTrajectory(Block):
                  accel: Quantity | None = None, **params: Any) -> None:
         self.q, self.qd, self.qdd = quantity, rate, accel
         super().__init__(name, **params)
-
-    def declare(self) -> None:
-        self.add_output("y", self.q)
-        self.add_output("dy", self.qd)
-        self.add_output("ddy", self.qdd)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         T, f0, f1, A = p["duration"], p["f0"], p["f1"], p["amplitude"]

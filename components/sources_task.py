@@ -8,11 +8,12 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from .block import Block, ModelError, Parameter, SymDict
+from .block import ModelError, Parameter, SymDict
 from .ports import Quantity
+from .sources import Trajectory
 
 
-class Waypoints(Block):
+class Waypoints(Trajectory):
     """y(t) through ``points`` (one row per waypoint) at ``times``; holds after the last."""
 
     def __init__(self, name: str, times: Sequence[float], points: Sequence[Sequence[float]],
@@ -25,11 +26,6 @@ class Waypoints(Block):
         self.q, self.qd, self.qdd = quantity, rate, accel
         self.parameters = (Parameter("points", pp.tolist(), "(of y)", "waypoints, one row per time"),)
         super().__init__(name)
-
-    def declare(self) -> None:
-        self.add_output("y", self.q, size=self.n)
-        self.add_output("dy", self.qd, size=self.n)
-        self.add_output("ddy", self.qdd, size=self.n)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         P = p["points"]
@@ -51,7 +47,7 @@ class Waypoints(Block):
 
 
 
-class VectorSine(Block):
+class VectorSine(Trajectory):
     """y = center + amplitude * direction * sin(2 pi f t), with rates (continuous)."""
 
     def __init__(self, name: str, center: Sequence[float], direction: Sequence[float], amplitude: float,
@@ -66,11 +62,6 @@ class VectorSine(Block):
             Parameter("frequency", float(frequency), "Hz", positive=True),
         )
         super().__init__(name)
-
-    def declare(self) -> None:
-        self.add_output("y", self.q, size=self.n)
-        self.add_output("dy", self.qd, size=self.n)
-        self.add_output("ddy", self.qdd, size=self.n)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         w = 2 * np.pi * p["frequency"]
