@@ -13,7 +13,7 @@ from pathlib import Path
 
 from components.block import ModelError
 from systems import registry
-from systems.master import SimulationError
+from systems.master import METHODS, SimulationError
 from systems.overrides import apply_sets
 from systems.results import Result, atomic_write, save_png, write_json
 
@@ -56,6 +56,13 @@ def _interrupted(exc: BaseException) -> bool:
     return False
 
 
+def _system_arguments(sp: argparse.ArgumentParser, what: str = "system name (see `jointsim list`)") -> None:
+    """The system to act on and its parameter overrides (run, analyse, export)."""
+    sp.add_argument("system", help=what)
+    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
+                    help="override a parameter (repeatable)")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="jointsim", description=__doc__)
     sub = p.add_subparsers(dest="command")
@@ -63,14 +70,12 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_list)
 
     sp = sub.add_parser("run", help="run a system (or an .fmu / .ssp file) and write results + a figure")
-    sp.add_argument("system", help="system name (see `jointsim list`), or an .fmu or .ssp file")
-    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
-                    help="override a parameter (repeatable)")
+    _system_arguments(sp, "system name (see `jointsim list`), or an .fmu or .ssp file")
     sp.add_argument("--t-end", type=float, help="end time [s]")
     sp.add_argument("--step", type=float, help="base step [s]")
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
     sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
-    sp.add_argument("--method", choices=["rk4", "euler", "symplectic", "implicit"], default="rk4")
+    sp.add_argument("--method", choices=list(METHODS), default="rk4")
     sp.add_argument("--native", action="store_true",
                     help="compiled engine in generated C (gcc; cached by content hash)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
@@ -83,16 +88,12 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser("analyse", help="loop margins and passivity of a system, as margins.json + report.html")
-    sp.add_argument("system", help="system name (see `jointsim list`)")
-    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
-                    help="override a parameter (repeatable)")
+    _system_arguments(sp)
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_analyse)
 
     sp = sub.add_parser("export", help="export a system's closed-loop run as an FMI 2.0 co-simulation FMU")
-    sp.add_argument("system", help="system name (see `jointsim list`)")
-    sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
-                    help="override a parameter (repeatable)")
+    _system_arguments(sp)
     sp.add_argument("--scheme", help="impact: the scheme to export")
     sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
     sp.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version: 2.0 (default) or 3.0")
