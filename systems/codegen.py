@@ -1,14 +1,17 @@
 """Native code for the compiled engine: CasADi generates C for a fused step function, gcc builds
-it once, and the shared library is cached by the SHA-256 of the C source (so a rebuild happens
-only when the model's equations change, never for new parameter values, which are inputs)."""
+it once, and the shared library is cached by the SHA-256 of the C source, the flags and the CPU
+the code is tuned for (so a rebuild happens only when the model's equations change, never for new
+parameter values, which are inputs)."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -25,25 +28,50 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
+# -fno-semantic-interposition lets gcc call (and inline) the file's own helpers (casadi_sq, ...)
+# directly instead of through the PLT that -fPIC implies: ~18 % on the collision flagship;
+# -fno-math-errno (nothing reads errno) lets it treat sin, exp, ... as pure: ~5 % more with RK4.
 FLAGS = ("-O3", "-fno-semantic-interposition", "-fno-math-errno")
+# This CPU's instruction set (SSE4.1 rounds floor() inline, AVX's three-operand forms spill less):
+# 15-20 % on the flagship. -ffp-contract=off forbids fusing a * b + c into one FMA, which would
+# round differently: with it the results stay bit for bit those of the portable FLAGS build.
+# No -ffast-math: it changes NaN handling and reassociates sums, and so the results.
+TUNED = ("-march=native", "-ffp-contract=off")
 
 
-def native(f: ca.Function, flags: tuple[str, ...] = FLAGS) -> tuple[ca.Function, dict[str, float | bool]]:
+@functools.cache
+def native_target(cc: str) -> str | None:
+    """What -march=native means on this machine (the expanded -m options gcc passes to cc1), or
+    None when the compiler cannot tune for the host. Part of the cache key: a library tuned on
+    one CPU is never loaded on another that shares the cache folder."""
+    try:
+        proc = subprocess.run([cc, "-###", "-march=native", "-x", "c", "-c", os.devnull, "-o", os.devnull],
+                              capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if proc.returncode != 0:
+        return None
+    lines = [ln for ln in proc.stderr.splitlines() if "cc1" in ln] or proc.stderr.splitlines()[-1:]
+    return " ".join(tok for ln in lines for tok in ln.split() if tok.strip('"').startswith(("-m", "--param")))
+
+
+def default_flags(cc: str) -> tuple[str, ...]:
+    """FLAGS plus TUNED where the compiler can tune for this CPU."""
+    return FLAGS + TUNED if native_target(cc) is not None else FLAGS
+
+
+def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Function, dict[str, float | bool]]:
     """The same function as compiled C; returns (function, {'cached': bool, 'compile_s': s}).
-    -fno-semantic-interposition lets gcc call (and inline) the file's own helpers (casadi_sq, ...)
-    directly instead of through the PLT that -fPIC implies: ~18 % on the collision flagship;
-    -fno-math-errno (nothing reads errno) lets it treat sin, exp, ... as pure: ~5 % more with RK4.
-    Both leave the results bit for bit. No -march=native or -ffast-math: they change rounding (FMA
-    contraction) or NaN handling, and so the results."""
-    import time
-
+    ``flags``: gcc options (default: ``default_flags``)."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("native code needs a C compiler (gcc) on PATH")
+    flags = default_flags(cc) if flags is None else flags
     gen = ca.CodeGenerator(f"{f.name()}_gen", {})
     gen.add(f)
     source = gen.dump()
-    key = hashlib.sha256((source + " ".join(flags)).encode()).hexdigest()[:20]
+    target = native_target(cc) if "-march=native" in flags else ""
+    key = hashlib.sha256("\n".join((source, " ".join(flags), target or "")).encode()).hexdigest()[:20]
     so = cache_dir() / f"js_{f.name()}_{key}.so"
     started = time.perf_counter()
     cached = so.exists()
