@@ -4,6 +4,7 @@ state (exact in double precision) and Box-Muller, so it is part of the CasADi mo
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import casadi as ca
@@ -13,21 +14,37 @@ from components.block import Block, Parameter, SymDict
 from components.ports import Angle, Torque
 
 LCG_A, LCG_M = 16807.0, 2147483647.0  # Park & Miller (1988) minimal standard
+LCG_INV_M = 1.0 / LCG_M
+# sin(pi s) = s sum_k (-1)^k pi^(2k+1) s^(2k) / (2k+1)!, |s| <= 1/2: the Taylor terms to s^17 leave < 5e-14
+_SIN_PI = [(-1) ** k * math.pi ** (2 * k + 1) / math.factorial(2 * k + 1) for k in range(9)]
 
 
 def _mod_m(x: Any) -> Any:
-    """x mod LCG_M for the integers x = A s < 2^46 the generator makes: x - M floor(x / M) is exact
-    here (a non-zero remainder is >= 1, far above the quotient's rounding), bit for bit the same
-    as fmod and several times faster in generated C (fmod of large arguments is a slow libm loop)."""
-    return x - LCG_M * ca.floor(x / LCG_M)
+    """x mod LCG_M for the integers x = A s < 2^46 the generator makes, without fmod or a division:
+    floor(x (1/M)) equals floor(x / M) here (x / M is at least 1/M ~ 5e-10 away from an integer,
+    the product's rounding is below 2^-38), so x - M floor(x / M) is exact and the sequence is bit
+    for bit Park-Miller's; fmod of large arguments is a slow libm loop, a division ~15 cycles."""
+    return x - LCG_M * ca.floor(x * LCG_INV_M)
+
+
+def cos_2pi(u: Any) -> Any:
+    """cos(2 pi u) for u in [0, 1] as a polynomial (absolute error < 1e-13): cos(2 pi u) =
+    -sin(pi s) with s = 1/2 - |2u - 1| in [-1/2, 1/2]. In generated C it costs a third of libm's
+    cos, whose range reduction the noise of four 20 kHz torque sensors paid 16 times a hyperperiod."""
+    s = 0.5 - ca.fabs(2 * u - 1)
+    w = s * s
+    acc = _SIN_PI[-1]
+    for c in reversed(_SIN_PI[:-1]):
+        acc = acc * w + c
+    return -s * acc
 
 
 def lcg_normal(state: Any) -> tuple[Any, Any]:
     """(standard normal sample, next generator state) from two uniforms (Box-Muller)."""
     s1 = _mod_m(LCG_A * state)
     s2 = _mod_m(LCG_A * s1)
-    u1, u2 = s1 / LCG_M, s2 / LCG_M
-    return ca.sqrt(-2 * ca.log(u1)) * ca.cos(2 * np.pi * u2), s2
+    u1, u2 = s1 * LCG_INV_M, s2 * LCG_INV_M
+    return ca.sqrt(-2 * ca.log(u1)) * cos_2pi(u2), s2
 
 
 class TorqueSensor(Block):
