@@ -159,3 +159,23 @@ def test_generator_step_is_fmod_bit_for_bit():
     for _ in range(100_000):
         x = float(np.fmod(LCG_A * x, LCG_M))
     assert float(seq(1.0)[0, -1]) == x
+
+
+def test_noise_generator_is_park_miller_and_box_muller():
+    import casadi as ca
+
+    from components.physics.sensors import LCG_A, LCG_M, cos_2pi, lcg_normal
+
+    s = ca.SX.sym("s")
+    z, nxt = lcg_normal(s)
+    step = ca.Function("step", [s], [nxt, z])
+    state, ints, normals = 12345.0, 12345, []
+    for _ in range(2000):  # the float generator is the integer recurrence, exactly
+        state, sample = (float(v) for v in step(state))
+        ints = int(LCG_A) * (int(LCG_A) * ints % int(LCG_M)) % int(LCG_M)
+        assert state == ints
+        normals.append(sample)
+    assert abs(np.mean(normals)) < 0.1 and np.std(normals) == pytest.approx(1.0, rel=0.1)
+    u = np.linspace(0.0, 1.0, 10001)
+    c = ca.Function("c", [s], [cos_2pi(s)]).map(u.size)
+    assert np.max(np.abs(np.asarray(c(u)).ravel() - np.cos(2 * np.pi * u))) < 1e-13
