@@ -94,6 +94,32 @@ def _dh(theta: Any, link: Link) -> tuple[Any, Any]:
     return R, p
 
 
+def solve_spd(A: Any, b: Any) -> Any:
+    """x with A x = b for a symmetric positive definite A (the mass matrix), unrolled LDL^T: no
+    square roots or pivoting, n divisions; ~80 operations for n = 4 where ca.solve's symbolic QR
+    takes ~200 with 4 square roots (each integration stage pays it)."""
+    n = A.shape[0]
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    d: list[Any] = [None] * n
+    inv_d: list[Any] = [None] * n
+
+    def dot(terms: Any) -> Any:
+        return sum(terms, ca.SX(0))
+
+    for j in range(n):
+        d[j] = A[j, j] - dot(L[j][k] ** 2 * d[k] for k in range(j))
+        inv_d[j] = 1 / d[j]
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - dot(L[i][k] * L[j][k] * d[k] for k in range(j))) * inv_d[j]
+    y: list[Any] = []
+    for i in range(n):  # L y = b
+        y.append(b[i] - dot(L[i][k] * y[k] for k in range(i)))
+    x: list[Any] = [None] * n
+    for i in reversed(range(n)):  # D L^T x = y
+        x[i] = y[i] * inv_d[i] - dot(L[k][i] * x[k] for k in range(i + 1, n))
+    return ca.vertcat(*x)
+
+
 class RigidArm:
     """Symbolic and numeric dynamics of a serial arm (numpy in, numpy out for the public API)."""
 
@@ -212,7 +238,7 @@ class RigidArm:
         M = ca.substitute(self.M_expr, self.q, q)
         J = ca.substitute(self.J_expr, self.q, q)
         bias = self.rnea(q, dq, ca.SX.zeros(self.n), g)
-        return ca.solve(M, tau + ca.mtimes(J.T, f_ext) - bias)
+        return solve_spd(M, tau + ca.mtimes(J.T, f_ext) - bias)
 
     # ----- numeric API -------------------------------------------------------------------
     def mass_matrix(self, q: Any) -> np.ndarray:
