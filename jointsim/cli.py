@@ -78,6 +78,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--method", choices=list(METHODS), default="rk4")
     sp.add_argument("--native", action="store_true",
                     help="compiled engine in generated C (gcc; cached by content hash)")
+    sp.add_argument("--inline-parameters", action="store_true",
+                    help="compiled engine: parameter values as constants in the equations (faster; a new "
+                         "build for every new set of values)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
     sp.add_argument("--scheme", help="impact: fb-cs-ic | fb-js-ic | pb-cs-ic | pb-js-ic | stiffness")
     sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
@@ -196,6 +199,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = diagram.simulate(engine=args.engine, method=args.method, native=args.native,
+                                  inline_parameters=args.inline_parameters,
                                   progress=True if args.progress else None, **options)
     out = Path(args.out)
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]

@@ -322,7 +322,7 @@ class CompiledEngine:
 
     def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
                  inject: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
-                 selectable: bool = False) -> None:
+                 selectable: bool = False, inline_parameters: bool = False) -> None:
         self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
         self.st.small_signal = small_signal  # analysis: quantisers as identity
         self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
@@ -343,7 +343,11 @@ class CompiledEngine:
         self.per = rec // m if rec >= m else 1  # hyperperiods per mapped unit
         X = ca.MX.sym("X", lay.X.size)
         P = ca.MX.sym("P", lay.P.size)
-        Xn, sigs, xs = self._hyperperiod(X, P)
+        # inlined: the values are constants in the equations (the functions keep their P input,
+        # unused), so CasADi folds them and drops the terms they zero: fewer operations per step
+        self.inline_parameters = inline_parameters
+        values = ca.MX(ca.DM(lay.p0())) if inline_parameters else P
+        Xn, sigs, xs = self._hyperperiod(X, values)
         if inject:
             args = [X, P, self.W] + ([self.S] if selectable else [])
             self.hyper_w = _maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method)
@@ -351,7 +355,7 @@ class CompiledEngine:
         self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
         self.hyper_rec = _maybe_expand(ca.Function(
             "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)
-        self.record = _maybe_expand(ca.Function("record", [X, P], [self._output_phase(0, X, P)[0]]), method)
+        self.record = _maybe_expand(ca.Function("record", [X, P], [self._output_phase(0, X, values)[0]]), method)
         self._chunks: dict[int, ca.Function] = {}
         self._callers: dict[int, BufferedCall] = {}
 
@@ -399,13 +403,15 @@ class CompiledEngine:
             X = _assemble(lay, pieces)
         return ca.vertcat(k0 + plan.hyperperiod, _rows(X, 1)), sigs, xs
 
-    def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray) -> list[np.ndarray]:
+    def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray,
+                   into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:
         """chunk(units)(X, P) as numpy arrays, through preallocated buffers: converting CasADi's
         DM results element by element costs as much as a native chunk itself. The arrays are
-        overwritten by the next call."""
+        overwritten by the next call; ``into`` (output index -> array) has outputs written straight
+        into the caller's arrays (the run's histories) instead."""
         if units not in self._callers:
             self._callers[units] = BufferedCall(self.chunk(units))
-        return self._callers[units](X, P)
+        return self._callers[units](X, P, into=into)
 
     def chunk(self, units: int) -> ca.Function:
         """(X, P) -> (X after each unit, signals and states at each record) for ``units`` units
@@ -446,9 +452,14 @@ class BufferedCall:
         self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
         self.given: list[np.ndarray | None] = [None] * fn.n_in()  # last value of each tiled input
 
-    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+    def __call__(self, *args: np.ndarray, into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:
+        """The outputs, each reshaped to its CasADi shape; output i goes to ``into[i]`` (a C-contiguous
+        float array of its size: the transpose of its column-major shape) where given."""
         if not self.dense:
-            return [np.asarray(v) for v in self.fn(*args)]
+            res = [np.asarray(v) for v in self.fn(*args)]
+            for i, target in (into or {}).items():
+                target[...] = res[i].T.reshape(target.shape)
+            return res
         for i, (buf, a) in enumerate(zip(self.ins, args)):
             flat = np.ravel(a, order="F")
             if flat.size == buf.size:
@@ -458,8 +469,17 @@ class BufferedCall:
                 # the parameters rarely change between chunks, so only a new value is tiled again
                 buf[:] = np.tile(flat, buf.size // max(flat.size, 1))
                 self.given[i] = flat.copy()
+        outs = list(self.outs)
+        for i, target in (into or {}).items():
+            if target.dtype != np.float64 or not target.flags.c_contiguous or target.size != outs[i].size:
+                raise ValueError(f"output {i} of {self.fn.name()} needs a C-contiguous float64 array of "
+                                 f"{outs[i].size} values")
+            self.buf.set_res(i, memoryview(target))
+            outs[i] = target.reshape(-1)
         self.run()
-        return [o.reshape(shape, order="F") for o, shape in zip(self.outs, self.shapes)]
+        for i in into or {}:
+            self.buf.set_res(i, memoryview(self.outs[i]))  # back to the own buffer for calls without it
+        return [o.reshape(shape, order="F") for o, shape in zip(outs, self.shapes)]
 
 
 def _assemble(lay: RunLayout, pieces: dict[str, Any]) -> Any:
@@ -511,11 +531,14 @@ def _flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
 def simulate(diagram: Diagram, t_end: float, step: float | None = None,
              output_step: float | None = None, engine: str = "auto", method: str = "rk4",
              coupling: str = "gauss-seidel", progress: bool | None = None,
-             native: bool = False) -> Result:
+             native: bool = False, inline_parameters: bool = False) -> Result:
     """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
     fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
     at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
-    engine runs generated C (built by gcc once, cached by content hash)."""
+    engine runs generated C (built by gcc once, cached by content hash); ``inline_parameters``:
+    the compiled engine bakes the parameter values into its equations (like Simulink Coder's
+    inlined parameters: ~14 % faster on the collision flagship, but every new set of values is a
+    new build; by default the values are inputs and one build serves them all)."""
     if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
         raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
     if engine not in ("auto", "compiled", "stepwise"):
@@ -525,6 +548,8 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     plan = diagram.plan(step)
     if engine == "auto":
         engine = "compiled" if plan.symbolic else "stepwise"
+    if inline_parameters and engine != "compiled":
+        raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
     if engine == "compiled" and not plan.symbolic:
         black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
         raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
@@ -541,7 +566,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     if engine == "compiled":
-        lay, eng = _cached_engine(diagram, plan, method, rec, native)
+        lay, eng = _cached_engine(diagram, plan, method, rec, native, inline_parameters)
         X_hist, sig_hist, stopped = _run_compiled(eng, n_rec, progress, codegen)
     else:
         from .stepwise import run_stepwise
@@ -549,7 +574,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         lay = RunLayout(plan)
         X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h)
-    result.info.update(engine=engine, method=method, step=h, coupling=coupling,
+    result.info.update(engine=engine, method=method, step=h, coupling=coupling, inline_parameters=inline_parameters,
                        wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
     if stopped is not None:
         result.partial = True
@@ -577,17 +602,20 @@ MAX_CACHED_ENGINES = 8
 
 
 def _cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool,
-                   ) -> tuple[RunLayout, CompiledEngine]:
+                   inline_parameters: bool = False) -> tuple[RunLayout, CompiledEngine]:
     """The compiled engine of this diagram's structure, built once: parameter values and start
-    states are inputs, so a new run with other values reuses it (sweeps, repeated trials)."""
+    states are inputs, so a new run with other values reuses it (sweeps, repeated trials); with
+    inlined parameters the values are part of the engine, so new values build a new one."""
+    values = tuple(np.concatenate([plan.blocks[p].parameter_vector for p in plan.order
+                                   if plan.blocks[p].is_symbolic] or [np.zeros(0)])) if inline_parameters else None
     key = (tuple((p, id(b), id(b.model)) for p, b in plan.blocks.items()),
-           tuple(sorted(plan.source.items())), plan.step, method, rec, native)
+           tuple(sorted(plan.source.items())), plan.step, method, rec, native, values)
     cache = diagram.__dict__.setdefault("_engines", {})
     if key not in cache:
         if len(cache) >= MAX_CACHED_ENGINES:
             cache.pop(next(iter(cache)))
         lay = RunLayout(plan)
-        cache[key] = (lay, CompiledEngine(lay, method, rec, native))
+        cache[key] = (lay, CompiledEngine(lay, method, rec, native, inline_parameters=inline_parameters))
     return cache[key]
 
 
@@ -608,9 +636,10 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
         # two chunk sizes per engine whatever the run length (each size is a mapaccum and, native,
         # a C build): full batches, then single units for the rest
         units = batch if n_units - done >= batch else 1
-        Xs, S, XS = eng.call_chunk(units, X, P)
         r0, r1 = done * rpu, (done + units) * rpu
-        sig_hist[r0:r1], X_hist[r0:r1] = S.T, XS.T
+        # the chunk writes its records straight into the histories (one record is one column of
+        # its outputs, one row here): no copy of ~40 000 x 600 values on the flagship
+        Xs, _, _ = eng.call_chunk(units, X, P, into={1: sig_hist[r0:r1], 2: X_hist[r0:r1]})
         bad = _first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
         if bad is not None:
             row = r0 + bad[0]

@@ -172,3 +172,24 @@ def test_symplectic_euler_keeps_an_undamped_oscillator_bounded_where_euler_grows
     stepwise = d.simulate(2.0, step=h, method="symplectic", engine="stepwise")
     compiled = d.simulate(2.0, step=h, method="symplectic")
     assert np.max(np.abs(stepwise["msd.x"] - compiled["msd.x"])) <= 1e-12
+
+
+def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
+    from systems.master import _cached_engine, record_interval
+
+    d = multirate()
+    tunable = d.simulate(1.0, step=2.5e-4)
+    inlined = d.simulate(1.0, step=2.5e-4, inline_parameters=True)
+    assert inlined.info["inline_parameters"] is True
+    assert np.max(np.abs(inlined["plant.phi"] - tunable["plant.phi"])) < 1e-12
+    plan = d.plan(2.5e-4)
+    rec = record_interval(None, plan.step, plan.hyperperiod, 4000)
+    ops = [_cached_engine(d, plan, "rk4", rec, False, inline)[1].hyper.n_instructions()
+           for inline in (False, True)]
+    assert ops[1] < ops[0]  # the constants were folded
+    d.set("pd.kp", 6.0)  # a new value: the inlined engine must not be the old one
+    stiffer = d.simulate(1.0, step=2.5e-4, inline_parameters=True)
+    assert np.max(np.abs(stiffer["plant.phi"] - d.simulate(1.0, step=2.5e-4)["plant.phi"])) < 1e-12
+    assert np.max(np.abs(stiffer["plant.phi"] - inlined["plant.phi"])) > 1e-3
+    with pytest.raises(ValueError, match="inline_parameters needs the compiled engine"):
+        d.simulate(0.1, step=2.5e-4, engine="stepwise", inline_parameters=True)
