@@ -352,7 +352,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     n_steps = k_op + horizon * m
     out_slices = [lay.sig.slices[diagram.resolve(o)] for o in outputs]
     # the operating trajectory: the closed loop up to t_op, then the opened input held at its value
-    _, S0, stop = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False)
+    _, S0, _, stop = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False)
     if stop:
         raise ModelError(f"finite-difference linearisation: the closed loop stopped: {stop}")
     if src is None:
@@ -366,7 +366,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
         def w(k: int) -> float:
             return w_base[min(k, n_steps)] + (pulse if k_op <= k < k_op + m else 0.0)
 
-        _, S, halted = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False, inject={dst: w})
+        _, S, _, halted = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False, inject={dst: w})
         if halted:
             raise ModelError(f"finite-difference linearisation: a perturbed run stopped: {halted}")
         return np.column_stack([S[k_op::m, sl] for sl in out_slices])

@@ -118,6 +118,7 @@ class StateSpec:
     start: tuple[float, ...] | str = (0.0,)  # values, or the name of a parameter holding them
     bound: float = np.inf
     exogenous: bool = False  # e.g. a noise generator: not part of a linearisation or steady state
+    recorded: bool = True  # kept in a run's history (False: a large internal buffer nobody plots)
 
 
 @dataclass
@@ -195,8 +196,9 @@ class Block:
 
     def add_state(self, name: str, quantity: Quantity | None, size: int | None = None,
                   start: float | Sequence[float] | str = 0.0, bound: float = np.inf,
-                  exogenous: bool = False) -> None:
-        """Declare a state; ``start`` may name a parameter so that overrides move it."""
+                  exogenous: bool = False, recorded: bool = True) -> None:
+        """Declare a state; ``start`` may name a parameter so that overrides move it; ``recorded``
+        False keeps it out of the run's history (it is integrated all the same)."""
         check_name("state", name)
         size = size or (quantity.size if quantity else 1)
         if isinstance(start, str):
@@ -205,7 +207,7 @@ class Block:
             st: tuple[float, ...] | str = start
         else:
             st = tuple(np.broadcast_to(np.asarray(start, float), (size,)))
-        self.states[name] = StateSpec(name, _sized(quantity, size), size, st, float(bound), exogenous)
+        self.states[name] = StateSpec(name, _sized(quantity, size), size, st, float(bound), exogenous, recorded)
 
     def _add_port(self, spec: PortSpec) -> None:
         for part in spec.name.split("."):
@@ -222,6 +224,23 @@ class Block:
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         """Time derivatives of the continuous states (continuous blocks)."""
         return {}
+
+    def mode(self, name: str, condition: Any) -> Any:
+        """Use in ``derivatives`` for a switching condition (stick or slip, contact or not): the
+        integrator decides it once per step, at the step's start, and keeps it through its stages
+        (the major/minor step semantics of fixed-step solvers): RK4 keeps its order within each
+        mode instead of blending branches that its stages straddle. ``condition`` depends on the
+        block's state, inputs and parameters only. Outside model building it is the condition."""
+        modes = self.__dict__.get("_modes")
+        if modes is None:
+            return condition
+        check_name("mode", name)
+        if name in modes:
+            raise ModelError(f"block {self.name}: mode '{name}' declared twice")
+        size = condition.numel() if hasattr(condition, "numel") else 1
+        symbol = ca.SX.sym(f"mode_{name}", size)
+        modes[name] = (symbol, condition)
+        return symbol
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         """Next values of the discrete states at a sample hit (discrete blocks)."""
@@ -293,6 +312,8 @@ class SymbolicModel:
 
     def __init__(self, block: Block) -> None:
         self.block = block
+        self.modes: ca.Function | None = None  # continuous blocks with modes (see Block.mode)
+        self.dyn_frozen: ca.Function | None = None
         self.u_layout, self.y_layout, self.x_layout, self.p_layout = Layout(), Layout(), Layout(), Layout()
         for n, s in block.inputs.items():
             self.u_layout.add(n, s.size)
@@ -320,7 +341,12 @@ class SymbolicModel:
                                  "can be sampled")
             dyn = self._collect("update", block.update(t, xd, ud, pd), self.x_layout, block.states, xd)
         else:
-            dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)
+            block.__dict__["_modes"] = {}
+            try:
+                dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)
+            finally:
+                modes = block.__dict__.pop("_modes")
+            dyn = self._freeze_modes(block, dyn, modes, [t, x, u, p])
         self.out = ca.Function(f"{block.name}_out", [t, x, u, p], [y], ["t", "x", "u", "p"], ["y"])
         small = block.small_signal_outputs(t, xd, ud, pd)
         y_lin = y if small is None else self._collect("output", small, self.y_layout, block.outputs_spec)
@@ -328,6 +354,20 @@ class SymbolicModel:
                                             ["t", "x", "u", "p"], ["y"])
         self.dyn = ca.Function(f"{block.name}_dyn", [t, x, u, p], [dyn], ["t", "x", "u", "p"], ["dx"])
         self._y_expr, self._u_sym, self._dyn_expr, self._x_sym = y, u, dyn, x
+
+    def _freeze_modes(self, block: Block, dyn: ca.SX, modes: dict[str, Any], args: list[ca.SX]) -> ca.SX:
+        """``modes(t, x, u, p) -> m`` and ``dyn_frozen(t, x, u, p, m) -> dx`` when the block declares
+        modes (both None otherwise); returns dx with the modes evaluated where dx is (``dyn``)."""
+        if not modes:
+            return dyn
+        m = ca.vertcat(*[sym for sym, _ in modes.values()])
+        conditions = ca.vertcat(*[ca.SX(cond) for _, cond in modes.values()])
+        if ca.depends_on(conditions, m):
+            raise ModelError(f"block {block.name}: a mode's condition uses another mode")
+        self.modes = ca.Function(f"{block.name}_modes", args, [conditions], ["t", "x", "u", "p"], ["m"])
+        self.dyn_frozen = ca.Function(f"{block.name}_dyn_frozen", [*args, m], [dyn],
+                                      ["t", "x", "u", "p", "m"], ["dx"])
+        return ca.substitute(dyn, m, conditions)
 
     def _collect(self, what: str, values: SymDict, layout: Layout, specs: dict[str, Any],
                  hold: SymDict | None = None) -> ca.SX:

@@ -7,7 +7,8 @@ Semantics of one base step h, at t_k = k h (both engines execute exactly this):
 2. The energy ledger adds the interval [t_{k-1}, t_k] of every physical connection.
 3. Discrete blocks with a hit update their state (from the inputs of the output phase).
 4. All symbolic continuous blocks are integrated together over [t_k, t_k + h] (RK4 default, each
-   stage re-evaluating their outputs) with discrete and FMU outputs held; FMUs do their step,
+   stage re-evaluating their outputs; switching conditions declared as modes (Block.mode) are
+   decided at t_k and kept through the stages) with discrete and FMU outputs held; FMUs do their step,
    Jacobi (all from t_k inputs) or Gauss-Seidel (in schedule order, each FMU seeing the new
    outputs of FMUs stepped before it).
 
@@ -56,7 +57,9 @@ class RunLayout:
     """Where everything of a run lives: the signal vector, the state vector X, parameters P.
 
     X = [k, continuous states, discrete states, held discrete outputs, ledger]; the ledger holds
-    per physical connection [E_motion, E_force, tau_prev, w_prev, phi_prev].
+    per physical connection [E_motion, E_force, tau_prev, w_prev, phi_prev]. A run's history
+    keeps the entries ``recorded`` of X: k, the recorded block states and the two energies per
+    connection (held outputs are signals already; the rest is bookkeeping of one step).
     """
 
     plan: Plan
@@ -93,6 +96,19 @@ class RunLayout:
             else:
                 self.block_sig[path] = slice(0, 0)
         self.inputs = {p: self._input_plan(p) for p in plan.order}
+        self.recorded = np.array(self._recorded_entries(), dtype=int)
+        self.column = {int(x): c for c, x in enumerate(self.recorded)}  # X index -> history column
+
+    def _recorded_entries(self) -> list[int]:
+        entries = [0]
+        for path, sl in {**self.xc, **self.xd}.items():
+            blk = self.plan.blocks[path]
+            for sname, ssl in blk.model.x_layout.slices.items():
+                if blk.states[sname].recorded:
+                    entries += range(sl.start + ssl.start, sl.start + ssl.stop)
+        for lsl, _n, _coupled in self.ledger:
+            entries += [lsl.start, lsl.start + 1]
+        return entries
 
     def _sym(self, path: str) -> bool:
         return self.plan.blocks[path].is_symbolic
@@ -215,12 +231,24 @@ class Stepper:
             outs[path] = fn(t, x, self.inputs_of(path, outs), P[lay.p[path]])
         return outs, {path: self.inputs_of(path, outs) for path in evaluate}
 
-    def continuous_rhs(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
-        """d(continuous states)/dt with outputs of non-continuous blocks held at ``held``."""
+    def continuous_rhs(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any],
+                       frozen: dict[str, Any] | None = None, modes: dict[str, Any] | None = None) -> Any:
+        """d(continuous states)/dt with outputs of non-continuous blocks held at ``held``. Blocks
+        with modes (Block.mode) use ``frozen[block]`` where given; ``modes`` collects the modes
+        evaluated here (an integrator's first stage)."""
         lay = self.lay
         Xs = self._with_xc(X, xc)
         outs, ins = self.eval_symbolic(t, Xs, P, held, lay.cont)
-        parts = [self.plan.blocks[p].model.dyn(t, Xs[lay.xc[p]], ins[p], P[lay.p[p]]) for p in lay.cont]
+        parts = []
+        for p in lay.cont:
+            model, args = self.plan.blocks[p].model, (t, Xs[lay.xc[p]], ins[p], P[lay.p[p]])
+            if model.modes is None:
+                parts.append(model.dyn(*args))
+                continue
+            m = frozen[p] if frozen is not None else model.modes(*args)
+            if modes is not None:
+                modes[p] = m
+            parts.append(model.dyn_frozen(*args, m))
         return ca.vertcat(*parts) if parts else ca.MX(0, 1)
 
     def _with_xc(self, X: Any, xc: Any) -> Any:
@@ -242,8 +270,8 @@ class Stepper:
         if xc.numel() == 0:
             return xc
 
-        def f(tt: Any, xx: Any) -> Any:
-            return self.continuous_rhs(tt, xx, X, P, held)
+        def f(tt: Any, xx: Any, frozen: dict[str, Any] | None = None) -> Any:
+            return self.continuous_rhs(tt, xx, X, P, held, frozen)
 
         if self.method == "euler":
             return xc + h * f(t, xc)
@@ -255,11 +283,12 @@ class Stepper:
             for i, j in self.kinematic_pairs:
                 parts[i] = xc[i] + h * x1[j]
             return ca.vertcat(*parts)
-        if self.method == "rk4":
-            k1 = f(t, xc)
-            k2 = f(t + h / 2, xc + h / 2 * k1)
-            k3 = f(t + h / 2, xc + h / 2 * k2)
-            k4 = f(t + h, xc + h * k3)
+        if self.method == "rk4":  # the modes found at the step's start hold through the stages
+            start: dict[str, Any] = {}
+            k1 = self.continuous_rhs(t, xc, X, P, held, modes=start)
+            k2 = f(t + h / 2, xc + h / 2 * k1, start)
+            k3 = f(t + h / 2, xc + h / 2 * k2, start)
+            k4 = f(t + h, xc + h * k3, start)
             return xc + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         # backward Euler with Newton's method (for stiff contact): solve z = xc + h f(t + h, z)
         names = list(held)
@@ -376,7 +405,8 @@ class CompiledEngine:
         return sig, outs, {p: ins[p] for p in hits}
 
     def _hyperperiod(self, X: Any, P: Any) -> tuple[Any, list[Any], list[Any]]:
-        """(X after one hyperperiod, signals at the recorded sub-steps, X at those sub-steps)."""
+        """(X after one hyperperiod, signals at the recorded sub-steps, the recorded entries of X
+        at those sub-steps)."""
         lay, plan, h = self.lay, self.plan, self.plan.step
         k0 = X[0]
         sigs, xs = [], []
@@ -386,7 +416,7 @@ class CompiledEngine:
             sig, outs, hit_inputs = self._output_phase(j, X, P)
             if j in self.sub:
                 sigs.append(sig)
-                xs.append(Xj)
+                xs.append(Xj[list(lay.recorded)])
             X = _ledger_update(lay, X, sig, k0 + j, h)
             pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
             for p, u in hit_inputs.items():
@@ -567,13 +597,13 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     codegen: dict[str, Any] = {}
     if engine == "compiled":
         lay, eng = _cached_engine(diagram, plan, method, rec, native, inline_parameters)
-        X_hist, sig_hist, stopped = _run_compiled(eng, n_rec, progress, codegen)
+        X_hist, sig_hist, X_final, stopped = _run_compiled(eng, n_rec, progress, codegen)
     else:
         from .stepwise import run_stepwise
 
         lay = RunLayout(plan)
-        X_hist, sig_hist, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
-    result = _make_result(diagram, lay, X_hist, sig_hist, rec * h)
+        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
+    result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
     result.info.update(engine=engine, method=method, step=h, coupling=coupling, inline_parameters=inline_parameters,
                        wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
     if stopped is not None:
@@ -620,47 +650,62 @@ def _cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: 
 
 
 def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
-                  ) -> tuple[np.ndarray, np.ndarray, str | None]:
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
+    """(history of the recorded entries of X, signal history, complete X at the last record,
+    why the run stopped early or None). A run that stops keeps its records up to the start of
+    the last good unit (the chunks know the complete state only there; one hyperperiod at most
+    is dropped when a unit holds several records)."""
     lay, rec = eng.lay, eng.rec
     eng.codegen = {"cached": True, "compile_s": 0.0} if eng.native else {}  # until chunk() builds C
-    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
+    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()[lay.recorded]
     rpu = eng.records_per_unit
     n_units = n_rec // rpu
-    X_hist = np.empty((n_rec + 1, lay.X.size))
+    X_hist = np.empty((n_rec + 1, lay.recorded.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
     steps_per_unit = rec * rpu
     batch = max(1, min(20_000 // steps_per_unit, 1000))
     bar = Progress(n_units, progress)
     done = 0
+    last_start: tuple[int, np.ndarray] | None = None  # (record, complete X) of the last good unit start
+
+    def stop(first_bad: int, starts: list[np.ndarray], r0: int, why: str) -> tuple[Any, Any, Any, str]:
+        good = first_bad - 1
+        keep = last_start if good < r0 else (r0 + (good - r0) // rpu * rpu, starts[(good - r0) // rpu])
+        row, state = keep if keep is not None else (-1, None)
+        return X_hist[:row + 1], sig_hist[:row + 1], None if state is None else state.copy(), why
+
     while done < n_units:
         # two chunk sizes per engine whatever the run length (each size is a mapaccum and, native,
         # a C build): full batches, then single units for the rest
         units = batch if n_units - done >= batch else 1
         r0, r1 = done * rpu, (done + units) * rpu
         # the chunk writes its records straight into the histories (one record is one column of
-        # its outputs, one row here): no copy of ~40 000 x 600 values on the flagship
+        # its outputs, one row here): no copy of ~40 000 x 300 values on the flagship
         Xs, _, _ = eng.call_chunk(units, X, P, into={1: sig_hist[r0:r1], 2: X_hist[r0:r1]})
+        starts = [X] + [Xs[:, u] for u in range(units - 1)]  # the complete state at each unit start
         bad = _first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
         if bad is not None:
             row = r0 + bad[0]
-            return X_hist[:row], sig_hist[:row], _describe_bad(lay, bad[1], row * rec * lay.plan.step)
+            return stop(row, starts, r0, _describe_bad(lay, bad[1], row * rec * lay.plan.step))
+        last_start = (r0 + (units - 1) * rpu, starts[-1].copy())
         X = Xs[:, -1].copy()
         done += units
         bar.update(done)
     bar.close()
     if info is not None:
         info.update(eng.codegen)
-    X_hist[n_rec] = X
     sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
-    ledger_update_numeric(lay, X_hist[n_rec], sig_hist[n_rec], int(X[0]), lay.plan.step)
+    ledger_update_numeric(lay, X, sig_hist[n_rec], int(X[0]), lay.plan.step)
+    X_hist[n_rec] = X[lay.recorded]
     bad = _first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
     if bad is not None:
-        return X_hist[:n_rec], sig_hist[:n_rec], _describe_bad(lay, bad[1], n_rec * rec * lay.plan.step)
-    return X_hist, sig_hist, None
+        return stop(n_rec, [], n_rec, _describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
+    return X_hist, sig_hist, X, None
 
 
 def _first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
-    """(row, ('state'|'signal', index)) of the first non-finite or out-of-bound entry."""
+    """(row, ('state'|'signal', column)) of the first non-finite or out-of-bound entry of the
+    recorded states ``Xs`` (bounds per column) or the signals ``S``."""
     if np.isfinite(S).all() and (np.abs(Xs) <= bounds).all():  # the usual case, vectorised (NaN fails <=)
         return None
     n = max(len(Xs), len(S))
@@ -679,11 +724,13 @@ def _describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
     if kind == "signal":
         name = lay.signal_name(idx)
         return f"diverged at t = {t:.9g} s: signal {name} is not finite"
-    return f"diverged at t = {t:.9g} s: {lay.state_name(idx)} is not finite or beyond its bound"
+    return f"diverged at t = {t:.9g} s: {lay.state_name(int(lay.recorded[idx]))} is not finite or beyond its bound"
 
 
 def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
-                 dt_rec: float) -> Result:
+                 dt_rec: float, X_final: np.ndarray | None) -> Result:
+    """A Result from the histories (``X_hist``: the recorded entries of X); ``X_final`` is the
+    complete state at the last record."""
     n = len(sig_hist)
     time = np.arange(n) * dt_rec
     signals, units = {}, {}
@@ -697,20 +744,21 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
         base = (lay.xc.get(path) or lay.xd[path]).start
         for sname, ssl in blk.model.x_layout.slices.items():
             key = f"{path}.{sname}"
-            if key not in signals and len(X_hist):
-                signals[key] = X_hist[:n, base + ssl.start: base + ssl.stop]
+            if key not in signals and blk.states[sname].recorded and len(X_hist):
+                col = lay.column[base + ssl.start]  # a state's entries are adjacent in the history too
+                signals[key] = X_hist[:n, col: col + ssl.stop - ssl.start]
                 q = blk.states[sname].quantity
                 units[key] = q.unit if q else ""
     ledger, power = [], {}
     last = X_hist[min(n, len(X_hist)) - 1] if len(X_hist) else None
     for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
-        e_m, e_f = (float(last[lsl][0]), float(last[lsl][1])) if last is not None else (0.0, 0.0)
+        col = lay.column[lsl.start]
+        e_m, e_f = (float(last[col]), float(last[col + 1])) if last is not None else (0.0, 0.0)
         ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled))
         tau, w, _ = _flange_signals(lay, pc, sig_hist.T)
         power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
     aliases = _aliases(diagram)
-    final = X_hist[min(n, len(X_hist)) - 1].copy() if len(X_hist) else None
-    return Result(time, signals, units, ledger, power, aliases, final_state=final)
+    return Result(time, signals, units, ledger, power, aliases, final_state=X_final)
 
 
 def _aliases(diagram: Diagram, prefix: str = "") -> dict[str, str]:

@@ -47,7 +47,7 @@ class Result:
     aliases: dict[str, str] = field(default_factory=dict)  # exported name -> leaf name
     partial: bool = False  # the run stopped early (divergence); data up to the stop
     info: dict[str, object] = field(default_factory=dict)
-    final_state: np.ndarray | None = None  # the engine's state vector at the last record (for analysis)
+    final_state: np.ndarray | None = None  # the engine's complete state at the last record (analysis)
 
     def _key(self, name: str) -> str:
         if name in self.signals:

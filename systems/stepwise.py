@@ -33,9 +33,15 @@ def _gather(lay: RunLayout, path: str, sig: np.ndarray, inject: Inject | None = 
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
+def _stop_message(lay: RunLayout, bad: Any, t: float, h: float) -> str:
+    return _describe_bad(lay, bad[1], t) + f" (last good step ended at t = {max(t - h, 0):.9g} s)"
+
+
 def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: int,
-                 progress: bool, inject: Inject | None = None) -> tuple[np.ndarray, np.ndarray, str | None]:
-    """Run and return (state history, signal history, stop message or None). ``inject`` replaces
+                 progress: bool, inject: Inject | None = None,
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
+    """Run and return (history of the recorded state entries, signal history, the complete state
+    at the last record, stop message or None). ``inject`` replaces
     inputs of FMU or sampled blocks by functions of the step index (finite-difference analysis)."""
     plan = lay.plan
     for (path, port) in inject or {}:
@@ -45,15 +51,16 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     steps_per_rec = rec
     n_steps = n_rec * rec
     cont_step = Stepper(lay, method).continuous_step_function() if lay.cont else None
-    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()
+    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()[lay.recorded]
     xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else None)
     sig = np.zeros(lay.sig.size)
-    X_hist = np.empty((n_rec + 1, lay.X.size))
+    X_hist = np.empty((n_rec + 1, lay.recorded.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
     fns = {p: (plan.blocks[p].model.out, plan.blocks[p].model.dyn) for p in lay.cont + lay.disc}
     runtimes: dict[str, Any] = {}
     bar = Progress(n_rec, progress)
     rec = 0
+    last_full: np.ndarray | None = None
     try:
         for p in lay.black:
             runtimes[p] = plan.blocks[p].instantiate(plan.rates[p].period * h, n_steps * h)
@@ -83,20 +90,19 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                     except SimulationError as exc:
                         raise SimulationError(f"{exc} at t = {t:.9g} s") from exc
             if k % steps_per_rec == 0:
-                X_hist[rec], sig_hist[rec] = X_start, sig
-                bad = _first_bad(X_start[None, :], sig[None, :], bounds)
+                X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
+                bad = _first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
                 if bad is not None:
-                    return X_hist[:rec], sig_hist[:rec], (_describe_bad(lay, bad[1], t)
-                                                          + f" (last good step ended at t = {max(t - h, 0):.9g} s)")
+                    return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
+                last_full = X_start  # the complete state at the last good record
                 rec += 1
                 bar.update(rec - 1)
             elif not np.all(np.isfinite(sig)):
-                bad = _first_bad(X[None, :], sig[None, :], bounds)
-                return X_hist[:rec], sig_hist[:rec], (_describe_bad(lay, bad[1], t)  # type: ignore[index]
-                                                      + f" (last good step ended at t = {max(t - h, 0):.9g} s)")
+                bad = _first_bad(X[None, lay.recorded], sig[None, :], bounds)
+                return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
             ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:
-                X_hist[rec - 1, 1:] = X[1:]  # the final record carries the complete ledger
+                X_hist[rec - 1, 1:] = X[lay.recorded[1:]]  # the final record carries the complete ledger
                 break
             for path in hits:  # 3. discrete updates, from the complete inputs at t_k
                 u = _gather(lay, path, sig, inject, k)
@@ -106,7 +112,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 X[xc_sl] = np.asarray(cont_step(t, X, P, sig)).ravel()
             _step_black_boxes(lay, runtimes, sig, k, t, coupling, inject)
         bar.close()
-        return X_hist, sig_hist, None
+        return X_hist, sig_hist, X, None
     finally:
         for rt in runtimes.values():
             rt.free()

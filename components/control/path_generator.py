@@ -60,7 +60,7 @@ class PathGenerator(Block):
         self.add_output("ddx_pg", TaskAcceleration)
         self.add_output("collision", None, size=4, description="collision flag per axis")
         self.add_output("f_mean", None, size=4, description="windowed mean of f_hat (Eq. 25)")
-        self.add_state("buffer", None, size=4 * self.n_window)
+        self.add_state("buffer", None, size=4 * self.n_window, recorded=False)  # f_mean is the output
         self.add_state("flag", None, size=4)
         self.add_state("c", None, size=4)
         self.add_state("dc", None, size=4)

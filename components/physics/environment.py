@@ -85,8 +85,9 @@ class InclinedObject(Block):
         m, g = p["mass"], p["g"]
         applied = fc - m * g * ca.sin(p["beta"])
         coulomb = p["mu"] * m * g * ca.cos(p["beta"])
-        slow = ca.fabs(x["v"]) < p["v_eps"]
-        friction = ca.if_else(slow, ca.if_else(ca.fabs(applied) <= coulomb, applied + m * x["v"] / 1e-3,
+        slow = self.mode("stick_band", ca.fabs(x["v"]) < p["v_eps"])  # decided per step (Block.mode)
+        holds = self.mode("holds", ca.fabs(applied) <= coulomb)
+        friction = ca.if_else(slow, ca.if_else(holds, applied + m * x["v"] / 1e-3,
                                                ca.sign(applied) * coulomb), ca.sign(x["v"]) * coulomb)
         return {"s": x["v"], "v": (applied - friction) / m}
 

@@ -62,8 +62,9 @@ class HarmonicDrive(Block):
         if not fr.parameters:
             return 0 * v, {}
         up, down = fr.breakaway(+1, p, ctx), fr.breakaway(-1, p, ctx)
-        slow = ca.fabs(v) < p["v_eps"]
-        holds = ca.logic_and(applied <= up, applied >= -down)
+        # stick or slip is decided at each step's start and kept through the integrator's stages
+        slow = self.mode("stick_band", ca.fabs(v) < p["v_eps"])
+        holds = self.mode("holds", ca.logic_and(applied <= up, applied >= -down))
         stick = applied + p["B"] * v / p["t_stick"]
         breaking = ca.if_else(applied > 0, up, -down)
         return ca.if_else(slow, ca.if_else(holds, stick, breaking), fr.kinetic(v, p, ctx)), {}

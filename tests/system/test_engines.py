@@ -193,3 +193,31 @@ def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
     assert np.max(np.abs(stiffer["plant.phi"] - inlined["plant.phi"])) > 1e-3
     with pytest.raises(ValueError, match="inline_parameters needs the compiled engine"):
         d.simulate(0.1, step=2.5e-4, engine="stepwise", inline_parameters=True)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "stepwise"])
+def test_a_stopped_run_keeps_the_complete_state_of_its_last_record(engine):
+    from systems.master import RunLayout
+
+    d = Diagram("stiff")
+    d.add(MassSpringDamper("msd", m=1e-3, c=0.05, k=1e6, x0=1e-3))
+    with pytest.raises(DivergenceError) as err:
+        d.simulate(0.2, step=1e-4, output_step=1e-4, engine=engine)  # RK4 beyond its stability limit
+    partial = err.value.result
+    lay = RunLayout(d.plan(1e-4))
+    x = lay.xc["msd"].start + lay.plan.blocks["msd"].model.x_layout.slices["x"].start
+    assert partial.final_state is not None and len(partial.final_state) == lay.X.size
+    assert partial.final_state[x] == partial["msd.x"][-1] and np.isfinite(partial["msd.x"]).all()
+    assert partial.final_state[0] == round(partial.time[-1] / 1e-4)  # the step index of that record
+
+
+def test_unrecorded_states_stay_out_of_the_history():
+    from systems import collision
+    from systems.master import RunLayout
+
+    d = collision.build(t_end=0.01)
+    lay = RunLayout(d.plan(None))
+    r = d.simulate(t_end=0.01)
+    assert "pg.buffer" not in r.signals and "pg.f_mean" in r.signals and "pg.c" in r.signals
+    assert lay.recorded.size < lay.X.size - 200  # the 10 ms window's ring buffer (4 x 50 values)
+    assert r.final_state is not None and r.final_state.size == lay.X.size

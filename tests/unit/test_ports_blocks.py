@@ -1,5 +1,6 @@
 """Ports, parameters, states and feedthrough of single blocks."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -112,3 +113,52 @@ def test_bad_block_names_and_sample_periods():
         PDController("pd", sample_period=-1.0)
     with pytest.raises(ModelError, match="offset must be in"):
         PDController("pd", sample_period=1e-3, sample_offset=2e-3)
+
+
+class Thermostat(Block):
+    """x' = +1 below the set point, -1 at or above it: a switching law declared as a mode."""
+
+    parameters = (Parameter("set_point", 0.5, "1", "switching level"),)
+
+    def declare(self) -> None:
+        self.add_output("x", None)
+        self.add_state("x", None, start=0.45)
+
+    def outputs(self, t, x, u, p):
+        return {"x": x["x"]}
+
+    def derivatives(self, t, x, u, p):
+        below = self.mode("below", x["x"] < p["set_point"])
+        return {"x": ca.if_else(below, 1.0, -1.0)}
+
+
+def test_a_mode_is_decided_at_the_step_start_and_kept_through_the_rk4_stages():
+    from systems import Diagram
+
+    d = Diagram("thermo")
+    d.add(Thermostat("th"))
+    for engine in ("compiled", "stepwise"):
+        r = d.simulate(0.1, step=0.1, engine=engine)
+        # from 0.45 below the set point: every stage climbs at +1 (blending the stages that straddle
+        # 0.5 would give 0.45 + 0.1 (1 - 2 + 2 - 1) / 6 = 0.45)
+        assert r["th.x"][-1] == pytest.approx(0.55, abs=1e-12), engine
+    model = Thermostat("probe").model  # evaluated at one point, the mode is the condition there
+    assert float(model.dyn(0, 0.6, [], [0.5])) == -1.0 and float(model.dyn(0, 0.4, [], [0.5])) == 1.0
+    assert float(model.modes(0, 0.4, [], [0.5])) == 1.0
+
+
+def test_mode_declarations_are_checked():
+    class Twice(Thermostat):
+        def derivatives(self, t, x, u, p):
+            self.mode("below", x["x"] < 0.5)
+            return {"x": self.mode("below", x["x"] < 0.2)}
+
+    class Nested(Thermostat):
+        def derivatives(self, t, x, u, p):
+            first = self.mode("first", x["x"] < 0.5)
+            return {"x": self.mode("second", first * x["x"] < 0.2)}
+
+    with pytest.raises(ModelError, match="mode 'below' declared twice"):
+        _ = Twice("t").model
+    with pytest.raises(ModelError, match="uses another mode"):
+        _ = Nested("n").model
