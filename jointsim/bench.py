@@ -117,12 +117,35 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     return figures
 
 
-def _warm_rate(d: Any, t_sim: float, **options: Any) -> float:
-    """Simulated seconds per wall second of a second, identical run (the engine and C cached)."""
+# The flagship's real-time configuration: semi-implicit Euler (one evaluation of the plant per 50 us
+# step where RK4 makes four) on equations with the parameter values folded in. It is accepted only
+# with the accuracy figure below: its Tab. 4 figures within ACCURACY_TOLERANCE of the RK4 run's.
+REALTIME = {"method": "symplectic", "inline_parameters": True}
+# the figures of the collision report that measure the contact, the push and the pulse; the free-space
+# position overshoot and error (micrometres, set by sensor noise and encoder counts: a second noise
+# seed changes them 3-20x) say nothing about the integration
+ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
+                    "box_travel_m", "pulse_z_deviation_m")
+# RK4 itself moves these figures by up to 6 % when its step is halved (25 us), a second sensor-noise seed
+# by up to 5.6 %: an integrator within 5 % of RK4 stays inside the model's own spread
+ACCURACY_TOLERANCE = 0.05
+ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
+
+
+def _warm_rate(d: Any, t_sim: float, **options: Any) -> tuple[float, Any]:
+    """(simulated seconds per wall second, result) of a second, identical run (engine and C cached)."""
     d.simulate(native=True, **options)
     t0 = time.perf_counter()
-    d.simulate(native=True, **options)
-    return t_sim / (time.perf_counter() - t0)
+    result = d.simulate(native=True, **options)
+    return t_sim / (time.perf_counter() - t0), result
+
+
+def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> float:
+    """The largest relative difference of the ACCURACY_FIGURES of two collision runs' metrics (those
+    the runs reach)."""
+    devs = [abs(fast[k] - reference[k]) / abs(reference[k]) for k in ACCURACY_FIGURES
+            if np.isfinite(reference[k]) and reference[k] != 0]
+    return max(devs) if devs else float("nan")
 
 
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
@@ -130,17 +153,27 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
 
     figures: dict[str, dict[str, Any]] = {}
     lag = collision.build(t_end=t_sim)  # the default: the current loops as a first-order lag
-    figures["collision_lag_motor.realtime_factor"] = {"value": _warm_rate(lag, t_sim),
-                                                      "unit": "x real time (current loops as a lag)"}
+    figures["collision_lag_motor.realtime_factor"] = {"value": _warm_rate(lag, t_sim)[0],
+                                                      "unit": "x real time (current loops as a lag, RK4)"}
     d = collision.build(t_end=t_sim, motor="bldc")  # the flagship: BLDC dq models with 20 kHz FOC
     t0 = time.perf_counter()
-    r = d.simulate(native=True)
+    r = d.simulate(native=True, **REALTIME)
     cold = time.perf_counter() - t0
-    rate = _warm_rate(d, t_sim)
-    figures["collision.realtime_factor"] = {"value": rate, "target": 50.0, "unit": "x real time (BLDC + FOC joints)",
-                                            "met": rate >= 50.0}
-    figures["collision_symplectic.realtime_factor"] = {"value": _warm_rate(d, t_sim, method="symplectic"),
-                                                       "unit": "x real time (BLDC joints, semi-implicit Euler)"}
+    rate, fast = _warm_rate(d, t_sim, **REALTIME)
+    figures["collision.realtime_factor"] = {
+        "value": rate, "target": 50.0, "met": rate >= 50.0,
+        "unit": "x real time (BLDC + FOC joints; semi-implicit Euler, parameters inlined)"}
+    rk4_rate, reference = _warm_rate(d, t_sim)
+    figures["collision_rk4.realtime_factor"] = {"value": rk4_rate,
+                                                "unit": "x real time (the same run in RK4, the experiment's default)"}
+    if t_sim < ACCURACY_T_MIN:  # quick runs: the accuracy needs the table contact
+        fast = d.simulate(native=True, t_end=ACCURACY_T_MIN, **REALTIME)
+        reference = d.simulate(native=True, t_end=ACCURACY_T_MIN)
+    dev = tab4_deviation(collision.metrics(fast, d), collision.metrics(reference, d))
+    figures["collision.realtime_tab4_deviation"] = {
+        "value": dev, "target": ACCURACY_TOLERANCE, "met": bool(dev < ACCURACY_TOLERANCE),
+        "unit": f"largest relative difference of {len(ACCURACY_FIGURES)} Tab. 4 figures from RK4's "
+                f"({max(t_sim, ACCURACY_T_MIN):g} s runs)"}
     what = "build + run; C found in the cache (empty JOINTSIM_CACHE to time the compile)" if r.info.get("cached") \
         else "build + C compile + run"
     figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": f"s ({what})", "met": cold < 30.0}
@@ -148,9 +181,9 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     t0 = time.perf_counter()
     d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6)
     stepwise_rate = steps / (time.perf_counter() - t0)
-    compiled_rate = rate / 50e-6
-    figures["collision.compiled_over_stepwise"] = {"value": compiled_rate / stepwise_rate, "target": 100.0,
-                                                   "unit": "x", "met": compiled_rate / stepwise_rate >= 100.0}
+    ratio = rk4_rate / 50e-6 / stepwise_rate  # compiled over stepwise steps per second, both in RK4
+    figures["collision.compiled_over_stepwise"] = {"value": ratio, "target": 100.0, "unit": "x (both RK4)",
+                                                   "met": ratio >= 100.0}
     return figures
 
 

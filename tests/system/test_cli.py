@@ -58,10 +58,16 @@ def test_bench_flagship_reports_every_issue_9_target():
                           capture_output=True, text=True, timeout=600)
     figures = json.loads(proc.stdout)
     targets = {k: v for k, v in figures.items() if "target" in v}
-    assert set(targets) >= {"collision.realtime_factor", "collision.cold_start_s", "collision.compiled_over_stepwise",
-                            "analyse.collision_s", "baseline.compiled_over_solve_ivp"}
-    times = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm"}  # lower is better
+    assert set(targets) >= {"collision.realtime_factor", "collision.realtime_tab4_deviation",
+                            "collision.cold_start_s", "collision.compiled_over_stepwise", "analyse.collision_s",
+                            "baseline.compiled_over_solve_ivp"}
+    lower_is_better = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm",
+                       "collision.realtime_tab4_deviation"}
     for name, fig in targets.items():
-        assert fig["met"] == (fig["value"] < fig["target"] if name in times else fig["value"] >= fig["target"]), name
+        better = fig["value"] < fig["target"] if name in lower_is_better else fig["value"] >= fig["target"]
+        assert fig["met"] == better, name
+    # the real-time configuration's accuracy is measured (contact forces of a 12 s run against RK4's)
+    assert 0 <= figures["collision.realtime_tab4_deviation"]["value"] < 1
+    assert figures["collision_rk4.realtime_factor"]["value"] > 0
     assert proc.returncode == (0 if all(f["met"] for f in targets.values()) else 1)  # exits 1 while one is missed
     assert figures["baseline.max_torque_difference_nm"]["value"] < 1e-3  # the baseline integrates the same loop
