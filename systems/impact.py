@@ -365,10 +365,14 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
         loop = loop_margins(diagram, "joint2.tau_m", **op)
         port = passivity(diagram, "arm.f_ext", "arm.tool_vel", channels=[(2, 2)], lmi=lmi, **op)
     stable = rho <= 1 + 1e-6
+    growing = ev[(np.abs(ev) > 1 + 1e-6) & (np.abs(ev.imag) > 1e-9)]  # growing oscillations (complex pairs)
+    fastest = growing[int(np.argmax(np.abs(growing)))] if growing.size else None
     return {"scheme": metrics_["scheme"], "friction_comp": metrics_["friction_comp"],
             "simulated_stable": metrics_["stable"], "analysis_stable": stable,
             "agree": stable == metrics_["stable"], "spectral_radius": rho,
             "dominant_hz": float(abs(np.angle(ev[i])) / (2 * np.pi * lin.dt)),
+            "growing_oscillation_hz": float("nan") if fastest is None else float(abs(np.angle(fastest))
+                                                                                 / (2 * np.pi * lin.dt)),
             "joint2_gain_margin_db": loop.gain_margin_db, "joint2_phase_margin_deg": loop.phase_margin_deg,
             "joint2_crossover_hz": loop.crossover_hz,
             "z_port_passive": port.passive_frequency_test if not lmi else bool(port.passive_lmi),
@@ -391,13 +395,14 @@ def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list
     lines = ["# Impact schemes: analysis against simulation", "",
              "Linearised (exact, lifted over 200 us) at each run's last state; stable when the closed-loop "
              "spectral radius is <= 1 (a stuck drive is a neutral pole at z = 1).", "",
-             "| scheme | FC | simulated | analysis | agree | spectral radius | at [Hz] | joint 2 GM [dB] | "
-             "PM [deg] | z port passive | min eig |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| scheme | FC | simulated | analysis | agree | spectral radius | at [Hz] | growing oscillation [Hz] | "
+             "joint 2 GM [dB] | PM [deg] | z port passive | min eig |", "|---" * 12 + "|"]
     for x in rows:
         lines.append(f"| {x['scheme']} | {'on' if x['friction_comp'] else 'off'} | "
                      f"{'stable' if x['simulated_stable'] else 'unstable'} | "
                      f"{'stable' if x['analysis_stable'] else 'unstable'} | {'yes' if x['agree'] else 'no'} | "
-                     f"{x['spectral_radius']:.6f} | {x['dominant_hz']:.3g} | {x['joint2_gain_margin_db']:.3g} | "
+                     f"{x['spectral_radius']:.6f} | {x['dominant_hz']:.3g} | {x['growing_oscillation_hz']:.3g} | "
+                     f"{x['joint2_gain_margin_db']:.3g} | "
                      f"{x['joint2_phase_margin_deg']:.3g} | {'yes' if x['z_port_passive'] else 'no'} | "
                      f"{x['z_port_min_eig']:.3g} |")
     n_agree = sum(x["agree"] for x in rows)

@@ -63,4 +63,5 @@ def test_analysis_at_the_operating_point_agrees_with_simulation():
     bad = impact.analyse_run(*impact.run("fb-cs-ic", True))
     assert good["simulated_stable"] and good["analysis_stable"] and good["agree"]
     assert not bad["simulated_stable"] and not bad["analysis_stable"] and bad["spectral_radius"] > 1.01
-    assert 50 < bad["dominant_hz"] < 200  # the growing oscillation the simulation shows
+    assert 50 < bad["growing_oscillation_hz"] < 200  # the growing oscillation the simulation shows
+    assert np.isnan(good["growing_oscillation_hz"])
