@@ -28,23 +28,24 @@ class Waypoints(Trajectory):
         super().__init__(name)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        P = p["points"]
-        y, dy, ddy = P[0, :].T, ca.SX.zeros(self.n), ca.SX.zeros(self.n)
-        for i in range(len(self.times) - 1):
-            t0, t1 = self.times[i], self.times[i + 1]
-            T = t1 - t0
-            s = ca.fmin(ca.fmax((t - t0) / T, 0), 1)
-            blend = 10 * s**3 - 15 * s**4 + 6 * s**5
-            dblend = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
-            ddblend = (60 * s - 180 * s**2 + 120 * s**3) / T**2
-            delta = (P[i + 1, :] - P[i, :]).T
-            inside = ca.logic_and(t >= t0, t < t1)
-            y = ca.if_else(t >= t0, P[i, :].T + blend * delta, y)
-            dy = ca.if_else(inside, dblend * delta, ca.if_else(t >= t0, 0 * delta, dy))
-            ddy = ca.if_else(inside, ddblend * delta, ca.if_else(t >= t0, 0 * delta, ddy))
-        return {"y": y, "dy": dy, "ddy": ddy}
-
-
+        # the segment's start, step, start time and duration are selected first and the quintic blend
+        # evaluated once (not once per segment and then selected: a sixth of the operations)
+        P, times = p["points"], self.times
+        start, delta = P[0, :].T, (P[1, :] - P[0, :]).T
+        t0, T = ca.SX(times[0]), ca.SX(times[1] - times[0])
+        for i in range(1, len(times) - 1):
+            after = t >= times[i]
+            start = ca.if_else(after, P[i, :].T, start)
+            delta = ca.if_else(after, (P[i + 1, :] - P[i, :]).T, delta)
+            t0 = ca.if_else(after, times[i], t0)
+            T = ca.if_else(after, times[i + 1] - times[i], T)
+        s = ca.fmin(ca.fmax((t - t0) / T, 0), 1)
+        moving = ca.logic_and(t >= times[0], t < times[-1])
+        blend = 10 * s**3 - 15 * s**4 + 6 * s**5
+        dblend = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+        ddblend = (60 * s - 180 * s**2 + 120 * s**3) / T**2
+        return {"y": start + blend * delta, "dy": ca.if_else(moving, dblend * delta, 0 * delta),
+                "ddy": ca.if_else(moving, ddblend * delta, 0 * delta)}
 
 
 class VectorSine(Trajectory):

@@ -132,12 +132,16 @@ ACCURACY_TOLERANCE = 0.05
 ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
 
 
-def _warm_rate(d: Any, t_sim: float, **options: Any) -> tuple[float, Any]:
-    """(simulated seconds per wall second, result) of a second, identical run (engine and C cached)."""
-    d.simulate(native=True, **options)
-    t0 = time.perf_counter()
+def _warm_rate(d: Any, t_sim: float, repeats: int = 3, **options: Any) -> tuple[float, Any]:
+    """(simulated seconds per wall second, result) of the fastest of ``repeats`` identical runs after a
+    first one (engine and C cached): the least disturbed by other work on the machine."""
     result = d.simulate(native=True, **options)
-    return t_sim / (time.perf_counter() - t0), result
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = d.simulate(native=True, **options)
+        best = min(best, time.perf_counter() - t0)
+    return t_sim / best, result
 
 
 def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> float:

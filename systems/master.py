@@ -668,9 +668,11 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
     done = 0
     last_start: tuple[int, np.ndarray] | None = None  # (record, complete X) of the last good unit start
 
-    def stop(first_bad: int, starts: list[np.ndarray], r0: int, why: str) -> tuple[Any, Any, Any, str]:
+    def stop(first_bad: int, X_in: np.ndarray, Xs: np.ndarray | None, r0: int, why: str) -> tuple[Any, Any, Any, str]:
         good = first_bad - 1
-        keep = last_start if good < r0 else (r0 + (good - r0) // rpu * rpu, starts[(good - r0) // rpu])
+        unit = (good - r0) // rpu  # the chunk's unit holding the last good record; it started from
+        start = X_in if unit == 0 or Xs is None else Xs[:, unit - 1]  # the chunk's input or a unit's end
+        keep = last_start if good < r0 else (r0 + unit * rpu, start)
         row, state = keep if keep is not None else (-1, None)
         return X_hist[:row + 1], sig_hist[:row + 1], None if state is None else state.copy(), why
 
@@ -682,12 +684,11 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
         # the chunk writes its records straight into the histories (one record is one column of
         # its outputs, one row here): no copy of ~40 000 x 300 values on the flagship
         Xs, _, _ = eng.call_chunk(units, X, P, into={1: sig_hist[r0:r1], 2: X_hist[r0:r1]})
-        starts = [X] + [Xs[:, u] for u in range(units - 1)]  # the complete state at each unit start
         bad = _first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
         if bad is not None:
             row = r0 + bad[0]
-            return stop(row, starts, r0, _describe_bad(lay, bad[1], row * rec * lay.plan.step))
-        last_start = (r0 + (units - 1) * rpu, starts[-1].copy())
+            return stop(row, X, Xs, r0, _describe_bad(lay, bad[1], row * rec * lay.plan.step))
+        last_start = (r0 + (units - 1) * rpu, (X if units == 1 else Xs[:, -2]).copy())  # the last unit's start
         X = Xs[:, -1].copy()
         done += units
         bar.update(done)
@@ -699,7 +700,7 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
     X_hist[n_rec] = X[lay.recorded]
     bad = _first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
     if bad is not None:
-        return stop(n_rec, [], n_rec, _describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
+        return stop(n_rec, X, None, n_rec, _describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
     return X_hist, sig_hist, X, None
 
 

@@ -14,6 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from components import fastmath
 from components.block import ModelError, Parameter
 
 Ctx = dict[str, Any]
@@ -162,7 +163,7 @@ class PaperBFriction(FrictionModel):
         """Y(v, tau, theta) as a 1 x 4 row (the adaptive compensator uses the same Y)."""
         sgn = ca.sign(v)
         load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
-        ripple = ca.sin(self.ripple_periods * self.ratio * ctx["theta"])
+        ripple = fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])  # polynomial: evaluated per stage
         return ca.horzcat(sgn, load * ca.exp(-((v / p["fr_vs"]) ** 2)) * sgn, v, ripple)
 
     def coefficients(self, p: dict[str, Any]) -> Any:
@@ -173,7 +174,7 @@ class PaperBFriction(FrictionModel):
 
     def breakaway(self, sign: int, p: dict[str, Any], ctx: Ctx) -> Any:
         load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
-        ripple = p["fr_H"] * ca.sin(self.ripple_periods * self.ratio * ctx["theta"])
+        ripple = p["fr_H"] * fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])
         return ca.fmax(p["fr_a0"] + p["fr_a1"] * load + sign * ripple, 0)
 
 

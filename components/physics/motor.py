@@ -45,7 +45,11 @@ class BLDCMotor(Block):
         psi = p["kt"] / (1.5 * p["pole_pairs"])
         th = p["pole_pairs"] * u["theta_m"]
         i_d, i_q = x["i_d"], x["i_q"]
-        phases = [i_d * ca.cos(th - k * 2 * np.pi / 3) - i_q * ca.sin(th - k * 2 * np.pi / 3) for k in range(3)]
+        c, s = ca.cos(th), ca.sin(th)  # one sine and cosine; the b and c phases by the angle-difference identities
+        phases = []
+        for k in range(3):
+            ck, sk = np.cos(k * 2 * np.pi / 3), np.sin(k * 2 * np.pi / 3)
+            phases.append(i_d * (c * ck + s * sk) - i_q * (s * ck - c * sk))  # cos, sin of th - 2 pi k / 3
         tau = 1.5 * p["pole_pairs"] * (psi * i_q + (p["Ld"] - p["Lq"]) * i_d * i_q) - p["b"] * u["w_m"]
         return {"i_d": i_d, "i_q": i_q, "i_abc": ca.vertcat(*phases), "tau": tau}
 

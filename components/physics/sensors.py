@@ -4,19 +4,17 @@ state (exact in double precision) and Box-Muller, so it is part of the CasADi mo
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from components.block import Block, Parameter, SymDict
+from components.fastmath import cos_2pi
 from components.ports import Angle, Torque
 
 LCG_A, LCG_M = 16807.0, 2147483647.0  # Park & Miller (1988) minimal standard
 LCG_INV_M = 1.0 / LCG_M
-# sin(pi s) = s sum_k (-1)^k pi^(2k+1) s^(2k) / (2k+1)!, |s| <= 1/2: the Taylor terms to s^17 leave < 5e-14
-_SIN_PI = [(-1) ** k * math.pi ** (2 * k + 1) / math.factorial(2 * k + 1) for k in range(9)]
 
 
 def _mod_m(x: Any) -> Any:
@@ -27,24 +25,12 @@ def _mod_m(x: Any) -> Any:
     return x - LCG_M * ca.floor(x * LCG_INV_M)
 
 
-def cos_2pi(u: Any) -> Any:
-    """cos(2 pi u) for u in [0, 1] as a polynomial (absolute error < 1e-13): cos(2 pi u) =
-    -sin(pi s) with s = 1/2 - |2u - 1| in [-1/2, 1/2]. In generated C it costs a third of libm's
-    cos, whose range reduction the noise of four 20 kHz torque sensors paid 16 times a hyperperiod."""
-    s = 0.5 - ca.fabs(2 * u - 1)
-    w = s * s
-    acc = _SIN_PI[-1]
-    for c in reversed(_SIN_PI[:-1]):
-        acc = acc * w + c
-    return -s * acc
-
-
 def lcg_normal(state: Any) -> tuple[Any, Any]:
     """(standard normal sample, next generator state) from two uniforms (Box-Muller)."""
     s1 = _mod_m(LCG_A * state)
     s2 = _mod_m(LCG_A * s1)
     u1, u2 = s1 * LCG_INV_M, s2 * LCG_INV_M
-    return ca.sqrt(-2 * ca.log(u1)) * cos_2pi(u2), s2
+    return ca.sqrt(-2 * ca.log(u1)) * cos_2pi(u2), s2  # the polynomial cosine: a third of libm's cost here
 
 
 class TorqueSensor(Block):

@@ -164,7 +164,8 @@ def test_generator_step_is_fmod_bit_for_bit():
 def test_noise_generator_is_park_miller_and_box_muller():
     import casadi as ca
 
-    from components.physics.sensors import LCG_A, LCG_M, cos_2pi, lcg_normal
+    from components.fastmath import cos_2pi
+    from components.physics.sensors import LCG_A, LCG_M, lcg_normal
 
     s = ca.SX.sym("s")
     z, nxt = lcg_normal(s)
