@@ -382,7 +382,7 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
 
 def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list[dict[str, Any]]:
     """Every scheme with and without compensation: simulate, linearise at the end, compare."""
-    from systems.results import atomic_write
+    from systems.results import atomic_write, write_json
 
     rows = []
     for scheme in schemes:
@@ -390,8 +390,7 @@ def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list
             m, r, d = run(scheme, fc)
             rows.append(analyse_run(m, r, d))
     out.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out / "analysis.json") as f:
-        json.dump(rows, f, indent=2, default=float)
+    write_json(out / "analysis.json", rows)  # strict JSON: an infinite margin is null
     lines = ["# Impact schemes: analysis against simulation", "",
              "Linearised (exact, lifted over 200 us) at each run's last state; stable when the closed-loop "
              "spectral radius is <= 1 (a stuck drive is a neutral pole at z = 1).", "",

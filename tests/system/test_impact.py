@@ -65,3 +65,14 @@ def test_analysis_at_the_operating_point_agrees_with_simulation():
     assert not bad["simulated_stable"] and not bad["analysis_stable"] and bad["spectral_radius"] > 1.01
     assert 50 < bad["growing_oscillation_hz"] < 200  # the growing oscillation the simulation shows
     assert np.isnan(good["growing_oscillation_hz"])
+
+
+def test_analysis_table_is_strict_json_with_null_for_an_infinite_margin(tmp_path):
+    rows = impact.analyse_matrix(tmp_path, ("stiffness",))
+    assert any(np.isinf(r["joint2_gain_margin_db"]) for r in rows)  # the case this guards
+    def refuse(constant: str) -> None:
+        raise ValueError(f"non-JSON constant {constant}")
+    written = json.loads((tmp_path / "analysis.json").read_text(), parse_constant=refuse)
+    assert [r["scheme"] for r in written] == ["stiffness", "stiffness"]
+    assert None in [r["joint2_gain_margin_db"] for r in written]
+    assert (tmp_path / "analysis.md").exists()
