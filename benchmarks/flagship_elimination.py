@@ -2,7 +2,7 @@
 part replaced by a trivial stand-in at a time. More reliable than instruction counts (gcc merges
 much; libm calls and PLT calls cost far more than their count says).
 
-    python -m benchmarks.flagship_elimination [--method rk4|symplectic] [PART ...]
+    python -m benchmarks.flagship_elimination [--method rk4|symplectic] [--inline] [PART ...]
 
 PART: base (nothing replaced), noise (torque-sensor noise), friction_exp (the Stribeck exponential),
 arm (the rigid arm's forward dynamics), encoder (quantisers), curtailed (the curtailed law instead of
@@ -46,16 +46,16 @@ def _patch(part: str) -> str:
     return "curtailed" if part == "curtailed" else "vdc"
 
 
-def hyperperiod_us(part: str, method: str, n: int = 5000, repeats: int = 7) -> float:
+def hyperperiod_us(part: str, method: str, inline: bool = False, n: int = 5000, repeats: int = 7) -> float:
     """Microseconds per hyperperiod (4 base steps) of the collision diagram, native, folded n times;
-    the best of ``repeats`` (this machine's timing noise is +-10 %)."""
+    the best of ``repeats`` (this machine's timing noise is +-10 %). ``inline``: parameters as constants."""
     from systems import codegen, collision
     from systems.master import BufferedCall, CompiledEngine, RunLayout
 
     law = _patch(part)
     d = collision.build(law=law, motor="bldc", t_end=0.01)
     lay = RunLayout(d.plan(None))
-    eng = CompiledEngine(lay, method, 20)
+    eng = CompiledEngine(lay, method, 20, inline_parameters=inline)
     fn, _ = codegen.native(eng.hyper.fold(n))
     call = BufferedCall(fn)
     X, P = lay.x0(), lay.p0()
@@ -72,10 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("parts", nargs="*", help=f"any of {', '.join(PARTS)} (default: all)")
     ap.add_argument("--method", default="symplectic", choices=("rk4", "symplectic"))
+    ap.add_argument("--inline", action="store_true", help="parameters inlined as constants (the real-time set-up)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # the child process: time this part and print it
     args = ap.parse_args(argv)
     if args.one:
-        print(hyperperiod_us(args.one, args.method))
+        print(hyperperiod_us(args.one, args.method, args.inline))
         return 0
     unknown = [p for p in args.parts if p not in PARTS]
     if unknown:
@@ -83,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     base = None
     for part in args.parts or PARTS:
         out = subprocess.run([sys.executable, "-m", "benchmarks.flagship_elimination", "--one", part,
-                              "--method", args.method], capture_output=True, text=True, check=True)
+                              "--method", args.method] + ["--inline"] * args.inline,
+                             capture_output=True, text=True, check=True)
         us = float(out.stdout.strip().splitlines()[-1])
         base = us if part == "base" else base
         delta = f"  ({us - base:+.2f} us against base)" if base is not None and part != "base" else ""

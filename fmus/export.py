@@ -27,6 +27,7 @@ import fmpy
 import numpy as np
 
 from components.block import ModelError
+from systems.codegen import inline_minmax
 
 if TYPE_CHECKING:
     from systems.diagram import Diagram
@@ -135,7 +136,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     gen = ca.CodeGenerator("model", {})
     gen.add(f_step)
     gen.add(f_out)
-    code = gen.dump()
+    code = inline_minmax(gen.dump())  # no libm fmax/fmin calls, same semantics
     digest = hashlib.sha256((code + repr(lay.x0().tolist())).encode()).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     scenario = diagram.scenario
@@ -350,7 +351,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     gen = ca.CodeGenerator("model", {})
     gen.add(f_der)
     gen.add(f_out)
-    code = gen.dump()
+    code = inline_minmax(gen.dump())  # no libm fmax/fmin calls, same semantics
     x0 = lay.x0()[1: 1 + xc.numel()]
     w0 = np.concatenate([np.asarray(plan.blocks[p].inputs[port].default or [0.0] * plan.blocks[p].inputs[port].size,
                                     float) for p, port in opened]) if opened else np.zeros(0)

@@ -39,6 +39,20 @@ FLAGS = ("-O3", "-fno-semantic-interposition", "-fno-math-errno")
 TUNED = ("-march=native", "-ffp-contract=off")
 
 
+# CasADi's helpers call libm's fmax/fmin, which gcc inlines only under -ffinite-math-only: a call
+# through the PLT that spills every live xmm register (the flagship has ~300 per hyperperiod).
+# The same C99 semantics inline (a NaN operand yields the other; equal operands yield y, as maxsd):
+_LIBM_MINMAX = {"return fmax(x, y);": "return (x > y || y != y) ? x : y;",
+                "return fmin(x, y);": "return (x < y || y != y) ? x : y;"}
+
+
+def inline_minmax(source: str) -> str:
+    """CasADi-generated C with its fmax/fmin helpers computed inline instead of calling libm."""
+    for call, inline in _LIBM_MINMAX.items():
+        source = source.replace(call, inline)
+    return source
+
+
 @functools.cache
 def native_target(cc: str) -> str | None:
     """What -march=native means on this machine (the expanded -m options gcc passes to cc1), or
@@ -69,7 +83,7 @@ def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Fun
     flags = default_flags(cc) if flags is None else flags
     gen = ca.CodeGenerator(f"{f.name()}_gen", {})
     gen.add(f)
-    source = gen.dump()
+    source = inline_minmax(gen.dump())
     target = native_target(cc) if "-march=native" in flags else ""
     key = hashlib.sha256("\n".join((source, " ".join(flags), target or "")).encode()).hexdigest()[:20]
     so = cache_dir() / f"js_{f.name()}_{key}.so"

@@ -55,3 +55,20 @@ def test_the_cache_key_holds_the_cpu(tmp_path, monkeypatch):
 def test_a_compiler_that_cannot_tune_gets_the_portable_flags(monkeypatch):
     monkeypatch.setattr(codegen, "native_target", lambda cc: None)
     assert codegen.default_flags("gcc") == codegen.FLAGS
+
+
+def test_fmax_and_fmin_are_inline_and_keep_c99_semantics(tmp_path, monkeypatch):
+    monkeypatch.setenv("JOINTSIM_CACHE", str(tmp_path))
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    f = ca.Function("minmax", [a, b], [ca.fmax(a, b), ca.fmin(a, b)])
+    gen = ca.CodeGenerator("minmax_gen", {})
+    gen.add(f)
+    source = codegen.inline_minmax(gen.dump())
+    assert "fmax(x, y)" not in source and "fmin(x, y)" not in source  # no libm call left to make
+    fast, _ = codegen.native(f)
+    values = [np.nan, -np.inf, -2.5, -0.0, 0.0, 1e-300, 3.0, np.inf]
+    for x in values:
+        for y in values:
+            got = [float(v) for v in fast(x, y)]
+            want = [float(np.fmax(x, y)), float(np.fmin(x, y))]  # C99: a NaN operand yields the other
+            assert np.array_equal(got, want, equal_nan=True), (x, y, got, want)
