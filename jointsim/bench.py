@@ -132,9 +132,11 @@ ACCURACY_TOLERANCE = 0.05
 ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
 
 
-def _warm_rate(d: Any, t_sim: float, repeats: int = 3, **options: Any) -> tuple[float, Any]:
+def _warm_rate(d: Any, t_sim: float, repeats: int = 5, **options: Any) -> tuple[float, Any]:
     """(simulated seconds per wall second, result) of the fastest of ``repeats`` identical runs after a
-    first one (engine and C cached): the least disturbed by other work on the machine."""
+    first one (engine and C cached): the least disturbed by other work on the machine. On this VM a
+    run's time scatters 41-61x for the same C, in slow spells a few seconds long: 3 runs sometimes
+    all fell into one."""
     result = d.simulate(native=True, **options)
     best = float("inf")
     for _ in range(repeats):
