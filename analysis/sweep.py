@@ -120,8 +120,11 @@ def run_one(system: str, params: dict[str, Any], t_end: float | None) -> dict[st
 
 
 def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
-          progress: bool | None = None, metric: str | None = None) -> list[dict[str, Any]]:
-    """Run the sweep and write DIR/sweep.csv (+ .parquet with pyarrow) and DIR/sweep.png."""
+          progress: bool | None = None, metric: str | None = None,
+          timings: dict[str, float] | None = None) -> list[dict[str, Any]]:
+    """Run the sweep and write DIR/sweep.csv (+ .parquet with pyarrow) and DIR/sweep.png.
+    ``timings`` (if given) receives 'connect_s' (cluster start or connection) and 'runs_s' (first
+    submission to last result)."""
     from distributed import Client, LocalCluster, as_completed
 
     from systems import registry
@@ -131,12 +134,14 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     if progress is None:
         progress = sys.stderr.isatty()
     cluster = None
+    started = time.perf_counter()
     if scheduler:
         client = Client(scheduler, timeout=30)
     else:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                dashboard_address=None)
         client = Client(cluster)
+    connected = time.perf_counter()
     try:
         futures = client.map(run_one, [spec.system] * len(pts), pts, [spec.t_end] * len(pts),
                              key=[f"run-{spec.system}-{spec.seed}-{i}-{time.time_ns()}" for i in range(len(pts))])
@@ -152,6 +157,8 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
                 sys.stderr.flush()
         if progress:
             sys.stderr.write("\n")
+        if timings is not None:
+            timings.update(connect_s=connected - started, runs_s=time.perf_counter() - connected)
     finally:
         client.close()
         if cluster is not None:

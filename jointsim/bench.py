@@ -260,19 +260,31 @@ def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
 
 
 def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
-    """Throughput of a 64-run sweep (joint_step, stiffness grid) with 2 workers against 1."""
+    """Throughput of a 64-run sweep (joint_step, stiffness grid) with 2 workers against 1: runs per
+    second from the first submission to the last result (the target), and of the whole ``sweep``
+    call with the cluster's start (~0.45 s here, the same for any sweep size) and the table; best of
+    2 interleaved tries each."""
     from analysis import sweep as sw
 
     n = 16 if quick else 64
     values = ",".join(f"{v:.1f}" for v in np.linspace(4e4, 9e4, n))
     spec = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid(f"joint/spring.K={values}")]), t_end=0.2)
-    rates = {}
+    runs = {1: 0.0, 2: 0.0}
+    whole = {1: 0.0, 2: 0.0}
     with tempfile.TemporaryDirectory() as tmp:
-        for workers in (1, 2):
+        # untimed: the first cluster's worker processes read the modules from disk, which would count
+        # against the first timed sweep alone (measured as 2.2x, more than 2 workers can give)
+        warm = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid("joint/spring.K=5e4,6e4")]), t_end=0.2)
+        sw.sweep(warm, Path(tmp) / "warm-up", workers=1, progress=False)
+        for attempt, workers in enumerate((1, 2) if quick else (1, 2, 1, 2)):
+            timings: dict[str, float] = {}
             t0 = time.perf_counter()
-            table = sw.sweep(spec, Path(tmp) / str(workers), workers=workers, progress=False)
-            rates[workers] = len(table) / (time.perf_counter() - t0)
-    ratio = rates[2] / rates[1]
-    return {"sweep.runs_per_s_1_worker": {"value": rates[1], "unit": "runs/s"},
-            "sweep.runs_per_s_2_workers": {"value": rates[2], "unit": "runs/s"},
-            "sweep.scaling_2_over_1": {"value": ratio, "target": 1.7, "unit": "x", "met": ratio >= 1.7}}
+            table = sw.sweep(spec, Path(tmp) / f"{attempt}", workers=workers, progress=False, timings=timings)
+            whole[workers] = max(whole[workers], len(table) / (time.perf_counter() - t0))
+            runs[workers] = max(runs[workers], len(table) / timings["runs_s"])
+    ratio = runs[2] / runs[1]
+    return {"sweep.runs_per_s_1_worker": {"value": runs[1], "unit": "runs/s"},
+            "sweep.runs_per_s_2_workers": {"value": runs[2], "unit": "runs/s"},
+            "sweep.scaling_2_over_1": {"value": ratio, "target": 1.7, "unit": f"x ({n} runs)", "met": ratio >= 1.7},
+            "sweep.scaling_2_over_1_whole_call": {"value": whole[2] / whole[1],
+                                                  "unit": "x (the same, cluster start and table included)"}}

@@ -10,6 +10,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from components.block import ModelError
 from systems import registry
@@ -128,7 +129,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
-    sp.add_argument("which", nargs="?", default="core", choices=["core", "opcount", "flagship", "sweep"])
+    sp.add_argument("which", nargs="?", default="all", choices=["all", "core", "opcount", "flagship", "sweep"],
+                    help="all (default): core, flagship and sweep, every target of issue 9 in one report")
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
@@ -352,7 +354,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_core
+    from . import bench
 
     if args.which == "opcount":
         from analysis import opcount
@@ -367,20 +369,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
         vdc, lag = t["exponents"]["vdc"]["ours_total"], t["exponents"]["lagrangian"]["ours_total"]
         return 0 if vdc < lag else 1
 
-    if args.which == "flagship":
-        from .bench import run_flagship
-
-        figures = run_flagship(quick=args.quick)
-    elif args.which == "sweep":
-        from .bench import run_sweep_scaling
-
-        figures = run_sweep_scaling(quick=args.quick)
-    else:
-        figures = run_core(quick=args.quick)
+    runs = {"core": bench.run_core, "flagship": bench.run_flagship, "sweep": bench.run_sweep_scaling}
+    figures: dict[str, dict[str, Any]] = {}
+    for name in runs if args.which == "all" else (args.which,):
+        group = runs[name](quick=args.quick)
+        figures.update(group)
+        if not args.json:  # each group as it finishes: the whole report takes about a minute
+            for fig_name, f in group.items():
+                target = "" if f.get("target") is None else f"  (target {f['target']}, met: {f['met']})"
+                print(f"{fig_name:40s} {f['value']:14.6g} {f['unit']}{target}", flush=True)
+    missed = [k for k, f in figures.items() if not f.get("met", True)]
     if args.json:
         print(json.dumps(figures, indent=2))
-    else:
-        for name, f in figures.items():
-            target = "" if f.get("target") is None else f"  (target {f['target']}, met: {f['met']})"
-            print(f"{name:40s} {f['value']:14.6g} {f['unit']}{target}")
-    return 0 if all(f.get("met", True) for f in figures.values()) else 1
+    elif missed:
+        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
+    return 1 if missed else 0

@@ -71,3 +71,21 @@ def test_bench_flagship_reports_every_issue_9_target():
     assert figures["collision_rk4.realtime_factor"]["value"] > 0
     assert proc.returncode == (0 if all(f["met"] for f in targets.values()) else 1)  # exits 1 while one is missed
     assert figures["baseline.max_torque_difference_nm"]["value"] < 1e-3  # the baseline integrates the same loop
+
+
+def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target(monkeypatch, capsys):
+    from jointsim import bench
+
+    def group(prefix: str, met: bool):
+        return lambda quick=False: {f"{prefix}.figure": {"value": 1.0, "target": 2.0, "unit": "x", "met": met},
+                                    f"{prefix}.info": {"value": 3.0, "unit": "s"}}
+
+    monkeypatch.setattr(bench, "run_core", group("core", True))
+    monkeypatch.setattr(bench, "run_flagship", group("flagship", True))
+    monkeypatch.setattr(bench, "run_sweep_scaling", group("sweep", False))
+    assert main(["bench", "--json"]) == 1  # the sweep group missed its target
+    figures = json.loads(capsys.readouterr().out)
+    assert {k.split(".")[0] for k in figures} == {"core", "flagship", "sweep"}
+    assert main(["bench", "flagship"]) == 0
+    out = capsys.readouterr().out
+    assert "flagship.figure" in out and "target 2.0, met: True" in out and "sweep" not in out

@@ -31,8 +31,10 @@ def test_grid_sweep_table_and_figure(tmp_path, capsys):
 def test_monte_carlo_is_reproducible_and_failures_are_rows(tmp_path):
     spec = sw.SweepSpec("rotor_pd", vary=dict([sw.parse_vary("plant.J=uniform(0.005,0.05)")]), samples=6, seed=7,
                         t_end=0.5)
-    a = sw.sweep(spec, tmp_path / "a", workers=2)
+    timings: dict[str, float] = {}
+    a = sw.sweep(spec, tmp_path / "a", workers=2, timings=timings)
     b = sw.sweep(spec, tmp_path / "b", workers=1)
+    assert timings["connect_s"] > 0 and timings["runs_s"] >= sum(r["wall_s"] for r in a) / 2  # two workers
     assert [r["plant.J"] for r in a] == [r["plant.J"] for r in b]
     assert [r["plant.phi.final"] for r in a] == [r["plant.phi.final"] for r in b]
     assert (tmp_path / "a" / "sweep.csv").read_text().splitlines()[1].split(",")[:2] == \
