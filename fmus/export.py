@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from systems.diagram import Diagram
 
 SRC = Path(__file__).with_name("export_src")
-HEADERS = (SRC / "js_runtime.h", SRC / "cs_core.h")  # included by the wrappers, so shipped in sources/ too
+HEADERS = (SRC / "js_runtime.h", SRC / "cs_core.h", SRC / "fmi2_common.h")  # included by the wrappers: in sources/ too
 REF_SRC = Path(__file__).with_name("reference_src")
 
 

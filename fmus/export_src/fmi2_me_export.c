@@ -47,36 +47,22 @@ static void evaluate(Inst* in) {
     in->s.valid = 1;
 }
 
-const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char* fmi2GetVersion(void) { return fmi2Version; }
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
-    (void)c; (void)on; (void)n; (void)cat; return fmi2OK;
-}
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
-                              const fmi2CallbackFunctions* cb, fmi2Boolean vis, fmi2Boolean log) {
-    (void)res; (void)vis; (void)log;
-    if (type != fmi2ModelExchange || guid == NULL || strcmp(guid, MODEL_GUID) != 0) return NULL;
-    Inst* in = (Inst*)calloc(1, sizeof(Inst));
-    if (!in) return NULL;
-    if (cb) in->cb = *cb;
-    strncpy(in->name, name ? name : "", sizeof(in->name) - 1);
-    if (!work_alloc(&in->wk, js_der_work, js_out_work, 4)) { free(in); return NULL; }
+#define FMI2_KIND fmi2ModelExchange
+#define INST_STATE(in) (&(in)->s)
+#define INST_WORK(in) (&(in)->wk)
+static int inst_init(Inst* in) {
+    if (!work_alloc(&in->wk, js_der_work, js_out_work, 4)) return 0;
     reset(in);
-    return in;
+    return 1;
 }
-void fmi2FreeInstance(fmi2Component c) {
-    Inst* in = (Inst*)c;
-    if (!in) return;
-    work_free(&in->wk); free(in);
-}
+#include "fmi2_common.h"
+
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean stopDef, fmi2Real tStop) {
     (void)tolDef; (void)tol; (void)stopDef; (void)tStop;
     ((Inst*)c)->s.t = t0; ((Inst*)c)->s.valid = 0; return fmi2OK;
 }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) { ((Inst*)c)->s.valid = 0; return fmi2OK; }
-fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) { reset((Inst*)c); return fmi2OK; }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
@@ -138,17 +124,4 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
 }
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
     (void)c; for (size_t i = 0; i < nx; i++) x[i] = 1.0; return fmi2OK;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* st) {
-    return state_copy_out(st, &((Inst*)c)->s, sizeof(State)) ? fmi2OK : fmi2Error;
-}
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { memcpy(&((Inst*)c)->s, st, sizeof(State)); return fmi2OK; }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* st) { (void)c; free(*st); *st = NULL; return fmi2OK; }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t* n) { (void)c; (void)st; *n = sizeof(State); return fmi2OK; }
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n) {
-    (void)c; return state_serialize(b, n, st, sizeof(State)) ? fmi2OK : fmi2Error;
-}
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* st) {
-    (void)c; return state_deserialize(st, b, n, sizeof(State)) ? fmi2OK : fmi2Error;
 }
