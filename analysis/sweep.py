@@ -32,6 +32,12 @@ class SweepSpec:
     samples: int = 0
     seed: int = 0
     t_end: float | None = None
+    method: str = "rk4"
+    native: bool = False  # generated C: compiled once per worker (cached on disk by content hash)
+
+    def simulate_options(self) -> dict[str, Any]:
+        """The keyword arguments every run passes to ``Diagram.simulate``."""
+        return {"method": self.method, "native": self.native, **({"t_end": self.t_end} if self.t_end else {})}
 
 
 def parse_grid(text: str) -> tuple[str, list[Any]]:
@@ -82,8 +88,24 @@ def points(spec: SweepSpec) -> list[dict[str, Any]]:
     return [dict(zip(keys, combo)) for combo in itertools.product(*(spec.grid[k] for k in keys))] or [{}]
 
 
-def run_one(system: str, params: dict[str, Any], t_end: float | None) -> dict[str, Any]:
-    """One run on a worker: build, override, simulate, measure; never raises."""
+# Per worker process: the diagrams built so far, by (system, swept parameters). Every run of a sweep
+# sets the same parameters, so a reused diagram carries nothing over from the run before, and its
+# compiled engine (hundreds of ms to seconds on the arm systems) is built once per worker, not per run.
+_DIAGRAMS: dict[tuple[str, tuple[str, ...]], Any] = {}
+_MAX_DIAGRAMS = 4
+
+
+def _diagram(module: Any, system: str, paths: tuple[str, ...]) -> Any:
+    key = (system, paths)
+    if key not in _DIAGRAMS:
+        if len(_DIAGRAMS) >= _MAX_DIAGRAMS:
+            _DIAGRAMS.pop(next(iter(_DIAGRAMS)))
+        _DIAGRAMS[key] = module.build()
+    return _DIAGRAMS[key]
+
+
+def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
 
     from systems import registry
@@ -93,14 +115,14 @@ def run_one(system: str, params: dict[str, Any], t_end: float | None) -> dict[st
     row: dict[str, Any] = {}
     try:
         module = registry.load(system)
-        d = module.build()
+        d = _diagram(module, system, tuple(sorted(params)))
         sets = []
         for path, (value, unit) in params.items():
             sets.append(f"{path}={value!r}" + (f"[{unit}]" if unit else ""))
         apply_sets(d, sets)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = d.simulate(**({"t_end": t_end} if t_end else {}))
+            r = d.simulate(**options)
         if hasattr(module, "metrics"):
             m = module.metrics(r, d)
             row.update({k: v for k, v in m.items() if isinstance(v, (int, float, bool)) and not isinstance(v, bool)})
@@ -143,7 +165,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         client = Client(cluster)
     connected = time.perf_counter()
     try:
-        futures = client.map(run_one, [spec.system] * len(pts), pts, [spec.t_end] * len(pts),
+        futures = client.map(run_one, [spec.system] * len(pts), pts, [spec.simulate_options()] * len(pts),
                              key=[f"run-{spec.system}-{spec.seed}-{i}-{time.time_ns()}" for i in range(len(pts))])
         index = {f.key: i for i, f in enumerate(futures)}
         rows: list[dict[str, Any] | None] = [None] * len(pts)

@@ -122,6 +122,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--vary", action="append", default=[], metavar="BLOCK.PARAM=uniform(A,B)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--t-end", type=float, help="end time of every run [s]")
+    sp.add_argument("--method", choices=list(METHODS), default="rk4", help="integration method of every run")
+    sp.add_argument("--native", action="store_true",
+                    help="runs in generated C (built once per worker; ~20x faster on the arm systems)")
     sp.add_argument("--scheduler", help="tcp://HOST:PORT of an existing dask scheduler")
     sp.add_argument("--workers", type=int, help="local workers (default: one per core)")
     sp.add_argument("--metric", help="the metric the figure shows")
@@ -343,7 +346,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.samples < 0:
         raise ModelError(f"--samples must be >= 0, got {args.samples}")
     spec = sw.SweepSpec(args.system, dict(sw.parse_grid(g) for g in args.grid),
-                        dict(sw.parse_vary(v) for v in args.vary), args.samples, args.seed, args.t_end)
+                        dict(sw.parse_vary(v) for v in args.vary), args.samples, args.seed, args.t_end,
+                        args.method, args.native)
     registry.load(args.system)
     started = __import__("time").perf_counter()
     table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)

@@ -80,3 +80,35 @@ def test_existing_cluster_gives_the_same_table(tmp_path):
         sched.terminate()
         worker.wait(timeout=30)
         sched.wait(timeout=30)
+
+
+def test_a_worker_reuses_its_diagram_and_gets_what_a_fresh_build_gets(monkeypatch):
+    monkeypatch.setattr(sw, "_DIAGRAMS", {})
+    options = sw.SweepSpec("rotor_pd", t_end=0.5).simulate_options()
+    first = sw.run_one("rotor_pd", {"pd.kp": (4.0, None), "plant.J": (0.02, None)}, options)
+    reused = sw.run_one("rotor_pd", {"pd.kp": (1.0, None), "plant.J": (0.01, None)}, options)
+    assert len(sw._DIAGRAMS) == 1  # one build served both runs
+    sw._DIAGRAMS.clear()
+    fresh = sw.run_one("rotor_pd", {"pd.kp": (1.0, None), "plant.J": (0.01, None)}, options)
+    drop = {"wall_s"}
+    assert {k: v for k, v in reused.items() if k not in drop} == {k: v for k, v in fresh.items() if k not in drop}
+    assert first["plant.phi.final"] != reused["plant.phi.final"]  # the second run's values took effect
+    assert reused["error"] == ""
+
+
+def test_native_sweep_runs_in_generated_c(tmp_path, monkeypatch):
+    from systems import codegen
+
+    monkeypatch.setattr(sw, "_DIAGRAMS", {})
+    built = []
+    real_native = codegen.native
+    monkeypatch.setattr(codegen, "native", lambda f, *a: built.append(f.name()) or real_native(f, *a))
+    params = {"pd.kp": (2.0, None)}
+    vm = sw.run_one("rotor_pd", params, sw.SweepSpec("rotor_pd", t_end=0.5).simulate_options())
+    assert built == []
+    c = sw.run_one("rotor_pd", params, sw.SweepSpec("rotor_pd", t_end=0.5, native=True).simulate_options())
+    assert vm["error"] == c["error"] == ""
+    assert built and abs(vm["plant.phi.final"] - c["plant.phi.final"]) < 1e-12
+    assert main(["sweep", "rotor_pd", "--grid", "pd.kp=1,2", "--t-end", "0.5", "--native", "--method", "symplectic",
+                 "--workers", "1", "--out", str(tmp_path / "n")]) == 0
+    assert all(r["error"] == "" for r in read(tmp_path / "n" / "sweep.csv"))
