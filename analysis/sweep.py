@@ -141,6 +141,19 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     return row
 
 
+def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any]) -> list[dict[str, Any]]:
+    """Several runs in one task, one after the other on one worker (see ``batches``)."""
+    return [run_one(system, params, options) for params in batch]
+
+
+def batches(n_runs: int, n_workers: int, per_worker: int = 8) -> list[range]:
+    """Consecutive run indices in about ``per_worker`` tasks per worker: dask's cost per task (~5 ms
+    of scheduler and worker time here, on the same two cores as the runs) is paid per batch, while
+    every worker still gets several tasks to balance the load."""
+    size = max(1, math.ceil(n_runs / (max(1, n_workers) * per_worker)))
+    return [range(i, min(i + size, n_runs)) for i in range(0, n_runs, size)]
+
+
 def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
           progress: bool | None = None, metric: str | None = None,
           timings: dict[str, float] | None = None) -> list[dict[str, Any]]:
@@ -165,14 +178,19 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         client = Client(cluster)
     connected = time.perf_counter()
     try:
-        futures = client.map(run_one, [spec.system] * len(pts), pts, [spec.simulate_options()] * len(pts),
-                             key=[f"run-{spec.system}-{spec.seed}-{i}-{time.time_ns()}" for i in range(len(pts))])
-        index = {f.key: i for i, f in enumerate(futures)}
+        n_workers = sum(client.nthreads().values()) or 1
+        groups = batches(len(pts), n_workers)
+        options = spec.simulate_options()
+        stamp = time.time_ns()
+        futures = [client.submit(run_batch, spec.system, [pts[i] for i in g], options,
+                                 key=f"runs-{spec.system}-{spec.seed}-{g.start}-{stamp}") for g in groups]
+        group_of = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(pts)
         done = 0
         for fut in as_completed(futures):
-            rows[index[fut.key]] = fut.result()
-            done += 1
+            for i, row in zip(group_of[fut.key], fut.result()):
+                rows[i] = row
+            done += len(group_of[fut.key])
             if progress:
                 bar = "#" * int(25 * done / len(pts))
                 sys.stderr.write(f"\r[{bar:<25}] {done}/{len(pts)} runs")

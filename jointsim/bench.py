@@ -260,15 +260,17 @@ def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
 
 
 def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
-    """Throughput of a 64-run sweep (joint_step, stiffness grid) with 2 workers against 1: runs per
-    second from the first submission to the last result (the target), and of the whole ``sweep``
-    call with the cluster's start (~0.45 s here, the same for any sweep size) and the table; best of
-    2 interleaved tries each."""
+    """Throughput of a 64-run sweep (1 s joint_step responses over a stiffness grid, ~60 ms per run)
+    with 2 workers against 1: runs per second from the first submission to the last result (the
+    target), and of the whole ``sweep`` call with the cluster's start (~0.45 s here, the same for any
+    sweep size) and the table; best of 2 interleaved tries each. Shorter runs measure dask rather
+    than the sweep: 0.2 s responses take 12 ms once a worker reuses its engine, and each worker's
+    start-up (imports, first build, ~0.3 s) then dominates."""
     from analysis import sweep as sw
 
     n = 16 if quick else 64
     values = ",".join(f"{v:.1f}" for v in np.linspace(4e4, 9e4, n))
-    spec = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid(f"joint/spring.K={values}")]), t_end=0.2)
+    spec = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid(f"joint/spring.K={values}")]), t_end=1.0)
     runs = {1: 0.0, 2: 0.0}
     whole = {1: 0.0, 2: 0.0}
     with tempfile.TemporaryDirectory() as tmp:

@@ -112,3 +112,11 @@ def test_native_sweep_runs_in_generated_c(tmp_path, monkeypatch):
     assert main(["sweep", "rotor_pd", "--grid", "pd.kp=1,2", "--t-end", "0.5", "--native", "--method", "symplectic",
                  "--workers", "1", "--out", str(tmp_path / "n")]) == 0
     assert all(r["error"] == "" for r in read(tmp_path / "n" / "sweep.csv"))
+
+
+def test_batches_cover_every_run_once_in_about_eight_tasks_per_worker():
+    for n_runs, n_workers in [(64, 2), (7, 2), (1, 4), (100, 3), (5, 0)]:
+        groups = sw.batches(n_runs, n_workers)
+        assert [i for g in groups for i in g] == list(range(n_runs))
+        assert len(groups) <= max(1, n_workers) * 8 and (n_runs < 8 * max(1, n_workers) or len(groups) > 4)
+    assert len(sw.batches(64, 2)) == 16
