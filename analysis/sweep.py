@@ -187,14 +187,25 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         group_of = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(pts)
         done = 0
+        lost: list[int] = []
         for fut in as_completed(futures):
-            for i, row in zip(group_of[fut.key], fut.result()):
-                rows[i] = row
-            done += len(group_of[fut.key])
+            group = group_of[fut.key]
+            try:
+                for i, row in zip(group, fut.result()):
+                    rows[i] = row
+            except Exception:  # its worker died (a crash in some run): the batch's runs are retried alone
+                lost.extend(group)
+            done += len(group)
             if progress:
                 bar = "#" * int(25 * done / len(pts))
                 sys.stderr.write(f"\r[{bar:<25}] {done}/{len(pts)} runs")
                 sys.stderr.flush()
+        for i in lost:  # one at a time, so a run that kills its worker takes no other run with it
+            try:
+                rows[i] = client.submit(run_batch, spec.system, [pts[i]], options,
+                                        key=f"retry-{spec.system}-{spec.seed}-{i}-{stamp}").result()[0]
+            except Exception as exc:
+                rows[i] = {"error": f"worker lost: {type(exc).__name__}: {exc}".replace("\n", " ")[:500]}
         if progress:
             sys.stderr.write("\n")
         if timings is not None:

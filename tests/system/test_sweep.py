@@ -120,3 +120,24 @@ def test_batches_cover_every_run_once_in_about_eight_tasks_per_worker():
         assert [i for g in groups for i in g] == list(range(n_runs))
         assert len(groups) <= max(1, n_workers) * 8 and (n_runs < 8 * max(1, n_workers) or len(groups) > 4)
     assert len(sw.batches(64, 2)) == 16
+
+
+def test_a_run_that_kills_its_worker_is_a_row_not_a_lost_sweep(tmp_path, monkeypatch):
+    import dask
+
+    real = sw.run_batch
+
+    def crashing(system, batch, options):
+        if any(p["pd.kp"][0] == 2.0 for p in batch):
+            import os
+
+            os._exit(3)  # what a segfault in a run's C does to its worker
+        return real(system, batch, options)
+
+    monkeypatch.setattr(sw, "run_batch", crashing)
+    spec = sw.SweepSpec("rotor_pd", grid=dict([sw.parse_grid("pd.kp=1,2,4")]), t_end=0.2)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # no retries by dask: quicker
+        table = sw.sweep(spec, tmp_path, workers=1)
+    assert [r["error"] == "" for r in table] == [True, False, True]  # the runs that died with it were retried
+    assert table[1]["error"].startswith("worker lost")
+    assert (tmp_path / "sweep.csv").exists()
