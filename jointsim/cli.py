@@ -77,8 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
     sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
     sp.add_argument("--method", choices=list(METHODS), default="rk4")
-    sp.add_argument("--native", action="store_true",
-                    help="compiled engine in generated C (gcc; cached by content hash)")
+    sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
+                    help="compiled engine in generated C (gcc; cached by content hash); default: on for the "
+                         "systems with long runs (collision, z_sine_baffle) when gcc is present")
     sp.add_argument("--inline-parameters", action="store_true",
                     help="compiled engine: parameter values as constants in the equations (faster; a new "
                          "build for every new set of values)")
@@ -123,8 +124,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--t-end", type=float, help="end time of every run [s]")
     sp.add_argument("--method", choices=list(METHODS), default="rk4", help="integration method of every run")
-    sp.add_argument("--native", action="store_true",
-                    help="runs in generated C (built once per worker; ~20x faster on the arm systems)")
+    sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
+                    help="runs in generated C (built once per worker; ~20x faster on the arm systems); "
+                         "default as for `jointsim run`")
     sp.add_argument("--scheduler", help="tcp://HOST:PORT of an existing dask scheduler")
     sp.add_argument("--workers", type=int, help="local workers (default: one per core)")
     sp.add_argument("--metric", help="the metric the figure shows")
@@ -203,7 +205,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                .items() if v is not None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = diagram.simulate(engine=args.engine, method=args.method, native=args.native,
+        native = registry.native_default(module) if args.native is None else args.native
+        result = diagram.simulate(engine=args.engine, method=args.method, native=native,
                                   inline_parameters=args.inline_parameters,
                                   progress=True if args.progress else None, **options)
     out = Path(args.out)
@@ -345,10 +348,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ModelError("sweep: --samples needs at least one --vary block.param=dist(...)")
     if args.samples < 0:
         raise ModelError(f"--samples must be >= 0, got {args.samples}")
-    spec = sw.SweepSpec(args.system, dict(sw.parse_grid(g) for g in args.grid),
-                        dict(sw.parse_vary(v) for v in args.vary), args.samples, args.seed, args.t_end,
-                        args.method, args.native)
-    registry.load(args.system)
+    grid, vary = dict(sw.parse_grid(g) for g in args.grid), dict(sw.parse_vary(v) for v in args.vary)
+    native = registry.native_default(registry.load(args.system)) if args.native is None else args.native
+    spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
     started = __import__("time").perf_counter()
     table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)
     failed = sum(1 for r in table if r.get("error"))

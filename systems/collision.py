@@ -8,7 +8,6 @@ reference's penetration (K x 30 mm = 39 N on the table)."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -18,12 +17,14 @@ from components.control.cartesian_b import TaskAcceleration
 from components.control.impedance import TaskPosition, TaskVelocity
 from components.physics import ContactPlane, ForcePulse, InclinedObject
 from components.sources_task import Waypoints
+from systems.codegen import compiler
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
 from systems.results import over, write_experiment
 
 REPORT = "collision.md"
 DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3}
+NATIVE = True  # a 40 s run at 20 kHz: generated C unless --no-native
 MAIN_SIGNALS = ["arm.tool_pos", "table.force_n", "box.position", "pg.collision"]
 Q0 = (0.0, -0.8, 1.6, -0.8)
 PAPER_TAB4 = {"steady_force_n": 10.0, "steady_position_error_m": 0.002, "response_time_s": 0.2,
@@ -117,7 +118,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     rows, runs = [], []
     for law, cd in (("vdc", True), ("vdc", False), ("curtailed", True)):
         d = build(law, cd)
-        r = d.simulate(native=shutil.which("gcc") is not None)  # generated C: about 6x faster here
+        r = d.simulate(native=NATIVE and compiler() is not None)  # generated C: ~20x faster than the VM
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
     write_experiment(out, rows, REPORT, markdown(rows))

@@ -1,5 +1,6 @@
 """The runnable systems of the CLI: each a module with ``build(**overrides) -> Diagram``,
-``DEFAULTS`` (simulate arguments) and ``MAIN_SIGNALS`` (what the PNG shows)."""
+``DEFAULTS`` (simulate arguments), ``MAIN_SIGNALS`` (what the PNG shows) and optionally
+``NATIVE = True`` (long runs: generated C unless the user says ``--no-native``)."""
 
 from __future__ import annotations
 
@@ -33,3 +34,11 @@ def describe(name: str) -> str:
     doc = " ".join((load(name).__doc__ or "").split())
     end = re.search(r"\.\s+[A-Z]", doc)  # "Tab. 2" is not the end of a sentence
     return doc if end is None else doc[: end.start() + 1]
+
+
+def native_default(module: ModuleType) -> bool:
+    """Whether runs of this system use generated C when the user does not say: the system asks for
+    it (``NATIVE``) and a C compiler is on PATH."""
+    from systems.codegen import compiler
+
+    return bool(getattr(module, "NATIVE", False)) and compiler() is not None

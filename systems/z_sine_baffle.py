@@ -11,7 +11,6 @@ the baffle early."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -21,12 +20,14 @@ from components.control.cartesian_b import TaskAcceleration
 from components.control.impedance import TaskPosition, TaskVelocity
 from components.physics import Baffle
 from components.sources_task import VectorSine
+from systems.codegen import compiler
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
 from systems.results import over, write_experiment
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
+NATIVE = True  # 8 s runs at 20 kHz: generated C unless --no-native
 MAIN_SIGNALS = ["arm.tool_pos", "ref.y", "baffle.force_n"]
 Q0 = (0.0, -0.8, 1.6, -0.8)
 AMPLITUDE, LIMIT, FREQUENCY = 0.070, 0.052, 0.5
@@ -79,7 +80,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     for cd in (True, False):
         for law in ("vdc", "curtailed"):
             d = build(law, collision_detection=cd)
-            r = d.simulate(native=shutil.which("gcc") is not None)
+            r = d.simulate(native=NATIVE and compiler() is not None)
             rows.append(metrics(r, d))
             runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
     write_experiment(out, rows, REPORT, markdown(rows))

@@ -89,3 +89,21 @@ def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target
     assert main(["bench", "flagship"]) == 0
     out = capsys.readouterr().out
     assert "flagship.figure" in out and "target 2.0, met: True" in out and "sweep" not in out
+
+
+def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
+    from systems import codegen, registry
+
+    if codegen.compiler() is None:
+        pytest.skip("needs a C compiler")
+    module = registry.load("rotor_pd")
+
+    def native_of(*flags: str) -> bool:
+        out = tmp_path / "_".join(flags or ("default",))
+        assert main(["run", "rotor_pd", "--t-end", "0.1", "--out", str(out), *flags]) == 0
+        return json.loads((out / "run.json").read_text())["info"]["native"]
+
+    assert not native_of() and native_of("--native")
+    monkeypatch.setattr(module, "NATIVE", True, raising=False)  # as collision and z_sine_baffle declare
+    assert native_of() and not native_of("--no-native")
+    assert registry.native_default(registry.load("collision")) is True
