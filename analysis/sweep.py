@@ -104,6 +104,11 @@ def _diagram(module: Any, system: str, paths: tuple[str, ...]) -> Any:
     return _DIAGRAMS[key]
 
 
+def error_text(exc: BaseException, prefix: str = "") -> str:
+    """A failed run's table cell: one line, at most 500 characters."""
+    return f"{prefix}{type(exc).__name__}: {exc}".replace("\n", " ")[:500]
+
+
 def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
@@ -136,7 +141,7 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
                     row[f"{name}{sfx}.max_abs"] = float(np.max(np.abs(v[:, i])))
         row["error"] = ""
     except Exception as exc:  # a failed run is a row with its error, not a lost sweep
-        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")[:500]
+        row["error"] = error_text(exc)
     row["wall_s"] = time.perf_counter() - started
     return row
 
@@ -205,7 +210,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
                 rows[i] = client.submit(run_batch, spec.system, [pts[i]], options,
                                         key=f"retry-{spec.system}-{spec.seed}-{i}-{stamp}").result()[0]
             except Exception as exc:
-                rows[i] = {"error": f"worker lost: {type(exc).__name__}: {exc}".replace("\n", " ")[:500]}
+                rows[i] = {"error": error_text(exc, "worker lost: ")}
         if progress:
             sys.stderr.write("\n")
         if timings is not None:

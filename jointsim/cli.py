@@ -205,8 +205,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                .items() if v is not None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        native = registry.native_default(module) if args.native is None else args.native
-        result = diagram.simulate(engine=args.engine, method=args.method, native=native,
+        result = diagram.simulate(engine=args.engine, method=args.method,
+                                  native=registry.native_default(module, args.native),
                                   inline_parameters=args.inline_parameters,
                                   progress=True if args.progress else None, **options)
     out = Path(args.out)
@@ -349,7 +349,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.samples < 0:
         raise ModelError(f"--samples must be >= 0, got {args.samples}")
     grid, vary = dict(sw.parse_grid(g) for g in args.grid), dict(sw.parse_vary(v) for v in args.vary)
-    native = registry.native_default(registry.load(args.system)) if args.native is None else args.native
+    native = registry.native_default(registry.load(args.system), args.native)
     spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
     started = __import__("time").perf_counter()
     table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)

@@ -8,6 +8,7 @@ reference's penetration (K x 30 mm = 39 N on the table)."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -17,9 +18,9 @@ from components.control.cartesian_b import TaskAcceleration
 from components.control.impedance import TaskPosition, TaskVelocity
 from components.physics import ContactPlane, ForcePulse, InclinedObject
 from components.sources_task import Waypoints
-from systems.codegen import compiler
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
+from systems.registry import native_default
 from systems.results import over, write_experiment
 
 REPORT = "collision.md"
@@ -118,7 +119,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     rows, runs = [], []
     for law, cd in (("vdc", True), ("vdc", False), ("curtailed", True)):
         d = build(law, cd)
-        r = d.simulate(native=NATIVE and compiler() is not None)  # generated C: ~20x faster than the VM
+        r = d.simulate(native=native_default(sys.modules[__name__]))  # generated C: ~20x faster than the VM
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
     write_experiment(out, rows, REPORT, markdown(rows))

@@ -36,9 +36,11 @@ def describe(name: str) -> str:
     return doc if end is None else doc[: end.start() + 1]
 
 
-def native_default(module: ModuleType) -> bool:
-    """Whether runs of this system use generated C when the user does not say: the system asks for
-    it (``NATIVE``) and a C compiler is on PATH."""
+def native_default(module: ModuleType, asked: bool | None = None) -> bool:
+    """Whether runs of this system use generated C: what the user ``asked`` (--native / --no-native),
+    else whether the system asks for it (``NATIVE``) and a C compiler is on PATH."""
     from systems.codegen import compiler
 
+    if asked is not None:
+        return asked
     return bool(getattr(module, "NATIVE", False)) and compiler() is not None

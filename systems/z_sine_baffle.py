@@ -11,6 +11,7 @@ the baffle early."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +21,9 @@ from components.control.cartesian_b import TaskAcceleration
 from components.control.impedance import TaskPosition, TaskVelocity
 from components.physics import Baffle
 from components.sources_task import VectorSine
-from systems.codegen import compiler
 from systems.diagram import Diagram
 from systems.paper_b import build_arm_b
+from systems.registry import native_default
 from systems.results import over, write_experiment
 
 REPORT = "z_sine_baffle.md"
@@ -80,7 +81,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     for cd in (True, False):
         for law in ("vdc", "curtailed"):
             d = build(law, collision_detection=cd)
-            r = d.simulate(native=NATIVE and compiler() is not None)
+            r = d.simulate(native=native_default(sys.modules[__name__]))
             rows.append(metrics(r, d))
             runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
     write_experiment(out, rows, REPORT, markdown(rows))
