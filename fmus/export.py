@@ -27,7 +27,7 @@ import fmpy
 import numpy as np
 
 from components.block import ModelError
-from systems.codegen import inline_minmax
+from systems.codegen import c_source
 
 if TYPE_CHECKING:
     from systems.diagram import Diagram
@@ -133,10 +133,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
             feed[r].append(c)
     name = model_name or diagram.name
     ident = "".join(ch if ch.isalnum() else "_" for ch in name)
-    gen = ca.CodeGenerator("model", {})
-    gen.add(f_step)
-    gen.add(f_out)
-    code = inline_minmax(gen.dump())  # no libm fmax/fmin calls, same semantics
+    code = c_source("model", f_step, f_out)
     digest = hashlib.sha256((code + repr(lay.x0().tolist())).encode()).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     scenario = diagram.scenario
@@ -348,10 +345,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     y = ca.vertcat(*[sig[sl] for _, _, sl in slices])
     f_der = ca.Function("js_der", [t, xc, P, W], [der]).expand()
     f_out = ca.Function("js_out", [t, xc, P, W], [y]).expand()
-    gen = ca.CodeGenerator("model", {})
-    gen.add(f_der)
-    gen.add(f_out)
-    code = inline_minmax(gen.dump())  # no libm fmax/fmin calls, same semantics
+    code = c_source("model", f_der, f_out)
     x0 = lay.x0()[1: 1 + xc.numel()]
     w0 = np.concatenate([np.asarray(plan.blocks[p].inputs[port].default or [0.0] * plan.blocks[p].inputs[port].size,
                                     float) for p, port in opened]) if opened else np.zeros(0)

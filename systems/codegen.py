@@ -53,6 +53,15 @@ def inline_minmax(source: str) -> str:
     return source
 
 
+def c_source(name: str, *functions: ca.Function) -> str:
+    """One C file (CasADi's code generator, file prefix ``name``) defining ``functions``, as both the
+    compiled engine and the exported FMUs build it: fmax/fmin inline (see ``inline_minmax``)."""
+    gen = ca.CodeGenerator(name, {})
+    for f in functions:
+        gen.add(f)
+    return inline_minmax(gen.dump())
+
+
 @functools.cache
 def native_target(cc: str) -> str | None:
     """What -march=native means on this machine (the expanded -m options gcc passes to cc1), or
@@ -81,9 +90,7 @@ def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Fun
     if cc is None:
         raise RuntimeError("native code needs a C compiler (gcc) on PATH")
     flags = default_flags(cc) if flags is None else flags
-    gen = ca.CodeGenerator(f"{f.name()}_gen", {})
-    gen.add(f)
-    source = inline_minmax(gen.dump())
+    source = c_source(f"{f.name()}_gen", f)
     target = native_target(cc) if "-march=native" in flags else ""
     key = hashlib.sha256("\n".join((source, " ".join(flags), target or "")).encode()).hexdigest()[:20]
     so = cache_dir() / f"js_{f.name()}_{key}.so"

@@ -61,9 +61,7 @@ def test_fmax_and_fmin_are_inline_and_keep_c99_semantics(tmp_path, monkeypatch):
     monkeypatch.setenv("JOINTSIM_CACHE", str(tmp_path))
     a, b = ca.SX.sym("a"), ca.SX.sym("b")
     f = ca.Function("minmax", [a, b], [ca.fmax(a, b), ca.fmin(a, b)])
-    gen = ca.CodeGenerator("minmax_gen", {})
-    gen.add(f)
-    source = codegen.inline_minmax(gen.dump())
+    source = codegen.c_source("minmax_gen", f)  # what native() and the FMU exporter compile
     assert "fmax(x, y)" not in source and "fmin(x, y)" not in source  # no libm call left to make
     fast, _ = codegen.native(f)
     values = [np.nan, -np.inf, -2.5, -0.0, 0.0, 1e-300, 3.0, np.inf]
