@@ -75,6 +75,8 @@ MODELS = {
 
 @dataclass
 class Fit:
+    """One model fitted to one direction's points, with what the data can and cannot tell."""
+
     model: str
     params: dict[str, float]
     stderr: dict[str, float]
@@ -82,62 +84,123 @@ class Fit:
     sse: float
     rmse: float
     n: int
+    correlation: list[list[float]] = field(default_factory=list)  # of the coefficients, from the Jacobian
+    velocity_range: tuple[float, float] = (0.0, math.inf)  # |v| of the data [rad/s]: where the fit is valid
+    torque_max: float = math.inf  # largest |torque| in the data [N.m]
+    unidentifiable: dict[str, str] = field(default_factory=dict)  # coefficient -> why the data cannot fix it
 
     def __call__(self, v: np.ndarray) -> np.ndarray:
         return MODELS[self.model].f(np.asarray(v, float), *self.params.values())
 
+    @property
+    def identifiable(self) -> bool:
+        return not self.unidentifiable
+
+    @property
+    def breakaway_nm(self) -> float:
+        """|T(0+)|: the torque the fit implies at the start of motion (extrapolated below the data)."""
+        sgn = 1.0 if self.params.get("b", self.params.get("c", 0.0)) >= 0 else -1.0
+        return float(abs(self(np.array([sgn * 1e-12]))[0]))
+
+    def plant_refusal(self, factor: float = 2.0) -> str:
+        """Why this fit must not be used as a plant model ('' when it may): a breakaway torque far above
+        every measured torque is an extrapolation artefact, not friction the data showed."""
+        if self.breakaway_nm > factor * self.torque_max:
+            return (f"implies {self.breakaway_nm:.4g} N.m at the start of motion, more than {factor:g}x the "
+                    f"largest measured torque {self.torque_max:.4g} N.m")
+        return ""
+
     def as_json(self) -> dict[str, Any]:
         return {"params": self.params, "stderr": self.stderr, "dof": self.dof, "sse": self.sse,
-                "rmse": self.rmse, "n": self.n}
+                "rmse": self.rmse, "n": self.n, "correlation": self.correlation,
+                "valid_velocity_rad_per_s": list(self.velocity_range), "torque_max_nm": self.torque_max,
+                "identifiable": self.identifiable, "unidentifiable": self.unidentifiable,
+                "breakaway_nm": self.breakaway_nm, "plant_model_refused": self.plant_refusal() or None}
+
+
+RELATIVE_SE_LIMIT = 1.0  # a coefficient whose standard error exceeds its magnitude is not fixed by the data
+CORRELATION_LIMIT = 0.999  # two coefficients this correlated are not separable from the data
 
 
 def fit(v: Sequence[float], T: Sequence[float], model: str, direction: str, where: str = "") -> Fit:
-    """Least-squares fit of one model to one direction's (velocity, torque) points."""
+    """Least-squares fit of one model to one direction's (velocity, torque) points, with standard
+    errors, correlations and a note on every coefficient the data cannot identify."""
     v, T = np.asarray(v, float), np.asarray(T, float)
     spec = MODELS[model]
     p = len(spec.names)
     if len(v) < p + 1:
         raise ModelError(f"{where or 'friction fit'}: {len(v)} velocities, the {model} model needs at "
                          f"least {p + 1} (it has {p} parameters)")
+    notes: dict[str, str] = {}
     if model in ("viscous", "cubic"):  # linear in the parameters: exact least squares
         A = np.vander(v, p, increasing=True)
         coef, *_ = np.linalg.lstsq(A, T, rcond=None)
         x = coef[::-1] if model == "viscous" else coef  # viscous: (c, d) = (slope, offset)
         jac = A[:, ::-1] if model == "viscous" else A
     else:
-        x, jac = _fit_stribeck(v, T, direction)
+        x, jac, notes = _fit_stribeck(v, T, direction)
     resid = spec.f(v, *x) - T
     sse = float(resid @ resid)
     rmse = math.sqrt(sse / (len(v) - p))
-    try:
-        cov = sse / (len(v) - p) * np.linalg.inv(jac.T @ jac)
-        se = np.sqrt(np.abs(np.diag(cov)))
-    except np.linalg.LinAlgError:
-        se = np.full(p, np.inf)
+    se, corr = _uncertainty(jac, sse / (len(v) - p))
+    for i, name in enumerate(spec.names):
+        if not np.isfinite(se[i]):
+            notes.setdefault(name, "no standard error: the data do not constrain it")
+        elif se[i] > RELATIVE_SE_LIMIT * abs(x[i]) and abs(x[i]) > 1e-12:
+            notes.setdefault(name, f"standard error {se[i]:.3g} exceeds its value {x[i]:.4g}")
+        for k in range(i):
+            if abs(corr[i, k]) > CORRELATION_LIMIT:
+                notes.setdefault(name, f"correlation {corr[i, k]:+.4f} with {spec.names[k]}: not separable")
+    speeds = np.abs(v)
     return Fit(model, dict(zip(spec.names, map(float, x))), dict(zip(spec.names, map(float, se))), p, sse,
-               rmse, len(v))
+               rmse, len(v), corr.tolist(), (float(speeds.min()), float(speeds.max())),
+               float(np.max(np.abs(T))), notes)
 
 
-def _fit_stribeck(v: np.ndarray, T: np.ndarray, direction: str) -> tuple[np.ndarray, np.ndarray]:
+def _uncertainty(jac: np.ndarray, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Standard errors and correlation matrix of least-squares coefficients from the Jacobian."""
+    p = jac.shape[1]
+    try:
+        cov = sigma2 * np.linalg.inv(jac.T @ jac)
+    except np.linalg.LinAlgError:
+        return np.full(p, np.inf), np.eye(p)
+    se = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    return se, np.nan_to_num(corr, nan=0.0)
+
+
+def _fit_stribeck(v: np.ndarray, T: np.ndarray, direction: str) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
     """Multi-start bounded fit; b >= 0 for positive velocities, b <= 0 for negative ones, so that
-    a exp(-b v) is the low-speed (Stribeck) excess that decays with |v| (as in paper A Tab. 2)."""
+    a exp(-b v) is the low-speed (Stribeck) excess that decays with |v| (as in paper A Tab. 2).
+    |b| is bounded by 1 / (lowest measured speed): a Stribeck velocity 1/|b| below every measured
+    speed would be an excess the data never saw, extrapolated to any height at v -> 0 (issue 15: a
+    free fit gave a + d = 116 N.m on a 9 N.m drive). A fit on that bound is flagged."""
     sgn = 1.0 if direction == "positive" else -1.0
     order = np.argsort(np.abs(v))
     hi = order[len(v) // 2:]
     c0, d0 = np.polyfit(v[hi], T[hi], 1)
     a0 = T[order[0]] - (c0 * v[order[0]] + d0)
-    vmax = np.max(np.abs(v))
-    lo, up = ([-np.inf, 0.0, -np.inf, -np.inf], [np.inf, np.inf, np.inf, np.inf]) if sgn > 0 else \
-        ([-np.inf, -np.inf, -np.inf, -np.inf], [np.inf, 0.0, np.inf, np.inf])
+    vmin, vmax = np.min(np.abs(v)), np.max(np.abs(v))
+    b_max = 1.0 / vmin
+    lo, up = ([-np.inf, 0.0, -np.inf, -np.inf], [np.inf, b_max, np.inf, np.inf]) if sgn > 0 else \
+        ([-np.inf, -b_max, -np.inf, -np.inf], [np.inf, 0.0, np.inf, np.inf])
     best = None
-    for scale in (1.0, 3.0, 10.0, 30.0, 100.0, 300.0):
-        x0 = [a0, sgn * scale / vmax, c0, d0]
+    for scale in (1.0, 3.0, 10.0, 30.0, 100.0):
+        x0 = [a0 * math.exp(min(scale * vmin / vmax, 1.0)), sgn * min(scale / vmax, 0.999 * b_max), c0, d0]
         res = least_squares(lambda x: _stribeck(v, *x) - T, x0, bounds=(lo, up), method="trf",
                             x_scale="jac", max_nfev=2000)
         if best is None or res.cost < best.cost:
             best = res
     assert best is not None
-    return best.x, best.jac
+    notes = {}
+    if abs(best.x[1]) >= 0.999 * b_max:
+        vs = 1.0 / max(abs(best.x[1]), 1e-300)
+        notes["b"] = (f"at its bound: the Stribeck velocity 1/|b| = {vs * 1e3:.3g} mrad/s would lie below the "
+                      f"lowest measured speed {vmin * 1e3:.3g} mrad/s, so the data do not show where the "
+                      "excess decays")
+        notes["a"] = "with b at its bound, a is the excess at the lowest measured speed extrapolated to v = 0"
+    return best.x, best.jac, notes
 
 
 def fit_all(points: Sequence[Measurement], where: str = "") -> dict[str, dict[str, dict[str, Fit]]]:
@@ -353,6 +416,33 @@ def identify(points: Sequence[Measurement], out: str | Path, source: str = "") -
     return doc
 
 
+def summary_lines(fits: dict[str, dict[str, dict[str, Fit]]], model: str = "stribeck") -> list[str]:
+    """One line per joint: where the ``model`` fit is valid, what it implies at the start of motion,
+    which coefficients the data cannot identify, and whether it may serve as a plant model."""
+    lines = []
+    for j, by_d in fits.items():
+        parts = []
+        for d, by_m in by_d.items():
+            f = by_m[model]
+            lo, hi = f.velocity_range
+            sign = "+" if d == "positive" else "-"
+            text = (f"{sign}: valid {lo * 1e3:.3g}..{hi * 1e3:.3g} mrad/s, RMSE {f.rmse:.3g} N.m, "
+                    f"breakaway {f.breakaway_nm:.3g} N.m")
+            if f.unidentifiable:
+                text += "; not identifiable: " + "; ".join(f"{k} ({why})" for k, why in f.unidentifiable.items())
+            if f.plant_refusal():
+                text += f"; REFUSED as a plant model: {f.plant_refusal()}"
+            parts.append(text)
+        lines.append(f"joint {j} {model}: " + " | ".join(parts))
+    return lines
+
+
+def plant_refusals(fits: dict[str, dict[str, dict[str, Fit]]], model: str = "stribeck") -> list[str]:
+    """Every joint and direction whose ``model`` fit must not become a plant model, with why."""
+    return [f"joint {j} {d}: {by_m[model].plant_refusal()}" for j, by_d in fits.items()
+            for d, by_m in by_d.items() if by_m[model].plant_refusal()]
+
+
 def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str, Any]) -> str:
     lines = ["# Friction fits", "", "Like paper A Tab. 1: SSE [N^2 m^2] and RMSE [N m] = sqrt(SSE / (n - DOF)) "
              "on the per-velocity means.", "",
@@ -363,13 +453,18 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
             cells = " | ".join(f"{by_m[m].sse:.4g} | {by_m[m].rmse:.4g}" for m in MODELS)
             lines.append(f"| {j} | {d} | {cells} |")
     lines += ["", "Like paper A Tab. 2: Stribeck coefficients T(v) = a exp(-b v) + c v + d (v in rad/s, T in N m),"
-              " with standard errors.", "", "| direction | joint | a | b | c | d |", "|---|---|---|---|---|---|"]
+              " with standard errors; * marks a coefficient the data cannot identify (see below). The fit is "
+              "valid over the measured speeds only.", "",
+              "| direction | joint | a | b | c | d | valid [mrad/s] | breakaway [N m] |", "|---" * 8 + "|"]
     for d in DIRECTIONS:
         for j, by_d in fits.items():
             if d in by_d:
                 s = by_d[d]["stribeck"]
+                lo, hi = s.velocity_range
                 lines.append(f"| {'+' if d == 'positive' else '-'} | {j} | " + " | ".join(
-                    f"{s.params[k]:.4g} ± {s.stderr[k]:.2g}" for k in "abcd") + " |")
+                    f"{s.params[k]:.4g} ± {s.stderr[k]:.2g}{'*' if k in s.unidentifiable else ''}" for k in "abcd")
+                    + f" | {lo * 1e3:.3g}..{hi * 1e3:.3g} | {s.breakaway_nm:.3g} |")
+    lines += ["", "What the data can tell (one line per joint):", ""] + [f"- {x}" for x in summary_lines(fits)]
     if extra:
         lines += ["", "Extrapolation (Fig. 5): fit on the first 14 velocities vs all 16, largest gap beyond "
                   "the 14th velocity [N m].", "",
@@ -423,10 +518,14 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
 
 
 def write_stribeck_parameter_set(fits: dict[str, dict[str, dict[str, Fit]]], base: str, path: Path) -> Path:
-    """A copy of parameter set ``base`` whose [friction] is the identified Stribeck model."""
+    """A copy of parameter set ``base`` whose [friction] is the identified Stribeck model; refused
+    (ModelError, nothing written) when a fit implies a breakaway far above every measured torque."""
     from components import params as param_sets
     from systems.results import atomic_write
 
+    refused = plant_refusals(fits)
+    if refused:
+        raise ModelError(f"{path}: not written, the Stribeck fit is no plant model: {'; '.join(refused)}")
     src = param_sets.resolve(base).read_text().splitlines()
     kept, skip = [], False
     for line in src:

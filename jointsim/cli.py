@@ -329,11 +329,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.simulate:
         fid.write_csv(points, out / "measurements.csv")
         written.append("measurements.csv")
-        if sorted(doc["joints"]) == ["1", "2", "3", "4"]:
-            fits = fid.fit_all(points)
+    fits = fid.fit_all(points)
+    if args.simulate and sorted(doc["joints"]) == ["1", "2", "3", "4"]:
+        try:
             fid.write_stribeck_parameter_set(fits, args.params, out / "friction_params.toml")
             written.append("friction_params.toml")
+        except ModelError as exc:
+            print(f"jointsim: {exc}", file=sys.stderr)
     print((out / "friction_table.md").read_text())
+    for line in fid.summary_lines(fits):
+        print(line)
     for name in written:
         print(f"  wrote {out / name}")
     return 0

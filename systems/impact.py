@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -49,10 +50,14 @@ SPEED = 0.05  # m/s, approach speed of the reference
 T_MOVE = 0.2  # s, the reference starts moving
 
 
+Coefficients = tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...], tuple[float, ...]]
+
+
 @functools.lru_cache(maxsize=8)
-def ideal_identification(params: str) -> tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]:
+def ideal_identification(params: str) -> Coefficients:
     """Stribeck coefficients (a, b, c, d) per joint and direction, fitted (analysis.friction_id)
-    to the drive friction of ``params`` sampled at the paper's 16 velocities, without noise."""
+    to the drive friction of ``params`` sampled at the paper's 16 velocities, without noise, and
+    the lowest identified speed per joint (the compensation holds the model below it)."""
     import casadi as ca
 
     from analysis.friction_id import PAPER_VELOCITIES_DEG, fit
@@ -60,28 +65,38 @@ def ideal_identification(params: str) -> tuple[tuple[tuple[float, ...], ...], tu
 
     data = param_sets.load(params)
     ratio = float(data["joint"]["gear_ratio"])
-    pos, neg = [], []
+    pos, neg, v_min = [], [], []
     v = np.deg2rad(np.array(PAPER_VELOCITIES_DEG))
     for j in range(len(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"]))):
         model = from_params(data.get("friction", {"model": "none"}), j, ratio)
         p = {prm.name: ca.DM(prm.default) for prm in model.parameters}
         ctx = {"tau": ca.DM(0.0), "theta": ca.DM(0.0)}
+        lowest = []
         for sign, out, direction in ((1.0, pos, "positive"), (-1.0, neg, "negative")):
             T = np.array([float(model.kinetic(ca.DM(sign * vi), p, ctx)) for vi in v])
             f = fit(sign * v, T, "stribeck", direction)
             out.append(tuple(f.params[k] for k in "abcd"))
-    return tuple(pos), tuple(neg)
+            lowest.append(f.velocity_range[0])
+        v_min.append(max(lowest))
+    return tuple(pos), tuple(neg), tuple(v_min)
 
 
-def coefficients_from_fit(path: str | Path) -> tuple[list[list[float]], list[list[float]]]:
-    """Stribeck coefficients of joints 1..4 from a ``jointsim identify`` friction_fit.json."""
+def coefficients_from_fit(path: str | Path) -> Coefficients:
+    """Stribeck coefficients of joints 1..4 and their lowest identified speeds from a
+    ``jointsim identify`` friction_fit.json."""
     doc = json.loads(Path(path).read_text())
     try:
-        rows = [(doc["joints"][str(j)]["positive"]["stribeck"]["params"],
-                 doc["joints"][str(j)]["negative"]["stribeck"]["params"]) for j in range(1, 5)]
+        rows = [(doc["joints"][str(j)]["positive"]["stribeck"], doc["joints"][str(j)]["negative"]["stribeck"])
+                for j in range(1, 5)]
     except KeyError as exc:
         raise ModelError(f"friction fit {path}: no Stribeck fit for {exc.args[0]}") from None
-    return [[p[k] for k in "abcd"] for p, _ in rows], [[n[k] for k in "abcd"] for _, n in rows]
+    try:
+        v_min = tuple(max(p["valid_velocity_rad_per_s"][0], n["valid_velocity_rad_per_s"][0]) for p, n in rows)
+    except KeyError:
+        raise ModelError(f"friction fit {path}: no valid_velocity_rad_per_s (written before jointsim knew the "
+                         "fit's range): run jointsim identify again") from None
+    return (tuple(tuple(p["params"][k] for k in "abcd") for p, _ in rows),
+            tuple(tuple(n["params"][k] for k in "abcd") for _, n in rows), v_min)
 
 
 def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "sooss_4dof", motor: str = "lag",
@@ -115,8 +130,8 @@ def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "s
         d.connect(f"joint{i + 1}.theta_meas", f"theta.u{i + 1}")
     d.add(GravityCompensation("gravity", arm))
     d.connect("enc_q.phi_meas", "gravity.q")
-    pos, neg = coefficients_from_fit(friction_fit) if friction_fit else ideal_identification(params)
-    d.add(FrictionCompensation("fcomp", 4, pos, neg, enabled=1.0 if friction_comp else 0.0))
+    pos, neg, v_min = coefficients_from_fit(friction_fit) if friction_fit else ideal_identification(params)
+    d.add(FrictionCompensation("fcomp", 4, pos, neg, v_min, enabled=1.0 if friction_comp else 0.0))
     d.connect("dtheta.y", "fcomp.dtheta")
     cls = SCHEMES[scheme]
     names = {p.name for p in cls.parameters}
@@ -150,8 +165,43 @@ def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "s
     return d
 
 
+FORCE_BAND_REL, FORCE_BAND_ABS = 0.05, 0.2  # a settled force stays within 5 % (at least 0.2 N) of its level
+SETTLE_WINDOW = 0.5  # s it must stay there, before the end of the run
+RIPPLE_FRACTION = 0.1  # stable: peak-to-peak ripple of the settled force below this fraction of it
+
+
+def stiction_band_n(result: Any, diagram: Diagram) -> float:
+    """The z force error the drives' stiction can hold at the run's final pose [N]: a stuck drive
+    i stays stuck while its applied torque is below breakaway F_s,i, i.e. while its joint torque error
+    is below F_s,i / g_i (g_i: torque error to applied torque; 1 + kp of FB-JS-IC's torque loop, 1
+    for the schemes that command the motor directly); mapped to the tool by the z row of J^-T."""
+    import casadi as ca
+
+    arm = diagram._leaf_block("arm").arm
+    q = result["arm.q"][-1]
+    Jinv_T = np.linalg.inv(arm.task_jacobian(q)).T
+    bands = []
+    for i in range(arm.n):
+        hd = diagram._leaf_block(f"joint{i + 1}/hd")
+        p = {k: ca.DM(v) for k, v in hd.values.items()}
+        tau = float(result["tau_meas.y"][-1, i])
+        period = 2 * np.pi / float(hd.values["ratio"]) / 2  # the ripple's shortest period (two per turn)
+        breakaway = max(float(hd.friction.breakaway(sgn, p, {"tau": ca.DM(tau), "theta": ca.DM(th)}))
+                        for sgn in (1, -1) for th in np.linspace(0, period, 16))
+        gain = 1.0
+        if f"tq{i + 1}" in diagram.items:
+            tq = diagram._leaf_block(f"tq{i + 1}").values
+            gain = (1 + float(tq["kp"])) * float(tq["k_loop"])
+        bands.append(breakaway / gain)
+    return float(np.abs(Jinv_T[2]) @ np.array(bands))
+
+
 def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
-    """Stability and contact figures of one run (keys as in the issue, SI units)."""
+    """Stability and contact figures of one run (SI units). The steady force is reported only when
+    the force settles (analysis.steady): inside +-5 % (0.2 N) of its level for the last 0.5 s with no
+    trend; otherwise ``force_settled`` is false, ``steady_force_n`` NaN, with the drift and why."""
+    from analysis.steady import steady_state
+
     exp = diagram.experiment
     K = np.asarray(diagram._leaf_block("ctrl").values["K"])
     kz = float(K[2, 2])
@@ -160,40 +210,37 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     F = result["surface.force_n"] if "surface.force_n" in result else np.zeros_like(t)
     finite = bool(np.all(np.isfinite(z)) and np.all(np.isfinite(F)))
     contact = F > 0.1
-    tail = t >= t[-1] - 0.2 * (t[-1] - t[0])
-    steady = float(np.mean(F[tail])) if finite else float("nan")
-    peak = float(np.max(F)) if finite else float("nan")
     first = int(np.argmax(contact)) if contact.any() else None
     bounces = int(np.sum(contact[:-1] & ~contact[1:])) if contact.any() else 0
     expected = kz * exp["penetration"] / (1 + kz / exp["surface_k"])
-    settle = float("nan")
-    if first is not None and finite and steady > 0:
-        band = max(0.05 * steady, 0.5)
-        outside = np.flatnonzero(np.abs(F - steady) > band)
-        last = outside[-1] if outside.size else first
-        settle = float(t[min(last + 1, len(t) - 1)] - t[first])
-    ripple = float(np.ptp(F[tail])) if finite else float("inf")
+    start = float(t[first]) if first is not None else float(t[-1])
+    force = steady_state(t, F, start, rel_band=FORCE_BAND_REL, abs_band=FORCE_BAND_ABS, min_window=SETTLE_WINDOW)
+    steady = force.value
+    peak = float(np.max(F)) if finite else float("nan")
+    tail = t >= t[-1] - SETTLE_WINDOW
     contact_kept = bool(contact[tail].all())
-    # stable: bounded, in contact at the end, and any remaining oscillation decaying (the last
-    # tenth of the run ripples less than the tenth before it) or small (a friction limit cycle
-    # under 10 % of the contact force)
-    span = t[-1] - t[0]
-    late, mid = t >= t[-1] - 0.1 * span, (t >= t[-1] - 0.2 * span) & (t < t[-1] - 0.1 * span)
-    r_late = float(np.ptp(F[late])) if finite else float("inf")
-    r_mid = float(np.ptp(F[mid])) if finite else float("inf")
-    decaying = r_late < 0.9 * r_mid or r_late < max(0.1 * steady, 0.2)
-    stable = finite and contact_kept and decaying
+    # stable: bounded, in contact over the last window, the force settled (no sustained ripple, no
+    # trend) and its peak-to-peak ripple there below 10 % of it
+    stable = finite and contact_kept and force.settled and force.ripple <= RIPPLE_FRACTION * abs(steady)
     z_ref = result["ref.y"][:, 2]
     approach = (t > T_MOVE) & (t < (t[first] if first is not None else t[-1]))
     track = float(np.sqrt(np.mean((z[approach] - z_ref[approach]) ** 2))) if approach.any() else float("nan")
     impedance_error = float(np.mean(z[tail]) - (exp["z_ref_end"] + steady / kz)) if finite else float("nan")
+    band = stiction_band_n(result, diagram) if finite and contact_kept else float("nan")
+    reached = float(T_MOVE + GAP / SPEED)  # the reference reaches the surface
     return {"scheme": exp["scheme"], "friction_comp": exp["friction_comp"], "stable": bool(stable),
-            "steady_force_n": steady, "expected_force_n": float(expected), "peak_force_n": peak,
+            "steady_force_n": steady, "force_settled": force.settled, "force": force.as_json(),
+            "final_force_n": force.last, "force_drift_n_per_s": force.drift_per_s,
+            "expected_force_n": float(expected), "force_error_n": steady - expected,
+            "stiction_band_n": band, "within_stiction_band": bool(abs(steady - expected) <= band),
+            "peak_force_n": peak,
             "force_overshoot": float((peak - steady) / steady) if steady > 0 else float("nan"),
-            "settling_time_s": settle, "steady_position_error_m": impedance_error,
-            "approach_tracking_rms_m": track, "contact_losses": bounces, "final_force_ripple_n": ripple,
+            "settling_time_s": force.since_s - start if force.settled else float("nan"),
+            "steady_position_error_m": impedance_error,
+            "approach_tracking_rms_m": track, "contact_losses": bounces, "final_force_ripple_n": force.ripple,
             "contact_at_end": contact_kept, "stiffness_z": kz, "reference_penetration_m": exp["penetration"],
-            "surface_stiffness_n_per_m": exp["surface_k"], "diverged": not finite}
+            "surface_stiffness_n_per_m": exp["surface_k"], "diverged": not finite,
+            "first_contact_s": start if first is not None else float("nan"), "reference_at_surface_s": reached}
 
 
 def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
@@ -210,7 +257,7 @@ def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
             raise
     m = metrics(r, d)
     if r.partial:
-        m.update(stable=False, diverged=True, stopped=str(r.info.get("stopped", "")))
+        m.update(stable=False, diverged=True, stopped=str(r.info.get("stopped", "")), diverged_at_s=float(r.time[-1]))
     return m, r, d
 
 
@@ -243,9 +290,9 @@ def conclusions(table: list[dict[str, Any]]) -> list[tuple[str, bool, str]]:
 
     def st(s: str, fc: bool) -> str:
         x = m(s, fc)
-        return (f"{s} {'with' if fc else 'without'} FC: {'stable' if x['stable'] else 'unstable'}, steady "
-                f"{x['steady_force_n']:.3g} N (ripple {x['final_force_ripple_n']:.3g} N), impedance error "
-                f"{x['steady_position_error_m'] * 1e3:.3g} mm, tracking {x['approach_tracking_rms_m'] * 1e3:.3g} mm")
+        return (f"{s} {'with' if fc else 'without'} FC: {'stable' if x['stable'] else 'unstable'}, "
+                f"{force_text(x)}, impedance error {x['steady_position_error_m'] * 1e3:.3g} mm, "
+                f"tracking {x['approach_tracking_rms_m'] * 1e3:.3g} mm")
 
     out = []
     c1 = m("fb-cs-ic", True)["stable"] and m("fb-cs-ic", False)["stable"]
@@ -291,28 +338,67 @@ WHY = {  # the physics behind a disagreement, shown when a claim fails
 }
 
 
+def force_text(x: dict[str, Any]) -> str:
+    """The steady force with its evidence: settled (with its sustained ripple) or why not."""
+    if x["diverged"]:
+        return "diverged"
+    if x["force_settled"]:
+        return f"settled at {x['steady_force_n']:.3g} N (ripple {x['final_force_ripple_n']:.3g} N)"
+    return (f"not settled (last {x['final_force_n']:.3g} N, ripple {x['final_force_ripple_n']:.3g} N, drift "
+            f"{x['force_drift_n_per_s']:+.3g} N/s)")
+
+
+def paper_rows(table: list[dict[str, Any]]) -> list[Any]:
+    """Paper A's four conclusions as rows of the paper table, verdicts computed from the runs."""
+    from analysis.paper_table import PaperRow
+
+    rules = {"1.": "stable with and without FC", "2.": "stable with and without FC",
+             "3.": "PB track better with FC; both unstable in contact with FC; PB-JS-IC unstable without",
+             "4.": "FC improves tracking in >= 3 schemes, removes stability in >= 1, adds it in none"}
+    return [PaperRow(claim.split(". ", 1)[1], "holds (Sec. 3, Fig. 7-8)", numbers, rules[claim[:2]], agrees,
+                     "" if agrees else early_divergence(table, claim[:2]) + WHY.get(claim[:2], ""))
+            for claim, agrees, numbers in conclusions(table)]
+
+
+def early_divergence(table: list[dict[str, Any]], claim: str) -> str:
+    """Which runs of the schemes a claim names went unstable before the reference reached the
+    surface (so in free space, not through the contact)."""
+    schemes = {"1.": ("fb-cs-ic",), "2.": ("fb-js-ic",), "3.": ("pb-cs-ic", "pb-js-ic")}.get(claim, ())
+    early = [m for m in table if m["scheme"] in schemes and m["diverged"]
+             and m.get("first_contact_s", math.inf) < m["reference_at_surface_s"] - 0.01]
+    return "".join(f"{m['scheme']} {'with' if m['friction_comp'] else 'without'} FC diverges in free space (it "
+                   f"hits the surface at t = {m['first_contact_s']:.3g} s, before the reference reaches it at "
+                   f"{m['reference_at_surface_s']:.3g} s). " for m in early)
+
+
 def markdown(table: list[dict[str, Any]]) -> str:
     lines = ["# Impact experiment (paper A Sec. 3)", "",
              "Commanded stiffness 5000, 5000, 500 N/m; reference "
              f"{table[0]['reference_penetration_m'] * 1e3:.0f} mm below a {table[0]['surface_stiffness_n_per_m']:.0e} "
              "N/m surface. Same gains with and without friction compensation (FC).", "",
-             "| scheme | FC | stable | steady F [N] | expected [N] | peak [N] | overshoot | settling [s] | "
-             "impedance error [mm] | approach rms [mm] | contact losses |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"A steady force is reported only once it stays within +-{FORCE_BAND_REL:.0%} (at least "
+             f"{FORCE_BAND_ABS} N) of its level for the last {SETTLE_WINDOW} s with no trend; stable = bounded, in "
+             f"contact, settled, sustained ripple < {RIPPLE_FRACTION:.0%} of the force. The stiction band is the "
+             "z-force error the stuck drives can hold at the final pose (breakaway over the loop's torque gain, "
+             "mapped by J^-T).", "",
+             "| scheme | FC | stable | steady F [N] | expected [N] | stiction band [N] | peak [N] | "
+             "overshoot [%] | settling [s] | impedance error [mm] | approach rms [mm] | contact losses |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in table:
+        steady = f"{m['steady_force_n']:.3g}" if m["force_settled"] else force_text(m)
         lines.append(f"| {m['scheme']} | {'on' if m['friction_comp'] else 'off'} | {'yes' if m['stable'] else 'NO'} | "
-                     f"{m['steady_force_n']:.3g} | {m['expected_force_n']:.3g} | {m['peak_force_n']:.3g} | "
-                     f"{m['force_overshoot']:.3g} | {m['settling_time_s']:.3g} | "
+                     f"{steady} | {m['expected_force_n']:.3g} | +-{m['stiction_band_n']:.3g} | "
+                     f"{m['peak_force_n']:.3g} | {m['force_overshoot'] * 100:.3g} | {m['settling_time_s']:.3g} | "
                      f"{m['steady_position_error_m'] * 1e3:.3g} | {m['approach_tracking_rms_m'] * 1e3:.3g} | "
                      f"{m['contact_losses']} |")
     complete = {(m["scheme"], m["friction_comp"]) for m in table} >= {(s, fc) for s in SCHEMES for fc in (True, False)}
-    lines += ["", "## The paper's conclusions, checked against these runs", ""]
+    lines += ["", "![z position and force](impact_z_force.png)", ""]
     if not complete:
-        lines.append("(needs the full matrix: `jointsim run impact --all`)")
-    for claim, agrees, numbers in conclusions(table) if complete else []:
-        lines.append(f"- **{'agrees' if agrees else 'disagrees'}**: {claim}. {numbers}.")
-        if not agrees and claim[:2] in WHY:
-            lines.append(f"  - why: {WHY[claim[:2]]}")
+        lines.append("(the paper's conclusions need the full matrix: `jointsim run impact --all`)")
+        return "\n".join(lines) + "\n"
+    from analysis.paper_table import markdown as paper_markdown
+
+    lines.append(paper_markdown(paper_rows(table), "Paper A's conclusions, checked against these runs"))
     return "\n".join(lines) + "\n"
 
 

@@ -241,15 +241,26 @@ class GravityCompensation(Block):
 
 class FrictionCompensation(Block):
     """tau_fc from an identified Stribeck model (paper A Eq. 6, Tab. 2 layout: a, b, c, d per
-    joint and direction) at the measured motor-side speed, faded in over |v| < v_band so that it
-    does not chatter at rest; ``enabled`` = 0 switches it off without changing the diagram."""
+    joint and direction) at the measured motor-side speed. The model is used only where it was
+    identified (|v| >= v_min, the lowest measured speed of each joint and direction); below it the
+    compensation holds the level identified at v_min and fades to zero at rest over |v| < v_band,
+    so it never exceeds what the data showed (an extrapolated Stribeck excess compensated 12x the
+    drive's friction, issue 15) and does not chatter at rest. ``gain`` (0.9) compensates a fraction
+    of the model, as usual practice: between the measured speeds the exponential Stribeck term of
+    Eq. 6 cannot follow a drive whose excess decays faster (paper B's Gaussian form) and
+    overshoots it by up to 3.3 % (tests/unit/control/test_friction_compensation.py), so the full
+    model would feed energy in there. ``enabled`` = 0 switches it off without changing the diagram."""
 
-    def __init__(self, name: str, n: int, pos: Any, neg: Any, **params: Any) -> None:
+    def __init__(self, name: str, n: int, pos: Any, neg: Any, v_min: Any = 0.0, **params: Any) -> None:
         self.n = n
+        v_min = np.broadcast_to(np.asarray(v_min, float), (n,)).tolist()
         self.parameters = (
             Parameter("pos", np.asarray(pos, float).tolist(), "N.m, s/rad, N.m.s/rad, N.m", "a, b, c, d for v > 0"),
             Parameter("neg", np.asarray(neg, float).tolist(), "N.m, s/rad, N.m.s/rad, N.m", "a, b, c, d for v < 0"),
+            Parameter("v_min", v_min, "rad/s", "lowest identified speed per joint: the model is held below it",
+                      lower=0.0),
             Parameter("v_band", 2e-3, "rad/s", "fade-in band around zero speed", positive=True),
+            Parameter("gain", 0.9, "1", "fraction of the identified model compensated", lower=0.0, upper=1.0),
             Parameter("enabled", 1.0, "1", "1: on, 0: off", lower=0.0, upper=1.0),
         )
         super().__init__(name, **params)
@@ -264,8 +275,10 @@ class FrictionCompensation(Block):
             v = u["dtheta"][i]
             a, b, c, d = (p["pos"][i, k] for k in range(4))
             an, bn, cn, dn = (p["neg"][i, k] for k in range(4))
-            pos = a * ca.exp(-b * ca.fmax(v, 0)) + c * v + d
-            neg = an * ca.exp(-bn * ca.fmin(v, 0)) + cn * v + dn
+            vp = ca.fmax(v, p["v_min"][i])  # inside the identified range, or held at its lower end
+            vn = ca.fmin(v, -p["v_min"][i])
+            pos = a * ca.exp(-b * vp) + c * vp + d
+            neg = an * ca.exp(-bn * vn) + cn * vn + dn
             fade = ca.fmin(ca.fabs(v) / p["v_band"], 1)
-            out.append(p["enabled"] * fade * ca.if_else(v >= 0, pos, neg))
+            out.append(p["enabled"] * p["gain"] * fade * ca.if_else(v >= 0, pos, neg))
         return {"tau_fc": ca.vertcat(*out)}

@@ -32,7 +32,8 @@ def test_each_scheme_tracks_in_free_space_then_meets_the_surface(scheme):
         assert hit["contact_at_end"] and not hit["diverged"] and hit["steady_force_n"] > 0
     else:
         ripple = hit["final_force_ripple_n"]
-        assert hit["diverged"] or not hit["contact_at_end"] or ripple >= 0.1 * hit["steady_force_n"]
+        assert hit["diverged"] or not hit["contact_at_end"] or not hit["force_settled"] \
+            or ripple >= 0.1 * hit["steady_force_n"]
 
 
 def test_impact_verdicts_come_from_the_metrics():
@@ -76,3 +77,26 @@ def test_analysis_table_is_strict_json_with_null_for_an_infinite_margin(tmp_path
     assert [r["scheme"] for r in written] == ["stiffness", "stiffness"]
     assert None in [r["joint2_gain_margin_db"] for r in written]
     assert (tmp_path / "analysis.md").exists()
+
+
+def test_fb_js_ic_with_compensation_settles_at_the_commanded_force_also_twice_as_long():
+    """Issue 15: with the extrapolated Stribeck excess the force climbed past 20 N; now it settles
+    within 10 % of K_z d / (1 + K_z / k_env) and stays there over 5 s."""
+    on, r, _ = impact.run("fb-js-ic", True, t_end=5.0)
+    assert on["force_settled"] and on["stable"], on["force"]["reason"]
+    assert on["steady_force_n"] == pytest.approx(on["expected_force_n"], rel=0.10)
+    assert abs(on["force_drift_n_per_s"]) < 0.05
+    F = r["surface.force_n"]
+    assert np.ptp(F[r.time > 2.0]) < 0.1 * on["expected_force_n"]  # the trace behind it: no late slip
+    off, _, _ = impact.run("fb-js-ic", False, t_end=5.0)
+    assert off["force_settled"] and off["within_stiction_band"]
+    assert 0 < off["stiction_band_n"] < off["expected_force_n"]
+
+
+def test_compensation_on_a_frictionless_plant_is_not_called_stable():
+    """Issue 15 item 3: 22 N of ripple on a frictionless plant with FC on passed the old test."""
+    m, _, _ = impact.run("fb-js-ic", True, joint_friction=False)
+    assert not m["stable"] and not m["force_settled"] and np.isnan(m["steady_force_n"])
+    assert m["final_force_ripple_n"] > 1.0 and m["force"]["reason"]
+    md = impact.markdown([m])
+    assert "not settled" in md

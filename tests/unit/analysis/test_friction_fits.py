@@ -119,3 +119,59 @@ def test_identified_stribeck_set_is_used_by_the_arm(tmp_path):
     hd = joint._leaf_block("hd")
     assert isinstance(hd.friction, Stribeck)
     assert hd.values["fr_pos"][2] == pytest.approx(fits["3"]["positive"]["stribeck"].params["c"])
+
+
+def drive_curve(joint, sign=1.0):
+    """Paper B friction of sooss_4dof joint ``joint`` (0-based) at the paper's 16 speeds."""
+    import casadi as ca
+
+    from components.physics.friction import from_params
+
+    data = param_sets.load("sooss_4dof")
+    model = from_params(data["friction"], joint, 160.0)
+    p = {prm.name: ca.DM(prm.default) for prm in model.parameters}
+    ctx = {"tau": ca.DM(0.0), "theta": ca.DM(0.0)}
+    return sign * V, np.array([float(model.kinetic(ca.DM(sign * v), p, ctx)) for v in V])
+
+
+def test_a_stribeck_velocity_below_the_data_is_flagged_and_bounded():
+    """Issue 15: joints 1-2 (v_s = 6.5 mrad/s, lowest speed 8.7 mrad/s) gave a + d = 116 N.m
+    from a free fit; the bounded fit flags a and b and stays near the drive's 9 N.m breakaway."""
+    v, T = drive_curve(0)
+    f = fid.fit(v, T, "stribeck", "positive")
+    assert set(f.unidentifiable) >= {"a", "b"} and "lowest measured speed" in f.unidentifiable["b"]
+    assert f.velocity_range == pytest.approx((V[0], V[-1]))
+    assert f.breakaway_nm < 9.0 and not f.plant_refusal()
+    assert np.asarray(f.correlation).shape == (4, 4)
+    clean = fid.fit(*synthetic(1), "stribeck", "positive")  # v_s = 50 mrad/s: inside the data
+    assert clean.identifiable and clean.unidentifiable == {}
+
+
+def test_a_fit_implying_a_huge_breakaway_is_refused_as_a_plant_model(tmp_path):
+    v, T = drive_curve(0)
+    f = fid.fit(v, T, "stribeck", "positive")
+    bad = fid.Fit("stribeck", {"a": 1.6e5, "b": 620.0, "c": 12.0, "d": 6.0}, f.stderr, 4, f.sse, f.rmse, 16,
+                  f.correlation, f.velocity_range, f.torque_max)
+    assert "1.6e+05 N.m at the start of motion" in bad.plant_refusal()
+    fits = {"1": {"positive": {"stribeck": bad}, "negative": {"stribeck": f}}}
+    with pytest.raises(ModelError, match="not written.*joint 1 positive"):
+        fid.write_stribeck_parameter_set(fits, "sooss_4dof", tmp_path / "p.toml")
+    assert not (tmp_path / "p.toml").exists()
+
+
+def test_identify_cli_says_in_one_line_per_joint_what_the_data_tell(tmp_path, capsys):
+    lines = ["joint,velocity[rad/s],torque[N.m]"]
+    for j, joint in (("1", 0), ("3", 2)):
+        for sign in (1.0, -1.0):
+            v, T = drive_curve(joint, sign)
+            lines += [f"{j},{float(vi)!r},{float(Ti)!r}" for vi, Ti in zip(v, T)]
+    data = write(tmp_path / "drive.csv", "\n".join(lines) + "\n")
+    assert main(["identify", str(data), "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    summary = [x for x in out.splitlines() if x.startswith("joint ") and " stribeck: " in x]
+    assert len(summary) == 2 and all("not identifiable: b" in x and "valid 8.73..524 mrad/s" in x for x in summary)
+    doc = json.loads((tmp_path / "o" / "friction_fit.json").read_text())
+    entry = doc["joints"]["1"]["positive"]["stribeck"]
+    assert entry["identifiable"] is False and "b" in entry["unidentifiable"]
+    assert entry["valid_velocity_rad_per_s"] == pytest.approx([V[0], V[-1]])
+    assert entry["plant_model_refused"] is None

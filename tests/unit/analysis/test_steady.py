@@ -1,0 +1,44 @@
+"""analysis.steady: a steady value only once the signal has settled, with the evidence."""
+
+import numpy as np
+import pytest
+
+from analysis.steady import steady_state
+
+T = np.arange(0.0, 2.5, 1e-3)
+
+
+def test_a_decaying_response_settles_at_its_level():
+    y = 10.0 + 5.0 * np.exp(-T / 0.1) * np.cos(2 * np.pi * 30 * T)
+    s = steady_state(T, y, 0.0)
+    assert s.settled and s.value == pytest.approx(10.0, abs=0.05) and s.reason == ""
+    assert 0.2 < s.since_s < 0.5  # 5 exp(-t/0.1) < 0.5 from t = 0.23 s
+
+
+def test_sustained_ripple_on_the_mean_is_not_steady():
+    """Issue 15 item 3: 13.7 N of ripple on a 7.6 N mean passed the old late-vs-mid ripple test."""
+    y = 7.6 + 6.85 * np.sin(2 * np.pi * 80 * T)
+    s = steady_state(T, y, 0.0)
+    assert not s.settled and np.isnan(s.value)
+    assert s.ripple == pytest.approx(13.7, rel=0.01) and "outside" in s.reason
+
+
+def test_a_climbing_force_is_not_steady_and_reports_its_drift():
+    """Issue 15 item 1: 11.8 N at 1 s, 15.8 N at 2.5 s: a trend, not a steady force."""
+    y = 11.8 + (15.8 - 11.8) / 1.5 * (T - 1.0)
+    s = steady_state(T, y, 1.0)
+    assert not s.settled and np.isnan(s.value)
+    assert s.drift_per_s == pytest.approx(2.667, rel=1e-3)
+
+
+def test_a_slow_trend_inside_the_band_is_still_a_trend():
+    y = 10.0 + 0.4 * T  # 1 N over the run: inside +-5 % of 10.5 N for the last 0.5 s, but moving
+    s = steady_state(T, y, 0.0, min_window=0.5)
+    assert not s.settled and "drifting" in s.reason
+
+
+def test_too_short_and_not_finite_are_said():
+    assert "shorter" in steady_state(T, np.ones_like(T), 2.3).reason
+    y = np.ones_like(T)
+    y[2000:] = np.nan
+    assert "not finite" in steady_state(T, y, 0.0).reason
