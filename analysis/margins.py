@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -18,19 +18,52 @@ if TYPE_CHECKING:
     from systems.diagram import Diagram
 
 
+@dataclass(frozen=True)
+class Crossover:
+    """One gain crossover |L| = 1, its phase unwrapped from the lowest frequency."""
+
+    rad_s: float
+    phase_deg: float  # phase of L here, unwrapped from low frequency
+    lag_to_critical_deg: float  # extra phase lag that brings this point onto -1: (180 + phase) mod 360
+    margin_deg: float  # the smallest phase change, lag or lead, onto -1: min(lag, 360 - lag)
+
+    @property
+    def hz(self) -> float:
+        return self.rad_s / (2 * math.pi)
+
+    @property
+    def delay_margin_s(self) -> float:
+        """The pure delay whose phase lag at this frequency reaches -1."""
+        return math.radians(self.lag_to_critical_deg) / self.rad_s
+
+    def as_json(self) -> dict[str, Any]:
+        return {"hz": self.hz, "phase_deg": self.phase_deg, "lag_to_critical_deg": self.lag_to_critical_deg,
+                "margin_deg": self.margin_deg, "delay_margin_s": self.delay_margin_s}
+
+
 @dataclass
 class LoopMargins:
-    """Margins of the loop opened at ``at`` (python-control's negative-feedback convention)."""
+    """Margins of the loop opened at ``at`` (python-control's negative-feedback convention).
+
+    ``phase_margin_deg`` is the headline: the smallest phase change (lag or lead) at any gain
+    crossover that brings the loop onto -1, so it is never a wrapped artefact; every crossover is
+    in ``crossings`` with its unwrapped phase. ``open_loop_unstable`` poles and the Nyquist
+    ``encirclements`` (counter-clockwise, of -1) explain the closed-loop verdict: Z = P - N."""
 
     at: str
-    gain_margin: float  # factor; inf when the phase never crosses -180 deg
+    gain_margin: float  # factor > 1 that destabilises; inf when no phase crossover has |L| < 1
     phase_margin_deg: float
     delay_margin_s: float
-    gain_crossover_rad_s: float
+    gain_crossover_rad_s: float  # the crossover with the smallest margin
     phase_crossover_rad_s: float
     closed_loop_poles: np.ndarray
     stable: bool
     loop: Linearization
+    crossings: list[Crossover] = field(default_factory=list)
+    gain_reduction_margin: float = 0.0  # factor < 1 below which lowering the gain destabilises (0: none)
+    open_loop_unstable: int = 0  # open-loop poles outside the stability region (P)
+    open_loop_neutral: int = 0  # open-loop poles on its boundary (stuck drives, integrators)
+    encirclements: int | None = None  # counter-clockwise encirclements of -1 (N); None: not resolved
 
     @property
     def gain_margin_db(self) -> float:
@@ -38,16 +71,64 @@ class LoopMargins:
             else math.inf
 
     @property
+    def closed_loop_unstable(self) -> int:
+        p = self.closed_loop_poles
+        return int(np.sum(np.abs(p) > 1 + 1e-9)) if self.loop.dt else int(np.sum(p.real > 1e-9))
+
+    @property
+    def conditionally_stable(self) -> bool:
+        """Stable, but lowering the gain destabilises it: a phase crossover with |L| > 1, or an
+        unstable open loop that the feedback must hold."""
+        return self.stable and (self.gain_reduction_margin > 0 or self.open_loop_unstable > 0)
+
+    @property
     def verdict(self) -> str:
-        """'stable', 'UNSTABLE', or 'stable, conditionally' when a gain crossover has a negative
-        phase margin (several crossovers around a resonance: lowering the gain can destabilise)."""
+        """'stable', 'UNSTABLE', or 'stable, conditionally' (see ``conditionally_stable``)."""
         if not self.stable:
             return "UNSTABLE"
-        return "stable, conditionally" if np.isfinite(self.phase_margin_deg) and self.phase_margin_deg < 0 else "stable"
+        return "stable, conditionally" if self.conditionally_stable else "stable"
 
     @property
     def crossover_hz(self) -> float:
         return self.gain_crossover_rad_s / (2 * math.pi)
+
+    def explanation(self) -> str:
+        """Why the verdict is what it is, in the Nyquist criterion's terms, and what a designer can
+        change without losing stability."""
+        parts = []
+        if self.encirclements is None:
+            parts.append(f"open loop: {self.open_loop_unstable} unstable pole(s), {self.open_loop_neutral} on the "
+                         "stability boundary; the Nyquist curve's encirclements of -1 are not resolved there, the "
+                         f"closed-loop poles decide ({self.closed_loop_unstable} unstable).")
+        else:
+            parts.append(f"Nyquist: the open loop has P = {self.open_loop_unstable} unstable pole(s) and L encircles "
+                         f"-1 N = {self.encirclements} time(s) counter-clockwise, so the closed loop has Z = P - N = "
+                         f"{self.open_loop_unstable - self.encirclements} unstable pole(s) (eigenvalues: "
+                         f"{self.closed_loop_unstable}).")
+        if self.conditionally_stable:
+            why = []
+            if self.gain_reduction_margin > 0:
+                why.append(f"lowering the loop gain by a factor {self.gain_reduction_margin:.3g} "
+                           f"({20 * math.log10(self.gain_reduction_margin):.3g} dB) brings a phase crossover onto -1")
+            if self.open_loop_unstable:
+                why.append("the open loop is unstable, so the feedback must keep enough gain")
+            parts.append("Conditionally stable: " + "; ".join(why) + ".")
+        for c in self.crossings:
+            parts.append(f"|L| = 1 at {c.hz:.4g} Hz: phase {c.phase_deg:.4g} deg (unwrapped), {c.margin_deg:.3g} deg "
+                         f"from -180 deg, a delay of {c.delay_margin_s * 1e3:.3g} ms reaches -1.")
+        return " ".join(parts)
+
+    def delay_check(self, factors: Sequence[float] = (0.8, 1.2), steps: int = 20000) -> dict[float, bool]:
+        """Whether the loop stays stable with a pure delay of ``factor`` x the delay margin inserted
+        at the analysis point (rounded to whole samples): the delayed closed loop simulated from an
+        impulse for ``steps`` samples, stable when its response at the end is below its start's."""
+        if not self.loop.dt or not math.isfinite(self.delay_margin_s) or not self.stable:
+            return {}
+        out = {}
+        for f in factors:
+            k = max(1, round(f * self.delay_margin_s / self.loop.dt))
+            out[f] = _decays(closed_loop_with_delay(self.loop, k), self.loop, steps)
+        return out
 
     def as_json(self) -> dict[str, Any]:
         L = self.loop
@@ -55,10 +136,39 @@ class LoopMargins:
                 "phase_margin_deg": _num(self.phase_margin_deg), "delay_margin_s": _num(self.delay_margin_s),
                 "crossover_hz": _num(self.crossover_hz),
                 "phase_crossover_hz": _num(self.phase_crossover_rad_s / (2 * math.pi)),
-                "stable": bool(self.stable),
+                "gain_reduction_margin": self.gain_reduction_margin,
+                "crossings": [c.as_json() for c in self.crossings],
+                "open_loop_unstable_poles": self.open_loop_unstable, "open_loop_neutral_poles": self.open_loop_neutral,
+                "encirclements": self.encirclements, "closed_loop_unstable_poles": self.closed_loop_unstable,
+                "delay_check": {f"{f:g}x": ok for f, ok in self.delay_check().items()},
+                "stable": bool(self.stable), "verdict": self.verdict, "explanation": self.explanation(),
                 "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
                 "A": L.A.tolist(), "B": L.B.tolist(), "C": L.C.tolist(), "D": L.D.tolist(), "dt": L.dt,
                 "states": L.states, "operating_point": L.operating_point}
+
+
+def closed_loop_with_delay(L: Linearization, samples: int) -> np.ndarray:
+    """State matrix of the discrete loop closed through a pure delay of ``samples`` (>= 1) steps:
+    w_k = -y_(k - samples); the state is L's followed by a line of the last outputs."""
+    n = L.A.shape[0]
+    A = np.zeros((n + samples, n + samples))
+    A[:n, :n] = L.A
+    A[:n, -1] = -L.B[:, 0]  # the oldest output in the line drives the opened input
+    A[n, :n] = L.C[0]
+    A[n, -1] -= L.D[0, 0]
+    A[n + np.arange(1, samples), n + np.arange(samples - 1)] = 1.0
+    return A
+
+
+def _decays(A: np.ndarray, L: Linearization, steps: int) -> bool:
+    x = np.zeros(A.shape[0])
+    x[:L.A.shape[0]] = L.B[:, 0]
+    y = np.empty(steps)
+    for k in range(steps):
+        x = A @ x
+        y[k] = L.C[0] @ x[:L.A.shape[0]]
+    tenth = max(steps // 10, 1)
+    return bool(np.max(np.abs(y[-tenth:])) < np.max(np.abs(y[:tenth])))
 
 
 def _num(x: float) -> float | str:
@@ -119,27 +229,65 @@ def _grid(L: Linearization) -> np.ndarray:
     return np.logspace(-3, math.log10(top), 4000)
 
 
-def crossovers(L: Linearization) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
-    """([(w, phase margin deg)] at |L| = 1, [(w, gain margin factor)] at phase -180 deg)."""
-    from scipy.optimize import brentq
-
-    def resp(w: float) -> complex:
-        return complex(frequency_response(L, np.array([w]))[0])
-
+def response_grid(L: Linearization, max_step_deg: float = 20.0, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """(w, L(jw)) on a log grid refined wherever the phase of L or of 1 + L steps by more than
+    ``max_step_deg`` between neighbours, so unwrapping follows lightly damped resonances."""
     w = _grid(L)
     H = frequency_response(L, w)
-    gains, phases = [], []
+    for _ in range(rounds):
+        jump = np.maximum(np.abs(np.angle(H[1:] / H[:-1])), np.abs(np.angle((1 + H[1:]) / (1 + H[:-1]))))
+        coarse = np.flatnonzero(np.degrees(jump) > max_step_deg)
+        if not coarse.size:
+            break
+        mid = np.sqrt(w[coarse] * w[coarse + 1])
+        w = np.insert(w, coarse + 1, mid)
+        H = np.insert(H, coarse + 1, frequency_response(L, mid))
+    return w, H
+
+
+Response = tuple[np.ndarray, np.ndarray]  # (w, L(jw)) on a grid, lowest frequency first
+
+
+def crossovers(L: Linearization) -> tuple[list[Crossover], list[tuple[float, float]], Response]:
+    """(gain crossovers with unwrapped phases, [(w, gain factor)] at phase -180 deg, L on the refined
+    grid from the lowest frequency to the top)."""
+    from scipy.optimize import brentq
+
+    def resp(x: float) -> complex:
+        return complex(frequency_response(L, np.array([x]))[0])
+
+    w, H = response_grid(L)
+    unwrapped = np.unwrap(np.angle(H))
+    gains = []
     mag = np.log(np.abs(H) + 1e-300)
     for i in np.flatnonzero(np.sign(mag[:-1]) != np.sign(mag[1:])):
         wc = brentq(lambda x: math.log(abs(resp(x)) + 1e-300), w[i], w[i + 1], xtol=1e-12 * w[i])
-        gains.append((wc, (math.degrees(np.angle(resp(wc))) + 180.0 + 180.0) % 360.0 - 180.0))
+        phase = math.degrees(unwrapped[i] + np.angle(resp(wc) / H[i]))
+        lag = (180.0 + phase) % 360.0
+        gains.append(Crossover(wc, phase, lag, min(lag, 360.0 - lag)))
+    phases = []
     im = H.imag
     for i in np.flatnonzero((np.sign(im[:-1]) != np.sign(im[1:])) & (H.real[:-1] + H.real[1:] < 0)):
         wp = brentq(lambda x: resp(x).imag, w[i], w[i + 1], xtol=1e-12 * w[i])
         val = resp(wp)
         if val.real < 0:
             phases.append((wp, -1.0 / val.real))
-    return gains, phases
+    return gains, phases, (w, H)
+
+
+def encirclements(H: np.ndarray, poles_at_origin: int) -> int | None:
+    """Counter-clockwise encirclements of -1 by the whole Nyquist curve of a real loop from L on a
+    grid w > 0 (``H``, lowest frequency first), None when they do not come out whole.
+
+    The curve for w < 0 mirrors w > 0, so each half turns arg(1 + L) by the same amount; the top
+    end (the Nyquist frequency, or w -> inf) lies on the real axis. ``poles_at_origin`` poles of L at
+    z = 1 (s = 0) are passed on a small arc that counts them as stable: that arc turns arg L by
+    -pi per pole. Without such poles the low end lies on the real axis too."""
+    start = [] if poles_at_origin else [H[0].real]
+    closed = np.concatenate([start, H, [H[-1].real]])
+    half = float(np.sum(np.angle((1 + closed[1:]) / (1 + closed[:-1]))))
+    n = (2 * half - poles_at_origin * math.pi) / (2 * math.pi)
+    return round(n) if abs(n - round(n)) < 0.05 else None
 
 
 def loop_margins(diagram: Diagram, at: str, kind: str = "discrete", **kw: Any) -> LoopMargins:
@@ -155,22 +303,72 @@ def loop_margins_each(diagram: Diagram, ats: Sequence[str], kind: str = "discret
     return [margins_of(at, L) for at, L in zip(ats, open_loops(diagram, ats, kind, **kw))]
 
 
+BOUNDARY_TOL = 1e-6  # an eigenvalue this close to the stability boundary is on it (repeated poles split ~1e-8)
+
+
 def margins_of(at: str, L: Linearization) -> LoopMargins:
-    """Margins, crossovers and closed-loop poles of the open loop ``L`` (negative feedback)."""
-    gains, phases = crossovers(L)
+    """Margins, crossovers, Nyquist counts and closed-loop poles of the open loop ``L`` (negative
+    feedback)."""
+    gains, phases, response = crossovers(L)
     upper = [(w, g) for w, g in phases if g > 1]
     gm, wpc = min(upper, key=lambda t: t[1])[::-1] if upper else (math.inf, math.nan)
-    pm, wgc = min(gains, key=lambda t: t[1])[::-1] if gains else (math.inf, math.nan)
+    lower = [g for _, g in phases if g < 1]
+    worst = min(gains, key=lambda c: c.margin_deg) if gains else None
     Acl = L.A - L.B @ np.linalg.solve(np.eye(1) + L.D, L.C)  # L was negated: close w = -L-output
     poles = np.linalg.eigvals(Acl) if Acl.size else np.zeros(0)
+    open_poles = np.linalg.eigvals(L.A) if L.A.size else np.zeros(0)
     # neutral poles (a stuck drive, a free integrator) count as marginally stable
-    stable = bool(np.all(np.abs(poles) <= 1 + 1e-9)) if L.dt else bool(np.all(poles.real <= 1e-9))
-    # the smallest delay that turns some gain crossover onto -1: its phase lag to -180 deg over its
-    # frequency. With several crossovers (a joint resonance) the one with the least phase margin
-    # is not always the one with the least delay margin; a negative margin there (conditionally
-    # stable loop) still needs 360 deg + PM of lag.
-    delay = (min(math.radians(p % 360.0) / w for w, p in gains) if stable else 0.0) if gains else math.inf
-    return LoopMargins(at, gm, pm, delay, wgc, wpc, poles, stable, L)
+    if L.dt:
+        stable = bool(np.all(np.abs(poles) <= 1 + 1e-9))
+        distance, origin = np.abs(open_poles) - 1, np.abs(open_poles - 1) <= 1e-5
+    else:
+        stable = bool(np.all(poles.real <= 1e-9))
+        distance, origin = open_poles.real, np.abs(open_poles) <= 1e-5
+    boundary = np.abs(distance) <= BOUNDARY_TOL
+    p_out = int(np.sum(distance > BOUNDARY_TOL))
+    at_origin = _poles_at_origin(*response) if np.any(boundary & origin) else 0
+    elsewhere = _visible_modes(L, open_poles[boundary & ~origin])
+    z_out = int(np.sum(np.abs(poles) > 1 + 1e-9)) if L.dt else int(np.sum(poles.real > 1e-9))
+    n = encirclements(response[1], at_origin) if at_origin is not None and not elsewhere else None
+    at_origin = at_origin or 0
+    if n is not None and p_out - n != z_out:
+        n = None  # the grid missed a turn of the curve: not resolved rather than wrong
+    # the smallest delay that turns some gain crossover onto -1: with several crossovers (a joint
+    # resonance) the one with the least phase margin is not always the one with the least delay margin
+    delay = (min(c.delay_margin_s for c in gains) if stable else 0.0) if gains else math.inf
+    return LoopMargins(at, gm, worst.margin_deg if worst else math.inf, delay,
+                       worst.rad_s if worst else math.nan, wpc, poles, stable, L, gains,
+                       max(lower) if lower else 0.0, p_out, at_origin + elsewhere, n)
+
+
+def _poles_at_origin(w: np.ndarray, H: np.ndarray) -> int | None:
+    """How many poles L has at z = 1 (s = 0), from the low-frequency slope of |L| (-20 dB/decade
+    per pole; poles of A at z = 1 that the loop does not see leave no slope); None if not whole."""
+    slope = -float(np.diff(np.log(np.abs(H[:2]) + 1e-300))[0] / np.diff(np.log(w))[0])
+    if abs(slope - round(slope)) > 0.1:
+        return None
+    return max(round(slope), 0)
+
+
+def _visible_modes(L: Linearization, eigs: np.ndarray, rel_tol: float = 1e-8) -> int:
+    """How many of the eigenvalues ``eigs`` of L.A are modes that the loop's input reaches and its
+    output sees (PBH rank tests per distinct value): a stuck drive or a sensor integrator elsewhere
+    in the diagram is a boundary pole of A but not of L, and does not bend the Nyquist contour."""
+    n = L.A.shape[0]
+    visible, seen = 0, np.zeros(len(eigs), bool)
+    for i, lam in enumerate(eigs):
+        if seen[i]:
+            continue
+        same = np.abs(eigs - lam) <= 1e-6 * max(1.0, abs(lam))
+        seen |= same
+        shifted = L.A - lam * np.eye(n)
+        ranks = []
+        for M in (np.hstack([shifted, L.B]), np.vstack([shifted, L.C])):
+            sv = np.linalg.svd(M, compute_uv=False)
+            ranks.append(int(np.sum(sv > rel_tol * sv[0])))
+        hidden = max(n - ranks[0], n - ranks[1])
+        visible += max(int(same.sum()) - hidden, 0)
+    return visible
 
 
 @dataclass
@@ -185,9 +383,15 @@ class PassivityResult:
     passive_lmi: bool | None  # python-control's LMI (needs cvxopt); None if not available
     input_index: float | None  # input feedforward passivity index nu (LMI)
     model: Linearization
+    scale: float = 1.0  # max over the grid of |G(jw)| (2-norm): min_eig / scale says how far from passive
+
+    @property
+    def relative_min_eig(self) -> float:
+        return self.min_eig / self.scale if self.scale > 0 else self.min_eig
 
     def as_json(self) -> dict[str, Any]:
         return {"input": self.input, "output": self.output, "min_eig": self.min_eig, "worst_hz": self.worst_hz,
+                "max_gain": self.scale, "relative_min_eig": self.relative_min_eig,
                 "passive_frequency_test": self.passive_frequency_test, "passive_lmi": self.passive_lmi,
                 "input_feedforward_index": self.input_index}
 
@@ -219,8 +423,11 @@ def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: n
     if omega is None:
         top = nyq * 0.999 if nyq else 1e6
         omega = np.logspace(-3, math.log10(top), 2000)
-    resp = sys(1j * omega) if not G.dt else sys(np.exp(1j * omega * G.dt))
-    resp = np.asarray(resp).reshape(sys.noutputs, sys.ninputs, -1)
+    if sys.ninputs == sys.noutputs == 1:  # Schur form: O(n^2) per frequency instead of a dense solve
+        resp = frequency_response(G, omega).reshape(1, 1, -1)
+    else:
+        resp = sys(1j * omega) if not G.dt else sys(np.exp(1j * omega * G.dt))
+        resp = np.asarray(resp).reshape(sys.noutputs, sys.ninputs, -1)
     eigs = np.array([np.linalg.eigvalsh((resp[:, :, k] + resp[:, :, k].conj().T) / 2).min()
                      for k in range(resp.shape[2])])
     worst = int(np.argmin(eigs))
@@ -240,5 +447,6 @@ def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: n
                 index = None
     except ImportError:
         passive_lmi, index = None, None
+    scale = float(max(np.linalg.norm(resp[:, :, k], 2) for k in range(resp.shape[2])))
     return PassivityResult(input, output, float(eigs[worst]), float(omega[worst] / (2 * math.pi)),
-                           bool(eigs.min() >= -1e-9), passive_lmi, index, G)
+                           bool(eigs.min() >= -1e-9), passive_lmi, index, G, scale)

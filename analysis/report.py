@@ -21,23 +21,31 @@ if TYPE_CHECKING:
 
 
 def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
-    """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``."""
+    """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``; a spec's
+    ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact)."""
+    from systems.registry import native_default
+
+    operating: dict[float | None, dict[str, Any]] = {None: {}}
+
+    def at(t_op: float | None) -> dict[str, Any]:
+        if t_op not in operating:
+            r = diagram.simulate(t_end=t_op, native=native_default(module))
+            operating[t_op] = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
+        return operating[t_op]
+
     specs: dict[str, dict[str, Any]] = getattr(module, "LOOPS", {})
     groups: dict[tuple[Any, str], list[str]] = {}  # loops at one operating point are linearised together
     for name, spec in specs.items():
         groups.setdefault((spec.get("t_op"), spec.get("model", "discrete")), []).append(name)
     found: dict[str, LoopMargins] = {}
     for (t_op, kind), names in groups.items():
-        op: dict[str, Any] = {}
-        if t_op is not None:  # linearise on the run's trajectory at t_op (e.g. drives moving, not stuck)
-            r = diagram.simulate(t_end=t_op)
-            op = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
-        for name, m in zip(names, loop_margins_each(diagram, [specs[n]["at"] for n in names], kind, **op)):
+        for name, m in zip(names, loop_margins_each(diagram, [specs[n]["at"] for n in names], kind, **at(t_op))):
             found[name] = m
     loops = {name: found[name] for name in specs}  # declaration order
     ports: dict[str, PassivityResult] = {}
     for name, spec in getattr(module, "PASSIVITY", {}).items():
-        ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"))
+        ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"),
+                                lmi=spec.get("lmi", True), **at(spec.get("t_op")))
     return {"loops": loops, "passivity": ports}
 
 
@@ -116,6 +124,25 @@ def _fmt(x: float, unit: str = "") -> str:
     return "inf" if not math.isfinite(x) else f"{x:.4g}{unit}"
 
 
+def _summary(loops: dict[str, LoopMargins], ports: dict[str, PassivityResult]) -> str:
+    """All loops (and ports) in one table, before the details."""
+    rows = ["<h2>summary</h2><table><tr><th>loop</th><th>verdict</th><th>worst PM [deg]</th><th>at [Hz]</th>"
+            "<th>GM [dB]</th><th>delay margin [ms]</th><th>crossovers</th><th>P</th><th>N</th></tr>"]
+    for name, m in loops.items():
+        rows.append(f"<tr><td>{html.escape(name)}</td><td>{html.escape(m.verdict)}</td>"
+                    f"<td>{_fmt(m.phase_margin_deg)}</td><td>{_fmt(m.crossover_hz)}</td>"
+                    f"<td>{_fmt(m.gain_margin_db)}</td><td>{_fmt(m.delay_margin_s * 1e3)}</td>"
+                    f"<td>{len(m.crossings)}</td><td>{m.open_loop_unstable}</td>"
+                    f"<td>{'?' if m.encirclements is None else m.encirclements}</td></tr>")
+    rows.append("</table><p>P: unstable open-loop poles; N: counter-clockwise encirclements of -1; the closed "
+                "loop has P - N unstable poles.</p>")
+    for name, p in ports.items():
+        rows.append(f"<p>passivity of {html.escape(name)}: "
+                    f"{'passive' if p.passive_frequency_test else 'NOT passive'} (min eig {p.min_eig:.3g} at "
+                    f"{p.worst_hz:.3g} Hz)</p>")
+    return "".join(rows)
+
+
 def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, PassivityResult]) -> str:
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(system)}: loop analysis</title>",
              "<style>body{font-family:sans-serif;max-width:1300px;margin:auto}td,th{padding:2px 10px;"
@@ -124,26 +151,41 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
              "<p>Loops are opened at the named connection and linearised exactly from the model's equations; "
              "L = -dy/dw in python-control's negative-feedback convention. Discrete models are lifted over the "
              "hyperperiod (zero-order holds and sampling included).</p>"]
+    parts.append(_summary(loops, ports))
     for name, m in loops.items():
         L = m.loop
         parts.append(f"<h2>{html.escape(name)} loop at <code>{html.escape(m.at)}</code></h2><table>")
-        rows = [("gain margin", f"{_fmt(m.gain_margin_db, ' dB')} ({_fmt(m.gain_margin)}x) at "
-                                f"{_fmt(m.phase_crossover_rad_s / (2 * math.pi), ' Hz')}"),
-                ("phase margin", _fmt(m.phase_margin_deg, " deg")),
-                ("delay margin", _fmt(m.delay_margin_s * 1e3, " ms")),
-                ("gain crossover", _fmt(m.crossover_hz, " Hz")),
+        checked = m.delay_check()
+        rows = [("gain margin", "none (no phase crossover with |L| < 1)" if not math.isfinite(m.gain_margin) else
+                 f"{_fmt(m.gain_margin_db, ' dB')} ({_fmt(m.gain_margin)}x) at "
+                 f"{_fmt(m.phase_crossover_rad_s / (2 * math.pi), ' Hz')}"),
+                ("worst phase margin", "none (|L| never crosses 1)" if not m.crossings else
+                 f"{_fmt(m.phase_margin_deg, ' deg')} at {_fmt(m.crossover_hz, ' Hz')} "
+                 f"(smallest of {len(m.crossings)} crossover(s))"),
+                ("delay margin", _fmt(m.delay_margin_s * 1e3, " ms") + (
+                    " (simulated: " + ", ".join(f"{f:g}x {'stable' if ok else 'unstable'}" for f, ok in checked.items())
+                    + ")" if checked else "")),
                 ("closed loop", m.verdict),
+                ("why", m.explanation()),
                 ("model", f"{'discrete, dt = ' + _fmt(L.dt, ' s') if L.dt else 'continuous'}, {len(L.states)} states")]
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
+        if m.crossings:
+            parts.append("<table><tr><th>crossover [Hz]</th><th>phase, unwrapped [deg]</th><th>from -180 deg "
+                         "[deg]</th><th>delay to -1 [ms]</th></tr>" + "".join(
+                             f"<tr><td>{c.hz:.4g}</td><td>{c.phase_deg:.4g}</td><td>{c.margin_deg:.3g}</td>"
+                             f"<td>{c.delay_margin_s * 1e3:.3g}</td></tr>" for c in m.crossings) + "</table>")
         parts.append(_loop_figures(m))
         op = L.operating_point.get("states", {})
         parts.append("<details><summary>operating point</summary><table>" + "".join(
             f"<tr><td>{html.escape(k)}</td><td>{v:.6g}</td></tr>" for k, v in op.items()) + "</table></details>")
+    if not ports:
+        parts.append("<h2>passivity</h2><p>This system declares no port for a passivity test.</p>")
     for name, p in ports.items():
         parts.append(f"<h2>passivity: {html.escape(name)}</h2><table>")
         rows = [("port", f"{p.input} -> {p.output}"),
-                ("min eig (G + G^H)/2", f"{p.min_eig:.4g} at {p.worst_hz:.4g} Hz"),
+                ("min eig (G + G^H)/2", f"{p.min_eig:.4g} at {p.worst_hz:.4g} Hz ({p.relative_min_eig:.2g} of the "
+                                        f"largest gain {p.scale:.3g})"),
                 ("frequency test", "passive" if p.passive_frequency_test else "not passive"),
                 ("LMI test", {True: "passive", False: "not passive", None: "unavailable (cvxopt)"}[p.passive_lmi]),
                 ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}")]

@@ -276,12 +276,14 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         results = report.analyse(module, diagram)
     written = report.write(args.system, results, Path(args.out))
     for name, m in results["loops"].items():
-        print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  PM {m.phase_margin_deg:7.3g} deg  "
-              f"crossover {m.crossover_hz:8.4g} Hz  delay margin {m.delay_margin_s * 1e3:8.3g} ms  "
-              f"{m.verdict}")
+        print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
+              f"{m.crossover_hz:8.4g} Hz ({len(m.crossings)} crossover(s))  delay margin "
+              f"{m.delay_margin_s * 1e3:8.3g} ms  {m.verdict}")
+        print(f"{'':20s} {m.explanation()}")
     for name, p in results["passivity"].items():
         print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test), {p.passive_lmi} (LMI), "
-              f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz")
+              f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz ({p.relative_min_eig:.2g} of the largest gain "
+              f"{p.scale:.3g})")
     print(f"analysed in {time.perf_counter() - started:.2f} s")
     for path in written:
         print(f"  wrote {path}")

@@ -34,6 +34,14 @@ GAP, PEN, PUSH = 0.03, 0.03, 0.06
 # `jointsim analyse collision`: each joint's motor-torque loop (Eq. 19 around the flexible joint, the
 # Cartesian impedance closed around it), linearised during the free-space sideways move (drives sliding)
 LOOPS = {f"joint {i} torque": {"at": f"joint{i}.tau_m", "kind": "joint torque", "t_op": 1.0} for i in range(1, 5)}
+# the tool port as the environment sees it (contact wrench in, tool velocity out; continuous model,
+# frequency test: python-control's LMI takes minutes at 300 states): free space, on the table, at the box
+PASSIVITY = {"tool z, free space (1 s)": {"input": "arm.f_ext", "output": "arm.tool_vel", "channels": [(2, 2)],
+                                          "t_op": 1.0, "lmi": False},
+             "tool z, on the table (10 s)": {"input": "arm.f_ext", "output": "arm.tool_vel", "channels": [(2, 2)],
+                                             "t_op": 10.0, "lmi": False},
+             "tool x, pushing the box (22 s)": {"input": "arm.f_ext", "output": "arm.tool_vel",
+                                                "channels": [(0, 0)], "t_op": 22.0, "lmi": False}}
 
 
 def scenario_points(x0: np.ndarray) -> tuple[list[float], list[list[float]]]:

@@ -348,6 +348,10 @@ def force_text(x: dict[str, Any]) -> str:
             f"{x['force_drift_n_per_s']:+.3g} N/s)")
 
 
+def _band(band: float) -> str:
+    return f"+-{band:.3g}" if math.isfinite(band) else "- (no contact kept)"
+
+
 def paper_rows(table: list[dict[str, Any]]) -> list[Any]:
     """Paper A's four conclusions as rows of the paper table, verdicts computed from the runs."""
     from analysis.paper_table import PaperRow
@@ -387,7 +391,7 @@ def markdown(table: list[dict[str, Any]]) -> str:
     for m in table:
         steady = f"{m['steady_force_n']:.3g}" if m["force_settled"] else force_text(m)
         lines.append(f"| {m['scheme']} | {'on' if m['friction_comp'] else 'off'} | {'yes' if m['stable'] else 'NO'} | "
-                     f"{steady} | {m['expected_force_n']:.3g} | +-{m['stiction_band_n']:.3g} | "
+                     f"{steady} | {m['expected_force_n']:.3g} | {_band(m['stiction_band_n'])} | "
                      f"{m['peak_force_n']:.3g} | {m['force_overshoot'] * 100:.3g} | {m['settling_time_s']:.3g} | "
                      f"{m['steady_position_error_m'] * 1e3:.3g} | {m['approach_tracking_rms_m'] * 1e3:.3g} | "
                      f"{m['contact_losses']} |")

@@ -670,9 +670,10 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
 
     def stop(first_bad: int, X_in: np.ndarray, Xs: np.ndarray | None, r0: int, why: str) -> tuple[Any, Any, Any, str]:
         good = first_bad - 1
-        unit = (good - r0) // rpu  # the chunk's unit holding the last good record; it started from
-        start = X_in if unit == 0 or Xs is None else Xs[:, unit - 1]  # the chunk's input or a unit's end
-        keep = last_start if good < r0 else (r0 + unit * rpu, start)
+        keep = last_start  # the first record of the chunk is bad: the last good unit of earlier chunks
+        if good >= r0:
+            unit = (good - r0) // rpu  # the chunk's unit holding the last good record; it started from
+            keep = (r0 + unit * rpu, X_in if unit == 0 or Xs is None else Xs[:, unit - 1])  # input or a unit's end
         row, state = keep if keep is not None else (-1, None)
         return X_hist[:row + 1], sig_hist[:row + 1], None if state is None else state.copy(), why
 

@@ -32,6 +32,11 @@ NATIVE = True  # 8 s runs at 20 kHz: generated C unless --no-native
 MAIN_SIGNALS = ["arm.tool_pos", "ref.y", "baffle.force_n"]
 Q0 = (0.0, -0.8, 1.6, -0.8)
 AMPLITUDE, LIMIT, FREQUENCY = 0.070, 0.052, 0.5
+# the tool port as the environment sees it (contact wrench in, tool velocity out; frequency test):
+# pressed on the baffle at the first trough, and free at the next crest
+PASSIVITY = {f"tool z, {where} ({t:g} s)": {"input": "arm.f_ext", "output": "arm.tool_vel", "channels": [(2, 2)],
+                                           "t_op": t, "lmi": False}
+             for where, t in (("on the baffle", 1.5), ("free", 2.5))}
 BIAS_CLAIM = "the curtailed classical law leaves the plane with a larger bias than VDC"
 
 

@@ -80,12 +80,15 @@ class FBCSIC(_TaskController):
     PI force controller with feedforward U = F_d + kp (F_d - F) + ki int(F_d - F),
     tau = J^T U + g."""
 
-    # Gains: half of the smallest tested pair that diverges in free space on the flexible arm
-    # (kp 0.5, ki 10 diverges within 2 s: the force loop contains the lightly damped joint
-    # resonance, with no inner torque loop to damp it); chosen before any contact run.
+    # Gains: half of the smallest tested pair that diverges in free space on the flexible arm with
+    # friction compensation on (the force loop contains the lightly damped joint resonance, with no
+    # inner torque loop to damp it); chosen before any contact run. Issue 15 re-applied the rule
+    # after the compensation stopped extrapolating its Stribeck term (whose steep slope below the
+    # identified speeds had damped the resonance): kp 0.125, ki 2.5 diverges within 1.1 s
+    # (tests/system/test_impact.py), so 0.0625, 1.25 (it was 0.25, 5).
     parameters = _TaskController.parameters + (
-        Parameter("kp_f", 0.25, "1", "force loop proportional gain", lower=0.0),
-        Parameter("ki_f", 5.0, "1/s", "force loop integral gain", lower=0.0),
+        Parameter("kp_f", 0.0625, "1", "force loop proportional gain", lower=0.0),
+        Parameter("ki_f", 1.25, "1/s", "force loop integral gain", lower=0.0),
         Parameter("f_filter", 200.0, "Hz", "force estimate low-pass", positive=True),
     )
 
@@ -143,10 +146,12 @@ class PBCSIC(_Admittance):
     tau = J^T (Kp (x_d - x) + Kd (dx_d - dx)) + g."""
 
     parameters = _Admittance.parameters + (
-        # the stiffest Cartesian position loop that is stable in free space on these flexible joints
-        # (1e4 N/m already diverges: the loop is non-collocated through the joint springs)
-        spd_parameter("Kp", np.diag([5e3, 5e3, 5e3, 50.0]).tolist(), "N/m|N.m/rad", "position loop stiffness"),
-        spd_parameter("Kd", np.diag([200.0, 200.0, 200.0, 2.0]).tolist(), "N.s/m|N.m.s/rad", "position loop damping"),
+        # the stiffest Cartesian position loop (halving from 1e4 N/m, damping ~ sqrt(Kp)) that is stable
+        # in free space on these flexible joints with and without friction compensation: the loop is
+        # non-collocated through the joint springs. Issue 15 re-applied the rule after the compensation
+        # stopped extrapolating its Stribeck term: 5000 and 2500 N/m now diverge with it (tests)
+        spd_parameter("Kp", np.diag([1250.0, 1250.0, 1250.0, 50.0]).tolist(), "N/m|N.m/rad", "position loop stiffness"),
+        spd_parameter("Kd", np.diag([100.0, 100.0, 100.0, 2.0]).tolist(), "N.s/m|N.m.s/rad", "position loop damping"),
     )
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:

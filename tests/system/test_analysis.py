@@ -99,3 +99,45 @@ def test_analyse_collision_gives_every_joint_torque_loop(tmp_path, capsys):
     for loop in doc["loops"].values():
         assert loop["stable"] and float(loop["delay_margin_s"]) > 1e-4  # > 0.1 ms everywhere
     assert "conditionally" in capsys.readouterr().out  # joints 1-3 cross unity gain three times
+
+
+@pytest.fixture(scope="module")
+def collision_loops():
+    import warnings
+
+    from analysis import report
+    from systems import collision
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return report.analyse(collision, collision.build())["loops"]
+
+
+def test_collision_joint_loops_report_every_crossover_and_why_they_are_stable(collision_loops):
+    """Issue 15: joint 1 read 'stable' with PM -129 deg (a wrapped phase at the middle of three
+    crossovers). Each crossover now carries its unwrapped phase, the headline is the smallest
+    margin, and the Nyquist counts explain the verdict: Z = P - N = 0."""
+    for name, m in collision_loops.items():
+        assert m.stable and 0 < m.phase_margin_deg <= 180, name
+        assert m.phase_margin_deg == pytest.approx(min(c.margin_deg for c in m.crossings))
+        assert m.encirclements is not None and m.open_loop_unstable - m.encirclements == 0, name
+        assert "Z = P - N = 0" in m.explanation()
+    j1 = collision_loops["joint 1 torque"]
+    assert len(j1.crossings) == 3 and j1.conditionally_stable and 0 < j1.gain_reduction_margin < 1
+    middle = j1.crossings[1]
+    assert middle.margin_deg > 90  # 129 deg of lead to -180, not a negative margin
+    assert (middle.phase_deg + 180) % 360 == pytest.approx(middle.lag_to_critical_deg)
+    assert max(m.open_loop_unstable for m in collision_loops.values()) >= 1  # the rest of the arm, opened
+
+
+def test_delay_margin_holds_by_simulation_on_a_multi_crossover_collision_loop(collision_loops):
+    """A pure delay of 0.8x the delay margin at the analysis point keeps the lifted loop stable,
+    1.2x breaks it (simulated impulse responses of the delayed closed loop)."""
+    from analysis.margins import closed_loop_with_delay
+
+    for name in ("joint 1 torque", "joint 3 torque"):
+        m = collision_loops[name]
+        assert len(m.crossings) == 3
+        assert m.delay_check() == {0.8: True, 1.2: False}, name
+        k = round(1.2 * m.delay_margin_s / m.loop.dt)
+        assert np.abs(np.linalg.eigvals(closed_loop_with_delay(m.loop, k))).max() > 1  # and by its poles

@@ -25,7 +25,9 @@ def test_each_scheme_tracks_in_free_space_then_meets_the_surface(scheme):
     assert not m["diverged"]
     # settled after a 5 cm move: a compliant 500 N/m in z holds ~2-3 N of residual friction (< 6 mm)
     assert abs(z[-1] - zr[-1]) < 6e-3
-    assert np.max(np.abs(r["arm.tool_pos"][:, :2] - r["ref.y"][:, :2])) < 5e-3
+    # PB-CS-IC's 1250 N/m position loop (issue 15: the stiffest stable in free space) lets x stray 6.2 mm
+    lateral = 7e-3 if scheme == "pb-cs-ic" else 5e-3
+    assert np.max(np.abs(r["arm.tool_pos"][:, :2] - r["ref.y"][:, :2])) < lateral
     hit, r, _ = impact.run(scheme, True)
     assert hit["peak_force_n"] > 0  # it reached the surface
     if hit["stable"]:  # the verdict is the metrics' own rule
@@ -34,6 +36,21 @@ def test_each_scheme_tracks_in_free_space_then_meets_the_surface(scheme):
         ripple = hit["final_force_ripple_n"]
         assert hit["diverged"] or not hit["contact_at_end"] or not hit["force_settled"] \
             or ripple >= 0.1 * hit["steady_force_n"]
+
+
+STIFFER = {"fb-cs-ic": {"ctrl.kp_f": 0.125, "ctrl.ki_f": 2.5},  # twice the default gains
+           "pb-cs-ic": {"ctrl.Kp": np.diag([2500.0, 2500.0, 2500.0, 50.0]).tolist(),
+                        "ctrl.Kd": np.diag([141.0, 141.0, 141.0, 2.0]).tolist()}}
+
+
+@pytest.mark.parametrize("scheme", list(STIFFER))
+def test_the_cartesian_gains_follow_their_rule_the_next_stiffer_ones_diverge_in_free_space(scheme):
+    """The gains of the schemes without an inner joint loop come from free-space stability with
+    friction compensation on (documented in components/control/impedance.py): twice the default
+    diverges. (Before issue 15 the compensator's extrapolated Stribeck term, slope -a b exp(-b v)
+    between 2 and 8.7 mrad/s, damped the joint resonance and hid this.)"""
+    m, _, _ = impact.run(scheme, True, contact=False, t_end=2.0, **STIFFER[scheme])
+    assert m["diverged"] and not m["stable"]
 
 
 def test_impact_verdicts_come_from_the_metrics():
@@ -61,10 +78,11 @@ def test_cli_runs_one_scheme_and_writes_metrics(tmp_path, capsys):
 
 def test_analysis_at_the_operating_point_agrees_with_simulation():
     good = impact.analyse_run(*impact.run("fb-js-ic", False))
-    bad = impact.analyse_run(*impact.run("fb-cs-ic", True))
+    bad = impact.analyse_run(*impact.run("pb-js-ic", True))
     assert good["simulated_stable"] and good["analysis_stable"] and good["agree"]
-    assert not bad["simulated_stable"] and not bad["analysis_stable"] and bad["spectral_radius"] > 1.01
-    assert 50 < bad["growing_oscillation_hz"] < 200  # the growing oscillation the simulation shows
+    assert not bad["simulated_stable"] and not bad["analysis_stable"] and bad["spectral_radius"] > 1 + 1e-4
+    # the growing oscillation: the joints' motor-spring resonance region (~30 Hz) and above
+    assert 15 < bad["growing_oscillation_hz"] < 200
     assert np.isnan(good["growing_oscillation_hz"])
 
 

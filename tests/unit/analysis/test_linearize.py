@@ -159,9 +159,11 @@ def test_delay_margin_with_several_crossovers_matches_delayed_closed_loops():
     Ld = control.ss(control.c2d(Lc, dt, "zoh"))
     L = Linearization(np.asarray(Ld.A), np.asarray(Ld.B), np.asarray(Ld.C), np.asarray(Ld.D), dt,
                       [f"x{i}" for i in range(Ld.nstates)], ["w"], ["y"])
-    gains, _ = crossovers(L)
+    gains, _, _ = crossovers(L)
     m = margins_of("loop", L)
-    assert len(gains) == 3 and m.stable and m.phase_margin_deg < 0
+    # the middle crossover's phase leads (+39 deg unwrapped): 141 deg from -180, no negative margin
+    assert len(gains) == 3 and m.stable and gains[1].phase_deg > 0 and gains[1].margin_deg > 90
+    assert m.phase_margin_deg == min(c.margin_deg for c in gains)
     samples = m.delay_margin_s / dt
     assert samples > 1
 
