@@ -55,7 +55,9 @@ def scenario_points(x0: np.ndarray) -> tuple[list[float], list[list[float]]]:
 
 
 def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str = "adaptive",
-          params: str = "sooss_4dof", motor: str = "lag", t_end: float | None = None, **overrides: Any) -> Diagram:
+          params: str = "sooss_4dof", motor: str = "bldc", t_end: float | None = None, **overrides: Any) -> Diagram:
+    """The 6.4 scenario; ``motor="bldc"`` (default: BLDC + 20 kHz FOC joints, as the benchmark times)
+    or ``"lag"`` (current loops as a first-order torque lag)."""
     from systems.arm import flexible_arm
 
     probe = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm
@@ -77,48 +79,118 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
     return d
 
 
+FORCE_BAND = 0.10  # Tab. 4's response time: the force stays within 10 % of its settled level
+
+
+def _when(mask: np.ndarray, t: np.ndarray) -> float:
+    idx = np.flatnonzero(mask)
+    return float(t[idx[0]]) if idx.size else float("nan")
+
+
 def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
-    """Tab. 4's figures measured from the run, beside the paper's."""
+    """Tab. 4's figures measured from the run. Steady values are reported only when the signal
+    settles (analysis.steady: inside the band for the last second of its window, no trend);
+    otherwise NaN with ``*_settled`` false and the reason under ``checks``."""
+    from analysis.steady import steady_state
+
     t = result.time
     pos, ref = result["arm.tool_pos"], result["ref.y"]
     Fz = result["table.force_n"]
     exp = diagram.experiment
     out: dict[str, Any] = {"law": exp["law"], "collision_detection": exp["collision_detection"],
-                           "friction_mode": exp["friction_mode"], "paper": PAPER_TAB4}
+                           "friction_mode": exp["friction_mode"], "paper": PAPER_TAB4,
+                           "joint_cycle_s": diagram._leaf_block("jc1").sample_period,
+                           "cartesian_cycle_s": diagram._leaf_block("cart").sample_period}
+    checks: dict[str, Any] = {}
     # free-space response to the 20 mm sideways move (0.5 .. 2 s), settled by 4 s
     step = 0.02
     y = pos[:, 1] - pos[0, 1]
     window = (t >= 0.5) & (t < 4.0)
     out["position_overshoot"] = float(np.maximum(over(window, y, np.max) - step, 0.0) / step)
-    settled = (t >= 3.0) & (t < 4.0)
-    out["steady_position_error_m"] = over(settled, np.linalg.norm(pos - ref[:, :3], axis=1), np.max)
-    # table contact (4 .. 12 s)
+    error = np.linalg.norm(pos - ref[:, :3], axis=1)
+    settled = steady_state(t, error, 2.0, 4.0, rel_band=0.5, abs_band=1e-4, min_window=1.0)
+    checks["steady_position_error"] = settled.as_json()
+    out["steady_position_error_m"] = over((t >= 3.0) & (t < 4.0), error, np.max) if settled else float("nan")
+    out["position_settled"] = settled.settled
+    # table contact (4 .. 12 s): the steady force, once it has settled inside +-10 %
     contact = (t >= 4.0) & (t < 12.0)
-    steady = (t >= 10.0) & (t < 12.0)
-    out["steady_force_n"] = over(steady, Fz)
+    touch_t = _when(contact & (Fz > 0.1), t)
+    force = steady_state(t, Fz, touch_t if np.isfinite(touch_t) else 12.0, 12.0, rel_band=FORCE_BAND,
+                         abs_band=0.2, min_window=1.0)
+    checks["steady_force"] = force.as_json()
+    out["steady_force_n"], out["force_settled"] = force.value, force.settled
     out["peak_force_n"] = over(contact, Fz, np.max)
-    held = np.maximum(out["steady_force_n"], 1e-9)  # maximum, not fmax: NaN (window not reached) stays NaN
+    held = np.maximum(out["steady_force_n"], 1e-9)  # maximum, not fmax: NaN (not settled) stays NaN
     out["force_overshoot"] = float(np.maximum(out["peak_force_n"] - out["steady_force_n"], 0.0) / held)
-    touch = np.flatnonzero(contact & (Fz > 0.1))
-    out["response_time_s"] = out["force_rise_time_s"] = float("nan")
-    if touch.size:  # from the first touch: settled = stays within 10 % of the steady force from then on
-        t0 = t[touch[0]]
-        far = np.abs(Fz - out["steady_force_n"]) > 0.1 * max(out["steady_force_n"], 1)
-        after = (t > t0) & contact
-        near, outside = np.flatnonzero(after & ~far), np.flatnonzero(after & far)
-        out["force_rise_time_s"] = float(t[near[0]] - t0) if near.size else float("nan")
-        out["response_time_s"] = float(t[outside[-1]] - t0) if outside.size else 0.0
+    # after the z hold latched (Eq. 25 detection): what the path generator itself lets through
+    detected_t = _when(contact & (result["pg.collision"][:, 2] > 0), t)
+    out["touch_s"], out["detection_s"] = touch_t, detected_t
+    after = contact & (t >= detected_t) if np.isfinite(detected_t) else np.zeros_like(contact)
+    out["force_overshoot_after_detection"] = float(np.maximum(over(after, Fz, np.max) - out["steady_force_n"], 0)
+                                                   / held)
+    out["force_rise_time_s"] = _when(contact & (t > touch_t) & (np.abs(Fz - held) <= FORCE_BAND * held), t) - touch_t
+    out["response_time_s"] = force.since_s - touch_t if force.settled else float("nan")
+    out["approach_speed_m_per_s"] = float(np.interp(touch_t, t, np.gradient(pos[:, 2], t))) \
+        if np.isfinite(touch_t) else float("nan")
     # pushing the box (13 .. 30 s): horizontal contact force and how far the box moved
-    push = (t >= 20.0) & (t < 30.0)
     box_force = -result["box.wrench"][:, 0]
-    out["push_force_n"] = float(np.mean(box_force[push])) if push.any() else float("nan")
+    push = steady_state(t, box_force, 20.0, 30.0, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
+    checks["push_force"] = push.as_json()
+    out["push_force_n"], out["push_settled"] = push.value, push.settled
+    box = diagram._leaf_block("box").values
+    out["box_resistance_n"] = float(box["mass"] * box["g"] * (box["mu"] * np.cos(box["beta"]) + np.sin(box["beta"])))
     out["box_travel_m"] = float(result["box.position"][-1] - result["box.position"][0])
     # the external pulse at 31 s: largest z deviation it caused
     pulse = (t >= 31.0) & (t < 33.0)
     out["pulse_z_deviation_m"] = float(np.max(np.abs(pos[pulse, 2] - ref[pulse, 2]))) if pulse.any() else float("nan")
-    out["false_detections_free_space"] = int(np.sum(np.any(result["pg.collision"][t < 6.0] != 0, axis=1)))
+    out["false_detections_free_space"] = int(np.sum(np.any(result["pg.collision"][t < 4.0] != 0, axis=1)))
     out["finite"] = bool(np.all(np.isfinite(pos)))
+    out["checks"] = checks
     return out
+
+
+def paper_rows(m: dict[str, Any]) -> list[Any]:
+    """Tab. 4 figure by figure (one run: VDC with collision detection), verdicts computed."""
+    from analysis.paper_table import PaperRow, at_most, compare, within
+
+    tab = PAPER_TAB4
+    rows = [compare("joint control cycle [us]", 50.0, m["joint_cycle_s"] * 1e6, "equal", within(1e-9), "{:.0f}"),
+            compare("Cartesian control cycle [us]", 200.0, m["cartesian_cycle_s"] * 1e6, "equal", within(1e-9),
+                    "{:.0f}"),
+            compare("steady-state position error, free space [mm]", tab["steady_position_error_m"] * 1e3,
+                    m["steady_position_error_m"] * 1e3, "<= paper", at_most(), "{:.3g}",
+                    settled=m["position_settled"], doubt="the error did not settle in 2-4 s"),
+            compare("steady-state force error on the table [N]", tab["force_tolerance_n"],
+                    abs(m["steady_force_n"] - tab["steady_force_n"]), "<= 1 N around F_cd = 10 N", at_most(),
+                    "{:.3g}", settled=m["force_settled"], doubt="the table force did not settle"),
+            compare("response time [s]", tab["response_time_s"], m["response_time_s"], "<= 1.5 x paper",
+                    at_most(1.5), "{:.3g}", settled=m["force_settled"], doubt="the table force did not settle",
+                    reason=(f"after the {m['force_overshoot_after_detection']:.0%} overshoot the drives stick (Karnopp "
+                            "stiction, static 9 / 3.8 N.m assumed) short of the held force, and the torque "
+                            "integral of the joint controller (lam_i) winds them free over about a second; the "
+                            "paper gives no drive friction magnitudes to compare")),
+            compare("position overshoot [%]", tab["position_overshoot"] * 100, m["position_overshoot"] * 100,
+                    "<= 3 x paper (stick-slip spread over noise seeds 0-1.2 %)", at_most(3.0), "{:.3g}"),
+            compare("force overshoot [%]", tab["force_overshoot"] * 100, m["force_overshoot"] * 100,
+                    "<= 1.5 x paper", at_most(1.5), "{:.3g}", settled=m["force_settled"],
+                    doubt="the table force did not settle",
+                    reason=(f"the peak is the elastic impact at first touch ({m['peak_force_n']:.3g} N within "
+                            f"{m['force_rise_time_s'] * 1e3:.2g} ms of touching at "
+                            f"{abs(m['approach_speed_m_per_s']) * 1e3:.3g} mm/s: about v sqrt(k m_eff) for the "
+                            "2e5 N/m table), before the 10 ms detection window (Eq. 25) can act; after the z hold "
+                            f"latched the force overshoots by {m['force_overshoot_after_detection']:.0%}: the true "
+                            "contact force runs ahead of the impedance estimate (about 14 N when the 10 ms mean of "
+                            "f_hat reaches F_cd, with adaptive, fixed or no friction compensation alike; cause not "
+                            "isolated). The paper gives neither its approach speed nor the object's stiffness")),
+            compare("push force on the box [N]", tab["steady_force_n"], m["push_force_n"], "within 1 N of F_cd",
+                    within(tab["force_tolerance_n"]), "{:.3g}", settled=m["push_settled"],
+                    doubt="the push force did not settle",
+                    reason=(f"the box slides at its own resistance m g (mu cos b + sin b) = "
+                            f"{m['box_resistance_n']:.3g} N (2 kg, mu 0.3, 0.1 rad: assumed, the paper gives none), "
+                            "below F_cd, so the x hold never engages; the paper's object evidently resisted more"))]
+    rows.append(PaperRow("steady-state moment error Ry [N m]", "0.5", "not measured", "-", None,
+                         "our scenario has no moment contact (the table and the box are pressed by forces)"))
+    return rows
 
 
 def run_all(out: Path) -> list[dict[str, Any]]:
@@ -136,26 +208,30 @@ def run_all(out: Path) -> list[dict[str, Any]]:
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
-    keys = [("steady_force_n", "steady table force [N]", "10 +- 1"), ("force_overshoot", "force overshoot", "0.20"),
-            ("response_time_s", "force settling time, 10 % band [s]", "0.2"),
-            ("force_rise_time_s", "force first within 10 % [s]", "-"),
-            ("position_overshoot", "position overshoot", "0.005"),
-            ("steady_position_error_m", "free-space position error [m]", "0.002"),
-            ("push_force_n", "push force on the box [N]", "10 (F_cd)"), ("box_travel_m", "box travel [m]", "-"),
-            ("pulse_z_deviation_m", "z deviation under the 31 s pulse [m]", "-")]
-    head = "| figure | paper (Tab. 4) | " + " | ".join(
+    from analysis.paper_table import markdown as paper_markdown
+
+    keys = [("steady_force_n", "steady table force [N]"), ("force_settled", "table force settled"),
+            ("force_overshoot", "force overshoot (from the impact peak)"),
+            ("force_overshoot_after_detection", "force overshoot after the z hold latched"),
+            ("response_time_s", "response time: force inside +-10 % from first touch [s]"),
+            ("approach_speed_m_per_s", "approach speed at first touch [m/s]"),
+            ("position_overshoot", "position overshoot"), ("steady_position_error_m", "free-space position error [m]"),
+            ("push_force_n", "push force on the box [N]"), ("box_resistance_n", "box sliding resistance [N]"),
+            ("box_travel_m", "box travel [m]"), ("pulse_z_deviation_m", "z deviation under the 31 s pulse [m]")]
+    head = "| figure | " + " | ".join(
         f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}" for r in rows) + " |"
-    lines = ["# Paper B 6.4: collision detection", "", head, "|---|---|" + "---|" * len(rows)]
-    for key, label, paper in keys:
-        lines.append(f"| {label} | {paper} | " + " | ".join(f"{r[key]:.4g}" for r in rows) + " |")
+    lines = ["# Paper B 6.4: collision detection", "", head, "|---|" + "---|" * len(rows)]
+    for key, label in keys:
+        lines.append(f"| {label} | " + " | ".join(
+            (("yes" if r[key] else "**no**") if isinstance(r[key], bool) else f"{r[key]:.4g}") for r in rows) + " |")
+    lines += ["", "![tool z, table force, push force](collision.png)", ""]
     on = next((r for r in rows if r["collision_detection"] and r["law"] == "vdc"), None)
     off = next((r for r in rows if not r["collision_detection"]), None)
+    if on:
+        lines.append(paper_markdown(paper_rows(on), "Tab. 4 against this run (VDC, collision detection on)"))
     if on and off:
-        held = abs(on["steady_force_n"] - 10.0) <= 1.0
         grows = off["steady_force_n"] > 2 * on["steady_force_n"]
-        lines += ["", "- contact force held at F_cd within 1 N with collision detection: "
-                  f"**{'yes' if held else 'no'}** ({on['steady_force_n']:.3g} N)",
-                  f"- without it the force grows with the penetration: **{'yes' if grows else 'no'}** "
+        lines += [f"- without detection the force grows with the penetration: **{'yes' if grows else 'no'}** "
                   f"({off['steady_force_n']:.3g} N; K x 30 mm = 39 N)"]
     return "\n".join(lines) + "\n"
 

@@ -88,8 +88,49 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
                                                    + 1e-12))}
 
 
+def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
+    """Paper B 6.2's figures against the three runs, verdicts computed."""
+    from analysis.paper_table import PaperRow, compare, within
+
+    by = {m["mode"]: m for m in rows}
+    ctrl = diagram._leaf_block("ctrl").values
+    stiffness = float(ctrl["k"]) * float(ctrl["lam_m"])  # N.m/rad: Eq. 19's static motor-angle stiffness
+    static = float(sum(by["none"]["K_true"][:2]))  # a0 + a1: the drive's breakaway at zero load
+    out = []
+    for mode in MODES:
+        paper = PAPER_ERROR_RAD[mode]
+        implied = static / paper
+        why = (f"error ~ friction / loop stiffness: Eq. 19 with k lam_m = {stiffness:.3g} N.m/rad (plus the torque "
+               f"integral) holds {static:.3g} N.m of breakaway to about {static / stiffness * 1e3:.2g} mrad; the "
+               f"paper's {paper} rad implies about {implied:.3g} N.m/rad for that friction, far softer joint gains "
+               "(not printed)") if mode == "none" else "scales with the uncompensated case (row 'none'; ratios below)"
+        out.append(compare(f"max tracking error, {mode} [rad]", paper, by[mode]["tracking_error_max_rad"],
+                           "within 2x of the paper", lambda p, o: 0.5 * p <= o <= 2 * p, "{:.3g}", reason=why))
+    for a, b in (("fixed", "adaptive"), ("none", "adaptive")):
+        paper = PAPER_ERROR_RAD[a] / PAPER_ERROR_RAD[b]
+        ours = by[a]["tracking_error_max_rad"] / by[b]["tracking_error_max_rad"]
+        out.append(compare(f"error ratio {a} / {b}", paper, ours, "within 2x of the paper's ratio",
+                           lambda p, o: 0.5 * p <= o <= 2 * p, "{:.3g}",
+                           reason="the friction left over by each compensation, relative to the loop's stiffness"))
+    order = all(by[x]["tracking_error_max_rad"] < by[y]["tracking_error_max_rad"]
+                for x, y in (("adaptive", "fixed"), ("fixed", "none")))
+    out.append(PaperRow("ordering adaptive < fixed < none", "yes", "yes" if order else "no", "same order", order))
+    adaptive_slips = by["adaptive"]["stick_slip"]
+    out.append(PaperRow("stick-slip with adaptive compensation", "none",
+                        f"{by['adaptive']['stuck_fraction']:.1%} stuck", "< 2 % of the moving time stuck",
+                        not adaptive_slips))
+    others = [m for m in ("fixed", "none") if by[m]["stick_slip"]]
+    out.append(compare("stick-slip without adaptation (implied by the paper)", 1.0, float(bool(others)),
+                       "present in fixed or none", within(0.0), "{:.0f}",
+                       reason=("no mode sticks here: the stiff joint loop keeps the drive sliding through the "
+                               "sine's reversals, so the phenomenon the adaptive law removes in the paper does "
+                               "not occur in this simulation")))
+    return out
+
+
 def run_all(out: Path) -> list[dict[str, Any]]:
     """The three modes; metrics.json, joint_adaptive.md and joint_adaptive.png."""
+    from analysis.paper_table import markdown as paper_markdown
 
     rows, traces = [], []
     for mode in MODES:
@@ -106,12 +147,9 @@ def run_all(out: Path) -> list[dict[str, Any]]:
                      f"{m['paper_tracking_error_rad']} | {'yes' if m['stick_slip'] else 'no'} "
                      f"({m['stuck_fraction'] * 100:.1f} % stuck) | "
                      + ", ".join(f"{v:.3g}" for v in m["K_hat_final"]) + " |")
-    by = {m["mode"]: m["tracking_error_rms_rad"] for m in rows}
-    order = by["adaptive"] < by["fixed"] < by["none"]
     lines += ["", f"True friction (a0, a1, a2, H): {', '.join(f'{v:.3g}' for v in rows[0]['K_true'])}.",
-              f"RMS ordering adaptive < fixed < none as in the paper: **{'agrees' if order else 'disagrees'}**.",
-              "Our errors are one to two orders below the paper's: the simulated joint follows its model "
-              "exactly apart from friction, and the loop gains are not limited by sensor noise or delays."]
+              "", "![tracking error and estimates](joint_adaptive.png)", "",
+              paper_markdown(paper_rows(rows, d), "Paper B 6.2 against these runs")]
     write_experiment(out, rows, REPORT, "\n".join(lines) + "\n")
     _plot(traces, out / "joint_adaptive.png")
     return rows

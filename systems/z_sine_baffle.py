@@ -76,7 +76,8 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             "contact_fraction": over(late, (F > 0.1).astype(float)),
             "peak_force_n": over(late, F, np.max), "mean_contact_force_n":
                 float(np.mean(F[contact])) if contact.any() else 0.0,
-            "contact_losses": int(np.sum((F[late][:-1] > 0.1) & (F[late][1:] <= 0.1)))}
+            "contact_losses": int(np.sum((F[late][:-1] > 0.1) & (F[late][1:] <= 0.1))),
+            "lowest_excursion_m": float(z[0] - np.min(z))}
 
 
 def run_all(out: Path) -> list[dict[str, Any]]:
@@ -102,7 +103,13 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         lines.append(f"| {m['law']} | {'on' if m['collision_detection'] else 'off'} | "
                      f"{m['free_tracking_rms_m'] * 1e3:.3g} | {m['leaving_bias_m'] * 1e3:.3g} | "
                      f"{m['dither_rms_m'] * 1e3:.3g} | {m['contact_losses']} | {m['peak_force_n']:.3g} |")
-    lines.append("")
+    lines += ["", "![tool z against the baffle](z_sine_baffle.png)", ""]
+    paper = {m["law"]: m for m in rows if m["collision_detection"]}
+    if set(paper) == {"vdc", "curtailed"}:
+        from analysis.paper_table import markdown as paper_markdown
+
+        lines.append(paper_markdown(paper_rows(paper["vdc"], paper["curtailed"]),
+                                    "Paper B 6.3 against these runs (the paper's controller: collision detection on)"))
     for cd in (True, False):
         pair = {m["law"]: m for m in rows if m["collision_detection"] == cd}
         if set(pair) != {"vdc", "curtailed"}:
@@ -113,6 +120,21 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                   _claim(v, c, "leaving_bias_m", BIAS_CLAIM),
                   _claim(v, c, "dither_rms_m", "it dithers more"), ""]
     return "\n".join(lines)
+
+
+def paper_rows(v: dict[str, Any], c: dict[str, Any]) -> list[Any]:
+    """Paper B 6.3's statements, each computed from the VDC (v) and curtailed (c) runs."""
+    from analysis.paper_table import PaperRow, compare, within
+
+    def larger(key: str, figure: str) -> Any:
+        return PaperRow(figure, "curtailed > VDC", f"{c[key] * 1e3:.3g} vs {v[key] * 1e3:.3g} mm", "curtailed larger",
+                        bool(c[key] > v[key]), "" if c[key] > v[key] else "VDC's figure is the larger here")
+
+    return [compare("baffle limits the downward swing [mm]", LIMIT * 1e3, v["lowest_excursion_m"] * 1e3,
+                    "within 2 mm", within(2.0), "{:.3g}",
+                    reason="the tool presses into the 2e5 N/m baffle and the arm's compliance adds to it"),
+            larger("leaving_bias_m", "bias when leaving the plane [mm]"),
+            larger("dither_rms_m", "dithering at high acceleration (rms above 5 Hz) [mm]")]
 
 
 def _claim(v: dict[str, Any], c: dict[str, Any], key: str, text: str) -> str:

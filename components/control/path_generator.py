@@ -89,7 +89,11 @@ class PathGenerator(Block):
         buf = ca.vertcat(x["buffer"][4:], f_hat) if self.n_window > 1 else f_hat
         mean = ca.sum2(ca.reshape(buf, 4, self.n_window)) / self.n_window  # Eq. 25
         hit = ca.fabs(mean) >= p["F_cd"]
-        ref_force = p["D"] * (u["dx"] - u["dx_d"]) + p["K"] * (u["x"] - u["x_d"])
+        # the plain reference's static pressing force K (x - x_d): its damping term D (dx - dx_d) is
+        # instantaneous (not windowed like Eq. 25) and, on the Ry axis (D = 57 N.m.s/rad), a 0.02 rad/s
+        # pitch ripple after the impact alone swung it by the whole 1 N.m threshold, so the hold released
+        # and re-latched every few cycles (issue 15)
+        ref_force = p["K"] * (u["x"] - u["x_d"])
         # release when the plain reference itself would press into the contact with less than release x F_cd
         # (it retreats), or when the held contact no longer presses (the object gave way, the push ended)
         level = p["release"] * p["F_cd"]
@@ -106,9 +110,15 @@ class PathGenerator(Block):
         lock = ca.if_else(rising, press, x["x_lock"])
         target = ca.if_else(flag > 0, p["latch"] * lock + (1 - p["latch"]) * press, u["x"])
         wh = p["w_hold"]
-        xh = ca.if_else(x["started"] > 0, x["x_h"], u["x"])
-        ddxh = wh**2 * (target - xh) - 2 * wh * x["dx_h"]
-        dxh1 = x["dx_h"] + ts * ddxh
+        # the holding target starts at the latched pose at detection (it follows the measured pose
+        # before): c, dc, ddc are still zero then, so x_pg and its rates stay continuous; filtering it
+        # from the measured pose instead lifted x_pg toward the stopped tool while c rose, and the tool
+        # left the table for 50 ms and came back with 18 N (issue 15)
+        fresh = rising * p["latch"] * (x["c"] <= 0)  # a first hold: the blend has not begun
+        xh = ca.if_else(x["started"] > 0, ca.if_else(fresh > 0, lock, x["x_h"]), u["x"])
+        dxh = ca.if_else(fresh > 0, 0, x["dx_h"])
+        ddxh = wh**2 * (target - xh) - 2 * wh * dxh
+        dxh1 = dxh + ts * ddxh
         return {"buffer": buf, "flag": flag, "c": c1, "dc": dc1, "ddc": ddc1, "x_h": xh + ts * dxh1,
                 "dx_h": dxh1, "x_lock": lock,
                 "started": 1}

@@ -22,6 +22,8 @@ def steady_force(r):
 
 def test_contact_force_is_held_near_f_cd_and_grows_without_detection(runs):
     with_cd, without = steady_force(runs[True][0]), steady_force(runs[False][0])
+    m = collision.metrics(*runs[True])
+    assert m["force_settled"] and m["steady_force_n"] == pytest.approx(with_cd, abs=0.2)
     assert abs(with_cd - 10.0) <= 1.0  # F_cd = 10 N within the paper's 1 N (Tab. 4)
     assert without >= 0.9 * 1300 * collision.PEN  # K x penetration = 39 N, and more
     assert without > 3 * with_cd
@@ -59,3 +61,24 @@ def test_a_shortened_run_gets_its_metrics_with_the_unreached_windows_as_nan():
     assert np.isfinite(m["position_overshoot"]) and m["finite"]
     short = collision.metrics(d.simulate(t_end=0.3), d)  # before the sideways move
     assert np.isnan(short["position_overshoot"])
+
+
+def test_the_default_experiment_runs_the_bldc_foc_joints():
+    d = collision.build(t_end=0.01)
+    assert type(d._leaf_block("joint1/motor")).__name__ == "BLDCMotor"
+    assert type(collision.build(motor="lag", t_end=0.01)._leaf_block("joint1/motor")).__name__ == "TorqueLagMotor"
+
+
+def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
+    r, d = runs[True]
+    m = collision.metrics(r, d)
+    rows = {row.figure: row for row in collision.paper_rows(m)}
+    assert len(rows) == 9 and rows["joint control cycle [us]"].agrees and rows["Cartesian control cycle [us]"].agrees
+    force = rows["steady-state force error on the table [N]"]
+    assert force.agrees == (abs(m["steady_force_n"] - 10.0) <= 1.0)
+    assert float(force.ours) == pytest.approx(abs(m["steady_force_n"] - 10.0), abs=1e-3)
+    over = rows["force overshoot [%]"]
+    assert over.agrees == (m["force_overshoot"] <= 0.30) and (over.agrees or "impact" in over.reason)
+    assert rows["steady-state moment error Ry [N m]"].agrees is None
+    md = collision.markdown([m])
+    assert "| force overshoot [%] | 20 |" in md and "comparable figures agree" in md

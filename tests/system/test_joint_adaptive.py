@@ -43,3 +43,13 @@ def test_cli_matrix_writes_metrics_and_report(tmp_path, capsys):
     one = json.loads((tmp_path / "one" / "metrics.json").read_text())
     assert one["mode"] == "fixed" and one["paper_tracking_error_rad"] == 0.05
     assert main(["run", "joint_adaptive", "--mode", "sometimes", "--out", str(tmp_path / "bad")]) == 2
+
+
+def test_paper_table_rows_follow_from_the_runs(runs):
+    rows = {r.figure: r for r in ja.paper_rows([runs[m][0] for m in ja.MODES], ja.build("adaptive"))}
+    none = rows["max tracking error, none [rad]"]
+    err = runs["none"][0]["tracking_error_max_rad"]
+    assert none.agrees == (0.1 <= err <= 0.4) and float(none.ours) == pytest.approx(err, rel=1e-2)
+    assert none.agrees or "loop stiffness" in none.reason
+    assert rows["ordering adaptive < fixed < none"].agrees
+    assert rows["stick-slip with adaptive compensation"].agrees == (not runs["adaptive"][0]["stick_slip"])
