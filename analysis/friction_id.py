@@ -32,6 +32,9 @@ from components.block import ModelError
 
 PAPER_VELOCITIES_DEG = (0.5, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30)  # deg/s, paper A Sec. 2
 DIRECTIONS = ("positive", "negative")
+# paper A Tab. 1: SSE per joint of the viscous, cubic and Stribeck fits [N^2 m^2]
+PAPER_TAB1_SSE = {"1": (20.62, 3.059, 3.101), "2": (51.55, 38.630, 39.110), "3": (33.55, 3.155, 5.437),
+                  "4": (96.53, 5.351, 5.916)}
 
 
 @dataclass(frozen=True)
@@ -443,6 +446,33 @@ def plant_refusals(fits: dict[str, dict[str, dict[str, Fit]]], model: str = "str
             for d, by_m in by_d.items() if by_m[model].plant_refusal()]
 
 
+def paper_rows(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str, Any]) -> list[Any]:
+    """Paper A Tab. 1 / Tab. 2 / Fig. 5 findings against these fits, verdicts computed."""
+    from .paper_table import PaperRow
+
+    keys = [(j, d) for j, by_d in fits.items() for d in by_d]
+    n = len(keys)
+    worst = sum(by["viscous"].sse > max(by["cubic"].sse, by["stribeck"].sse) for j, d in keys for by in [fits[j][d]])
+    cubic = sum(fits[j][d]["cubic"].sse <= fits[j][d]["stribeck"].sse for j, d in keys)
+    paper_cubic = sum(c <= s for _, c, s in PAPER_TAB1_SSE.values())
+    rows = [PaperRow("viscous fit has the largest SSE (Tab. 1)", "4 of 4 joints", f"{worst} of {n} joint-directions",
+                     "all", worst == n),
+            PaperRow("cubic SSE at most Stribeck's (Tab. 1)", f"{paper_cubic} of 4 joints",
+                     f"{cubic} of {n} joint-directions", "most", cubic * 2 > n,
+                     "" if cubic * 2 > n else "our drives' friction is itself of Stribeck form (paper B Eq. 14), which "
+                     "the Stribeck model fits better than a cubic; the paper's real drives were not")]
+    ext = [(j, d, e) for j, by_d in extra.items() for d, e in by_d.items()]
+    if ext:
+        ratios = [e["cubic"]["max_divergence_nm"] / max(e["stribeck"]["max_divergence_nm"], 1e-12) for _, _, e in ext]
+        rows.append(PaperRow("cubic refit on 14 of 16 speeds strays, Stribeck barely changes (Fig. 5)",
+                             "markedly", f"cubic / Stribeck divergence {min(ratios):.3g}..{max(ratios):.3g}x",
+                             ">= 5x in every joint-direction", min(ratios) >= 5.0))
+    rows.append(PaperRow("Stribeck coefficients (Tab. 2)", "per joint, e.g. a = -41.97, c = 941.3 (joint 1 +)",
+                         "see the table above", "-", None, "not comparable: Tab. 2 belongs to the paper's drives "
+                         "(units not printed), our data come from the model's assumed friction or from your file"))
+    return rows
+
+
 def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str, Any]) -> str:
     lines = ["# Friction fits", "", "Like paper A Tab. 1: SSE [N^2 m^2] and RMSE [N m] = sqrt(SSE / (n - DOF)) "
              "on the per-velocity means.", "",
@@ -465,6 +495,9 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
                     f"{s.params[k]:.4g} ± {s.stderr[k]:.2g}{'*' if k in s.unidentifiable else ''}" for k in "abcd")
                     + f" | {lo * 1e3:.3g}..{hi * 1e3:.3g} | {s.breakaway_nm:.3g} |")
     lines += ["", "What the data can tell (one line per joint):", ""] + [f"- {x}" for x in summary_lines(fits)]
+    from .paper_table import markdown as paper_markdown
+
+    lines += ["", paper_markdown(paper_rows(fits, extra), "Paper A Tab. 1, Tab. 2 and Fig. 5 against these fits")]
     if extra:
         lines += ["", "Extrapolation (Fig. 5): fit on the first 14 velocities vs all 16, largest gap beyond "
                   "the 14th velocity [N m].", "",

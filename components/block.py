@@ -19,7 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .ports import FlangeSpec, PortRef, PortSpec, Quantity
+from .ports import Energy, FlangeSpec, PortRef, PortSpec, Quantity
 
 SymDict = dict[str, ca.SX]
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -142,10 +142,16 @@ class Block:
     sample_period: float = 0.0  # s; 0 means continuous
     offset: float = 0.0  # s; first sample hit of a discrete block
     is_symbolic = True
+    # energy audit (``energy=True``): (flow, kind) pairs a physical block integrates as ``work_<flow>``
+    # states [J], kind actuator | external (power into the block) or dissipated (power turned to heat),
+    # plus its stored energy as the output ``energy_stored`` [J]; analysis.energy sums them to a balance
+    energy_flows: tuple[tuple[str, str], ...] = ()
+    stores_energy = False  # audited blocks without flows (a sampled spring) still report what they store
 
     def __init__(self, name: str, *, sample_period: float | None = None,
-                 sample_offset: float | None = None, **params: Any) -> None:
+                 sample_offset: float | None = None, energy: bool = False, **params: Any) -> None:
         self.name = check_name("block", name)
+        self.energy_audit = bool(energy and (self.energy_flows or self.stores_energy))
         if sample_period is not None:
             self.sample_period = float(sample_period)
         if sample_offset is not None:
@@ -167,6 +173,23 @@ class Block:
         self.flanges: dict[str, FlangeSpec] = {}
         self.states: dict[str, StateSpec] = {}
         self.declare()
+        if self.energy_audit:
+            self.add_output("energy_stored", Energy, description="energy stored in the block")
+            if self.energy_flows and self.is_discrete:
+                raise ModelError(f"block {name}: a sampled block cannot integrate its power flows "
+                                 f"({', '.join(f for f, _ in self.energy_flows)}) for the energy audit")
+            for flow, _kind in self.energy_flows:
+                self.add_state(f"work_{flow}", Energy)
+
+    def audited(self, values: SymDict, stored: Any = None, **flows: Any) -> SymDict:
+        """``values`` (a block's outputs or derivatives) with its energy terms added when the block
+        is audited: pass ``stored`` from ``outputs`` and the flows' powers [W] from ``derivatives``."""
+        if not self.energy_audit:
+            return values
+        if stored is not None:
+            return {**values, "energy_stored": stored}
+        declared = {flow for flow, _ in self.energy_flows}
+        return {**values, **{f"work_{k}": v for k, v in flows.items() if k in declared}}
 
     # ----- declaration -------------------------------------------------------------------
     def declare(self) -> None:

@@ -48,9 +48,10 @@ def _at(section: dict[str, Any], key: str, joint: int, default: float | None = N
 
 def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor: str = "bldc",
                    friction: FrictionModel | None = None, theta0: float = 0.0,
-                   sensor_period: float | None = None) -> Diagram:
+                   sensor_period: float | None = None, energy: bool = False) -> Diagram:
     """Joint ``joint`` (0-based) of parameter set ``data`` as a subsystem; ``sensor_period``
-    overrides the torque sensor's sampling (default: the current loop's)."""
+    overrides the torque sensor's sampling (default: the current loop's); ``energy`` audits the
+    drive and the spring (analysis.energy)."""
     if motor not in MOTORS:
         from components.block import ModelError
 
@@ -62,8 +63,8 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     d = Diagram(name)
     d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
     hd = d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
-                             B=_at(jp, "motor_side_inertia_kgm2", joint), theta0=theta0))
-    d.add(TorsionalSpring("spring", K=stiffness, D=_at(jp, "spring_damping_Nms_per_rad", joint, 0.0)))
+                             B=_at(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
+    d.add(TorsionalSpring("spring", K=stiffness, D=_at(jp, "spring_damping_Nms_per_rad", joint, 0.0), energy=energy))
     d.add(TorqueSensor("tsens", noise=_at(sp, "torque_noise_Nm", joint, 0.0),
                        cutoff=_at(sp, "torque_filter_Hz", joint, 2000.0),
                        seed=float(int(_at(sp, "seed", joint, 1.0)) * 97 + joint + 1),
@@ -105,14 +106,15 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
 
 def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "arm_system",
                  q0: Any = None, preload: bool = True, environment: Sequence[Block] = (),
-                 friction: FrictionModel | None = None) -> Diagram:
+                 friction: FrictionModel | None = None, energy: bool = False) -> Diagram:
     """The full arm: ``arm`` (links) + ``joint1..n`` + link encoders ``enc_q`` + ``environment``
     blocks (each reads the tool's ``pos``/``vel`` and gives a ``wrench``; their sum drives the
     arm's f_ext). With ``preload`` each motor-side angle starts at theta0 = q0 + g(q0)/K, so the
     springs already hold gravity. Joint commands ``jointI.tau_m`` are left for a controller.
-    ``friction`` replaces every joint's friction model (e.g. FrictionModel() for none)."""
+    ``friction`` replaces every joint's friction model (e.g. FrictionModel() for none); ``energy``
+    audits the links, drives and springs (analysis.energy.energy_balance)."""
     data = param_sets.load(params)
-    arm = Manipulator.from_params(params, name="arm", q0=q0)
+    arm = Manipulator.from_params(params, name="arm", q0=q0, energy=energy)
     n = arm.arm.n
     q0v = np.zeros(n) if q0 is None else np.asarray(q0, float)
     K = np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"]).astype(float)
@@ -120,7 +122,8 @@ def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "a
     d = Diagram(name)
     d.add(arm)
     for i in range(n):
-        d.add(flexible_joint(f"joint{i + 1}", data, i, motor, friction=friction, theta0=float(theta0[i])))
+        d.add(flexible_joint(f"joint{i + 1}", data, i, motor, friction=friction, theta0=float(theta0[i]),
+                             energy=energy))
         d.connect(f"joint{i + 1}.link", f"arm.j{i + 1}")
     d.add(Encoder("enc_q", size=n, counts=float(data.get("sensors", {}).get("link_encoder_counts", 2**19))))
     d.connect("arm.q", "enc_q.phi")

@@ -19,7 +19,7 @@ from components.control.impedance import TaskPosition, TaskVelocity
 from components.physics import ContactPlane, ForcePulse, InclinedObject
 from components.sources_task import Waypoints
 from systems.diagram import Diagram
-from systems.paper_b import build_arm_b
+from systems.paper_b import build_arm_b, energy_sections, paper_b_energy
 from systems.registry import native_default
 from systems.results import over, write_experiment
 
@@ -55,7 +55,8 @@ def scenario_points(x0: np.ndarray) -> tuple[list[float], list[list[float]]]:
 
 
 def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str = "adaptive",
-          params: str = "sooss_4dof", motor: str = "bldc", t_end: float | None = None, **overrides: Any) -> Diagram:
+          params: str = "sooss_4dof", motor: str = "bldc", t_end: float | None = None, energy: bool = False,
+          **overrides: Any) -> Diagram:
     """The 6.4 scenario; ``motor="bldc"`` (default: BLDC + 20 kHz FOC joints, as the benchmark times)
     or ``"lag"`` (current loops as a first-order torque lag)."""
     from systems.arm import flexible_arm
@@ -70,7 +71,8 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
     pulse = ForcePulse("pulse", wrench=(0.0, 0.0, 20.0, 0.0, 0.0, 0.0), t_start=31.0, duration=1.0)
     times, points = scenario_points(x0)
     ref = Waypoints("ref", times, points, TaskPosition, TaskVelocity, TaskAcceleration)
-    d = build_arm_b("collision", Q0, ref, [table, box, pulse], law, friction_mode, collision_detection, params, motor)
+    d = build_arm_b("collision", Q0, ref, [table, box, pulse], law, friction_mode, collision_detection, params, motor,
+                    energy)
     for path, value in overrides.items():
         d.set(path, value)
     d.scenario = dict(DEFAULTS, **({"t_end": t_end} if t_end else {}))
@@ -146,7 +148,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     out["false_detections_free_space"] = int(np.sum(np.any(result["pg.collision"][t < 4.0] != 0, axis=1)))
     out["finite"] = bool(np.all(np.isfinite(pos)))
     out["checks"] = checks
-    return out
+    return {**out, **paper_b_energy(result, diagram)}
 
 
 def paper_rows(m: dict[str, Any]) -> list[Any]:
@@ -198,7 +200,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
 
     rows, runs = [], []
     for law, cd in (("vdc", True), ("vdc", False), ("curtailed", True)):
-        d = build(law, cd)
+        d = build(law, cd, energy=True)
         r = d.simulate(native=native_default(sys.modules[__name__]))  # generated C: ~20x faster than the VM
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
@@ -232,7 +234,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     if on and off:
         grows = off["steady_force_n"] > 2 * on["steady_force_n"]
         lines += [f"- without detection the force grows with the penetration: **{'yes' if grows else 'no'}** "
-                  f"({off['steady_force_n']:.3g} N; K x 30 mm = 39 N)"]
+                  f"({off['steady_force_n']:.3g} N; K x 30 mm = 39 N)", ""]
+    lines.append(energy_sections(rows, lambda r: f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}"))
     return "\n".join(lines) + "\n"
 
 

@@ -102,10 +102,11 @@ def coefficients_from_fit(path: str | Path) -> Coefficients:
 def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "sooss_4dof", motor: str = "lag",
           penetration: float = 0.02, surface_k: float = 1.0e6, surface_c: float = 100.0,
           friction_fit: str | None = None, contact: bool = True, joint_friction: bool = True,
-          **overrides: Any) -> Diagram:
+          energy: bool = False, **overrides: Any) -> Diagram:
     """The impact experiment for one scheme; ``friction_comp`` switches the compensation only
     (same gains either way, as the paper requires). ``contact=False`` removes the surface (free
-    space); ``joint_friction=False`` makes the drives frictionless (physics checks)."""
+    space); ``joint_friction=False`` makes the drives frictionless (physics checks); ``energy``
+    audits the arm for an energy balance (analysis.energy)."""
     if scheme not in SCHEMES:
         raise ModelError(f"unknown scheme '{scheme}'{suggest(scheme, list(SCHEMES))}")
     probe = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm
@@ -116,7 +117,7 @@ def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "s
     from components.physics import FrictionModel
 
     d = flexible_arm(params, motor, name="impact", q0=Q0, environment=[surface] if contact else [],
-                     friction=None if joint_friction else FrictionModel())
+                     friction=None if joint_friction else FrictionModel(), energy=energy)
     arm = d._leaf_block("arm").arm
     end = x0 - np.array([0.0, 0.0, GAP + penetration, 0.0])
     d.add(VectorRamp("ref", x0, end, t_start=T_MOVE, duration=(GAP + penetration) / SPEED,
@@ -240,7 +241,14 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             "approach_tracking_rms_m": track, "contact_losses": bounces, "final_force_ripple_n": force.ripple,
             "contact_at_end": contact_kept, "stiffness_z": kz, "reference_penetration_m": exp["penetration"],
             "surface_stiffness_n_per_m": exp["surface_k"], "diverged": not finite,
-            "first_contact_s": start if first is not None else float("nan"), "reference_at_surface_s": reached}
+            "first_contact_s": start if first is not None else float("nan"), "reference_at_surface_s": reached,
+            **_energy(result, diagram)}
+
+
+def _energy(result: Any, diagram: Diagram) -> dict[str, Any]:
+    from analysis.energy import audited, energy_balance
+
+    return {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
 
 
 def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
@@ -270,7 +278,7 @@ def run_all(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES), **kw: Any) -> 
     runs = []
     for scheme in schemes:
         for fc in (True, False):
-            m, r, _ = run(scheme, fc, **kw)
+            m, r, _ = run(scheme, fc, energy=True, **kw)
             runs.append({"metrics": m, "time": r.time, "z": r["arm.tool_pos"][:, 2],
                          "force": r["surface.force_n"]})
     table = [x["metrics"] for x in runs]
@@ -400,9 +408,13 @@ def markdown(table: list[dict[str, Any]]) -> str:
     if not complete:
         lines.append("(the paper's conclusions need the full matrix: `jointsim run impact --all`)")
         return "\n".join(lines) + "\n"
+    from analysis.energy import markdown_table
     from analysis.paper_table import markdown as paper_markdown
 
     lines.append(paper_markdown(paper_rows(table), "Paper A's conclusions, checked against these runs"))
+    balances = [(f"{m['scheme']} FC {'on' if m['friction_comp'] else 'off'}", m["energy_balance"]) for m in table
+                if "energy_balance" in m and not m["diverged"]]
+    lines.append(markdown_table(balances) if balances else "## Energy balance per run\n\n(no audited run)\n")
     return "\n".join(lines) + "\n"
 
 

@@ -32,7 +32,8 @@ JOINT = 1  # joint 2
 TRUE_SCALE = {"a0": 1.5, "a2": 1.3}
 
 
-def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag", **overrides: Any) -> Diagram:
+def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag", energy: bool = False,
+          **overrides: Any) -> Diagram:
     from components.block import ModelError, suggest
 
     if mode not in MODES:
@@ -47,8 +48,8 @@ def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag"
     B = float(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"])[JOINT])
     K = float(np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"])[JOINT])
     d = Diagram("joint_adaptive")
-    d.add(flexible_joint("joint", data, JOINT, motor, friction=true))
-    d.add(Inertia("link", J=2.0))
+    d.add(flexible_joint("joint", data, JOINT, motor, friction=true, energy=energy))
+    d.add(Inertia("link", J=2.0, energy=energy))
     d.add(ChirpTrajectory("ref", quantity=Angle, rate=AngularVelocity, accel=AngularAcceleration,
                           amplitude=0.5, f0=0.05, f1=0.5, duration=DEFAULTS["t_end"]))
     d.add(AdaptiveJointController("ctrl", nominal, J_link=2.0, B=B, K=K, mode=MODES[mode],
@@ -78,7 +79,10 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     K_hat = result["ctrl.K_hat"]
     mode = diagram.experiment["mode"]
     stuck_fraction = over(late, stuck.astype(float))
-    return {"mode": mode, "tracking_error_max_rad": over(late, np.abs(err), np.max),
+    from analysis.energy import audited, energy_balance
+
+    energy = {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
+    return {**energy, "mode": mode, "tracking_error_max_rad": over(late, np.abs(err), np.max),
             "tracking_error_rms_rad": float(np.sqrt(over(late, err**2))),
             "paper_tracking_error_rad": PAPER_ERROR_RAD[mode],
             "stuck_fraction": stuck_fraction, "stick_slip": bool(stuck_fraction > 0.02),
@@ -130,11 +134,12 @@ def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
 
 def run_all(out: Path) -> list[dict[str, Any]]:
     """The three modes; metrics.json, joint_adaptive.md and joint_adaptive.png."""
+    from analysis.energy import markdown_table
     from analysis.paper_table import markdown as paper_markdown
 
     rows, traces = [], []
     for mode in MODES:
-        d = build(mode)
+        d = build(mode, energy=True)
         r = d.simulate()
         m = metrics(r, d)
         rows.append(m)
@@ -149,7 +154,8 @@ def run_all(out: Path) -> list[dict[str, Any]]:
                      + ", ".join(f"{v:.3g}" for v in m["K_hat_final"]) + " |")
     lines += ["", f"True friction (a0, a1, a2, H): {', '.join(f'{v:.3g}' for v in rows[0]['K_true'])}.",
               "", "![tracking error and estimates](joint_adaptive.png)", "",
-              paper_markdown(paper_rows(rows, d), "Paper B 6.2 against these runs")]
+              paper_markdown(paper_rows(rows, d), "Paper B 6.2 against these runs"),
+              markdown_table([(m["mode"], m["energy_balance"]) for m in rows])]
     write_experiment(out, rows, REPORT, "\n".join(lines) + "\n")
     _plot(traces, out / "joint_adaptive.png")
     return rows

@@ -756,7 +756,7 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
     for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
         col = lay.column[lsl.start]
         e_m, e_f = (float(last[col]), float(last[col + 1])) if last is not None else (0.0, 0.0)
-        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled))
+        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, pc.motion, pc.force))
         tau, w, _ = _flange_signals(lay, pc, sig_hist.T)
         power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
     aliases = _aliases(diagram)

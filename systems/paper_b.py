@@ -6,6 +6,7 @@ curtailed classical, 5 kHz) and the force-feedback path generator with collision
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -26,15 +27,15 @@ FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 
 def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: Sequence[Block] = (),
                 law: str = "vdc", friction_mode: str = "adaptive", collision_detection: bool = True,
-                params: str = "sooss_4dof", motor: str = "lag") -> Diagram:
-    """``reference`` has outputs y, dy, ddy (task x, y, z, Ry and rates)."""
+                params: str = "sooss_4dof", motor: str = "lag", energy: bool = False) -> Diagram:
+    """``reference`` has outputs y, dy, ddy (task x, y, z, Ry and rates); ``energy`` audits the arm."""
     if law not in LAWS:
         raise ModelError(f"unknown impedance law '{law}'{suggest(law, list(LAWS))}")
     if friction_mode not in FRICTION_MODES:
         hint = suggest(friction_mode, list(FRICTION_MODES))
         raise ModelError(f"unknown friction compensation '{friction_mode}'{hint}")
     data = param_sets.load(params)
-    d = flexible_arm(params, motor, name=name, q0=q0, environment=environment)
+    d = flexible_arm(params, motor, name=name, q0=q0, environment=environment, energy=energy)
     arm = d._leaf_block("arm").arm
     d.add(reference)
     d.add(TaskKinematics("task", arm))
@@ -77,3 +78,30 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
     return d
 
 
+def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:
+    """The energy balance of an audited run and paper B's virtual power flows at the joint cuts."""
+    from analysis.energy import audited, energy_balance, virtual_power_flows
+
+    out: dict[str, Any] = {"virtual_power": virtual_power_flows(result)}
+    if audited(diagram):
+        out["energy_balance"] = energy_balance(result, diagram).as_json()
+    return out
+
+
+def energy_sections(rows: list[dict[str, Any]], label: Any) -> str:
+    """The energy balance table and paper B's virtual power flows (Eq. 20-23) of the runs."""
+    from analysis.energy import markdown_table
+
+    balances = [(label(r), r["energy_balance"]) for r in rows if "energy_balance" in r]
+    text = markdown_table(balances) if balances else "## Energy balance per run\n\n(no audited run)\n"
+    text += ("\n## Virtual power flows at the joint cuts (paper B Eq. 20-23)\n\n"
+             "p_i = (dq_ri - dq_i)(tau_ri - tau_i) between link subsystem i and its joint, integrated over the run "
+             "(trapezoid on the records); it enters the two subsystems with opposite signs, so their sum cancels.\n\n"
+             "| run | joint 1 [J] | joint 2 [J] | joint 3 [J] | joint 4 [J] | peak power [W] |\n"
+             + "|---" * 6 + "|\n")
+    for r in rows:
+        vp = r.get("virtual_power")
+        if vp:
+            text += (f"| {label(r)} | " + " | ".join(f"{e:.4g}" for e in vp["joint_virtual_energy_j"])
+                     + f" | {max(vp['peak_virtual_power_w']):.3g} |\n")
+    return text

@@ -29,6 +29,8 @@ class LedgerEntry:
     energy_motion_j: float
     energy_force_j: float
     coupled: bool
+    motion: str = ""  # block path of the motion side
+    force: str = ""  # block path of the force side
 
     @property
     def created_j(self) -> float:

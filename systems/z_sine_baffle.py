@@ -22,7 +22,7 @@ from components.control.impedance import TaskPosition, TaskVelocity
 from components.physics import Baffle
 from components.sources_task import VectorSine
 from systems.diagram import Diagram
-from systems.paper_b import build_arm_b
+from systems.paper_b import build_arm_b, energy_sections, paper_b_energy
 from systems.registry import native_default
 from systems.results import over, write_experiment
 
@@ -41,14 +41,15 @@ BIAS_CLAIM = "the curtailed classical law leaves the plane with a larger bias th
 
 
 def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag",
-          collision_detection: bool = True, **overrides: Any) -> Diagram:
+          collision_detection: bool = True, energy: bool = False, **overrides: Any) -> Diagram:
     from systems.arm import flexible_arm
 
     x0 = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm.task(np.array(Q0))
     baffle = Baffle("baffle", z=float(x0[2] - LIMIT), k=2e5, c=200.0)
     ref = VectorSine("ref", x0, (0.0, 0.0, 1.0, 0.0), AMPLITUDE, FREQUENCY, TaskPosition, TaskVelocity,
                      TaskAcceleration)
-    d = build_arm_b("z_sine_baffle", Q0, ref, [baffle], law, friction_mode, collision_detection, params, motor)
+    d = build_arm_b("z_sine_baffle", Q0, ref, [baffle], law, friction_mode, collision_detection, params, motor,
+                    energy)
     for path, value in overrides.items():
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
@@ -77,7 +78,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             "peak_force_n": over(late, F, np.max), "mean_contact_force_n":
                 float(np.mean(F[contact])) if contact.any() else 0.0,
             "contact_losses": int(np.sum((F[late][:-1] > 0.1) & (F[late][1:] <= 0.1))),
-            "lowest_excursion_m": float(z[0] - np.min(z))}
+            "lowest_excursion_m": float(z[0] - np.min(z)), **paper_b_energy(result, diagram)}
 
 
 def run_all(out: Path) -> list[dict[str, Any]]:
@@ -86,7 +87,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     rows, runs = [], []
     for cd in (True, False):
         for law in ("vdc", "curtailed"):
-            d = build(law, collision_detection=cd)
+            d = build(law, collision_detection=cd, energy=True)
             r = d.simulate(native=native_default(sys.modules[__name__]))
             rows.append(metrics(r, d))
             runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
@@ -110,6 +111,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
         lines.append(paper_markdown(paper_rows(paper["vdc"], paper["curtailed"]),
                                     "Paper B 6.3 against these runs (the paper's controller: collision detection on)"))
+    lines.append(energy_sections(rows, lambda r: f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}"))
     for cd in (True, False):
         pair = {m["law"]: m for m in rows if m["collision_detection"] == cd}
         if set(pair) != {"vdc", "curtailed"}:

@@ -23,6 +23,8 @@ class HarmonicDrive(Block):
     the applied torque is below breakaway, friction cancels it and damps dtheta to zero within
     t_stick; LuGre sticks through its bristle state."""
 
+    energy_flows = (("actuator", "actuator"), ("friction", "dissipated"))
+
     def __init__(self, name: str, friction: FrictionModel | None = None, **params: Any) -> None:
         self.friction = friction or FrictionModel()
         self.parameters = (
@@ -46,8 +48,9 @@ class HarmonicDrive(Block):
             self.add_state(f"fr_{s}", None)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return {"out.phi": x["theta"], "out.w": x["dtheta"],
-                "motor_angle": p["ratio"] * x["theta"], "motor_speed": p["ratio"] * x["dtheta"]}
+        return self.audited({"out.phi": x["theta"], "out.w": x["dtheta"],
+                             "motor_angle": p["ratio"] * x["theta"], "motor_speed": p["ratio"] * x["dtheta"]},
+                            stored=0.5 * p["B"] * x["dtheta"] ** 2)
 
     def friction_torque(self, x: SymDict, u: SymDict, p: SymDict) -> tuple[Any, dict[str, Any]]:
         """(friction torque opposing motion, friction state derivatives)."""
@@ -72,7 +75,8 @@ class HarmonicDrive(Block):
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         F, dfr = self.friction_torque(x, u, p)
         applied = p["ratio"] * u["tau_motor"] + u["out.tau"]
-        return {"theta": x["dtheta"], "dtheta": (applied - F) / p["B"], **dfr}
+        return self.audited({"theta": x["dtheta"], "dtheta": (applied - F) / p["B"], **dfr},
+                            actuator=p["ratio"] * u["tau_motor"] * x["dtheta"], friction=F * x["dtheta"])
 
 
 class TorsionalSpring(Block):
@@ -80,6 +84,8 @@ class TorsionalSpring(Block):
     force-causal: tau = K (phi_a - phi_b) + D (w_a - w_b) (paper B Eq. 13), acting -tau on a and
     +tau on b. ``curve="three_segment"``: the harmonic drive's piecewise-linear stiffness
     (K1 up to T1, K2 up to T2, K3 beyond; odd-symmetric)."""
+
+    energy_flows = (("damping", "dissipated"),)
 
     def __init__(self, name: str, curve: str = "linear", **params: Any) -> None:
         if curve not in ("linear", "three_segment"):
@@ -118,4 +124,21 @@ class TorsionalSpring(Block):
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         tau = self.elastic_torque(u["a.phi"] - u["b.phi"], p) + p["D"] * (u["a.w"] - u["b.w"])
-        return {"a.tau": -tau, "b.tau": tau, "tau": tau}
+        return self.audited({"a.tau": -tau, "b.tau": tau, "tau": tau},
+                            stored=self.elastic_energy(u["a.phi"] - u["b.phi"], p))
+
+    def elastic_energy(self, delta: Any, p: SymDict) -> Any:
+        """Energy stored at deflection ``delta``: the integral of the elastic torque (piecewise for the
+        three-segment curve)."""
+        if self.curve == "linear":
+            return 0.5 * p["K"] * delta**2
+        d1 = p["T1"] / p["K1"]
+        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
+        mag = ca.fabs(delta)
+        e1, e2 = 0.5 * p["K1"] * d1**2, 0.5 * (p["T1"] + p["T2"]) * (d2 - d1)
+        return ca.if_else(mag <= d1, 0.5 * p["K1"] * mag**2,
+                          ca.if_else(mag <= d2, e1 + (p["T1"] + 0.5 * p["K2"] * (mag - d1)) * (mag - d1),
+                                     e1 + e2 + (p["T2"] + 0.5 * p["K3"] * (mag - d2)) * (mag - d2)))
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return self.audited({}, damping=p["D"] * (u["a.w"] - u["b.w"]) ** 2)

@@ -295,8 +295,10 @@ class Manipulator(Block):
     (mass_matrix, coriolis, gravity, inverse_dynamics, forward_kinematics, jacobian) is that of
     its ``RigidArm``."""
 
+    energy_flows = (("external", "external"),)
+
     def __init__(self, name: str, links: list[Link], gravity: tuple[float, float, float] = (0, 0, -9.81),
-                 q0: Any = None, dq0: Any = None) -> None:
+                 q0: Any = None, dq0: Any = None, energy: bool = False) -> None:
         self.arm = RigidArm(links, gravity)
         self.links = links
         n = len(links)
@@ -306,7 +308,7 @@ class Manipulator(Block):
             Parameter("dq0", tuple(np.zeros(n) if dq0 is None else np.asarray(dq0, float)), "rad/s",
                       "initial speeds"),
         )
-        super().__init__(name)
+        super().__init__(name, energy=energy)
 
     @classmethod
     def from_params(cls, name_or_path: str | Path = "sooss_4dof", name: str = "arm", **kw: Any) -> Manipulator:
@@ -348,10 +350,15 @@ class Manipulator(Block):
         out["dq"] = dq
         out["tool_pos"] = T[:3, 3]
         out["tool_vel"] = ca.mtimes(J[:3, :], dq)
-        return out
+        if not self.energy_audit:
+            return out
+        return self.audited(out, stored=self.arm.energy_expr(q, dq, p["gravity"]))
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         n = len(self.links)
         tau = ca.vertcat(*[u[f"j{i + 1}.tau"] for i in range(n)])
         ddq = self.arm.forward_dynamics_expr(x["q"], x["dq"], tau, u["f_ext"], p["gravity"])
-        return {"q": x["dq"], "dq": ddq}
+        if not self.energy_audit:
+            return {"q": x["dq"], "dq": ddq}
+        J = ca.substitute(self.arm.J_expr, self.arm.q, x["q"])  # the tool wrench's power, as it enters ddq
+        return self.audited({"q": x["dq"], "dq": ddq}, external=ca.dot(ca.mtimes(J.T, u["f_ext"]), x["dq"]))

@@ -21,6 +21,7 @@ class Inertia(Block):
         Parameter("phi0", 0.0, "rad", "initial angle"),
         Parameter("w0", 0.0, "rad/s", "initial speed"),
     )
+    energy_flows = (("drive", "external"), ("ground_damping", "dissipated"))
 
     def declare(self) -> None:
         self.add_flange("flange", "rotational", "motion")
@@ -29,11 +30,13 @@ class Inertia(Block):
         self.add_state("w", AngularVelocity, start="w0", bound=1e6)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return {"flange.phi": x["phi"], "flange.w": x["w"]}
+        return self.audited({"flange.phi": x["phi"], "flange.w": x["w"]},
+                            stored=0.5 * p["J"] * x["w"] ** 2 + 0.5 * p["k_ground"] * x["phi"] ** 2)
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         ground = p["k_ground"] * x["phi"] + p["d_ground"] * x["w"]
-        return {"phi": x["w"], "w": (u["flange.tau"] + u["tau_drive"] - ground) / p["J"]}
+        return self.audited({"phi": x["w"], "w": (u["flange.tau"] + u["tau_drive"] - ground) / p["J"]},
+                            drive=u["tau_drive"] * x["w"], ground_damping=p["d_ground"] * x["w"] ** 2)
 
 
 class SpringDamperToGround(Block):
@@ -44,8 +47,19 @@ class SpringDamperToGround(Block):
         Parameter("d", 0.0, "N.m.s/rad", "torsional damping", lower=0.0),
     )
 
+    stores_energy = True
+
+    def __init__(self, name: str, **params: object) -> None:
+        # a sampled spring (a co-simulation split) has no continuous state to integrate its damping in
+        self.energy_flows = () if params.get("sample_period") else (("damping", "dissipated"),)
+        super().__init__(name, **params)  # type: ignore[arg-type]
+
     def declare(self) -> None:
         self.add_flange("flange", "rotational", "force")
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return {"flange.tau": -(p["k"] * u["flange.phi"] + p["d"] * u["flange.w"])}
+        return self.audited({"flange.tau": -(p["k"] * u["flange.phi"] + p["d"] * u["flange.w"])},
+                            stored=0.5 * p["k"] * u["flange.phi"] ** 2)
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return self.audited({}, damping=p["d"] * u["flange.w"] ** 2)

@@ -118,3 +118,13 @@ def test_compensation_on_a_frictionless_plant_is_not_called_stable():
     assert m["final_force_ripple_n"] > 1.0 and m["force"]["reason"]
     md = impact.markdown([m])
     assert "not settled" in md
+
+
+def test_energy_audit_closes_and_does_not_change_the_run():
+    plain, r0, _ = impact.run("fb-js-ic", True)
+    audited, r1, _ = impact.run("fb-js-ic", True, energy=True)
+    assert np.array_equal(r0["surface.force_n"], r1["surface.force_n"])  # the audit only observes
+    e = audited["energy_balance"]
+    assert abs(e["relative_residual"]) < 1e-3 and e["dissipated_j"] > 0 and e["created_at_couplings_j"] == 0.0
+    assert e["environment_j"] < 0  # pressing into the damped surface: energy leaves the arm
+    assert "energy_balance" not in plain
