@@ -12,12 +12,11 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from components.block import ModelError
+from jointsim.components.block import ModelError
 
 if TYPE_CHECKING:
-    from systems.diagram import Diagram
-    from systems.results import Result
+    from jointsim.systems.diagram import Diagram
+    from jointsim.systems.results import Result
 
 KIND_TEXT = {"actuator": "work done by actuators", "external": "exchanged with the environment (into the system)",
              "dissipated": "dissipated by friction and damping"}

@@ -26,9 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jointsim.components.block import ModelError
 from scipy.optimize import least_squares
-
-from components.block import ModelError
 
 PAPER_VELOCITIES_DEG = (0.5, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30)  # deg/s, paper A Sec. 2
 DIRECTIONS = ("positive", "negative")
@@ -255,11 +254,11 @@ class Rig:
 
 
 def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
-    from components import params as param_sets
-    from components.control import RampTrackingPD
-    from components.physics import Inertia, Manipulator
-    from systems.arm import flexible_joint
-    from systems.diagram import Diagram
+    from jointsim.components import params as param_sets
+    from jointsim.components.control import RampTrackingPD
+    from jointsim.components.physics import Inertia, Manipulator
+    from jointsim.systems.arm import flexible_joint
+    from jointsim.systems.diagram import Diagram
 
     data = param_sets.load(params)
     arm = Manipulator.from_params(params)
@@ -385,7 +384,7 @@ def read_csv(path: str | Path) -> list[Measurement]:
 
 
 def write_csv(points: Sequence[Measurement], path: Path) -> None:
-    from systems.results import atomic_write
+    from jointsim.systems.results import atomic_write
 
     with atomic_write(path) as f:
         f.write("joint,direction,trial,velocity[rad/s],torque[N.m]\n")
@@ -398,7 +397,7 @@ def write_csv(points: Sequence[Measurement], path: Path) -> None:
 # ----------------------------------------------------------------------------------------
 def identify(points: Sequence[Measurement], out: str | Path, source: str = "") -> dict[str, Any]:
     """Fit, compare extrapolation, and write friction_fit.json, friction_table.md, friction_fit.png."""
-    from systems.results import atomic_write
+    from jointsim.systems.results import atomic_write
 
     out = Path(out)
     fits = fit_all(points, f"{source}: " if source else "")
@@ -517,8 +516,7 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from systems.results import save_png
+    from jointsim.systems.results import save_png
 
     groups = grouped(points)
     joints = sorted({g[0] for g in groups})
@@ -553,8 +551,8 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
 def write_stribeck_parameter_set(fits: dict[str, dict[str, dict[str, Fit]]], base: str, path: Path) -> Path:
     """A copy of parameter set ``base`` whose [friction] is the identified Stribeck model; refused
     (ModelError, nothing written) when a fit implies a breakaway far above every measured torque."""
-    from components import params as param_sets
-    from systems.results import atomic_write
+    from jointsim.components import params as param_sets
+    from jointsim.systems.results import atomic_write
 
     refused = plant_refusals(fits)
     if refused:

@@ -23,13 +23,11 @@ from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import ModelError, suggest
+from jointsim.components.block import ModelError, suggest
 
 if TYPE_CHECKING:
     import control
-
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
 
 class LinearizationWarning(UserWarning):
@@ -143,7 +141,7 @@ class _Model:
 
 def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence[str], kind: str,
            t_op: float, selectable: bool = False) -> _Model:
-    from systems.master import RunLayout
+    from jointsim.systems.master import RunLayout
 
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
@@ -174,7 +172,7 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
 
 def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool) -> tuple[Any, ...]:
     """(X, W, S, X after one hyperperiod, signals at its start): the exact lifted model in SX."""
-    from systems.master import CompiledEngine
+    from jointsim.systems.master import CompiledEngine
 
     m = lay.plan.hyperperiod
     eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True,
@@ -189,7 +187,7 @@ def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, s
 
 def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray) -> tuple[Any, ...]:
     """(X, W, S, dX/dt, signals): sampled blocks replaced by their continuous equivalents, in MX."""
-    from systems.master import Stepper
+    from jointsim.systems.master import Stepper
 
     plan, h = lay.plan, lay.plan.step
     X = ca.MX.sym("X", lay.X.size)
@@ -332,8 +330,8 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     the response of the lifted map to an impulse on the opened input, held for one hyperperiod at
     t_op, from two deterministic stepwise runs (with and without it), realised as a state-space
     model by the eigensystem realisation algorithm (ERA). ``horizon``: hyperperiods recorded."""
-    from systems.master import RunLayout
-    from systems.stepwise import run_stepwise
+    from jointsim.systems.master import RunLayout
+    from jointsim.systems.stepwise import run_stepwise
 
     plan = diagram.plan(step)
     fmus = [p for p, b in plan.blocks.items() if not b.is_symbolic]

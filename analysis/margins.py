@@ -9,13 +9,12 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from components.block import ModelError
+from jointsim.components.block import ModelError
 
 from .linearize import Linearization, connection, linearize, linearize_each
 
 if TYPE_CHECKING:
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
 
 @dataclass(frozen=True)

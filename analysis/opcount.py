@@ -10,9 +10,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.control.vdc import VDCChain
-from components.physics.manipulator import Link, RigidArm
+from jointsim.components.control.vdc import VDCChain
+from jointsim.components.physics.manipulator import Link, RigidArm
 
 PAPER = {  # paper B Tab. 1 (additions, multiplications, functions) as functions of n
     "lagrangian": (lambda n: 98 / 3 * n**4 + 781 / 6 * n**3 + 637 / 3 * n**2 + 107 / 6 * n,

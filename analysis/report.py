@@ -17,13 +17,13 @@ import numpy as np
 from .margins import LoopMargins, PassivityResult, frequency_response, loop_margins_each, passivity
 
 if TYPE_CHECKING:
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
 
 def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
     """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``; a spec's
     ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact)."""
-    from systems.registry import native_default
+    from jointsim.systems.registry import native_default
 
     operating: dict[float | None, dict[str, Any]] = {None: {}}
 
@@ -50,7 +50,7 @@ def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
 
 
 def write(system: str, results: dict[str, Any], out: Path) -> list[Path]:
-    from systems.results import atomic_write
+    from jointsim.systems.results import atomic_write
 
     loops: dict[str, LoopMargins] = results["loops"]
     ports: dict[str, PassivityResult] = results["passivity"]

@@ -18,8 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from components.block import ModelError
+from jointsim.components.block import ModelError
 
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2}
 
@@ -42,7 +41,7 @@ class SweepSpec:
 
 def parse_grid(text: str) -> tuple[str, list[Any]]:
     """'block.param=v1,v2,...' (optional [unit] after the last value applies to all)."""
-    from systems.overrides import parse_set
+    from jointsim.systems.overrides import parse_set
 
     path, eq, rest = text.partition("=")
     unit = ""
@@ -113,8 +112,8 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
 
-    from systems import registry
-    from systems.overrides import apply_sets
+    from jointsim.systems import registry
+    from jointsim.systems.overrides import apply_sets
 
     started = time.perf_counter()
     row: dict[str, Any] = {}
@@ -166,8 +165,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     ``timings`` (if given) receives 'connect_s' (cluster start or connection) and 'runs_s' (first
     submission to last result)."""
     from distributed import Client, LocalCluster, as_completed
-
-    from systems import registry
+    from jointsim.systems import registry
 
     registry.load(spec.system)  # fail early on an unknown system
     pts = points(spec)
@@ -230,7 +228,7 @@ def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], m
     import csv
     import io
 
-    from systems.results import atomic_write
+    from jointsim.systems.results import atomic_write
 
     cols = ["run"] + param_cols + sorted({k for row in table for k in row} - {"run", "error", "wall_s", *param_cols}) \
         + ["wall_s", "error"]
@@ -260,8 +258,7 @@ def _plot(table: list[dict[str, Any]], x: str, metric: str | None, path: Path) -
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from systems.results import save_png
+    from jointsim.systems.results import save_png
 
     numeric = [k for k in table[0] if k not in ("run", "error", "wall_s", x)
                and all(isinstance(r.get(k), (int, float)) for r in table)]

@@ -2,7 +2,7 @@
 part replaced by a trivial stand-in at a time. More reliable than instruction counts (gcc merges
 much; libm calls and PLT calls cost far more than their count says).
 
-    python -m benchmarks.flagship_elimination [--method rk4|symplectic] [--inline] [PART ...]
+    python -m jointsim.benchmarks.flagship_elimination [--method rk4|symplectic] [--inline] [PART ...]
 
 PART: base (nothing replaced), noise (torque-sensor noise), friction_exp (the Stribeck exponential),
 arm (the rigid arm's forward dynamics), encoder (quantisers), curtailed (the curtailed law instead of
@@ -24,11 +24,11 @@ def _patch(part: str) -> str:
     import casadi as ca
 
     if part == "noise":
-        from components.physics import sensors
+        from jointsim.components.physics import sensors
 
         sensors.lcg_normal = lambda state: (0 * state, state)
     elif part == "friction_exp":
-        from components.physics import friction
+        from jointsim.components.physics import friction
 
         def regressor(self, v, p, ctx):  # noqa: ANN001, ANN202 - same signature as the patched method
             sgn = ca.sign(v)
@@ -36,11 +36,11 @@ def _patch(part: str) -> str:
 
         friction.PaperBFriction.regressor = regressor
     elif part == "arm":
-        from components.physics import manipulator
+        from jointsim.components.physics import manipulator
 
         manipulator.RigidArm.forward_dynamics_expr = lambda self, q, dq, tau, f_ext, g: (tau - 0.1 * dq) / 3.0
     elif part == "encoder":
-        from components.physics import sensors
+        from jointsim.components.physics import sensors
 
         sensors.Encoder.outputs = lambda self, t, x, u, p: {"phi_meas": u["phi"] / p["ratio"]}
     return "curtailed" if part == "curtailed" else "vdc"
@@ -49,8 +49,8 @@ def _patch(part: str) -> str:
 def hyperperiod_us(part: str, method: str, inline: bool = False, n: int = 5000, repeats: int = 7) -> float:
     """Microseconds per hyperperiod (4 base steps) of the collision diagram, native, folded n times;
     the best of ``repeats`` (this machine's timing noise is +-10 %). ``inline``: parameters as constants."""
-    from systems import codegen, collision
-    from systems.master import BufferedCall, CompiledEngine, RunLayout
+    from jointsim.systems import codegen, collision
+    from jointsim.systems.master import BufferedCall, CompiledEngine, RunLayout
 
     law = _patch(part)
     d = collision.build(law=law, motor="bldc", t_end=0.01)
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"unknown part {unknown[0]!r}; expected one of {', '.join(PARTS)}")
     base = None
     for part in args.parts or PARTS:
-        out = subprocess.run([sys.executable, "-m", "benchmarks.flagship_elimination", "--one", part,
+        out = subprocess.run([sys.executable, "-m", "jointsim.benchmarks.flagship_elimination", "--one", part,
                               "--method", args.method] + ["--inline"] * args.inline,
                              capture_output=True, text=True, check=True)
         us = float(out.stdout.strip().splitlines()[-1])

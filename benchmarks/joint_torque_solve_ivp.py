@@ -25,8 +25,7 @@ from scipy.integrate import solve_ivp
 
 PARAMS = Path(__file__).resolve().parents[1] / "components" / "params" / "sooss_4dof.toml"
 if not PARAMS.exists():  # installed: the parameter file ships inside the components package
-    import components
-
+    import jointsim.components as components
     PARAMS = Path(components.__file__).parent / "params" / "sooss_4dof.toml"
 
 

@@ -25,12 +25,11 @@ from xml.sax.saxutils import escape
 import casadi as ca
 import fmpy
 import numpy as np
-
-from components.block import ModelError
-from systems.codegen import c_source
+from jointsim.components.block import ModelError
+from jointsim.systems.codegen import c_source
 
 if TYPE_CHECKING:
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
 SRC = Path(__file__).with_name("export_src")
 HEADERS = (SRC / "js_runtime.h", SRC / "cs_core.h", SRC / "fmi2_common.h")  # included by the wrappers: in sources/ too
@@ -58,7 +57,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
     names (default: every block output); ``inputs``: block inputs to expose (default: the
     unconnected ones with defaults)."""
-    from systems.master import CompiledEngine, RunLayout
+    from jointsim.systems.master import CompiledEngine, RunLayout
 
     path = Path(path)
     if path.suffix != ".fmu":
@@ -316,7 +315,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                           inputs: Sequence[str] | None = None, model_name: str | None = None) -> Path:
     """FMI 2.0 model exchange for a purely continuous symbolic diagram: the importer integrates
     the continuous states; our generated C gives the derivatives and the outputs."""
-    from systems.master import RunLayout, Stepper
+    from jointsim.systems.master import RunLayout, Stepper
 
     path = Path(path)
     in_names = list(_free_inputs(diagram) if inputs is None else inputs)

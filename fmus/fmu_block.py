@@ -20,10 +20,9 @@ import fmpy.fmi2
 import fmpy.fmi3
 import numpy as np
 from fmpy.model_description import read_model_description
-
-from components.block import Block, ModelError, Parameter
-from components.ports import PortSpec, quantity_for_unit
-from systems.master import SimulationError
+from jointsim.components.block import Block, ModelError, Parameter
+from jointsim.components.ports import PortSpec, quantity_for_unit
+from jointsim.systems.master import SimulationError
 
 from .archive import ArchiveError, check_archive, extract_private
 

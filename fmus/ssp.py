@@ -13,12 +13,12 @@ from typing import TYPE_CHECKING
 from xml.etree import ElementTree as ET
 from xml.sax.saxutils import escape, quoteattr
 
-from components.block import ModelError
+from jointsim.components.block import ModelError
 
 from .archive import ArchiveError, extract_private
 
 if TYPE_CHECKING:
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
@@ -31,7 +31,7 @@ def component_name(path: str) -> str:
 def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Path:
     """Write ``path`` (.ssp): every leaf block exported as its own FMI 2.0 co-simulation FMU,
     all its inputs and outputs as connectors, the diagram's connections between them."""
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
     from .export import export_fmu
 
@@ -98,7 +98,7 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
 
 def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
     """A diagram of FMUBlocks from an .ssp of co-simulation FMUs (flat systems)."""
-    from systems.diagram import Diagram
+    from jointsim.systems.diagram import Diagram
 
     from .fmu_block import FMUBlock, port_name
 

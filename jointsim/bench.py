@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from components.basic import FirstOrderLag
-from components.sources import Sine
-from systems.diagram import Diagram
+from jointsim.components.basic import FirstOrderLag
+from jointsim.components.sources import Sine
+from jointsim.systems.diagram import Diagram
 
 
 def chain(n: int) -> Diagram:
@@ -49,8 +49,8 @@ def fmu_step_cost(quick: bool = False) -> dict[str, float]:
     import fmpy.fmi2
     import numpy as np
 
-    from fmus import FMUBlock
-    from fmus.reference_fmus import build_reference_fmu
+    from jointsim.fmus import FMUBlock
+    from jointsim.fmus.reference_fmus import build_reference_fmu
 
     n = 2000 if quick else 20000
     with tempfile.TemporaryDirectory() as tmp:
@@ -155,7 +155,7 @@ def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> float:
 
 
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
-    from systems import collision
+    from jointsim.systems import collision
 
     figures: dict[str, dict[str, Any]] = {}
     lag = collision.build(t_end=t_sim)  # the default: the current loops as a first-order lag
@@ -198,8 +198,8 @@ def _arm_instructions() -> dict[str, dict[str, Any]]:
     dynamics, what each integration stage evaluates (M from the RNEA + bias + solve vs Lagrangian)."""
     import casadi as ca
 
-    from analysis.opcount import count, lagrangian_torque
-    from systems import collision
+    from jointsim.analysis.opcount import count, lagrangian_torque
+    from jointsim.systems import collision
 
     arm = collision.build(t_end=0.01)._leaf_block("arm").arm
     n = arm.n
@@ -219,8 +219,8 @@ def _arm_instructions() -> dict[str, dict[str, Any]]:
 
 
 def _analysis_time() -> dict[str, dict[str, Any]]:
-    from analysis import report
-    from systems import collision
+    from jointsim.analysis import report
+    from jointsim.systems import collision
 
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -236,8 +236,8 @@ def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
     compiled engine against benchmarks/joint_torque_solve_ivp.py, both recording every sample."""
     import shutil
 
-    from benchmarks import joint_torque_solve_ivp as baseline
-    from systems import joint_torque
+    from jointsim.benchmarks import joint_torque_solve_ivp as baseline
+    from jointsim.systems import joint_torque
 
     t_end = 0.1 if quick else 0.5
     d = joint_torque.build(**{"joint/tsens.noise": 0.0})  # the baseline has no sensor noise
@@ -266,7 +266,7 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
     sweep size) and the table; best of 2 interleaved tries each. Shorter runs measure dask rather
     than the sweep: 0.2 s responses take 12 ms once a worker reuses its engine, and each worker's
     start-up (imports, first build, ~0.3 s) then dominates."""
-    from analysis import sweep as sw
+    from jointsim.analysis import sweep as sw
 
     n = 16 if quick else 64
     values = ",".join(f"{v:.1f}" for v in np.linspace(4e4, 9e4, n))

@@ -12,11 +12,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from components.block import ModelError
-from systems import registry
-from systems.master import METHODS, SimulationError
-from systems.overrides import apply_sets
-from systems.results import Result, atomic_write, save_png, write_json
+from jointsim.components.block import ModelError
+from jointsim.systems import registry
+from jointsim.systems.master import METHODS, SimulationError
+from jointsim.systems.overrides import apply_sets
+from jointsim.systems.results import Result, atomic_write, save_png, write_json
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -169,8 +169,8 @@ def _file_system(path: str) -> object:
     """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
     from types import SimpleNamespace
 
-    from fmus import FMUBlock
-    from systems.diagram import Diagram
+    from jointsim.fmus import FMUBlock
+    from jointsim.systems.diagram import Diagram
 
     def build() -> Diagram:
         if path.endswith(".ssp"):
@@ -256,7 +256,7 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
 def cmd_analyse(args: argparse.Namespace) -> int:
     import time
 
-    from analysis import report
+    from jointsim.analysis import report
 
     module = registry.load(args.system)
     if hasattr(module, "analyse_matrix"):
@@ -291,7 +291,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from fmus.export import export_fmu
+    from jointsim.fmus.export import export_fmu
 
     module = registry.load(args.system)
     diagram = module.build(**_system_options(module, args))
@@ -309,7 +309,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from analysis import friction_id as fid
+    from jointsim.analysis import friction_id as fid
 
     if bool(args.data) == bool(args.simulate):
         raise ModelError("identify: give either a DATA.csv file or --simulate")
@@ -347,7 +347,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from analysis import sweep as sw
+    from jointsim.analysis import sweep as sw
 
     if not args.grid and not args.samples:
         raise ModelError("sweep: give --grid block.param=v1,v2,... and/or --samples N with --vary")
@@ -370,7 +370,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
     if args.which == "opcount":
-        from analysis import opcount
+        from jointsim.analysis import opcount
 
         t = opcount.table()
         if args.json:

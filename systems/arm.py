@@ -13,12 +13,11 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-
-from components import params as param_sets
-from components.basic import Gain, Sum
-from components.block import Block
-from components.control import FOCCurrentController
-from components.physics import (
+from jointsim.components import params as param_sets
+from jointsim.components.basic import Gain, Sum
+from jointsim.components.block import Block
+from jointsim.components.control import FOCCurrentController
+from jointsim.components.physics import (
     BLDCMotor,
     Encoder,
     HarmonicDrive,
@@ -27,10 +26,10 @@ from components.physics import (
     TorqueSensor,
     TorsionalSpring,
 )
-from components.physics.friction import FrictionModel
-from components.physics.friction import from_params as friction_from_params
-from components.physics.motor import motor_params
-from components.ports import Torque, Wrench
+from jointsim.components.physics.friction import FrictionModel
+from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.physics.motor import motor_params
+from jointsim.components.ports import Torque, Wrench
 
 from .diagram import Diagram
 
@@ -53,7 +52,7 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     overrides the torque sensor's sampling (default: the current loop's); ``energy`` audits the
     drive and the spring (analysis.energy)."""
     if motor not in MOTORS:
-        from components.block import ModelError
+        from jointsim.components.block import ModelError
 
         raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
     jp, cl = data["joint"], data.get("current_loop", {})

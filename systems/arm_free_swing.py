@@ -6,10 +6,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from components.ports import Torque
-from components.sources import Constant
-from systems.arm import flexible_arm
-from systems.diagram import Diagram
+from jointsim.components.ports import Torque
+from jointsim.components.sources import Constant
+from jointsim.systems.arm import flexible_arm
+from jointsim.systems.diagram import Diagram
 
 DEFAULTS = {"t_end": 2.0, "step": 50e-6, "output_step": 1e-3}
 MAIN_SIGNALS = ["arm.q", "arm.tool_pos", "joint2.tau", "joint2/hd.dtheta"]

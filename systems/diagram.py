@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from components.block import Block, ModelError, check_name, suggest
-from components.ports import FlangeSpec, PortRef, PortSpec, units_compatible
+from jointsim.components.block import Block, ModelError, check_name, suggest
+from jointsim.components.ports import FlangeSpec, PortRef, PortSpec, units_compatible
 
 if TYPE_CHECKING:
     from .results import Result
@@ -293,14 +293,14 @@ class Diagram:
     # ----- SSP -------------------------------------------------------------------------
     def to_ssp(self, path: str | Path, step: float | None = None) -> Path:
         """Write an SSP: SystemStructure.ssd + one FMU per block (see fmus.ssp)."""
-        from fmus.ssp import to_ssp
+        from jointsim.fmus.ssp import to_ssp
 
         return to_ssp(self, path, step)
 
     @staticmethod
     def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
         """A diagram of FMUBlocks read from an SSP (see fmus.ssp)."""
-        from fmus.ssp import from_ssp
+        from jointsim.fmus.ssp import from_ssp
 
         return from_ssp(path, name)
 

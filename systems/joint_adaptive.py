@@ -11,17 +11,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from components import params as param_sets
-from components.control.flexible_joint import AdaptiveJointController
-from components.physics import Inertia
-from components.physics.friction import PaperBFriction
-from components.physics.friction import from_params as friction_from_params
-from components.ports import Angle, AngularAcceleration, AngularVelocity
-from components.sources import ChirpTrajectory
-from systems.arm import flexible_joint
-from systems.diagram import Diagram
-from systems.results import over, write_experiment
+from jointsim.components import params as param_sets
+from jointsim.components.control.flexible_joint import AdaptiveJointController
+from jointsim.components.physics import Inertia
+from jointsim.components.physics.friction import PaperBFriction
+from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity
+from jointsim.components.sources import ChirpTrajectory
+from jointsim.systems.arm import flexible_joint
+from jointsim.systems.diagram import Diagram
+from jointsim.systems.results import over, write_experiment
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
@@ -34,7 +33,7 @@ TRUE_SCALE = {"a0": 1.5, "a2": 1.3}
 
 def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag", energy: bool = False,
           **overrides: Any) -> Diagram:
-    from components.block import ModelError, suggest
+    from jointsim.components.block import ModelError, suggest
 
     if mode not in MODES:
         raise ModelError(f"unknown friction compensation mode '{mode}'{suggest(mode, list(MODES))}")
@@ -79,7 +78,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     K_hat = result["ctrl.K_hat"]
     mode = diagram.experiment["mode"]
     stuck_fraction = over(late, stuck.astype(float))
-    from analysis.energy import audited, energy_balance
+    from jointsim.analysis.energy import audited, energy_balance
 
     energy = {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
     return {**energy, "mode": mode, "tracking_error_max_rad": over(late, np.abs(err), np.max),
@@ -94,7 +93,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
     """Paper B 6.2's figures against the three runs, verdicts computed."""
-    from analysis.paper_table import PaperRow, compare, within
+    from jointsim.analysis.paper_table import PaperRow, compare, within
 
     by = {m["mode"]: m for m in rows}
     ctrl = diagram._leaf_block("ctrl").values
@@ -134,8 +133,8 @@ def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
 
 def run_all(out: Path) -> list[dict[str, Any]]:
     """The three modes; metrics.json, joint_adaptive.md and joint_adaptive.png."""
-    from analysis.energy import markdown_table
-    from analysis.paper_table import markdown as paper_markdown
+    from jointsim.analysis.energy import markdown_table
+    from jointsim.analysis.paper_table import markdown as paper_markdown
 
     rows, traces = [], []
     for mode in MODES:
@@ -166,8 +165,7 @@ def _plot(traces: list[Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from systems.results import save_panels
+    from jointsim.systems.results import save_panels
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for mode, t, err, K in traces:

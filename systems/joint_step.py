@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from components import params as param_sets
-from components.physics import Inertia
-from components.ports import Torque
-from components.sources import Step
-from systems.arm import flexible_joint
-from systems.diagram import Diagram
+from jointsim.components import params as param_sets
+from jointsim.components.physics import Inertia
+from jointsim.components.ports import Torque
+from jointsim.components.sources import Step
+from jointsim.systems.arm import flexible_joint
+from jointsim.systems.diagram import Diagram
 
 DEFAULTS = {"t_end": 0.3, "step": 50e-6, "output_step": 50e-6}
 MAIN_SIGNALS = ["cmd.y", "joint/motor.i_q", "joint.tau", "joint.tau_meas", "link.flange.w"]

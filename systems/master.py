@@ -26,8 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Layout, ModelError
+from jointsim.components.block import Layout, ModelError
 
 from .diagram import is_multiple
 from .results import LedgerEntry, Result

@@ -7,7 +7,7 @@ import json
 import math
 import re
 
-from components.block import ModelError
+from jointsim.components.block import ModelError
 
 # (given unit, SI unit) -> factor; degrees and millimetres only at the edges, converted once.
 CONVERSIONS: dict[tuple[str, str], float] = {

@@ -9,18 +9,17 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-
-from components import params as param_sets
-from components.basic import Demux
-from components.block import Block, ModelError, suggest
-from components.control.cartesian_b import LAWS, CartesianImpedanceB, TaskKinematics
-from components.control.flexible_joint import AdaptiveJointController
-from components.control.path_generator import PathGenerator
-from components.physics.friction import PaperBFriction
-from components.physics.friction import from_params as friction_from_params
-from components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
-from systems.arm import flexible_arm
-from systems.diagram import Diagram
+from jointsim.components import params as param_sets
+from jointsim.components.basic import Demux
+from jointsim.components.block import Block, ModelError, suggest
+from jointsim.components.control.cartesian_b import LAWS, CartesianImpedanceB, TaskKinematics
+from jointsim.components.control.flexible_joint import AdaptiveJointController
+from jointsim.components.control.path_generator import PathGenerator
+from jointsim.components.physics.friction import PaperBFriction
+from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
+from jointsim.systems.arm import flexible_arm
+from jointsim.systems.diagram import Diagram
 
 FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 
@@ -80,7 +79,7 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
 
 def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:
     """The energy balance of an audited run and paper B's virtual power flows at the joint cuts."""
-    from analysis.energy import audited, energy_balance, virtual_power_flows
+    from jointsim.analysis.energy import audited, energy_balance, virtual_power_flows
 
     out: dict[str, Any] = {"virtual_power": virtual_power_flows(result)}
     if audited(diagram):
@@ -90,7 +89,7 @@ def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def energy_sections(rows: list[dict[str, Any]], label: Any) -> str:
     """The energy balance table and paper B's virtual power flows (Eq. 20-23) of the runs."""
-    from analysis.energy import markdown_table
+    from jointsim.analysis.energy import markdown_table
 
     balances = [(label(r), r["energy_balance"]) for r in rows if "energy_balance" in r]
     text = markdown_table(balances) if balances else "## Energy balance per run\n\n(no audited run)\n"

@@ -7,17 +7,17 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-from components.block import ModelError, suggest
+from jointsim.components.block import ModelError, suggest
 
 SYSTEMS: dict[str, str] = {
-    "rotor_pd": "systems.rotor_pd",
-    "joint_step": "systems.joint_step",
-    "arm_free_swing": "systems.arm_free_swing",
-    "joint_torque": "systems.joint_torque",
-    "impact": "systems.impact",
-    "joint_adaptive": "systems.joint_adaptive",
-    "collision": "systems.collision",
-    "z_sine_baffle": "systems.z_sine_baffle",
+    "rotor_pd": "jointsim.systems.rotor_pd",
+    "joint_step": "jointsim.systems.joint_step",
+    "arm_free_swing": "jointsim.systems.arm_free_swing",
+    "joint_torque": "jointsim.systems.joint_torque",
+    "impact": "jointsim.systems.impact",
+    "joint_adaptive": "jointsim.systems.joint_adaptive",
+    "collision": "jointsim.systems.collision",
+    "z_sine_baffle": "jointsim.systems.z_sine_baffle",
 }
 
 
@@ -39,7 +39,7 @@ def describe(name: str) -> str:
 def native_default(module: ModuleType, asked: bool | None = None) -> bool:
     """Whether runs of this system use generated C: what the user ``asked`` (--native / --no-native),
     else whether the system asks for it (``NATIVE``) and a C compiler is on PATH."""
-    from systems.codegen import compiler
+    from jointsim.systems.codegen import compiler
 
     if asked is not None:
         return asked

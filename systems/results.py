@@ -12,8 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from components.block import suggest
+from jointsim.components.block import suggest
 
 
 @dataclass

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from components.basic import PDController, Rotor
-from components.ports import Angle
-from components.sources import Step
-from systems.diagram import Diagram
+from jointsim.components.basic import PDController, Rotor
+from jointsim.components.ports import Angle
+from jointsim.components.sources import Step
+from jointsim.systems.diagram import Diagram
 
 DEFAULTS = {"t_end": 2.0, "step": 1e-4}
 MAIN_SIGNALS = ["ref.y", "plant.phi", "pd.tau"]

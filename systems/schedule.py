@@ -8,8 +8,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from components.block import Block, ModelError
+from jointsim.components.block import Block, ModelError
 
 from .diagram import Flat, PhysicalConnection, is_multiple
 

@@ -7,8 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
-from components.block import ModelError
+from jointsim.components.block import ModelError
 
 from .master import (
     Progress,

@@ -16,15 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from components.control.cartesian_b import TaskAcceleration
-from components.control.impedance import TaskPosition, TaskVelocity
-from components.physics import Baffle
-from components.sources_task import VectorSine
-from systems.diagram import Diagram
-from systems.paper_b import build_arm_b, energy_sections, paper_b_energy
-from systems.registry import native_default
-from systems.results import over, write_experiment
+from jointsim.components.control.cartesian_b import TaskAcceleration
+from jointsim.components.control.impedance import TaskPosition, TaskVelocity
+from jointsim.components.physics import Baffle
+from jointsim.components.sources_task import VectorSine
+from jointsim.systems.diagram import Diagram
+from jointsim.systems.paper_b import build_arm_b, energy_sections, paper_b_energy
+from jointsim.systems.registry import native_default
+from jointsim.systems.results import over, write_experiment
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
@@ -42,7 +41,7 @@ BIAS_CLAIM = "the curtailed classical law leaves the plane with a larger bias th
 
 def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag",
           collision_detection: bool = True, energy: bool = False, **overrides: Any) -> Diagram:
-    from systems.arm import flexible_arm
+    from jointsim.systems.arm import flexible_arm
 
     x0 = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm.task(np.array(Q0))
     baffle = Baffle("baffle", z=float(x0[2] - LIMIT), k=2e5, c=200.0)
@@ -107,7 +106,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     lines += ["", "![tool z against the baffle](z_sine_baffle.png)", ""]
     paper = {m["law"]: m for m in rows if m["collision_detection"]}
     if set(paper) == {"vdc", "curtailed"}:
-        from analysis.paper_table import markdown as paper_markdown
+        from jointsim.analysis.paper_table import markdown as paper_markdown
 
         lines.append(paper_markdown(paper_rows(paper["vdc"], paper["curtailed"]),
                                     "Paper B 6.3 against these runs (the paper's controller: collision detection on)"))
@@ -126,7 +125,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 def paper_rows(v: dict[str, Any], c: dict[str, Any]) -> list[Any]:
     """Paper B 6.3's statements, each computed from the VDC (v) and curtailed (c) runs."""
-    from analysis.paper_table import PaperRow, compare, within
+    from jointsim.analysis.paper_table import PaperRow, compare, within
 
     def larger(key: str, figure: str) -> Any:
         return PaperRow(figure, "curtailed > VDC", f"{c[key] * 1e3:.3g} vs {v[key] * 1e3:.3g} mm", "curtailed larger",
@@ -150,8 +149,7 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from systems.results import save_panels
+    from jointsim.systems.results import save_panels
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     ax[0].plot(runs[0][1].time, runs[0][1]["ref.y"][:, 2] * 1e3, "k--", lw=0.8, label="reference")

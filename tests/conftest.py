@@ -6,8 +6,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-
-from fmus.reference_fmus import build_reference_fmu
+from jointsim.fmus.reference_fmus import build_reference_fmu
 
 
 @pytest.fixture(scope="session")

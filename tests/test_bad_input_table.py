@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from jointsim.components.block import ModelError
+from jointsim.fmus import FMUBlock
+from jointsim.fmus.reference_fmus import build_reference_fmu
+from jointsim.systems import Diagram, SimulationError, joint_step, rotor_pd
 
-from components.block import ModelError
-from fmus import FMUBlock
-from fmus.reference_fmus import build_reference_fmu
 from jointsim.cli import main
-from systems import Diagram, SimulationError, joint_step, rotor_pd
 
 
 @dataclass
@@ -192,8 +192,8 @@ PARTIAL_CASES = [  # the run stops and the partial result is saved as such and m
 
 
 def _shape_mismatch() -> None:
-    from components.basic import Gain
-    from components.sources import Constant
+    from jointsim.components.basic import Gain
+    from jointsim.components.sources import Constant
 
     d = Diagram("sizes")
     d.add(Constant("c", [1.0, 2.0]))
@@ -202,7 +202,7 @@ def _shape_mismatch() -> None:
 
 
 def _unconnected() -> None:
-    from components.basic import PDController, Rotor
+    from jointsim.components.basic import PDController, Rotor
 
     d = Diagram("u")
     d.add(Rotor("plant"))
@@ -213,7 +213,7 @@ def _unconnected() -> None:
 
 
 def _algebraic_loop() -> None:
-    from components.basic import Gain
+    from jointsim.components.basic import Gain
 
     d = Diagram("alg")
     d.add(Gain("pd"))
@@ -235,19 +235,19 @@ def _toml(files: Path, kind: str) -> Path:
 
 
 def _manipulator(path: Path) -> None:
-    from components.physics import Manipulator
+    from jointsim.components.physics import Manipulator
 
     Manipulator.from_params(path)
 
 
 def _impact_set(name: str, value: object) -> None:
-    from systems import impact
+    from jointsim.systems import impact
 
     impact.build().set(name, value)
 
 
 def _stribeck3() -> None:
-    from components.physics import Stribeck
+    from jointsim.components.physics import Stribeck
 
     Stribeck((1.0, 2.0, 3.0), (1.0, 2.0, 3.0, 4.0))
 
@@ -265,7 +265,7 @@ def _csv(files: Path) -> Path:
 
 
 def _read_csv(path: Path) -> None:
-    from analysis.friction_id import read_csv
+    from jointsim.analysis.friction_id import read_csv
 
     read_csv(path)
 
@@ -284,7 +284,7 @@ def _diverge() -> None:
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from components import params as param_sets
+    from jointsim.components import params as param_sets
 
     f = tmp_path_factory.mktemp("bad_inputs")
     build_reference_fmu("rotor", f, fmi_version=2)
@@ -338,8 +338,9 @@ def test_same_command_twice_gives_bit_identical_files(tmp_path):
 
 def test_ctrl_c_leaves_no_half_written_files(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "jointsim", "run", "collision", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # 400 s simulated: with its C cached a 40 s run can finish inside the 4 s before the signal
+    proc = subprocess.Popen([sys.executable, "-m", "jointsim", "run", "collision", "--t-end", "400", "--output-step",
+                             "1e-2", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)

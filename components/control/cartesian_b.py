@@ -16,10 +16,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, ModelError, Parameter, SymDict
-from components.physics.manipulator import RigidArm
-from components.ports import Angle, AngularAcceleration, AngularVelocity, Quantity, Torque
+from jointsim.components.block import Block, ModelError, Parameter, SymDict
+from jointsim.components.physics.manipulator import RigidArm
+from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Quantity, Torque
 
 from .impedance import TaskPosition, TaskVelocity, spd_parameter
 from .vdc import VDCChain

@@ -29,10 +29,9 @@ from __future__ import annotations
 from typing import Any
 
 import casadi as ca
-
-from components.block import Block, Parameter, SymDict
-from components.physics.friction import PaperBFriction
-from components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
+from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.physics.friction import PaperBFriction
+from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
 
 
 class AdaptiveJointController(Block):

@@ -9,9 +9,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, Parameter, SymDict
-from components.ports import AngularVelocity, Current, Torque, Voltage
+from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.ports import AngularVelocity, Current, Torque, Voltage
 
 
 class FOCCurrentController(Block):

@@ -15,10 +15,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, Parameter, SymDict, symmetric_positive_definite
-from components.physics.manipulator import RigidArm
-from components.ports import Angle, AngularVelocity, Quantity, Torque
+from jointsim.components.block import Block, Parameter, SymDict, symmetric_positive_definite
+from jointsim.components.physics.manipulator import RigidArm
+from jointsim.components.ports import Angle, AngularVelocity, Quantity, Torque
 
 TaskPosition = Quantity("TaskPosition", "m|rad", 4)  # [x, y, z, pitch]
 TaskVelocity = Quantity("TaskVelocity", "m/s|rad/s", 4)

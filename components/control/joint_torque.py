@@ -7,9 +7,8 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, Parameter, SymDict
-from components.ports import Torque
+from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.ports import Torque
 
 
 class JointTorquePD(Block):

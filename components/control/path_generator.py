@@ -23,8 +23,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, Parameter, SymDict
+from jointsim.components.block import Block, Parameter, SymDict
 
 from .cartesian_b import D_PAPER_B, K_PAPER_B, TaskAcceleration
 from .impedance import TaskPosition, TaskVelocity

@@ -22,8 +22,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.physics.manipulator import Link
+from jointsim.components.physics.manipulator import Link
 
 Z = ca.DM([0, 0, 0, 0, 0, 1])  # joint axis in twist coordinates [v; w]
 

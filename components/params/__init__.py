@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from components.block import ModelError, suggest
+from jointsim.components.block import ModelError, suggest
 
 HERE = Path(__file__).parent
 

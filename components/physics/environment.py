@@ -8,9 +8,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, Parameter, SymDict
-from components.ports import Position, Velocity, Wrench
+from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.ports import Position, Velocity, Wrench
 
 
 class ContactPlane(Block):

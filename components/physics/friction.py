@@ -13,9 +13,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components import fastmath
-from components.block import ModelError, Parameter
+from jointsim.components import fastmath
+from jointsim.components.block import ModelError, Parameter
 
 Ctx = dict[str, Any]
 

@@ -7,9 +7,8 @@ from __future__ import annotations
 from typing import Any
 
 import casadi as ca
-
-from components.block import Block, ModelError, Parameter, SymDict
-from components.ports import Angle, AngularVelocity, Torque
+from jointsim.components.block import Block, ModelError, Parameter, SymDict
+from jointsim.components.ports import Angle, AngularVelocity, Torque
 
 from .friction import FrictionModel
 

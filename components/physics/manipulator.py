@@ -15,10 +15,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components import params as param_sets
-from components.block import Block, ModelError, Parameter, SymDict
-from components.ports import Angle, AngularVelocity, Position, Velocity, Wrench
+from jointsim.components import params as param_sets
+from jointsim.components.block import Block, ModelError, Parameter, SymDict
+from jointsim.components.ports import Angle, AngularVelocity, Position, Velocity, Wrench
 
 
 @dataclass(frozen=True)

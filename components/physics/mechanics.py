@@ -5,9 +5,8 @@ component, so ``tau * w`` is the power delivered into it."""
 from __future__ import annotations
 
 import casadi as ca
-
-from components.block import Block, Parameter, SymDict
-from components.ports import Angle, AngularVelocity, Torque
+from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.ports import Angle, AngularVelocity, Torque
 
 
 class Inertia(Block):

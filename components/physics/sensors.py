@@ -8,10 +8,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from components.block import Block, Parameter, SymDict
-from components.fastmath import cos_2pi
-from components.ports import Angle, Torque
+from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.fastmath import cos_2pi
+from jointsim.components.ports import Angle, Torque
 
 LCG_A, LCG_M = 16807.0, 2147483647.0  # Park & Miller (1988) minimal standard
 LCG_INV_M = 1.0 / LCG_M

@@ -4,10 +4,10 @@ import json
 
 import numpy as np
 import pytest
+from jointsim.analysis.margins import loop_margins
+from jointsim.systems import joint_torque
 
-from analysis.margins import loop_margins
 from jointsim.cli import main
-from systems import joint_torque
 
 
 @pytest.fixture(scope="module")
@@ -61,13 +61,13 @@ def test_analyse_refuses_a_system_without_loops(tmp_path, capsys):
 
 
 def test_fmu_loops_are_linearised_by_finite_differences_with_a_warning(fmu_dir):
-    from analysis.linearize import LinearizationWarning, linearize
-    from components.basic import PDController, Rotor
-    from components.block import ModelError
-    from components.ports import Angle
-    from components.sources import Step
-    from fmus import FMUBlock
-    from systems import Diagram
+    from jointsim.analysis.linearize import LinearizationWarning, linearize
+    from jointsim.components.basic import PDController, Rotor
+    from jointsim.components.block import ModelError
+    from jointsim.components.ports import Angle
+    from jointsim.components.sources import Step
+    from jointsim.fmus import FMUBlock
+    from jointsim.systems import Diagram
 
     def loop(fmu: bool) -> Diagram:
         d = Diagram("fmu_loop" if fmu else "symbolic_loop")
@@ -105,8 +105,8 @@ def test_analyse_collision_gives_every_joint_torque_loop(tmp_path, capsys):
 def collision_loops():
     import warnings
 
-    from analysis import report
-    from systems import collision
+    from jointsim.analysis import report
+    from jointsim.systems import collision
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -133,7 +133,7 @@ def test_collision_joint_loops_report_every_crossover_and_why_they_are_stable(co
 def test_delay_margin_holds_by_simulation_on_a_multi_crossover_collision_loop(collision_loops):
     """A pure delay of 0.8x the delay margin at the analysis point keeps the lifted loop stable,
     1.2x breaks it (simulated impulse responses of the delayed closed loop)."""
-    from analysis.margins import closed_loop_with_delay
+    from jointsim.analysis.margins import closed_loop_with_delay
 
     for name in ("joint 1 torque", "joint 3 torque"):
         m = collision_loops[name]

@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
+from jointsim.components import params as param_sets
+from jointsim.components.physics import FrictionModel
+from jointsim.components.ports import Torque
+from jointsim.components.sources import Constant
+from jointsim.systems import arm_free_swing, joint_step
+from jointsim.systems.arm import flexible_arm, mechanical_energy
 
-from components import params as param_sets
-from components.physics import FrictionModel
-from components.ports import Torque
-from components.sources import Constant
 from jointsim.cli import main
-from systems import arm_free_swing, joint_step
-from systems.arm import flexible_arm, mechanical_energy
 
 
 def test_flexible_arm_with_friction_and_damping_only_loses_energy():
@@ -80,7 +80,7 @@ def test_cli_runs_and_plots(system, tmp_path):
 
 
 def test_arm_falls_onto_a_contact_plane_and_rests_on_it():
-    from components.physics import ContactPlane, ForcePulse
+    from jointsim.components.physics import ContactPlane, ForcePulse
 
     q0 = (0.0, -0.6, 0.9, 0.3)
     probe = flexible_arm("sooss_4dof", motor="lag", q0=q0)._leaf_block("arm")

@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from systems import collision
+from jointsim.systems import collision
 
 
 @pytest.fixture(scope="module")

@@ -4,12 +4,11 @@ someone else computed: an exact solution and python-control's discrete-time simu
 import control
 import numpy as np
 import pytest
-
-from components.basic import DiscretePI, MassSpringDamper, PDController, Rotor
-from components.physics import Inertia, SpringDamperToGround
-from components.ports import Angle, Torque
-from components.sources import Chirp, Step
-from systems import Diagram, DivergenceError
+from jointsim.components.basic import DiscretePI, MassSpringDamper, PDController, Rotor
+from jointsim.components.physics import Inertia, SpringDamperToGround
+from jointsim.components.ports import Angle, Torque
+from jointsim.components.sources import Chirp, Step
+from jointsim.systems import Diagram, DivergenceError
 
 
 def multirate() -> Diagram:
@@ -175,7 +174,7 @@ def test_symplectic_euler_keeps_an_undamped_oscillator_bounded_where_euler_grows
 
 
 def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
-    from systems.master import _cached_engine, record_interval
+    from jointsim.systems.master import _cached_engine, record_interval
 
     d = multirate()
     tunable = d.simulate(1.0, step=2.5e-4)
@@ -197,7 +196,7 @@ def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
 
 @pytest.mark.parametrize("engine", ["compiled", "stepwise"])
 def test_a_stopped_run_keeps_the_complete_state_of_its_last_record(engine):
-    from systems.master import RunLayout
+    from jointsim.systems.master import RunLayout
 
     d = Diagram("stiff")
     d.add(MassSpringDamper("msd", m=1e-3, c=0.05, k=1e6, x0=1e-3))
@@ -212,8 +211,8 @@ def test_a_stopped_run_keeps_the_complete_state_of_its_last_record(engine):
 
 
 def test_unrecorded_states_stay_out_of_the_history():
-    from systems import collision
-    from systems.master import RunLayout
+    from jointsim.systems import collision
+    from jointsim.systems.master import RunLayout
 
     d = collision.build(t_end=0.01)
     lay = RunLayout(d.plan(None))

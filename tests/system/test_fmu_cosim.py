@@ -5,15 +5,14 @@ import zipfile
 
 import numpy as np
 import pytest
+from jointsim.components.block import ModelError
+from jointsim.components.ports import Angle, Torque
+from jointsim.components.sources import Step
+from jointsim.fmus import FMUBlock, FMUError
+from jointsim.fmus.reference_fmus import build_reference_fmu
+from jointsim.systems import Diagram, DivergenceError, SimulationError
+from jointsim.systems.diagram import UnitWarning
 from scipy.integrate import solve_ivp
-
-from components.block import ModelError
-from components.ports import Angle, Torque
-from components.sources import Step
-from fmus import FMUBlock, FMUError
-from fmus.reference_fmus import build_reference_fmu
-from systems import Diagram, DivergenceError, SimulationError
-from systems.diagram import UnitWarning
 
 J, C, K, KP, KD = 0.01, 0.02, 1.0, 2.0, 0.1
 
@@ -89,7 +88,7 @@ def test_fmu_without_units_connects_with_a_warning_and_is_marked(fmu_dir):
 
 
 def test_symbolic_plant_with_fmu_controller_matches_fmu_plant(fmu_dir):
-    from components.basic import Rotor
+    from jointsim.components.basic import Rotor
 
     d = Diagram("mixed")
     d.add(Rotor("plant", J=J, c=C, k=K))
@@ -148,8 +147,7 @@ def test_guid_mismatch_is_reported_at_instantiation(tmp_path):
 
 
 def test_fault_injection_error_stops_the_run_and_frees_every_fmu(fmu_dir, monkeypatch):
-    import fmus.fmu_block as fb
-
+    import jointsim.fmus.fmu_block as fb
     freed = []
     original = fb.FMURuntime.free
 

@@ -9,11 +9,11 @@ import fmpy.fmi2
 import fmpy.validation
 import numpy as np
 import pytest
+from jointsim.fmus import FMUBlock
+from jointsim.fmus.export import export_fmu
+from jointsim.systems import Diagram, impact, joint_torque, rotor_pd
 
-from fmus import FMUBlock
-from fmus.export import export_fmu
 from jointsim.cli import main
-from systems import Diagram, impact, joint_torque, rotor_pd
 
 SIGNALS = ["plant.phi", "plant.w", "pd.tau"]
 
@@ -135,7 +135,7 @@ def test_exported_impact_run_reproduces_jointsim(tmp_path, capsys):
 
 
 def test_crafted_archives_are_refused_and_nothing_escapes(rotor_fmu, tmp_path):
-    from fmus import FMUError
+    from jointsim.fmus import FMUError
 
     evil = tmp_path / "evil.fmu"
     with zipfile.ZipFile(rotor_fmu) as src, zipfile.ZipFile(evil, "w") as dst:
@@ -202,7 +202,7 @@ def test_ssp_round_trip_and_fmpy_ssp_simulation(tmp_path, capsys):
 
 
 def test_bad_ssp_files_are_refused(tmp_path):
-    from components.block import ModelError
+    from jointsim.components.block import ModelError
 
     with pytest.raises(ModelError, match="SSP file not found"):
         Diagram.from_ssp(tmp_path / "missing.ssp")
@@ -218,7 +218,7 @@ def test_bad_ssp_files_are_refused(tmp_path):
 
 
 def test_exported_collision_run_reproduces_jointsim(tmp_path):
-    from systems import collision
+    from jointsim.systems import collision
 
     d = collision.build(t_end=1.0)
     path = export_fmu(d, tmp_path / "collision.fmu", outputs=["arm.tool_pos", "table.force_n"])
@@ -231,10 +231,10 @@ def test_exported_collision_run_reproduces_jointsim(tmp_path):
 
 
 def test_model_exchange_export_of_continuous_blocks(tmp_path):
-    from components.basic import MassSpringDamper
-    from components.block import ModelError
-    from components.physics import Manipulator
-    from fmus.export import export_model_exchange
+    from jointsim.components.basic import MassSpringDamper
+    from jointsim.components.block import ModelError
+    from jointsim.components.physics import Manipulator
+    from jointsim.fmus.export import export_model_exchange
 
     d = Diagram("msd")
     d.add(MassSpringDamper("msd", m=2.0, c=0.8, k=50.0, x0=0.1))

@@ -3,8 +3,7 @@ full 4 x 96 runs: `jointsim identify --simulate`)."""
 
 import numpy as np
 import pytest
-
-from analysis import friction_id as fid
+from jointsim.analysis import friction_id as fid
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 import pytest
+from jointsim.systems import impact
 
 from jointsim.cli import main
-from systems import impact
 
 
 @pytest.mark.parametrize("penetration, surface_k", [(0.01, 1e6), (0.02, 1e5)])

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 import pytest
+from jointsim.systems import joint_adaptive as ja
 
 from jointsim.cli import main
-from systems import joint_adaptive as ja
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,8 @@
 """The hand-written numpy + scipy baseline of issue 9 integrates the same closed loop as jointsim."""
 
 import numpy as np
-
-from benchmarks import joint_torque_solve_ivp as baseline
-from systems import joint_torque
+from jointsim.benchmarks import joint_torque_solve_ivp as baseline
+from jointsim.systems import joint_torque
 
 
 def test_baseline_and_compiled_engine_give_the_same_trajectories():

@@ -7,7 +7,8 @@ import subprocess
 import sys
 import time
 
-from analysis import sweep as sw
+from jointsim.analysis import sweep as sw
+
 from jointsim.cli import main
 
 
@@ -97,7 +98,7 @@ def test_a_worker_reuses_its_diagram_and_gets_what_a_fresh_build_gets(monkeypatc
 
 
 def test_native_sweep_runs_in_generated_c(tmp_path, monkeypatch):
-    from systems import codegen
+    from jointsim.systems import codegen
 
     monkeypatch.setattr(sw, "_DIAGRAMS", {})
     built = []

@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from systems import z_sine_baffle as zsb
+from jointsim.systems import z_sine_baffle as zsb
 
 
 @pytest.fixture(scope="module")

@@ -1,13 +1,12 @@
 """Every validation error of a diagram, provoked and its message checked."""
 
 import pytest
-
-from components.basic import DiscretePI, FirstOrderLag, Gain, PDController, Rotor
-from components.block import ModelError
-from components.physics import Inertia, SpringDamperToGround
-from components.ports import Angle
-from components.sources import Step
-from systems import Diagram
+from jointsim.components.basic import DiscretePI, FirstOrderLag, Gain, PDController, Rotor
+from jointsim.components.block import ModelError
+from jointsim.components.physics import Inertia, SpringDamperToGround
+from jointsim.components.ports import Angle
+from jointsim.components.sources import Step
+from jointsim.systems import Diagram
 
 
 def rotor_loop() -> Diagram:
@@ -69,7 +68,7 @@ def test_unknown_names_get_suggestions():
 
 
 def test_size_mismatch():
-    from components.sources import Constant
+    from jointsim.components.sources import Constant
 
     d = Diagram("sizes")
     d.add(Constant("c", [1.0, 2.0]))

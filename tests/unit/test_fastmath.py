@@ -2,8 +2,7 @@
 
 import casadi as ca
 import numpy as np
-
-from components import fastmath
+from jointsim.components import fastmath
 
 
 def _vectorised(expr_of, values):

@@ -3,11 +3,10 @@
 import casadi as ca
 import numpy as np
 import pytest
-
-from components.basic import DiscretePI, FirstOrderLag, PDController, Rotor
-from components.block import Block, ModelError, Parameter, symmetric_positive_definite
-from components.physics import Inertia, SpringDamperToGround
-from components.ports import Angle, FlangeSpec, Torque, Wrench
+from jointsim.components.basic import DiscretePI, FirstOrderLag, PDController, Rotor
+from jointsim.components.block import Block, ModelError, Parameter, symmetric_positive_definite
+from jointsim.components.physics import Inertia, SpringDamperToGround
+from jointsim.components.ports import Angle, FlangeSpec, Torque, Wrench
 
 
 def test_quantities_carry_si_units_and_sizes():
@@ -133,7 +132,7 @@ class Thermostat(Block):
 
 
 def test_a_mode_is_decided_at_the_step_start_and_kept_through_the_rk4_stages():
-    from systems import Diagram
+    from jointsim.systems import Diagram
 
     d = Diagram("thermo")
     d.add(Thermostat("th"))

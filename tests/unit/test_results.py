@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 import scipy.io
-
-from systems import rotor_pd
-from systems.results import atomic_write
+from jointsim.systems import rotor_pd
+from jointsim.systems.results import atomic_write
 
 
 @pytest.fixture(scope="module")

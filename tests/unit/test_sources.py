@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-from components.block import ModelError
-from components.ports import Torque
-from components.sources import Chirp, Constant, Ramp, Sine, Step, Table
+from jointsim.components.block import ModelError
+from jointsim.components.ports import Torque
+from jointsim.components.sources import Chirp, Constant, Ramp, Sine, Step, Table
 
 
 def value(block, t):

@@ -3,15 +3,14 @@ integrated together, and shows the energy a coarse co-simulation coupling create
 
 import numpy as np
 import pytest
-
-from analysis.energy import energy_balance
-from components import params as param_sets
-from components.block import ModelError
-from components.physics import FrictionModel, Inertia, SpringDamperToGround
-from components.ports import Torque
-from components.sources import Sine
-from systems.arm import flexible_joint
-from systems.diagram import Diagram
+from jointsim.analysis.energy import energy_balance
+from jointsim.components import params as param_sets
+from jointsim.components.block import ModelError
+from jointsim.components.physics import FrictionModel, Inertia, SpringDamperToGround
+from jointsim.components.ports import Torque
+from jointsim.components.sources import Sine
+from jointsim.systems.arm import flexible_joint
+from jointsim.systems.diagram import Diagram
 
 DATA = param_sets.load("sooss_4dof")
 

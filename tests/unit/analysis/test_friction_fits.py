@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
+from jointsim.analysis import friction_id as fid
+from jointsim.components import params as param_sets
+from jointsim.components.block import ModelError
+from jointsim.components.physics import Stribeck
+from jointsim.systems.arm import flexible_joint
 
-from analysis import friction_id as fid
-from components import params as param_sets
-from components.block import ModelError
-from components.physics import Stribeck
 from jointsim.cli import main
-from systems.arm import flexible_joint
 
 V = np.deg2rad(fid.PAPER_VELOCITIES_DEG)
 TRUE = {"a": 3.0, "b": 20.0, "c": 10.0, "d": 5.0}
@@ -124,8 +124,7 @@ def test_identified_stribeck_set_is_used_by_the_arm(tmp_path):
 def drive_curve(joint, sign=1.0):
     """Paper B friction of sooss_4dof joint ``joint`` (0-based) at the paper's 16 speeds."""
     import casadi as ca
-
-    from components.physics.friction import from_params
+    from jointsim.components.physics.friction import from_params
 
     data = param_sets.load("sooss_4dof")
     model = from_params(data["friction"], joint, 160.0)

@@ -3,16 +3,15 @@
 import control
 import numpy as np
 import pytest
-
-from analysis.linearize import Linearization, linearize
-from analysis.margins import loop_margins, passivity_of
-from components.basic import FirstOrderLag, PDController, Rotor
-from components.block import ModelError
-from components.physics import Manipulator
-from components.ports import Angle, Torque
-from components.sources import Step
-from systems import Diagram, rotor_pd
-from systems.master import CompiledEngine, RunLayout
+from jointsim.analysis.linearize import Linearization, linearize
+from jointsim.analysis.margins import loop_margins, passivity_of
+from jointsim.components.basic import FirstOrderLag, PDController, Rotor
+from jointsim.components.block import ModelError
+from jointsim.components.physics import Manipulator
+from jointsim.components.ports import Angle, Torque
+from jointsim.components.sources import Step
+from jointsim.systems import Diagram, rotor_pd
+from jointsim.systems.master import CompiledEngine, RunLayout
 
 J, C, K, KP, KD, T_LAG = 0.01, 0.02, 1.0, 2.0, 0.1, 0.02
 
@@ -132,8 +131,8 @@ def test_analysis_point_errors():
 
 
 def test_loops_linearised_together_equal_each_loop_opened_alone():
-    from analysis.margins import loop_margins_each
-    from systems import joint_torque
+    from jointsim.analysis.margins import loop_margins_each
+    from jointsim.systems import joint_torque
 
     d = joint_torque.build()
     ats = [spec["at"] for spec in joint_torque.LOOPS.values()]  # torque loop and the q-current loop
@@ -149,7 +148,7 @@ def test_loops_linearised_together_equal_each_loop_opened_alone():
 
 
 def test_delay_margin_with_several_crossovers_matches_delayed_closed_loops():
-    from analysis.margins import crossovers, margins_of
+    from jointsim.analysis.margins import crossovers, margins_of
 
     # a collocated joint-like loop (anti-resonance at 40, resonance at 60 rad/s): |L| crosses 1 three
     # times, the middle crossover with a negative phase margin, and the closed loop is stable

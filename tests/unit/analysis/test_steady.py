@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from analysis.steady import steady_state
+from jointsim.analysis.steady import steady_state
 
 T = np.arange(0.0, 2.5, 1e-3)
 

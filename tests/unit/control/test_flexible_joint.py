@@ -1,9 +1,8 @@
 """The flexible-joint controller of paper B Eq. 18-19: its torque-error integral and anti-windup."""
 
 import numpy as np
-
-from components.control.flexible_joint import AdaptiveJointController
-from components.physics.friction import PaperBFriction
+from jointsim.components.control.flexible_joint import AdaptiveJointController
+from jointsim.components.physics.friction import PaperBFriction
 
 
 def step_stuck_drive(seconds: float, **params) -> float:

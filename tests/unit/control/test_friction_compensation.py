@@ -4,11 +4,10 @@ minus compensation) stays dissipative over the whole speed range (issue 15)."""
 import casadi as ca
 import numpy as np
 import pytest
-
-from components import params as param_sets
-from components.control.impedance import FrictionCompensation
-from components.physics.friction import from_params
-from systems import impact
+from jointsim.components import params as param_sets
+from jointsim.components.control.impedance import FrictionCompensation
+from jointsim.components.physics.friction import from_params
+from jointsim.systems import impact
 
 SPEEDS = np.concatenate([np.logspace(-6, 0, 600)])
 

@@ -1,8 +1,7 @@
 """The force-feedback path generator (paper B Eq. 24-29) stepped on its own with prescribed poses."""
 
 import numpy as np
-
-from components.control.path_generator import PathGenerator
+from jointsim.components.control.path_generator import PathGenerator
 
 F_CD, K_Z = 10.0, 1300.0
 

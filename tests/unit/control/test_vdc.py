@@ -3,10 +3,10 @@
 import casadi as ca
 import numpy as np
 import pytest
+from jointsim.analysis import opcount
+from jointsim.components.control.vdc import VDCChain
+from jointsim.components.physics import Manipulator
 
-from analysis import opcount
-from components.control.vdc import VDCChain
-from components.physics import Manipulator
 from jointsim.cli import main
 
 

@@ -3,10 +3,9 @@ constant velocity, dissipation; the torsional spring's curves."""
 
 import numpy as np
 import pytest
-
-from components.basic import DiscretePI
-from components.block import ModelError
-from components.physics import (
+from jointsim.components.basic import DiscretePI
+from jointsim.components.block import ModelError
+from jointsim.components.physics import (
     Cubic,
     HarmonicDrive,
     LuGre,
@@ -15,9 +14,9 @@ from components.physics import (
     TorsionalSpring,
     ViscousCoulomb,
 )
-from components.ports import AngularVelocity, Torque
-from components.sources import Constant
-from systems import Diagram
+from jointsim.components.ports import AngularVelocity, Torque
+from jointsim.components.sources import Constant
+from jointsim.systems import Diagram
 
 RATIO, B = 160.0, 1.857
 
@@ -107,7 +106,7 @@ def test_kinetic_friction_dissipates(name):
 def test_lugre_dissipates_over_a_cycle():
     d = Diagram("lugre_cycle")
     d.add(HarmonicDrive("hd", friction=MODELS["lugre"](), ratio=RATIO, B=B))
-    from components.sources import Sine
+    from jointsim.components.sources import Sine
 
     d.add(Sine("u", amplitude=20.0 / RATIO, frequency=1.0, quantity=Torque))
     d.connect("u.y", "hd.tau_motor")

@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 import roboticstoolbox as rtb
-
-from components.block import ModelError
-from components.physics import Manipulator
-from systems import Diagram
+from jointsim.components.block import ModelError
+from jointsim.components.physics import Manipulator
+from jointsim.systems import Diagram
 
 
 @pytest.fixture(scope="module")

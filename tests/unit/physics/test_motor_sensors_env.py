@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-
-from components.control import FOCCurrentController
-from components.physics import (
+from jointsim.components.control import FOCCurrentController
+from jointsim.components.physics import (
     BLDCMotor,
     ContactPlane,
     Encoder,
@@ -13,9 +12,9 @@ from components.physics import (
     TorqueLagMotor,
     TorqueSensor,
 )
-from components.ports import AngularVelocity, Position, Torque, Velocity
-from components.sources import Constant, Sine, Step
-from systems import Diagram
+from jointsim.components.ports import AngularVelocity, Position, Torque, Velocity
+from jointsim.components.sources import Constant, Sine, Step
+from jointsim.systems import Diagram
 
 BW = 1000.0  # Hz
 
@@ -117,7 +116,7 @@ def test_contact_plane_pushes_but_never_pulls():
 
 
 def test_object_on_incline_sticks_then_slides():
-    from components.physics.environment import InclinedObject as Obj
+    from jointsim.components.physics.environment import InclinedObject as Obj
 
     m, beta, mu, g = 2.0, 0.1, 0.3, 9.81
     threshold = m * g * (np.sin(beta) + mu * np.cos(beta))
@@ -147,8 +146,7 @@ def test_generator_step_is_fmod_bit_for_bit():
     # the sensor's x mod M (floor form, fast in C) equals fmod exactly for every state the generator
     # can be in (1 .. M - 1): checked on random states, the extremes and a long sequence
     import casadi as ca
-
-    from components.physics.sensors import LCG_A, LCG_M, _mod_m
+    from jointsim.components.physics.sensors import LCG_A, LCG_M, _mod_m
 
     s = ca.SX.sym("s")
     step = ca.Function("step", [s], [_mod_m(LCG_A * s)])
@@ -163,9 +161,8 @@ def test_generator_step_is_fmod_bit_for_bit():
 
 def test_noise_generator_is_park_miller_and_box_muller():
     import casadi as ca
-
-    from components.fastmath import cos_2pi
-    from components.physics.sensors import LCG_A, LCG_M, lcg_normal
+    from jointsim.components.fastmath import cos_2pi
+    from jointsim.components.physics.sensors import LCG_A, LCG_M, lcg_normal
 
     s = ca.SX.sym("s")
     z, nxt = lcg_normal(s)

@@ -3,8 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
-
-from systems import codegen
+from jointsim.systems import codegen
 
 pytestmark = pytest.mark.skipif(codegen.compiler() is None, reason="needs a C compiler")
 
