@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
     """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``; a spec's
     ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact)."""
-    from jointsim.systems.registry import native_default
+    from jointsim.experiments.registry import native_default
 
     operating: dict[float | None, dict[str, Any]] = {None: {}}
 

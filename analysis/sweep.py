@@ -112,7 +112,7 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
 
-    from jointsim.systems import registry
+    from jointsim.experiments import registry
     from jointsim.systems.overrides import apply_sets
 
     started = time.perf_counter()
@@ -165,7 +165,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     ``timings`` (if given) receives 'connect_s' (cluster start or connection) and 'runs_s' (first
     submission to last result)."""
     from distributed import Client, LocalCluster, as_completed
-    from jointsim.systems import registry
+    from jointsim.experiments import registry
 
     registry.load(spec.system)  # fail early on an unknown system
     pts = points(spec)

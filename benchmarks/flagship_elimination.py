@@ -49,7 +49,8 @@ def _patch(part: str) -> str:
 def hyperperiod_us(part: str, method: str, inline: bool = False, n: int = 5000, repeats: int = 7) -> float:
     """Microseconds per hyperperiod (4 base steps) of the collision diagram, native, folded n times;
     the best of ``repeats`` (this machine's timing noise is +-10 %). ``inline``: parameters as constants."""
-    from jointsim.systems import codegen, collision
+    from jointsim.experiments import collision
+    from jointsim.systems import codegen
     from jointsim.systems.master import BufferedCall, CompiledEngine, RunLayout
 
     law = _patch(part)

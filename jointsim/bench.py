@@ -155,7 +155,7 @@ def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> float:
 
 
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
-    from jointsim.systems import collision
+    from jointsim.experiments import collision
 
     figures: dict[str, dict[str, Any]] = {}
     lag = collision.build(t_end=t_sim)  # the default: the current loops as a first-order lag
@@ -199,7 +199,7 @@ def _arm_instructions() -> dict[str, dict[str, Any]]:
     import casadi as ca
 
     from jointsim.analysis.opcount import count, lagrangian_torque
-    from jointsim.systems import collision
+    from jointsim.experiments import collision
 
     arm = collision.build(t_end=0.01)._leaf_block("arm").arm
     n = arm.n
@@ -220,7 +220,7 @@ def _arm_instructions() -> dict[str, dict[str, Any]]:
 
 def _analysis_time() -> dict[str, dict[str, Any]]:
     from jointsim.analysis import report
-    from jointsim.systems import collision
+    from jointsim.experiments import collision
 
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -237,7 +237,7 @@ def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
     import shutil
 
     from jointsim.benchmarks import joint_torque_solve_ivp as baseline
-    from jointsim.systems import joint_torque
+    from jointsim.experiments import joint_torque
 
     t_end = 0.1 if quick else 0.5
     d = joint_torque.build(**{"joint/tsens.noise": 0.0})  # the baseline has no sensor noise

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from jointsim.components.block import ModelError
-from jointsim.systems import registry
+from jointsim.experiments import registry
 from jointsim.systems.master import METHODS, SimulationError
 from jointsim.systems.overrides import apply_sets
 from jointsim.systems.results import Result, atomic_write, save_png, write_json

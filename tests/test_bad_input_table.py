@@ -3,7 +3,9 @@ left behind) and through the Python API (the same message as an exception)."""
 
 from __future__ import annotations
 
+import os
 import re
+import select
 import signal
 import subprocess
 import sys
@@ -16,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from jointsim.components.block import ModelError
+from jointsim.experiments import joint_step, rotor_pd
 from jointsim.fmus import FMUBlock
 from jointsim.fmus.reference_fmus import build_reference_fmu
-from jointsim.systems import Diagram, SimulationError, joint_step, rotor_pd
+from jointsim.systems import Diagram, SimulationError
 
 from jointsim.cli import main
 
@@ -241,7 +244,7 @@ def _manipulator(path: Path) -> None:
 
 
 def _impact_set(name: str, value: object) -> None:
-    from jointsim.systems import impact
+    from jointsim.experiments import impact
 
     impact.build().set(name, value)
 
@@ -338,12 +341,18 @@ def test_same_command_twice_gives_bit_identical_files(tmp_path):
 
 def test_ctrl_c_leaves_no_half_written_files(tmp_path):
     out = tmp_path / "out"
-    # 400 s simulated: with its C cached a 40 s run can finish inside the 4 s before the signal
+    # the signal goes in once the run is under way (its progress bar has started), not after a fixed
+    # delay: on a loaded machine 4 s could still be start-up, and with the C cached 40 s can be over
     proc = subprocess.Popen([sys.executable, "-m", "jointsim", "run", "collision", "--t-end", "400", "--output-step",
-                             "1e-2", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+                             "1e-2", "--progress", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen, deadline = b"", time.monotonic() + 180
+    while b"%" not in seen and time.monotonic() < deadline and proc.poll() is None:
+        if select.select([proc.stderr], [], [], 1.0)[0]:
+            seen += os.read(proc.stderr.fileno(), 4096)
+    assert b"%" in seen, seen[-2000:]
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, rest = proc.communicate(timeout=60)
+    err = (seen + rest).decode(errors="replace")
     assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
     assert not out.exists() or not any(out.iterdir())
 

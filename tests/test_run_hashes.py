@@ -21,7 +21,7 @@ T_END = {"rotor_pd": 0.2, "joint_step": 0.05, "arm_free_swing": 0.05, "joint_tor
 def run_hash(system: str) -> str:
     """sha256 of a short run's time, every signal (sorted by name) and the final state, in the
     compiled VM engine (no generated C: the same bits on any x86-64 machine)."""
-    from jointsim.systems.registry import load
+    from jointsim.experiments.registry import load
 
     module = load(system)
     r = module.build().simulate(t_end=T_END[system], native=False)

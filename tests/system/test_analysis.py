@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 from jointsim.analysis.margins import loop_margins
-from jointsim.systems import joint_torque
+from jointsim.experiments import joint_torque
 
 from jointsim.cli import main
 
@@ -106,7 +106,7 @@ def collision_loops():
     import warnings
 
     from jointsim.analysis import report
-    from jointsim.systems import collision
+    from jointsim.experiments import collision
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

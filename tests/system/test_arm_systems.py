@@ -6,7 +6,7 @@ from jointsim.components import params as param_sets
 from jointsim.components.physics import FrictionModel
 from jointsim.components.ports import Torque
 from jointsim.components.sources import Constant
-from jointsim.systems import arm_free_swing, joint_step
+from jointsim.experiments import arm_free_swing, joint_step
 from jointsim.systems.arm import flexible_arm, mechanical_energy
 
 from jointsim.cli import main

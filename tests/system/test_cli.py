@@ -92,7 +92,8 @@ def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target
 
 
 def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
-    from jointsim.systems import codegen, registry
+    from jointsim.experiments import registry
+    from jointsim.systems import codegen
 
     if codegen.compiler() is None:
         pytest.skip("needs a C compiler")

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from jointsim.systems import collision
+from jointsim.experiments import collision
 
 
 @pytest.fixture(scope="module")

@@ -211,7 +211,7 @@ def test_a_stopped_run_keeps_the_complete_state_of_its_last_record(engine):
 
 
 def test_unrecorded_states_stay_out_of_the_history():
-    from jointsim.systems import collision
+    from jointsim.experiments import collision
     from jointsim.systems.master import RunLayout
 
     d = collision.build(t_end=0.01)

@@ -9,9 +9,10 @@ import fmpy.fmi2
 import fmpy.validation
 import numpy as np
 import pytest
+from jointsim.experiments import impact, joint_torque, rotor_pd
 from jointsim.fmus import FMUBlock
 from jointsim.fmus.export import export_fmu
-from jointsim.systems import Diagram, impact, joint_torque, rotor_pd
+from jointsim.systems import Diagram
 
 from jointsim.cli import main
 
@@ -218,7 +219,7 @@ def test_bad_ssp_files_are_refused(tmp_path):
 
 
 def test_exported_collision_run_reproduces_jointsim(tmp_path):
-    from jointsim.systems import collision
+    from jointsim.experiments import collision
 
     d = collision.build(t_end=1.0)
     path = export_fmu(d, tmp_path / "collision.fmu", outputs=["arm.tool_pos", "table.force_n"])

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from jointsim.systems import impact
+from jointsim.experiments import impact
 
 from jointsim.cli import main
 

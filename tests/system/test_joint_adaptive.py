@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from jointsim.systems import joint_adaptive as ja
+from jointsim.experiments import joint_adaptive as ja
 
 from jointsim.cli import main
 

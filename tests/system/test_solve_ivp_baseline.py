@@ -2,7 +2,7 @@
 
 import numpy as np
 from jointsim.benchmarks import joint_torque_solve_ivp as baseline
-from jointsim.systems import joint_torque
+from jointsim.experiments import joint_torque
 
 
 def test_baseline_and_compiled_engine_give_the_same_trajectories():

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from jointsim.systems import z_sine_baffle as zsb
+from jointsim.experiments import z_sine_baffle as zsb
 
 
 @pytest.fixture(scope="module")

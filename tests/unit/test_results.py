@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import scipy.io
-from jointsim.systems import rotor_pd
+from jointsim.experiments import rotor_pd
 from jointsim.systems.results import atomic_write
 
 

@@ -10,7 +10,8 @@ from jointsim.components.block import ModelError
 from jointsim.components.physics import Manipulator
 from jointsim.components.ports import Angle, Torque
 from jointsim.components.sources import Step
-from jointsim.systems import Diagram, rotor_pd
+from jointsim.experiments import rotor_pd
+from jointsim.systems import Diagram
 from jointsim.systems.master import CompiledEngine, RunLayout
 
 J, C, K, KP, KD, T_LAG = 0.01, 0.02, 1.0, 2.0, 0.1, 0.02
@@ -132,7 +133,7 @@ def test_analysis_point_errors():
 
 def test_loops_linearised_together_equal_each_loop_opened_alone():
     from jointsim.analysis.margins import loop_margins_each
-    from jointsim.systems import joint_torque
+    from jointsim.experiments import joint_torque
 
     d = joint_torque.build()
     ats = [spec["at"] for spec in joint_torque.LOOPS.values()]  # torque loop and the q-current loop

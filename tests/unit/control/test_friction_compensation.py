@@ -7,7 +7,7 @@ import pytest
 from jointsim.components import params as param_sets
 from jointsim.components.control.impedance import FrictionCompensation
 from jointsim.components.physics.friction import from_params
-from jointsim.systems import impact
+from jointsim.experiments import impact
 
 SPEEDS = np.concatenate([np.logspace(-6, 0, 600)])
 

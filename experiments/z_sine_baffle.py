@@ -20,9 +20,9 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import Baffle
 from jointsim.components.sources_task import VectorSine
+from jointsim.experiments.paper_b import build_arm_b, energy_sections, paper_b_energy
+from jointsim.experiments.registry import native_default
 from jointsim.systems.diagram import Diagram
-from jointsim.systems.paper_b import build_arm_b, energy_sections, paper_b_energy
-from jointsim.systems.registry import native_default
 from jointsim.systems.results import over, write_experiment
 
 REPORT = "z_sine_baffle.md"

@@ -10,14 +10,14 @@ from types import ModuleType
 from jointsim.components.block import ModelError, suggest
 
 SYSTEMS: dict[str, str] = {
-    "rotor_pd": "jointsim.systems.rotor_pd",
-    "joint_step": "jointsim.systems.joint_step",
-    "arm_free_swing": "jointsim.systems.arm_free_swing",
-    "joint_torque": "jointsim.systems.joint_torque",
-    "impact": "jointsim.systems.impact",
-    "joint_adaptive": "jointsim.systems.joint_adaptive",
-    "collision": "jointsim.systems.collision",
-    "z_sine_baffle": "jointsim.systems.z_sine_baffle",
+    "rotor_pd": "jointsim.experiments.rotor_pd",
+    "joint_step": "jointsim.experiments.joint_step",
+    "arm_free_swing": "jointsim.experiments.arm_free_swing",
+    "joint_torque": "jointsim.experiments.joint_torque",
+    "impact": "jointsim.experiments.impact",
+    "joint_adaptive": "jointsim.experiments.joint_adaptive",
+    "collision": "jointsim.experiments.collision",
+    "z_sine_baffle": "jointsim.experiments.z_sine_baffle",
 }
 
 
