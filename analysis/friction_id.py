@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
+from jointsim.components.physics.friction import stribeck_curve
 from scipy.optimize import least_squares
 
 PAPER_VELOCITIES_DEG = (0.5, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30)  # deg/s, paper A Sec. 2
@@ -64,8 +65,7 @@ def _cubic(v: np.ndarray, k0: float, k1: float, k2: float, k3: float) -> np.ndar
     return k0 + k1 * v + k2 * v**2 + k3 * v**3
 
 
-def _stribeck(v: np.ndarray, a: float, b: float, c: float, d: float) -> np.ndarray:
-    return a * np.exp(-b * v) + c * v + d  # paper A Eq. 6
+_stribeck = stribeck_curve  # paper A Eq. 6, defined once with the plant model
 
 
 MODELS = {

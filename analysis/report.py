@@ -9,7 +9,6 @@ import io
 import json
 import math
 from pathlib import Path
-from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -18,22 +17,22 @@ from .margins import LoopMargins, PassivityResult, frequency_response, loop_marg
 
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
+    from jointsim.systems.experiment import Experiment
 
 
-def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
-    """Margins of ``module.LOOPS`` and passivity of ``module.PASSIVITY`` on ``diagram``; a spec's
-    ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact)."""
-    from jointsim.experiments.registry import native_default
-
+def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> dict[str, Any]:
+    """Margins of the experiment's loops and passivity of its ports on ``diagram``; a spec's
+    ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact),
+    simulated there in generated C when ``native``."""
     operating: dict[float | None, dict[str, Any]] = {None: {}}
 
     def at(t_op: float | None) -> dict[str, Any]:
         if t_op not in operating:
-            r = diagram.simulate(t_end=t_op, native=native_default(module))
+            r = diagram.simulate(t_end=t_op, native=native)
             operating[t_op] = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
         return operating[t_op]
 
-    specs: dict[str, dict[str, Any]] = getattr(module, "LOOPS", {})
+    specs = experiment.loops
     groups: dict[tuple[Any, str], list[str]] = {}  # loops at one operating point are linearised together
     for name, spec in specs.items():
         groups.setdefault((spec.get("t_op"), spec.get("model", "discrete")), []).append(name)
@@ -43,7 +42,7 @@ def analyse(module: ModuleType, diagram: Diagram) -> dict[str, Any]:
             found[name] = m
     loops = {name: found[name] for name in specs}  # declaration order
     ports: dict[str, PassivityResult] = {}
-    for name, spec in getattr(module, "PASSIVITY", {}).items():
+    for name, spec in experiment.passivity.items():
         ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"),
                                 lmi=spec.get("lmi", True), **at(spec.get("t_op")))
     return {"loops": loops, "passivity": ports}

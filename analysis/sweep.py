@@ -25,7 +25,7 @@ DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2}
 
 @dataclass
 class SweepSpec:
-    system: str
+    system: str  # a registered system's name, or the dotted path of any module with build() (see system_module)
     grid: dict[str, list[Any]] = field(default_factory=dict)
     vary: dict[str, tuple[str, tuple[float, ...]]] = field(default_factory=dict)
     samples: int = 0
@@ -94,12 +94,27 @@ _DIAGRAMS: dict[tuple[str, tuple[str, ...]], Any] = {}
 _MAX_DIAGRAMS = 4
 
 
-def _diagram(module: Any, system: str, paths: tuple[str, ...]) -> Any:
+def system_module(system: str) -> Any:
+    """The module a sweep runs: a registered system's name is jointsim.experiments.<name> (the
+    experiments sit above this floor, so they are looked up by name, not imported here); a dotted
+    path names any module with ``build()``."""
+    import importlib
+
+    path = system if "." in system else f"jointsim.experiments.{system}"
+    try:
+        return importlib.import_module(path)
+    except ModuleNotFoundError as exc:
+        if exc.name not in (path, path.rpartition(".")[0]):
+            raise
+        raise ModelError(f"sweep: no system '{system}' (module {path} not found; see `jointsim list`)") from None
+
+
+def _diagram(experiment: Any, system: str, paths: tuple[str, ...]) -> Any:
     key = (system, paths)
     if key not in _DIAGRAMS:
         if len(_DIAGRAMS) >= _MAX_DIAGRAMS:
             _DIAGRAMS.pop(next(iter(_DIAGRAMS)))
-        _DIAGRAMS[key] = module.build()
+        _DIAGRAMS[key] = experiment.build()
     return _DIAGRAMS[key]
 
 
@@ -112,14 +127,13 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
 
-    from jointsim.experiments import registry
     from jointsim.systems.overrides import apply_sets
 
     started = time.perf_counter()
     row: dict[str, Any] = {}
     try:
-        module = registry.load(system)
-        d = _diagram(module, system, tuple(sorted(params)))
+        experiment = system_module(system).EXPERIMENT
+        d = _diagram(experiment, system, tuple(sorted(params)))
         sets = []
         for path, (value, unit) in params.items():
             sets.append(f"{path}={value!r}" + (f"[{unit}]" if unit else ""))
@@ -127,11 +141,11 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = d.simulate(**options)
-        if hasattr(module, "metrics"):
-            m = module.metrics(r, d)
+        if experiment.metrics is not None:
+            m = experiment.metrics(r, d)
             row.update({k: v for k, v in m.items() if isinstance(v, (int, float, bool)) and not isinstance(v, bool)})
             row.update({k: int(v) for k, v in m.items() if isinstance(v, bool)})
-        for name in getattr(module, "MAIN_SIGNALS", []):
+        for name in experiment.main_signals:
             v = np.atleast_2d(r[name].T).T if name in r else None
             if v is not None:
                 for i in range(v.shape[1]):
@@ -165,9 +179,8 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     ``timings`` (if given) receives 'connect_s' (cluster start or connection) and 'runs_s' (first
     submission to last result)."""
     from distributed import Client, LocalCluster, as_completed
-    from jointsim.experiments import registry
 
-    registry.load(spec.system)  # fail early on an unknown system
+    system_module(spec.system)  # fail early on an unknown system
     pts = points(spec)
     if progress is None:
         progress = sys.stderr.isatty()

@@ -10,6 +10,7 @@ from jointsim.components.ports import Torque
 from jointsim.components.sources import Constant
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 
 DEFAULTS = {"t_end": 2.0, "step": 50e-6, "output_step": 1e-3}
 MAIN_SIGNALS = ["arm.q", "arm.tool_pos", "joint2.tau", "joint2/hd.dtheta"]
@@ -26,3 +27,6 @@ def build(params: str = "sooss_4dof", motor: str = "lag", **overrides: Any) -> D
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
     return d
+
+
+EXPERIMENT = Experiment("arm_free_swing", build, __doc__ or "", tuple(MAIN_SIGNALS))

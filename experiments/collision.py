@@ -8,7 +8,6 @@ reference's penetration (K x 30 mm = 39 N on the table)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -17,9 +16,9 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import ContactPlane, ForcePulse, InclinedObject
 from jointsim.components.sources_task import Waypoints
-from jointsim.experiments.paper_b import build_arm_b, energy_sections, paper_b_energy
-from jointsim.experiments.registry import native_default
+from jointsim.experiments.paper_b import LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 from jointsim.systems.results import over, write_experiment
 
 REPORT = "collision.md"
@@ -200,7 +199,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     rows, runs = [], []
     for law, cd in (("vdc", True), ("vdc", False), ("curtailed", True)):
         d = build(law, cd, energy=True)
-        r = d.simulate(native=native_default(sys.modules[__name__]))  # generated C: ~20x faster than the VM
+        r = d.simulate(native=EXPERIMENT.uses_native())  # generated C: ~20x faster than the VM
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
     write_experiment(out, rows, REPORT, markdown(rows))
@@ -255,3 +254,8 @@ def _plot(runs: list[Any], path: Path) -> None:
     ax[2].set_ylabel("push force on the box [N]")
     ax[2].set_xlabel("time [s]")
     save_panels(fig, ax, path)
+
+
+EXPERIMENT = Experiment(
+    "collision", build, __doc__ or "", tuple(MAIN_SIGNALS), metrics, LOOPS, PASSIVITY, NATIVE, (LAW_OPTION,),
+    run_all, REPORT)

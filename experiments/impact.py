@@ -37,6 +37,7 @@ from jointsim.components.ports import Angle, AngularVelocity, Torque
 from jointsim.components.sources import VectorRamp
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment, Option
 
 REPORT = "impact.md"
 SCHEMES = {"fb-cs-ic": FBCSIC, "fb-js-ic": FBJSIC, "pb-cs-ic": PBCSIC, "pb-js-ic": PBJSIC,
@@ -508,3 +509,11 @@ def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list
     with atomic_write(out / "analysis.md") as f:
         f.write("\n".join(lines) + "\n")
     return rows
+
+
+EXPERIMENT = Experiment(
+    "impact", build, __doc__ or "", tuple(MAIN_SIGNALS), metrics, run_all=run_all, report=REPORT,
+    analyse_matrix=analyse_matrix,
+    options=(Option("--scheme", "scheme", "impedance scheme (paper A Fig. 1-4, Eq. 3-5)", tuple(SCHEMES)),
+             Option("--friction-comp", "friction_comp", "friction compensation", ("on", "off"),
+                    lambda v: v == "on", strict=True)))

@@ -20,6 +20,7 @@ from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocit
 from jointsim.components.sources import ChirpTrajectory
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment, Option
 from jointsim.systems.results import over, write_experiment
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
@@ -177,3 +178,8 @@ def _plot(traces: list[Any], path: Path) -> None:
     ax[1].set_ylabel("adaptive estimate")
     ax[1].set_xlabel("time [s]")
     save_panels(fig, ax, path)
+
+
+EXPERIMENT = Experiment(
+    "joint_adaptive", build, __doc__ or "", tuple(MAIN_SIGNALS), metrics, run_all=run_all, report=REPORT,
+    options=(Option("--mode", "mode", "friction compensation of Eq. 19", tuple(MODES)),))

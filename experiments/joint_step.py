@@ -11,6 +11,7 @@ from jointsim.components.ports import Torque
 from jointsim.components.sources import Step
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 
 DEFAULTS = {"t_end": 0.3, "step": 50e-6, "output_step": 50e-6}
 MAIN_SIGNALS = ["cmd.y", "joint/motor.i_q", "joint.tau", "joint.tau_meas", "link.flange.w"]
@@ -29,3 +30,6 @@ def build(params: str = "sooss_4dof", joint: int = 1, motor: str = "bldc", **ove
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
     return d
+
+
+EXPERIMENT = Experiment("joint_step", build, __doc__ or "", tuple(MAIN_SIGNALS))

@@ -13,6 +13,7 @@ from jointsim.components.ports import Torque
 from jointsim.components.sources import Step
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 
 DEFAULTS = {"t_end": 0.1, "step": 50e-6, "output_step": 50e-6}
 MAIN_SIGNALS = ["ref.y", "joint.tau", "joint.tau_meas", "ctrl.tau_m"]
@@ -41,3 +42,7 @@ def build(params: str = "sooss_4dof", joint: int = 1, motor: str = "bldc", frict
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
     return d
+
+
+EXPERIMENT = Experiment("joint_torque", build, __doc__ or "", tuple(MAIN_SIGNALS), loops=LOOPS,
+                        passivity=PASSIVITY)

@@ -20,8 +20,11 @@ from jointsim.components.physics.friction import from_params as friction_from_pa
 from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Option
 
 FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
+LAW_OPTION = Option("--law", "law", "VDC-based, classical or curtailed classical impedance (paper B Eq. 6-11)",
+                    tuple(LAWS))
 
 
 def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: Sequence[Block] = (),

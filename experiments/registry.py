@@ -1,46 +1,53 @@
-"""The runnable systems of the CLI: each a module with ``build(**overrides) -> Diagram``,
-``DEFAULTS`` (simulate arguments), ``MAIN_SIGNALS`` (what the PNG shows) and optionally
-``NATIVE = True`` (long runs: generated C unless the user says ``--no-native``)."""
+"""The runnable systems of the CLI by name: each module of jointsim.experiments that defines
+``EXPERIMENT``, a ``jointsim.systems.experiment.Experiment`` value (build, loops, metrics, report,
+options), is one."""
 
 from __future__ import annotations
 
 import importlib
-from types import ModuleType
+import pkgutil
 
 from jointsim.components.block import ModelError, suggest
-
-SYSTEMS: dict[str, str] = {
-    "rotor_pd": "jointsim.experiments.rotor_pd",
-    "joint_step": "jointsim.experiments.joint_step",
-    "arm_free_swing": "jointsim.experiments.arm_free_swing",
-    "joint_torque": "jointsim.experiments.joint_torque",
-    "impact": "jointsim.experiments.impact",
-    "joint_adaptive": "jointsim.experiments.joint_adaptive",
-    "collision": "jointsim.experiments.collision",
-    "z_sine_baffle": "jointsim.experiments.z_sine_baffle",
-}
+from jointsim.systems.experiment import Experiment, Option
 
 
-def load(name: str) -> ModuleType:
+def _discover() -> dict[str, str]:
+    """Name -> module path of every module in jointsim.experiments that defines an ``EXPERIMENT``
+    (so a new experiment is one new file), in the order of their names."""
+    import jointsim.experiments as package
+
+    found = {}
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
+        path = f"{package.__name__}.{info.name}"
+        experiment = vars(importlib.import_module(path)).get("EXPERIMENT")
+        if isinstance(experiment, Experiment):
+            found[experiment.name] = path
+    return found
+
+
+SYSTEMS: dict[str, str] = _discover()
+
+
+def load(name: str) -> Experiment:
     if name not in SYSTEMS:
         raise ModelError(f"unknown system '{name}'{suggest(name, list(SYSTEMS))}")
-    return importlib.import_module(SYSTEMS[name])
+    return importlib.import_module(SYSTEMS[name]).EXPERIMENT
 
 
 def describe(name: str) -> str:
-    """The first sentence of the system module's docstring."""
-    import re
-
-    doc = " ".join((load(name).__doc__ or "").split())
-    end = re.search(r"\.\s+[A-Z]", doc)  # "Tab. 2" is not the end of a sentence
-    return doc if end is None else doc[: end.start() + 1]
+    """The first sentence of the system's description."""
+    return load(name).summary
 
 
-def native_default(module: ModuleType, asked: bool | None = None) -> bool:
-    """Whether runs of this system use generated C: what the user ``asked`` (--native / --no-native),
-    else whether the system asks for it (``NATIVE``) and a C compiler is on PATH."""
-    from jointsim.systems.codegen import compiler
+def options() -> dict[str, tuple[Option, list[str]]]:
+    """Every command-line option the registered systems add: flag -> (option, the systems that take it)."""
+    found: dict[str, tuple[Option, list[str]]] = {}
+    for name in SYSTEMS:
+        for opt in load(name).options:
+            found.setdefault(opt.flag, (opt, []))[1].append(name)
+    return found
 
-    if asked is not None:
-        return asked
-    return bool(getattr(module, "NATIVE", False)) and compiler() is not None
+
+def native_default(experiment: Experiment, asked: bool | None = None) -> bool:
+    """See ``Experiment.uses_native``."""
+    return experiment.uses_native(asked)

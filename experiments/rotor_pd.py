@@ -10,6 +10,7 @@ from jointsim.components.basic import PDController, Rotor
 from jointsim.components.ports import Angle
 from jointsim.components.sources import Step
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 
 DEFAULTS = {"t_end": 2.0, "step": 1e-4}
 MAIN_SIGNALS = ["ref.y", "plant.phi", "pd.tau"]
@@ -30,3 +31,6 @@ def build(**overrides: Any) -> Diagram:
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
     return d
+
+
+EXPERIMENT = Experiment("rotor_pd", build, __doc__ or "", tuple(MAIN_SIGNALS), loops=LOOPS)

@@ -11,7 +11,6 @@ the baffle early."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +19,9 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import Baffle
 from jointsim.components.sources_task import VectorSine
-from jointsim.experiments.paper_b import build_arm_b, energy_sections, paper_b_energy
-from jointsim.experiments.registry import native_default
+from jointsim.experiments.paper_b import LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 from jointsim.systems.results import over, write_experiment
 
 REPORT = "z_sine_baffle.md"
@@ -87,7 +86,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
     for cd in (True, False):
         for law in ("vdc", "curtailed"):
             d = build(law, collision_detection=cd, energy=True)
-            r = d.simulate(native=native_default(sys.modules[__name__]))
+            r = d.simulate(native=EXPERIMENT.uses_native())
             rows.append(metrics(r, d))
             runs.append((f"{law}, CD {'on' if cd else 'off'}", r))
     write_experiment(out, rows, REPORT, markdown(rows))
@@ -161,3 +160,8 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
     ax[1].set_ylabel("baffle force [N]")
     ax[1].set_xlabel("time [s]")
     save_panels(fig, ax, path)
+
+
+EXPERIMENT = Experiment(
+    "z_sine_baffle", build, __doc__ or "", tuple(MAIN_SIGNALS), metrics, passivity=PASSIVITY, native=NATIVE,
+    options=(LAW_OPTION,), run_all=run_all, report=REPORT)

@@ -225,7 +225,8 @@ def _analysis_time() -> dict[str, dict[str, Any]]:
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        report.analyse(collision, collision.build())  # what `jointsim analyse collision` computes
+        # what `jointsim analyse collision` computes
+        report.analyse(collision.EXPERIMENT, collision.build(), native=True)
     an = time.perf_counter() - t0
     return {"analyse.collision_s": {"value": an, "target": 10.0, "unit": f"s ({len(collision.LOOPS)} loops)",
                                     "met": an < 10.0}}

@@ -14,6 +14,8 @@ from typing import Any
 
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
+from jointsim.fmus.ssp import from_ssp, to_ssp
+from jointsim.systems.experiment import Experiment
 from jointsim.systems.master import METHODS, SimulationError
 from jointsim.systems.overrides import apply_sets
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
@@ -64,6 +66,14 @@ def _system_arguments(sp: argparse.ArgumentParser, what: str = "system name (see
                     help="override a parameter (repeatable)")
 
 
+def _experiment_options(sp: argparse.ArgumentParser) -> None:
+    """The options the registered experiments add (each says which systems take it)."""
+    for flag, (opt, systems) in registry.options().items():
+        values = f": {' | '.join(opt.choices)}" if opt.choices else ""
+        sp.add_argument(flag, dest=opt.key, choices=opt.choices if opt.strict else None,
+                        help=f"{', '.join(systems)}: {opt.help}{values}")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="jointsim", description=__doc__)
     sub = p.add_subparsers(dest="command")
@@ -84,11 +94,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="compiled engine: parameter values as constants in the equations (faster; a new "
                          "build for every new set of values)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
-    sp.add_argument("--scheme", help="impact: fb-cs-ic | fb-js-ic | pb-cs-ic | pb-js-ic | stiffness")
-    sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
-    sp.add_argument("--mode", help="joint_adaptive: adaptive | fixed | none")
-    sp.add_argument("--law", help="collision: vdc | classical | curtailed")
-    sp.add_argument("--all", action="store_true", help="impact / joint_adaptive: the full comparison matrix")
+    _experiment_options(sp)
+    with_all = [n for n in registry.SYSTEMS if registry.load(n).run_all is not None]
+    sp.add_argument("--all", action="store_true", help=f"the full comparison matrix ({', '.join(with_all)})")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_run)
 
@@ -99,8 +107,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("export", help="export a system's closed-loop run as an FMI 2.0 co-simulation FMU")
     _system_arguments(sp)
-    sp.add_argument("--scheme", help="impact: the scheme to export")
-    sp.add_argument("--friction-comp", choices=["on", "off"], help="impact: friction compensation")
+    _experiment_options(sp)
     sp.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version: 2.0 (default) or 3.0")
     target = sp.add_mutually_exclusive_group(required=True)
     target.add_argument("--out", help="the .fmu file to write (the whole closed loop as one FMU)")
@@ -148,70 +155,65 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _system_options(module: object, args: argparse.Namespace) -> dict[str, object]:
-    """--scheme / --friction-comp for systems whose build() takes them."""
-    import inspect
-
+def _system_options(experiment: Experiment, args: argparse.Namespace) -> dict[str, object]:
+    """The experiment options given on the command line, converted for its build."""
     options: dict[str, object] = {}
-    accepted = inspect.signature(module.build).parameters  # type: ignore[attr-defined]
-    for flag, key, value in (("--scheme", "scheme", args.scheme), ("--mode", "mode", getattr(args, "mode", None)),
-                             ("--law", "law", getattr(args, "law", None)),
-                             ("--friction-comp", "friction_comp",
-                              None if args.friction_comp is None else args.friction_comp == "on")):
-        if value is not None:
-            if key not in accepted:
-                raise ModelError(f"system '{args.system}' has no {flag} option")
-            options[key] = value
+    own = {opt.flag: opt for opt in experiment.options}
+    for flag, (opt, _systems) in registry.options().items():
+        value = getattr(args, opt.key, None)
+        if value is None:
+            continue
+        if flag not in own:
+            raise ModelError(f"system '{args.system}' has no {flag} option")
+        options[opt.key] = own[flag].convert(value)
     return options
 
 
-def _file_system(path: str) -> object:
+def _file_system(path: str) -> Experiment:
     """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
-    from types import SimpleNamespace
-
     from jointsim.fmus import FMUBlock
     from jointsim.systems.diagram import Diagram
 
     def build() -> Diagram:
         if path.endswith(".ssp"):
-            return Diagram.from_ssp(path)
+            return from_ssp(path)
         d = Diagram("fmu")
         d.add(FMUBlock("fmu", path, input_defaults=True))
         return d
 
-    return SimpleNamespace(build=build, MAIN_SIGNALS=[], __doc__=f"the file {path}")
+    return Experiment(path, build, f"the file {path}")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     if args.system.endswith((".fmu", ".ssp")):
-        module = _file_system(args.system)
+        experiment = _file_system(args.system)
         if args.step is None or args.t_end is None:
             raise ModelError(f"running {args.system} needs --t-end and --step (the communication step)")
     else:
-        module = registry.load(args.system)
-    options = _system_options(module, args)
+        experiment = registry.load(args.system)
+    options = _system_options(experiment, args)
     if args.all:
-        if not hasattr(module, "run_all"):
+        if experiment.run_all is None:
             raise ModelError(f"system '{args.system}' has no --all matrix")
         if args.set:
             raise ModelError("--all runs the embedded defaults; --set is not supported with it")
-        table = module.run_all(Path(args.out))
-        print((Path(args.out) / module.REPORT).read_text())
-        print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, {module.REPORT} and the figure")
+        table = experiment.run_all(Path(args.out))
+        print((Path(args.out) / experiment.report).read_text())
+        print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, {experiment.report} and the figure")
         return 0
-    diagram = module.build(**options)
+    diagram = experiment.build(**options)
     apply_sets(diagram, args.set)
     options = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
                .items() if v is not None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = diagram.simulate(engine=args.engine, method=args.method,
-                                  native=registry.native_default(module, args.native),
+                                  native=registry.native_default(experiment, args.native),
                                   inline_parameters=args.inline_parameters,
                                   progress=True if args.progress else None, **options)
     out = Path(args.out)
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
-    written.append(plot_result(result, getattr(module, "MAIN_SIGNALS", []), out / "signals.png",
+    written.append(plot_result(result, list(experiment.main_signals), out / "signals.png",
                                title=args.system))
     summary = {"system": args.system, "info": result.info,
                "ledger": [dict(connection=e.connection, received_j=e.energy_motion_j,
@@ -219,8 +221,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     with atomic_write(out / "run.json") as f:
         json.dump(summary, f, indent=2, default=str)
     written.append(out / "run.json")
-    if hasattr(module, "metrics"):
-        write_json(out / "metrics.json", module.metrics(result, diagram))
+    if experiment.metrics is not None:
+        write_json(out / "metrics.json", experiment.metrics(result, diagram))
         written.append(out / "metrics.json")
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
           f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")
@@ -258,22 +260,22 @@ def cmd_analyse(args: argparse.Namespace) -> int:
 
     from jointsim.analysis import report
 
-    module = registry.load(args.system)
-    if hasattr(module, "analyse_matrix"):
+    experiment = registry.load(args.system)
+    if experiment.analyse_matrix is not None:
         if args.set:
             raise ModelError(f"analyse {args.system} runs its embedded matrix; --set is not supported")
-        rows = module.analyse_matrix(Path(args.out))
+        rows = experiment.analyse_matrix(Path(args.out))
         print((Path(args.out) / "analysis.md").read_text())
         print(f"{len(rows)} runs analysed; wrote {Path(args.out) / 'analysis.json'}, analysis.md")
         return 0
-    if not getattr(module, "LOOPS", None) and not getattr(module, "PASSIVITY", None):
+    if not experiment.loops and not experiment.passivity:
         raise ModelError(f"system '{args.system}' declares no loops to analyse")
-    diagram = module.build()
+    diagram = experiment.build()
     apply_sets(diagram, args.set)
     started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        results = report.analyse(module, diagram)
+        results = report.analyse(experiment, diagram, native=registry.native_default(experiment))
     written = report.write(args.system, results, Path(args.out))
     for name, m in results["loops"].items():
         print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
@@ -293,16 +295,16 @@ def cmd_analyse(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from jointsim.fmus.export import export_fmu
 
-    module = registry.load(args.system)
-    diagram = module.build(**_system_options(module, args))
+    experiment = registry.load(args.system)
+    diagram = experiment.build(**_system_options(experiment, args))
     apply_sets(diagram, args.set)
     if args.ssp:
         if args.fmi != "2":
             raise ModelError("--ssp writes FMI 2.0 components (fmpy's SSP simulator runs FMI 2)")
-        path = diagram.to_ssp(args.ssp)
+        path = to_ssp(diagram, args.ssp)
         print(f"wrote {path} (SSP 1.0, {len(diagram.flatten().blocks)} FMI 2.0 components)")
         return 0
-    outputs = [s for s in getattr(module, "MAIN_SIGNALS", [])] or None
+    outputs = list(experiment.main_signals) or None
     path = export_fmu(diagram, args.out, outputs=outputs, fmi_version=int(args.fmi))
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")
     return 0

@@ -7,62 +7,20 @@ whole: every input driven, sample periods compatible, no algebraic loop; the mas
 
 from __future__ import annotations
 
-import math
 import warnings
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from jointsim.components.block import Block, ModelError, check_name, suggest
 from jointsim.components.ports import FlangeSpec, PortRef, PortSpec, units_compatible
 
+from .schedule import Plan
+from .simulate import simulate
+from .structure import Connection, Flat, PhysicalConnection, UnitWarning, is_multiple  # noqa: F401
+
 if TYPE_CHECKING:
     from .results import Result
-    from .schedule import Plan
 
 Endpoint = str | PortRef
-
-
-class UnitWarning(UserWarning):
-    """A connection where one end declares no unit (typical of third-party FMUs)."""
-
-
-@dataclass(frozen=True)
-class Connection:
-    """A signal connection from an output port to an input port (leaf paths)."""
-
-    src: str  # leaf block path
-    src_port: str
-    dst: str
-    dst_port: str
-    unchecked_unit: bool = False  # one end declares no unit
-
-    def __str__(self) -> str:
-        return f"{self.src}.{self.src_port} -> {self.dst}.{self.dst_port}"
-
-
-@dataclass(frozen=True)
-class PhysicalConnection:
-    """A causal bond between a motion-side flange and a force-side flange."""
-
-    motion: str
-    motion_flange: str
-    force: str
-    force_flange: str
-    kind: str
-
-    @property
-    def label(self) -> str:
-        return f"{self.motion}.{self.motion_flange}<->{self.force}.{self.force_flange}"
-
-
-@dataclass
-class Flat:
-    """A diagram with subsystems flattened: leaf blocks by path, connections between them."""
-
-    blocks: dict[str, Block] = field(default_factory=dict)
-    connections: list[Connection] = field(default_factory=list)
-    physical: list[PhysicalConnection] = field(default_factory=list)
 
 
 class Diagram:
@@ -259,9 +217,17 @@ class Diagram:
     def plan(self, step: float | None = None, open_inputs: set[tuple[str, str]] | None = None) -> Plan:
         """Flatten and validate; raises ModelError naming what is wrong. ``open_inputs``:
         (block, input) pairs that will be driven from outside (exported FMU inputs)."""
-        from .schedule import Plan
-
         return Plan(self, self.flatten(), step, open_inputs)
+
+    def aliases(self, prefix: str = "") -> dict[str, str]:
+        """Exported subsystem port names -> leaf names, so r['joint1.tau'] works."""
+        out: dict[str, str] = {}
+        for name, item in self.items.items():
+            if isinstance(item, Diagram):
+                for exp, (path, port) in item.exports.items():
+                    out[f"{prefix}{name}.{exp}"] = f"{prefix}{name}/{path}.{port}"
+                out.update(item.aliases(f"{prefix}{name}/"))
+        return out
 
     def connection_table(self) -> str:
         """The wiring, one line per driven input, with units; unchecked units are marked."""
@@ -290,35 +256,11 @@ class Diagram:
             lines.extend(f"  {pc.label} ({pc.kind})" for pc in flat.physical)
         return "\n".join(lines)
 
-    # ----- SSP -------------------------------------------------------------------------
-    def to_ssp(self, path: str | Path, step: float | None = None) -> Path:
-        """Write an SSP: SystemStructure.ssd + one FMU per block (see fmus.ssp)."""
-        from jointsim.fmus.ssp import to_ssp
-
-        return to_ssp(self, path, step)
-
-    @staticmethod
-    def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
-        """A diagram of FMUBlocks read from an SSP (see fmus.ssp)."""
-        from jointsim.fmus.ssp import from_ssp
-
-        return from_ssp(path, name)
-
     # ----- running -----------------------------------------------------------------------
     def simulate(self, t_end: float | None = None, step: float | None = None,
                  output_step: float | None = None, **options: Any) -> Result:
-        """Run the diagram from t = 0 to t_end; see ``systems.master.simulate`` for options."""
-        from .master import simulate
-
+        """Run the diagram from t = 0 to t_end; see ``systems.simulate.simulate`` for options."""
         args = {**self.scenario, **{k: v for k, v in
                                      dict(t_end=t_end, step=step, output_step=output_step).items()
                                      if v is not None}, **options}
         return simulate(self, **args)
-
-
-def is_multiple(value: float, base: float, rel: float = 1e-9) -> int | None:
-    """n when value == n * base (n >= 1 integer, within rel), else None."""
-    n = round(value / base)
-    if n >= 1 and math.isclose(n * base, value, rel_tol=rel, abs_tol=0.0):
-        return n
-    return None

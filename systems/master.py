@@ -28,9 +28,9 @@ import casadi as ca
 import numpy as np
 from jointsim.components.block import Layout, ModelError
 
-from .diagram import is_multiple
-from .results import LedgerEntry, Result
+from .results import Result
 from .schedule import Plan
+from .structure import is_multiple
 
 if TYPE_CHECKING:
     from .diagram import Diagram
@@ -524,7 +524,7 @@ def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
     pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
     valid = k > 0
     for pc, (lsl, n, coupled) in zip(plan.physical, lay.ledger):
-        tau1, w1, phi1 = _flange_signals(lay, pc, sig)
+        tau1, w1, phi1 = flange_signals(lay, pc, sig)
         L = X[lsl]
         tau0, w0, phi0 = L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n]
         em, ef = ledger_increment(h, coupled, tau0, w0, phi0, tau1, w1, phi1)
@@ -535,7 +535,7 @@ def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
 def ledger_update_numeric(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int, h: float) -> None:
     """The numeric twin of ``_ledger_update`` (stepwise engine, and the final interval)."""
     for pc, (lsl, n, coupled) in zip(lay.plan.physical, lay.ledger):
-        tau1, w1, phi1 = (np.asarray(v, float) for v in _flange_signals(lay, pc, sig))
+        tau1, w1, phi1 = (np.asarray(v, float) for v in flange_signals(lay, pc, sig))
         L = X[lsl]
         if k > 0:
             em, ef = ledger_increment(h, coupled, L[2:2 + n], L[2 + n:2 + 2 * n],
@@ -545,71 +545,13 @@ def ledger_update_numeric(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int
         L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n] = tau1, w1, phi1
 
 
-def _flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
+def flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
     fl = lay.plan.blocks[pc.motion].flanges[pc.motion_flange]
     pos, spd, eff = fl.signal_names()
     fforce = lay.plan.blocks[pc.force].flanges[pc.force_flange]
     eff = f"{pc.force}.{fforce.signal_names()[2]}"
     return (sig[lay.sig.slices[eff]], sig[lay.sig.slices[f"{pc.motion}.{spd}"]],
             sig[lay.sig.slices[f"{pc.motion}.{pos}"]])
-
-
-# =========================================================================================
-# public entry point
-# =========================================================================================
-def simulate(diagram: Diagram, t_end: float, step: float | None = None,
-             output_step: float | None = None, engine: str = "auto", method: str = "rk4",
-             coupling: str = "gauss-seidel", progress: bool | None = None,
-             native: bool = False, inline_parameters: bool = False) -> Result:
-    """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
-    fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
-    at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
-    engine runs generated C (built by gcc once, cached by content hash); ``inline_parameters``:
-    the compiled engine bakes the parameter values into its equations (like Simulink Coder's
-    inlined parameters: ~14 % faster on the collision flagship, but every new set of values is a
-    new build; by default the values are inputs and one build serves them all)."""
-    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
-        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
-    if engine not in ("auto", "compiled", "stepwise"):
-        raise ModelError(f"unknown engine '{engine}'; expected auto, compiled or stepwise")
-    if coupling not in ("gauss-seidel", "jacobi"):
-        raise ModelError(f"unknown coupling '{coupling}'; expected gauss-seidel or jacobi")
-    plan = diagram.plan(step)
-    if engine == "auto":
-        engine = "compiled" if plan.symbolic else "stepwise"
-    if inline_parameters and engine != "compiled":
-        raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
-    if engine == "compiled" and not plan.symbolic:
-        black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
-        raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
-    h, m = plan.step, plan.hyperperiod
-    n_steps = is_multiple(t_end, h * m, rel=1e-9)
-    if n_steps is None:
-        raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
-                         f"({m} x {h:g} s = {h * m:g} s)")
-    n_steps *= m
-    rec = record_interval(output_step, h, m, n_steps)
-    n_rec = n_steps // rec
-    if progress is None:
-        progress = sys.stderr.isatty() and n_steps > 200_000
-    started = _time.perf_counter()
-    codegen: dict[str, Any] = {}
-    if engine == "compiled":
-        lay, eng = _cached_engine(diagram, plan, method, rec, native, inline_parameters)
-        X_hist, sig_hist, X_final, stopped = _run_compiled(eng, n_rec, progress, codegen)
-    else:
-        from .stepwise import run_stepwise
-
-        lay = RunLayout(plan)
-        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
-    result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
-    result.info.update(engine=engine, method=method, step=h, coupling=coupling, inline_parameters=inline_parameters,
-                       wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
-    if stopped is not None:
-        result.partial = True
-        result.info["stopped"] = stopped
-        raise DivergenceError(stopped, result)
-    return result
 
 
 def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -> int:
@@ -630,7 +572,7 @@ def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -
 MAX_CACHED_ENGINES = 8
 
 
-def _cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool,
+def cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool,
                    inline_parameters: bool = False) -> tuple[RunLayout, CompiledEngine]:
     """The compiled engine of this diagram's structure, built once: parameter values and start
     states are inputs, so a new run with other values reuses it (sweeps, repeated trials); with
@@ -648,7 +590,7 @@ def _cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: 
     return cache[key]
 
 
-def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
+def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
     """(history of the recorded entries of X, signal history, complete X at the last record,
     why the run stopped early or None). A run that stops keeps its records up to the start of
@@ -684,10 +626,10 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
         # the chunk writes its records straight into the histories (one record is one column of
         # its outputs, one row here): no copy of ~40 000 x 300 values on the flagship
         Xs, _, _ = eng.call_chunk(units, X, P, into={1: sig_hist[r0:r1], 2: X_hist[r0:r1]})
-        bad = _first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
+        bad = first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
         if bad is not None:
             row = r0 + bad[0]
-            return stop(row, X, Xs, r0, _describe_bad(lay, bad[1], row * rec * lay.plan.step))
+            return stop(row, X, Xs, r0, describe_bad(lay, bad[1], row * rec * lay.plan.step))
         last_start = (r0 + (units - 1) * rpu, (X if units == 1 else Xs[:, -2]).copy())  # the last unit's start
         X = Xs[:, -1].copy()
         done += units
@@ -698,13 +640,13 @@ def _run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | 
     sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
     ledger_update_numeric(lay, X, sig_hist[n_rec], int(X[0]), lay.plan.step)
     X_hist[n_rec] = X[lay.recorded]
-    bad = _first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
+    bad = first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
     if bad is not None:
-        return stop(n_rec, X, None, n_rec, _describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
+        return stop(n_rec, X, None, n_rec, describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
     return X_hist, sig_hist, X, None
 
 
-def _first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
+def first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
     """(row, ('state'|'signal', column)) of the first non-finite or out-of-bound entry of the
     recorded states ``Xs`` (bounds per column) or the signals ``S``."""
     if np.isfinite(S).all() and (np.abs(Xs) <= bounds).all():  # the usual case, vectorised (NaN fails <=)
@@ -720,59 +662,12 @@ def _first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, 
     return None
 
 
-def _describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
+def describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
     kind, idx = what
     if kind == "signal":
         name = lay.signal_name(idx)
         return f"diverged at t = {t:.9g} s: signal {name} is not finite"
     return f"diverged at t = {t:.9g} s: {lay.state_name(int(lay.recorded[idx]))} is not finite or beyond its bound"
-
-
-def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
-                 dt_rec: float, X_final: np.ndarray | None) -> Result:
-    """A Result from the histories (``X_hist``: the recorded entries of X); ``X_final`` is the
-    complete state at the last record."""
-    n = len(sig_hist)
-    time = np.arange(n) * dt_rec
-    signals, units = {}, {}
-    # signals are views into the two histories (no copy per signal: a tenth of a long flagship run)
-    for name, sl in lay.sig.slices.items():
-        path, port = name.split(".", 1)
-        signals[name] = sig_hist[:, sl]
-        units[name] = lay.plan.blocks[path].port(port).unit or ""
-    for path in lay.cont + lay.disc:
-        blk = lay.plan.blocks[path]
-        base = (lay.xc.get(path) or lay.xd[path]).start
-        for sname, ssl in blk.model.x_layout.slices.items():
-            key = f"{path}.{sname}"
-            if key not in signals and blk.states[sname].recorded and len(X_hist):
-                col = lay.column[base + ssl.start]  # a state's entries are adjacent in the history too
-                signals[key] = X_hist[:n, col: col + ssl.stop - ssl.start]
-                q = blk.states[sname].quantity
-                units[key] = q.unit if q else ""
-    ledger, power = [], {}
-    last = X_hist[min(n, len(X_hist)) - 1] if len(X_hist) else None
-    for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
-        col = lay.column[lsl.start]
-        e_m, e_f = (float(last[col]), float(last[col + 1])) if last is not None else (0.0, 0.0)
-        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, pc.motion, pc.force))
-        tau, w, _ = _flange_signals(lay, pc, sig_hist.T)
-        power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
-    aliases = _aliases(diagram)
-    return Result(time, signals, units, ledger, power, aliases, final_state=X_final)
-
-
-def _aliases(diagram: Diagram, prefix: str = "") -> dict[str, str]:
-    """Exported subsystem port names -> leaf names, so r['joint1.tau'] works."""
-    from .diagram import Diagram as _D
-
-    out: dict[str, str] = {}
-    for name, item in diagram.items.items():
-        if isinstance(item, _D):
-            for exp, (path, port) in item.exports.items():
-                out[f"{prefix}{name}.{exp}"] = f"{prefix}{name}/{path}.{port}"
-            out.update(_aliases(item, f"{prefix}{name}/"))
-    return out
 
 
 class Progress:

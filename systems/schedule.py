@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from jointsim.components.block import Block, ModelError
 
-from .diagram import Flat, PhysicalConnection, is_multiple
+from .structure import Flat, PhysicalConnection, is_multiple
 
 if TYPE_CHECKING:
     from .diagram import Diagram

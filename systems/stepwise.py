@@ -14,8 +14,8 @@ from .master import (
     RunLayout,
     SimulationError,
     Stepper,
-    _describe_bad,
-    _first_bad,
+    describe_bad,
+    first_bad,
     ledger_update_numeric,
 )
 
@@ -33,7 +33,7 @@ def _gather(lay: RunLayout, path: str, sig: np.ndarray, inject: Inject | None = 
 
 
 def _stop_message(lay: RunLayout, bad: Any, t: float, h: float) -> str:
-    return _describe_bad(lay, bad[1], t) + f" (last good step ended at t = {max(t - h, 0):.9g} s)"
+    return describe_bad(lay, bad[1], t) + f" (last good step ended at t = {max(t - h, 0):.9g} s)"
 
 
 def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: int,
@@ -90,14 +90,14 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                         raise SimulationError(f"{exc} at t = {t:.9g} s") from exc
             if k % steps_per_rec == 0:
                 X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
-                bad = _first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
+                bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
                 if bad is not None:
                     return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
                 last_full = X_start  # the complete state at the last good record
                 rec += 1
                 bar.update(rec - 1)
             elif not np.all(np.isfinite(sig)):
-                bad = _first_bad(X[None, lay.recorded], sig[None, :], bounds)
+                bad = first_bad(X[None, lay.recorded], sig[None, :], bounds)
                 return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
             ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:

@@ -21,6 +21,7 @@ from jointsim.components.block import ModelError
 from jointsim.experiments import joint_step, rotor_pd
 from jointsim.fmus import FMUBlock
 from jointsim.fmus.reference_fmus import build_reference_fmu
+from jointsim.fmus.ssp import from_ssp, to_ssp
 from jointsim.systems import Diagram, SimulationError
 
 from jointsim.cli import main
@@ -159,9 +160,9 @@ CASES = [
     Case("corrupt FMU", lambda f: ["run", str(_truncated(f, "rotor_fmi2.fmu"))] + FMU_RUN,
          lambda f: FMUBlock("x", _truncated(f, "rotor_fmi2.fmu")), r"not a readable zip archive"),
     Case("missing SSP", lambda f: ["run", str(f / "nothing.ssp")] + FMU_RUN,
-         lambda f: Diagram.from_ssp(f / "nothing.ssp"), r"SSP file not found"),
+         lambda f: from_ssp(f / "nothing.ssp"), r"SSP file not found"),
     Case("corrupt SSP", lambda f: ["run", str(_truncated(f, "rotor_pd.ssp"))] + FMU_RUN,
-         lambda f: Diagram.from_ssp(_truncated(f, "rotor_pd.ssp")), r"not a readable zip archive"),
+         lambda f: from_ssp(_truncated(f, "rotor_pd.ssp")), r"not a readable zip archive"),
     Case("missing CSV", lambda f: ["identify", str(f / "nothing.csv")], lambda f: _read_csv(f / "nothing.csv"),
          r"measurement file not found: .*nothing\.csv"),
     Case("missing parameter set", lambda f: ["identify", "--simulate", "--params", "sooss_4dfo"],
@@ -295,7 +296,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Path:
     build_reference_fmu("pd", f, fmi_version=2, units=False)
     build_reference_fmu("rotor", f, fmi_version=2, guid_in_xml="{00000000-0000-0000-0000-000000000000}",
                         name="badguid")
-    rotor_pd.build().to_ssp(f / "rotor_pd.ssp")
+    to_ssp(rotor_pd.build(), f / "rotor_pd.ssp")
     (f / "base.toml").write_text(param_sets.resolve("sooss_4dof").read_text())
     return f
 
@@ -343,8 +344,11 @@ def test_ctrl_c_leaves_no_half_written_files(tmp_path):
     out = tmp_path / "out"
     # the signal goes in once the run is under way (its progress bar has started), not after a fixed
     # delay: on a loaded machine 4 s could still be start-up, and with the C cached 40 s can be over
+    # the child starts with SIGINT at its default: a test session that ignores SIGINT (some library in
+    # it does, and children inherit an ignored signal) must not make the CLI look deaf to Ctrl-C
     proc = subprocess.Popen([sys.executable, "-m", "jointsim", "run", "collision", "--t-end", "400", "--output-step",
-                             "1e-2", "--progress", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             "1e-2", "--progress", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen, deadline = b"", time.monotonic() + 180
     while b"%" not in seen and time.monotonic() < deadline and proc.poll() is None:
         if select.select([proc.stderr], [], [], 1.0)[0]:

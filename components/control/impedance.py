@@ -16,6 +16,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict, symmetric_positive_definite
+from jointsim.components.physics.friction import stribeck_curve
 from jointsim.components.physics.manipulator import RigidArm
 from jointsim.components.ports import Angle, AngularVelocity, Quantity, Torque
 
@@ -281,8 +282,7 @@ class FrictionCompensation(Block):
             an, bn, cn, dn = (p["neg"][i, k] for k in range(4))
             vp = ca.fmax(v, p["v_min"][i])  # inside the identified range, or held at its lower end
             vn = ca.fmin(v, -p["v_min"][i])
-            pos = a * ca.exp(-b * vp) + c * vp + d
-            neg = an * ca.exp(-bn * vn) + cn * vn + dn
+            pos, neg = stribeck_curve(vp, a, b, c, d), stribeck_curve(vn, an, bn, cn, dn)
             fade = ca.fmin(ca.fabs(v) / p["v_band"], 1)
             out.append(p["enabled"] * p["gain"] * fade * ca.if_else(v >= 0, pos, neg))
         return {"tau_fc": ca.vertcat(*out)}

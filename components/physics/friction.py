@@ -41,6 +41,14 @@ class FrictionModel:
         raise NotImplementedError
 
 
+def stribeck_curve(v: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
+    """Paper A Eq. 6, T(v) = a exp(-b v) + c v + d: the one definition that the plant model, the
+    identification's fits and the friction compensation evaluate (on numbers and numpy arrays, or
+    on CasADi expressions)."""
+    exp = np.exp if isinstance(v, (int, float, np.ndarray, np.floating)) else ca.exp
+    return a * exp(-b * v) + c * v + d
+
+
 def _directional(v: Any, pos: Any, neg: Any) -> Any:
     return ca.if_else(v >= 0, pos, neg)
 
@@ -98,10 +106,9 @@ class Stribeck(FrictionModel):
         )
 
     def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
-        def curve(k: Any) -> Any:
-            return k[0] * ca.exp(-k[1] * v) + k[2] * v + k[3]
-
-        return _directional(v, curve(p["fr_pos"]), curve(p["fr_neg"]))
+        pos, neg = p["fr_pos"], p["fr_neg"]
+        return _directional(v, stribeck_curve(v, pos[0], pos[1], pos[2], pos[3]),
+                            stribeck_curve(v, neg[0], neg[1], neg[2], neg[3]))
 
 
 class LuGre(FrictionModel):

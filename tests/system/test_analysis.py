@@ -110,7 +110,7 @@ def collision_loops():
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return report.analyse(collision, collision.build())["loops"]
+        return report.analyse(collision.EXPERIMENT, collision.build(), native=True)["loops"]
 
 
 def test_collision_joint_loops_report_every_crossover_and_why_they_are_stable(collision_loops):

@@ -97,7 +97,10 @@ def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
 
     if codegen.compiler() is None:
         pytest.skip("needs a C compiler")
-    module = registry.load("rotor_pd")
+    import dataclasses
+    import importlib
+
+    module = importlib.import_module(registry.SYSTEMS["rotor_pd"])
 
     def native_of(*flags: str) -> bool:
         out = tmp_path / "_".join(flags or ("default",))
@@ -105,6 +108,7 @@ def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
         return json.loads((out / "run.json").read_text())["info"]["native"]
 
     assert not native_of() and native_of("--native")
-    monkeypatch.setattr(module, "NATIVE", True, raising=False)  # as collision and z_sine_baffle declare
+    # as collision and z_sine_baffle declare
+    monkeypatch.setattr(module, "EXPERIMENT", dataclasses.replace(module.EXPERIMENT, native=True))
     assert native_of() and not native_of("--no-native")
     assert registry.native_default(registry.load("collision")) is True

@@ -12,6 +12,7 @@ import pytest
 from jointsim.experiments import impact, joint_torque, rotor_pd
 from jointsim.fmus import FMUBlock
 from jointsim.fmus.export import export_fmu
+from jointsim.fmus.ssp import from_ssp
 from jointsim.systems import Diagram
 
 from jointsim.cli import main
@@ -192,7 +193,7 @@ def test_ssp_round_trip_and_fmpy_ssp_simulation(tmp_path, capsys):
     assert "SystemStructure.ssd" in names
     assert {"resources/plant.fmu", "resources/pd.fmu", "resources/ref.fmu"} <= set(names)
     symbolic = rotor_pd.build().simulate(t_end=2.0, output_step=1e-3)
-    back = Diagram.from_ssp(ssp)
+    back = from_ssp(ssp)
     assert set(back.items) == {"plant", "pd", "ref"}
     ours = back.simulate(t_end=2.0, step=1e-3)
     assert np.max(np.abs(ours["plant.plant.phi"] - symbolic["plant.phi"])) <= 1e-10  # same master semantics
@@ -206,16 +207,16 @@ def test_bad_ssp_files_are_refused(tmp_path):
     from jointsim.components.block import ModelError
 
     with pytest.raises(ModelError, match="SSP file not found"):
-        Diagram.from_ssp(tmp_path / "missing.ssp")
+        from_ssp(tmp_path / "missing.ssp")
     cut = tmp_path / "cut.ssp"
     cut.write_bytes(b"PK\x03\x04 not really a zip")
     with pytest.raises(ModelError, match="not a readable zip archive"):
-        Diagram.from_ssp(cut)
+        from_ssp(cut)
     empty = tmp_path / "empty.ssp"
     with zipfile.ZipFile(empty, "w") as zf:
         zf.writestr("README", "no structure")
     with pytest.raises(ModelError, match="no SystemStructure.ssd"):
-        Diagram.from_ssp(empty)
+        from_ssp(empty)
 
 
 def test_exported_collision_run_reproduces_jointsim(tmp_path):

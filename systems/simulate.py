@@ -1,0 +1,107 @@
+"""``simulate``: the public entry point of a run. It validates the arguments, plans the diagram,
+runs the compiled engine (systems.master) or the stepwise one (systems.stepwise) and assembles the
+Result with units, the energy ledger and subsystem aliases."""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from jointsim.components.block import ModelError
+
+from .master import DivergenceError, RunLayout, cached_engine, flange_signals, record_interval, run_compiled
+from .results import LedgerEntry, Result
+from .stepwise import run_stepwise
+from .structure import is_multiple
+
+if TYPE_CHECKING:
+    from .diagram import Diagram
+
+
+def simulate(diagram: Diagram, t_end: float, step: float | None = None,
+             output_step: float | None = None, engine: str = "auto", method: str = "rk4",
+             coupling: str = "gauss-seidel", progress: bool | None = None,
+             native: bool = False, inline_parameters: bool = False) -> Result:
+    """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
+    fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
+    at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
+    engine runs generated C (built by gcc once, cached by content hash); ``inline_parameters``:
+    the compiled engine bakes the parameter values into its equations (like Simulink Coder's
+    inlined parameters: ~14 % faster on the collision flagship, but every new set of values is a
+    new build; by default the values are inputs and one build serves them all)."""
+    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
+        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    if engine not in ("auto", "compiled", "stepwise"):
+        raise ModelError(f"unknown engine '{engine}'; expected auto, compiled or stepwise")
+    if coupling not in ("gauss-seidel", "jacobi"):
+        raise ModelError(f"unknown coupling '{coupling}'; expected gauss-seidel or jacobi")
+    plan = diagram.plan(step)
+    if engine == "auto":
+        engine = "compiled" if plan.symbolic else "stepwise"
+    if inline_parameters and engine != "compiled":
+        raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
+    if engine == "compiled" and not plan.symbolic:
+        black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
+        raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
+    h, m = plan.step, plan.hyperperiod
+    n_steps = is_multiple(t_end, h * m, rel=1e-9)
+    if n_steps is None:
+        raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
+                         f"({m} x {h:g} s = {h * m:g} s)")
+    n_steps *= m
+    rec = record_interval(output_step, h, m, n_steps)
+    n_rec = n_steps // rec
+    if progress is None:
+        progress = sys.stderr.isatty() and n_steps > 200_000
+    started = _time.perf_counter()
+    codegen: dict[str, Any] = {}
+    if engine == "compiled":
+        lay, eng = cached_engine(diagram, plan, method, rec, native, inline_parameters)
+        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen)
+    else:
+        lay = RunLayout(plan)
+        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
+    result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
+    result.info.update(engine=engine, method=method, step=h, coupling=coupling, inline_parameters=inline_parameters,
+                       wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
+    if stopped is not None:
+        result.partial = True
+        result.info["stopped"] = stopped
+        raise DivergenceError(stopped, result)
+    return result
+
+
+def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
+                 dt_rec: float, X_final: np.ndarray | None) -> Result:
+    """A Result from the histories (``X_hist``: the recorded entries of X); ``X_final`` is the
+    complete state at the last record."""
+    n = len(sig_hist)
+    time = np.arange(n) * dt_rec
+    signals, units = {}, {}
+    # signals are views into the two histories (no copy per signal: a tenth of a long flagship run)
+    for name, sl in lay.sig.slices.items():
+        path, port = name.split(".", 1)
+        signals[name] = sig_hist[:, sl]
+        units[name] = lay.plan.blocks[path].port(port).unit or ""
+    for path in lay.cont + lay.disc:
+        blk = lay.plan.blocks[path]
+        base = (lay.xc.get(path) or lay.xd[path]).start
+        for sname, ssl in blk.model.x_layout.slices.items():
+            key = f"{path}.{sname}"
+            if key not in signals and blk.states[sname].recorded and len(X_hist):
+                col = lay.column[base + ssl.start]  # a state's entries are adjacent in the history too
+                signals[key] = X_hist[:n, col: col + ssl.stop - ssl.start]
+                q = blk.states[sname].quantity
+                units[key] = q.unit if q else ""
+    ledger, power = [], {}
+    last = X_hist[min(n, len(X_hist)) - 1] if len(X_hist) else None
+    for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
+        col = lay.column[lsl.start]
+        e_m, e_f = (float(last[col]), float(last[col + 1])) if last is not None else (0.0, 0.0)
+        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, pc.motion, pc.force))
+        tau, w, _ = flange_signals(lay, pc, sig_hist.T)
+        power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
+    aliases = diagram.aliases()
+    return Result(time, signals, units, ledger, power, aliases, final_state=X_final)
