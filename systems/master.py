@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 from jointsim.components.block import Layout, ModelError
 
+from .integrators import INTEGRATORS
 from .results import Result
 from .schedule import Plan
 from .structure import is_multiple
@@ -35,7 +36,7 @@ from .structure import is_multiple
 if TYPE_CHECKING:
     from .diagram import Diagram
 
-METHODS = ("rk4", "euler", "symplectic", "implicit")
+METHODS = tuple(INTEGRATORS)  # rk4, euler, symplectic, implicit (systems/integrators.py)
 MAX_RECORDS = 200_000
 
 
@@ -195,7 +196,8 @@ class Stepper:
         # or the injected value (1), so one model holds every single-opened variant
         self.select: dict[tuple[str, str], Any] = {}
         self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
-        self.kinematic_pairs = _kinematic_pairs(lay) if method == "symplectic" else []
+        self.integrator = INTEGRATORS[method]
+        self.kinematic_pairs = _kinematic_pairs(lay) if self.integrator.kinematic_pairs else []
 
     def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
         """A block's input vector from the outputs computed so far; inputs whose source is not
@@ -263,43 +265,11 @@ class Stepper:
         return X[self.lay.xc[self.lay.cont[0]].start: self.lay.xc[self.lay.cont[-1]].stop]
 
     def integrate(self, t: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
-        """Continuous states after one base step (RK4, explicit Euler or backward Euler)."""
-        h = self.h
+        """Continuous states after one base step, by the run's integration method."""
         xc = self.xc_of(X)
         if xc.numel() == 0:
             return xc
-
-        def f(tt: Any, xx: Any, frozen: dict[str, Any] | None = None) -> Any:
-            return self.continuous_rhs(tt, xx, X, P, held, frozen)
-
-        if self.method == "euler":
-            return xc + h * f(t, xc)
-        if self.method == "symplectic":  # semi-implicit Euler: positions move with the new velocities
-            x1 = xc + h * f(t, xc)
-            if not self.kinematic_pairs:
-                return x1
-            parts = [x1[i] for i in range(xc.numel())]
-            for i, j in self.kinematic_pairs:
-                parts[i] = xc[i] + h * x1[j]
-            return ca.vertcat(*parts)
-        if self.method == "rk4":  # the modes found at the step's start hold through the stages
-            start: dict[str, Any] = {}
-            k1 = self.continuous_rhs(t, xc, X, P, held, modes=start)
-            k2 = f(t + h / 2, xc + h / 2 * k1, start)
-            k3 = f(t + h / 2, xc + h / 2 * k2, start)
-            k4 = f(t + h, xc + h * k3, start)
-            return xc + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        # backward Euler with Newton's method (for stiff contact): solve z = xc + h f(t + h, z)
-        names = list(held)
-        ts, Xs, Ps = ca.MX.sym("t"), ca.MX.sym("X", X.numel()), ca.MX.sym("P", P.numel())
-        hs = {p: ca.MX.sym(f"held_{i}", held[p].numel()) for i, p in enumerate(names)}
-        z = ca.MX.sym("z", xc.numel())
-        xcs = self.xc_of(Xs)
-        res = z - xcs - h * self.continuous_rhs(ts + h, z, Xs, Ps, hs)
-        args = ca.vertcat(ts, Xs, Ps, *[hs[p] for p in names])
-        residual = ca.Function("be_residual", [z, args], [res])
-        solver = ca.rootfinder("be_newton", "newton", residual, {"abstol": 1e-12, "max_iter": 50})
-        return solver(xc, ca.vertcat(t, X, P, *[held[p] for p in names]))
+        return self.integrator.step(self, t, xc, X, P, held)
 
     def continuous_step_function(self) -> ca.Function:
         """(t, X, P, sig) -> continuous states at t + h, non-continuous outputs taken from sig."""
@@ -336,7 +306,7 @@ def _rows(X: Any, start: int, stop: int | None = None) -> Any:
 
 
 def _maybe_expand(f: ca.Function, method: str) -> ca.Function:
-    return f if method == "implicit" else f.expand()
+    return f.expand() if INTEGRATORS[method].expand else f
 
 
 # =========================================================================================
