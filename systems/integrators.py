@@ -60,6 +60,20 @@ class Euler(Integrator):
 
 
 @register
+class Heun(Integrator):
+    """Heun's method (explicit trapezoid, second order): two evaluations per step, the modes of the
+    step's start held through both."""
+
+    name = "heun"
+
+    def step(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        start: dict[str, Any] = {}
+        k1 = s.continuous_rhs(t, xc, X, P, held, modes=start)
+        k2 = s.continuous_rhs(t + s.h, xc + s.h * k1, X, P, held, start)
+        return xc + s.h / 2 * (k1 + k2)
+
+
+@register
 class SemiImplicitEuler(Integrator):
     """Semi-implicit (symplectic) Euler: one evaluation per step, positions moved with the new
     velocities (the pairs x' = v found in the equations)."""

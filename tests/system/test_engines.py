@@ -220,3 +220,22 @@ def test_unrecorded_states_stay_out_of_the_history():
     assert "pg.buffer" not in r.signals and "pg.f_mean" in r.signals and "pg.c" in r.signals
     assert lay.recorded.size < lay.X.size - 200  # the 10 ms window's ring buffer (4 x 50 values)
     assert r.final_state is not None and r.final_state.size == lay.X.size
+
+
+def test_heun_converges_at_second_order_and_the_engines_agree():
+    """A method added as one class in systems/integrators.py: Heun's error on the mass-spring-damper
+    falls 4x when h halves, and the stepwise engine runs it to the same numbers."""
+    m, c, k, x0 = 1.0, 0.4, 25.0, 0.1
+    wn, zeta = np.sqrt(k / m), c / (2 * np.sqrt(k * m))
+    wd = wn * np.sqrt(1 - zeta**2)
+    errors = []
+    for h in (4e-3, 2e-3):
+        d = Diagram("msd")
+        d.add(MassSpringDamper("msd", m=m, c=c, k=k, x0=x0))
+        r = d.simulate(2.0, step=h, method="heun")
+        t = r.time
+        exact = x0 * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
+        errors.append(np.max(np.abs(r["msd.x"] - exact)))
+    assert 3.5 < errors[0] / errors[1] < 4.5
+    stepwise = d.simulate(2.0, step=2e-3, method="heun", engine="stepwise")
+    assert np.max(np.abs(stepwise["msd.x"] - r["msd.x"])) < 1e-12
