@@ -93,16 +93,14 @@ def connection(diagram: Diagram, at: str) -> tuple[tuple[str, str], tuple[str, s
 def _dynamic_indices(lay: Any, kind: str) -> list[int]:
     """X entries that are dynamic states (no step counter, no energy ledger; held outputs only
     in discrete time, where they carry the zero-order holds)."""
-    kinds = ("xc:", "xd:", "hold:") if kind == "discrete" else ("xc:", "xd:")
     idx = []
-    for name, sl in lay.X.slices.items():
-        prefix, _, path = name.partition(":")
-        if prefix in ("xc", "xd"):
-            blk = lay.plan.blocks[path]
+    for key, sl in lay.X.slices.items():
+        if key.kind in ("continuous", "discrete"):
+            blk = lay.plan.blocks[key.owner]
             for sname, ssl in blk.model.x_layout.slices.items():
                 if not blk.states[sname].exogenous:
                     idx.extend(range(sl.start + ssl.start, sl.start + ssl.stop))
-        elif name.startswith(kinds):
+        elif key.kind == "held" and kind == "discrete":
             idx.extend(range(sl.start, sl.stop))
     return idx
 
@@ -110,10 +108,7 @@ def _dynamic_indices(lay: Any, kind: str) -> list[int]:
 def _state_names(lay: Any, idx: list[int]) -> list[str]:
     names = []
     for i in idx:
-        name = lay.state_name(i)
-        if name.startswith("hold:"):
-            name = f"{name[5:]}.held_output[{i - lay.X.slices[name].start}]"
-        names.append(name.replace(" (state)", ""))
+        names.append(lay.state_name(i).replace(" (state)", ""))
     seen: dict[str, int] = {}
     out = []
     for n in names:  # vector states: number their elements
@@ -201,17 +196,17 @@ def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray)
     t = X[0] * h
     outs, ins = st.eval_symbolic(t, X, P, {}, plan.order)
     parts = [ca.MX.zeros(1)]  # the step counter
-    for name, sl in lay.X.slices.items():
-        kind_, _, path = name.partition(":")
-        if name == "k":
+    for key, sl in lay.X.slices.items():
+        if key.kind == "step":
             continue
+        path = key.owner
         blk = plan.blocks.get(path)
-        if kind_ == "xc":
+        if key.kind == "continuous":
             parts.append(blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]))
-        elif kind_ == "xd":
+        elif key.kind == "discrete":
             parts.append((blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]) - X[sl]) / blk.sample_period)
         elif sl.stop > sl.start:  # held outputs follow the block's output; ledger: not dynamic
-            parts.append(outs[path] - X[sl] if kind_ == "hold" else ca.MX.zeros(sl.stop - sl.start))
+            parts.append(outs[path] - X[sl] if key.kind == "held" else ca.MX.zeros(sl.stop - sl.start))
     sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
     return X, W, S, ca.vertcat(*parts), sig0
 

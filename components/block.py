@@ -123,12 +123,12 @@ class StateSpec:
 
 @dataclass
 class Layout:
-    """Offsets of named entries inside one concatenated vector."""
+    """Offsets of named entries inside one concatenated vector (names are strings or typed keys)."""
 
-    slices: dict[str, slice] = field(default_factory=dict)
+    slices: dict[Any, slice] = field(default_factory=dict)
     size: int = 0
 
-    def add(self, name: str, n: int) -> slice:
+    def add(self, name: Any, n: int) -> slice:
         sl = slice(self.size, self.size + n)
         self.slices[name] = sl
         self.size += n

@@ -22,7 +22,7 @@ from __future__ import annotations
 import sys
 import time as _time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -52,6 +52,17 @@ class DivergenceError(SimulationError):
     """A signal or state became NaN/inf or left its declared physical bound."""
 
 
+class Entry(NamedTuple):
+    """A key of the run's state vector X: its kind and whose it is (a block path, a connection
+    label, nothing for the step counter). Typed, so nothing parses names back."""
+
+    kind: str  # "step" | "continuous" | "discrete" | "held" (a discrete block's held outputs) | "ledger"
+    owner: str = ""
+
+
+STEP = Entry("step")
+
+
 @dataclass
 class RunLayout:
     """Where everything of a run lives: the signal vector, the state vector X, parameters P.
@@ -74,15 +85,15 @@ class RunLayout:
         self.disc = [p for p in plan.order if self._sym(p) and plan.blocks[p].is_discrete]
         self.black = [p for p in plan.order if not self._sym(p)]
         self.X = Layout()
-        self.X.add("k", 1)
-        self.xc = {p: self.X.add(f"xc:{p}", plan.blocks[p].model.x_layout.size) for p in self.cont}
-        self.xd = {p: self.X.add(f"xd:{p}", plan.blocks[p].model.x_layout.size) for p in self.disc}
-        self.hold = {p: self.X.add(f"hold:{p}", plan.blocks[p].model.y_layout.size) for p in self.disc}
+        self.X.add(STEP, 1)
+        self.xc = {p: self.X.add(Entry("continuous", p), plan.blocks[p].model.x_layout.size) for p in self.cont}
+        self.xd = {p: self.X.add(Entry("discrete", p), plan.blocks[p].model.x_layout.size) for p in self.disc}
+        self.hold = {p: self.X.add(Entry("held", p), plan.blocks[p].model.y_layout.size) for p in self.disc}
         self.ledger: list[tuple[slice, int, bool]] = []
         for pc in plan.physical:
             n = plan.blocks[pc.motion].flanges[pc.motion_flange].size
             coupled = pc.motion in self.cont and pc.force in self.cont
-            self.ledger.append((self.X.add(f"ledger:{pc.label}", 2 + 3 * n), n, coupled))
+            self.ledger.append((self.X.add(Entry("ledger", pc.label), 2 + 3 * n), n, coupled))
         self.P = Layout()
         self.p = {p: self.P.add(p, plan.blocks[p].model.p_layout.size)
                   for p in plan.order if self._sym(p)}
@@ -150,16 +161,17 @@ class RunLayout:
         return b
 
     def state_name(self, index: int) -> str:
-        for name, sl in self.X.slices.items():
+        for key, sl in self.X.slices.items():
             if sl.start <= index < sl.stop:
-                kind, _, path = name.partition(":")
-                if kind in ("xc", "xd"):
-                    blk = self.plan.blocks[path]
-                    off = index - sl.start
+                off = index - sl.start
+                if key.kind in ("continuous", "discrete"):
+                    blk = self.plan.blocks[key.owner]
                     for sname, ssl in blk.model.x_layout.slices.items():
                         if ssl.start <= off < ssl.stop:
-                            return f"{path}.{sname} (state)"
-                return f"{name}"
+                            return f"{key.owner}.{sname} (state)"
+                if key.kind == "held":
+                    return f"{key.owner}.held_output[{off}]"
+                return "step counter" if key == STEP else f"energy ledger of {key.owner}"
         return f"X[{index}]"
 
     def signal_name(self, index: int) -> str:
@@ -390,14 +402,14 @@ class CompiledEngine:
             pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
             for p, u in hit_inputs.items():
                 blk = plan.blocks[p]
-                pieces[f"xd:{p}"] = blk.model.dyn(t, X[lay.xd[p]], u, P[lay.p[p]])
-                pieces[f"hold:{p}"] = outs[p]
+                pieces[Entry("discrete", p)] = blk.model.dyn(t, X[lay.xd[p]], u, P[lay.p[p]])
+                pieces[Entry("held", p)] = outs[p]
             held = {p: outs[p] for p in plan.order if p not in lay.cont}
             xc1 = self.st.integrate(t, X, P, held)
             off = 0
             for p in lay.cont:
                 n = lay.xc[p].stop - lay.xc[p].start
-                pieces[f"xc:{p}"] = xc1[off: off + n]
+                pieces[Entry("continuous", p)] = xc1[off: off + n]
                 off += n
             X = _assemble(lay, pieces)
         return ca.vertcat(k0 + plan.hyperperiod, _rows(X, 1)), sigs, xs
@@ -498,7 +510,7 @@ def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
         L = X[lsl]
         tau0, w0, phi0 = L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n]
         em, ef = ledger_increment(h, coupled, tau0, w0, phi0, tau1, w1, phi1)
-        pieces[f"ledger:{pc.label}"] = ca.vertcat(L[0] + valid * em, L[1] + valid * ef, tau1, w1, phi1)
+        pieces[Entry("ledger", pc.label)] = ca.vertcat(L[0] + valid * em, L[1] + valid * ef, tau1, w1, phi1)
     return _assemble(lay, pieces)
 
 
