@@ -19,6 +19,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -47,6 +48,14 @@ class Linearization:
     inputs: list[str]
     outputs: list[str]
     operating_point: dict[str, Any] = field(default_factory=dict)
+
+    @cached_property
+    def schur(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T, Q): the complex Schur form A = Q T Q^H, computed once (frequency responses reuse it;
+        A never changes after the linearisation, only the sign of C and D may)."""
+        from scipy.linalg import schur
+
+        return schur(self.A.astype(complex), output="complex")
 
     @property
     def ss(self) -> control.StateSpace:

@@ -202,7 +202,7 @@ def open_loops(diagram: Diagram, ats: Sequence[str], kind: str = "discrete", **k
 def frequency_response(L: Linearization, omega: np.ndarray) -> np.ndarray:
     """L(jw) (or L(e^{jw dt})) of a SISO model, evaluated from the state space (well
     conditioned, unlike transfer-function polynomials of many states)."""
-    from scipy.linalg import schur, solve_triangular
+    from scipy.linalg import solve_triangular
 
     n = L.A.shape[0]
     pts = np.exp(1j * omega * L.dt) if L.dt else 1j * omega
@@ -210,11 +210,8 @@ def frequency_response(L: Linearization, omega: np.ndarray) -> np.ndarray:
         return np.full(len(pts), complex(L.D[0, 0]))
     # A = Q T Q^H once per model (unitary, so as well conditioned as A itself); each point is then
     # one triangular solve, O(n^2) instead of an O(n^3) dense solve (hundreds of states in the arm)
-    key = (L.A.ctypes.data, L.B.ctypes.data, L.C.ctypes.data)
-    if L.__dict__.get("_schur_key") != key:
-        T, Q = schur(L.A.astype(complex), output="complex")
-        L.__dict__.update(_schur_key=key, _schur=(-T, np.diag(T).copy(), Q.conj().T @ L.B[:, 0], L.C[0, :] @ Q))
-    M, t_diag, Bq, Cq = L.__dict__["_schur"]
+    T, Q = L.schur
+    M, t_diag, Bq, Cq = -T, np.diag(T).copy(), Q.conj().T @ L.B[:, 0], L.C[0, :] @ Q
     diag = np.diag_indices(n)
     out = np.empty(len(pts), complex)
     for k, z in enumerate(pts):

@@ -152,6 +152,7 @@ class Block:
                  sample_offset: float | None = None, energy: bool = False, **params: Any) -> None:
         self.name = check_name("block", name)
         self.energy_audit = bool(energy and (self.energy_flows or self.stores_energy))
+        self._mode_symbols: dict[str, tuple[Any, Any]] | None = None  # only while the model is built
         if sample_period is not None:
             self.sample_period = float(sample_period)
         if sample_offset is not None:
@@ -254,7 +255,7 @@ class Block:
         (the major/minor step semantics of fixed-step solvers): RK4 keeps its order within each
         mode instead of blending branches that its stages straddle. ``condition`` depends on the
         block's state, inputs and parameters only. Outside model building it is the condition."""
-        modes = self.__dict__.get("_modes")
+        modes = self._mode_symbols
         if modes is None:
             return condition
         check_name("mode", name)
@@ -364,11 +365,11 @@ class SymbolicModel:
                                  "can be sampled")
             dyn = self._collect("update", block.update(t, xd, ud, pd), self.x_layout, block.states, xd)
         else:
-            block.__dict__["_modes"] = {}
+            block._mode_symbols = modes = {}  # Block.mode() hands out a symbol per condition while this runs
             try:
                 dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)
             finally:
-                modes = block.__dict__.pop("_modes")
+                block._mode_symbols = None
             dyn = self._freeze_modes(block, dyn, modes, [t, x, u, p])
         self.out = ca.Function(f"{block.name}_out", [t, x, u, p], [y], ["t", "x", "u", "p"], ["y"])
         small = block.small_signal_outputs(t, xd, ud, pd)
