@@ -176,15 +176,14 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
 
 def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool) -> tuple[Any, ...]:
     """(X, W, S, X after one hyperperiod, signals at its start): the exact lifted model in SX."""
-    from jointsim.systems.master import CompiledEngine
+    from jointsim.systems.master import hyperperiod_map
 
     m = lay.plan.hyperperiod
-    eng = CompiledEngine(lay, "rk4", m, inject=inject or {("", ""): 0}, small_signal=True,
-                         selectable=selectable and bool(inject))
+    hyper_w, eng = hyperperiod_map(lay, opened=inject, small_signal=True, selectable=selectable and bool(inject))
     # the expanded hyperperiod called on SX symbols: its Jacobians are sparse SX AD, several
     # times faster than MX AD through the call
     X, W, S = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel()), ca.SX.sym("S", eng.S.numel())
-    F_x, sig0 = eng.hyper_w(X, P, W, S) if S.numel() else eng.hyper_w(X, P, W)
+    F_x, sig0 = hyper_w(X, P, W, S) if S.numel() else hyper_w(X, P, W)
     F_x = F_x - ca.vertcat(m, ca.DM.zeros(lay.X.size - 1))  # the step counter is not a state
     return X, W, S, F_x, sig0
 

@@ -57,7 +57,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
     names (default: every block output); ``inputs``: block inputs to expose (default: the
     unconnected ones with defaults)."""
-    from jointsim.systems.master import CompiledEngine, RunLayout
+    from jointsim.systems.master import RunLayout, hyperperiod_map
 
     path = Path(path)
     if path.suffix != ".fmu":
@@ -90,10 +90,10 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         if leaf not in lay.sig.slices:
             raise ModelError(f"export: output '{name}' is not a signal of the diagram")
         out_slices.append((name, leaf, lay.sig.slices[leaf]))
-    eng = CompiledEngine(lay, "rk4", plan.hyperperiod, inject=inject or {("", ""): 0})
+    hyper_w, eng = hyperperiod_map(lay, opened=inject)
     X = ca.MX.sym("X", lay.X.size)
     P = ca.MX.sym("P", lay.P.size)
-    Xn, sig0 = eng.hyper_w(X, P, eng.W)
+    Xn, sig0 = hyper_w(X, P, eng.W)
     y = ca.vertcat(*[sig0[sl] for _, _, sl in out_slices]) if out_slices else ca.MX(0, 1)
     f_step = ca.Function("js_step", [X, P, eng.W], [Xn]).expand()
     f_out = ca.Function("js_out", [X, P, eng.W], [y]).expand()

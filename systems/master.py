@@ -324,56 +324,35 @@ def _maybe_expand(f: ca.Function, method: str) -> ca.Function:
 # =========================================================================================
 # compiled engine
 # =========================================================================================
-class CompiledEngine:
-    """Fuses one hyperperiod of the diagram into a CasADi function; runs many natively.
+class HyperperiodModel:
+    """One hyperperiod of the diagram as CasADi expressions: the one model that the compiled
+    engine runs, linearisation differentiates and FMU export turns into C (design principle 4).
 
-    ``rec`` is the recording interval in base steps: a multiple of the hyperperiod, or a divisor
-    of it (then one hyperperiod yields several records)."""
+    ``opened``: (block, input) -> size of connections driven from an extra input W instead, held
+    over the hyperperiod (analysis points, FMU inputs); ``selectable``: each opened connection is
+    switched by an entry of S (one model holds every single-opened variant); ``small_signal``:
+    blocks' small-signal outputs (quantisers as identity); ``rec``: the base steps between records."""
 
-    def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
-                 inject: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
-                 selectable: bool = False, inline_parameters: bool = False) -> None:
-        self.lay, self.st, self.plan = lay, Stepper(lay, method), lay.plan
-        self.st.small_signal = small_signal  # analysis: quantisers as identity
-        self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
-        self.codegen: dict[str, float | bool] = {}
-        # analysis: opened connections get their value from an extra input W, held over a hyperperiod
-        self.W = ca.MX.sym("W", sum((inject or {}).values()))
+    def __init__(self, lay: RunLayout, method: str = "rk4", rec: int | None = None,
+                 opened: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
+                 selectable: bool = False) -> None:
+        self.lay, self.plan, self.st = lay, lay.plan, Stepper(lay, method)
+        self.st.small_signal = small_signal
+        opened = opened or {}
+        self.W = ca.MX.sym("W", sum(opened.values()))
+        self.S = ca.MX.sym("S", len(opened) if selectable else 0)
         off = 0
-        # selectable: each opened connection is switched by an entry of S (hyper_w(X, P, W, S))
-        self.S = ca.MX.sym("S", len(inject or {}) if selectable else 0)
-        for i, (key, n) in enumerate((inject or {}).items()):
+        for i, (key, n) in enumerate(opened.items()):
             self.st.inject[key] = self.W[off: off + n]
             if selectable:
                 self.st.select[key] = self.S[i]
             off += n
         m = self.plan.hyperperiod
-        self.rec = rec
-        self.sub = list(range(0, m, rec)) if rec < m else [0]
-        self.per = rec // m if rec >= m else 1  # hyperperiods per mapped unit
-        X = ca.MX.sym("X", lay.X.size)
-        P = ca.MX.sym("P", lay.P.size)
-        # inlined: the values are constants in the equations (the functions keep their P input,
-        # unused), so CasADi folds them and drops the terms they zero: fewer operations per step
-        self.inline_parameters = inline_parameters
-        values = ca.MX(ca.DM(lay.p0())) if inline_parameters else P
-        Xn, sigs, xs = self._hyperperiod(X, values)
-        if inject:
-            args = [X, P, self.W] + ([self.S] if selectable else [])
-            self.hyper_w = _maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method)
-            return
-        self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
-        self.hyper_rec = _maybe_expand(ca.Function(
-            "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)
-        self.record = _maybe_expand(ca.Function("record", [X, P], [self._output_phase(0, X, values)[0]]), method)
-        self._chunks: dict[int, ca.Function] = {}
-        self._callers: dict[int, BufferedCall] = {}
+        rec = rec or m
+        self.sub = list(range(0, m, rec)) if rec < m else [0]  # the recorded sub-steps of one hyperperiod
 
-    @property
-    def records_per_unit(self) -> int:
-        return len(self.sub)
-
-    def _output_phase(self, j: int, X: Any, P: Any) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+    def output_phase(self, j: int, X: Any, P: Any) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+        """(the signal vector at sub-step j, outputs per block, inputs of the discrete blocks with a hit)."""
         lay, plan = self.lay, self.plan
         k = X[0] + j
         t = k * plan.step
@@ -385,7 +364,7 @@ class CompiledEngine:
         sig = ca.vertcat(*parts) if parts else ca.MX(0, 1)
         return sig, outs, {p: ins[p] for p in hits}
 
-    def _hyperperiod(self, X: Any, P: Any) -> tuple[Any, list[Any], list[Any]]:
+    def step(self, X: Any, P: Any) -> tuple[Any, list[Any], list[Any]]:
         """(X after one hyperperiod, signals at the recorded sub-steps, the recorded entries of X
         at those sub-steps)."""
         lay, plan, h = self.lay, self.plan, self.plan.step
@@ -394,7 +373,7 @@ class CompiledEngine:
         for j in range(plan.hyperperiod):
             t = (k0 + j) * h
             Xj = ca.vertcat(k0 + j, _rows(X, 1))
-            sig, outs, hit_inputs = self._output_phase(j, X, P)
+            sig, outs, hit_inputs = self.output_phase(j, X, P)
             if j in self.sub:
                 sigs.append(sig)
                 xs.append(Xj[list(lay.recorded)])
@@ -413,6 +392,53 @@ class CompiledEngine:
                 off += n
             X = _assemble(lay, pieces)
         return ca.vertcat(k0 + plan.hyperperiod, _rows(X, 1)), sigs, xs
+
+
+def hyperperiod_map(lay: RunLayout, opened: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
+                    selectable: bool = False, method: str = "rk4") -> tuple[ca.Function, HyperperiodModel]:
+    """(X, P, W[, S]) -> (X after one hyperperiod, the signals at its start), with the connections
+    ``opened`` driven by W (see HyperperiodModel), and the model behind it (its W and S symbols)."""
+    model = HyperperiodModel(lay, method, None, opened, small_signal, selectable)
+    X, P = ca.MX.sym("X", lay.X.size), ca.MX.sym("P", lay.P.size)
+    Xn, sigs, _ = model.step(X, P)
+    args = [X, P, model.W] + ([model.S] if selectable else [])
+    return _maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method), model
+
+
+class CompiledEngine:
+    """Fuses one hyperperiod of the diagram into a CasADi function; runs many natively.
+
+    ``rec`` is the recording interval in base steps: a multiple of the hyperperiod, or a divisor
+    of it (then one hyperperiod yields several records)."""
+
+    def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
+                 inline_parameters: bool = False) -> None:
+        self.lay, self.plan = lay, lay.plan
+        self.model = HyperperiodModel(lay, method, rec)
+        self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
+        self.codegen: dict[str, float | bool] = {}
+        m = self.plan.hyperperiod
+        self.rec = rec
+        self.sub = self.model.sub
+        self.per = rec // m if rec >= m else 1  # hyperperiods per mapped unit
+        X = ca.MX.sym("X", lay.X.size)
+        P = ca.MX.sym("P", lay.P.size)
+        # inlined: the values are constants in the equations (the functions keep their P input,
+        # unused), so CasADi folds them and drops the terms they zero: fewer operations per step
+        self.inline_parameters = inline_parameters
+        values = ca.MX(ca.DM(lay.p0())) if inline_parameters else P
+        Xn, sigs, xs = self.model.step(X, values)
+        self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
+        self.hyper_rec = _maybe_expand(ca.Function(
+            "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)
+        self.record = _maybe_expand(ca.Function("record", [X, P], [self.model.output_phase(0, X, values)[0]]),
+                                    method)
+        self._chunks: dict[int, ca.Function] = {}
+        self._callers: dict[int, BufferedCall] = {}
+
+    @property
+    def records_per_unit(self) -> int:
+        return len(self.sub)
 
     def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray,
                    into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:
