@@ -145,7 +145,7 @@ class _Model:
 
 def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence[str], kind: str,
            t_op: float, selectable: bool = False) -> _Model:
-    from jointsim.systems.master import RunLayout
+    from jointsim.systems.layout import RunLayout
 
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
@@ -190,7 +190,7 @@ def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, s
 
 def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray) -> tuple[Any, ...]:
     """(X, W, S, dX/dt, signals): sampled blocks replaced by their continuous equivalents, in MX."""
-    from jointsim.systems.master import Stepper
+    from jointsim.systems.stepper import Stepper
 
     plan, h = lay.plan, lay.plan.step
     X = ca.MX.sym("X", lay.X.size)
@@ -333,7 +333,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     the response of the lifted map to an impulse on the opened input, held for one hyperperiod at
     t_op, from two deterministic stepwise runs (with and without it), realised as a state-space
     model by the eigensystem realisation algorithm (ERA). ``horizon``: hyperperiods recorded."""
-    from jointsim.systems.master import RunLayout
+    from jointsim.systems.layout import RunLayout
     from jointsim.systems.stepwise import run_stepwise
 
     plan = diagram.plan(step)

@@ -253,7 +253,7 @@ def _energy(result: Any, diagram: Diagram) -> dict[str, Any]:
 def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
         ) -> tuple[dict[str, Any], Any, Diagram]:
     """One run: (metrics, result, diagram); a divergence is a run that is not stable."""
-    from jointsim.systems.master import SimulationError
+    from jointsim.systems.errors import SimulationError
 
     d = build(scheme, friction_comp, **kw)
     try:

@@ -57,7 +57,8 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
     names (default: every block output); ``inputs``: block inputs to expose (default: the
     unconnected ones with defaults)."""
-    from jointsim.systems.master import RunLayout, hyperperiod_map
+    from jointsim.systems.layout import RunLayout
+    from jointsim.systems.master import hyperperiod_map
 
     path = Path(path)
     if path.suffix != ".fmu":
@@ -315,7 +316,8 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                           inputs: Sequence[str] | None = None, model_name: str | None = None) -> Path:
     """FMI 2.0 model exchange for a purely continuous symbolic diagram: the importer integrates
     the continuous states; our generated C gives the derivatives and the outputs."""
-    from jointsim.systems.master import RunLayout, Stepper
+    from jointsim.systems.layout import RunLayout
+    from jointsim.systems.stepper import Stepper
 
     path = Path(path)
     in_names = list(_free_inputs(diagram) if inputs is None else inputs)

@@ -22,7 +22,7 @@ import numpy as np
 from fmpy.model_description import read_model_description
 from jointsim.components.block import Block, ModelError, Parameter
 from jointsim.components.ports import PortSpec, quantity_for_unit
-from jointsim.systems.master import SimulationError
+from jointsim.systems.errors import SimulationError
 
 from .archive import ArchiveError, check_archive, extract_private
 

@@ -15,10 +15,11 @@ from typing import Any
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus.ssp import from_ssp, to_ssp
+from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.master import METHODS, SimulationError
 from jointsim.systems.overrides import apply_sets
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
+from jointsim.systems.stepper import METHODS
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 
 if TYPE_CHECKING:
-    from .master import Stepper
+    from .stepper import Stepper
 
 
 class Integrator:

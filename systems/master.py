@@ -21,304 +21,18 @@ from __future__ import annotations
 
 import sys
 import time as _time
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-from jointsim.components.block import Layout, ModelError
 
-from .integrators import INTEGRATORS
-from .results import Result
+from .layout import Entry, RunLayout, assemble
+from .ledger import ledger_update, ledger_update_numeric
 from .schedule import Plan
-from .structure import is_multiple
+from .stepper import Stepper, maybe_expand, rows
 
 if TYPE_CHECKING:
     from .diagram import Diagram
-
-METHODS = tuple(INTEGRATORS)  # rk4, euler, symplectic, implicit (systems/integrators.py)
-MAX_RECORDS = 200_000
-
-
-class SimulationError(RuntimeError):
-    """A run could not continue; ``result`` holds the partial data recorded up to the stop."""
-
-    def __init__(self, message: str, result: Result | None = None) -> None:
-        super().__init__(message)
-        self.result = result
-
-
-class DivergenceError(SimulationError):
-    """A signal or state became NaN/inf or left its declared physical bound."""
-
-
-class Entry(NamedTuple):
-    """A key of the run's state vector X: its kind and whose it is (a block path, a connection
-    label, nothing for the step counter). Typed, so nothing parses names back."""
-
-    kind: str  # "step" | "continuous" | "discrete" | "held" (a discrete block's held outputs) | "ledger"
-    owner: str = ""
-
-
-STEP = Entry("step")
-
-
-@dataclass
-class RunLayout:
-    """Where everything of a run lives: the signal vector, the state vector X, parameters P.
-
-    X = [k, continuous states, discrete states, held discrete outputs, ledger]; the ledger holds
-    per physical connection [E_motion, E_force, tau_prev, w_prev, phi_prev]. A run's history
-    keeps the entries ``recorded`` of X: k, the recorded block states and the two energies per
-    connection (held outputs are signals already; the rest is bookkeeping of one step).
-    """
-
-    plan: Plan
-
-    def __post_init__(self) -> None:
-        plan = self.plan
-        self.sig = Layout()
-        for path in plan.order:
-            for port, spec in plan.blocks[path].outputs_spec.items():
-                self.sig.add(f"{path}.{port}", spec.size)
-        self.cont = [p for p in plan.order if self._sym(p) and not plan.blocks[p].is_discrete]
-        self.disc = [p for p in plan.order if self._sym(p) and plan.blocks[p].is_discrete]
-        self.black = [p for p in plan.order if not self._sym(p)]
-        self.X = Layout()
-        self.X.add(STEP, 1)
-        self.xc = {p: self.X.add(Entry("continuous", p), plan.blocks[p].model.x_layout.size) for p in self.cont}
-        self.xd = {p: self.X.add(Entry("discrete", p), plan.blocks[p].model.x_layout.size) for p in self.disc}
-        self.hold = {p: self.X.add(Entry("held", p), plan.blocks[p].model.y_layout.size) for p in self.disc}
-        self.ledger: list[tuple[slice, int, bool]] = []
-        for pc in plan.physical:
-            n = plan.blocks[pc.motion].flanges[pc.motion_flange].size
-            coupled = pc.motion in self.cont and pc.force in self.cont
-            self.ledger.append((self.X.add(Entry("ledger", pc.label), 2 + 3 * n), n, coupled))
-        self.P = Layout()
-        self.p = {p: self.P.add(p, plan.blocks[p].model.p_layout.size)
-                  for p in plan.order if self._sym(p)}
-        # block path -> (first signal index, size) of its outputs
-        self.block_sig = {}
-        for path in plan.order:
-            names = [f"{path}.{n}" for n in plan.blocks[path].outputs_spec]
-            if names:
-                first, last = self.sig.slices[names[0]], self.sig.slices[names[-1]]
-                self.block_sig[path] = slice(first.start, last.stop)
-            else:
-                self.block_sig[path] = slice(0, 0)
-        self.inputs = {p: self._input_plan(p) for p in plan.order}
-        self.recorded = np.array(self._recorded_entries(), dtype=int)
-        self.column = {int(x): c for c, x in enumerate(self.recorded)}  # X index -> history column
-
-    def _recorded_entries(self) -> list[int]:
-        entries = [0]
-        for path, sl in {**self.xc, **self.xd}.items():
-            blk = self.plan.blocks[path]
-            for sname, ssl in blk.model.x_layout.slices.items():
-                if blk.states[sname].recorded:
-                    entries += range(sl.start + ssl.start, sl.start + ssl.stop)
-        for lsl, _n, _coupled in self.ledger:
-            entries += [lsl.start, lsl.start + 1]
-        return entries
-
-    def _sym(self, path: str) -> bool:
-        return self.plan.blocks[path].is_symbolic
-
-    def _input_plan(self, path: str) -> list[tuple[str, Any, Any]]:
-        """Per input of a block, in declaration order: ('sig', source block, slice in the source's
-        outputs) or ('const', default values, None)."""
-        out = []
-        for port, spec in self.plan.blocks[path].inputs.items():
-            src = self.plan.source.get((path, port))
-            if src is None:  # a default, or zeros for an input driven from outside (export)
-                out.append(("const", np.asarray(spec.default if spec.default else [0.0] * spec.size, float), None))
-            else:
-                gsl = self.sig.slices[f"{src[0]}.{src[1]}"]
-                base = self.block_sig[src[0]].start
-                out.append(("sig", src[0], slice(gsl.start - base, gsl.stop - base)))
-        return out
-
-    def global_slice(self, src: str, local: slice) -> slice:
-        base = self.block_sig[src].start
-        return slice(base + local.start, base + local.stop)
-
-    def x0(self) -> np.ndarray:
-        x = np.zeros(self.X.size)
-        for p, sl in {**self.xc, **self.xd}.items():
-            x[sl] = self.plan.blocks[p].state_start()
-        return x
-
-    def p0(self) -> np.ndarray:
-        pv = np.zeros(self.P.size)
-        for path, sl in self.p.items():
-            pv[sl] = self.plan.blocks[path].parameter_vector
-        return pv
-
-    def bounds(self) -> np.ndarray:
-        b = np.full(self.X.size, np.inf)
-        for p, sl in {**self.xc, **self.xd}.items():
-            b[sl] = [s.bound for s in self.plan.blocks[p].states.values() for _ in range(s.size)]
-        return b
-
-    def state_name(self, index: int) -> str:
-        for key, sl in self.X.slices.items():
-            if sl.start <= index < sl.stop:
-                off = index - sl.start
-                if key.kind in ("continuous", "discrete"):
-                    blk = self.plan.blocks[key.owner]
-                    for sname, ssl in blk.model.x_layout.slices.items():
-                        if ssl.start <= off < ssl.stop:
-                            return f"{key.owner}.{sname} (state)"
-                if key.kind == "held":
-                    return f"{key.owner}.held_output[{off}]"
-                return "step counter" if key == STEP else f"energy ledger of {key.owner}"
-        return f"X[{index}]"
-
-    def signal_name(self, index: int) -> str:
-        for name, sl in self.sig.slices.items():
-            if sl.start <= index < sl.stop:
-                return name
-        return f"signal[{index}]"
-
-
-def ledger_increment(h: float, coupled: bool, tau0: Any, w0: Any, phi0: Any,
-                     tau1: Any, w1: Any, phi1: Any) -> tuple[Any, Any]:
-    """(energy received by the motion side, energy delivered by the force side) over one step.
-
-    Integrated coupling: both sides see the same trajectories, trapezoid for both. Held
-    coupling: the motion side moved under the held torque tau0, the force side saw the held
-    speed w0 while its torque went from tau0 to tau1.
-    """
-    dot = ca.dot if isinstance(tau0, (ca.SX, ca.MX)) else np.dot
-    if coupled:
-        e = 0.5 * h * (dot(tau0, w0) + dot(tau1, w1))
-        return e, e
-    return dot(tau0, phi1 - phi0), 0.5 * h * dot(w0, tau0 + tau1)
-
-
-class Stepper:
-    """Builds the CasADi pieces both engines share: block evaluation and the continuous step."""
-
-    def __init__(self, lay: RunLayout, method: str) -> None:
-        if method not in METHODS:
-            raise ModelError(f"unknown integration method '{method}'; expected one of {METHODS}")
-        self.lay, self.plan, self.h, self.method = lay, lay.plan, lay.plan.step, method
-        self.inject: dict[tuple[str, str], Any] = {}  # opened connections: (block, input) -> value
-        # analysis of several loops at once: (block, input) -> 0/1 symbol choosing its own source (0)
-        # or the injected value (1), so one model holds every single-opened variant
-        self.select: dict[tuple[str, str], Any] = {}
-        self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
-        self.integrator = INTEGRATORS[method]
-        self.kinematic_pairs = _kinematic_pairs(lay) if self.integrator.kinematic_pairs else []
-
-    def inputs_of(self, path: str, outs: dict[str, Any]) -> Any:
-        """A block's input vector from the outputs computed so far; inputs whose source is not
-        evaluated yet are zeros (only valid where the block has no feedthrough from them)."""
-        parts = []
-        for port, (kind, ref, sl) in zip(self.plan.blocks[path].inputs, self.lay.inputs[path]):
-            key = (path, port)
-            if key in self.inject and key not in self.select:
-                parts.append(self.inject[key])
-                continue
-            if kind == "const":
-                own = ca.MX(ref)
-            elif ref in outs:
-                own = outs[ref][sl]
-            else:
-                own = ca.MX.zeros(sl.stop - sl.start)
-            if key in self.select:
-                own = self.select[key] * self.inject[key] + (1 - self.select[key]) * own
-            parts.append(own)
-        return ca.vertcat(*parts) if parts else ca.MX(0, 1)
-
-    def eval_symbolic(self, t: Any, X: Any, P: Any, base: dict[str, Any], evaluate: list[str],
-                      ) -> tuple[dict[str, Any], dict[str, Any]]:
-        """Evaluate blocks ``evaluate`` in schedule order over outputs ``base`` of the others.
-        Returns (outputs per block, complete inputs per evaluated block)."""
-        lay = self.lay
-        outs = dict(base)
-        for path in evaluate:
-            x = X[lay.xc[path]] if path in lay.xc else X[lay.xd[path]]
-            model = self.plan.blocks[path].model
-            fn = model.out_small_signal if self.small_signal else model.out
-            outs[path] = fn(t, x, self.inputs_of(path, outs), P[lay.p[path]])
-        return outs, {path: self.inputs_of(path, outs) for path in evaluate}
-
-    def continuous_rhs(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any],
-                       frozen: dict[str, Any] | None = None, modes: dict[str, Any] | None = None) -> Any:
-        """d(continuous states)/dt with outputs of non-continuous blocks held at ``held``. Blocks
-        with modes (Block.mode) use ``frozen[block]`` where given; ``modes`` collects the modes
-        evaluated here (an integrator's first stage)."""
-        lay = self.lay
-        Xs = self._with_xc(X, xc)
-        outs, ins = self.eval_symbolic(t, Xs, P, held, lay.cont)
-        parts = []
-        for p in lay.cont:
-            model, args = self.plan.blocks[p].model, (t, Xs[lay.xc[p]], ins[p], P[lay.p[p]])
-            if model.modes is None:
-                parts.append(model.dyn(*args))
-                continue
-            m = frozen[p] if frozen is not None else model.modes(*args)
-            if modes is not None:
-                modes[p] = m
-            parts.append(model.dyn_frozen(*args, m))
-        return ca.vertcat(*parts) if parts else ca.MX(0, 1)
-
-    def _with_xc(self, X: Any, xc: Any) -> Any:
-        if not self.lay.cont:
-            return X
-        lo = self.lay.xc[self.lay.cont[0]].start
-        hi = self.lay.xc[self.lay.cont[-1]].stop
-        return ca.vertcat(_rows(X, 0, lo), xc, _rows(X, hi))
-
-    def xc_of(self, X: Any) -> Any:
-        if not self.lay.cont:
-            return X[0:0]
-        return X[self.lay.xc[self.lay.cont[0]].start: self.lay.xc[self.lay.cont[-1]].stop]
-
-    def integrate(self, t: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
-        """Continuous states after one base step, by the run's integration method."""
-        xc = self.xc_of(X)
-        if xc.numel() == 0:
-            return xc
-        return self.integrator.step(self, t, xc, X, P, held)
-
-    def continuous_step_function(self) -> ca.Function:
-        """(t, X, P, sig) -> continuous states at t + h, non-continuous outputs taken from sig."""
-        lay = self.lay
-        t = ca.MX.sym("t")
-        X = ca.MX.sym("X", lay.X.size)
-        P = ca.MX.sym("P", lay.P.size)
-        S = ca.MX.sym("sig", lay.sig.size)
-        held = {p: S[lay.block_sig[p]] for p in self.plan.order if p not in lay.cont}
-        xc1 = self.integrate(t, X, P, held)
-        return _maybe_expand(ca.Function("cont_step", [t, X, P, S], [xc1]), self.method)
-
-
-def _kinematic_pairs(lay: RunLayout) -> list[tuple[int, int]]:
-    """(i, j) in the continuous-state vector where d x_i/dt is exactly the state x_j (an angle and
-    its speed, a position and its velocity): the pairs semi-implicit Euler updates in order."""
-    pairs, off = [], 0
-    for path in lay.cont:
-        model = lay.plan.blocks[path].model
-        x, dx = model._x_sym, model._dyn_expr
-        local = {x[k].name(): k for k in range(x.numel())} if x.numel() else {}
-        for i in range(dx.numel()):
-            e = dx[i]
-            if e.is_symbolic() and e.name() in local and local[e.name()] != i:
-                pairs.append((off + i, off + local[e.name()]))
-        off += lay.xc[path].stop - lay.xc[path].start
-    return pairs
-
-
-def _rows(X: Any, start: int, stop: int | None = None) -> Any:
-    """X[start:stop] as a column; CasADi shapes an empty slice 1x0, which vertcat refuses."""
-    stop = X.numel() if stop is None else stop
-    return X[start:stop] if stop > start else ca.MX(0, 1)
-
-
-def _maybe_expand(f: ca.Function, method: str) -> ca.Function:
-    return f.expand() if INTEGRATORS[method].expand else f
 
 
 # =========================================================================================
@@ -372,12 +86,12 @@ class HyperperiodModel:
         sigs, xs = [], []
         for j in range(plan.hyperperiod):
             t = (k0 + j) * h
-            Xj = ca.vertcat(k0 + j, _rows(X, 1))
+            Xj = ca.vertcat(k0 + j, rows(X, 1))
             sig, outs, hit_inputs = self.output_phase(j, X, P)
             if j in self.sub:
                 sigs.append(sig)
                 xs.append(Xj[list(lay.recorded)])
-            X = _ledger_update(lay, X, sig, k0 + j, h)
+            X = ledger_update(lay, X, sig, k0 + j, h)
             pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
             for p, u in hit_inputs.items():
                 blk = plan.blocks[p]
@@ -390,8 +104,8 @@ class HyperperiodModel:
                 n = lay.xc[p].stop - lay.xc[p].start
                 pieces[Entry("continuous", p)] = xc1[off: off + n]
                 off += n
-            X = _assemble(lay, pieces)
-        return ca.vertcat(k0 + plan.hyperperiod, _rows(X, 1)), sigs, xs
+            X = assemble(lay, pieces)
+        return ca.vertcat(k0 + plan.hyperperiod, rows(X, 1)), sigs, xs
 
 
 def hyperperiod_map(lay: RunLayout, opened: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
@@ -402,7 +116,7 @@ def hyperperiod_map(lay: RunLayout, opened: dict[tuple[str, str], int] | None = 
     X, P = ca.MX.sym("X", lay.X.size), ca.MX.sym("P", lay.P.size)
     Xn, sigs, _ = model.step(X, P)
     args = [X, P, model.W] + ([model.S] if selectable else [])
-    return _maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method), model
+    return maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method), model
 
 
 class CompiledEngine:
@@ -428,10 +142,10 @@ class CompiledEngine:
         self.inline_parameters = inline_parameters
         values = ca.MX(ca.DM(lay.p0())) if inline_parameters else P
         Xn, sigs, xs = self.model.step(X, values)
-        self.hyper = _maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
-        self.hyper_rec = _maybe_expand(ca.Function(
+        self.hyper = maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
+        self.hyper_rec = maybe_expand(ca.Function(
             "hyper_rec", [X, P], [Xn, ca.horzcat(*sigs), ca.horzcat(*xs)]), method)
-        self.record = _maybe_expand(ca.Function("record", [X, P], [self.model.output_phase(0, X, values)[0]]),
+        self.record = maybe_expand(ca.Function("record", [X, P], [self.model.output_phase(0, X, values)[0]]),
                                     method)
         self._chunks: dict[int, ca.Function] = {}
         self._callers: dict[int, BufferedCall] = {}
@@ -517,64 +231,6 @@ class BufferedCall:
         for i in into or {}:
             self.buf.set_res(i, memoryview(self.outs[i]))  # back to the own buffer for calls without it
         return [o.reshape(shape, order="F") for o, shape in zip(outs, self.shapes)]
-
-
-def _assemble(lay: RunLayout, pieces: dict[str, Any]) -> Any:
-    """The state vector from its named pieces (empty pieces left out: CasADi may shape them 1x0)."""
-    return ca.vertcat(*[pieces[name] for name, sl in lay.X.slices.items() if sl.stop > sl.start])
-
-
-def _ledger_update(lay: RunLayout, X: Any, sig: Any, k: Any, h: float) -> Any:
-    """Add the interval [t_{k-1}, t_k] to every physical connection's ledger (no-op at k=0)."""
-    if not lay.ledger:
-        return X
-    plan = lay.plan
-    pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
-    valid = k > 0
-    for pc, (lsl, n, coupled) in zip(plan.physical, lay.ledger):
-        tau1, w1, phi1 = flange_signals(lay, pc, sig)
-        L = X[lsl]
-        tau0, w0, phi0 = L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n]
-        em, ef = ledger_increment(h, coupled, tau0, w0, phi0, tau1, w1, phi1)
-        pieces[Entry("ledger", pc.label)] = ca.vertcat(L[0] + valid * em, L[1] + valid * ef, tau1, w1, phi1)
-    return _assemble(lay, pieces)
-
-
-def ledger_update_numeric(lay: RunLayout, X: np.ndarray, sig: np.ndarray, k: int, h: float) -> None:
-    """The numeric twin of ``_ledger_update`` (stepwise engine, and the final interval)."""
-    for pc, (lsl, n, coupled) in zip(lay.plan.physical, lay.ledger):
-        tau1, w1, phi1 = (np.asarray(v, float) for v in flange_signals(lay, pc, sig))
-        L = X[lsl]
-        if k > 0:
-            em, ef = ledger_increment(h, coupled, L[2:2 + n], L[2 + n:2 + 2 * n],
-                                      L[2 + 2 * n:2 + 3 * n], tau1, w1, phi1)
-            L[0] += em
-            L[1] += ef
-        L[2:2 + n], L[2 + n:2 + 2 * n], L[2 + 2 * n:2 + 3 * n] = tau1, w1, phi1
-
-
-def flange_signals(lay: RunLayout, pc: Any, sig: Any) -> tuple[Any, Any, Any]:
-    fl = lay.plan.blocks[pc.motion].flanges[pc.motion_flange]
-    pos, spd, eff = fl.signal_names()
-    fforce = lay.plan.blocks[pc.force].flanges[pc.force_flange]
-    eff = f"{pc.force}.{fforce.signal_names()[2]}"
-    return (sig[lay.sig.slices[eff]], sig[lay.sig.slices[f"{pc.motion}.{spd}"]],
-            sig[lay.sig.slices[f"{pc.motion}.{pos}"]])
-
-
-def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -> int:
-    """Recording interval in base steps: a multiple or a divisor of the hyperperiod m that
-    divides the run; by default every hyperperiod, coarsened to at most MAX_RECORDS records."""
-    if output_step is None:
-        n_hyper = n_steps // m
-        return m * max(1, -(-n_hyper // MAX_RECORDS))
-    rec = is_multiple(output_step, h, rel=1e-9)
-    if rec is None or not (rec % m == 0 or m % rec == 0):
-        raise ModelError(f"output_step {output_step:g} s must be a whole number of base steps "
-                         f"({h:g} s) that divides or is a multiple of the hyperperiod ({m} steps)")
-    if n_steps % rec:
-        raise ModelError(f"t_end must be a whole multiple of output_step {output_step:g} s")
-    return rec
 
 
 MAX_CACHED_ENGINES = 8
@@ -699,4 +355,3 @@ class Progress:
     def close(self) -> None:
         if self.enabled:
             sys.stderr.write("\n")
-

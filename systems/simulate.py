@@ -11,7 +11,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from jointsim.components.block import ModelError
 
-from .master import DivergenceError, RunLayout, cached_engine, flange_signals, record_interval, run_compiled
+from .errors import DivergenceError
+from .layout import RunLayout, record_interval
+from .ledger import flange_signals
+from .master import cached_engine, run_compiled
 from .results import LedgerEntry, Result
 from .stepwise import run_stepwise
 from .structure import is_multiple

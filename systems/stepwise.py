@@ -9,15 +9,11 @@ from typing import Any
 import numpy as np
 from jointsim.components.block import ModelError
 
-from .master import (
-    Progress,
-    RunLayout,
-    SimulationError,
-    Stepper,
-    describe_bad,
-    first_bad,
-    ledger_update_numeric,
-)
+from .errors import SimulationError
+from .layout import RunLayout
+from .ledger import ledger_update_numeric
+from .master import Progress, describe_bad, first_bad
+from .stepper import Stepper
 
 Inject = dict[tuple[str, str], Any]  # (block, input) -> f(step index) -> value (analysis)
 

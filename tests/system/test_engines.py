@@ -174,7 +174,8 @@ def test_symplectic_euler_keeps_an_undamped_oscillator_bounded_where_euler_grows
 
 
 def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
-    from jointsim.systems.master import cached_engine, record_interval
+    from jointsim.systems.layout import record_interval
+    from jointsim.systems.master import cached_engine
 
     d = multirate()
     tunable = d.simulate(1.0, step=2.5e-4)
@@ -196,7 +197,7 @@ def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
 
 @pytest.mark.parametrize("engine", ["compiled", "stepwise"])
 def test_a_stopped_run_keeps_the_complete_state_of_its_last_record(engine):
-    from jointsim.systems.master import RunLayout
+    from jointsim.systems.layout import RunLayout
 
     d = Diagram("stiff")
     d.add(MassSpringDamper("msd", m=1e-3, c=0.05, k=1e6, x0=1e-3))
@@ -212,7 +213,7 @@ def test_a_stopped_run_keeps_the_complete_state_of_its_last_record(engine):
 
 def test_unrecorded_states_stay_out_of_the_history():
     from jointsim.experiments import collision
-    from jointsim.systems.master import RunLayout
+    from jointsim.systems.layout import RunLayout
 
     d = collision.build(t_end=0.01)
     lay = RunLayout(d.plan(None))

@@ -12,7 +12,8 @@ from jointsim.components.ports import Angle, Torque
 from jointsim.components.sources import Step
 from jointsim.experiments import rotor_pd
 from jointsim.systems import Diagram
-from jointsim.systems.master import CompiledEngine, RunLayout
+from jointsim.systems.layout import RunLayout
+from jointsim.systems.master import CompiledEngine
 
 J, C, K, KP, KD, T_LAG = 0.01, 0.02, 1.0, 2.0, 0.1, 0.02
 

@@ -1,0 +1,20 @@
+"""Why a run stopped: the errors both engines raise, carrying the partial result."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .results import Result
+
+
+class SimulationError(RuntimeError):
+    """A run could not continue; ``result`` holds the partial data recorded up to the stop."""
+
+    def __init__(self, message: str, result: Result | None = None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+class DivergenceError(SimulationError):
+    """A signal or state became NaN/inf or left its declared physical bound."""
