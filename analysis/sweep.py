@@ -87,10 +87,10 @@ def points(spec: SweepSpec) -> list[dict[str, Any]]:
     return [dict(zip(keys, combo)) for combo in itertools.product(*(spec.grid[k] for k in keys))] or [{}]
 
 
-# Per worker process: the diagrams built so far, by (system, swept parameters). Every run of a sweep
-# sets the same parameters, so a reused diagram carries nothing over from the run before, and its
+# Per worker process: the diagrams built so far, by system. A run passes its parameters to simulate
+# and never changes the diagram, so a reused one carries nothing over from the run before, and its
 # compiled engine (hundreds of ms to seconds on the arm systems) is built once per worker, not per run.
-_DIAGRAMS: dict[tuple[str, tuple[str, ...]], Any] = {}
+_DIAGRAMS: dict[str, Any] = {}
 _MAX_DIAGRAMS = 4
 
 
@@ -109,13 +109,12 @@ def system_module(system: str) -> Any:
         raise ModelError(f"sweep: no system '{system}' (module {path} not found; see `jointsim list`)") from None
 
 
-def _diagram(experiment: Any, system: str, paths: tuple[str, ...]) -> Any:
-    key = (system, paths)
-    if key not in _DIAGRAMS:
+def _diagram(experiment: Any, system: str) -> Any:
+    if system not in _DIAGRAMS:
         if len(_DIAGRAMS) >= _MAX_DIAGRAMS:
             _DIAGRAMS.pop(next(iter(_DIAGRAMS)))
-        _DIAGRAMS[key] = experiment.build()
-    return _DIAGRAMS[key]
+        _DIAGRAMS[system] = experiment.build()
+    return _DIAGRAMS[system]
 
 
 def error_text(exc: BaseException, prefix: str = "") -> str:
@@ -127,20 +126,20 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
 
-    from jointsim.systems.overrides import apply_sets
+    from jointsim.systems.overrides import parse_params
 
     started = time.perf_counter()
     row: dict[str, Any] = {}
     try:
         experiment = system_module(system).EXPERIMENT
-        d = _diagram(experiment, system, tuple(sorted(params)))
+        d = _diagram(experiment, system)
         sets = []
         for path, (value, unit) in params.items():
             sets.append(f"{path}={value!r}" + (f"[{unit}]" if unit else ""))
-        apply_sets(d, sets)
+        run_params = parse_params(d, sets)  # passed to the run: the reused diagram never changes
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = d.simulate(**options)
+            r = d.simulate(params=run_params, **options)
         if experiment.metrics is not None:
             m = experiment.metrics(r, d)
             row.update({k: v for k, v in m.items() if isinstance(v, (int, float, bool)) and not isinstance(v, bool)})

@@ -303,14 +303,31 @@ class Block:
                              f"'{name}'{suggest(name, list(specs))}")
         self.values[name] = specs[name].validate(self.name, value)
 
+    def values_with(self, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
+        """This block's parameter values with ``overrides`` (name -> value) validated and put in,
+        the block itself unchanged (a run's parameters, as a context)."""
+        specs = {p.name: p for p in self.parameters}
+        values = dict(self.values)
+        for name, value in overrides.items():
+            if name not in specs:
+                raise ModelError(f"block {self.name} ({type(self).__name__}) has no parameter "
+                                 f"'{name}'{suggest(name, list(specs))}")
+            values[name] = specs[name].validate(self.name, value)
+        return values
+
     @property
     def parameter_vector(self) -> np.ndarray:
-        if not self.values:
-            return np.zeros(0)
-        return np.concatenate([np.ravel(self.values[p.name], order="F") for p in self.parameters])
+        return self.parameter_vector_of(self.values)
 
-    def state_start(self) -> np.ndarray:
-        parts = [np.broadcast_to(self.values[s.start], (s.size,)) if isinstance(s.start, str)
+    def parameter_vector_of(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        if not values:
+            return np.zeros(0)
+        return np.concatenate([np.ravel(values[p.name], order="F") for p in self.parameters])
+
+    def state_start(self, values: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """The states' start values; a state may start from a parameter (of ``values``, default the block's)."""
+        values = self.values if values is None else values
+        parts = [np.broadcast_to(values[s.start], (s.size,)) if isinstance(s.start, str)
                  else np.asarray(s.start) for s in self.states.values()]
         return np.concatenate(parts).astype(float) if parts else np.zeros(0)
 

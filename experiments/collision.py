@@ -137,7 +137,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     push = steady_state(t, box_force, 20.0, 30.0, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
     checks["push_force"] = push.as_json()
     out["push_force_n"], out["push_settled"] = push.value, push.settled
-    box = diagram._leaf_block("box").values
+    box = result.block_values(diagram, "box")
     out["box_resistance_n"] = float(box["mass"] * box["g"] * (box["mu"] * np.cos(box["beta"]) + np.sin(box["beta"])))
     out["box_travel_m"] = float(result["box.position"][-1] - result["box.position"][0])
     # the external pulse at 31 s: largest z deviation it caused

@@ -183,14 +183,15 @@ def stiction_band_n(result: Any, diagram: Diagram) -> float:
     bands = []
     for i in range(arm.n):
         hd = diagram._leaf_block(f"joint{i + 1}/hd")
-        p = {k: ca.DM(v) for k, v in hd.values.items()}
+        values = result.block_values(diagram, f"joint{i + 1}/hd")
+        p = {k: ca.DM(v) for k, v in values.items()}
         tau = float(result["tau_meas.y"][-1, i])
-        period = 2 * np.pi / float(hd.values["ratio"]) / 2  # the ripple's shortest period (two per turn)
+        period = 2 * np.pi / float(values["ratio"]) / 2  # the ripple's shortest period (two per turn)
         breakaway = max(float(hd.friction.breakaway(sgn, p, {"tau": ca.DM(tau), "theta": ca.DM(th)}))
                         for sgn in (1, -1) for th in np.linspace(0, period, 16))
         gain = 1.0
         if f"tq{i + 1}" in diagram.items:
-            tq = diagram._leaf_block(f"tq{i + 1}").values
+            tq = result.block_values(diagram, f"tq{i + 1}")
             gain = (1 + float(tq["kp"])) * float(tq["k_loop"])
         bands.append(breakaway / gain)
     return float(np.abs(Jinv_T[2]) @ np.array(bands))
@@ -203,7 +204,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     from jointsim.analysis.steady import steady_state
 
     exp = diagram.experiment
-    K = np.asarray(diagram._leaf_block("ctrl").values["K"])
+    K = np.asarray(result.block_values(diagram, "ctrl")["K"])
     kz = float(K[2, 2])
     t = result.time
     z = result["arm.tool_pos"][:, 2]

@@ -79,6 +79,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     K_hat = result["ctrl.K_hat"]
     mode = diagram.experiment["mode"]
     stuck_fraction = over(late, stuck.astype(float))
+    ctrl = result.block_values(diagram, "ctrl")  # the values this run used
     from jointsim.analysis.energy import audited, energy_balance
 
     energy = {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
@@ -87,8 +88,8 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             "paper_tracking_error_rad": PAPER_ERROR_RAD[mode],
             "stuck_fraction": stuck_fraction, "stick_slip": bool(stuck_fraction > 0.02),
             "K_hat_final": K_hat[-1].tolist(), "K_true": list(map(float, diagram.experiment["true_K"])),
-            "K_hat_within_bounds": bool(np.all(K_hat >= np.asarray(diagram._leaf_block("ctrl").values["K_min"]) - 1e-12)
-                                        and np.all(K_hat <= np.asarray(diagram._leaf_block("ctrl").values["K_max"])
+            "K_hat_within_bounds": bool(np.all(K_hat >= np.asarray(ctrl["K_min"]) - 1e-12)
+                                        and np.all(K_hat <= np.asarray(ctrl["K_max"])
                                                    + 1e-12))}
 
 

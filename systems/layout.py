@@ -8,12 +8,13 @@ from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
-from jointsim.components.block import Layout, ModelError
+from jointsim.components.block import Layout, ModelError, suggest
 
 from .schedule import Plan
 from .structure import is_multiple
 
 MAX_RECORDS = 200_000
+Params = dict[str, Any]  # a run's parameter values: "block.param" -> value (SI), blocks left unchanged
 
 
 class Entry(NamedTuple):
@@ -106,16 +107,34 @@ class RunLayout:
         base = self.block_sig[src].start
         return slice(base + local.start, base + local.stop)
 
-    def x0(self) -> np.ndarray:
+    def values(self, params: Params | None) -> dict[str, dict[str, np.ndarray]]:
+        """Per symbolic block with overrides: its parameter values with ``params`` ("block.param" ->
+        value, nested blocks as "sub/block.param") validated and put in; the blocks stay unchanged."""
+        grouped: dict[str, dict[str, Any]] = {}
+        for path, value in (params or {}).items():
+            if "." not in path:
+                raise ModelError(f"parameter path '{path}' must look like block.param")
+            blk, name = path.rsplit(".", 1)
+            if blk not in self.plan.blocks:
+                raise ModelError(f"run parameters: no block '{blk}'{suggest(blk, list(self.plan.blocks))}")
+            if blk not in self.p:
+                raise ModelError(f"run parameters: {blk} is a black box (an FMU); set its parameters on the block")
+            grouped.setdefault(blk, {})[name] = value
+        return {blk: self.plan.blocks[blk].values_with(over) for blk, over in grouped.items()}
+
+    def x0(self, params: Params | None = None) -> np.ndarray:
         x = np.zeros(self.X.size)
+        values = self.values(params)
         for p, sl in {**self.xc, **self.xd}.items():
-            x[sl] = self.plan.blocks[p].state_start()
+            x[sl] = self.plan.blocks[p].state_start(values.get(p))
         return x
 
-    def p0(self) -> np.ndarray:
+    def p0(self, params: Params | None = None) -> np.ndarray:
         pv = np.zeros(self.P.size)
+        values = self.values(params)
         for path, sl in self.p.items():
-            pv[sl] = self.plan.blocks[path].parameter_vector
+            blk = self.plan.blocks[path]
+            pv[sl] = blk.parameter_vector_of(values[path]) if path in values else blk.parameter_vector
         return pv
 
     def bounds(self) -> np.ndarray:

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from .layout import Entry, RunLayout, assemble
+from .layout import Entry, Params, RunLayout, assemble
 from .ledger import ledger_update, ledger_update_numeric
 from .schedule import Plan
 from .stepper import Stepper, maybe_expand, rows
@@ -126,7 +126,7 @@ class CompiledEngine:
     of it (then one hyperperiod yields several records)."""
 
     def __init__(self, lay: RunLayout, method: str, rec: int, native: bool = False,
-                 inline_parameters: bool = False) -> None:
+                 inline_parameters: bool = False, params: Params | None = None) -> None:
         self.lay, self.plan = lay, lay.plan
         self.model = HyperperiodModel(lay, method, rec)
         self.native = native and method != "implicit"  # the Newton solver stays in CasADi's VM
@@ -140,7 +140,7 @@ class CompiledEngine:
         # inlined: the values are constants in the equations (the functions keep their P input,
         # unused), so CasADi folds them and drops the terms they zero: fewer operations per step
         self.inline_parameters = inline_parameters
-        values = ca.MX(ca.DM(lay.p0())) if inline_parameters else P
+        values = ca.MX(ca.DM(lay.p0(params))) if inline_parameters else P
         Xn, sigs, xs = self.model.step(X, values)
         self.hyper = maybe_expand(ca.Function("hyper", [X, P], [Xn]), method)
         self.hyper_rec = maybe_expand(ca.Function(
@@ -236,13 +236,12 @@ class BufferedCall:
 MAX_CACHED_ENGINES = 8
 
 
-def cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool,
-                   inline_parameters: bool = False) -> tuple[RunLayout, CompiledEngine]:
+def cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool, inline_parameters: bool = False,
+                  params: Params | None = None) -> tuple[RunLayout, CompiledEngine]:
     """The compiled engine of this diagram's structure, built once: parameter values and start
     states are inputs, so a new run with other values reuses it (sweeps, repeated trials); with
     inlined parameters the values are part of the engine, so new values build a new one."""
-    values = tuple(np.concatenate([plan.blocks[p].parameter_vector for p in plan.order
-                                   if plan.blocks[p].is_symbolic] or [np.zeros(0)])) if inline_parameters else None
+    values = tuple(RunLayout(plan).p0(params)) if inline_parameters else None
     key = (tuple((p, id(b), id(b.model)) for p, b in plan.blocks.items()),
            tuple(sorted(plan.source.items())), plan.step, method, rec, native, values)
     cache = diagram.__dict__.setdefault("_engines", {})
@@ -250,19 +249,19 @@ def cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: b
         if len(cache) >= MAX_CACHED_ENGINES:
             cache.pop(next(iter(cache)))
         lay = RunLayout(plan)
-        cache[key] = (lay, CompiledEngine(lay, method, rec, native, inline_parameters=inline_parameters))
+        cache[key] = (lay, CompiledEngine(lay, method, rec, native, inline_parameters, params))
     return cache[key]
 
 
 def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
+                 params: Params | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
     """(history of the recorded entries of X, signal history, complete X at the last record,
     why the run stopped early or None). A run that stops keeps its records up to the start of
     the last good unit (the chunks know the complete state only there; one hyperperiod at most
     is dropped when a unit holds several records)."""
     lay, rec = eng.lay, eng.rec
     eng.codegen = {"cached": True, "compile_s": 0.0} if eng.native else {}  # until chunk() builds C
-    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()[lay.recorded]
+    X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
     rpu = eng.records_per_unit
     n_units = n_rec // rpu
     X_hist = np.empty((n_rec + 1, lay.recorded.size))

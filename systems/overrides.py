@@ -67,8 +67,10 @@ def _scale(v: float | list, f: float) -> float | list:
     return [_scale(x, f) for x in v] if isinstance(v, list) else v * f
 
 
-def apply_sets(diagram: object, sets: list[str]) -> None:
-    """Apply CLI overrides to a built diagram, checking the unit against each parameter's."""
+def parse_params(diagram: object, sets: list[str]) -> dict[str, float | list]:
+    """CLI overrides as a run's parameters ("block.param" -> value in the parameter's SI unit),
+    each unit checked against the parameter's; the diagram is not changed."""
+    params = {}
     for text in sets:
         path, value, unit = parse_set(text)
         blk_path, pname = path.rsplit(".", 1)
@@ -76,4 +78,11 @@ def apply_sets(diagram: object, sets: list[str]) -> None:
         spec = next((p for p in blk.parameters if p.name == pname), None)
         if spec is not None:
             value = to_si(value, unit, spec.unit, f"--set {path}")
-        blk.set_parameter(pname, value)
+        params[path] = value
+    return params
+
+
+def apply_sets(diagram: object, sets: list[str]) -> None:
+    """Apply CLI overrides to a built diagram (``parse_params``, then ``Diagram.set``)."""
+    for path, value in parse_params(diagram, sets).items():
+        diagram.set(path, value)  # type: ignore[attr-defined]

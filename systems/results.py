@@ -121,6 +121,14 @@ class Result:
             raise ValueError(f"result file {path}: unknown format '{suffix}'; use .csv, .npz or .mat")
         return writers[suffix](path)
 
+    def block_values(self, diagram: Any, path: str) -> dict[str, np.ndarray]:
+        """The parameter values block ``path`` ran with: the diagram's, with this run's ``params``
+        (simulate(params=...)) put in; metrics read these, never the diagram's alone."""
+        prefix = f"{path}."
+        over = {k[len(prefix):]: v for k, v in self.info.get("params", {}).items()
+                if k.startswith(prefix) and "." not in k[len(prefix):]}
+        return diagram._leaf_block(path).values_with(over)
+
     def ledger_table(self) -> str:
         rows = ["connection | received [J] | delivered [J] | created [J] | coupling"]
         for e in self.ledger:

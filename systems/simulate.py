@@ -12,7 +12,7 @@ import numpy as np
 from jointsim.components.block import ModelError
 
 from .errors import DivergenceError
-from .layout import RunLayout, record_interval
+from .layout import Params, RunLayout, record_interval
 from .ledger import flange_signals
 from .master import cached_engine, run_compiled
 from .results import LedgerEntry, Result
@@ -26,14 +26,16 @@ if TYPE_CHECKING:
 def simulate(diagram: Diagram, t_end: float, step: float | None = None,
              output_step: float | None = None, engine: str = "auto", method: str = "rk4",
              coupling: str = "gauss-seidel", progress: bool | None = None,
-             native: bool = False, inline_parameters: bool = False) -> Result:
+             native: bool = False, inline_parameters: bool = False, params: Params | None = None) -> Result:
     """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
     fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
     at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
     engine runs generated C (built by gcc once, cached by content hash); ``inline_parameters``:
     the compiled engine bakes the parameter values into its equations (like Simulink Coder's
     inlined parameters: ~14 % faster on the collision flagship, but every new set of values is a
-    new build; by default the values are inputs and one build serves them all)."""
+    new build; by default the values are inputs and one build serves them all). ``params``: this run's
+    parameter values ("block.param" -> value in the parameter's SI unit), validated like
+    ``Diagram.set`` but leaving the diagram unchanged, so one built diagram serves many runs."""
     if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
         raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
     if engine not in ("auto", "compiled", "stepwise"):
@@ -61,13 +63,14 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     if engine == "compiled":
-        lay, eng = cached_engine(diagram, plan, method, rec, native, inline_parameters)
-        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen)
+        lay, eng = cached_engine(diagram, plan, method, rec, native, inline_parameters, params)
+        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params)
     else:
         lay = RunLayout(plan)
-        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress)
+        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
-    result.info.update(engine=engine, method=method, step=h, coupling=coupling, inline_parameters=inline_parameters,
+    result.info.update(params=dict(params or {}), engine=engine, method=method, step=h, coupling=coupling,
+                       inline_parameters=inline_parameters,
                        wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
     if stopped is not None:
         result.partial = True

@@ -10,7 +10,7 @@ import numpy as np
 from jointsim.components.block import ModelError
 
 from .errors import SimulationError
-from .layout import RunLayout
+from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
 from .master import Progress, describe_bad, first_bad
 from .stepper import Stepper
@@ -33,7 +33,7 @@ def _stop_message(lay: RunLayout, bad: Any, t: float, h: float) -> str:
 
 
 def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: int,
-                 progress: bool, inject: Inject | None = None,
+                 progress: bool, inject: Inject | None = None, params: Params | None = None,
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
     """Run and return (history of the recorded state entries, signal history, the complete state
     at the last record, stop message or None). ``inject`` replaces
@@ -46,7 +46,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     steps_per_rec = rec
     n_steps = n_rec * rec
     cont_step = Stepper(lay, method).continuous_step_function() if lay.cont else None
-    X, P, bounds = lay.x0(), lay.p0(), lay.bounds()[lay.recorded]
+    X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
     xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else None)
     sig = np.zeros(lay.sig.size)
     X_hist = np.empty((n_rec + 1, lay.recorded.size))

@@ -240,3 +240,28 @@ def test_heun_converges_at_second_order_and_the_engines_agree():
     assert 3.5 < errors[0] / errors[1] < 4.5
     stepwise = d.simulate(2.0, step=2e-3, method="heun", engine="stepwise")
     assert np.max(np.abs(stepwise["msd.x"] - r["msd.x"])) < 1e-12
+
+
+def test_run_parameters_are_a_context_the_diagram_stays_unchanged():
+    """simulate(params=...) gives bit for bit what Diagram.set would, in both engines and with
+    inlined parameters, and leaves the built diagram as it was (sweeps reuse it)."""
+    from jointsim.components.block import ModelError
+    from jointsim.experiments import rotor_pd
+
+    d = rotor_pd.build()
+    before = d.simulate(t_end=0.2)
+    params = {"pd.kp": 3.5, "plant.phi0": 0.1}
+    for options in ({}, {"engine": "stepwise"}, {"inline_parameters": True}):
+        ran = d.simulate(t_end=0.2, params=params, **options)
+        ref = rotor_pd.build()
+        for path, value in params.items():
+            ref.set(path, value)
+        expected = ref.simulate(t_end=0.2, **options)
+        assert np.array_equal(ran["plant.phi"], expected["plant.phi"]), options
+        assert ran.info["params"] == params
+    assert float(d._leaf_block("pd").values["kp"]) == float(rotor_pd.build()._leaf_block("pd").values["kp"])
+    assert np.array_equal(d.simulate(t_end=0.2)["plant.phi"], before["plant.phi"])
+    with pytest.raises(ModelError, match="no parameter 'kpp'"):
+        d.simulate(t_end=0.2, params={"pd.kpp": 1.0})
+    with pytest.raises(ModelError, match="must be > 0"):
+        d.simulate(t_end=0.2, params={"plant.J": -1.0})

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 from jointsim.analysis import sweep as sw
 
 from jointsim.cli import main
@@ -142,3 +143,15 @@ def test_a_run_that_kills_its_worker_is_a_row_not_a_lost_sweep(tmp_path, monkeyp
     assert [r["error"] == "" for r in table] == [True, False, True]  # the runs that died with it were retried
     assert table[1]["error"].startswith("worker lost")
     assert (tmp_path / "sweep.csv").exists()
+
+
+def test_metrics_see_the_run_parameters_of_a_reused_diagram():
+    """A sweep passes its values to simulate(params=...) and reuses the diagram unchanged: the
+    metrics read the values the run used (Result.block_values), here impact's target stiffness."""
+    from jointsim.experiments import impact
+
+    d = impact.build("fb-js-ic", True)
+    K = np.diag([5000.0, 5000.0, 800.0, 50.0]).tolist()
+    r = d.simulate(t_end=0.05, params={"ctrl.K": K})
+    assert impact.metrics(r, d)["stiffness_z"] == 800.0
+    assert float(np.asarray(d._leaf_block("ctrl").values["K"])[2, 2]) == 500.0  # the diagram unchanged
