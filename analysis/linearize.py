@@ -35,6 +35,22 @@ class LinearizationWarning(UserWarning):
     """The operating point was not a steady state, or a block was linearised numerically."""
 
 
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Where to linearise, named (as python-control's find_operating_point returns one): the full
+    engine state ``x`` at time ``t``; ``x`` None means the start state, solved for a steady state
+    with every loop closed when ``steady``."""
+
+    t: float = 0.0
+    x: np.ndarray | None = None
+    steady: bool = True
+
+    @classmethod
+    def of_run(cls, result: Any) -> OperatingPoint:
+        """The last state of a simulated run (e.g. drives sliding, a tool in contact)."""
+        return cls(float(result.time[-1]), result.final_state, steady=False)
+
+
 @dataclass
 class Linearization:
     """A linear model with names; ``ss`` gives the python-control StateSpace."""
@@ -263,10 +279,13 @@ def _symbolic(plan: Any, kind: str) -> bool:
 
 def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
               kind: str = "discrete", step: float | None = None, t_op: float = 0.0,
-              x_op: np.ndarray | None = None, steady: bool = True) -> Linearization:
+              x_op: np.ndarray | None = None, steady: bool = True, op: OperatingPoint | None = None) -> Linearization:
     """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
     point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
-    loops closed), at time ``t_op``. ``kind``: discrete (exact lifted) | continuous."""
+    loops closed), at time ``t_op``; ``op`` gives the three as one OperatingPoint. ``kind``: discrete (exact
+    lifted) | continuous."""
+    if op is not None:
+        t_op, x_op, steady = op.t, op.x, op.steady
     plan = diagram.plan(step)
     if not _symbolic(plan, kind):
         return _linearize_numerically(diagram, inputs, outputs, step, t_op)
@@ -278,10 +297,12 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
 
 def linearize_each(diagram: Diagram, pairs: Sequence[tuple[str, str]], kind: str = "discrete",
                    step: float | None = None, t_op: float = 0.0, x_op: np.ndarray | None = None,
-                   steady: bool = True) -> list[Linearization]:
+                   steady: bool = True, op: OperatingPoint | None = None) -> list[Linearization]:
     """One model per (input, output) pair with only that input opened, the other connections closed:
     the same as ``linearize(diagram, [input], [output])`` for each pair, from one symbolic build and
     one differentiation (each opened connection is switched by a 0/1 selector)."""
+    if op is not None:
+        t_op, x_op, steady = op.t, op.x, op.steady
     inputs = [i for i, _ in pairs]
     plan = diagram.plan(step) if len(set(inputs)) == len(inputs) > 1 and kind == "discrete" else None
     if plan is None or not _symbolic(plan, kind):  # one loop, a repeated input, continuous, FMUs: one by one

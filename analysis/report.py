@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .linearize import OperatingPoint
 from .margins import LoopMargins, PassivityResult, frequency_response, loop_margins_each, passivity
 
 if TYPE_CHECKING:
@@ -28,8 +29,7 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> d
 
     def at(t_op: float | None) -> dict[str, Any]:
         if t_op not in operating:
-            r = diagram.simulate(t_end=t_op, native=native)
-            operating[t_op] = {"x_op": r.final_state, "t_op": float(r.time[-1]), "steady": False}
+            operating[t_op] = {"op": OperatingPoint.of_run(diagram.simulate(t_end=t_op, native=native))}
         return operating[t_op]
 
     specs = experiment.loops

@@ -453,18 +453,18 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
     the tool's z port (force in, velocity out), beside the simulated verdict."""
     import warnings
 
-    from jointsim.analysis.linearize import linearize
+    from jointsim.analysis.linearize import OperatingPoint, linearize
     from jointsim.analysis.margins import loop_margins, passivity
 
-    op = {"x_op": result.final_state, "t_op": float(result.time[-1]), "steady": False}
+    op = OperatingPoint.of_run(result)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lin = linearize(diagram, **op)
+        lin = linearize(diagram, op=op)
         ev = np.linalg.eigvals(lin.A)
         i = int(np.argmax(np.abs(ev)))
         rho = float(np.abs(ev[i]))
-        loop = loop_margins(diagram, "joint2.tau_m", **op)
-        port = passivity(diagram, "arm.f_ext", "arm.tool_vel", channels=[(2, 2)], lmi=lmi, **op)
+        loop = loop_margins(diagram, "joint2.tau_m", op=op)
+        port = passivity(diagram, "arm.f_ext", "arm.tool_vel", channels=[(2, 2)], lmi=lmi, op=op)
     stable = rho <= 1 + 1e-6
     growing = ev[(np.abs(ev) > 1 + 1e-6) & (np.abs(ev.imag) > 1e-9)]  # growing oscillations (complex pairs)
     fastest = growing[int(np.argmax(np.abs(growing)))] if growing.size else None

@@ -174,3 +174,18 @@ def test_delay_margin_with_several_crossovers_matches_delayed_closed_loops():
 
     assert stable_with_delay(int(np.floor(samples)))
     assert not stable_with_delay(int(np.ceil(samples)) + 1)
+
+
+def test_an_operating_point_is_a_named_value():
+    """linearize(op=OperatingPoint) equals the keyword form; OperatingPoint.of_run takes a run's end."""
+    from jointsim.analysis import OperatingPoint
+
+    d = rotor_pd.build()
+    r = d.simulate(t_end=0.5)
+    op = OperatingPoint.of_run(r)
+    assert op.t == pytest.approx(0.5) and not op.steady and np.array_equal(op.x, r.final_state)
+    by_value = linearize(d, ["plant.tau"], ["plant.phi"], op=op)
+    by_keywords = linearize(d, ["plant.tau"], ["plant.phi"], t_op=0.5, x_op=r.final_state, steady=False)
+    for name in "ABCD":
+        assert np.array_equal(getattr(by_value, name), getattr(by_keywords, name))
+    assert by_value.operating_point == by_keywords.operating_point
