@@ -18,8 +18,7 @@ if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
     from jointsim.systems.results import Result
 
-KIND_TEXT = {"actuator": "work done by actuators", "external": "exchanged with the environment (into the system)",
-             "dissipated": "dissipated by friction and damping"}
+CLOSES = 1e-3  # a balance closes when |residual| is below this fraction of its largest term
 
 
 @dataclass
@@ -53,26 +52,17 @@ class EnergyBalance:
                 "dissipated_j": self.by_kind.get("dissipated", 0.0), "created_at_couplings_j": self.created_j,
                 "through_unaudited_flanges_j": self.boundary_j,
                 "residual_j": self.residual_j, "relative_residual": self.residual_j / self.scale_j,
-                "terms_j": self.terms}
+                "closes": abs(self.residual_j) < CLOSES * self.scale_j, "terms_j": self.terms}
 
-    def markdown(self, title: str = "Energy balance") -> str:
-        d = self.as_json()
-        rows = [("stored at the start", d["stored_start_j"]), ("stored at the end", d["stored_end_j"]),
-                (KIND_TEXT["actuator"], d["actuators_j"]), (KIND_TEXT["external"], d["environment_j"]),
-                (KIND_TEXT["dissipated"], d["dissipated_j"]),
-                ("created at held couplings", d["created_at_couplings_j"]),
-                ("in through flanges of blocks not audited", d["through_unaudited_flanges_j"]),
-                ("residual (stored change - supplied + dissipated - created)", d["residual_j"])]
-        lines = [f"### {title}", "", "| term | energy [J] |", "|---|---|"]
-        lines += [f"| {k} | {v:.6g} |" for k, v in rows]
-        lines += ["", f"Residual {abs(d['relative_residual']):.2g} of the largest flow "
-                  f"({'closes' if abs(d['relative_residual']) < 1e-3 else 'does NOT close'})."]
-        return "\n".join(lines) + "\n"
+
+def _audited_blocks(diagram: Diagram) -> dict[str, Any]:
+    """The leaf blocks built with ``energy=True``, by path (FMU blocks are never audited)."""
+    return {path: b for path, b in diagram.flatten().blocks.items() if getattr(b, "energy_audit", False)}
 
 
 def audited(diagram: Diagram) -> bool:
     """Whether any block of the diagram was built with ``energy=True``."""
-    return any(getattr(b, "energy_audit", False) for b in diagram.flatten().blocks.values())
+    return bool(_audited_blocks(diagram))
 
 
 def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy balance per run") -> str:
@@ -86,17 +76,17 @@ def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy 
     for label, e in rows:
         lines.append(f"| {label} | {e['actuators_j']:.5g} | {e['dissipated_j']:.5g} | {e['environment_j']:.4g} | "
                      f"{e['stored_end_j'] - e['stored_start_j']:.4g} | {e['created_at_couplings_j']:.3g} | "
-                     f"{e['residual_j']:.3g} | {'yes' if abs(e['relative_residual']) < 1e-3 else '**no**'} |")
-    lines += ["", "closes: |residual| < 1e-3 of the largest term. Where it does not, the residual is the integrator's "
-              "own energy error (it shrinks when the step is halved, e.g. `--step 25e-6`): friction that switches "
-              "between stick and slip inside a step, contact onsets; no held coupling creates energy in these runs."]
+                     f"{e['residual_j']:.3g} | {'yes' if e['closes'] else '**no**'} |")
+    lines += ["", f"closes: |residual| < {CLOSES:g} of the largest term. Where it does not, the residual is the "
+              "integrator's own energy error (it shrinks when the step is halved, e.g. `--step 25e-6`): friction "
+              "that switches between stick and slip inside a step, contact onsets; no held coupling creates energy "
+              "in these runs."]
     return "\n".join(lines) + "\n"
 
 
 def energy_balance(result: Result, diagram: Diagram) -> EnergyBalance:
     """The balance of every block audited with ``energy=True`` (a diagram with none is an error)."""
-    flat = diagram.flatten()
-    audited = {path: b for path, b in flat.blocks.items() if getattr(b, "energy_audit", False)}
+    audited = _audited_blocks(diagram)
     if not audited:
         raise ModelError(f"diagram {diagram.name}: no block was built with energy=True, nothing to balance")
     start = end = 0.0
@@ -107,7 +97,7 @@ def energy_balance(result: Result, diagram: Diagram) -> EnergyBalance:
         E = np.asarray(result[f"{path}.energy_stored"], float)
         stored[path] = (float(E[0]), float(E[-1]))
         start, end = start + float(E[0]), end + float(E[-1])
-        for flow, kind in getattr(blk, "energy_flows", ()):
+        for flow, kind in blk.energy_flows:
             W = np.asarray(result[f"{path}.work_{flow}"], float)
             terms[f"{path}.{flow}"] = float(W[-1] - W[0])
             by_kind[kind] = by_kind.get(kind, 0.0) + float(W[-1] - W[0])
