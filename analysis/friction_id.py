@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
-from jointsim.components.physics.friction import stribeck_curve
+from jointsim.components.physics import friction
 from scipy.optimize import least_squares
 
 PAPER_VELOCITIES_DEG = (0.5, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30)  # deg/s, paper A Sec. 2
@@ -52,27 +52,27 @@ class Measurement:
 # ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ModelSpec:
+    """A friction law as the fit sees it: coefficient names, the curve, and a starting point."""
+
     name: str
     names: tuple[str, ...]
     f: Callable[..., np.ndarray]
+    linear: bool
+    start: dict[str, tuple[float, ...]]  # direction -> the law's default coefficients
 
 
-def _viscous(v: np.ndarray, c: float, d: float) -> np.ndarray:
-    return c * v + d
+def _spec(law: type[friction.CurveFriction]) -> ModelSpec:
+    """The fit's view of a plant friction law: the same curve, evaluated on numpy arrays."""
+    model = law()
+    values = {prm.name: prm.default for prm in model.parameters}
+    start = {d: tuple(float(k) for k in model.coefficient_values(values, s)) for d, s in (("positive", 1),
+                                                                                      ("negative", -1))}
+    return ModelSpec(law.name, law.coefficients, law.curve, law.linear, start)
 
 
-def _cubic(v: np.ndarray, k0: float, k1: float, k2: float, k3: float) -> np.ndarray:
-    return k0 + k1 * v + k2 * v**2 + k3 * v**3
-
-
-_stribeck = stribeck_curve  # paper A Eq. 6, defined once with the plant model
-
-
-MODELS = {
-    "viscous": ModelSpec("viscous", ("c", "d"), _viscous),
-    "cubic": ModelSpec("cubic", ("k0", "k1", "k2", "k3"), _cubic),
-    "stribeck": ModelSpec("stribeck", ("a", "b", "c", "d"), _stribeck),
-}
+# every curve law of the plant is fitted (paper A's three: viscous, cubic, Stribeck Eq. 6)
+MODELS = {law.name: _spec(law) for law in friction.MODELS.values()
+          if isinstance(law, type) and issubclass(law, friction.CurveFriction)}
 
 
 @dataclass
@@ -134,13 +134,15 @@ def fit(v: Sequence[float], T: Sequence[float], model: str, direction: str, wher
         raise ModelError(f"{where or 'friction fit'}: {len(v)} velocities, the {model} model needs at "
                          f"least {p + 1} (it has {p} parameters)")
     notes: dict[str, str] = {}
-    if model in ("viscous", "cubic"):  # linear in the parameters: exact least squares
-        A = np.vander(v, p, increasing=True)
-        coef, *_ = np.linalg.lstsq(A, T, rcond=None)
-        x = coef[::-1] if model == "viscous" else coef  # viscous: (c, d) = (slope, offset)
-        jac = A[:, ::-1] if model == "viscous" else A
-    else:
+    if spec.linear:  # linear in the coefficients: exact least squares on the curve's columns
+        A = np.column_stack([spec.f(v, *unit) * np.ones_like(v) for unit in np.eye(p)])
+        x, *_ = np.linalg.lstsq(A, T, rcond=None)
+        jac = A
+    elif model == "stribeck":
         x, jac, notes = _fit_stribeck(v, T, direction)
+    else:  # any other curve law: unbounded least squares from its default coefficients
+        res = least_squares(lambda k: spec.f(v, *k) - T, spec.start[direction], x_scale="jac", max_nfev=2000)
+        x, jac = res.x, res.jac
     resid = spec.f(v, *x) - T
     sse = float(resid @ resid)
     rmse = math.sqrt(sse / (len(v) - p))
@@ -190,7 +192,7 @@ def _fit_stribeck(v: np.ndarray, T: np.ndarray, direction: str) -> tuple[np.ndar
     best = None
     for scale in (1.0, 3.0, 10.0, 30.0, 100.0):
         x0 = [a0 * math.exp(min(scale * vmin / vmax, 1.0)), sgn * min(scale / vmax, 0.999 * b_max), c0, d0]
-        res = least_squares(lambda x: _stribeck(v, *x) - T, x0, bounds=(lo, up), method="trf",
+        res = least_squares(lambda x: friction.stribeck_curve(v, *x) - T, x0, bounds=(lo, up), method="trf",
                             x_scale="jac", max_nfev=2000)
         if best is None or res.cost < best.cost:
             best = res

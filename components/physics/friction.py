@@ -41,6 +41,16 @@ class FrictionModel:
         raise NotImplementedError
 
 
+def viscous_curve(v: Any, c: Any, d: Any) -> Any:
+    """Paper A model 1, kinetic + viscous: T(v) = c v + d."""
+    return c * v + d
+
+
+def cubic_curve(v: Any, k0: Any, k1: Any, k2: Any, k3: Any) -> Any:
+    """Paper A model 2, Tuttle's cubic: T(v) = k0 + k1 v + k2 v^2 + k3 v^3."""
+    return k0 + k1 * v + k2 * v**2 + k3 * v**3
+
+
 def stribeck_curve(v: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
     """Paper A Eq. 6, T(v) = a exp(-b v) + c v + d: the one definition that the plant model, the
     identification's fits and the friction compensation evaluate (on numbers and numpy arrays, or
@@ -53,10 +63,47 @@ def _directional(v: Any, pos: Any, neg: Any) -> Any:
     return ca.if_else(v >= 0, pos, neg)
 
 
-class ViscousCoulomb(FrictionModel):
+class CurveFriction(FrictionModel):
+    """A kinetic law T = curve(v, *coefficients) with one coefficient set per direction: the form of
+    paper A's fitted models. ``curve`` is the single definition: the plant evaluates it on CasADi
+    expressions, analysis.friction_id fits it on numpy arrays (a subclass registered in MODELS is
+    fitted by ``jointsim identify`` with no other change)."""
+
+    coefficients: tuple[str, ...] = ()
+    units = ""
+    linear = False  # linear in its coefficients: fitted by exact least squares
+
+    @staticmethod
+    def curve(v: Any, *k: Any) -> Any:
+        raise NotImplementedError
+
+    def __init__(self, pos: tuple[float, ...], neg: tuple[float, ...]) -> None:
+        n = len(self.coefficients)
+        for label, coef in (("positive", pos), ("negative", neg)):
+            if len(coef) != n:
+                raise ModelError(f"{self.name} friction ({label} direction) needs {n} coefficients "
+                                 f"{', '.join(self.coefficients)}; got {len(coef)}")
+        names = ", ".join(self.coefficients)
+        self.parameters = (Parameter("fr_pos", tuple(pos), self.units, f"{names} for v > 0"),
+                           Parameter("fr_neg", tuple(neg), self.units, f"{names} for v < 0"))
+
+    def coefficient_values(self, p: dict[str, Any], sign: int) -> list[Any]:
+        """The coefficients for motion in direction ``sign`` (+1 / -1), in ``coefficients`` order."""
+        k = p["fr_pos"] if sign > 0 else p["fr_neg"]
+        return [k[i] for i in range(len(self.coefficients))]
+
+    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
+        return _directional(v, self.curve(v, *self.coefficient_values(p, +1)),
+                            self.curve(v, *self.coefficient_values(p, -1)))
+
+
+class ViscousCoulomb(CurveFriction):
     """Paper A model 1 (kinetic + viscous, 2 parameters per direction): T = c v + d."""
 
     name = "viscous"
+    coefficients = ("c", "d")
+    linear = True
+    curve = staticmethod(viscous_curve)
 
     def __init__(self, c_pos: float = 10.0, d_pos: float = 5.0, c_neg: float = 10.0, d_neg: float = -5.0) -> None:
         self.parameters = (
@@ -66,49 +113,36 @@ class ViscousCoulomb(FrictionModel):
             Parameter("fr_d_neg", d_neg, "N.m", "kinetic level, v < 0", upper=0.0),
         )
 
-    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
-        return _directional(v, p["fr_c_pos"] * v + p["fr_d_pos"], p["fr_c_neg"] * v + p["fr_d_neg"])
+    def coefficient_values(self, p: dict[str, Any], sign: int) -> list[Any]:
+        side = "pos" if sign > 0 else "neg"  # named, bounded parameters: a negative slope is refused
+        return [p[f"fr_c_{side}"], p[f"fr_d_{side}"]]
 
 
-class Cubic(FrictionModel):
+class Cubic(CurveFriction):
     """Paper A model 2 (Tuttle's cubic, 4 parameters per direction): T = k0 + k1 v + k2 v^2 + k3 v^3."""
 
     name = "cubic"
+    coefficients = ("k0", "k1", "k2", "k3")
+    units = "N.m, N.m.s/rad, ..."
+    linear = True
+    curve = staticmethod(cubic_curve)
 
     def __init__(self, pos: tuple[float, float, float, float] = (5.0, 10.0, 0.0, 0.0),
                  neg: tuple[float, float, float, float] = (-5.0, 10.0, 0.0, 0.0)) -> None:
-        self.parameters = (
-            Parameter("fr_pos", tuple(pos), "N.m, N.m.s/rad, ...", "k0..k3 for v > 0"),
-            Parameter("fr_neg", tuple(neg), "N.m, N.m.s/rad, ...", "k0..k3 for v < 0"),
-        )
-
-    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
-        def poly(k: Any) -> Any:
-            return k[0] + k[1] * v + k[2] * v**2 + k[3] * v**3
-
-        return _directional(v, poly(p["fr_pos"]), poly(p["fr_neg"]))
+        super().__init__(pos, neg)
 
 
-class Stribeck(FrictionModel):
+class Stribeck(CurveFriction):
     """Paper A Eq. 6 (4 parameters per direction, Tab. 2 layout): T(v) = a exp(-b v) + c v + d."""
 
     name = "stribeck"
+    coefficients = ("a", "b", "c", "d")
+    units = "N.m, s/rad, N.m.s/rad, N.m"
+    curve = staticmethod(stribeck_curve)
 
     def __init__(self, pos: tuple[float, float, float, float] = (4.0, 50.0, 10.0, 5.0),
                  neg: tuple[float, float, float, float] = (-4.0, -50.0, 10.0, -5.0)) -> None:
-        for label, coef in (("positive", pos), ("negative", neg)):
-            if len(coef) != 4:
-                raise ModelError(f"Stribeck friction ({label} direction) needs 4 coefficients a, b, c, d; "
-                                 f"got {len(coef)}")
-        self.parameters = (
-            Parameter("fr_pos", tuple(pos), "N.m, s/rad, N.m.s/rad, N.m", "a, b, c, d for v > 0"),
-            Parameter("fr_neg", tuple(neg), "N.m, s/rad, N.m.s/rad, N.m", "a, b, c, d for v < 0"),
-        )
-
-    def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
-        pos, neg = p["fr_pos"], p["fr_neg"]
-        return _directional(v, stribeck_curve(v, pos[0], pos[1], pos[2], pos[3]),
-                            stribeck_curve(v, neg[0], neg[1], neg[2], neg[3]))
+        super().__init__(pos, neg)
 
 
 class LuGre(FrictionModel):

@@ -7,7 +7,7 @@ import pytest
 from jointsim.analysis import friction_id as fid
 from jointsim.components import params as param_sets
 from jointsim.components.block import ModelError
-from jointsim.components.physics import Stribeck
+from jointsim.components.physics import Stribeck, friction
 from jointsim.systems.arm import flexible_joint
 
 from jointsim.cli import main
@@ -19,7 +19,7 @@ TRUE = {"a": 3.0, "b": 20.0, "c": 10.0, "d": 5.0}
 def synthetic(seed, noise=0.02, sign=1.0):
     rng = np.random.default_rng(seed)
     v = sign * V
-    T = fid._stribeck(v, TRUE["a"] * sign, TRUE["b"] * sign, TRUE["c"], TRUE["d"] * sign)
+    T = friction.stribeck_curve(v, TRUE["a"] * sign, TRUE["b"] * sign, TRUE["c"], TRUE["d"] * sign)
     return v, T + noise * rng.standard_normal(v.size)
 
 
@@ -174,3 +174,34 @@ def test_identify_cli_says_in_one_line_per_joint_what_the_data_tell(tmp_path, ca
     assert entry["identifiable"] is False and "b" in entry["unidentifiable"]
     assert entry["valid_velocity_rad_per_s"] == pytest.approx([V[0], V[-1]])
     assert entry["plant_model_refused"] is None
+
+
+class TanhCoulomb(friction.CurveFriction):
+    """A law written only here: T = a tanh(v / b) + c v (smooth Coulomb + viscous)."""
+
+    name = "tanh_test"
+    coefficients = ("a", "b", "c")
+
+    @staticmethod
+    def curve(v, a, b, c):
+        return a * np.tanh(v / b) + c * v
+
+    def __init__(self, pos=(5.0, 0.02, 10.0), neg=(5.0, 0.02, 10.0)):
+        super().__init__(pos, neg)
+
+
+def test_every_plant_curve_law_is_fitted_with_the_plants_own_curve():
+    """One definition per law (issue 16): the fit evaluates the class the plant uses."""
+    laws = [m for m in friction.MODELS.values() if issubclass(m, friction.CurveFriction)]
+    assert sorted(fid.MODELS) == sorted(m.name for m in laws) == ["cubic", "stribeck", "viscous"]
+    for law in laws:
+        assert fid.MODELS[law.name].f is law.curve
+
+
+def test_a_new_curve_law_is_fitted_without_touching_the_fit(monkeypatch):
+    monkeypatch.setitem(fid.MODELS, TanhCoulomb.name, fid._spec(TanhCoulomb))
+    v = np.linspace(0.005, 0.5, 16)
+    T = TanhCoulomb.curve(v, 6.0, 0.03, 12.0)
+    f = fid.fit(v, T, "tanh_test", "positive")
+    assert f.params == pytest.approx({"a": 6.0, "b": 0.03, "c": 12.0}, rel=1e-5)
+    assert f.sse < 1e-12 and f.dof == 3
