@@ -11,6 +11,8 @@ import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
 from jointsim.components.ports import Position, Velocity, Wrench
 
+from .friction import karnopp
+
 
 class ContactPlane(Block):
     """Half-space {x : (x - point) . normal >= 0} is free; penetration d > 0 gives the normal
@@ -47,7 +49,7 @@ class InclinedObject(Block):
     """A box of mass m on an incline of angle ``beta`` in the x-z plane (paper B 6.4), pushed by
     the tool through its face: the face sits at distance s along d = (cos beta, 0, sin beta) from
     ``origin``; penetration of the tool into the face gives a contact force along d. Coulomb
-    friction mu m g cos(beta) with stiction (Karnopp) on the incline."""
+    friction mu m g cos(beta) with stiction (friction.karnopp) on the incline."""
 
     parameters = (
         Parameter("mass", 2.0, "kg", "object mass", positive=True),
@@ -59,6 +61,7 @@ class InclinedObject(Block):
         Parameter("c", 200.0, "N.s/m", "contact damping", lower=0.0),
         Parameter("g", 9.81, "m/s2", "gravity", lower=0.0),
         Parameter("v_eps", 1e-4, "m/s", "stick band", positive=True),
+        Parameter("t_stick", 1e-3, "s", "time to damp the speed to zero while stuck", positive=True),
     )
 
     def declare(self) -> None:
@@ -84,10 +87,8 @@ class InclinedObject(Block):
         m, g = p["mass"], p["g"]
         applied = fc - m * g * ca.sin(p["beta"])
         coulomb = p["mu"] * m * g * ca.cos(p["beta"])
-        slow = self.mode("stick_band", ca.fabs(x["v"]) < p["v_eps"])  # decided per step (Block.mode)
-        holds = self.mode("holds", ca.fabs(applied) <= coulomb)
-        friction = ca.if_else(slow, ca.if_else(holds, applied + m * x["v"] / 1e-3,
-                                               ca.sign(applied) * coulomb), ca.sign(x["v"]) * coulomb)
+        friction = karnopp(self, x["v"], applied, coulomb, coulomb, m, p["v_eps"], p["t_stick"],
+                           ca.sign(x["v"]) * coulomb)
         return {"s": x["v"], "v": (applied - friction) / m}
 
 

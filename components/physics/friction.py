@@ -14,9 +14,23 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components import fastmath
-from jointsim.components.block import ModelError, Parameter
+from jointsim.components.block import Block, ModelError, Parameter
 
 Ctx = dict[str, Any]
+
+
+def karnopp(block: Block, v: Any, applied: Any, up: Any, down: Any, inertia: Any, v_eps: Any, t_stick: Any,
+            kinetic: Any) -> Any:
+    """Karnopp stick-slip (Karnopp 1985), the one helper for every static friction in the library:
+    inside the stick band |v| < v_eps, friction cancels the applied force up to its breakaway
+    levels (``up`` for motion in +, ``down`` in -, both >= 0) and damps v to zero within t_stick;
+    outside it, or beyond breakaway, it is ``kinetic`` / the breakaway level. Stick or slip is a
+    mode of ``block`` (Block.mode): decided at each step's start and kept through the stages."""
+    slow = block.mode("stick_band", ca.fabs(v) < v_eps)
+    holds = block.mode("holds", ca.logic_and(applied <= up, applied >= -down))
+    stick = applied + inertia * v / t_stick
+    breaking = ca.if_else(applied > 0, up, -down)
+    return ca.if_else(slow, ca.if_else(holds, stick, breaking), kinetic)
 
 
 class FrictionModel:

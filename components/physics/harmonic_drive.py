@@ -10,7 +10,7 @@ import casadi as ca
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
 from jointsim.components.ports import Angle, AngularVelocity, Torque
 
-from .friction import FrictionModel
+from .friction import FrictionModel, karnopp
 
 
 class HarmonicDrive(Block):
@@ -63,13 +63,8 @@ class HarmonicDrive(Block):
                                                          fr.state_derivatives(v, fx, p).items()}
         if not fr.parameters:
             return 0 * v, {}
-        up, down = fr.breakaway(+1, p, ctx), fr.breakaway(-1, p, ctx)
-        # stick or slip is decided at each step's start and kept through the integrator's stages
-        slow = self.mode("stick_band", ca.fabs(v) < p["v_eps"])
-        holds = self.mode("holds", ca.logic_and(applied <= up, applied >= -down))
-        stick = applied + p["B"] * v / p["t_stick"]
-        breaking = ca.if_else(applied > 0, up, -down)
-        return ca.if_else(slow, ca.if_else(holds, stick, breaking), fr.kinetic(v, p, ctx)), {}
+        return karnopp(self, v, applied, fr.breakaway(+1, p, ctx), fr.breakaway(-1, p, ctx), p["B"], p["v_eps"],
+                       p["t_stick"], fr.kinetic(v, p, ctx)), {}
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         F, dfr = self.friction_torque(x, u, p)
