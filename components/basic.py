@@ -7,6 +7,7 @@ from typing import Any
 import casadi as ca
 
 from .block import Block, Parameter, SymDict
+from .physics.mechanics import SecondOrder
 from .ports import Angle, AngularVelocity, Dimensionless, Force, Position, Quantity, Torque, Velocity
 
 
@@ -68,8 +69,10 @@ class Integrator(Block):
         return {"x": u["u"]}
 
 
-class MassSpringDamper(Block):
+class MassSpringDamper(SecondOrder):
     """m ddx + c dx + k x = f; outputs position x [m] and velocity v [m/s]."""
+
+    inertia, damping, stiffness, position, velocity = "m", "c", "k", "x", "v"
 
     parameters = (
         Parameter("m", 1.0, "kg", "mass", positive=True),
@@ -89,12 +92,14 @@ class MassSpringDamper(Block):
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"x": x["x"], "v": x["v"]}
 
-    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return {"x": x["v"], "v": (u["f"] - p["c"] * x["v"] - p["k"] * x["x"]) / p["m"]}
+    def load(self, u: SymDict) -> Any:
+        return u["f"]
 
 
-class Rotor(Block):
+class Rotor(SecondOrder):
     """Rotor plant: J ddphi + c dphi + k phi = tau; outputs phi [rad], w [rad/s]."""
+
+    inertia, damping, stiffness = "J", "c", "k"
 
     parameters = (
         Parameter("J", 0.01, "kg.m2", "inertia", positive=True),
@@ -113,9 +118,8 @@ class Rotor(Block):
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"phi": x["phi"], "w": x["w"]}
 
-    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        dw = (u["tau"] - p["c"] * x["w"] - p["k"] * x["phi"]) / p["J"]
-        return {"phi": x["w"], "w": dw}
+    def load(self, u: SymDict) -> Any:
+        return u["tau"]
 
 
 class PDController(Block):

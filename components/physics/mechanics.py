@@ -4,12 +4,35 @@ component, so ``tau * w`` is the power delivered into it."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 from jointsim.components.block import Block, Parameter, SymDict
 from jointsim.components.ports import Angle, AngularVelocity, Torque
 
 
-class Inertia(Block):
+class SecondOrder(Block):
+    """The one second-order plant of the library, inertia * dv/dt = load - (stiffness * x + damping * v)
+    with states x (position) and v (velocity): Inertia here, basic.Rotor and basic.MassSpringDamper.
+    A subclass names its parameters and states and says what its load is."""
+
+    inertia, damping, stiffness = "J", "d_ground", "k_ground"  # parameter names
+    position, velocity = "phi", "w"  # state names
+
+    def load(self, u: SymDict) -> Any:
+        """The sum of the driving forces or torques on the body."""
+        raise NotImplementedError
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        restoring = p[self.stiffness] * x[self.position] + p[self.damping] * x[self.velocity]
+        return {self.position: x[self.velocity], self.velocity: (self.load(u) - restoring) / p[self.inertia]}
+
+    def stored_energy(self, x: SymDict, p: SymDict) -> Any:
+        """Kinetic plus spring energy [J]."""
+        return 0.5 * p[self.inertia] * x[self.velocity] ** 2 + 0.5 * p[self.stiffness] * x[self.position] ** 2
+
+
+class Inertia(SecondOrder):
     """J dw/dt = flange.tau + tau_drive - k_ground phi - d_ground w; sends (phi, w) through
     ``flange`` (k_ground, d_ground: an optional spring-damper holding it to ground)."""
 
@@ -28,14 +51,15 @@ class Inertia(Block):
         self.add_state("phi", Angle, start="phi0", bound=1e7)
         self.add_state("w", AngularVelocity, start="w0", bound=1e6)
 
+    def load(self, u: SymDict) -> Any:
+        return u["flange.tau"] + u["tau_drive"]
+
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return self.audited({"flange.phi": x["phi"], "flange.w": x["w"]},
-                            stored=0.5 * p["J"] * x["w"] ** 2 + 0.5 * p["k_ground"] * x["phi"] ** 2)
+        return self.audited({"flange.phi": x["phi"], "flange.w": x["w"]}, stored=self.stored_energy(x, p))
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        ground = p["k_ground"] * x["phi"] + p["d_ground"] * x["w"]
-        return self.audited({"phi": x["w"], "w": (u["flange.tau"] + u["tau_drive"] - ground) / p["J"]},
-                            drive=u["tau_drive"] * x["w"], ground_damping=p["d_ground"] * x["w"] ** 2)
+        return self.audited(super().derivatives(t, x, u, p), drive=u["tau_drive"] * x["w"],
+                            ground_damping=p["d_ground"] * x["w"] ** 2)
 
 
 class SpringDamperToGround(Block):
