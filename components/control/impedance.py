@@ -16,6 +16,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict, symmetric_positive_definite
+from jointsim.components.discrete import lowpass
 from jointsim.components.physics.friction import stribeck_curve
 from jointsim.components.physics.manipulator import RigidArm
 from jointsim.components.ports import Angle, AngularVelocity, Quantity, Torque
@@ -108,8 +109,7 @@ class FBCSIC(_TaskController):
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         _, e, J = self._law(x, u, p)
-        alpha = 1 - ca.exp(-2 * np.pi * p["f_filter"] * self.sample_period)
-        return {"F": x["F"] + alpha * (self.measured_force(J, u) - x["F"]),
+        return {"F": lowpass(x["F"], self.measured_force(J, u), p["f_filter"], self.sample_period),
                 "integral": x["integral"] + self.sample_period * e}
 
 

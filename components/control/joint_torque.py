@@ -6,8 +6,8 @@ studies); 1 in normal use."""
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.discrete import filtered_difference
 from jointsim.components.ports import Torque
 
 
@@ -32,7 +32,5 @@ class JointTorquePD(Block):
         return {"tau_m": p["k_loop"] * law}
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        ts = self.sample_period
-        alpha = 1 - ca.exp(-2 * np.pi * p["cutoff"] * ts)
-        raw = (u["tau"] - x["prev"]) / ts
-        return {"prev": u["tau"], "dtau": x["dtau"] + alpha * (raw - x["dtau"])}
+        prev, dtau = filtered_difference(x["prev"], u["tau"], x["dtau"], p["cutoff"], self.sample_period)
+        return {"prev": prev, "dtau": dtau}

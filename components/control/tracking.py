@@ -6,8 +6,8 @@ filtering it. No feedforward: at constant speed the mean command is the friction
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.discrete import filtered_difference
 from jointsim.components.ports import Angle, Torque
 
 
@@ -42,7 +42,5 @@ class RampTrackingPD(Block):
         return {"tau": tau, "theta_ref": ref}
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        ts = self.sample_period
-        alpha = 1 - ca.exp(-2 * np.pi * p["cutoff"] * ts)
-        raw = (u["theta"] - x["prev"]) / ts
-        return {"prev": u["theta"], "speed": x["speed"] + alpha * (raw - x["speed"])}
+        prev, speed = filtered_difference(x["prev"], u["theta"], x["speed"], p["cutoff"], self.sample_period)
+        return {"prev": prev, "speed": speed}

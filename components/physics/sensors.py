@@ -9,6 +9,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
+from jointsim.components.discrete import lowpass
 from jointsim.components.fastmath import cos_2pi
 from jointsim.components.ports import Angle, Torque
 
@@ -54,8 +55,7 @@ class TorqueSensor(Block):
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         n, nxt = lcg_normal(x["rng"])
-        alpha = 1 - ca.exp(-2 * np.pi * p["cutoff"] * self.sample_period)
-        return {"y": x["y"] + alpha * (u["tau"] + p["noise"] * n - x["y"]), "rng": nxt}
+        return {"y": lowpass(x["y"], u["tau"] + p["noise"] * n, p["cutoff"], self.sample_period), "rng": nxt}
 
 
 class Encoder(Block):
