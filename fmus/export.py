@@ -1,6 +1,6 @@
 """Export a symbolic diagram (a closed-loop run with its scenario) as a standalone FMI 2.0
 co-simulation FMU: CasADi generates C for one hyperperiod of the master algorithm and for the
-exported outputs, our wrapper (export_src/fmi2_export.c) implements the FMI API, gcc builds a
+exported outputs, our wrapper (c/fmi2_export.c) implements the FMI API, gcc builds a
 binary that needs only libc and libm, and the FMU carries its C sources to be rebuilt elsewhere.
 
 Inputs of the FMU are the diagram's unconnected inputs that have defaults (references, external
@@ -31,9 +31,8 @@ from jointsim.systems.codegen import c_source
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
 
-SRC = Path(__file__).with_name("export_src")
+SRC = Path(__file__).with_name("c")  # the one folder of FMI C sources (ours and the reference FMUs')
 HEADERS = (SRC / "js_runtime.h", SRC / "cs_core.h", SRC / "fmi2_common.h")  # included by the wrappers: in sources/ too
-REF_SRC = Path(__file__).with_name("reference_src")
 
 
 @dataclass
@@ -141,7 +140,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     info = _model_info(lay.x0(), p0, np.asarray(w0), len(y_vars), plan.step, h_hyper, guid)
     if fmi_version == 2:
         xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
-        wrapper, stubs, plat = SRC / "fmi2_export.c", REF_SRC / "fmi2_unsupported.c", fmpy.platform
+        wrapper, stubs, plat = SRC / "fmi2_export.c", SRC / "fmi2_cs_unsupported.c", fmpy.platform
     else:
         xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
         wrapper, stubs, plat = SRC / "fmi3_export.c", SRC / "fmi3_unsupported.c", fmpy.platform_tuple

@@ -1,4 +1,4 @@
-"""Reference co-simulation FMUs written in plain C (``reference_src/``), independent of our
+"""Reference co-simulation FMUs written in plain C (``c/reference_*``), independent of our
 exporter, built with gcc against fmpy's FMI headers: a rotor plant (no feedthrough) and a PD
 controller (direct feedthrough), FMI 2.0 or 3.0, with or without declared units, with fault
 injection parameters. Tests and benchmarks build them into a temporary folder; no binary is
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import fmpy
 
-SRC = Path(__file__).with_name("reference_src")
+SRC = Path(__file__).with_name("c")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def build_reference_fmu(model: str, out_dir: str | Path, fmi_version: int = 2, u
         with zipfile.ZipFile(zpath, "w", zipfile.ZIP_DEFLATED) as zf:
             for arc, text in files.items():
                 zf.writestr(arc, text)
-            for src in ("models.h", f"fmi{fmi_version}_cs.c", f"fmi{fmi_version}_unsupported.c"):
+            for src in ("reference_models.h", f"reference_fmi{fmi_version}.c", _stubs(fmi_version)):
                 zf.write(SRC / src, f"sources/{src}")
             zf.writestr("sources/model_vars.h", (work / "model_vars.h").read_text())
             if binary:
@@ -77,13 +77,18 @@ def build_reference_fmu(model: str, out_dir: str | Path, fmi_version: int = 2, u
     return zpath
 
 
+def _stubs(fmi_version: int) -> str:
+    """The unsupported-function stubs shared with exported co-simulation FMUs."""
+    return "fmi2_cs_unsupported.c" if fmi_version == 2 else "fmi3_unsupported.c"
+
+
 def _compile(work: Path, so: Path, macro: str, fmi_version: int) -> None:
     gcc = shutil.which("gcc") or shutil.which("cc")
     if gcc is None:
         raise RuntimeError("building reference FMUs needs gcc on PATH")
     headers = Path(fmpy.__file__).parent / "c-code"
     cmd = [gcc, "-shared", "-fPIC", "-O2", f"-D{macro}", f"-I{work}", f"-I{SRC}", f"-I{headers}",
-           str(SRC / f"fmi{fmi_version}_cs.c"), str(SRC / f"fmi{fmi_version}_unsupported.c"),
+           str(SRC / f"reference_fmi{fmi_version}.c"), str(SRC / _stubs(fmi_version)),
            "-o", str(so), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:

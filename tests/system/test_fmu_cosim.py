@@ -1,4 +1,4 @@
-"""Co-simulation of FMUs written in plain C elsewhere (fmus/reference_src), built in the test run."""
+"""Co-simulation of FMUs written in plain C elsewhere (fmus/c/reference_*), built in the test run."""
 
 import shutil
 import zipfile

@@ -2,7 +2,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
-#include "models.h"
+#include "reference_models.h"
 
 typedef struct {
     ModelState s;

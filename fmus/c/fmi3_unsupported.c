@@ -1,4 +1,4 @@
-/* FMI 3.0 functions exported jointsim FMUs do not support: each returns fmi3Error (3).
+/* FMI 3.0 functions our FMUs (exported and reference) do not support: each returns fmi3Error (3).
  * Compiled without the FMI headers: only the exported names and the int result matter. */
 #define UNSUPPORTED(name) int name(void) { return 3; }
 #define NOTHING(name) void* name(void) { return 0; }

@@ -2,7 +2,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fmi3Functions.h"
-#include "models.h"
+#include "reference_models.h"
 
 typedef struct { ModelState s; char name[128]; } Inst;
 
@@ -68,3 +68,14 @@ fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState st) {
     memcpy(&((Inst*)c)->s, st, sizeof(ModelState)); return fmi3OK;
 }
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState* st) { (void)c; free(*st); *st = NULL; return fmi3OK; }
+/* the reference models do not serialise their state (exported FMUs do): the one difference from
+ * the shared fmi3_unsupported.c */
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState st, size_t* size) {
+    (void)c; (void)st; (void)size; return fmi3Error;
+}
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState st, fmi3Byte out[], size_t size) {
+    (void)c; (void)st; (void)out; (void)size; return fmi3Error;
+}
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte in[], size_t size, fmi3FMUState* st) {
+    (void)c; (void)in; (void)size; (void)st; return fmi3Error;
+}

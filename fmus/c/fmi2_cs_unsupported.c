@@ -1,4 +1,4 @@
-/* FMI 2.0 functions the reference FMUs do not support: each returns fmi2Error (3).
+/* FMI 2.0 functions our co-simulation FMUs (exported and reference) do not support: each returns fmi2Error (3).
  * Compiled without the FMI headers: only the exported names and the int result matter. */
 #define UNSUPPORTED(name) int name(void) { return 3; }
 UNSUPPORTED(fmi2GetInteger) UNSUPPORTED(fmi2GetBoolean) UNSUPPORTED(fmi2GetString)
