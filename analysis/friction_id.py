@@ -26,9 +26,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jointsim.components import params as param_sets
 from jointsim.components.block import ModelError
-from jointsim.components.physics import friction
+from jointsim.components.control import RampTrackingPD
+from jointsim.components.physics import Inertia, Manipulator, friction
+from jointsim.systems.arm import flexible_joint
+from jointsim.systems.diagram import Diagram
+from jointsim.systems.results import atomic_write, save_png
 from scipy.optimize import least_squares
+
+from .paper_table import PaperRow
+from .paper_table import markdown as paper_markdown
 
 PAPER_VELOCITIES_DEG = (0.5, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30)  # deg/s, paper A Sec. 2
 DIRECTIONS = ("positive", "negative")
@@ -256,11 +264,6 @@ class Rig:
 
 
 def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
-    from jointsim.components import params as param_sets
-    from jointsim.components.control import RampTrackingPD
-    from jointsim.components.physics import Inertia, Manipulator
-    from jointsim.systems.arm import flexible_joint
-    from jointsim.systems.diagram import Diagram
 
     data = param_sets.load(params)
     arm = Manipulator.from_params(params)
@@ -386,7 +389,6 @@ def read_csv(path: str | Path) -> list[Measurement]:
 
 
 def write_csv(points: Sequence[Measurement], path: Path) -> None:
-    from jointsim.systems.results import atomic_write
 
     with atomic_write(path) as f:
         f.write("joint,direction,trial,velocity[rad/s],torque[N.m]\n")
@@ -399,7 +401,6 @@ def write_csv(points: Sequence[Measurement], path: Path) -> None:
 # ----------------------------------------------------------------------------------------
 def identify(points: Sequence[Measurement], out: str | Path, source: str = "") -> dict[str, Any]:
     """Fit, compare extrapolation, and write friction_fit.json, friction_table.md, friction_fit.png."""
-    from jointsim.systems.results import atomic_write
 
     out = Path(out)
     fits = fit_all(points, f"{source}: " if source else "")
@@ -449,7 +450,6 @@ def plant_refusals(fits: dict[str, dict[str, dict[str, Fit]]], model: str = "str
 
 def paper_rows(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str, Any]) -> list[Any]:
     """Paper A Tab. 1 / Tab. 2 / Fig. 5 findings against these fits, verdicts computed."""
-    from .paper_table import PaperRow
 
     keys = [(j, d) for j, by_d in fits.items() for d in by_d]
     n = len(keys)
@@ -496,7 +496,6 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
                     f"{s.params[k]:.4g} ± {s.stderr[k]:.2g}{'*' if k in s.unidentifiable else ''}" for k in "abcd")
                     + f" | {lo * 1e3:.3g}..{hi * 1e3:.3g} | {s.breakaway_nm:.3g} |")
     lines += ["", "What the data can tell (one line per joint):", ""] + [f"- {x}" for x in summary_lines(fits)]
-    from .paper_table import markdown as paper_markdown
 
     lines += ["", paper_markdown(paper_rows(fits, extra), "Paper A Tab. 1, Tab. 2 and Fig. 5 against these fits")]
     if extra:
@@ -518,7 +517,6 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from jointsim.systems.results import save_png
 
     groups = grouped(points)
     joints = sorted({g[0] for g in groups})
@@ -553,8 +551,6 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
 def write_stribeck_parameter_set(fits: dict[str, dict[str, dict[str, Fit]]], base: str, path: Path) -> Path:
     """A copy of parameter set ``base`` whose [friction] is the identified Stribeck model; refused
     (ModelError, nothing written) when a fit implies a breakaway far above every measured torque."""
-    from jointsim.components import params as param_sets
-    from jointsim.systems.results import atomic_write
 
     refused = plant_refusals(fits)
     if refused:

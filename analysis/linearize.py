@@ -25,6 +25,10 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import ModelError, suggest
+from jointsim.systems.layout import RunLayout
+from jointsim.systems.master import hyperperiod_map
+from jointsim.systems.stepper import Stepper
+from jointsim.systems.stepwise import run_stepwise
 
 if TYPE_CHECKING:
     import control
@@ -161,7 +165,6 @@ class _Model:
 
 def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence[str], kind: str,
            t_op: float, selectable: bool = False) -> _Model:
-    from jointsim.systems.layout import RunLayout
 
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
@@ -192,7 +195,6 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
 
 def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool) -> tuple[Any, ...]:
     """(X, W, S, X after one hyperperiod, signals at its start): the exact lifted model in SX."""
-    from jointsim.systems.master import hyperperiod_map
 
     m = lay.plan.hyperperiod
     hyper_w, eng = hyperperiod_map(lay, opened=inject, small_signal=True, selectable=selectable and bool(inject))
@@ -206,7 +208,6 @@ def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, s
 
 def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray) -> tuple[Any, ...]:
     """(X, W, S, dX/dt, signals): sampled blocks replaced by their continuous equivalents, in MX."""
-    from jointsim.systems.stepper import Stepper
 
     plan, h = lay.plan, lay.plan.step
     X = ca.MX.sym("X", lay.X.size)
@@ -354,8 +355,6 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     the response of the lifted map to an impulse on the opened input, held for one hyperperiod at
     t_op, from two deterministic stepwise runs (with and without it), realised as a state-space
     model by the eigensystem realisation algorithm (ERA). ``horizon``: hyperperiods recorded."""
-    from jointsim.systems.layout import RunLayout
-    from jointsim.systems.stepwise import run_stepwise
 
     plan = diagram.plan(step)
     fmus = [p for p, b in plan.blocks.items() if not b.is_symbolic]

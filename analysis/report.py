@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from jointsim.systems.results import atomic_write
 
 from .linearize import OperatingPoint
 from .margins import LoopMargins, PassivityResult, frequency_response, loop_margins_each, passivity
@@ -49,7 +50,6 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> d
 
 
 def write(system: str, results: dict[str, Any], out: Path) -> list[Path]:
-    from jointsim.systems.results import atomic_write
 
     loops: dict[str, LoopMargins] = results["loops"]
     ports: dict[str, PassivityResult] = results["passivity"]

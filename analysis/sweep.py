@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
+from jointsim.systems.overrides import parse_params, parse_set
+from jointsim.systems.results import atomic_write, save_png
 
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2}
 
@@ -41,8 +43,6 @@ class SweepSpec:
 
 def parse_grid(text: str) -> tuple[str, list[Any]]:
     """'block.param=v1,v2,...' (optional [unit] after the last value applies to all)."""
-    from jointsim.systems.overrides import parse_set
-
     path, eq, rest = text.partition("=")
     unit = ""
     if rest.endswith("]") and "[" in rest:
@@ -126,7 +126,6 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
 
-    from jointsim.systems.overrides import parse_params
 
     started = time.perf_counter()
     row: dict[str, Any] = {}
@@ -240,7 +239,6 @@ def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], m
     import csv
     import io
 
-    from jointsim.systems.results import atomic_write
 
     cols = ["run"] + param_cols + sorted({k for row in table for k in row} - {"run", "error", "wall_s", *param_cols}) \
         + ["wall_s", "error"]
@@ -270,7 +268,6 @@ def _plot(table: list[dict[str, Any]], x: str, metric: str | None, path: Path) -
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from jointsim.systems.results import save_png
 
     numeric = [k for k in table[0] if k not in ("run", "error", "wall_s", x)
                and all(isinstance(r.get(k), (int, float)) for r in table)]

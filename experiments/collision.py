@@ -12,14 +12,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jointsim.analysis.paper_table import PaperRow, at_most, compare, within
+from jointsim.analysis.paper_table import markdown as paper_markdown
+from jointsim.analysis.steady import steady_state
 from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import ContactPlane, ForcePulse, InclinedObject
 from jointsim.components.sources_task import Waypoints
 from jointsim.experiments.paper_b import LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
+from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.results import over, write_experiment
+from jointsim.systems.results import over, save_panels, write_experiment
 
 REPORT = "collision.md"
 DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3}
@@ -57,7 +61,6 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
           **overrides: Any) -> Diagram:
     """The 6.4 scenario; ``motor="bldc"`` (default: BLDC + 20 kHz FOC joints, as the benchmark times)
     or ``"lag"`` (current loops as a first-order torque lag)."""
-    from jointsim.systems.arm import flexible_arm
 
     probe = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm
     x0 = probe.task(np.array(Q0))
@@ -91,7 +94,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     """Tab. 4's figures measured from the run. Steady values are reported only when the signal
     settles (analysis.steady: inside the band for the last second of its window, no trend);
     otherwise NaN with ``*_settled`` false and the reason under ``checks``."""
-    from jointsim.analysis.steady import steady_state
 
     t = result.time
     pos, ref = result["arm.tool_pos"], result["ref.y"]
@@ -151,7 +153,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def paper_rows(m: dict[str, Any]) -> list[Any]:
     """Tab. 4 figure by figure (one run: VDC with collision detection), verdicts computed."""
-    from jointsim.analysis.paper_table import PaperRow, at_most, compare, within
 
     tab = PAPER_TAB4
     rows = [compare("joint control cycle [us]", 50.0, m["joint_cycle_s"] * 1e6, "equal", within(1e-9), "{:.0f}"),
@@ -208,7 +209,6 @@ def run_all(out: Path) -> list[dict[str, Any]]:
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
-    from jointsim.analysis.paper_table import markdown as paper_markdown
 
     keys = [("steady_force_n", "steady table force [N]"), ("force_settled", "table force settled"),
             ("force_overshoot", "force overshoot (from the impact peak)"),
@@ -242,7 +242,6 @@ def _plot(runs: list[Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from jointsim.systems.results import save_panels
 
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for label, r in runs:

@@ -17,6 +17,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jointsim.analysis.energy import audited, energy_balance, markdown_table
+from jointsim.analysis.friction_id import PAPER_VELOCITIES_DEG, fit
+from jointsim.analysis.linearize import OperatingPoint, linearize
+from jointsim.analysis.margins import loop_margins, passivity
+from jointsim.analysis.paper_table import PaperRow
+from jointsim.analysis.paper_table import markdown as paper_markdown
+from jointsim.analysis.steady import steady_state
 from jointsim.components import params as param_sets
 from jointsim.components.basic import Demux, Mux, Sum
 from jointsim.components.block import ModelError, suggest
@@ -32,12 +39,15 @@ from jointsim.components.control.impedance import (
     TaskPosition,
     TaskVelocity,
 )
-from jointsim.components.physics import ContactPlane
+from jointsim.components.physics import ContactPlane, FrictionModel
+from jointsim.components.physics.friction import from_params
 from jointsim.components.ports import Angle, AngularVelocity, Torque
 from jointsim.components.sources import VectorRamp
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment, Option
+from jointsim.systems.results import atomic_write, save_png, write_experiment, write_json
 
 REPORT = "impact.md"
 SCHEMES = {"fb-cs-ic": FBCSIC, "fb-js-ic": FBJSIC, "pb-cs-ic": PBCSIC, "pb-js-ic": PBJSIC,
@@ -59,8 +69,6 @@ def ideal_identification(params: str) -> Coefficients:
     to the drive friction of ``params`` sampled at the paper's 16 velocities, without noise, and
     the lowest identified speed per joint (the compensation holds the model below it)."""
     import casadi as ca
-    from jointsim.analysis.friction_id import PAPER_VELOCITIES_DEG, fit
-    from jointsim.components.physics.friction import from_params
 
     data = param_sets.load(params)
     ratio = float(data["joint"]["gear_ratio"])
@@ -113,7 +121,6 @@ def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "s
     z_surface = x0[2] - GAP
     surface = ContactPlane("surface", point=(0.0, 0.0, z_surface), normal=(0.0, 0.0, 1.0), k=surface_k,
                            c=surface_c)  # aluminium-like: stiff and lightly damped
-    from jointsim.components.physics import FrictionModel
 
     d = flexible_arm(params, motor, name="impact", q0=Q0, environment=[surface] if contact else [],
                      friction=None if joint_friction else FrictionModel(), energy=energy)
@@ -201,7 +208,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     """Stability and contact figures of one run (SI units). The steady force is reported only when
     the force settles (analysis.steady): inside +-5 % (0.2 N) of its level for the last 0.5 s with no
     trend; otherwise ``force_settled`` is false, ``steady_force_n`` NaN, with the drift and why."""
-    from jointsim.analysis.steady import steady_state
 
     exp = diagram.experiment
     K = np.asarray(result.block_values(diagram, "ctrl")["K"])
@@ -246,7 +252,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 
 def _energy(result: Any, diagram: Diagram) -> dict[str, Any]:
-    from jointsim.analysis.energy import audited, energy_balance
 
     return {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
 
@@ -254,7 +259,6 @@ def _energy(result: Any, diagram: Diagram) -> dict[str, Any]:
 def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
         ) -> tuple[dict[str, Any], Any, Diagram]:
     """One run: (metrics, result, diagram); a divergence is a run that is not stable."""
-    from jointsim.systems.errors import SimulationError
 
     d = build(scheme, friction_comp, **kw)
     try:
@@ -273,7 +277,6 @@ def run_all(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES), **kw: Any) -> 
     """The full matrix: every scheme with and without friction compensation; writes
     metrics.json (all runs), impact.md (table and the paper's conclusions checked) and
     impact_z_force.png (Fig. 7/8 style)."""
-    from jointsim.systems.results import write_experiment
 
     runs = []
     for scheme in schemes:
@@ -362,7 +365,6 @@ def _band(band: float) -> str:
 
 def paper_rows(table: list[dict[str, Any]]) -> list[Any]:
     """Paper A's four conclusions as rows of the paper table, verdicts computed from the runs."""
-    from jointsim.analysis.paper_table import PaperRow
 
     rules = {"1.": "stable with and without FC", "2.": "stable with and without FC",
              "3.": "PB track better with FC; both unstable in contact with FC; PB-JS-IC unstable without",
@@ -408,8 +410,6 @@ def markdown(table: list[dict[str, Any]]) -> str:
     if not complete:
         lines.append("(the paper's conclusions need the full matrix: `jointsim run impact --all`)")
         return "\n".join(lines) + "\n"
-    from jointsim.analysis.energy import markdown_table
-    from jointsim.analysis.paper_table import markdown as paper_markdown
 
     lines.append(paper_markdown(paper_rows(table), "Paper A's conclusions, checked against these runs"))
     balances = [(f"{m['scheme']} FC {'on' if m['friction_comp'] else 'off'}", m["energy_balance"]) for m in table
@@ -424,7 +424,6 @@ def plot(runs: list[dict[str, Any]], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from jointsim.systems.results import save_png
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
     for col, fc in enumerate((True, False)):
@@ -453,8 +452,6 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
     the tool's z port (force in, velocity out), beside the simulated verdict."""
     import warnings
 
-    from jointsim.analysis.linearize import OperatingPoint, linearize
-    from jointsim.analysis.margins import loop_margins, passivity
 
     op = OperatingPoint.of_run(result)
     with warnings.catch_warnings():
@@ -483,7 +480,6 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
 
 def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list[dict[str, Any]]:
     """Every scheme with and without compensation: simulate, linearise at the end, compare."""
-    from jointsim.systems.results import atomic_write, write_json
 
     rows = []
     for scheme in schemes:

@@ -11,7 +11,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jointsim.analysis.energy import audited, energy_balance, markdown_table
+from jointsim.analysis.paper_table import PaperRow, compare, within
+from jointsim.analysis.paper_table import markdown as paper_markdown
 from jointsim.components import params as param_sets
+from jointsim.components.block import ModelError, suggest
 from jointsim.components.control.flexible_joint import AdaptiveJointController
 from jointsim.components.physics import Inertia
 from jointsim.components.physics.friction import PaperBFriction
@@ -21,7 +25,7 @@ from jointsim.components.sources import ChirpTrajectory
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment, Option
-from jointsim.systems.results import over, write_experiment
+from jointsim.systems.results import over, save_panels, write_experiment
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
@@ -34,7 +38,6 @@ TRUE_SCALE = {"a0": 1.5, "a2": 1.3}
 
 def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag", energy: bool = False,
           **overrides: Any) -> Diagram:
-    from jointsim.components.block import ModelError, suggest
 
     if mode not in MODES:
         raise ModelError(f"unknown friction compensation mode '{mode}'{suggest(mode, list(MODES))}")
@@ -80,7 +83,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     mode = diagram.experiment["mode"]
     stuck_fraction = over(late, stuck.astype(float))
     ctrl = result.block_values(diagram, "ctrl")  # the values this run used
-    from jointsim.analysis.energy import audited, energy_balance
 
     energy = {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
     return {**energy, "mode": mode, "tracking_error_max_rad": over(late, np.abs(err), np.max),
@@ -95,7 +97,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
     """Paper B 6.2's figures against the three runs, verdicts computed."""
-    from jointsim.analysis.paper_table import PaperRow, compare, within
 
     by = {m["mode"]: m for m in rows}
     ctrl = diagram._leaf_block("ctrl").values
@@ -135,8 +136,6 @@ def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
 
 def run_all(out: Path) -> list[dict[str, Any]]:
     """The three modes; metrics.json, joint_adaptive.md and joint_adaptive.png."""
-    from jointsim.analysis.energy import markdown_table
-    from jointsim.analysis.paper_table import markdown as paper_markdown
 
     rows, traces = [], []
     for mode in MODES:
@@ -167,7 +166,6 @@ def _plot(traces: list[Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from jointsim.systems.results import save_panels
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for mode, t, err, K in traces:

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from jointsim.analysis.energy import audited, energy_balance, markdown_table, virtual_power_flows
 from jointsim.components import params as param_sets
 from jointsim.components.basic import Demux
 from jointsim.components.block import Block, ModelError, suggest
@@ -82,7 +83,6 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
 
 def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:
     """The energy balance of an audited run and paper B's virtual power flows at the joint cuts."""
-    from jointsim.analysis.energy import audited, energy_balance, virtual_power_flows
 
     out: dict[str, Any] = {"virtual_power": virtual_power_flows(result)}
     if audited(diagram):
@@ -92,7 +92,6 @@ def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def energy_sections(rows: list[dict[str, Any]], label: Any) -> str:
     """The energy balance table and paper B's virtual power flows (Eq. 20-23) of the runs."""
-    from jointsim.analysis.energy import markdown_table
 
     balances = [(label(r), r["energy_balance"]) for r in rows if "energy_balance" in r]
     text = markdown_table(balances) if balances else "## Energy balance per run\n\n(no audited run)\n"

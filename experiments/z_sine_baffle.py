@@ -15,14 +15,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from jointsim.analysis.paper_table import PaperRow, compare, within
+from jointsim.analysis.paper_table import markdown as paper_markdown
 from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import Baffle
 from jointsim.components.sources_task import VectorSine
 from jointsim.experiments.paper_b import LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
+from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.results import over, write_experiment
+from jointsim.systems.results import over, save_panels, write_experiment
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
@@ -40,7 +43,6 @@ BIAS_CLAIM = "the curtailed classical law leaves the plane with a larger bias th
 
 def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag",
           collision_detection: bool = True, energy: bool = False, **overrides: Any) -> Diagram:
-    from jointsim.systems.arm import flexible_arm
 
     x0 = flexible_arm(params, motor, q0=Q0)._leaf_block("arm").arm.task(np.array(Q0))
     baffle = Baffle("baffle", z=float(x0[2] - LIMIT), k=2e5, c=200.0)
@@ -105,7 +107,6 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     lines += ["", "![tool z against the baffle](z_sine_baffle.png)", ""]
     paper = {m["law"]: m for m in rows if m["collision_detection"]}
     if set(paper) == {"vdc", "curtailed"}:
-        from jointsim.analysis.paper_table import markdown as paper_markdown
 
         lines.append(paper_markdown(paper_rows(paper["vdc"], paper["curtailed"]),
                                     "Paper B 6.3 against these runs (the paper's controller: collision detection on)"))
@@ -124,7 +125,6 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 def paper_rows(v: dict[str, Any], c: dict[str, Any]) -> list[Any]:
     """Paper B 6.3's statements, each computed from the VDC (v) and curtailed (c) runs."""
-    from jointsim.analysis.paper_table import PaperRow, compare, within
 
     def larger(key: str, figure: str) -> Any:
         return PaperRow(figure, "curtailed > VDC", f"{c[key] * 1e3:.3g} vs {v[key] * 1e3:.3g} mm", "curtailed larger",
@@ -148,7 +148,6 @@ def _plot(runs: list[Any], diagram_z: float, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from jointsim.systems.results import save_panels
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     ax[0].plot(runs[0][1].time, runs[0][1]["ref.y"][:, 2] * 1e3, "k--", lw=0.8, label="reference")

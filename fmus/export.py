@@ -27,6 +27,9 @@ import fmpy
 import numpy as np
 from jointsim.components.block import ModelError
 from jointsim.systems.codegen import c_source
+from jointsim.systems.layout import RunLayout
+from jointsim.systems.master import hyperperiod_map
+from jointsim.systems.stepper import Stepper
 
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
@@ -38,9 +41,9 @@ HEADERS = (SRC / "js_runtime.h", SRC / "cs_core.h", SRC / "fmi2_common.h")  # in
 @dataclass
 class Variable:
     name: str
-    causality: str  # output | input | parameter
+    causality: str  # output | input | parameter | state | derivative (model exchange)
     unit: str
-    start: float
+    start: float  # a derivative's: the value reference + 1 of its state (FMI 2.0 'derivative' index)
 
 
 def _free_inputs(diagram: Diagram) -> list[str]:
@@ -56,8 +59,6 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
     names (default: every block output); ``inputs``: block inputs to expose (default: the
     unconnected ones with defaults)."""
-    from jointsim.systems.layout import RunLayout
-    from jointsim.systems.master import hyperperiod_map
 
     path = Path(path)
     if path.suffix != ".fmu":
@@ -235,21 +236,33 @@ def _cs_default_experiment(scenario: dict[str, Any], h_hyper: float) -> str:
     return f'  <DefaultExperiment startTime="0" stopTime="{stop!r}" stepSize="{n * h_hyper!r}"/>'
 
 
+# causality -> (its attributes, whether the variable carries a start value): FMI 2.0 and 3.0 alike
+_CAUSALITY = {"output": ('causality="output" variability="continuous" initial="calculated"', False),
+              "input": ('causality="input" variability="continuous"', True),
+              "parameter": ('causality="parameter" variability="tunable"', True),
+              "state": ('causality="local" variability="continuous" initial="exact"', True),
+              "derivative": ('causality="local" variability="continuous" initial="calculated"', False)}
+
+
+def _variable_rows(variables: list[Variable], units: list[str], fmi_version: int) -> list[str]:
+    """The <ModelVariables> rows, value reference = position: ScalarVariable/Real in FMI 2.0, Float64 in 3.0."""
+    rows = []
+    for vr, v in enumerate(variables):
+        attrs, has_start = _CAUSALITY[v.causality]
+        unit = f' unit="{escape(v.unit)}"' if v.unit in units else ""
+        start = f' start="{v.start!r}"' if has_start else ""
+        if v.causality == "derivative":
+            start = f' derivative="{int(v.start)}"'
+        head = f'name="{escape(v.name)}" valueReference="{vr}" {attrs}'
+        rows.append(f"    <ScalarVariable {head}><Real{unit}{start}/></ScalarVariable>" if fmi_version == 2
+                    else f"    <Float64 {head}{unit}{start}/>")
+    return rows
+
+
 def _model_description(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
                        ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
     units = _fmi_units(v.unit for v in variables)
-    rows = []
-    for vr, v in enumerate(variables):
-        unit = f' unit="{escape(v.unit)}"' if v.unit in units else ""
-        if v.causality == "output":
-            rows.append(f'    <ScalarVariable name="{escape(v.name)}" valueReference="{vr}" causality="output" '
-                        f'variability="continuous" initial="calculated"><Real{unit}/></ScalarVariable>')
-        elif v.causality == "input":
-            rows.append(f'    <ScalarVariable name="{escape(v.name)}" valueReference="{vr}" causality="input" '
-                        f'variability="continuous"><Real{unit} start="{v.start!r}"/></ScalarVariable>')
-        else:
-            rows.append(f'    <ScalarVariable name="{escape(v.name)}" valueReference="{vr}" causality="parameter" '
-                        f'variability="tunable"><Real{unit} start="{v.start!r}"/></ScalarVariable>')
+    rows = _variable_rows(variables, units, 2)
     first_input = ny + 1
     outs = "\n".join(f'      <Unknown index="{i + 1}" dependencies="'
                      + " ".join(str(first_input + c) for c in sorted(feed[i])) + '"/>' for i in range(ny))
@@ -278,18 +291,7 @@ def _model_description3(ident: str, name: str, guid: str, variables: list[Variab
                         ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
     units = _fmi_units(v.unit for v in variables)
     rows = [f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
-            'variability="continuous"/>']
-    for vr, v in enumerate(variables):
-        unit = f' unit="{escape(v.unit)}"' if v.unit in units else ""
-        if v.causality == "output":
-            rows.append(f'    <Float64 name="{escape(v.name)}" valueReference="{vr}" causality="output" '
-                        f'variability="continuous" initial="calculated"{unit}/>')
-        elif v.causality == "input":
-            rows.append(f'    <Float64 name="{escape(v.name)}" valueReference="{vr}" causality="input" '
-                        f'variability="continuous"{unit} start="{v.start!r}"/>')
-        else:
-            rows.append(f'    <Float64 name="{escape(v.name)}" valueReference="{vr}" causality="parameter" '
-                        f'variability="tunable"{unit} start="{v.start!r}"/>')
+            'variability="continuous"/>', *_variable_rows(variables, units, 3)]
     deps = {i: " ".join(str(ny + c) for c in sorted(feed[i])) for i in range(ny)}
     outs = "\n".join(f'    <Output valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
     inits = "\n".join(f'    <InitialUnknown valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
@@ -315,8 +317,6 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                           inputs: Sequence[str] | None = None, model_name: str | None = None) -> Path:
     """FMI 2.0 model exchange for a purely continuous symbolic diagram: the importer integrates
     the continuous states; our generated C gives the derivatives and the outputs."""
-    from jointsim.systems.layout import RunLayout
-    from jointsim.systems.stepper import Stepper
 
     path = Path(path)
     in_names = list(_free_inputs(diagram) if inputs is None else inputs)
@@ -353,54 +353,36 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     name = model_name or diagram.name
     ident = "".join(ch if ch.isalnum() else "_" for ch in name)
     unit = {n: plan.blocks[leaf.split(".", 1)[0]].port(leaf.split(".", 1)[1]).unit or "" for n, leaf, _ in slices}
-    rows, vr = [], 0
+    rows: list[Variable] = []
     ny = sum(sl.stop - sl.start for _, _, sl in slices)
     for n, _, sl in slices:
         for i in range(sl.stop - sl.start):
-            rows.append(("output", f"{n}[{i}]" if sl.stop - sl.start > 1 else n, unit[n], None))
+            rows.append(Variable(f"{n}[{i}]" if sl.stop - sl.start > 1 else n, "output", unit[n], 0.0))
+    k_in = 0
     for (p, port), n_in in zip(opened, sizes):
         for i in range(n_in):
-            rows.append(("input", f"{p}.{port}" + (f"[{i}]" if n_in > 1 else ""),
-                         plan.blocks[p].inputs[port].unit or "", float(w0[len([r for r in rows if r[0] == 'input'])])))
+            rows.append(Variable(f"{p}.{port}" + (f"[{i}]" if n_in > 1 else ""), "input",
+                                 plan.blocks[p].inputs[port].unit or "", float(w0[k_in])))
+            k_in += 1
     p0 = lay.p0()
     for pth, sl in lay.p.items():
         blk = plan.blocks[pth]
         for prm in blk.parameters:
             psl = blk.model.p_layout.slices[prm.name]
             for i in range(psl.stop - psl.start):
-                rows.append(("parameter", f"{pth}.{prm.name}" + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
-                             prm.unit, float(p0[sl.start + psl.start + i])))
+                rows.append(Variable(f"{pth}.{prm.name}" + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
+                                     "parameter", prm.unit, float(p0[sl.start + psl.start + i])))
     s0 = len(rows)
     state_names = []
     for pth in lay.xc:
         blk = plan.blocks[pth]
         for sname, ssl in blk.model.x_layout.slices.items():
             for i in range(ssl.stop - ssl.start):
-                state_names.append(f"state({pth}.{sname}" + (f"[{i}]" if ssl.stop - ssl.start > 1 else "") + ")")
-    for i, sn in enumerate(state_names):
-        rows.append(("state", sn, "", float(x0[i])))
-    for i, sn in enumerate(state_names):
-        rows.append(("derivative", f"der({sn[6:-1]})", "", s0 + i + 1))
-    units = _fmi_units(r[2] for r in rows)
-    xml_vars = []
-    for vr, (kind, vname, u, extra) in enumerate(rows):
-        ua = f' unit="{escape(u)}"' if u in units else ""
-        if kind == "output":
-            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="output" '
-                            f'variability="continuous" initial="calculated"><Real{ua}/></ScalarVariable>')
-        elif kind == "input":
-            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="input" '
-                            f'variability="continuous"><Real{ua} start="{extra!r}"/></ScalarVariable>')
-        elif kind == "parameter":
-            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="parameter" '
-                            f'variability="tunable"><Real{ua} start="{extra!r}"/></ScalarVariable>')
-        elif kind == "state":
-            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="local" '
-                            f'variability="continuous" initial="exact"><Real start="{extra!r}"/></ScalarVariable>')
-        else:
-            xml_vars.append(f'    <ScalarVariable name="{escape(vname)}" valueReference="{vr}" causality="local" '
-                            f'variability="continuous" initial="calculated"><Real derivative="{extra}"/>'
-                            '</ScalarVariable>')
+                state_names.append(f"{pth}.{sname}" + (f"[{i}]" if ssl.stop - ssl.start > 1 else ""))
+    rows += [Variable(f"state({sn})", "state", "", float(x0[i])) for i, sn in enumerate(state_names)]
+    rows += [Variable(f"der({sn})", "derivative", "", s0 + i + 1) for i, sn in enumerate(state_names)]
+    units = _fmi_units(r.unit for r in rows)
+    xml_vars = _variable_rows(rows, units, 2)
     nx = len(state_names)
     outs_xml = "\n".join(f'      <Unknown index="{i + 1}"/>' for i in range(ny))
     ders_xml = "\n".join(f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx))

@@ -12,6 +12,8 @@ from __future__ import annotations
 import ctypes
 import shutil
 import warnings
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +48,7 @@ class FMUBlock(Block):
         try:
             members = {m.filename for m in check_archive(self.path, "FMU")}
             version = _declared_version(self.path)
-            if version not in ("2.0", "3.0"):
+            if version not in RUNTIMES:
                 raise FMUError(f"FMU {self.path}: FMI version {version} is not supported (expected 2.0 or 3.0)")
             md = read_model_description(str(self.path), validate=False)
         except ArchiveError as exc:
@@ -57,14 +59,14 @@ class FMUBlock(Block):
             raise FMUError(f"FMU {self.path}: cannot read modelDescription.xml: {exc}") from None
         self.md = md
         self.version = md.fmiVersion
-        if self.version not in ("2.0", "3.0"):
+        if self.version not in RUNTIMES:
             raise FMUError(f"FMU {self.path}: FMI version {self.version} is not supported "
                            "(expected 2.0 or 3.0)")
         if md.coSimulation is None:
             kinds = "model exchange" if md.modelExchange else "no co-simulation interface"
             raise FMUError(f"FMU {self.path}: not a co-simulation FMU ({kinds})")
         ident = md.coSimulation.modelIdentifier
-        plat = fmpy.platform if self.version == "2.0" else fmpy.platform_tuple
+        plat = RUNTIMES[self.version].platform
         binary = f"binaries/{plat}/{ident}{fmpy.sharedLibraryExtension}"
         if binary not in members:
             have = sorted({m.split("/")[1] for m in members if m.startswith("binaries/") and m.count("/") >= 2})
@@ -105,7 +107,7 @@ class FMUBlock(Block):
         return pairs
 
     def instantiate(self, step: float, t_end: float) -> FMURuntime:
-        return FMURuntime(self, step, t_end)
+        return RUNTIMES[self.version](self, step, t_end)
 
 
 def _declared_version(path: Path) -> str:
@@ -136,7 +138,14 @@ def _unit(v: Any) -> str | None:
 
 
 class FMURuntime:
-    """One live instance of an FMUBlock for one run."""
+    """One live instance of an FMUBlock for one run. The FMI version's calls live in its subclass
+    (FMI2Runtime, FMI3Runtime): this class holds what both versions share, the lifecycle and the
+    status checks, so no method asks which version it runs."""
+
+    slave_class: Any = None  # the fmpy slave class of the version
+    platform = ""  # its binaries/ folder name for this machine
+    raw_set: Callable[[], int]
+    raw_get: Callable[[], int]
 
     def __init__(self, block: FMUBlock, step: float, t_end: float) -> None:
         self.block, self.fatal, self.fmu, self.initialized = block, False, None, False
@@ -144,28 +153,18 @@ class FMURuntime:
         md = block.md
         self.dir = extract_private(block.path, "FMU")
         try:
-            cls = fmpy.fmi2.FMU2Slave if block.version == "2.0" else fmpy.fmi3.FMU3Slave
-            token = md.guid if block.version == "2.0" else md.instantiationToken
-            self.fmu = cls(guid=token, unzipDirectory=str(self.dir),
-                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=block.name)
+            self.fmu = self.slave_class(guid=self.token(md), unzipDirectory=str(self.dir),
+                                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=block.name)
             try:
                 self.fmu.instantiate()
             except Exception as exc:
                 raise SimulationError(f"{self.where}: instantiation failed ({exc}); a GUID/"
                                       "instantiationToken mismatch between modelDescription.xml "
                                       "and the binary is the usual cause") from None
-            if block.version == "2.0":
-                self.fmu.setupExperiment(startTime=0.0, stopTime=t_end)
-                self.fmu.enterInitializationMode()
-            else:
-                self.fmu.enterInitializationMode(startTime=0.0, stopTime=t_end)
+            self.enter_initialization(t_end)
             pvrs = [block._vars[p.name].valueReference for p in block.parameters]
             if pvrs:
-                vals = [float(block.values[p.name]) for p in block.parameters]
-                if block.version == "2.0":
-                    self.fmu.setReal(pvrs, vals)
-                else:
-                    self.fmu.setFloat64(pvrs, vals)
+                self.set_reals(pvrs, [float(block.values[p.name]) for p in block.parameters])
             self.fmu.exitInitializationMode()
             self.initialized = True
         except SimulationError:
@@ -176,8 +175,28 @@ class FMURuntime:
             raise SimulationError(f"{self.where}: initialisation failed: {exc}") from None
         self._prepare_buffers()
 
+    # the version's calls -------------------------------------------------------------------
+    def token(self, md: Any) -> str:
+        """The GUID (FMI 2) or instantiation token (FMI 3) the binary checks."""
+        raise NotImplementedError
+
+    def enter_initialization(self, t_end: float) -> None:
+        raise NotImplementedError
+
+    def set_reals(self, vrs: list[int], values: list[float]) -> None:
+        raise NotImplementedError
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        """Bind the raw set and get calls to this instance's buffers (``raw_set()`` / ``raw_get()``
+        return the FMI status) and keep doStep for ``raw_step``: one C call per step each."""
+        raise NotImplementedError
+
+    def raw_step(self, t: float, h: float) -> int:
+        raise NotImplementedError
+
+    # shared --------------------------------------------------------------------------------
     def _prepare_buffers(self) -> None:
-        b, f = self.block, self.fmu
+        b = self.block
         n_in, n_out = len(b._in), len(b._out)
         self.in_vr = (ctypes.c_uint32 * max(n_in, 1))(*[v.valueReference for v in b._in])
         self.out_vr = (ctypes.c_uint32 * max(n_out, 1))(*[v.valueReference for v in b._out])
@@ -186,13 +205,7 @@ class FMURuntime:
         self.in_ptr = self.in_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.out_ptr = self.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.n_in, self.n_out = n_in, n_out
-        fn = f._functions
-        if b.version == "2.0":
-            self._set, self._get, self._step = fn["fmi2SetReal"], fn["fmi2GetReal"], fn["fmi2DoStep"]
-        else:
-            self._set, self._get, self._step = fn["fmi3SetFloat64"], fn["fmi3GetFloat64"], fn["fmi3DoStep"]
-            self._flags = [ctypes.c_bool() for _ in range(3)]
-            self._last = ctypes.c_double()
+        self.bind(self.fmu._functions)
 
     def _check(self, status: int, call: str) -> None:
         if status > 1:
@@ -203,30 +216,16 @@ class FMURuntime:
     def set_inputs(self, u: np.ndarray) -> None:
         if self.n_in:
             self.in_buf[: self.n_in] = u
-            if self.block.version == "2.0":
-                st = self._set(self.fmu.component, self.in_vr, self.n_in, self.in_ptr)
-            else:
-                st = self._set(self.fmu.component, self.in_vr, self.n_in, self.in_ptr, self.n_in)
-            self._check(st, "set inputs")
+            self._check(self.raw_set(), "set inputs")
 
     def get_outputs(self) -> np.ndarray:
         if not self.n_out:
             return np.zeros(0)
-        if self.block.version == "2.0":
-            st = self._get(self.fmu.component, self.out_vr, self.n_out, self.out_ptr)
-        else:
-            st = self._get(self.fmu.component, self.out_vr, self.n_out, self.out_ptr, self.n_out)
-        self._check(st, "get outputs")
+        self._check(self.raw_get(), "get outputs")
         return self.out_buf[: self.n_out].copy()
 
     def do_step(self, t: float, h: float) -> None:
-        if self.block.version == "2.0":
-            st = self._step(self.fmu.component, t, h, 1)
-        else:
-            e, term, early = self._flags
-            st = self._step(self.fmu.component, t, h, True, ctypes.byref(e), ctypes.byref(term),
-                            ctypes.byref(early), ctypes.byref(self._last))
-        self._check(st, "doStep")
+        self._check(self.raw_step(t, h), "doStep")
 
     def free(self) -> None:
         """Terminate and free the instance (not after Fatal), unload, remove the folder."""
@@ -246,3 +245,61 @@ class FMURuntime:
         if getattr(self, "dir", None) is not None:
             shutil.rmtree(self.dir, ignore_errors=True)
             self.dir = None
+
+
+class FMI2Runtime(FMURuntime):
+    """The FMI 2.0 calls: fmi2SetReal / fmi2GetReal / fmi2DoStep."""
+
+    slave_class = fmpy.fmi2.FMU2Slave
+    platform = fmpy.platform  # binaries/<platform>/
+
+    def token(self, md: Any) -> str:
+        return md.guid
+
+    def enter_initialization(self, t_end: float) -> None:
+        self.fmu.setupExperiment(startTime=0.0, stopTime=t_end)
+        self.fmu.enterInitializationMode()
+
+    def set_reals(self, vrs: list[int], values: list[float]) -> None:
+        self.fmu.setReal(vrs, values)
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        c = self.fmu.component
+        self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
+        self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
+        self._step = functions["fmi2DoStep"]
+
+    def raw_step(self, t: float, h: float) -> int:
+        return self._step(self.fmu.component, t, h, 1)
+
+
+class FMI3Runtime(FMURuntime):
+    """The FMI 3.0 calls: fmi3SetFloat64 / fmi3GetFloat64 / fmi3DoStep with its output flags."""
+
+    slave_class = fmpy.fmi3.FMU3Slave
+    platform = fmpy.platform_tuple
+
+    def token(self, md: Any) -> str:
+        return md.instantiationToken
+
+    def enter_initialization(self, t_end: float) -> None:
+        self.fmu.enterInitializationMode(startTime=0.0, stopTime=t_end)
+
+    def set_reals(self, vrs: list[int], values: list[float]) -> None:
+        self.fmu.setFloat64(vrs, values)
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        c = self.fmu.component
+        self.raw_set = partial(functions["fmi3SetFloat64"], c, self.in_vr, self.n_in, self.in_ptr, self.n_in)
+        self.raw_get = partial(functions["fmi3GetFloat64"], c, self.out_vr, self.n_out, self.out_ptr, self.n_out)
+        self._step = functions["fmi3DoStep"]
+        self._flags = [ctypes.c_bool() for _ in range(3)]
+        self._last = ctypes.c_double()
+
+    def raw_step(self, t: float, h: float) -> int:
+        e, term, early = self._flags
+        return self._step(self.fmu.component, t, h, True, ctypes.byref(e), ctypes.byref(term),
+                          ctypes.byref(early), ctypes.byref(self._last))
+
+
+RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version

@@ -14,8 +14,11 @@ from xml.etree import ElementTree as ET
 from xml.sax.saxutils import escape, quoteattr
 
 from jointsim.components.block import ModelError
+from jointsim.systems.diagram import Diagram
 
 from .archive import ArchiveError, extract_private
+from .export import export_fmu
+from .fmu_block import FMUBlock, port_name
 
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
@@ -31,9 +34,7 @@ def component_name(path: str) -> str:
 def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Path:
     """Write ``path`` (.ssp): every leaf block exported as its own FMI 2.0 co-simulation FMU,
     all its inputs and outputs as connectors, the diagram's connections between them."""
-    from jointsim.systems.diagram import Diagram
 
-    from .export import export_fmu
 
     path = Path(path)
     if path.suffix != ".ssp":
@@ -98,9 +99,7 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
 
 def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
     """A diagram of FMUBlocks from an .ssp of co-simulation FMUs (flat systems)."""
-    from jointsim.systems.diagram import Diagram
 
-    from .fmu_block import FMUBlock, port_name
 
     try:
         folder = extract_private(path, "SSP")

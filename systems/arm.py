@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from jointsim.components import params as param_sets
 from jointsim.components.basic import Gain, Sum
-from jointsim.components.block import Block
+from jointsim.components.block import Block, ModelError
 from jointsim.components.control import FOCCurrentController
 from jointsim.components.physics import (
     BLDCMotor,
@@ -52,8 +52,6 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     overrides the torque sensor's sampling (default: the current loop's); ``energy`` audits the
     drive and the spring (analysis.energy)."""
     if motor not in MOTORS:
-        from jointsim.components.block import ModelError
-
         raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
     jp, cl = data["joint"], data.get("current_loop", {})
     sp, fp = data.get("sensors", {}), data.get("friction", {"model": "none"})

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .codegen import compiler
+
 if TYPE_CHECKING:
     from .diagram import Diagram
     from .results import Result
@@ -48,8 +50,6 @@ class Experiment:
     def uses_native(self, asked: bool | None = None) -> bool:
         """Whether runs use generated C: what the user ``asked`` (--native / --no-native), else
         ``native`` when a C compiler is on PATH."""
-        from .codegen import compiler
-
         return asked if asked is not None else self.native and compiler() is not None
 
     @property

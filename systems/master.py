@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from .codegen import native
 from .layout import Entry, Params, RunLayout, assemble
 from .ledger import ledger_update, ledger_update_numeric
 from .schedule import Plan
@@ -178,7 +179,6 @@ class CompiledEngine:
                 unit = self.hyper_rec
             fn = unit if units == 1 else unit.mapaccum(units)
             if self.native:
-                from .codegen import native
 
                 fn, self.codegen = native(fn)
             self._chunks[units] = fn
