@@ -10,6 +10,7 @@ give the compiled simulation, exact Jacobians (feedthrough, linearisation) and e
 from __future__ import annotations
 
 import difflib
+import hashlib
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -395,6 +396,24 @@ class SymbolicModel:
                                             ["t", "x", "u", "p"], ["y"])
         self.dyn = ca.Function(f"{block.name}_dyn", [t, x, u, p], [dyn], ["t", "x", "u", "p"], ["dx"])
         self._y_expr, self._u_sym, self._dyn_expr, self._x_sym = y, u, dyn, x
+
+    @cached_property
+    def fingerprint(self) -> str:
+        """sha256 of what a compiled engine is made of: every CasADi function of the model (their
+        serialised expression graphs), the port, state and parameter layouts and the states' flags;
+        not the parameter values or start states, which are run inputs. Equal fingerprints: the
+        same equations, so an engine built for one block serves the other (systems.master)."""
+        h = hashlib.sha256()
+        for name, fn in sorted(vars(self).items()):
+            if isinstance(fn, ca.Function):
+                h.update(name.encode())
+                h.update(fn.serialize().encode())
+        for layout in (self.u_layout, self.y_layout, self.x_layout, self.p_layout):
+            h.update(repr(sorted((k, sl.start, sl.stop) for k, sl in layout.slices.items())).encode())
+        b = self.block
+        h.update(repr([(s.name, s.size, s.exogenous, s.recorded) for s in b.states.values()]).encode())
+        h.update(repr((type(b).__qualname__, b.sample_period, b.offset, b.is_discrete)).encode())
+        return h.hexdigest()
 
     def _freeze_modes(self, block: Block, dyn: ca.SX, modes: dict[str, Any], args: list[ca.SX]) -> ca.SX:
         """``modes(t, x, u, p) -> m`` and ``dyn_frozen(t, x, u, p, m) -> dx`` when the block declares

@@ -19,9 +19,11 @@ Python and calls each block (the only way to run black-box FMUs).
 
 from __future__ import annotations
 
+import copy
 import sys
 import time as _time
-from typing import TYPE_CHECKING, Any
+from collections import OrderedDict
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -31,9 +33,6 @@ from .layout import Entry, Params, RunLayout, assemble
 from .ledger import ledger_update, ledger_update_numeric
 from .schedule import Plan
 from .stepper import Stepper, maybe_expand, rows
-
-if TYPE_CHECKING:
-    from .diagram import Diagram
 
 
 # =========================================================================================
@@ -151,6 +150,13 @@ class CompiledEngine:
         self._chunks: dict[int, ca.Function] = {}
         self._callers: dict[int, BufferedCall] = {}
 
+    def bound_to(self, lay: RunLayout) -> CompiledEngine:
+        """This engine for another plan with the same equations: the compiled functions (and their
+        generated C) are shared, the layout with its start values, parameters and bounds is ``lay``'s."""
+        twin = copy.copy(self)
+        twin.lay, twin.plan = lay, lay.plan
+        return twin
+
     @property
     def records_per_unit(self) -> int:
         return len(self.sub)
@@ -179,7 +185,6 @@ class CompiledEngine:
                 unit = self.hyper_rec
             fn = unit if units == 1 else unit.mapaccum(units)
             if self.native:
-
                 fn, self.codegen = native(fn)
             self._chunks[units] = fn
         return self._chunks[units]
@@ -234,23 +239,32 @@ class BufferedCall:
 
 
 MAX_CACHED_ENGINES = 8
+_ENGINES: OrderedDict[tuple[Any, ...], CompiledEngine] = OrderedDict()  # content key -> engine, least recent first
 
 
-def cached_engine(diagram: Diagram, plan: Plan, method: str, rec: int, native: bool, inline_parameters: bool = False,
+def engine_key(plan: Plan, method: str, rec: int, native: bool, values: tuple[float, ...] | None) -> tuple[Any, ...]:
+    """What a compiled engine depends on, by content: each block's equations (SymbolicModel.fingerprint)
+    and rate, the schedule, the wiring, the step, method and recording, and inlined parameter values."""
+    blocks = tuple((p, b.model.fingerprint, plan.rates[p]) for p, b in plan.blocks.items())
+    return (blocks, tuple(plan.order), tuple(sorted(plan.source.items())), plan.step, method, rec, native, values)
+
+
+def cached_engine(plan: Plan, method: str, rec: int, native: bool, inline_parameters: bool = False,
                   params: Params | None = None) -> tuple[RunLayout, CompiledEngine]:
-    """The compiled engine of this diagram's structure, built once: parameter values and start
-    states are inputs, so a new run with other values reuses it (sweeps, repeated trials); with
-    inlined parameters the values are part of the engine, so new values build a new one."""
-    values = tuple(RunLayout(plan).p0(params)) if inline_parameters else None
-    key = (tuple((p, id(b), id(b.model)) for p, b in plan.blocks.items()),
-           tuple(sorted(plan.source.items())), plan.step, method, rec, native, values)
-    cache = diagram.__dict__.setdefault("_engines", {})
-    if key not in cache:
-        if len(cache) >= MAX_CACHED_ENGINES:
-            cache.pop(next(iter(cache)))
-        lay = RunLayout(plan)
-        cache[key] = (lay, CompiledEngine(lay, method, rec, native, inline_parameters, params))
-    return cache[key]
+    """The compiled engine of this diagram's equations, built once per content: parameter values
+    and start states are inputs, so a new run with other values, or another diagram built with the
+    same equations (a sweep's, a rebuilt experiment's), reuses it; with inlined parameters the values
+    are part of the engine, so new values build a new one. The layout is always this plan's."""
+    lay = RunLayout(plan)
+    values = tuple(lay.p0(params)) if inline_parameters else None
+    key = engine_key(plan, method, rec, native, values)
+    eng = _ENGINES.get(key)
+    if eng is None:
+        if len(_ENGINES) >= MAX_CACHED_ENGINES:
+            _ENGINES.popitem(last=False)
+        eng = _ENGINES[key] = CompiledEngine(lay, method, rec, native, inline_parameters, params)
+    _ENGINES.move_to_end(key)
+    return lay, eng if eng.plan is plan else eng.bound_to(lay)
 
 
 def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,

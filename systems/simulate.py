@@ -63,7 +63,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     if engine == "compiled":
-        lay, eng = cached_engine(diagram, plan, method, rec, native, inline_parameters, params)
+        lay, eng = cached_engine(plan, method, rec, native, inline_parameters, params)
         X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params)
     else:
         lay = RunLayout(plan)

@@ -184,7 +184,7 @@ def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
     assert np.max(np.abs(inlined["plant.phi"] - tunable["plant.phi"])) < 1e-12
     plan = d.plan(2.5e-4)
     rec = record_interval(None, plan.step, plan.hyperperiod, 4000)
-    ops = [cached_engine(d, plan, "rk4", rec, False, inline)[1].hyper.n_instructions()
+    ops = [cached_engine(plan, "rk4", rec, False, inline)[1].hyper.n_instructions()
            for inline in (False, True)]
     assert ops[1] < ops[0]  # the constants were folded
     d.set("pd.kp", 6.0)  # a new value: the inlined engine must not be the old one
@@ -265,3 +265,35 @@ def test_run_parameters_are_a_context_the_diagram_stays_unchanged():
         d.simulate(t_end=0.2, params={"pd.kpp": 1.0})
     with pytest.raises(ModelError, match="must be > 0"):
         d.simulate(t_end=0.2, params={"plant.J": -1.0})
+
+
+def test_engines_are_cached_by_content_and_run_each_diagrams_own_values(monkeypatch):
+    """Issue 16: two diagrams built alike share one compiled engine (keyed by their equations, not
+    by object identity), and each run still uses its own diagram's parameters and start states."""
+    from jointsim.systems import master
+
+    built = []
+    original = master.CompiledEngine.__init__
+
+    def counting(self, *args, **kwargs):
+        built.append(1)
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(master, "_ENGINES", master.OrderedDict())
+    monkeypatch.setattr(master.CompiledEngine, "__init__", counting)
+    first, second = multirate(), multirate()
+    second.set("plant.J", 0.02)
+    second.set("plant.phi0", 0.1)
+    a = first.simulate(1.0, step=2.5e-4)
+    b = second.simulate(1.0, step=2.5e-4)
+    assert len(built) == 1  # the second diagram reused the first one's engine
+    assert b["plant.phi"][0] == 0.1 and a["plant.phi"][0] == 0.0
+    master._ENGINES.clear()
+    fresh = second.simulate(1.0, step=2.5e-4)  # its own engine, built for it alone
+    assert len(built) == 2
+    assert np.array_equal(fresh["plant.phi"], b["plant.phi"])
+    assert np.max(np.abs(a["plant.phi"] - b["plant.phi"])) > 1e-3
+    other = multirate()
+    other.items["pd"] = PDController("pd", sample_period=2e-3, kp=3.0, kd=0.1)  # other equations: a new engine
+    other.simulate(0.1, step=2.5e-4)
+    assert len(built) == 3
