@@ -50,6 +50,22 @@ class RK4(Integrator):
 
 
 @register
+class RK3(Integrator):
+    """Kutta's third-order method: three evaluations per step (RK4's accuracy is rarely needed on a
+    step set by a 20 kHz controller); the modes found at the step's start hold through the stages."""
+
+    name = "rk3"
+
+    def step(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        h = s.h
+        start: dict[str, Any] = {}
+        k1 = s.continuous_rhs(t, xc, X, P, held, modes=start)
+        k2 = s.continuous_rhs(t + h / 2, xc + h / 2 * k1, X, P, held, start)
+        k3 = s.continuous_rhs(t + h, xc - h * k1 + 2 * h * k2, X, P, held, start)
+        return xc + h / 6 * (k1 + 4 * k2 + k3)
+
+
+@register
 class Euler(Integrator):
     """Explicit Euler."""
 
