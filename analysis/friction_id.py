@@ -264,7 +264,6 @@ class Rig:
 
 
 def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
-
     data = param_sets.load(params)
     arm = Manipulator.from_params(params)
     J = float(arm.mass_matrix(np.zeros(arm.n))[joint, joint])
@@ -288,14 +287,12 @@ def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
     window = max(1.0, 2 * rig.ripple_period_rad / abs(velocity))
     window = min(window, 6.0)
     theta0 = 0.01 * trial  # each trial starts elsewhere on the ripple
-    d.set("pd.v_ref", velocity)
-    d.set("pd.theta0", theta0)
-    d.set("joint/hd.theta0", theta0)
-    d.set("link.phi0", theta0)
-    d.set("joint/tsens.seed", float(1 + (seed * 7919 + rig.joint * 1009 + trial * 101
-                                         + (velocity > 0) * 13 + int(abs(velocity) * 1e5)) % 2147483645))
+    seed_value = float(1 + (seed * 7919 + rig.joint * 1009 + trial * 101 + (velocity > 0) * 13
+                            + int(abs(velocity) * 1e5)) % 2147483645)
+    params = {"pd.v_ref": velocity, "pd.theta0": theta0, "joint/hd.theta0": theta0, "link.phi0": theta0,
+              "joint/tsens.seed": seed_value}  # run-time values: the rig is built once and never changed
     t_end = round((t_ramp + settle + window) / 1e-3) * 1e-3
-    r = d.simulate(t_end=t_end, step=1e-4, output_step=1e-3)
+    r = d.simulate(t_end=t_end, step=1e-4, output_step=1e-3, params=params)
     steady = r.time >= t_ramp + settle
     return float(np.mean(r["pd.tau"][steady]) - np.mean(r["joint.tau_meas"][steady]))
 
@@ -389,7 +386,6 @@ def read_csv(path: str | Path) -> list[Measurement]:
 
 
 def write_csv(points: Sequence[Measurement], path: Path) -> None:
-
     with atomic_write(path) as f:
         f.write("joint,direction,trial,velocity[rad/s],torque[N.m]\n")
         for m in points:

@@ -50,7 +50,6 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> d
 
 
 def write(system: str, results: dict[str, Any], out: Path) -> list[Path]:
-
     loops: dict[str, LoopMargins] = results["loops"]
     ports: dict[str, PassivityResult] = results["passivity"]
     doc = {"system": system,

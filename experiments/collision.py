@@ -209,7 +209,6 @@ def run_all(out: Path) -> list[dict[str, Any]]:
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
-
     keys = [("steady_force_n", "steady table force [N]"), ("force_settled", "table force settled"),
             ("force_overshoot", "force overshoot (from the impact peak)"),
             ("force_overshoot_after_detection", "force overshoot after the z hold latched"),

@@ -252,7 +252,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 
 def _energy(result: Any, diagram: Diagram) -> dict[str, Any]:
-
     return {"energy_balance": energy_balance(result, diagram).as_json()} if audited(diagram) else {}
 
 

@@ -47,7 +47,3 @@ def options() -> dict[str, tuple[Option, list[str]]]:
             found.setdefault(opt.flag, (opt, []))[1].append(name)
     return found
 
-
-def native_default(experiment: Experiment, asked: bool | None = None) -> bool:
-    """See ``Experiment.uses_native``."""
-    return experiment.uses_native(asked)

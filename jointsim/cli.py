@@ -17,7 +17,7 @@ from jointsim.experiments import registry
 from jointsim.fmus.ssp import from_ssp, to_ssp
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.overrides import apply_sets
+from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
 from jointsim.systems.stepper import METHODS
 
@@ -203,15 +203,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, {experiment.report} and the figure")
         return 0
     diagram = experiment.build(**options)
-    apply_sets(diagram, args.set)
+    params = parse_params(diagram, args.set)  # run-time parameters: the built diagram is not changed
     options = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
                .items() if v is not None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = diagram.simulate(engine=args.engine, method=args.method,
-                                  native=registry.native_default(experiment, args.native),
+                                  native=experiment.uses_native(args.native),
                                   inline_parameters=args.inline_parameters,
-                                  progress=True if args.progress else None, **options)
+                                  progress=True if args.progress else None, params=params, **options)
     out = Path(args.out)
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
     written.append(plot_result(result, list(experiment.main_signals), out / "signals.png",
@@ -276,7 +276,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        results = report.analyse(experiment, diagram, native=registry.native_default(experiment))
+        results = report.analyse(experiment, diagram, native=experiment.uses_native())
     written = report.write(args.system, results, Path(args.out))
     for name, m in results["loops"].items():
         print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
@@ -359,7 +359,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.samples < 0:
         raise ModelError(f"--samples must be >= 0, got {args.samples}")
     grid, vary = dict(sw.parse_grid(g) for g in args.grid), dict(sw.parse_vary(v) for v in args.vary)
-    native = registry.native_default(registry.load(args.system), args.native)
+    native = registry.load(args.system).uses_native(args.native)
     spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
     started = __import__("time").perf_counter()
     table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)

@@ -11,7 +11,7 @@ from jointsim.components.block import ModelError
 from .integrators import INTEGRATORS
 from .layout import RunLayout
 
-METHODS = tuple(INTEGRATORS)  # rk4, heun, euler, symplectic, implicit (systems/integrators.py)
+METHODS = tuple(INTEGRATORS)  # every method registered in systems/integrators.py
 
 
 class Stepper:

@@ -111,4 +111,4 @@ def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
     # as collision and z_sine_baffle declare
     monkeypatch.setattr(module, "EXPERIMENT", dataclasses.replace(module.EXPERIMENT, native=True))
     assert native_of() and not native_of("--no-native")
-    assert registry.native_default(registry.load("collision")) is True
+    assert registry.load("collision").uses_native() is True
