@@ -81,6 +81,7 @@ def _spec(law: type[friction.CurveFriction]) -> ModelSpec:
 # every curve law of the plant is fitted (paper A's three: viscous, cubic, Stribeck Eq. 6)
 MODELS = {law.name: _spec(law) for law in friction.MODELS.values()
           if isinstance(law, type) and issubclass(law, friction.CurveFriction)}
+PAPER_MODELS = ("viscous", "cubic", "stribeck")  # paper A's three: the columns of its Tab. 1 and Fig. 5
 
 
 @dataclass
@@ -477,7 +478,7 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
              "|---|---|---|---|---|---|---|---|"]
     for j, by_d in fits.items():
         for d, by_m in by_d.items():
-            cells = " | ".join(f"{by_m[m].sse:.4g} | {by_m[m].rmse:.4g}" for m in MODELS)
+            cells = " | ".join(f"{by_m[m].sse:.4g} | {by_m[m].rmse:.4g}" for m in PAPER_MODELS)
             lines.append(f"| {j} | {d} | {cells} |")
     lines += ["", "Like paper A Tab. 2: Stribeck coefficients T(v) = a exp(-b v) + c v + d (v in rad/s, T in N m),"
               " with standard errors; * marks a coefficient the data cannot identify (see below). The fit is "
@@ -502,7 +503,7 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
         for j, by_d in extra.items():
             for d, e in by_d.items():
                 ratio = e["cubic"]["max_divergence_nm"] / max(e["stribeck"]["max_divergence_nm"], 1e-12)
-                lines.append(f"| {j} | {d} | " + " | ".join(f"{e[m]['max_divergence_nm']:.3g}" for m in MODELS)
+                lines.append(f"| {j} | {d} | " + " | ".join(f"{e[m]['max_divergence_nm']:.3g}" for m in PAPER_MODELS)
                              + f" | {ratio:.3g} |")
     return "\n".join(lines) + "\n"
 
@@ -517,7 +518,7 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
     groups = grouped(points)
     joints = sorted({g[0] for g in groups})
     fig, axes = plt.subplots(1, len(joints), figsize=(4.2 * len(joints), 3.6), squeeze=False)
-    colors = {"viscous": "tab:gray", "cubic": "tab:red", "stribeck": "tab:blue"}
+    colors = {"viscous": "tab:gray", "cubic": "tab:red", "stribeck": "tab:blue"}  # others: the next default
     for ax, joint in zip(axes[0], joints):
         for j, direction, v, T in groups:
             if j != joint:
@@ -526,11 +527,11 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
             ax.plot(np.rad2deg([m.velocity for m in raw]), [m.torque for m in raw], ".", color="k", ms=3)
             grid = np.linspace(v[0], 1.17 * v[-1], 200)  # from the slowest measured speed
             for m, f in fits[j][direction].items():
-                ax.plot(np.rad2deg(grid), f(grid), color=colors[m], lw=1.2,
+                ax.plot(np.rad2deg(grid), f(grid), color=colors.get(m), lw=1.2,
                         label=m if direction == "positive" else None)
                 if len(v) >= 16 and m != "viscous":
                     part = fit(v[:14], T[:14], m, direction)
-                    ax.plot(np.rad2deg(grid), part(grid), "--", color=colors[m], lw=1.0,
+                    ax.plot(np.rad2deg(grid), part(grid), "--", color=colors.get(m), lw=1.0,
                             label=f"{m} (first 14)" if direction == "positive" else None)
         lo = min(m.torque for m in points if m.joint == joint)
         hi = max(m.torque for m in points if m.joint == joint)

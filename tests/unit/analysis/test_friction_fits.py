@@ -193,7 +193,8 @@ class TanhCoulomb(friction.CurveFriction):
 def test_every_plant_curve_law_is_fitted_with_the_plants_own_curve():
     """One definition per law (issue 16): the fit evaluates the class the plant uses."""
     laws = [m for m in friction.MODELS.values() if issubclass(m, friction.CurveFriction)]
-    assert sorted(fid.MODELS) == sorted(m.name for m in laws) == ["cubic", "stribeck", "viscous"]
+    assert sorted(fid.MODELS) == sorted(m.name for m in laws)
+    assert set(fid.PAPER_MODELS) <= set(fid.MODELS)
     for law in laws:
         assert fid.MODELS[law.name].f is law.curve
 
