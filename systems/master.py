@@ -28,7 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .codegen import native
+from . import codegen
 from .layout import Entry, Params, RunLayout, assemble
 from .ledger import ledger_update, ledger_update_numeric
 from .schedule import Plan
@@ -185,7 +185,7 @@ class CompiledEngine:
                 unit = self.hyper_rec
             fn = unit if units == 1 else unit.mapaccum(units)
             if self.native:
-                fn, self.codegen = native(fn)
+                fn, self.codegen = codegen.native(fn)  # looked up at the call: tests count the builds
             self._chunks[units] = fn
         return self._chunks[units]
 
