@@ -76,7 +76,7 @@ def test_identify_cli_writes_the_documented_json(tmp_path, capsys):
     entry = doc["joints"]["1"]["positive"]["stribeck"]
     assert set(entry) >= {"params", "dof", "sse", "rmse"} and set(entry["params"]) == {"a", "b", "c", "d"}
     assert set(doc["joints"]["1"]) == {"positive", "negative"}
-    assert set(doc["joints"]["1"]["negative"]) == {"viscous", "cubic", "stribeck"}
+    assert set(doc["joints"]["1"]["negative"]) == set(fid.MODELS) >= {"viscous", "cubic", "stribeck"}
     assert (out / "friction_fit.png").read_bytes()[:4] == b"\x89PNG"
     assert "| 1 | positive |" in (out / "friction_table.md").read_text()
     ext = doc["extrapolation_14_of_16"]["1"]["positive"]
