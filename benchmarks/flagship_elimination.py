@@ -51,8 +51,9 @@ def hyperperiod_us(part: str, method: str, inline: bool = False, n: int = 5000, 
     the best of ``repeats`` (this machine's timing noise is +-10 %). ``inline``: parameters as constants."""
     from jointsim.experiments import collision
     from jointsim.systems import codegen
+    from jointsim.systems.buffered import BufferedCall
     from jointsim.systems.layout import RunLayout
-    from jointsim.systems.master import BufferedCall, CompiledEngine
+    from jointsim.systems.master import CompiledEngine
 
     law = _patch(part)
     d = collision.build(law=law, motor="bldc", t_end=0.01)

@@ -106,8 +106,9 @@ class FMUBlock(Block):
             pairs.update((u, out) for u in names)
         return pairs
 
-    def instantiate(self, step: float, t_end: float) -> FMURuntime:
-        return RUNTIMES[self.version](self, step, t_end)
+    def instantiate(self, step: float, t_end: float, values: dict[str, Any] | None = None) -> FMURuntime:
+        """A live instance for one run; ``values``: this run's parameter values (default the block's)."""
+        return RUNTIMES[self.version](self, step, t_end, values)
 
 
 def _declared_version(path: Path) -> str:
@@ -147,7 +148,8 @@ class FMURuntime:
     raw_set: Callable[[], int]
     raw_get: Callable[[], int]
 
-    def __init__(self, block: FMUBlock, step: float, t_end: float) -> None:
+    def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None) -> None:
+        values = block.values if values is None else values
         self.block, self.fatal, self.fmu, self.initialized = block, False, None, False
         self.where = f"FMU {block.name} ({block.path})"
         md = block.md
@@ -164,7 +166,7 @@ class FMURuntime:
             self.enter_initialization(t_end)
             pvrs = [block._vars[p.name].valueReference for p in block.parameters]
             if pvrs:
-                self.set_reals(pvrs, [float(block.values[p.name]) for p in block.parameters])
+                self.set_reals(pvrs, [float(values[p.name]) for p in block.parameters])
             self.fmu.exitInitializationMode()
             self.initialized = True
         except SimulationError:

@@ -108,8 +108,9 @@ class RunLayout:
         return slice(base + local.start, base + local.stop)
 
     def values(self, params: Params | None) -> dict[str, dict[str, np.ndarray]]:
-        """Per symbolic block with overrides: its parameter values with ``params`` ("block.param" ->
-        value, nested blocks as "sub/block.param") validated and put in; the blocks stay unchanged."""
+        """Per block with overrides (symbolic, or a black box such as an FMU): its parameter values with
+        ``params`` ("block.param" -> value, nested blocks as "sub/block.param") validated and put in;
+        the blocks stay unchanged."""
         grouped: dict[str, dict[str, Any]] = {}
         for path, value in (params or {}).items():
             if "." not in path:
@@ -117,8 +118,6 @@ class RunLayout:
             blk, name = path.rsplit(".", 1)
             if blk not in self.plan.blocks:
                 raise ModelError(f"run parameters: no block '{blk}'{suggest(blk, list(self.plan.blocks))}")
-            if blk not in self.p:
-                raise ModelError(f"run parameters: {blk} is a black box (an FMU); set its parameters on the block")
             grouped.setdefault(blk, {})[name] = value
         return {blk: self.plan.blocks[blk].values_with(over) for blk, over in grouped.items()}
 

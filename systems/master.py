@@ -20,17 +20,17 @@ Python and calls each block (the only way to run black-box FMUs).
 from __future__ import annotations
 
 import copy
-import sys
-import time as _time
 from collections import OrderedDict
 from typing import Any
 
 import casadi as ca
+import jointsim.systems.codegen as codegen
 import numpy as np
 
-from . import codegen
+from .buffered import BufferedCall
 from .layout import Entry, Params, RunLayout, assemble
 from .ledger import ledger_update, ledger_update_numeric
+from .progress import Progress, describe_bad, first_bad
 from .schedule import Plan
 from .stepper import Stepper, maybe_expand, rows
 
@@ -190,54 +190,6 @@ class CompiledEngine:
         return self._chunks[units]
 
 
-class BufferedCall:
-    """Calls a CasADi function with dense inputs and outputs through numpy buffers it owns."""
-
-    def __init__(self, fn: ca.Function) -> None:
-        self.fn = fn
-        self.dense = all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out()))
-        if not self.dense:
-            return
-        self.buf, self.run = fn.buffer()
-        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self.outs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
-        for i, a in enumerate(self.ins):
-            self.buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(self.outs):
-            self.buf.set_res(i, memoryview(a))
-        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
-        self.given: list[np.ndarray | None] = [None] * fn.n_in()  # last value of each tiled input
-
-    def __call__(self, *args: np.ndarray, into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:
-        """The outputs, each reshaped to its CasADi shape; output i goes to ``into[i]`` (a C-contiguous
-        float array of its size: the transpose of its column-major shape) where given."""
-        if not self.dense:
-            res = [np.asarray(v) for v in self.fn(*args)]
-            for i, target in (into or {}).items():
-                target[...] = res[i].T.reshape(target.shape)
-            return res
-        for i, (buf, a) in enumerate(zip(self.ins, args)):
-            flat = np.ravel(a, order="F")
-            if flat.size == buf.size:
-                buf[:] = flat
-            elif self.given[i] is None or not np.array_equal(flat, self.given[i]):
-                # a mapped input given once (the parameters of every unit of a mapaccum) is repeated;
-                # the parameters rarely change between chunks, so only a new value is tiled again
-                buf[:] = np.tile(flat, buf.size // max(flat.size, 1))
-                self.given[i] = flat.copy()
-        outs = list(self.outs)
-        for i, target in (into or {}).items():
-            if target.dtype != np.float64 or not target.flags.c_contiguous or target.size != outs[i].size:
-                raise ValueError(f"output {i} of {self.fn.name()} needs a C-contiguous float64 array of "
-                                 f"{outs[i].size} values")
-            self.buf.set_res(i, memoryview(target))
-            outs[i] = target.reshape(-1)
-        self.run()
-        for i in into or {}:
-            self.buf.set_res(i, memoryview(self.outs[i]))  # back to the own buffer for calls without it
-        return [o.reshape(shape, order="F") for o, shape in zip(outs, self.shapes)]
-
-
 MAX_CACHED_ENGINES = 8
 _ENGINES: OrderedDict[tuple[Any, ...], CompiledEngine] = OrderedDict()  # content key -> engine, least recent first
 
@@ -321,50 +273,3 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
     if bad is not None:
         return stop(n_rec, X, None, n_rec, describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
     return X_hist, sig_hist, X, None
-
-
-def first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
-    """(row, ('state'|'signal', column)) of the first non-finite or out-of-bound entry of the
-    recorded states ``Xs`` (bounds per column) or the signals ``S``."""
-    if np.isfinite(S).all() and (np.abs(Xs) <= bounds).all():  # the usual case, vectorised (NaN fails <=)
-        return None
-    n = max(len(Xs), len(S))
-    for i in range(n):
-        if i < len(S) and not np.all(np.isfinite(S[i])):
-            return i, ("signal", int(np.flatnonzero(~np.isfinite(S[i]))[0]))
-        if i < len(Xs):
-            bad = ~np.isfinite(Xs[i]) | (np.abs(Xs[i]) > bounds)
-            if bad.any():
-                return i, ("state", int(np.flatnonzero(bad)[0]))
-    return None
-
-
-def describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
-    kind, idx = what
-    if kind == "signal":
-        name = lay.signal_name(idx)
-        return f"diverged at t = {t:.9g} s: signal {name} is not finite"
-    return f"diverged at t = {t:.9g} s: {lay.state_name(int(lay.recorded[idx]))} is not finite or beyond its bound"
-
-
-class Progress:
-    """A minimal progress bar on stderr for long runs."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled, self.t0, self.last = total, enabled, _time.perf_counter(), -1
-
-    def update(self, done: int) -> None:
-        if not self.enabled:
-            return
-        pct = int(100 * done / max(self.total, 1))
-        if pct != self.last:
-            self.last = pct
-            el = _time.perf_counter() - self.t0
-            eta = el / max(done, 1) * (self.total - done)
-            bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  {el:6.1f}s elapsed, {eta:6.1f}s left")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")

@@ -12,7 +12,7 @@ from jointsim.components.block import ModelError
 from .errors import SimulationError
 from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
-from .master import Progress, describe_bad, first_bad
+from .progress import Progress, describe_bad, first_bad
 from .stepper import Stepper
 
 Inject = dict[tuple[str, str], Any]  # (block, input) -> f(step index) -> value (analysis)
@@ -57,8 +57,9 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     rec = 0
     last_full: np.ndarray | None = None
     try:
+        run_values = lay.values(params)  # an FMU's run parameters are set at its initialisation
         for p in lay.black:
-            runtimes[p] = plan.blocks[p].instantiate(plan.rates[p].period * h, n_steps * h)
+            runtimes[p] = plan.blocks[p].instantiate(plan.rates[p].period * h, n_steps * h, run_values.get(p))
         for k in range(n_steps + 1):
             t = k * h
             X[0] = k

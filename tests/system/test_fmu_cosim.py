@@ -200,3 +200,16 @@ def test_fmu_alone_driven_by_a_step_matches_the_exact_response(fmu_dir, version,
     t = r.time
     exact = 0.5 / K * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
     assert np.max(np.abs(r["plant.phi"] - exact)) < 1e-9  # constant input: no coupling error
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_run_parameters_reach_an_fmu_and_leave_its_block_unchanged(fmu_dir, version):
+    """simulate(params=) sets an FMU's parameters at its initialisation, as building the block
+    with them does (issue 16: run-time parameters are a context, also for black boxes)."""
+    built = loop(fmu_dir, version, k=4.0).simulate(t_end=1.0, step=1e-3)
+    d = loop(fmu_dir, version)
+    ran = d.simulate(t_end=1.0, step=1e-3, params={"plant.k": 4.0})
+    assert np.array_equal(ran["plant.phi"], built["plant.phi"])
+    assert d.flatten().blocks["plant"].values["k"] == K  # the block keeps its own value
+    with pytest.raises(ModelError, match="no parameter 'kk'"):
+        d.simulate(t_end=0.1, step=1e-3, params={"plant.kk": 1.0})

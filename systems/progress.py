@@ -1,0 +1,57 @@
+"""Progress of long runs on stderr, and the checks that stop a diverging one (both engines)."""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+
+import numpy as np
+
+from .layout import RunLayout
+
+
+def first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, tuple[str, int]] | None:
+    """(row, ('state'|'signal', column)) of the first non-finite or out-of-bound entry of the
+    recorded states ``Xs`` (bounds per column) or the signals ``S``."""
+    if np.isfinite(S).all() and (np.abs(Xs) <= bounds).all():  # the usual case, vectorised (NaN fails <=)
+        return None
+    n = max(len(Xs), len(S))
+    for i in range(n):
+        if i < len(S) and not np.all(np.isfinite(S[i])):
+            return i, ("signal", int(np.flatnonzero(~np.isfinite(S[i]))[0]))
+        if i < len(Xs):
+            bad = ~np.isfinite(Xs[i]) | (np.abs(Xs[i]) > bounds)
+            if bad.any():
+                return i, ("state", int(np.flatnonzero(bad)[0]))
+    return None
+
+
+def describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
+    kind, idx = what
+    if kind == "signal":
+        name = lay.signal_name(idx)
+        return f"diverged at t = {t:.9g} s: signal {name} is not finite"
+    return f"diverged at t = {t:.9g} s: {lay.state_name(int(lay.recorded[idx]))} is not finite or beyond its bound"
+
+
+class Progress:
+    """A minimal progress bar on stderr for long runs."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.t0, self.last = total, enabled, _time.perf_counter(), -1
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * done / max(self.total, 1))
+        if pct != self.last:
+            self.last = pct
+            el = _time.perf_counter() - self.t0
+            eta = el / max(done, 1) * (self.total - done)
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  {el:6.1f}s elapsed, {eta:6.1f}s left")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
