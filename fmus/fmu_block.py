@@ -24,11 +24,12 @@ import numpy as np
 from fmpy.model_description import read_model_description
 from jointsim.components.block import Block, ModelError, Parameter
 from jointsim.components.ports import PortSpec, quantity_for_unit
-from jointsim.systems.errors import SimulationError
+from jointsim.systems.errors import SimulationEnded, SimulationError
 
 from .archive import ArchiveError, check_archive, extract_private
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 
 
 class FMUError(ModelError):
@@ -106,9 +107,11 @@ class FMUBlock(Block):
             pairs.update((u, out) for u in names)
         return pairs
 
-    def instantiate(self, step: float, t_end: float, values: dict[str, Any] | None = None) -> FMURuntime:
-        """A live instance for one run; ``values``: this run's parameter values (default the block's)."""
-        return RUNTIMES[self.version](self, step, t_end, values)
+    def instantiate(self, step: float, t_end: float, values: dict[str, Any] | None = None,
+                    inputs: np.ndarray | None = None) -> FMURuntime:
+        """A live instance for one run; ``values``: this run's parameter values (default the block's),
+        ``inputs``: the inputs at the start, set in initialisation mode (so the FMU initialises with them)."""
+        return RUNTIMES[self.version](self, step, t_end, values, inputs)
 
 
 def _declared_version(path: Path) -> str:
@@ -148,9 +151,11 @@ class FMURuntime:
     raw_set: Callable[[], int]
     raw_get: Callable[[], int]
 
-    def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None) -> None:
+    def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None,
+                 inputs: np.ndarray | None = None) -> None:
         values = block.values if values is None else values
         self.block, self.fatal, self.fmu, self.initialized = block, False, None, False
+        self.errored = False  # after Error only freeInstance (or reset) is legal, not terminate
         self.where = f"FMU {block.name} ({block.path})"
         md = block.md
         self.dir = extract_private(block.path, "FMU")
@@ -167,6 +172,8 @@ class FMURuntime:
             pvrs = [block._vars[p.name].valueReference for p in block.parameters]
             if pvrs:
                 self.set_reals(pvrs, [float(values[p.name]) for p in block.parameters])
+            if inputs is not None and len(block._in):
+                self.set_reals([v.valueReference for v in block._in], [float(u) for u in inputs])
             self.fmu.exitInitializationMode()
             self.initialized = True
         except SimulationError:
@@ -213,7 +220,13 @@ class FMURuntime:
         if status > 1:
             if status == 4:
                 self.fatal = True
+            elif status == 3:
+                self.errored = True
             raise SimulationError(f"{self.where}: {call} returned {STATUS.get(status, status)}")
+
+    def ended_itself(self, status: int) -> bool:
+        """Whether the FMU asked to end the simulation in the step that returned ``status``."""
+        raise NotImplementedError
 
     def set_inputs(self, u: np.ndarray) -> None:
         if self.n_in:
@@ -227,7 +240,13 @@ class FMURuntime:
         return self.out_buf[: self.n_out].copy()
 
     def do_step(self, t: float, h: float) -> None:
-        self._check(self.raw_step(t, h), "doStep")
+        status = self.raw_step(t, h)
+        if status <= 2 and self.ended_itself(status):
+            raise SimulationEnded(f"{self.where} ended the simulation in the step from t = {t:.9g} s")
+        if status == 2:
+            raise SimulationError(f"{self.where}: doStep returned Discard (it could not complete the step "
+                                  f"of {h:.9g} s and did not ask to end the simulation)")
+        self._check(status, "doStep")
 
     def free(self) -> None:
         """Terminate and free the instance (not after Fatal), unload, remove the folder."""
@@ -235,7 +254,7 @@ class FMURuntime:
         if fmu is not None:
             try:
                 if not self.fatal and getattr(fmu, "component", None) is not None:
-                    if self.initialized:
+                    if self.initialized and not self.errored:
                         fmu.terminate()
                     fmu.freeInstance()
             except Exception:  # the instance is gone either way
@@ -270,9 +289,17 @@ class FMI2Runtime(FMURuntime):
         self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
         self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
         self._step = functions["fmi2DoStep"]
+        self._boolean_status = functions["fmi2GetBooleanStatus"]
 
     def raw_step(self, t: float, h: float) -> int:
         return self._step(self.fmu.component, t, h, 1)
+
+    def ended_itself(self, status: int) -> bool:
+        if status != 2:  # FMI 2.0 section 4.2.3: Discard, then fmi2Terminated tells why
+            return False
+        flag = ctypes.c_int(0)
+        st = self._boolean_status(self.fmu.component, FMI2_TERMINATED, ctypes.byref(flag))
+        return st == 0 and bool(flag.value)
 
 
 class FMI3Runtime(FMURuntime):
@@ -300,8 +327,12 @@ class FMI3Runtime(FMURuntime):
 
     def raw_step(self, t: float, h: float) -> int:
         e, term, early = self._flags
+        term.value = False
         return self._step(self.fmu.component, t, h, True, ctypes.byref(e), ctypes.byref(term),
                           ctypes.byref(early), ctypes.byref(self._last))
+
+    def ended_itself(self, status: int) -> bool:
+        return bool(self._flags[1].value)  # FMI 3.0 fmi3DoStep's terminateSimulation
 
 
 RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version

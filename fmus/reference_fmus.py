@@ -22,13 +22,13 @@ SRC = Path(__file__).with_name("c")
 @dataclass(frozen=True)
 class Var:
     name: str
-    causality: str  # input | output | parameter
+    causality: str  # input | output | parameter | local
     unit: str
     start: float
 
 
 FAULTS = (Var("fail_at_step", "parameter", "", -1.0), Var("fatal_at_step", "parameter", "", -1.0),
-          Var("nan_after", "parameter", "s", -1.0))
+          Var("nan_after", "parameter", "s", -1.0), Var("terminate_at", "parameter", "s", -1.0))
 
 MODELS: dict[str, tuple[str, tuple[Var, ...], bool]] = {
     # name: (C macro, variables in value-reference order, outputs feed through from inputs)
@@ -41,6 +41,19 @@ MODELS: dict[str, tuple[str, tuple[Var, ...], bool]] = {
         Var("ref", "input", "rad", 0.0), Var("phi", "input", "rad", 0.0),
         Var("w", "input", "rad/s", 0.0), Var("tau", "output", "N.m", 0.0),
         Var("kp", "parameter", "N.m/rad", 2.0), Var("kd", "parameter", "N.m.s/rad", 0.1)) + FAULTS, True),
+    # a speed PI with output limits whose relation changes only inside doStep, and the drivetrain it
+    # drives: the two-FMU loop of coupling tests (issue 17)
+    "pi_limited": ("MODEL_PI_LIMITED", (
+        Var("w_ref", "input", "rad/s", 0.0), Var("w", "input", "rad/s", 0.0), Var("y", "output", "N.m", 0.0),
+        Var("kp", "parameter", "N.m.s/rad", 9.0), Var("ki", "parameter", "N.m/rad", 40.0),
+        Var("y_max", "parameter", "N.m", 12.0), Var("xi", "local", "rad", 0.0),
+        Var("limited", "local", "", 0.0)) + FAULTS, True),
+    "drivetrain": ("MODEL_DRIVETRAIN", (
+        Var("tau", "input", "N.m", 0.0), Var("w2", "output", "rad/s", 0.0), Var("J1", "parameter", "kg.m2", 0.05),
+        Var("J2", "parameter", "kg.m2", 0.5), Var("k", "parameter", "N.m/rad", 200.0),
+        Var("d", "parameter", "N.m.s/rad", 1.0), Var("b2", "parameter", "N.m.s/rad", 0.2),
+        Var("phi1", "local", "rad", 0.0), Var("w1", "local", "rad/s", 0.0), Var("phi2", "local", "rad", 0.0)) + FAULTS,
+        False),
 }
 
 
@@ -116,6 +129,8 @@ def _xml2(ident: str, guid: str, variables: tuple[Var, ...], feedthrough: bool, 
         unit = f' unit="{v.unit}"' if units and v.unit else ""
         var = "tunable" if v.causality == "parameter" else "continuous"
         init, start = "", f' start="{v.start!r}"'
+        if v.causality == "local":
+            init, start = ' initial="calculated"', ""
         if v.causality == "output":
             init = ' initial="calculated"' if feedthrough else ' initial="exact"'
             start = "" if feedthrough else start
@@ -153,8 +168,8 @@ def _xml3(ident: str, guid: str, variables: tuple[Var, ...], feedthrough: bool, 
     for i, v in enumerate(variables):
         unit = f' unit="{v.unit}"' if units and v.unit else ""
         var = "tunable" if v.causality == "parameter" else "continuous"
-        start = "" if (v.causality == "output" and feedthrough) else f' start="{v.start!r}"'
-        init = ""
+        start = "" if (v.causality == "output" and feedthrough) or v.causality == "local" else f' start="{v.start!r}"'
+        init = ' initial="calculated"' if v.causality == "local" else ""
         if v.causality == "output":
             init = ' initial="calculated"' if feedthrough else ' initial="exact"'
         mv.append(f'    <Float64 name="{v.name}" valueReference="{i}" causality="{v.causality}" '

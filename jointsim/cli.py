@@ -227,6 +227,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         written.append(out / "metrics.json")
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
           f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")
+    if "ended_early" in result.info:
+        print(f"  ended before t_end: {result.info['ended_early']}")
     for path in written:
         print(f"  wrote {path}")
     return 0

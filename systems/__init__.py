@@ -1,7 +1,7 @@
 """Diagrams and how they run."""
 
 from .diagram import Diagram
-from .errors import DivergenceError, SimulationError
+from .errors import DivergenceError, EndedEarlyWarning, SimulationEnded, SimulationError
 from .results import Result
 
-__all__ = ["Diagram", "DivergenceError", "Result", "SimulationError"]
+__all__ = ["Diagram", "DivergenceError", "EndedEarlyWarning", "Result", "SimulationEnded", "SimulationError"]

@@ -18,3 +18,12 @@ class SimulationError(RuntimeError):
 
 class DivergenceError(SimulationError):
     """A signal or state became NaN/inf or left its declared physical bound."""
+
+
+class SimulationEnded(Exception):
+    """A black box ended the simulation itself (an FMU's fmi2Terminated / terminateSimulation): not a
+    failure; the engine ends the run there and keeps what it recorded."""
+
+
+class EndedEarlyWarning(UserWarning):
+    """A run ended before t_end because a block ended it (``Result.info["ended_early"]`` says why)."""

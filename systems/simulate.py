@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import sys
 import time as _time
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from jointsim.components.block import ModelError
 
-from .errors import DivergenceError
+from .errors import DivergenceError, EndedEarlyWarning
 from .layout import Params, RunLayout, record_interval
 from .ledger import flange_signals
 from .master import cached_engine, run_compiled
@@ -62,16 +63,21 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         progress = sys.stderr.isatty() and n_steps > 200_000
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
+    ended: dict[str, str] = {}  # a black box that ended the run itself: who and when
     if engine == "compiled":
         lay, eng = cached_engine(plan, method, rec, native, inline_parameters, params)
         X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params)
     else:
         lay = RunLayout(plan)
-        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params)
+        X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
+                                                          info=ended)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
     result.info.update(params=dict(params or {}), engine=engine, method=method, step=h, coupling=coupling,
                        inline_parameters=inline_parameters,
-                       wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen)
+                       wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen, **ended)
+    if ended:
+        warnings.warn(f"{diagram.name}: {ended['ended_early']}; the result ends there", EndedEarlyWarning,
+                      stacklevel=2)
     if stopped is not None:
         result.partial = True
         result.info["stopped"] = stopped

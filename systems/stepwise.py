@@ -1,6 +1,14 @@
 """The stepwise engine: a Python loop over base steps that calls every block, black boxes
 (FMUs) included. It executes the same base-step semantics as the compiled engine (see
-``systems.master``), so on a symbolic diagram both agree to round-off."""
+``systems.master``), so on a symbolic diagram both agree to round-off.
+
+Black boxes are coupled as co-simulation masters are (Gomes et al. 2018, "Co-simulation: a
+survey"): each communication step sets every input once, takes the step, then reads the outputs,
+which hold from the step's end (never set -> get before doStep, which an FMU whose relations change
+at events only answers with stale relations). Jacobi sets every box from the outputs at t_k;
+Gauss-Seidel steps the boxes in the schedule's order (from their declared feedthrough), each seeing
+the outputs at t_k+1 of the boxes stepped before it. A box that ends the simulation itself
+(``SimulationEnded``) ends the run cleanly at t_k with its records kept."""
 
 from __future__ import annotations
 
@@ -9,7 +17,7 @@ from typing import Any
 import numpy as np
 from jointsim.components.block import ModelError
 
-from .errors import SimulationError
+from .errors import SimulationEnded, SimulationError
 from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
 from .progress import Progress, describe_bad, first_bad
@@ -34,10 +42,12 @@ def _stop_message(lay: RunLayout, bad: Any, t: float, h: float) -> str:
 
 def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: int,
                  progress: bool, inject: Inject | None = None, params: Params | None = None,
+                 info: dict[str, Any] | None = None,
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
     """Run and return (history of the recorded state entries, signal history, the complete state
-    at the last record, stop message or None). ``inject`` replaces
-    inputs of FMU or sampled blocks by functions of the step index (finite-difference analysis)."""
+    at the last record, stop message or None). ``inject`` replaces inputs of FMU or sampled blocks
+    by functions of the step index (finite-difference analysis). When a black box ends the run
+    itself, the histories end at that time and ``info["ended_early"]`` says who and when."""
     plan = lay.plan
     for (path, port) in inject or {}:
         if path in lay.cont:
@@ -53,13 +63,14 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
     fns = {p: (plan.blocks[p].model.out, plan.blocks[p].model.dyn) for p in lay.cont + lay.disc}
     runtimes: dict[str, Any] = {}
+    fresh: dict[str, np.ndarray] = {}  # each black box's outputs after its last step
+    feeding = set(_feeding_black_boxes(lay)) if coupling == "gauss-seidel" else set()
+    gs_order = [p for p in plan.order if p in feeding or p in lay.black]
     bar = Progress(n_rec, progress)
     rec = 0
     last_full: np.ndarray | None = None
+    run_values = lay.values(params)  # an FMU's run parameters are set at its initialisation
     try:
-        run_values = lay.values(params)  # an FMU's run parameters are set at its initialisation
-        for p in lay.black:
-            runtimes[p] = plan.blocks[p].instantiate(plan.rates[p].period * h, n_steps * h, run_values.get(p))
         for k in range(n_steps + 1):
             t = k * h
             X[0] = k
@@ -67,24 +78,18 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
             hits: list[str] = []
             for path in plan.order:  # 1. output phase
                 bs = lay.block_sig[path]
-                if path in lay.xc:
-                    y = fns[path][0](t, X[lay.xc[path]], _gather(lay, path, sig), P[lay.p[path]])
-                    sig[bs] = np.asarray(y).ravel()
-                elif path in lay.xd:
-                    if plan.rates[path].hit(k):
-                        u = _gather(lay, path, sig, inject, k)
-                        y = np.asarray(fns[path][0](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
+                if path in lay.xc or path in lay.xd:
+                    sig[bs] = _symbolic_output(lay, fns, path, X, P, sig, k, t, inject)
+                    if path in lay.xd and plan.rates[path].hit(k):
                         hits.append(path)
-                        sig[bs] = y
-                    else:
-                        sig[bs] = X[lay.hold[path]]
+                    continue
+                if k == 0:  # started with its inputs at t = 0 set in initialisation mode
+                    runtimes[path] = _start(plan.blocks[path], plan.rates[path].period * h, n_steps * h,
+                                            run_values.get(path), _gather(lay, path, sig, inject, k))
+                    fresh[path] = runtimes[path].get_outputs()
+                    sig[bs] = fresh[path]
                 elif plan.rates[path].hit(k):
-                    rt = runtimes[path]
-                    try:
-                        rt.set_inputs(_gather(lay, path, sig, inject, k))
-                        sig[bs] = rt.get_outputs()
-                    except SimulationError as exc:
-                        raise SimulationError(f"{exc} at t = {t:.9g} s") from exc
+                    sig[bs] = fresh[path]
             if k % steps_per_rec == 0:
                 X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
                 bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
@@ -106,7 +111,18 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 X[lay.xd[path]] = np.asarray(fns[path][1](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
             if cont_step is not None:  # 4. continuous group, then black boxes
                 X[xc_sl] = np.asarray(cont_step(t, X, P, sig)).ravel()
-            _step_black_boxes(lay, runtimes, sig, k, t, coupling, inject)
+            if not lay.black:
+                continue
+            try:
+                if coupling == "jacobi":
+                    _step_jacobi(lay, runtimes, fresh, sig, k, t, inject)
+                else:
+                    _step_gauss_seidel(lay, fns, gs_order, runtimes, fresh, sig, X, P, k, t, inject)
+            except SimulationEnded as end:
+                if info is not None:
+                    info["ended_early"] = str(end)
+                bar.close()
+                return X_hist[:rec], sig_hist[:rec], last_full, None
         bar.close()
         return X_hist, sig_hist, X, None
     finally:
@@ -114,19 +130,72 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
             rt.free()
 
 
-def _step_black_boxes(lay: RunLayout, runtimes: dict[str, Any], sig: np.ndarray, k: int,
-                      t: float, coupling: str, inject: Inject | None = None) -> None:
+def _symbolic_output(lay: RunLayout, fns: dict[str, Any], path: str, X: np.ndarray, P: np.ndarray,
+                     sig: np.ndarray, k: int, t: float, inject: Inject | None) -> np.ndarray:
+    """A symbolic block's outputs at step ``k`` from the signals ``sig`` (a sampled block between its
+    samples: the output it holds)."""
+    if path in lay.xc:
+        return np.asarray(fns[path][0](t, X[lay.xc[path]], _gather(lay, path, sig), P[lay.p[path]])).ravel()
+    if lay.plan.rates[path].hit(k):
+        u = _gather(lay, path, sig, inject, k)
+        return np.asarray(fns[path][0](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
+    return X[lay.hold[path]]
+
+
+def _feeding_black_boxes(lay: RunLayout) -> list[str]:
+    """The symbolic blocks whose outputs reach a black box's inputs (through other symbolic blocks)."""
+    plan = lay.plan
+    found: set[str] = set()
+    stack = list(lay.black)
+    while stack:
+        dst = stack.pop()
+        for (d, _), (src, _) in plan.source.items():
+            if d == dst and src in plan.blocks and src not in lay.black and src not in found:
+                found.add(src)
+                stack.append(src)
+    return [p for p in plan.order if p in found]
+
+
+def _start(block: Any, step: float, t_end: float, values: dict[str, Any] | None, inputs: np.ndarray) -> Any:
+    try:
+        return block.instantiate(step, t_end, values, inputs)
+    except SimulationError as exc:
+        raise SimulationError(f"{exc} at t = 0 s") from exc
+
+
+def _step_box(rt: Any, u: np.ndarray, t: float, h: float) -> np.ndarray:
+    """One communication step of a black box: set its inputs once, doStep, read its outputs."""
+    try:
+        rt.set_inputs(u)
+        rt.do_step(t, h)
+        return rt.get_outputs()
+    except SimulationEnded as end:
+        raise SimulationEnded(f"{end} (run ended at t = {t:.9g} s)") from None
+    except SimulationError as exc:
+        raise SimulationError(f"{exc} (step from t = {t:.9g} s; last good step ended there)") from exc
+
+
+def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.ndarray], sig: np.ndarray,
+                 k: int, t: float, inject: Inject | None) -> None:
+    """Every box due at step ``k`` steps from the signals at t_k (outputs of t_k for all)."""
+    plan = lay.plan
+    due = [p for p in lay.black if plan.rates[p].hit(k)]
+    inputs = {p: _gather(lay, p, sig, inject, k) for p in due}
+    for path in due:
+        fresh[path] = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
+
+
+def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], order: list[str], runtimes: dict[str, Any],
+                       fresh: dict[str, np.ndarray], sig: np.ndarray, X: np.ndarray, P: np.ndarray, k: int,
+                       t: float, inject: Inject | None) -> None:
+    """The boxes due at step ``k`` step in schedule order; each sees the outputs at t_k+1 of what ran
+    before it: the symbolic blocks (already advanced) and the boxes already stepped."""
     plan, h = lay.plan, lay.plan.step
-    for path in lay.black:
-        rate = plan.rates[path]
-        if not rate.hit(k):
-            continue
-        rt = runtimes[path]
-        try:
-            if coupling == "gauss-seidel":
-                rt.set_inputs(_gather(lay, path, sig, inject, k))  # sees outputs of FMUs already stepped
-            rt.do_step(t, rate.period * h)
-            if coupling == "gauss-seidel":
-                sig[lay.block_sig[path]] = rt.get_outputs()
-        except SimulationError as exc:
-            raise SimulationError(f"{exc} (step from t = {t:.9g} s; last good step ended there)") from exc
+    seen = sig.copy()
+    for path in order:
+        bs = lay.block_sig[path]
+        if path not in runtimes:
+            seen[bs] = _symbolic_output(lay, fns, path, X, P, seen, k + 1, t + h, inject)
+        elif plan.rates[path].hit(k):
+            fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), t, plan.rates[path].period * h)
+            seen[bs] = fresh[path]

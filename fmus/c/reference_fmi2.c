@@ -54,7 +54,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
     (void)noSet;
     int rc = model_do_step(&((Inst*)c)->s, t, h);
-    return rc == 0 ? fmi2OK : (rc == 1 ? fmi2Error : fmi2Fatal);
+    return rc == 0 ? fmi2OK : (rc == 1 ? fmi2Error : (rc == 3 ? fmi2Discard : fmi2Fatal));
 }
 
 /* FMU state: the whole ModelState (canGetAndSetFMUstate, canSerializeFMUstate). */
@@ -82,5 +82,8 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real* 
     if (k != fmi2LastSuccessfulTime) return fmi2Discard; *v = ((Inst*)c)->s.time; return fmi2OK;
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer* v) { (void)c; (void)k; (void)v; return fmi2Discard; }
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v) { (void)c; (void)k; *v = fmi2False; return fmi2Discard; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v) {
+    if (k != fmi2Terminated) { *v = fmi2False; return fmi2Discard; }
+    *v = ((Inst*)c)->s.terminated ? fmi2True : fmi2False; return fmi2OK;
+}
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String* v) { (void)c; (void)k; (void)v; return fmi2Discard; }

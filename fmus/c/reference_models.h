@@ -1,7 +1,9 @@
 /* Models of the reference co-simulation FMUs (built by fmus/reference_fmus.py at test time).
  * model_vars.h (generated) defines NV, the V_<name> value references and DEFAULTS.
  * Fault injection (for the master's error handling tests): fail_at_step / fatal_at_step make
- * doStep return Error / Fatal at that step index, nan_after makes the outputs NaN from that time. */
+ * doStep return Error / Fatal at that step index, nan_after makes the outputs NaN from that time,
+ * terminate_at makes the FMU end the simulation itself: a step beyond that time is refused with
+ * fmi2Discard + fmi2Terminated (FMI 2) or terminateSimulation (FMI 3). */
 #include <math.h>
 #include "model_vars.h"
 
@@ -9,6 +11,7 @@ typedef struct {
     double r[NV];
     double time;
     double steps;
+    int terminated;
 } ModelState;
 
 static void model_init(ModelState* s) {
@@ -16,6 +19,7 @@ static void model_init(ModelState* s) {
     for (int i = 0; i < NV; i++) s->r[i] = d[i];
     s->time = 0.0;
     s->steps = 0.0;
+    s->terminated = 0;
 }
 
 #if defined(MODEL_ROTOR)
@@ -51,12 +55,70 @@ static void model_outputs(ModelState* s) {
     s->r[V_tau] = s->r[V_kp] * (s->r[V_ref] - s->r[V_phi]) - s->r[V_kd] * s->r[V_w];
     if (s->r[V_nan_after] >= 0 && s->time >= s->r[V_nan_after]) s->r[V_tau] = NAN;
 }
+#elif defined(MODEL_PI_LIMITED)
+/* PI speed controller with output limits (like Modelica's LimPID): y = lim(kp e + ki xi), e = w_ref - w,
+ * limits +-y_max, integration held while limited (anti-windup). The limiter's relation (below, inside,
+ * above) is an event quantity: it changes only inside doStep (at its end) and at initialisation, as in
+ * tools whose relations change at events only. Between steps the output follows the inputs with the
+ * relation of the last event: a master that sets inputs and reads the output before doStep sees the
+ * unlimited value. */
+static double pi_raw(const ModelState* s) {
+    return s->r[V_kp] * (s->r[V_w_ref] - s->r[V_w]) + s->r[V_ki] * s->r[V_xi];
+}
+static void pi_relation(ModelState* s) {
+    double u = pi_raw(s);
+    s->r[V_limited] = u > s->r[V_y_max] ? 1.0 : (u < -s->r[V_y_max] ? -1.0 : 0.0);
+}
+static void model_start(ModelState* s) { s->r[V_xi] = 0.0; pi_relation(s); }
+static void model_step(ModelState* s, double h) {
+    if (s->r[V_limited] == 0.0) s->r[V_xi] += h * (s->r[V_w_ref] - s->r[V_w]);
+    pi_relation(s);
+}
+static void model_outputs(ModelState* s) {
+    double m = s->r[V_limited];
+    s->r[V_y] = m > 0 ? s->r[V_y_max] : (m < 0 ? -s->r[V_y_max] : pi_raw(s));
+    if (s->r[V_nan_after] >= 0 && s->time >= s->r[V_nan_after]) s->r[V_y] = NAN;
+}
+#elif defined(MODEL_DRIVETRAIN)
+/* Drivetrain: motor inertia J1 driven by tau, shaft (k, d) to a load inertia J2 with viscous loss b2;
+ * output the load speed w2 (no feedthrough). RK4 with 50 substeps per communication step. */
+static void model_start(ModelState* s) {
+    s->r[V_phi1] = 0.0; s->r[V_w1] = 0.0; s->r[V_phi2] = 0.0; s->r[V_w2] = 0.0;
+}
+static void dt_rhs(const double* r, const double* x, double* dx) {
+    double shaft = r[V_k] * (x[0] - x[2]) + r[V_d] * (x[1] - x[3]);
+    dx[0] = x[1]; dx[1] = (r[V_tau] - shaft) / r[V_J1];
+    dx[2] = x[3]; dx[3] = (shaft - r[V_b2] * x[3]) / r[V_J2];
+}
+static void model_step(ModelState* s, double h) {
+    const int n = 50;
+    double dt = h / n, x[4] = {s->r[V_phi1], s->r[V_w1], s->r[V_phi2], s->r[V_w2]};
+    for (int i = 0; i < n; i++) {
+        double k1[4], k2[4], k3[4], k4[4], y[4];
+        dt_rhs(s->r, x, k1);
+        for (int j = 0; j < 4; j++) y[j] = x[j] + dt / 2 * k1[j];
+        dt_rhs(s->r, y, k2);
+        for (int j = 0; j < 4; j++) y[j] = x[j] + dt / 2 * k2[j];
+        dt_rhs(s->r, y, k3);
+        for (int j = 0; j < 4; j++) y[j] = x[j] + dt * k3[j];
+        dt_rhs(s->r, y, k4);
+        for (int j = 0; j < 4; j++) x[j] += dt / 6 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
+    }
+    s->r[V_phi1] = x[0]; s->r[V_w1] = x[1]; s->r[V_phi2] = x[2]; s->r[V_w2] = x[3];
+}
+static void model_outputs(ModelState* s) {
+    if (s->r[V_nan_after] >= 0 && s->time >= s->r[V_nan_after]) s->r[V_w2] = NAN;
+}
 #else
-#error "define MODEL_ROTOR or MODEL_PD"
+#error "define MODEL_ROTOR, MODEL_PD, MODEL_PI_LIMITED or MODEL_DRIVETRAIN"
 #endif
 
-/* 0 ok, 1 error, 2 fatal */
+/* 0 ok, 1 error, 2 fatal, 3 the FMU ends the simulation (the step is not taken) */
 static int model_do_step(ModelState* s, double t, double h) {
+    if (s->terminated || (s->r[V_terminate_at] >= 0 && t + h > s->r[V_terminate_at] * (1 + 1e-12))) {
+        s->terminated = 1;
+        return 3;
+    }
     if (s->r[V_fatal_at_step] >= 0 && s->steps == s->r[V_fatal_at_step]) return 2;
     if (s->r[V_fail_at_step] >= 0 && s->steps == s->r[V_fail_at_step]) return 1;
     model_step(s, h);

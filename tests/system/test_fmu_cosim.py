@@ -213,3 +213,30 @@ def test_run_parameters_reach_an_fmu_and_leave_its_block_unchanged(fmu_dir, vers
     assert d.flatten().blocks["plant"].values["k"] == K  # the block keeps its own value
     with pytest.raises(ModelError, match="no parameter 'kk'"):
         d.simulate(t_end=0.1, step=1e-3, params={"plant.kk": 1.0})
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_an_fmu_that_ends_the_simulation_ends_the_run_cleanly_there(fmu_dir, version):
+    """FMI 2 fmi2Discard + fmi2Terminated / FMI 3 terminateSimulation: the run ends at that time with
+    its result kept and a one-line reason (issue 17), instead of failing or stepping on."""
+    from jointsim.systems import EndedEarlyWarning
+
+    full = loop(fmu_dir, version).simulate(t_end=1.0, step=1e-3)
+    with pytest.warns(EndedEarlyWarning, match="FMU plant .* ended the simulation"):
+        ended = loop(fmu_dir, version, terminate_at=0.5).simulate(t_end=1.0, step=1e-3)
+    assert not ended.partial and "t = 0.5 s" in ended.info["ended_early"]
+    assert ended.time[-1] == pytest.approx(0.5)
+    assert np.array_equal(ended["plant.phi"], full["plant.phi"][: len(ended.time)])
+
+
+def test_after_a_dostep_error_the_fmu_is_freed_without_terminate(fmu_dir, monkeypatch):
+    """FMI 2.0 state machine: after fmi2Error only fmi2FreeInstance (or fmi2Reset) is allowed."""
+    import fmpy.fmi2
+
+    terminated = []
+    original = fmpy.fmi2.FMU2Slave.terminate
+    monkeypatch.setattr(fmpy.fmi2.FMU2Slave, "terminate",
+                        lambda self: terminated.append(self.instanceName) or original(self))
+    with pytest.raises(SimulationError, match="doStep returned Error"):
+        loop(fmu_dir, fail_at_step=120.0).simulate(t_end=1.0, step=1e-3)
+    assert terminated == ["pd"]  # the healthy FMU is terminated, the failed one only freed
