@@ -2,7 +2,9 @@
  * wrappers share: version queries, instantiation, freeing and the FMU-state copies. The including
  * file defines first: Inst (with fields cb and name), FMI2_KIND (fmi2CoSimulation or
  * fmi2ModelExchange), INST_STATE(in) (its State*), INST_WORK(in) (its Work*) and
- * static int inst_init(Inst*) (work arrays and start values; 0 when memory runs out). */
+ * static int inst_init(Inst*) (work arrays and start values; 0 when memory runs out); optionally
+ * INST_ENTER_INIT(in) / INST_TERMINATE(in) (the call-sequence checks: an error message or NULL) with
+ * static fmi2Status fail(Inst*, const char*). */
 #ifndef FMI2_COMMON_H
 #define FMI2_COMMON_H
 #include "fmi2Functions.h"
@@ -32,8 +34,19 @@ void fmi2FreeInstance(fmi2Component c) {
     work_free(INST_WORK(in)); free(in);
 }
 
+#ifdef INST_ENTER_INIT
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    const char* err = INST_ENTER_INIT((Inst*)c);
+    return err ? fail((Inst*)c, err) : fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component c) {
+    const char* err = INST_TERMINATE((Inst*)c);
+    return err ? fail((Inst*)c, err) : fmi2OK;
+}
+#else
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+#endif
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* st) {
     return state_copy_out(st, INST_STATE((Inst*)c), sizeof(State)) ? fmi2OK : fmi2Error;

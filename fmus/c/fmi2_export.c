@@ -19,6 +19,9 @@ typedef struct {
 #define INST_STATE(in) (&(in)->k.s)
 #define INST_WORK(in) (&(in)->k.wk)
 static int inst_init(Inst* in) { return core_init(&in->k); }
+#define INST_ENTER_INIT(in) core_enter_init(&(in)->k)
+#define INST_TERMINATE(in) core_terminate(&(in)->k)
+static fmi2Status fail(Inst* in, const char* msg);
 #include "fmi2_common.h"
 
 static fmi2Status fail(Inst* in, const char* msg) {
@@ -29,10 +32,16 @@ static fmi2Status fail(Inst* in, const char* msg) {
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean stopDef, fmi2Real tStop) {
     (void)tolDef; (void)tol; (void)stopDef; (void)tStop;
-    core_set_time(&((Inst*)c)->k, t0);
+    Inst* in = (Inst*)c;
+    const char* err = core_allowed(&in->k, "SetupExperiment", IN_PHASE(PH_INSTANTIATED));
+    if (err) return fail(in, err);
+    core_set_time(&in->k, t0);
     return fmi2OK;
 }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { ((Inst*)c)->k.s.y_valid = 0; return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    const char* err = core_exit_init(&((Inst*)c)->k);
+    return err ? fail((Inst*)c, err) : fmi2OK;
+}
 fmi2Status fmi2Reset(fmi2Component c) { core_reset(&((Inst*)c)->k); return fmi2OK; }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
@@ -54,8 +63,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
-    (void)t; (void)noSet;
-    const char* err = core_do_step(&((Inst*)c)->k, h);
+    (void)noSet;
+    const char* err = core_do_step(&((Inst*)c)->k, t, h);
     return err ? fail((Inst*)c, err) : fmi2OK;
 }
 

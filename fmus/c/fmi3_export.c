@@ -52,12 +52,21 @@ void fmi3FreeInstance(fmi3Instance c) {
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tolDef, fmi3Float64 tol,
         fmi3Float64 t0, fmi3Boolean stopDef, fmi3Float64 stop) {
     (void)tolDef; (void)tol; (void)stopDef; (void)stop;
-    core_set_time(&((Inst*)c)->k, t0);
+    Inst* in = (Inst*)c;
+    const char* err = core_enter_init(&in->k);
+    if (err) return fail(in, err);
+    core_set_time(&in->k, t0);
     return fmi3OK;
 }
-fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { ((Inst*)c)->k.s.y_valid = 0; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    const char* err = core_exit_init(&((Inst*)c)->k);
+    return err ? fail((Inst*)c, err) : fmi3OK;
+}
 fmi3Status fmi3EnterStepMode(fmi3Instance c) { (void)c; return fmi3OK; }
-fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance c) {
+    const char* err = core_terminate(&((Inst*)c)->k);
+    return err ? fail((Inst*)c, err) : fmi3OK;
+}
 fmi3Status fmi3Reset(fmi3Instance c) { core_reset(&((Inst*)c)->k); return fmi3OK; }
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
@@ -79,12 +88,12 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 }
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet,
         fmi3Boolean* eventNeeded, fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {
-    (void)t; (void)noSet;
+    (void)noSet;
     Inst* in = (Inst*)c;
     if (eventNeeded) *eventNeeded = fmi3False;
     if (terminate) *terminate = fmi3False;
     if (early) *early = fmi3False;
-    const char* err = core_do_step(&in->k, h);
+    const char* err = core_do_step(&in->k, t, h);
     if (err) return fail(in, err);
     if (last) *last = core_time(&in->k);
     return fmi3OK;
