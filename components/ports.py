@@ -45,6 +45,9 @@ Energy = Quantity("Energy", "J")
 Power = Quantity("Power", "W")
 Time = Quantity("Time", "s")
 Dimensionless = Quantity("Dimensionless", "1")
+# discrete-valued signals (FMU Integer/Enumeration and Boolean variables), carried as exact floats
+Integer = Quantity("Integer", "1")
+Boolean = Quantity("Boolean", "1")
 # 6-vectors: linear part first, angular part second (units listed in that order).
 Wrench = Quantity("Wrench", "N|N.m", 6)
 Twist = Quantity("Twist", "m/s|rad/s", 6)
@@ -54,7 +57,7 @@ QUANTITIES: dict[str, Quantity] = {
     q.name: q
     for q in (
         Torque, AngularVelocity, AngularAcceleration, Angle, Current, Voltage, Force, Position,
-        Velocity, Acceleration, Energy, Power, Time, Dimensionless, Wrench, Twist, Pose,
+        Velocity, Acceleration, Energy, Power, Time, Dimensionless, Wrench, Twist, Pose, Integer, Boolean,
     )
 }
 

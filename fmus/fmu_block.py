@@ -13,6 +13,7 @@ import ctypes
 import shutil
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ import fmpy.fmi3
 import numpy as np
 from fmpy.model_description import read_model_description
 from jointsim.components.block import Block, ModelError, Parameter
-from jointsim.components.ports import PortSpec, quantity_for_unit
+from jointsim.components.ports import Boolean, Integer, PortSpec, quantity_for_unit
 from jointsim.systems.errors import SimulationEnded, SimulationError
 
 from .archive import ArchiveError, check_archive, extract_private
@@ -73,26 +74,26 @@ class FMUBlock(Block):
             have = sorted({m.split("/")[1] for m in members if m.startswith("binaries/") and m.count("/") >= 2})
             raise FMUError(f"FMU {self.path}: no binary for this platform ({binary}); "
                            f"it has: {', '.join(have) or 'no binaries'}")
-        real = ("Real", "Float64")
         self._vars = {v.name: v for v in md.modelVariables}
+        usable = [v for v in md.modelVariables if kind_of(v) is not None]
         self.parameters = tuple(
-            Parameter(v.name, float(v.start) if v.start is not None else 0.0, _unit(v) or "1",
-                      v.description or "")
-            for v in md.modelVariables if v.causality == "parameter" and v.type in real)
-        self._in = [v for v in md.modelVariables if v.causality == "input" and v.type in real]
-        self._out = [v for v in md.modelVariables if v.causality == "output" and v.type in real]
-        skipped = [v.name for v in md.modelVariables
-                   if v.causality in ("input", "output") and v.type not in real]
+            Parameter(v.name, _parameter_default(v), _unit(v) or "1", v.description or "")
+            for v in usable if v.causality == "parameter")
+        self._in = [v for v in usable if v.causality == "input"]
+        self._out = [v for v in usable if v.causality == "output"]
+        skipped = [f"{v.name} ({v.type})" for v in md.modelVariables
+                   if v.causality in ("input", "output", "parameter") and kind_of(v) is None]
         if skipped:
-            warnings.warn(f"FMU {self.path}: non-real ports ignored: {', '.join(skipped)}", stacklevel=2)
+            warnings.warn(f"FMU {self.path}: variables of a type a diagram signal cannot carry are left out: "
+                          f"{', '.join(skipped)}", stacklevel=2)
         super().__init__(name, sample_period=communication_step, **params)
 
     def declare(self) -> None:
         for v in self._in:
-            default = (float(v.start),) if self.input_defaults and v.start is not None else None
-            self._add_port(PortSpec(port_name(v.name), "in", quantity_for_unit(_unit(v)), 1, default))
+            default = tuple(_starts(v)) if self.input_defaults and v.start is not None else None
+            self._add_port(PortSpec(port_name(v.name), "in", _quantity(v), size_of(v), default))
         for v in self._out:
-            self._add_port(PortSpec(port_name(v.name), "out", quantity_for_unit(_unit(v)), 1))
+            self._add_port(PortSpec(port_name(v.name), "out", _quantity(v), size_of(v)))
 
     def feedthrough(self) -> set[tuple[str, str]]:
         """From the modelDescription's output dependencies (undeclared: every input)."""
@@ -129,6 +130,55 @@ def _declared_version(path: Path) -> str:
     return root.get("fmiVersion", "unknown")
 
 
+REAL_TYPES = ("Real", "Float64", "Float32")
+INTEGER_TYPES = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+
+
+def kind_of(v: Any) -> str | None:
+    """'real', 'integer' or 'boolean': how a variable travels as a diagram signal (None: String,
+    Binary and Clock variables, which no signal carries)."""
+    if v.type in REAL_TYPES:
+        return "real"
+    if v.type in INTEGER_TYPES:
+        return "integer"
+    return "boolean" if v.type == "Boolean" else None
+
+
+def size_of(v: Any) -> int:
+    """Elements of a variable: the product of its FMI 3 <Dimension>s (1 for a scalar)."""
+    return int(np.prod(v.shape)) if getattr(v, "shape", None) else 1
+
+
+def _starts(v: Any) -> list[float]:
+    """A variable's start values as floats: FMI 3 arrays list them separated by spaces; booleans are
+    'true'/'false' (or 1/0)."""
+    text = str(v.start).strip()
+    words = text.split() if text else []
+    out = [1.0 if w.lower() == "true" else 0.0 if w.lower() == "false" else float(w) for w in words]
+    n = size_of(v)
+    if len(out) == 1 and n > 1:
+        out = out * n
+    if len(out) != n:
+        raise FMUError(f"variable {v.name}: {len(out)} start values for {n} elements")
+    return out
+
+
+def _parameter_default(v: Any) -> float | tuple[float, ...]:
+    if v.start is None:
+        return 0.0 if size_of(v) == 1 else (0.0,) * size_of(v)
+    values = _starts(v)
+    return values[0] if size_of(v) == 1 and not getattr(v, "shape", None) else tuple(values)
+
+
+def _quantity(v: Any) -> Any:
+    kind = kind_of(v)
+    if kind == "integer":
+        return Integer(size_of(v))
+    if kind == "boolean":
+        return Boolean(size_of(v))
+    return quantity_for_unit(_unit(v), size_of(v))
+
+
 def port_name(variable: str) -> str:
     """Our port name for an FMU variable: array elements 'q[2]' become 'q_2'."""
     return variable.replace("[", "_").replace("]", "")
@@ -139,6 +189,38 @@ def _unit(v: Any) -> str | None:
         return v.unit
     dt = getattr(v, "declaredType", None)
     return getattr(dt, "unit", None) or None
+
+
+@dataclass(frozen=True)
+class TypedGroup:
+    """The variables of one FMI type among a list of ports: one typed set/get call moves them all.
+    ``index`` places their elements in the ports' concatenated vector."""
+
+    call: str  # the FMI type in the call's name: Real, Integer, Boolean (FMI 2); Float64, Int32, ... (FMI 3)
+    kind: str  # real | integer | boolean
+    vrs: tuple[int, ...]
+    names: tuple[str, ...]
+    index: np.ndarray
+    n: int
+
+
+def typed_groups(variables: list[Any], fmi3: bool) -> list[TypedGroup]:
+    """Group variables (in port order, arrays flattened) by the FMI call that sets or gets them."""
+    groups: dict[str, list[Any]] = {}
+    offset = 0
+    for v in variables:
+        kind, n = kind_of(v), size_of(v)
+        if fmi3:
+            call = "Int64" if v.type == "Enumeration" else v.type
+        else:
+            call = {"real": "Real", "integer": "Integer", "boolean": "Boolean"}[kind or "real"]
+        groups.setdefault(call, []).append((v, kind, list(range(offset, offset + n))))
+        offset += n
+    return [TypedGroup(call, members[0][1], tuple(v.valueReference for v, _, _ in members),
+                       tuple(v.name for v, _, _ in members),
+                       np.array([i for _, _, idx in members for i in idx], dtype=int),
+                       sum(len(idx) for _, _, idx in members))
+            for call, members in groups.items()]
 
 
 class FMURuntime:
@@ -169,11 +251,12 @@ class FMURuntime:
                                       "instantiationToken mismatch between modelDescription.xml "
                                       "and the binary is the usual cause") from None
             self.enter_initialization(t_end)
-            pvrs = [block._vars[p.name].valueReference for p in block.parameters]
-            if pvrs:
-                self.set_reals(pvrs, [float(values[p.name]) for p in block.parameters])
+            pvars = [block._vars[p.name] for p in block.parameters]
+            if pvars:
+                pvals = np.concatenate([np.ravel(np.asarray(values[p.name], float)) for p in block.parameters])
+                self.set_typed(typed_groups(pvars, self.fmi3), pvals, "set parameters")
             if inputs is not None and len(block._in):
-                self.set_reals([v.valueReference for v in block._in], [float(u) for u in inputs])
+                self.set_typed(typed_groups(block._in, self.fmi3), np.asarray(inputs, float), "set inputs")
             self.fmu.exitInitializationMode()
             self.initialized = True
         except SimulationError:
@@ -192,8 +275,39 @@ class FMURuntime:
     def enter_initialization(self, t_end: float) -> None:
         raise NotImplementedError
 
-    def set_reals(self, vrs: list[int], values: list[float]) -> None:
-        raise NotImplementedError
+    fmi3 = False
+
+    def set_typed(self, groups: list[TypedGroup], values: np.ndarray, call: str) -> None:
+        """Set each group's elements of ``values`` with its typed FMI call; integers must be whole
+        numbers, booleans are value != 0."""
+        for g in groups:
+            vals = values[g.index]
+            if g.kind == "integer":
+                if not np.all(np.abs(vals - np.round(vals)) <= 1e-9 * np.maximum(1.0, np.abs(vals))):
+                    raise SimulationError(f"{self.where}: {call}: {', '.join(g.names)} take whole numbers, got "
+                                          f"{vals.tolist()}")
+                out: list[Any] = [int(round(x)) for x in vals]
+            elif g.kind == "boolean":
+                out = [bool(x != 0) for x in vals]
+            else:
+                out = [float(x) for x in vals]
+            self._typed_call(f"set{g.call}", call, list(g.vrs), out)
+
+    def get_typed(self, groups: list[TypedGroup], n: int, call: str) -> np.ndarray:
+        out = np.empty(n)
+        for g in groups:
+            args = (list(g.vrs), g.n) if self.fmi3 else (list(g.vrs),)
+            out[g.index] = np.asarray(self._typed_call(f"get{g.call}", call, *args), float)
+        return out
+
+    def _typed_call(self, method: str, call: str, *args: Any) -> Any:
+        try:
+            return getattr(self.fmu, method)(*args)
+        except SimulationError:
+            raise
+        except Exception as exc:  # fmpy's FMICallException carries the status
+            self._check(int(getattr(exc, "status", 3)), call)
+            raise SimulationError(f"{self.where}: {call} failed: {exc}") from None
 
     def bind(self, functions: dict[str, Any]) -> None:
         """Bind the raw set and get calls to this instance's buffers (``raw_set()`` / ``raw_get()``
@@ -214,6 +328,12 @@ class FMURuntime:
         self.in_ptr = self.in_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.out_ptr = self.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.n_in, self.n_out = n_in, n_out
+        self.in_groups, self.out_groups = typed_groups(b._in, self.fmi3), typed_groups(b._out, self.fmi3)
+        self.n_in_values = sum(g.n for g in self.in_groups)
+        self.n_out_values = sum(g.n for g in self.out_groups)
+        # every port a scalar of the real type the raw calls move: one C call per step each
+        self.raw = all(g.call in ("Real", "Float64") for g in self.in_groups + self.out_groups) and \
+            self.n_in_values == n_in and self.n_out_values == n_out
         self.bind(self.fmu._functions)
 
     def _check(self, status: int, call: str) -> None:
@@ -229,13 +349,19 @@ class FMURuntime:
         raise NotImplementedError
 
     def set_inputs(self, u: np.ndarray) -> None:
-        if self.n_in:
-            self.in_buf[: self.n_in] = u
-            self._check(self.raw_set(), "set inputs")
+        if not self.n_in:
+            return
+        if not self.raw:
+            self.set_typed(self.in_groups, np.asarray(u, float), "set inputs")
+            return
+        self.in_buf[: self.n_in] = u
+        self._check(self.raw_set(), "set inputs")
 
     def get_outputs(self) -> np.ndarray:
         if not self.n_out:
             return np.zeros(0)
+        if not self.raw:
+            return self.get_typed(self.out_groups, self.n_out_values, "get outputs")
         self._check(self.raw_get(), "get outputs")
         return self.out_buf[: self.n_out].copy()
 
@@ -281,9 +407,6 @@ class FMI2Runtime(FMURuntime):
         self.fmu.setupExperiment(startTime=0.0, stopTime=t_end)
         self.fmu.enterInitializationMode()
 
-    def set_reals(self, vrs: list[int], values: list[float]) -> None:
-        self.fmu.setReal(vrs, values)
-
     def bind(self, functions: dict[str, Any]) -> None:
         c = self.fmu.component
         self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
@@ -314,8 +437,7 @@ class FMI3Runtime(FMURuntime):
     def enter_initialization(self, t_end: float) -> None:
         self.fmu.enterInitializationMode(startTime=0.0, stopTime=t_end)
 
-    def set_reals(self, vrs: list[int], values: list[float]) -> None:
-        self.fmu.setFloat64(vrs, values)
+    fmi3 = True
 
     def bind(self, functions: dict[str, Any]) -> None:
         c = self.fmu.component

@@ -2,16 +2,21 @@
  * Compiled without the FMI headers: only the exported names and the int result matter. */
 #define UNSUPPORTED(name) int name(void) { return 3; }
 #define NOTHING(name) void* name(void) { return 0; }
+#ifdef JS_TYPED_IO  /* the reference FMUs implement Int32 and Boolean variables */
+#define TYPED_IO(name)
+#else
+#define TYPED_IO(name) UNSUPPORTED(name)
+#endif
 NOTHING(fmi3InstantiateModelExchange) NOTHING(fmi3InstantiateScheduledExecution)
 UNSUPPORTED(fmi3EnterEventMode)
 UNSUPPORTED(fmi3GetFloat32) UNSUPPORTED(fmi3GetInt8) UNSUPPORTED(fmi3GetUInt8)
-UNSUPPORTED(fmi3GetInt16) UNSUPPORTED(fmi3GetUInt16) UNSUPPORTED(fmi3GetInt32)
+UNSUPPORTED(fmi3GetInt16) UNSUPPORTED(fmi3GetUInt16) TYPED_IO(fmi3GetInt32)
 UNSUPPORTED(fmi3GetUInt32) UNSUPPORTED(fmi3GetInt64) UNSUPPORTED(fmi3GetUInt64)
-UNSUPPORTED(fmi3GetBoolean) UNSUPPORTED(fmi3GetString) UNSUPPORTED(fmi3GetBinary)
+TYPED_IO(fmi3GetBoolean) UNSUPPORTED(fmi3GetString) UNSUPPORTED(fmi3GetBinary)
 UNSUPPORTED(fmi3GetClock) UNSUPPORTED(fmi3SetFloat32) UNSUPPORTED(fmi3SetInt8)
 UNSUPPORTED(fmi3SetUInt8) UNSUPPORTED(fmi3SetInt16) UNSUPPORTED(fmi3SetUInt16)
-UNSUPPORTED(fmi3SetInt32) UNSUPPORTED(fmi3SetUInt32) UNSUPPORTED(fmi3SetInt64)
-UNSUPPORTED(fmi3SetUInt64) UNSUPPORTED(fmi3SetBoolean) UNSUPPORTED(fmi3SetString)
+TYPED_IO(fmi3SetInt32) UNSUPPORTED(fmi3SetUInt32) UNSUPPORTED(fmi3SetInt64)
+UNSUPPORTED(fmi3SetUInt64) TYPED_IO(fmi3SetBoolean) UNSUPPORTED(fmi3SetString)
 UNSUPPORTED(fmi3SetBinary) UNSUPPORTED(fmi3SetClock)
 UNSUPPORTED(fmi3GetNumberOfVariableDependencies) UNSUPPORTED(fmi3GetVariableDependencies)
 UNSUPPORTED(fmi3GetDirectionalDerivative)

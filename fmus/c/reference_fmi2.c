@@ -43,12 +43,12 @@ fmi2Status fmi2Reset(fmi2Component c) { model_init(&((Inst*)c)->s); return fmi2O
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Inst* i = (Inst*)c;
     model_outputs(&i->s);
-    for (size_t k = 0; k < n; k++) { if (vr[k] >= NV) return fmi2Error; v[k] = i->s.r[vr[k]]; }
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NVR) return fmi2Error; v[k] = i->s.r[VR_OFFSET[vr[k]]]; }
     return fmi2OK;
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Inst* i = (Inst*)c;
-    for (size_t k = 0; k < n; k++) { if (vr[k] >= NV) return fmi2Error; i->s.r[vr[k]] = v[k]; }
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NVR) return fmi2Error; i->s.r[VR_OFFSET[vr[k]]] = v[k]; }
     return fmi2OK;
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
@@ -87,3 +87,27 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boo
     *v = ((Inst*)c)->s.terminated ? fmi2True : fmi2False; return fmi2OK;
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String* v) { (void)c; (void)k; (void)v; return fmi2Discard; }
+
+/* Integer and Boolean variables live in r[] as doubles too. */
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    Inst* i = (Inst*)c;
+    model_outputs(&i->s);
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NVR) return fmi2Error; v[k] = (fmi2Integer)i->s.r[VR_OFFSET[vr[k]]]; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    Inst* i = (Inst*)c;
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NVR) return fmi2Error; i->s.r[VR_OFFSET[vr[k]]] = v[k]; }
+    return fmi2OK;
+}
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    Inst* i = (Inst*)c;
+    model_outputs(&i->s);
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NVR) return fmi2Error; v[k] = i->s.r[VR_OFFSET[vr[k]]] != 0.0; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    Inst* i = (Inst*)c;
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= NVR) return fmi2Error; i->s.r[VR_OFFSET[vr[k]]] = v[k] ? 1.0 : 0.0; }
+    return fmi2OK;
+}

@@ -1,4 +1,5 @@
-/* A minimal FMI 3.0 co-simulation wrapper around models.h (value reference NV is time). */
+/* A minimal FMI 3.0 co-simulation wrapper around reference_models.h (value reference NVR is time);
+ * arrays: a value reference moves VR_SIZE[vr] values. */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi3Functions.h"
@@ -34,20 +35,40 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
 fmi3Status fmi3EnterStepMode(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance c) { model_init(&((Inst*)c)->s); return fmi3OK; }
+/* Copy the values of value references vr[] between r[] and v[] (nv values in all); 0 on a bad
+ * reference or count. FROM_R: into v (a get), else from v (a set). */
+#define COPY_VALUES(TYPE, FROM_R, TO_R)                                                         \
+    size_t at = 0;                                                                               \
+    for (size_t k = 0; k < n; k++) {                                                             \
+        if (vr[k] == NVR && FROM_R) { if (at >= nv) return fmi3Error; ((TYPE*)v)[at++] = (TYPE)i->s.time; continue; } \
+        if (vr[k] >= NVR) return fmi3Error;                                                      \
+        for (int e = 0; e < VR_SIZE[vr[k]]; e++) {                                               \
+            if (at >= nv) return fmi3Error;                                                      \
+            double* slot = &i->s.r[VR_OFFSET[vr[k]] + e];                                        \
+            if (FROM_R) ((TYPE*)v)[at++] = (TYPE)(*slot); else *slot = TO_R(((const TYPE*)v)[at++]); \
+        }                                                                                        \
+    }                                                                                            \
+    return at == nv ? fmi3OK : fmi3Error;
+#define AS_DOUBLE(x) ((double)(x))
+#define AS_FLAG(x) ((x) ? 1.0 : 0.0)
+
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
-    Inst* i = (Inst*)c; (void)nv;
-    model_outputs(&i->s);
-    for (size_t k = 0; k < n; k++) {
-        if (vr[k] == NV) v[k] = i->s.time;
-        else if (vr[k] < NV) v[k] = i->s.r[vr[k]];
-        else return fmi3Error;
-    }
-    return fmi3OK;
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Float64, 1, AS_DOUBLE)
 }
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
-    Inst* i = (Inst*)c; (void)nv;
-    for (size_t k = 0; k < n; k++) { if (vr[k] >= NV) return fmi3Error; i->s.r[vr[k]] = v[k]; }
-    return fmi3OK;
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Float64, 0, AS_DOUBLE)
+}
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int32 v[], size_t nv) {
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Int32, 1, AS_DOUBLE)
+}
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Int32, 0, AS_DOUBLE)
+}
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Boolean v[], size_t nv) {
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Boolean, 1, AS_FLAG)
+}
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Boolean v[], size_t nv) {
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Boolean, 0, AS_FLAG)
 }
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet,
         fmi3Boolean* eventNeeded, fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {

@@ -109,8 +109,47 @@ static void model_step(ModelState* s, double h) {
 static void model_outputs(ModelState* s) {
     if (s->r[V_nan_after] >= 0 && s->time >= s->r[V_nan_after]) s->r[V_w2] = NAN;
 }
+#elif defined(MODEL_COUNTER)
+/* Integer and boolean ports: while enable, count += increment each step, saturating at limit. */
+static void model_start(ModelState* s) { s->r[V_count] = 0.0; s->r[V_saturated] = 0.0; }
+static void model_step(ModelState* s, double h) {
+    (void)h;
+    if (s->r[V_enable] != 0.0 && s->r[V_count] < s->r[V_limit]) {
+        double c = s->r[V_count] + s->r[V_increment];
+        s->r[V_count] = c > s->r[V_limit] ? s->r[V_limit] : c;
+    }
+    s->r[V_saturated] = s->r[V_count] >= s->r[V_limit] ? 1.0 : 0.0;
+}
+static void model_outputs(ModelState* s) { (void)s; }
+#elif defined(MODEL_STATESPACE)
+/* FMI 3 arrays: dx/dt = A x + B u, y = C x (2 x 2 matrices, row major), RK4 with 50 substeps. */
+static void ss_rhs(const double* r, const double* x, double* dx) {
+    for (int i = 0; i < 2; i++) {
+        dx[i] = 0.0;
+        for (int j = 0; j < 2; j++) dx[i] += r[V_A + 2 * i + j] * x[j] + r[V_B + 2 * i + j] * r[V_u + j];
+    }
+}
+static void model_start(ModelState* s) { s->r[V_x] = s->r[V_x0]; s->r[V_x + 1] = s->r[V_x0 + 1]; }
+static void model_step(ModelState* s, double h) {
+    const int n = 50;
+    double dt = h / n, *x = &s->r[V_x];
+    for (int k = 0; k < n; k++) {
+        double k1[2], k2[2], k3[2], k4[2], y[2];
+        ss_rhs(s->r, x, k1);
+        for (int j = 0; j < 2; j++) y[j] = x[j] + dt / 2 * k1[j];
+        ss_rhs(s->r, y, k2);
+        for (int j = 0; j < 2; j++) y[j] = x[j] + dt / 2 * k2[j];
+        ss_rhs(s->r, y, k3);
+        for (int j = 0; j < 2; j++) y[j] = x[j] + dt * k3[j];
+        ss_rhs(s->r, y, k4);
+        for (int j = 0; j < 2; j++) x[j] += dt / 6 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
+    }
+}
+static void model_outputs(ModelState* s) {
+    for (int i = 0; i < 2; i++) s->r[V_y + i] = s->r[V_C + 2 * i] * s->r[V_x] + s->r[V_C + 2 * i + 1] * s->r[V_x + 1];
+}
 #else
-#error "define MODEL_ROTOR, MODEL_PD, MODEL_PI_LIMITED or MODEL_DRIVETRAIN"
+#error "define MODEL_ROTOR, MODEL_PD, MODEL_PI_LIMITED, MODEL_DRIVETRAIN, MODEL_COUNTER or MODEL_STATESPACE"
 #endif
 
 /* 0 ok, 1 error, 2 fatal, 3 the FMU ends the simulation (the step is not taken) */
