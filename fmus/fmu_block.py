@@ -38,11 +38,13 @@ class FMUError(ModelError):
 
 
 class FMUBlock(Block):
-    """A co-simulation FMU as a block. ``communication_step`` [s] defaults to the base step."""
+    """A co-simulation FMU as a block. ``communication_step`` [s] defaults to the base step;
+    ``"default"`` takes the FMU's DefaultExperiment stepSize (multi-rate diagrams). The FMU's own
+    clock starts at its DefaultExperiment startTime: diagram time t is FMU time startTime + t."""
 
     is_symbolic = False
 
-    def __init__(self, name: str, path: str | Path, communication_step: float | None = None,
+    def __init__(self, name: str, path: str | Path, communication_step: float | str | None = None,
                  input_defaults: bool = False, **params: Any) -> None:
         """``input_defaults``: inputs left unconnected take their start values (running an FMU alone)."""
         self.path = Path(path)
@@ -86,6 +88,16 @@ class FMUBlock(Block):
         if skipped:
             warnings.warn(f"FMU {self.path}: variables of a type a diagram signal cannot carry are left out: "
                           f"{', '.join(skipped)}", stacklevel=2)
+        experiment = md.defaultExperiment
+        self.start_time = float(experiment.startTime) if experiment and experiment.startTime else 0.0
+        if communication_step == "default":
+            if not (experiment and experiment.stepSize):
+                raise FMUError(f"FMU {self.path}: communication_step='default' but its DefaultExperiment "
+                               "declares no stepSize")
+            communication_step = float(experiment.stepSize)
+        elif isinstance(communication_step, str):
+            raise FMUError(f"FMU block {name}: communication_step must be a number of seconds or 'default', "
+                           f"got '{communication_step}'")
         super().__init__(name, sample_period=communication_step, **params)
 
     def declare(self) -> None:
@@ -238,6 +250,7 @@ class FMURuntime:
         values = block.values if values is None else values
         self.block, self.fatal, self.fmu, self.initialized = block, False, None, False
         self.errored = False  # after Error only freeInstance (or reset) is legal, not terminate
+        self.t0 = block.start_time  # the FMU's clock at diagram time 0
         self.where = f"FMU {block.name} ({block.path})"
         md = block.md
         self.dir = extract_private(block.path, "FMU")
@@ -366,7 +379,8 @@ class FMURuntime:
         return self.out_buf[: self.n_out].copy()
 
     def do_step(self, t: float, h: float) -> None:
-        status = self.raw_step(t, h)
+        """One communication step from diagram time ``t`` (FMU time t0 + t)."""
+        status = self.raw_step(self.t0 + t, h)
         if status <= 2 and self.ended_itself(status):
             raise SimulationEnded(f"{self.where} ended the simulation in the step from t = {t:.9g} s")
         if status == 2:
@@ -404,7 +418,7 @@ class FMI2Runtime(FMURuntime):
         return md.guid
 
     def enter_initialization(self, t_end: float) -> None:
-        self.fmu.setupExperiment(startTime=0.0, stopTime=t_end)
+        self.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + t_end)
         self.fmu.enterInitializationMode()
 
     def bind(self, functions: dict[str, Any]) -> None:
@@ -435,7 +449,7 @@ class FMI3Runtime(FMURuntime):
         return md.instantiationToken
 
     def enter_initialization(self, t_end: float) -> None:
-        self.fmu.enterInitializationMode(startTime=0.0, stopTime=t_end)
+        self.fmu.enterInitializationMode(startTime=self.t0, stopTime=self.t0 + t_end)
 
     fmi3 = True
 

@@ -89,11 +89,12 @@ MODELS: dict[str, tuple[str, tuple[Var, ...], bool]] = {
 
 def build_reference_fmu(model: str, out_dir: str | Path, fmi_version: int = 2, units: bool = True,
                         binary: bool = True, guid_in_xml: str | None = None,
-                        name: str | None = None) -> Path:
+                        name: str | None = None, start_time: float = 0.0) -> Path:
     """Compile and package one reference FMU; returns the .fmu path.
 
     ``guid_in_xml`` writes another GUID into modelDescription.xml than the binary checks
-    (to provoke a GUID mismatch); ``binary=False`` leaves the platform binary out."""
+    (to provoke a GUID mismatch); ``binary=False`` leaves the platform binary out; ``start_time``
+    is the DefaultExperiment startTime [s]."""
     macro, variables, feedthrough = MODELS[model]
     ident = name or f"{model}_fmi{fmi_version}{'' if units else '_nounits'}"
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"jointsim/{ident}")) + "}"
@@ -104,6 +105,7 @@ def build_reference_fmu(model: str, out_dir: str | Path, fmi_version: int = 2, u
         (work / "model_vars.h").write_text(_header(variables, guid))
         xml = (_xml2 if fmi_version == 2 else _xml3)(ident, guid_in_xml or guid, variables,
                                                      feedthrough, units)
+        xml = xml.replace('startTime="0" stopTime="2"', f'startTime="{start_time!r}" stopTime="{start_time + 2.0!r}"')
         files = {"modelDescription.xml": xml}
         zpath = out_dir / f"{ident}.fmu"
         with zipfile.ZipFile(zpath, "w", zipfile.ZIP_DEFLATED) as zf:

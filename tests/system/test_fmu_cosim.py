@@ -240,3 +240,18 @@ def test_after_a_dostep_error_the_fmu_is_freed_without_terminate(fmu_dir, monkey
     with pytest.raises(SimulationError, match="doStep returned Error"):
         loop(fmu_dir, fail_at_step=120.0).simulate(t_end=1.0, step=1e-3)
     assert terminated == ["pd"]  # the healthy FMU is terminated, the failed one only freed
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_fmus_start_time_and_default_step_are_honoured(tmp_path, version):
+    """DefaultExperiment startTime: diagram time t is FMU time startTime + t (the FMU's NaN fault at
+    its own t = 5.25 s shows at diagram time 0.25 s); communication_step='default' steps it at its
+    stepSize (1 ms) in a 0.1 ms diagram."""
+    path = build_reference_fmu("rotor", tmp_path, fmi_version=version, start_time=5.0, name=f"late{version}")
+    d = Diagram("late")
+    d.add(FMUBlock("plant", path, communication_step="default", nan_after=5.25))
+    d.add(Step("ref", 0.0, 0.0, 0.1, quantity=Torque))
+    d.connect("ref.y", "plant.tau")
+    assert d.plan(1e-4).rates["plant"].period == 10
+    with pytest.raises(DivergenceError, match="t = 0.25"):
+        d.simulate(t_end=1.0, step=1e-4)
