@@ -7,7 +7,8 @@ survey"): each communication step sets every input once, takes the step, then re
 which hold from the step's end (never set -> get before doStep, which an FMU whose relations change
 at events only answers with stale relations). Jacobi sets every box from the outputs at t_k;
 Gauss-Seidel steps the boxes in the schedule's order (from their declared feedthrough), each seeing
-the outputs at t_k+1 of the boxes stepped before it. A box that ends the simulation itself
+the outputs at t_k+1 of the boxes stepped before it; a box slower than the base step takes its step
+once the faster parts have reached the step's end. A box that ends the simulation itself
 (``SimulationEnded``) ends the run cleanly at t_k with its records kept."""
 
 from __future__ import annotations
@@ -188,14 +189,19 @@ def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.n
 def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], order: list[str], runtimes: dict[str, Any],
                        fresh: dict[str, np.ndarray], sig: np.ndarray, X: np.ndarray, P: np.ndarray, k: int,
                        t: float, inject: Inject | None) -> None:
-    """The boxes due at step ``k`` step in schedule order; each sees the outputs at t_k+1 of what ran
-    before it: the symbolic blocks (already advanced) and the boxes already stepped."""
+    """The boxes whose communication step ends at t_k+1 step now, in schedule order; each sees the
+    values at t_k+1 of what ran before it: the symbolic blocks (already advanced) and the boxes already
+    stepped. A box slower than the base step is stepped last, when the faster parts have reached its
+    step's end (so a sampled box sees at its sample instant what a sampled block would)."""
     plan, h = lay.plan, lay.plan.step
     seen = sig.copy()
     for path in order:
         bs = lay.block_sig[path]
         if path not in runtimes:
             seen[bs] = _symbolic_output(lay, fns, path, X, P, seen, k + 1, t + h, inject)
-        elif plan.rates[path].hit(k):
-            fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), t, plan.rates[path].period * h)
+            continue
+        rate = plan.rates[path]
+        start = k + 1 - rate.period
+        if start >= 0 and rate.hit(k + 1):
+            fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h, rate.period * h)
             seen[bs] = fresh[path]

@@ -195,7 +195,7 @@ def test_ssp_round_trip_and_fmpy_ssp_simulation(tmp_path, capsys):
     symbolic = rotor_pd.build().simulate(t_end=2.0, output_step=1e-3)
     back = from_ssp(ssp)
     assert set(back.items) == {"plant", "pd", "ref"}
-    ours = back.simulate(t_end=2.0, step=1e-3)
+    ours = back.simulate(t_end=2.0, step=back.scenario["step"], output_step=1e-3)  # each component at its rate
     assert np.max(np.abs(ours["plant.plant.phi"] - symbolic["plant.phi"])) <= 1e-10  # same master semantics
     res = simulate_ssp(str(ssp), stop_time=2.0, step_size=1e-3)
     swing = np.ptp(symbolic["plant.phi"])
