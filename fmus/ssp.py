@@ -1,7 +1,7 @@
 """SSP 1.0 system files: a diagram as SystemStructure.ssd + one co-simulation FMU per block
 (``to_ssp``), and any .ssp of co-simulation FMUs read back as a diagram of FMUBlocks
 (``from_ssp``). The SSD carries the connectors' units (ssc:Units with SI base units), each
-component's communication step (an annotation of type ``org.jointsim.communication-step``) and its
+component's communication step (the OSP annotation ``osp:StepSizeHint`` that libcosim reads) and its
 parameter values as an inline SSV parameter set; unconnected inputs keep their FMU start values."""
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ if TYPE_CHECKING:
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "js": "https://jointsim.org/ssp"}
-STEP_ANNOTATION = "org.jointsim.communication-step"
+      "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+# a component's communication step, as the Open Simulation Platform writes it (libcosim and Vico read it)
+STEP_ANNOTATION = "com.opensimulationplatform"
 # SI base-unit exponents (kg, m, s, A, K, mol, cd, rad) of the unit symbols our ports use
 BASE_UNITS = {"kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1}, "mol": {"mol": 1},
               "cd": {"cd": 1}, "rad": {"rad": 1}, "N": {"kg": 1, "m": 1, "s": -2},
@@ -125,7 +126,7 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
                             'type="application/x-fmu-sharedlibrary">\n        <ssd:Connectors>\n'
                             + "\n".join(conns) + "\n        </ssd:Connectors>\n" + _parameter_bindings(fmu, name)
                             + f'        <ssd:Annotations>\n          <ssc:Annotation type="{STEP_ANNOTATION}">'
-                            f'<js:CommunicationStep value="{comm_step!r}"/></ssc:Annotation>\n'
+                            f'<osp:StepSizeHint value="{comm_step!r}"/></ssc:Annotation>\n'
                             "        </ssd:Annotations>\n      </ssd:Component>")
         for c in flat.connections:
             sblk, dblk = flat.blocks[c.src], flat.blocks[c.dst]
@@ -140,7 +141,7 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
         stop = float(diagram.scenario.get("t_end", 1.0))
         ssd = f"""<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssc="{NS['ssc']}" xmlns:ssd="{NS['ssd']}" xmlns:ssv="{NS['ssv']}"
-  xmlns:js="{NS['js']}" version="1.0" name={quoteattr(diagram.name)} generationTool="jointsim">
+  xmlns:osp="{NS['osp']}" version="1.0" name={quoteattr(diagram.name)} generationTool="jointsim">
   <ssd:System name={quoteattr(diagram.name)}>
     <ssd:Elements>
 {chr(10).join(elements)}
@@ -188,7 +189,8 @@ def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
         if folder.resolve() not in fmu.parents:
             raise ModelError(f"SSP {path}: component {cname} points outside the archive ({source})")
         values = _bound_values(comp)
-        step_note = comp.find(f"ssd:Annotations/ssc:Annotation[@type='{STEP_ANNOTATION}']/js:CommunicationStep", NS)
+        step_note = next((e for e in comp.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{STEP_ANNOTATION}']/*", NS)
+                          if e.tag.endswith("}StepSizeHint")), None)  # any namespace URI, as OSP tools read it
         comm_step = float(step_note.get("value")) if step_note is not None else None
         try:
             d.add(FMUBlock(cname, fmu, communication_step=comm_step, input_defaults=True, **values))

@@ -34,7 +34,7 @@ def test_the_ssd_validates_and_carries_units_steps_and_parameters(joint_ssp):
     assert units["N.m"].find("ssc:BaseUnit", NS).attrib == {"kg": "1", "m": "2", "s": "-2"}
     connector_units = {c.get("name"): c.find("ssc:Real", NS).get("unit") for c in root.iterfind(".//ssd:Connector", NS)}
     assert connector_units["tsens.tau_meas"] == "N.m"
-    steps = {c.get("name"): float(c.find(".//js:CommunicationStep", NS).get("value"))
+    steps = {c.get("name"): float(c.find(".//osp:StepSizeHint", NS).get("value"))
              for c in root.iterfind(".//ssd:Component", NS)}
     assert steps["joint__tsens"] == pytest.approx(50e-6) and steps["ctrl"] == pytest.approx(50e-6)
     values = {p.get("name"): float(p.find("ssv:Real", NS).get("value"))
