@@ -45,8 +45,9 @@ class FMUBlock(Block):
     is_symbolic = False
 
     def __init__(self, name: str, path: str | Path, communication_step: float | str | None = None,
-                 input_defaults: bool = False, **params: Any) -> None:
-        """``input_defaults``: inputs left unconnected take their start values (running an FMU alone)."""
+                 input_defaults: bool | dict[str, Any] = False, **params: Any) -> None:
+        """``input_defaults``: True: inputs left unconnected take their start values (running an FMU
+        alone); a dict (FMU variable name -> value): only those inputs have a default."""
         self.path = Path(path)
         self.input_defaults = input_defaults
         try:
@@ -66,10 +67,22 @@ class FMUBlock(Block):
         if self.version not in RUNTIMES:
             raise FMUError(f"FMU {self.path}: FMI version {self.version} is not supported "
                            "(expected 2.0 or 3.0)")
-        if md.coSimulation is None:
-            kinds = "model exchange" if md.modelExchange else "no co-simulation interface"
-            raise FMUError(f"FMU {self.path}: not a co-simulation FMU ({kinds})")
-        ident = md.coSimulation.modelIdentifier
+        if getattr(md, "scheduledExecution", None) is not None and md.coSimulation is None and \
+                md.modelExchange is None:
+            raise FMUError(f"FMU {self.path}: FMI 3 Scheduled Execution is not supported (jointsim activates no "
+                           "model partitions or clocks); export it for co-simulation or model exchange")
+        clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
+        if clocks:
+            raise FMUError(f"FMU {self.path}: clocked FMUs are not supported (jointsim does not run FMI 3 event "
+                           f"mode or activate clocks: {', '.join(clocks)})")
+        self.interface = "co-simulation" if md.coSimulation is not None else "model exchange"
+        if md.coSimulation is None and md.modelExchange is None:
+            raise FMUError(f"FMU {self.path}: neither a co-simulation nor a model-exchange interface")
+        if self.interface == "model exchange" and self.version != "2.0":
+            raise FMUError(f"FMU {self.path}: FMI {self.version} model exchange is not supported yet (FMI 2.0 "
+                           "model exchange and FMI 2/3 co-simulation are)")
+        ident = (md.coSimulation or md.modelExchange).modelIdentifier
+        self.model_identifier = ident
         plat = RUNTIMES[self.version].platform
         binary = f"binaries/{plat}/{ident}{fmpy.sharedLibraryExtension}"
         if binary not in members:
@@ -101,8 +114,13 @@ class FMUBlock(Block):
         super().__init__(name, sample_period=communication_step, **params)
 
     def declare(self) -> None:
+        given = self.input_defaults if isinstance(self.input_defaults, dict) else {}
         for v in self._in:
-            default = tuple(_starts(v)) if self.input_defaults and v.start is not None else None
+            default = None
+            if v.name in given:
+                default = tuple(np.broadcast_to(np.asarray(given[v.name], float), (size_of(v),)))
+            elif self.input_defaults is True and v.start is not None:
+                default = tuple(_starts(v))
             self._add_port(PortSpec(port_name(v.name), "in", _quantity(v), size_of(v), default))
         for v in self._out:
             self._add_port(PortSpec(port_name(v.name), "out", _quantity(v), size_of(v)))
@@ -124,7 +142,8 @@ class FMUBlock(Block):
                     inputs: np.ndarray | None = None) -> FMURuntime:
         """A live instance for one run; ``values``: this run's parameter values (default the block's),
         ``inputs``: the inputs at the start, set in initialisation mode (so the FMU initialises with them)."""
-        return RUNTIMES[self.version](self, step, t_end, values, inputs)
+        runtime = FMI2ModelExchange if self.interface == "model exchange" else RUNTIMES[self.version]
+        return runtime(self, step, t_end, values, inputs)
 
 
 def _declared_version(path: Path) -> str:
@@ -256,7 +275,7 @@ class FMURuntime:
         self.dir = extract_private(block.path, "FMU")
         try:
             self.fmu = self.slave_class(guid=self.token(md), unzipDirectory=str(self.dir),
-                                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=block.name)
+                                        modelIdentifier=block.model_identifier, instanceName=block.name)
             try:
                 self.fmu.instantiate()
             except Exception as exc:
@@ -272,6 +291,7 @@ class FMURuntime:
                 self.set_typed(typed_groups(block._in, self.fmi3), np.asarray(inputs, float), "set inputs")
             self.fmu.exitInitializationMode()
             self.initialized = True
+            self.after_initialization()
         except SimulationError:
             self.free()
             raise
@@ -287,6 +307,9 @@ class FMURuntime:
 
     def enter_initialization(self, t_end: float) -> None:
         raise NotImplementedError
+
+    def after_initialization(self) -> None:
+        """What the interface needs after ExitInitializationMode (model exchange: the event iteration)."""
 
     fmi3 = False
 
@@ -472,3 +495,123 @@ class FMI3Runtime(FMURuntime):
 
 
 RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version
+
+
+class FMI2ModelExchange(FMI2Runtime):
+    """An FMI 2.0 model-exchange FMU integrated by jointsim: classical RK4 over each communication
+    step (inputs held, as the diagram holds black-box inputs), with the three kinds of events of
+    FMI 2.0 section 3.1: state events (an event indicator changes sign; located by bisection to
+    1e-12 of the step), time events (nextEventTime from fmi2NewDiscreteStates; the step ends there)
+    and step events (fmi2CompletedIntegratorStep asks for event mode). Each event runs the event
+    iteration (fmi2NewDiscreteStates until no new discrete states are needed); terminateSimulation
+    ends the run cleanly (SimulationEnded)."""
+
+    slave_class = fmpy.fmi2.FMU2Model
+    EVENT_TOLERANCE = 1e-12  # relative to the step: the width of the bracket a state event is located in
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        c = self.fmu.component
+        self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
+        self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
+
+    def after_initialization(self) -> None:
+        md = self.block.md
+        self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
+        self.x = np.zeros(self.nx)
+        self.dx = np.zeros(self.nx)
+        self.z = np.zeros(self.nz)
+        self.x_ptr = self.x.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.dx_ptr = self.dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.z_ptr = self.z.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.next_time_event: float | None = None
+        self.events = {"state": 0, "time": 0, "step": 0}
+        self.event_iteration()
+
+    def event_iteration(self) -> None:
+        """fmi2NewDiscreteStates until no new discrete states are needed, then continuous-time mode."""
+        while True:
+            needed, terminate, _, _, has_next, next_time = self.fmu.newDiscreteStates()
+            if terminate:
+                raise SimulationEnded(f"{self.where} ended the simulation in an event")
+            if not needed:
+                break
+        self.next_time_event = float(next_time) if has_next else None
+        self.fmu.enterContinuousTimeMode()
+
+    def event(self, kind: str) -> None:
+        self.events[kind] += 1
+        self.fmu.enterEventMode()
+        self.event_iteration()
+
+    def states(self) -> np.ndarray:
+        self.fmu.getContinuousStates(self.x_ptr, self.nx)
+        return self.x.copy()
+
+    def derivatives(self, t: float, x: np.ndarray) -> np.ndarray:
+        self.put(t, x)
+        self.fmu.getDerivatives(self.dx_ptr, self.nx)
+        return self.dx.copy()
+
+    def put(self, t: float, x: np.ndarray) -> None:
+        self.fmu.setTime(t)
+        self.x[:] = x
+        self.fmu.setContinuousStates(self.x_ptr, self.nx)
+
+    def indicators(self) -> np.ndarray:
+        if self.nz:
+            self.fmu.getEventIndicators(self.z_ptr, self.nz)
+        return self.z.copy()
+
+    def rk4(self, t: float, x: np.ndarray, h: float) -> np.ndarray:
+        k1 = self.derivatives(t, x)
+        k2 = self.derivatives(t + h / 2, x + h / 2 * k1)
+        k3 = self.derivatives(t + h / 2, x + h / 2 * k2)
+        k4 = self.derivatives(t + h, x + h * k3)
+        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    @staticmethod
+    def crossed(z0: np.ndarray, z1: np.ndarray) -> bool:
+        """An indicator changed sign (leaving zero, as after the event that put it there, is none)."""
+        return bool(np.any((z0 * z1 < 0) | ((z0 != 0) & (z1 == 0))))
+
+    def do_step(self, t: float, h: float) -> None:
+        """Integrate from diagram time t over h, stopping at every event on the way."""
+        try:
+            self._integrate(self.t0 + t, self.t0 + t + h)
+        except SimulationEnded:
+            raise
+        except SimulationError:
+            raise
+        except Exception as exc:  # fmpy raises on an Error status of any call
+            self._check(int(getattr(exc, "status", 3)), "model exchange step")
+            raise SimulationError(f"{self.where}: model exchange step from t = {t:.9g} s failed: {exc}") from None
+
+    def _integrate(self, time: float, end: float) -> None:
+        eps = 1e-13 * max(1.0, abs(end))
+        while time < end - eps:
+            stop = end
+            timed = self.next_time_event is not None and time < self.next_time_event < end - eps
+            if timed:
+                stop = self.next_time_event  # type: ignore[assignment]
+            x0, z0 = self.states(), self.indicators()
+            dt = stop - time
+            x1 = self.rk4(time, x0, dt)
+            self.put(stop, x1)
+            if self.nz and self.crossed(z0, self.indicators()):
+                lo, hi = 0.0, 1.0
+                while (hi - lo) > self.EVENT_TOLERANCE:
+                    mid = (lo + hi) / 2
+                    self.put(time + mid * dt, self.rk4(time, x0, mid * dt))
+                    lo, hi = (lo, mid) if self.crossed(z0, self.indicators()) else (mid, hi)
+                self.put(time + hi * dt, self.rk4(time, x0, hi * dt))  # just past the crossing
+                time += hi * dt
+                self.event("state")
+                continue
+            enter, terminate = self.fmu.completedIntegratorStep()
+            if terminate:
+                raise SimulationEnded(f"{self.where} ended the simulation at t = {stop:.9g} s")
+            time = stop
+            if enter:
+                self.event("step")
+            elif self.next_time_event is not None and abs(time - self.next_time_event) <= eps:
+                self.event("time")

@@ -246,3 +246,80 @@ def _xml3(ident: str, guid: str, variables: tuple[Var, ...], feedthrough: bool, 
   </ModelStructure>
 </fmiModelDescription>
 """
+
+
+BALL_VARIABLES = (  # (name, causality, variability, initial, start, unit, derivative of)
+    ("h", "output", "continuous", "exact", "1.0", "m", None),
+    ("der(h)", "local", "continuous", "calculated", None, "m/s", 1),
+    ("v", "output", "continuous", "exact", "0.0", "m/s", None),
+    ("der(v)", "local", "continuous", "calculated", None, "m/s2", 3),
+    ("g", "parameter", "fixed", "exact", "9.81", "m/s2", None),
+    ("e", "parameter", "tunable", "exact", "0.7", "", None),
+    ("h0", "parameter", "fixed", "exact", "1.0", "m", None),
+    ("t_kick", "parameter", "fixed", "exact", "0.55", "s", None),
+    ("kick", "parameter", "fixed", "exact", "2.0", "m/s", None),
+    ("t_step_event", "parameter", "fixed", "exact", "0.35", "s", None),
+    ("bounces", "output", "discrete", "exact", "0.0", "", None),
+    ("step_events", "output", "discrete", "exact", "0.0", "", None),
+)
+
+
+def build_reference_me_fmu(out_dir: str | Path) -> Path:
+    """The model-exchange bouncing ball of ``c/reference_fmi2_me.c`` (state, time and step events)."""
+    ident = "bouncing_ball_me"
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"jointsim/{ident}")) + "}"
+    rows = []
+    for vr, (name, caus, var, init, start, unit, der) in enumerate(BALL_VARIABLES):
+        attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "") + \
+            (f' derivative="{der}"' if der else "")
+        rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}" '
+                    f'initial="{init}"><Real{attrs}/></ScalarVariable>')
+    units = sorted({v[5] for v in BALL_VARIABLES if v[5]})
+    xml = f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" generationTool="jointsim reference C"
+  numberOfEventIndicators="1">
+  <ModelExchange modelIdentifier="{ident}" completedIntegratorStepNotNeeded="false"/>
+  <UnitDefinitions>
+{chr(10).join(f'    <Unit name="{u}"/>' for u in units)}
+  </UnitDefinitions>
+  <DefaultExperiment startTime="0" stopTime="3"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="1" dependencies=""/>
+      <Unknown index="3" dependencies=""/>
+      <Unknown index="11" dependencies=""/>
+      <Unknown index="12" dependencies=""/>
+    </Outputs>
+    <Derivatives>
+      <Unknown index="2" dependencies="3"/>
+      <Unknown index="4" dependencies=""/>
+    </Derivatives>
+    <InitialUnknowns>
+      <Unknown index="2"/>
+      <Unknown index="4"/>
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    if gcc is None:
+        raise RuntimeError("building reference FMUs needs gcc on PATH")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    zpath = out_dir / f"{ident}.fmu"
+    with tempfile.TemporaryDirectory() as tmp:
+        so = Path(tmp) / f"{ident}.so"
+        cmd = [gcc, "-shared", "-fPIC", "-O2", f'-DMODEL_GUID="{guid}"', "-DJS_NO_FMU_STATE", f"-I{headers}",
+               str(SRC / "reference_fmi2_me.c"), str(SRC / "fmi2_me_unsupported.c"), "-o", str(so), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"gcc failed building {so.name}:\n{proc.stderr}")
+        with zipfile.ZipFile(zpath, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(SRC / "reference_fmi2_me.c", "sources/reference_fmi2_me.c")
+            zf.write(so, f"binaries/{fmpy.platform}/{ident}.so")
+    return zpath

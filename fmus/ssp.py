@@ -2,7 +2,8 @@
 (``to_ssp``), and any .ssp of co-simulation FMUs read back as a diagram of FMUBlocks
 (``from_ssp``). The SSD carries the connectors' units (ssc:Units with SI base units), each
 component's communication step (the OSP annotation ``osp:StepSizeHint`` that libcosim reads) and its
-parameter values as an inline SSV parameter set; unconnected inputs keep their FMU start values."""
+parameter values and input defaults as an inline SSV parameter set: an input bound there and left
+unconnected keeps that value; an unconnected input without one is an error, as in a diagram."""
 
 from __future__ import annotations
 
@@ -70,12 +71,15 @@ def _units_element(units: set[str]) -> str:
     return "  <ssd:Units>\n" + "\n".join(rows) + "\n  </ssd:Units>\n" if rows else ""
 
 
-def _parameter_bindings(fmu: Path, name: str) -> str:
-    """The component's parameter values as an inline SSV parameter set (names as in its FMU)."""
+def _parameter_bindings(fmu: Path, name: str, input_defaults: dict[str, float]) -> str:
+    """The component's parameter values and its inputs' defaults (the inputs a jointsim block gives a
+    default; an unconnected one keeps it) as an inline SSV parameter set (names as in its FMU)."""
     md = read_model_description(str(fmu), validate=False)
     pad = " " * 18
-    rows = [f"{pad}<ssv:Parameter name={quoteattr(v.name)}><ssv:Real value={quoteattr(repr(float(v.start)))}/>"
-            "</ssv:Parameter>" for v in md.modelVariables if v.causality == "parameter" and v.start is not None]
+    values = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.start is not None}
+    values |= input_defaults
+    rows = [f"{pad}<ssv:Parameter name={quoteattr(n)}><ssv:Real value={quoteattr(repr(x))}/></ssv:Parameter>"
+            for n, x in values.items()]
     if not rows:
         return ""
     return ("        <ssd:ParameterBindings>\n          <ssd:ParameterBinding>\n            <ssd:ParameterValues>\n"
@@ -110,6 +114,8 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
                              inputs=[f"{blk.name}.{i}" for i in blk.inputs], step=plan.step, model_name=name)
             fmu_files[name] = fmu
             conns = []
+            defaults = {f"{blk.name}.{port}" + (f"[{i}]" if spec.size > 1 else ""): float(spec.default[i])
+                        for port, spec in blk.inputs.items() if spec.default is not None for i in range(spec.size)}
             for port, spec in list(blk.inputs.items()) + list(blk.outputs_spec.items()):
                 kind = "input" if port in blk.inputs else "output"
                 unit = spec.unit if spec.unit and base_unit(spec.unit) else ""
@@ -124,7 +130,8 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
             comm_step = rate * plan.step
             elements.append(f'      <ssd:Component name={quoteattr(name)} source="resources/{escape(name)}.fmu" '
                             'type="application/x-fmu-sharedlibrary">\n        <ssd:Connectors>\n'
-                            + "\n".join(conns) + "\n        </ssd:Connectors>\n" + _parameter_bindings(fmu, name)
+                            + "\n".join(conns) + "\n        </ssd:Connectors>\n"
+                            + _parameter_bindings(fmu, name, defaults)
                             + f'        <ssd:Annotations>\n          <ssc:Annotation type="{STEP_ANNOTATION}">'
                             f'<osp:StepSizeHint value="{comm_step!r}"/></ssc:Annotation>\n'
                             "        </ssd:Annotations>\n      </ssd:Component>")
@@ -165,8 +172,8 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
 
 def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
     """A diagram of FMUBlocks from an .ssp of co-simulation FMUs (flat systems): inline SSV parameter
-    values set the FMUs' parameters, a jointsim step annotation each component's communication step
-    (the diagram's step defaults to the smallest); unconnected inputs keep their FMU start values."""
+    values (and input defaults) set the FMUs' parameters, a step-size hint each component's
+    communication step (the diagram's step defaults to the smallest)."""
     try:
         folder = extract_private(path, "SSP")
     except ArchiveError as exc:
@@ -188,12 +195,15 @@ def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
         fmu = (folder / source).resolve()
         if folder.resolve() not in fmu.parents:
             raise ModelError(f"SSP {path}: component {cname} points outside the archive ({source})")
-        values = _bound_values(comp)
+        bound = _bound_values(comp)
+        inputs = {c.get("name", "") for c in comp.findall("ssd:Connectors/ssd:Connector[@kind='input']", NS)}
+        values = {n: v for n, v in bound.items() if n not in inputs}
+        defaults = {n: v for n, v in bound.items() if n in inputs}
         step_note = next((e for e in comp.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{STEP_ANNOTATION}']/*", NS)
                           if e.tag.endswith("}StepSizeHint")), None)  # any namespace URI, as OSP tools read it
         comm_step = float(step_note.get("value")) if step_note is not None else None
         try:
-            d.add(FMUBlock(cname, fmu, communication_step=comm_step, input_defaults=True, **values))
+            d.add(FMUBlock(cname, fmu, communication_step=comm_step, input_defaults=defaults, **values))
         except ModelError as exc:
             raise ModelError(f"SSP {path}: component {cname}: {exc}") from None
         if comm_step is not None:

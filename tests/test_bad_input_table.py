@@ -173,9 +173,10 @@ CASES = [
     Case("FMU for another FMI version", lambda f: ["run", str(_fmu_variant(f, "v1.fmu", lambda s: s.replace(
         'fmiVersion="2.0"', 'fmiVersion="1.0"')))] + FMU_RUN,
         lambda f: FMUBlock("x", f / "v1.fmu"), r"FMI version 1\.0 is not supported"),
-    Case("FMU of another kind", lambda f: ["run", str(_fmu_variant(f, "me.fmu", lambda s: s.replace(
-        "<CoSimulation", "<ModelExchange")))] + FMU_RUN,
-        lambda f: FMUBlock("x", f / "me.fmu"), r"not a co-simulation FMU"),
+    # (a model-exchange FMU is run since issue 17; an interface jointsim has no master for is refused)
+    Case("FMU of another kind", lambda f: ["run", str(_fmu_variant(f, "other.fmu", lambda s: s.replace(
+        "<CoSimulation", "<ScheduledExecution")))] + FMU_RUN,
+        lambda f: FMUBlock("x", f / "other.fmu"), r"neither a co-simulation nor a model-exchange interface"),
     Case("GUID mismatch", lambda f: ["run", str(f / "badguid.fmu")] + FMU_RUN,
          lambda f: _run_fmu(f / "badguid.fmu"), r"instantiation failed.*GUID", code=1),
     Case("doStep returns Error",

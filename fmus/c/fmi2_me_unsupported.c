@@ -7,3 +7,7 @@ UNSUPPORTED(fmi2GetDirectionalDerivative) UNSUPPORTED(fmi2SetRealInputDerivative
 UNSUPPORTED(fmi2GetRealOutputDerivatives) UNSUPPORTED(fmi2DoStep) UNSUPPORTED(fmi2CancelStep)
 UNSUPPORTED(fmi2GetStatus) UNSUPPORTED(fmi2GetRealStatus) UNSUPPORTED(fmi2GetIntegerStatus)
 UNSUPPORTED(fmi2GetBooleanStatus) UNSUPPORTED(fmi2GetStringStatus)
+#ifdef JS_NO_FMU_STATE  /* the reference model-exchange FMU keeps no FMU state */
+UNSUPPORTED(fmi2GetFMUstate) UNSUPPORTED(fmi2SetFMUstate) UNSUPPORTED(fmi2FreeFMUstate)
+UNSUPPORTED(fmi2SerializedFMUstateSize) UNSUPPORTED(fmi2SerializeFMUstate) UNSUPPORTED(fmi2DeSerializeFMUstate)
+#endif
