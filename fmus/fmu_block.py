@@ -78,9 +78,6 @@ class FMUBlock(Block):
         self.interface = "co-simulation" if md.coSimulation is not None else "model exchange"
         if md.coSimulation is None and md.modelExchange is None:
             raise FMUError(f"FMU {self.path}: neither a co-simulation nor a model-exchange interface")
-        if self.interface == "model exchange" and self.version != "2.0":
-            raise FMUError(f"FMU {self.path}: FMI {self.version} model exchange is not supported yet (FMI 2.0 "
-                           "model exchange and FMI 2/3 co-simulation are)")
         ident = (md.coSimulation or md.modelExchange).modelIdentifier
         self.model_identifier = ident
         plat = RUNTIMES[self.version].platform
@@ -142,7 +139,7 @@ class FMUBlock(Block):
                     inputs: np.ndarray | None = None) -> FMURuntime:
         """A live instance for one run; ``values``: this run's parameter values (default the block's),
         ``inputs``: the inputs at the start, set in initialisation mode (so the FMU initialises with them)."""
-        runtime = FMI2ModelExchange if self.interface == "model exchange" else RUNTIMES[self.version]
+        runtime = (MODEL_EXCHANGE if self.interface == "model exchange" else RUNTIMES)[self.version]
         return runtime(self, step, t_end, values, inputs)
 
 
@@ -497,22 +494,23 @@ class FMI3Runtime(FMURuntime):
 RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version
 
 
-class FMI2ModelExchange(FMI2Runtime):
-    """An FMI 2.0 model-exchange FMU integrated by jointsim: classical RK4 over each communication
-    step (inputs held, as the diagram holds black-box inputs), with the three kinds of events of
-    FMI 2.0 section 3.1: state events (an event indicator changes sign; located by bisection to
-    1e-12 of the step), time events (nextEventTime from fmi2NewDiscreteStates; the step ends there)
-    and step events (fmi2CompletedIntegratorStep asks for event mode). Each event runs the event
-    iteration (fmi2NewDiscreteStates until no new discrete states are needed); terminateSimulation
-    ends the run cleanly (SimulationEnded)."""
+class ModelExchange(FMURuntime):
+    """A model-exchange FMU integrated by jointsim: classical RK4 over each communication step (inputs
+    held, as the diagram holds black-box inputs), with the three kinds of events of FMI 2.0 section
+    3.1 / FMI 3.0 section 3.1: state events (an event indicator changes sign; located by bisection to
+    1e-12 of the step), time events (the next event time the event iteration announces; the step ends
+    there) and step events (CompletedIntegratorStep asks for event mode). Each event runs the event
+    iteration until no discrete state needs an update; terminateSimulation ends the run cleanly
+    (SimulationEnded). The subclasses name the version's calls."""
 
-    slave_class = fmpy.fmi2.FMU2Model
     EVENT_TOLERANCE = 1e-12  # relative to the step: the width of the bracket a state event is located in
 
-    def bind(self, functions: dict[str, Any]) -> None:
-        c = self.fmu.component
-        self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
-        self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
+    def update_discrete_states(self) -> tuple[bool, bool, bool, float]:
+        """(more updates needed, terminate, next event time defined, next event time)."""
+        raise NotImplementedError
+
+    def get_derivatives(self) -> None:
+        raise NotImplementedError
 
     def after_initialization(self) -> None:
         md = self.block.md
@@ -530,7 +528,7 @@ class FMI2ModelExchange(FMI2Runtime):
     def event_iteration(self) -> None:
         """fmi2NewDiscreteStates until no new discrete states are needed, then continuous-time mode."""
         while True:
-            needed, terminate, _, _, has_next, next_time = self.fmu.newDiscreteStates()
+            needed, terminate, has_next, next_time = self.update_discrete_states()
             if terminate:
                 raise SimulationEnded(f"{self.where} ended the simulation in an event")
             if not needed:
@@ -549,7 +547,7 @@ class FMI2ModelExchange(FMI2Runtime):
 
     def derivatives(self, t: float, x: np.ndarray) -> np.ndarray:
         self.put(t, x)
-        self.fmu.getDerivatives(self.dx_ptr, self.nx)
+        self.get_derivatives()
         return self.dx.copy()
 
     def put(self, t: float, x: np.ndarray) -> None:
@@ -615,3 +613,42 @@ class FMI2ModelExchange(FMI2Runtime):
                 self.event("step")
             elif self.next_time_event is not None and abs(time - self.next_time_event) <= eps:
                 self.event("time")
+
+
+class FMI2ModelExchange(ModelExchange, FMI2Runtime):
+    """FMI 2.0 model exchange: fmi2NewDiscreteStates, fmi2GetDerivatives."""
+
+    slave_class = fmpy.fmi2.FMU2Model
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        c = self.fmu.component
+        self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
+        self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
+
+    def update_discrete_states(self) -> tuple[bool, bool, bool, float]:
+        needed, terminate, _, _, has_next, next_time = self.fmu.newDiscreteStates()
+        return needed, terminate, has_next, next_time
+
+    def get_derivatives(self) -> None:
+        self.fmu.getDerivatives(self.dx_ptr, self.nx)
+
+
+class FMI3ModelExchange(ModelExchange, FMI3Runtime):
+    """FMI 3.0 model exchange: fmi3UpdateDiscreteStates, fmi3GetContinuousStateDerivatives."""
+
+    slave_class = fmpy.fmi3.FMU3Model
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        c = self.fmu.component
+        self.raw_set = partial(functions["fmi3SetFloat64"], c, self.in_vr, self.n_in, self.in_ptr, self.n_in)
+        self.raw_get = partial(functions["fmi3GetFloat64"], c, self.out_vr, self.n_out, self.out_ptr, self.n_out)
+
+    def update_discrete_states(self) -> tuple[bool, bool, bool, float]:
+        needed, terminate, _, _, has_next, next_time = self.fmu.updateDiscreteStates()
+        return needed, terminate, has_next, next_time
+
+    def get_derivatives(self) -> None:
+        self.fmu.getContinuousStateDerivatives(self.dx_ptr, self.nx)
+
+
+MODEL_EXCHANGE: dict[str, type[FMURuntime]] = {"2.0": FMI2ModelExchange, "3.0": FMI3ModelExchange}

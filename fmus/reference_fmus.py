@@ -264,18 +264,46 @@ BALL_VARIABLES = (  # (name, causality, variability, initial, start, unit, deriv
 )
 
 
-def build_reference_me_fmu(out_dir: str | Path) -> Path:
-    """The model-exchange bouncing ball of ``c/reference_fmi2_me.c`` (state, time and step events)."""
-    ident = "bouncing_ball_me"
+def build_reference_me_fmu(out_dir: str | Path, fmi_version: int = 2) -> Path:
+    """The model-exchange bouncing ball of ``c/reference_ball.h`` (state, time and step events) as an
+    FMI 2.0 or 3.0 model-exchange FMU."""
+    ident = f"bouncing_ball_me{fmi_version}"
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"jointsim/{ident}")) + "}"
+    units = sorted({v[5] for v in BALL_VARIABLES if v[5]})
+    xml = (_ball_xml2 if fmi_version == 2 else _ball_xml3)(ident, guid, units)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    if gcc is None:
+        raise RuntimeError("building reference FMUs needs gcc on PATH")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    wrapper = SRC / f"reference_fmi{fmi_version}_me.c"
+    stubs = SRC / ("fmi2_me_unsupported.c" if fmi_version == 2 else "fmi3_unsupported.c")
+    zpath = out_dir / f"{ident}.fmu"
+    with tempfile.TemporaryDirectory() as tmp:
+        so = Path(tmp) / f"{ident}.so"
+        cmd = [gcc, "-shared", "-fPIC", "-O2", f'-DMODEL_GUID="{guid}"', "-DJS_NO_FMU_STATE", "-DJS_FMI3_ME",
+               f"-I{headers}", f"-I{SRC}", str(wrapper), str(stubs), "-o", str(so), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"gcc failed building {so.name}:\n{proc.stderr}")
+        plat = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
+        with zipfile.ZipFile(zpath, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            for f in (wrapper, SRC / "reference_ball.h"):
+                zf.write(f, f"sources/{f.name}")
+            zf.write(so, f"binaries/{plat}/{ident}.so")
+    return zpath
+
+
+def _ball_xml2(ident: str, guid: str, units: list[str]) -> str:
     rows = []
     for vr, (name, caus, var, init, start, unit, der) in enumerate(BALL_VARIABLES):
         attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "") + \
             (f' derivative="{der}"' if der else "")
         rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}" '
                     f'initial="{init}"><Real{attrs}/></ScalarVariable>')
-    units = sorted({v[5] for v in BALL_VARIABLES if v[5]})
-    xml = f"""<?xml version="1.0" encoding="UTF-8"?>
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" generationTool="jointsim reference C"
   numberOfEventIndicators="1">
   <ModelExchange modelIdentifier="{ident}" completedIntegratorStepNotNeeded="false"/>
@@ -304,22 +332,37 @@ def build_reference_me_fmu(out_dir: str | Path) -> Path:
   </ModelStructure>
 </fmiModelDescription>
 """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    gcc = shutil.which("gcc") or shutil.which("cc")
-    if gcc is None:
-        raise RuntimeError("building reference FMUs needs gcc on PATH")
-    headers = Path(fmpy.__file__).parent / "c-code"
-    zpath = out_dir / f"{ident}.fmu"
-    with tempfile.TemporaryDirectory() as tmp:
-        so = Path(tmp) / f"{ident}.so"
-        cmd = [gcc, "-shared", "-fPIC", "-O2", f'-DMODEL_GUID="{guid}"', "-DJS_NO_FMU_STATE", f"-I{headers}",
-               str(SRC / "reference_fmi2_me.c"), str(SRC / "fmi2_me_unsupported.c"), "-o", str(so), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"gcc failed building {so.name}:\n{proc.stderr}")
-        with zipfile.ZipFile(zpath, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
-            zf.write(SRC / "reference_fmi2_me.c", "sources/reference_fmi2_me.c")
-            zf.write(so, f"binaries/{fmpy.platform}/{ident}.so")
-    return zpath
+
+
+def _ball_xml3(ident: str, guid: str, units: list[str]) -> str:
+    rows = [f'    <Float64 name="time" valueReference="{len(BALL_VARIABLES)}" causality="independent" '
+            'variability="continuous"/>']
+    for vr, (name, caus, var, init, start, unit, der) in enumerate(BALL_VARIABLES):
+        attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "") + \
+            (f' derivative="{der - 1}"' if der else "")
+        rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}" '
+                    f'initial="{init}"{attrs}/>')
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{guid}"
+  generationTool="jointsim reference C">
+  <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true"/>
+  <UnitDefinitions>
+{chr(10).join(f'    <Unit name="{u}"/>' for u in units)}
+  </UnitDefinitions>
+  <DefaultExperiment startTime="0" stopTime="3"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="0"/>
+    <Output valueReference="2"/>
+    <Output valueReference="10"/>
+    <Output valueReference="11"/>
+    <ContinuousStateDerivative valueReference="1"/>
+    <ContinuousStateDerivative valueReference="3"/>
+    <InitialUnknown valueReference="1"/>
+    <InitialUnknown valueReference="3"/>
+    <EventIndicator valueReference="0"/>
+  </ModelStructure>
+</fmiModelDescription>
+"""

@@ -2,13 +2,23 @@
  * Compiled without the FMI headers: only the exported names and the int result matter. */
 #define UNSUPPORTED(name) int name(void) { return 3; }
 #define NOTHING(name) void* name(void) { return 0; }
+#ifdef JS_FMI3_ME  /* the reference model-exchange FMU implements these, and has no co-simulation */
+#define MODEL_EXCHANGE(name)
+#define MODEL_EXCHANGE_NOTHING(name)
+NOTHING(fmi3InstantiateCoSimulation) UNSUPPORTED(fmi3DoStep) UNSUPPORTED(fmi3EnterStepMode)
+UNSUPPORTED(fmi3GetFMUState) UNSUPPORTED(fmi3SetFMUState) UNSUPPORTED(fmi3FreeFMUState)
+UNSUPPORTED(fmi3SerializedFMUStateSize) UNSUPPORTED(fmi3SerializeFMUState) UNSUPPORTED(fmi3DeserializeFMUState)
+#else
+#define MODEL_EXCHANGE(name) UNSUPPORTED(name)
+#define MODEL_EXCHANGE_NOTHING(name) NOTHING(name)
+#endif
 #ifdef JS_TYPED_IO  /* the reference FMUs implement Int32 and Boolean variables */
 #define TYPED_IO(name)
 #else
 #define TYPED_IO(name) UNSUPPORTED(name)
 #endif
-NOTHING(fmi3InstantiateModelExchange) NOTHING(fmi3InstantiateScheduledExecution)
-UNSUPPORTED(fmi3EnterEventMode)
+MODEL_EXCHANGE_NOTHING(fmi3InstantiateModelExchange) NOTHING(fmi3InstantiateScheduledExecution)
+MODEL_EXCHANGE(fmi3EnterEventMode)
 UNSUPPORTED(fmi3GetFloat32) UNSUPPORTED(fmi3GetInt8) UNSUPPORTED(fmi3GetUInt8)
 UNSUPPORTED(fmi3GetInt16) UNSUPPORTED(fmi3GetUInt16) TYPED_IO(fmi3GetInt32)
 UNSUPPORTED(fmi3GetUInt32) UNSUPPORTED(fmi3GetInt64) UNSUPPORTED(fmi3GetUInt64)
@@ -26,10 +36,10 @@ UNSUPPORTED(fmi3GetIntervalFraction) UNSUPPORTED(fmi3GetShiftDecimal)
 UNSUPPORTED(fmi3GetShiftFraction) UNSUPPORTED(fmi3SetIntervalDecimal)
 UNSUPPORTED(fmi3SetIntervalFraction) UNSUPPORTED(fmi3SetShiftDecimal)
 UNSUPPORTED(fmi3SetShiftFraction) UNSUPPORTED(fmi3EvaluateDiscreteStates)
-UNSUPPORTED(fmi3UpdateDiscreteStates) UNSUPPORTED(fmi3EnterContinuousTimeMode)
-UNSUPPORTED(fmi3CompletedIntegratorStep) UNSUPPORTED(fmi3SetTime)
-UNSUPPORTED(fmi3SetContinuousStates) UNSUPPORTED(fmi3GetContinuousStateDerivatives)
-UNSUPPORTED(fmi3GetEventIndicators) UNSUPPORTED(fmi3GetContinuousStates)
-UNSUPPORTED(fmi3GetNominalsOfContinuousStates) UNSUPPORTED(fmi3GetNumberOfEventIndicators)
-UNSUPPORTED(fmi3GetNumberOfContinuousStates) UNSUPPORTED(fmi3GetOutputDerivatives)
+MODEL_EXCHANGE(fmi3UpdateDiscreteStates) MODEL_EXCHANGE(fmi3EnterContinuousTimeMode)
+MODEL_EXCHANGE(fmi3CompletedIntegratorStep) MODEL_EXCHANGE(fmi3SetTime)
+MODEL_EXCHANGE(fmi3SetContinuousStates) MODEL_EXCHANGE(fmi3GetContinuousStateDerivatives)
+MODEL_EXCHANGE(fmi3GetEventIndicators) MODEL_EXCHANGE(fmi3GetContinuousStates)
+MODEL_EXCHANGE(fmi3GetNominalsOfContinuousStates) MODEL_EXCHANGE(fmi3GetNumberOfEventIndicators)
+MODEL_EXCHANGE(fmi3GetNumberOfContinuousStates) UNSUPPORTED(fmi3GetOutputDerivatives)
 UNSUPPORTED(fmi3ActivateModelPartition)

@@ -1,6 +1,6 @@
 """Model-exchange FMUs integrated by jointsim (issue 17): a bouncing ball written in C
-(fmus/c/reference_fmi2_me.c) with a state event (the bounce), a time event (a kick) and a step event,
-against its exact piecewise-parabolic solution."""
+(fmus/c/reference_ball.h, FMI 2.0 and 3.0 wrappers) with a state event (the bounce), a time event
+(a kick) and a step event, against its exact piecewise-parabolic solution."""
 
 import numpy as np
 import pytest
@@ -36,9 +36,9 @@ def exact(times):
     return np.array(out), bounces
 
 
-@pytest.fixture(scope="module")
-def ball(tmp_path_factory):
-    return build_reference_me_fmu(tmp_path_factory.mktemp("me"))
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def ball(tmp_path_factory, request):
+    return build_reference_me_fmu(tmp_path_factory.mktemp("me"), fmi_version=request.param)
 
 
 def test_a_model_exchange_fmu_with_state_time_and_step_events_matches_the_exact_bounces(ball):
