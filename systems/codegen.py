@@ -15,6 +15,11 @@ import time
 from pathlib import Path
 
 import casadi as ca
+from jointsim.components.block import ModelError
+
+
+class NativeBuildError(ModelError):
+    """Generated C could not be built (no compiler, or it failed): one line, with the way out."""
 
 
 def cache_dir() -> Path:
@@ -88,7 +93,7 @@ def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Fun
     ``flags``: gcc options (default: ``default_flags``)."""
     cc = compiler()
     if cc is None:
-        raise RuntimeError("native code needs a C compiler (gcc) on PATH")
+        raise NativeBuildError("native code needs a C compiler (gcc or $CC) on PATH; run without --native")
     flags = default_flags(cc) if flags is None else flags
     source = c_source(f"{f.name()}_gen", f)
     target = native_target(cc) if "-march=native" in flags else ""
@@ -97,13 +102,19 @@ def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Fun
     started = time.perf_counter()
     cached = so.exists()
     if not cached:
-        with tempfile.TemporaryDirectory() as tmp:
+        # built inside the cache folder, so the final rename never crosses filesystems (a tmpfs /tmp)
+        with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
             c_file = Path(tmp) / "gen.c"
             c_file.write_text(source)
             out = Path(tmp) / "gen.so"
-            proc = subprocess.run([cc, *flags, "-shared", "-fPIC", str(c_file), "-o", str(out), "-lm"],
-                                  capture_output=True, text=True)
+            try:
+                proc = subprocess.run([cc, *flags, "-shared", "-fPIC", str(c_file), "-o", str(out), "-lm"],
+                                      capture_output=True, text=True)
+            except OSError as exc:
+                raise NativeBuildError(f"native code: cannot run the C compiler {cc}: {exc}; run without --native") \
+                    from None
             if proc.returncode != 0:
-                raise RuntimeError(f"C compilation of {f.name()} failed:\n{proc.stderr[-2000:]}")
+                first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
+                raise NativeBuildError(f"native code: {cc} failed building {f.name()}: {first}; run without --native")
             os.replace(out, so)  # atomic: concurrent runs never load a half-written library
     return ca.external(f.name(), str(so)), {"cached": cached, "compile_s": time.perf_counter() - started}

@@ -1,0 +1,80 @@
+"""Faults a user meets on a real machine (issue 18): each case reproduced, with what the run reports
+and what is left on disk."""
+
+from __future__ import annotations
+
+import errno
+import os
+from pathlib import Path
+
+import casadi as ca
+import pytest
+from jointsim.systems import codegen
+
+
+def small_function() -> ca.Function:
+    x = ca.SX.sym("x")
+    return ca.Function("fault_probe", [x], [ca.sin(x) * 2.0 + x])
+
+
+def test_native_build_never_renames_across_filesystems(tmp_path, monkeypatch):
+    """[Errno 18] Invalid cross-device link: the library was built in /tmp (a tmpfs) and renamed into
+    the cache on another filesystem. Now it is built inside the cache folder."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("JOINTSIM_CACHE", str(cache))
+    real_replace = os.replace
+
+    def replace(src, dst):  # a rename out of the cache folder is what crosses filesystems
+        if cache not in Path(src).parents:
+            raise OSError(errno.EXDEV, "Invalid cross-device link")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(codegen.os, "replace", replace)
+    fn, info = codegen.native(small_function())
+    assert not info["cached"] and float(fn(0.5)) == pytest.approx(2 * 0.479425538604203 + 0.5)
+    assert not [p for p in cache.iterdir() if p.name.startswith(".build-")]  # no build folder left
+
+
+@pytest.mark.parametrize("compiler, message", [
+    ("false", r"native code: .*false failed building fault_probe"),
+    (None, r"native code needs a C compiler"),
+])
+def test_a_missing_or_failing_compiler_is_one_line_with_the_way_out(tmp_path, monkeypatch, compiler, message):
+    monkeypatch.setenv("JOINTSIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(codegen, "compiler", lambda: "/bin/false" if compiler else None)
+    with pytest.raises(codegen.NativeBuildError, match=message) as err:
+        codegen.native(small_function())
+    assert "\n" not in str(err.value) and "run without --native" in str(err.value)
+
+
+def _bomb(path: Path, members: int, size: int) -> Path:
+    """A zip whose central directory claims ``members`` members of ``size`` bytes of zeros (the data
+    are 1 MiB each, so the file is written in no time; the headers are what a checker must read)."""
+    import struct
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for i in range(members):
+            zf.writestr(f"resources/zeros{i}.bin", bytes(1024**2))
+    data = bytearray(path.read_bytes())
+    at = data.find(b"PK\x01\x02")
+    while at >= 0:  # central directory entries: uncompressed size at offset 24
+        struct.pack_into("<I", data, at + 24, size)
+        at = data.find(b"PK\x01\x02", at + 4)
+    path.write_bytes(bytes(data))
+    return path
+
+
+@pytest.mark.parametrize("members, size", [(1, 2 * 1024**3), (4, 500 * 1024**2)])
+def test_zip_bombs_are_refused_from_their_headers_before_any_decompression(tmp_path, members, size):
+    """One 2 GiB member took 4.5-7 s to refuse (the CRC check ran first); 4 x 500 MiB were accepted
+    and extracted on every run."""
+    import time
+
+    from jointsim.fmus.archive import ArchiveError, check_archive
+
+    bomb = _bomb(tmp_path / "bomb.fmu", members, size)
+    started = time.perf_counter()
+    with pytest.raises(ArchiveError, match="zip bomb|over the .* byte limit"):
+        check_archive(bomb)
+    assert time.perf_counter() - started < 0.5
