@@ -15,8 +15,10 @@ from typing import Any
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus.ssp import from_ssp, to_ssp
+from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.outputs import check_out, output_folder
 from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
 from jointsim.systems.stepper import METHODS
@@ -40,7 +42,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if isinstance(exc, SimulationError):
             if exc.result is not None and getattr(args, "out", None):
                 out = Path(args.out)
-                exc.result.write_npz(out / "result.partial.npz")
+                with output_folder(out) as stage:  # the failed run's set: its partial result alone
+                    exc.result.write_npz(stage / "result.partial.npz")
                 print(f"jointsim: partial result saved to {out / 'result.partial.npz'}", file=sys.stderr)
             print(f"jointsim: error: {exc}", file=sys.stderr)
             return 1
@@ -173,7 +176,6 @@ def _system_options(experiment: Experiment, args: argparse.Namespace) -> dict[st
 def _file_system(path: str) -> Experiment:
     """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
     from jointsim.fmus import FMUBlock
-    from jointsim.systems.diagram import Diagram
 
     def build() -> Diagram:
         if path.endswith(".ssp"):
@@ -186,6 +188,7 @@ def _file_system(path: str) -> Experiment:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    check_out(args.out)
     if args.system.endswith((".fmu", ".ssp")):
         experiment = _file_system(args.system)
         if args.step is None or args.t_end is None:
@@ -198,8 +201,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise ModelError(f"system '{args.system}' has no --all matrix")
         if args.set:
             raise ModelError("--all runs the embedded defaults; --set is not supported with it")
-        table = experiment.run_all(Path(args.out))
-        print((Path(args.out) / experiment.report).read_text())
+        with output_folder(args.out) as stage:
+            table = experiment.run_all(stage)
+            report_text = (stage / experiment.report).read_text()
+        print(report_text)
         print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, {experiment.report} and the figure")
         return 0
     diagram = experiment.build(**options)
@@ -212,11 +217,24 @@ def cmd_run(args: argparse.Namespace) -> int:
                                   native=experiment.uses_native(args.native),
                                   inline_parameters=args.inline_parameters,
                                   progress=True if args.progress else None, params=params, **options)
+    with output_folder(args.out) as stage:
+        written = _write_run(stage, args.system, result, experiment, diagram)
     out = Path(args.out)
+    written = [out / p.relative_to(stage) for p in written]
+    print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
+          f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")
+    if "ended_early" in result.info:
+        print(f"  ended before t_end: {result.info['ended_early']}")
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
+
+
+def _write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram) -> list[Path]:
+    """A run's files: result.csv/.npz, signals.png, run.json (info and ledger), metrics.json."""
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
-    written.append(plot_result(result, list(experiment.main_signals), out / "signals.png",
-                               title=args.system))
-    summary = {"system": args.system, "info": result.info,
+    written.append(plot_result(result, list(experiment.main_signals), out / "signals.png", title=system))
+    summary = {"system": system, "info": result.info,
                "ledger": [dict(connection=e.connection, received_j=e.energy_motion_j,
                                delivered_j=e.energy_force_j, created_j=e.created_j) for e in result.ledger]}
     with atomic_write(out / "run.json") as f:
@@ -225,13 +243,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if experiment.metrics is not None:
         write_json(out / "metrics.json", experiment.metrics(result, diagram))
         written.append(out / "metrics.json")
-    print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
-          f"{result.info['engine']} engine, {result.info['wall_time_s']:.3f} s wall")
-    if "ended_early" in result.info:
-        print(f"  ended before t_end: {result.info['ended_early']}")
-    for path in written:
-        print(f"  wrote {path}")
-    return 0
+    return written
 
 
 def plot_result(result: Result, signals: list[str], path: Path, title: str = "") -> Path:
@@ -263,12 +275,15 @@ def cmd_analyse(args: argparse.Namespace) -> int:
 
     from jointsim.analysis import report
 
+    check_out(args.out)
     experiment = registry.load(args.system)
     if experiment.analyse_matrix is not None:
         if args.set:
             raise ModelError(f"analyse {args.system} runs its embedded matrix; --set is not supported")
-        rows = experiment.analyse_matrix(Path(args.out))
-        print((Path(args.out) / "analysis.md").read_text())
+        with output_folder(args.out) as stage:
+            rows = experiment.analyse_matrix(stage)
+            text = (stage / "analysis.md").read_text()
+        print(text)
         print(f"{len(rows)} runs analysed; wrote {Path(args.out) / 'analysis.json'}, analysis.md")
         return 0
     if not experiment.loops and not experiment.passivity:
@@ -279,7 +294,8 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         results = report.analyse(experiment, diagram, native=experiment.uses_native())
-    written = report.write(args.system, results, Path(args.out))
+    with output_folder(args.out) as stage:
+        written = [Path(args.out) / p.relative_to(stage) for p in report.write(args.system, results, stage)]
     for name, m in results["loops"].items():
         print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
               f"{m.crossover_hz:8.4g} Hz ({len(m.crossings)} crossover(s))  delay margin "
@@ -318,6 +334,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     if bool(args.data) == bool(args.simulate):
         raise ModelError("identify: give either a DATA.csv file or --simulate")
+    check_out(args.out)
     out = Path(args.out)
     if args.simulate:
         try:
@@ -331,19 +348,21 @@ def cmd_identify(args: argparse.Namespace) -> int:
     else:
         points = fid.read_csv(args.data)
         source = str(args.data)
-    doc = fid.identify(points, out, source)
-    written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
-    if args.simulate:
-        fid.write_csv(points, out / "measurements.csv")
-        written.append("measurements.csv")
-    fits = fid.fit_all(points)
-    if args.simulate and sorted(doc["joints"]) == ["1", "2", "3", "4"]:
-        try:
-            fid.write_stribeck_parameter_set(fits, args.params, out / "friction_params.toml")
-            written.append("friction_params.toml")
-        except ModelError as exc:
-            print(f"jointsim: {exc}", file=sys.stderr)
-    print((out / "friction_table.md").read_text())
+    with output_folder(out) as stage:
+        doc = fid.identify(points, stage, source)
+        written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
+        if args.simulate:
+            fid.write_csv(points, stage / "measurements.csv")
+            written.append("measurements.csv")
+        fits = fid.fit_all(points)
+        if args.simulate and sorted(doc["joints"]) == ["1", "2", "3", "4"]:
+            try:
+                fid.write_stribeck_parameter_set(fits, args.params, stage / "friction_params.toml")
+                written.append("friction_params.toml")
+            except ModelError as exc:
+                print(f"jointsim: {exc}", file=sys.stderr)
+        table = (stage / "friction_table.md").read_text()
+    print(table)
     for line in fid.summary_lines(fits):
         print(line)
     for name in written:

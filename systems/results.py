@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 from jointsim.components.block import suggest
 
+from .outputs import permitted
+
 
 @dataclass
 class LedgerEntry:
@@ -199,7 +201,8 @@ def save_panels(fig: object, axes: Iterable[object], path: str | Path) -> Path:
 
 @contextlib.contextmanager
 def atomic_write(path: str | Path, mode: str = "w") -> Iterator[io.IOBase]:
-    """Write to a temporary file beside ``path`` and rename it into place on success only."""
+    """Write to a temporary file beside ``path`` and rename it into place on success only (with the
+    permissions the umask gives a new file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -208,6 +211,7 @@ def atomic_write(path: str | Path, mode: str = "w") -> Iterator[io.IOBase]:
             yield f
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, permitted(0o666))  # mkstemp makes 0600; the user's umask decides
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -78,3 +78,68 @@ def test_zip_bombs_are_refused_from_their_headers_before_any_decompression(tmp_p
     with pytest.raises(ArchiveError, match="zip bomb|over the .* byte limit"):
         check_archive(bomb)
     assert time.perf_counter() - started < 0.5
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+RUN = ["run", "rotor_pd", "--t-end", "0.2"]
+
+
+def test_the_output_folder_is_replaced_whole_and_a_failed_write_keeps_the_old_set(tmp_path, monkeypatch, capsys):
+    from jointsim import cli
+
+    out = tmp_path / "out"
+    assert cli.main(RUN + ["--out", str(out)]) == 0
+    (out / "result.partial.npz").write_bytes(b"stale")  # from an older, failed run
+    old = _files(out)
+    assert cli.main(RUN + ["--set", "pd.kp=3", "--out", str(out)]) == 0
+    new = _files(out)
+    assert "result.partial.npz" not in new and new["result.csv"] != old["result.csv"]
+    before = _files(out)
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "plot_result", full_disk)  # the figure is written after the csv and npz
+    assert cli.main(RUN + ["--set", "pd.kp=4", "--out", str(out)]) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    assert _files(out) == before  # the complete previous set, not a new csv beside an old npz
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "out"]  # no staging folder left
+
+
+def test_two_runs_on_one_folder_do_not_mix(tmp_path, capsys):
+    import fcntl
+    import os
+
+    from jointsim import cli
+
+    out = tmp_path / "out"
+    fd = os.open(tmp_path / ".out.lock", os.O_CREAT | os.O_RDWR)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # another run is writing
+    try:
+        assert cli.main(RUN + ["--out", str(out)]) == 2
+        assert "another jointsim run is writing this folder" in capsys.readouterr().err
+        assert not out.exists()
+    finally:
+        os.close(fd)
+
+
+def test_results_follow_the_umask_and_a_file_as_out_is_refused_before_the_run(tmp_path, capsys):
+    import os
+    import stat
+
+    from jointsim import cli
+
+    old = os.umask(0o022)
+    try:
+        assert cli.main(RUN + ["--out", str(tmp_path / "out")]) == 0
+    finally:
+        os.umask(old)
+    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in (tmp_path / "out").iterdir()}
+    assert set(modes.values()) == {0o644}, modes  # colleagues can read them (was 0600)
+    target = tmp_path / "a_file"
+    target.write_text("keep")
+    assert cli.main(["run", "rotor_pd", "--out", str(target)]) == 2
+    assert "is a file; give a folder" in capsys.readouterr().err and target.read_text() == "keep"

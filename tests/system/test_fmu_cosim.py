@@ -126,10 +126,11 @@ def test_fmu_file_errors_name_the_file(fmu_dir, tmp_path):
     nobin = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "nobin.fmu", drop=("binaries/",))
     with pytest.raises(FMUError, match="nobin.fmu: no binary for this platform"):
         FMUBlock("x", nobin)
-    me = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "me.fmu",
-                  replace=lambda x: x.replace("<CoSimulation", "<ModelExchange"))
-    with pytest.raises(FMUError, match="me.fmu: not a co-simulation FMU"):
-        FMUBlock("x", me)
+    # (model exchange runs since issue 17; an interface jointsim has no master for is refused)
+    other = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "other.fmu",
+                     replace=lambda x: x.replace("<CoSimulation", "<ScheduledExecution"))
+    with pytest.raises(FMUError, match="other.fmu: neither a co-simulation nor a model-exchange interface"):
+        FMUBlock("x", other)
     v1 = _rewrite(fmu_dir / "rotor_fmi2.fmu", tmp_path / "v1.fmu",
                   replace=lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))
     with pytest.raises(FMUError):
