@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
+from jointsim.systems.layout import RunLayout
 from jointsim.systems.overrides import parse_params, parse_set
 from jointsim.systems.results import atomic_write, save_png
 
@@ -122,10 +123,21 @@ def error_text(exc: BaseException, prefix: str = "") -> str:
     return f"{prefix}{type(exc).__name__}: {exc}".replace("\n", " ")[:500]
 
 
+def check_parameters(spec: SweepSpec) -> None:
+    """Before any worker starts: every swept name is a parameter of the system and its first value
+    passes the parameter's checks (a misspelled --grid pd.kpp=1,2 ran every point into an error)."""
+    experiment = system_module(spec.system).EXPERIMENT
+    d = _diagram(experiment, spec.system)
+    first = points(spec)[:1]
+    for pt in first:
+        sets = [f"{path}={value!r}" + (f"[{unit}]" if unit else "") for path, (value, unit) in pt.items()]
+        params = parse_params(d, sets)
+        RunLayout(d.plan(d.scenario.get("step"))).values(params)  # unknown names and bad values raise here
+
+
 def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
     import warnings
-
 
     started = time.perf_counter()
     row: dict[str, Any] = {}

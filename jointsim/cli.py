@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -23,10 +24,25 @@ from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
 from jointsim.systems.stepper import METHODS
 
+VALUE_FLAGS = ("--step", "--t-end", "--output-step")  # numbers that may be negative (then refused with a reason)
+_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def _negative_values_attached(argv: Sequence[str]) -> list[str]:
+    """'--step -1e-3' as '--step=-1e-3': argparse takes '-1e-3' for an option and says only
+    'expected one argument'; attached, the value reaches the check that says what is wrong."""
+    out: list[str] = []
+    for token in argv:
+        if out and out[-1] in VALUE_FLAGS and _NUMBER.match(token):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else argv))
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
@@ -380,13 +396,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.samples < 0:
         raise ModelError(f"--samples must be >= 0, got {args.samples}")
     grid, vary = dict(sw.parse_grid(g) for g in args.grid), dict(sw.parse_vary(v) for v in args.vary)
+    if args.workers is not None and args.workers < 1:
+        raise ModelError(f"--workers must be >= 1, got {args.workers}")
     native = registry.load(args.system).uses_native(args.native)
     spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
+    sw.check_parameters(spec)
     started = __import__("time").perf_counter()
     table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)
-    failed = sum(1 for r in table if r.get("error"))
-    print(f"{len(table)} runs ({failed} failed) in {__import__('time').perf_counter() - started:.1f} s; "
+    failed = [r for r in table if r.get("error")]
+    print(f"{len(table)} runs ({len(failed)} failed) in {__import__('time').perf_counter() - started:.1f} s; "
           f"wrote {Path(args.out) / 'sweep.csv'}")
+    if table and len(failed) == len(table):
+        raise ModelError(f"every run of the sweep failed; the first: {failed[0]['error']}")
+    columns = {k for r in table for k in r}
+    if args.metric and args.metric not in columns:
+        raise ModelError(f"--metric {args.metric} is not a column of the sweep; it has: "
+                         f"{', '.join(sorted(c for c in columns if c not in ('error', 'wall_s')))}")
     return 0
 
 

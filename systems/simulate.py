@@ -57,8 +57,12 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
                          f"({m} x {h:g} s = {h * m:g} s)")
     n_steps *= m
+    if n_steps > MAX_STEPS:
+        raise ModelError(f"t_end {t_end:g} s at a step of {h:g} s is {n_steps:.3g} base steps, more than the "
+                         f"{MAX_STEPS:.3g} a run can count; shorten t_end or lengthen the step")
     rec = record_interval(output_step, h, m, n_steps)
     n_rec = n_steps // rec
+    preflight_memory(plan, n_rec, rec * h)
     if progress is None:
         progress = sys.stderr.isatty() and n_steps > 200_000
     started = _time.perf_counter()
@@ -83,6 +87,36 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         result.info["stopped"] = stopped
         raise DivergenceError(stopped, result)
     return result
+
+
+MAX_STEPS = 2**40  # base steps a run may take: the step counter is exact far beyond, a year of wall time is not
+MEMORY_SHARE = 0.5  # of the machine's available memory that a run's records may take
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available now (Linux /proc/meminfo MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def preflight_memory(plan: Any, n_rec: int, dt_rec: float) -> None:
+    """Refuse a run whose records would not fit in memory, with the figure and an output step that fits."""
+    lay = RunLayout(plan)
+    per_record = 8 * (lay.recorded.size + lay.sig.size)
+    need = (n_rec + 1) * per_record
+    have = available_memory()
+    if have is None or need <= MEMORY_SHARE * have:
+        return
+    fits = int(MEMORY_SHARE * have // per_record)
+    suggest = dt_rec * n_rec / max(fits - 1, 1)
+    raise ModelError(f"the run's {n_rec + 1:.3g} records need {need / 1024**3:.3g} GiB, more than half of the "
+                     f"{have / 1024**3:.3g} GiB available; record less often, e.g. --output-step {suggest:.3g}")
 
 
 def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,

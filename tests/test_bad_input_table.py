@@ -128,6 +128,19 @@ CASES = [
     Case("t_end not positive", lambda f: RUN + ["--t-end", "-1"], lambda f: rotor_pd.build().simulate(t_end=-1.0),
          r"t_end must be a positive number of seconds"),
     # ----- parameters -----
+    # ----- issue 18: sizes and numbers that crashed or hung -----
+    Case("negative step", lambda f: RUN + ["--step", "-1e-3"],  # was argparse's "expected one argument"
+         lambda f: rotor_pd.build().simulate(t_end=1.0, step=-1e-3),
+         r"step must be a positive number of seconds, got -0\.001"),
+    Case("t_end beyond what a run can count", lambda f: RUN + ["--t-end", "1e300"],  # was a CasADi traceback
+         lambda f: rotor_pd.build().simulate(t_end=1e300), r"1e\+304 base steps, more than the .* a run can count"),
+    Case("records beyond memory", lambda f: RUN + ["--t-end", "1e6", "--output-step", "1e-4"],  # was MemoryError
+         lambda f: rotor_pd.build().simulate(t_end=1e6, output_step=1e-4),
+         r"records need .* GiB, more than half of the .* GiB available; record less often, e\.g\. --output-step"),
+    Case("sweep with no workers", lambda f: ["sweep", "rotor_pd", "--grid", "pd.kp=1,2", "--workers", "-1"], None,
+         r"--workers must be >= 1, got -1"),  # hung forever
+    Case("sweep over a misspelled parameter", lambda f: ["sweep", "rotor_pd", "--grid", "pd.kpp=1,2"], None,
+         r"no parameter 'kpp' \(did you mean 'kp'\?\)"),  # ran every point into an error, exit 0
     Case("zero inertia", lambda f: ["run", "joint_step", "--set", "link.J=0"],
          lambda f: joint_step.build().set("link.J", 0.0), r"link\.J \[kg\.m2\]: must be > 0"),
     Case("negative stiffness", lambda f: ["run", "joint_step", "--set", "joint/spring.K=-5"],

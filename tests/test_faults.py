@@ -143,3 +143,12 @@ def test_results_follow_the_umask_and_a_file_as_out_is_refused_before_the_run(tm
     target.write_text("keep")
     assert cli.main(["run", "rotor_pd", "--out", str(target)]) == 2
     assert "is a file; give a folder" in capsys.readouterr().err and target.read_text() == "keep"
+
+
+def test_a_sweep_whose_every_run_fails_exits_2(tmp_path, capsys):
+    from jointsim import cli
+
+    code = cli.main(["sweep", "rotor_pd", "--grid", "pd.kp=20000,30000", "--t-end", "0.5", "--workers", "1",
+                     "--out", str(tmp_path / "sweep")])
+    err = capsys.readouterr().err
+    assert code == 2 and "every run of the sweep failed; the first: " in err and "diverged" in err
