@@ -149,6 +149,25 @@ CASES = [
          lambda f: joint_step.build().set("joint/hd.ratio", 0.0), r"hd\.ratio \[1\]: must be > 0"),
     Case("negative mass (parameter file)", lambda f: ["identify", "--simulate", "--params", str(_toml(f, "mass"))],
          lambda f: _manipulator(_toml(f, "mass")), r"mass_kg must be > 0"),
+    Case("stiffness given twice (parameter file)",
+         lambda f: ["identify", "--simulate", "--params", str(_toml(f, "alias"))],
+         lambda f: _manipulator(_toml(f, "alias")),
+         r"\[joint\] gives stiffness_Nm_per_rad twice, as stiffness_Nm_per_rad and stiffness_kNm_per_rad"),
+    Case("a boolean mass (parameter file)", lambda f: ["identify", "--simulate", "--params", str(_toml(f, "boolmass"))],
+         lambda f: _manipulator(_toml(f, "boolmass")), r"\[arm\] mass_kg must be a number .*got True"),
+    Case("a 2-element gravity (parameter file)",
+         lambda f: ["identify", "--simulate", "--params", str(_toml(f, "gravity2"))],
+         lambda f: _manipulator(_toml(f, "gravity2")), r"gravity_m_per_s2 must have 3 components .*got 2"),
+    Case("a negative sample period (parameter file)",
+         lambda f: ["identify", "--simulate", "--params", str(_toml(f, "period"))],
+         lambda f: _manipulator(_toml(f, "period")), r"\[current_loop\] sample_period_us must be > 0"),
+    Case("a zero gear ratio (parameter file)", lambda f: ["identify", "--simulate", "--params", str(_toml(f, "ratio"))],
+         lambda f: _manipulator(_toml(f, "ratio")), r"\[joint\] gear_ratio must be > 0"),  # was ZeroDivisionError
+    Case("a mass that is a word (parameter file)",
+         lambda f: ["identify", "--simulate", "--params", str(_toml(f, "heavy"))],
+         lambda f: _manipulator(_toml(f, "heavy")), r"heavy.toml: \[arm\] mass_kg must be a number .*'heavy'"),
+    Case("a NaN mass (parameter file)", lambda f: ["identify", "--simulate", "--params", str(_toml(f, "nanmass"))],
+         lambda f: _manipulator(_toml(f, "nanmass")), r"\[arm\] mass_kg must be finite, got nan"),
     Case("non-symmetric impedance",
          lambda f: ["run", "impact", "--set", "ctrl.K=[[5000,1,0,0],[0,5000,0,0],[0,0,500,0],[0,0,0,50]]"],
          lambda f: _impact_set("ctrl.K", [[5000, 1, 0, 0], [0, 5000, 0, 0], [0, 0, 500, 0], [0, 0, 0, 50]]),
@@ -242,7 +261,20 @@ def _algebraic_loop() -> None:
 def _toml(files: Path, kind: str) -> Path:
     path = files / f"{kind}.toml"
     text = (files / "base.toml").read_text()
-    if kind == "mass":
+    edits = {  # issue 18: values that silently changed the physics or crashed
+        "alias": ("stiffness_kNm_per_rad =", "stiffness_Nm_per_rad = [1.0, 1.0, 1.0, 1.0]\nstiffness_kNm_per_rad ="),
+        "boolmass": ("mass_kg = [4.229,", "mass_kg = [true,"),
+        "gravity2": ("gravity_m_per_s2 = [0.0, 0.0, -9.81]", "gravity_m_per_s2 = [0.0, -9.81]"),
+        "period": ("sample_period_us = 50.0", "sample_period_us = -50.0"),
+        "ratio": ("gear_ratio = 160.0", "gear_ratio = 0.0"),
+        "heavy": ("mass_kg = [4.229,", 'mass_kg = ["heavy",'),
+        "nanmass": ("mass_kg = [4.229,", "mass_kg = [nan,"),
+    }
+    if kind in edits:
+        old, new = edits[kind]
+        assert old in text, kind
+        text = text.replace(old, new)
+    elif kind == "mass":
         text = text.replace("mass_kg = [4.229,", "mass_kg = [-4.229,")
     elif kind == "key":
         text = text.replace("mass_kg =", "mas_kg =")
@@ -376,4 +408,4 @@ def test_ctrl_c_leaves_no_half_written_files(tmp_path):
 
 
 def test_the_table_covers_the_issue():
-    assert len(CASES) + len(PARTIAL_CASES) == 36
+    assert len(CASES) + len(PARTIAL_CASES) == 36 + 12  # issue 10's cases and the 12 rows of issue 18

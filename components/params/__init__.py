@@ -40,6 +40,63 @@ SCHEMA: dict[str, set[str]] = {
 }
 
 
+TEXT_KEYS = {"name", "description", "source", "inertia_model", "catalogue", "model"}
+# keys whose every value must be > 0 or >= 0 (SI key names, after si_key)
+POSITIVE = {"mass_kg", "gear_ratio", "motor_side_inertia_kgm2", "stiffness_Nm_per_rad", "link_radius_m",
+            "link1_length_m", "torque_limit_Nm", "resistance_ohm", "inductance_H", "torque_constant_Nm_per_A",
+            "pole_pairs", "rotor_inertia_kgm2", "voltage_V", "current_limit_A", "sample_period_s", "bandwidth_Hz",
+            "torque_filter_Hz", "motor_encoder_counts", "link_encoder_counts", "v_s_rad_per_s",
+            "stribeck_velocity_rad_per_s", "sigma0_Nm_per_rad", "ripple_periods_per_rev"}
+NON_NEGATIVE = {"spring_damping_Nms_per_rad", "viscous_Nms_per_rad", "coulomb_Nm", "static_Nm", "ripple_Nm",
+                "load_factor", "sigma1_Nms_per_rad", "torque_noise_Nm", "inertia_kgm2"}
+# [arm] lists with one entry per joint, and the one 3-vector
+PER_JOINT = {"a_m", "alpha_rad", "d_m", "offset_rad", "mass_kg"}
+VECTOR3 = {"gravity_m_per_s2"}
+
+
+def _numbers(where: str, value: Any) -> list[float]:
+    """Every number in a value (nested lists flattened): a bool or a text is refused, as are NaN and inf."""
+    flat: list[Any] = []
+
+    def walk(v: Any) -> None:
+        if isinstance(v, list):
+            for x in v:
+                walk(x)
+        else:
+            flat.append(v)
+
+    walk(value)
+    for v in flat:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ModelError(f"{where} must be a number or a list of numbers, got {v!r}")
+        if not math.isfinite(v):
+            raise ModelError(f"{where} must be finite, got {v!r}")
+    return [float(v) for v in flat]
+
+
+def _check(path: Path, section: str, raw_key: str, key: str, value: Any) -> None:
+    """Type, sign and finiteness of one value, naming the file, section and key."""
+    where = f"parameter file {path}: [{section}] {raw_key}"
+    if raw_key in TEXT_KEYS:
+        if not isinstance(value, str):
+            raise ModelError(f"{where} must be a text, got {value!r}")
+        return
+    numbers = _numbers(where, value)
+    if key in POSITIVE and any(v <= 0 for v in numbers):
+        raise ModelError(f"{where} must be > 0, got {value!r}")
+    if key in NON_NEGATIVE and any(v < 0 for v in numbers):
+        raise ModelError(f"{where} must be >= 0, got {value!r}")
+    if key in VECTOR3 and len(numbers) != 3:
+        raise ModelError(f"{where} must have 3 components (x, y, z), got {len(numbers)}")
+
+
+def _check_lengths(path: Path, arm: dict[str, Any]) -> None:
+    lengths = {k: len(v) for k, v in arm.items() if k in PER_JOINT and isinstance(v, list)}
+    if len(set(lengths.values())) > 1:
+        listed = ", ".join(f"{k} {n}" for k, n in sorted(lengths.items()))
+        raise ModelError(f"parameter file {path}: [arm] per-joint lists differ in length ({listed})")
+
+
 def to_si(key: str, value: Any) -> Any:
     """Convert one value by its key's unit suffix."""
     for suffix in sorted(SUFFIX_TO_SI, key=len, reverse=True):
@@ -94,10 +151,17 @@ def load(name_or_path: str | Path) -> dict[str, dict[str, Any]]:
             raise ModelError(f"parameter file {path}: unknown section [{section}]{suggest(section, list(SCHEMA))}")
         if not isinstance(body, dict):
             raise ModelError(f"parameter file {path}: [{section}] must be a table")
+        seen: dict[str, str] = {}
         for key in body:
             if key not in SCHEMA[section]:
                 raise ModelError(f"parameter file {path}: unknown key '{key}' in [{section}]"
                                  f"{suggest(key, sorted(SCHEMA[section]))}")
+            if si_key(key) in seen:  # e.g. stiffness_Nm_per_rad and stiffness_kNm_per_rad: one would win silently
+                raise ModelError(f"parameter file {path}: [{section}] gives {si_key(key)} twice, as "
+                                 f"{seen[si_key(key)]} and {key}; keep one")
+            seen[si_key(key)] = key
+            _check(path, section, key, si_key(key), body[key])
         out[section] = {si_key(k): to_si(k, v) for k, v in body.items()}
+    _check_lengths(path, out.get("arm", {}))
     out.setdefault("meta", {}).setdefault("file", str(path))
     return out
