@@ -143,15 +143,21 @@ def fit(v: Sequence[float], T: Sequence[float], model: str, direction: str, wher
         raise ModelError(f"{where or 'friction fit'}: {len(v)} velocities, the {model} model needs at "
                          f"least {p + 1} (it has {p} parameters)")
     notes: dict[str, str] = {}
-    if spec.linear:  # linear in the coefficients: exact least squares on the curve's columns
-        A = np.column_stack([spec.f(v, *unit) * np.ones_like(v) for unit in np.eye(p)])
-        x, *_ = np.linalg.lstsq(A, T, rcond=None)
-        jac = A
-    elif model == "stribeck":
-        x, jac, notes = _fit_stribeck(v, T, direction)
-    else:  # any other curve law: unbounded least squares from its default coefficients
-        res = least_squares(lambda k: spec.f(v, *k) - T, spec.start[direction], x_scale="jac", max_nfev=2000)
-        x, jac = res.x, res.jac
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(T))):
+        raise ModelError(f"{where or 'friction fit'}: velocities and torques must be finite numbers")
+    try:
+        if spec.linear:  # linear in the coefficients: exact least squares on the curve's columns
+            A = np.column_stack([spec.f(v, *unit) * np.ones_like(v) for unit in np.eye(p)])
+            x, *_ = np.linalg.lstsq(A, T, rcond=None)
+            jac = A
+        elif model == "stribeck":
+            x, jac, notes = _fit_stribeck(v, T, direction)
+        else:  # any other curve law: unbounded least squares from its default coefficients
+            res = least_squares(lambda k: spec.f(v, *k) - T, spec.start[direction], x_scale="jac", max_nfev=2000)
+            x, jac = res.x, res.jac
+    except (np.linalg.LinAlgError, ValueError) as exc:  # "SVD did not converge" on huge values
+        raise ModelError(f"{where or 'friction fit'}: the {model} fit failed on these data ({exc}); "
+                         f"|v| up to {np.max(np.abs(v)):.3g} rad/s, |T| up to {np.max(np.abs(T)):.3g} N.m") from None
     resid = spec.f(v, *x) - T
     sse = float(resid @ resid)
     rmse = math.sqrt(sse / (len(v) - p))
@@ -347,7 +353,7 @@ def read_csv(path: str | Path) -> list[Measurement]:
     if not path.is_file():
         raise ModelError(f"measurement file not found: {path}")
     try:
-        rows = list(csv.reader(path.read_text().splitlines()))
+        rows = list(csv.reader(path.read_text(encoding="utf-8-sig").splitlines()))  # a BOM is no header
     except (UnicodeDecodeError, csv.Error) as exc:
         raise ModelError(f"{path}: not a readable CSV file: {exc}") from None
     rows = [(i + 1, r) for i, r in enumerate(rows) if r and not r[0].lstrip().startswith("#")]

@@ -88,9 +88,15 @@ class FMUBlock(Block):
                            f"it has: {', '.join(have) or 'no binaries'}")
         self._vars = {v.name: v for v in md.modelVariables}
         usable = [v for v in md.modelVariables if kind_of(v) is not None]
-        self.parameters = tuple(
-            Parameter(v.name, _parameter_default(v), _unit(v) or "1", v.description or "")
-            for v in usable if v.causality == "parameter")
+        try:
+            self.parameters = tuple(
+                Parameter(v.name, _parameter_default(v), _unit(v) or "1", v.description or "")
+                for v in usable if v.causality == "parameter")
+            for v in usable:
+                if v.causality == "input" and v.start is not None:
+                    _starts(v)
+        except FMUError as exc:
+            raise FMUError(f"FMU {self.path}: {exc}") from None
         self._in = [v for v in usable if v.causality == "input"]
         self._out = [v for v in usable if v.causality == "output"]
         skipped = [f"{v.name} ({v.type})" for v in md.modelVariables
@@ -182,7 +188,10 @@ def _starts(v: Any) -> list[float]:
     'true'/'false' (or 1/0)."""
     text = str(v.start).strip()
     words = text.split() if text else []
-    out = [1.0 if w.lower() == "true" else 0.0 if w.lower() == "false" else float(w) for w in words]
+    try:
+        out = [1.0 if w.lower() == "true" else 0.0 if w.lower() == "false" else float(w) for w in words]
+    except ValueError:
+        raise FMUError(f"variable {v.name}: start value {text!r} is not a number") from None
     n = size_of(v)
     if len(out) == 1 and n > 1:
         out = out * n

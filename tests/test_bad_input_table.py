@@ -209,6 +209,10 @@ CASES = [
     Case("FMU of another kind", lambda f: ["run", str(_fmu_variant(f, "other.fmu", lambda s: s.replace(
         "<CoSimulation", "<ScheduledExecution")))] + FMU_RUN,
         lambda f: FMUBlock("x", f / "other.fmu"), r"neither a co-simulation nor a model-exchange interface"),
+    Case("FMU start value that is not a number", lambda f: ["run", str(_fmu_variant(
+        f, "start.fmu", lambda s: s.replace('start="0.01"', 'start="heavy"', 1)))] + FMU_RUN,
+        lambda f: FMUBlock("x", f / "start.fmu"),
+        r"start.fmu: variable J: start value 'heavy' is not a number"),  # named neither file nor variable
     Case("GUID mismatch", lambda f: ["run", str(f / "badguid.fmu")] + FMU_RUN,
          lambda f: _run_fmu(f / "badguid.fmu"), r"instantiation failed.*GUID", code=1),
     Case("doStep returns Error",
@@ -408,4 +412,4 @@ def test_ctrl_c_leaves_no_half_written_files(tmp_path):
 
 
 def test_the_table_covers_the_issue():
-    assert len(CASES) + len(PARTIAL_CASES) == 36 + 12  # issue 10's cases and the 12 rows of issue 18
+    assert len(CASES) + len(PARTIAL_CASES) == 36 + 13  # issue 10's cases and the 13 rows of issue 18

@@ -206,3 +206,16 @@ def test_a_new_curve_law_is_fitted_without_touching_the_fit(monkeypatch):
     f = fid.fit(v, T, "tanh_test", "positive")
     assert f.params == pytest.approx({"a": 6.0, "b": 0.03, "c": 12.0}, rel=1e-5)
     assert f.sse < 1e-12 and f.dof == 3
+
+
+def test_a_csv_with_a_byte_order_mark_reads_and_huge_values_name_the_joint(tmp_path):
+    """Issue 18: a UTF-8 BOM gave "no 'velocity' column"; values near the float limit gave 'SVD did not
+    converge' naming neither file nor joint."""
+    data = tmp_path / "bom.csv"
+    data.write_text("\ufeff" + csv_text(), encoding="utf-8")
+    assert len(fid.read_csv(data)) == 2 * len(V)
+    huge = tmp_path / "huge.csv"
+    rows = [line.split(",") for line in csv_text().splitlines()[1:]]
+    huge.write_text("joint,velocity[rad/s],torque[N.m]\n" + "".join(f"{j},{v},{float(t) * 1e306!r}\n" for j, v, t in rows))
+    with pytest.raises(ModelError, match="joint 1, (positive|negative) direction: the .* fit failed|must be finite"):
+        fid.fit_all(fid.read_csv(huge))
