@@ -216,6 +216,7 @@ def test_a_csv_with_a_byte_order_mark_reads_and_huge_values_name_the_joint(tmp_p
     assert len(fid.read_csv(data)) == 2 * len(V)
     huge = tmp_path / "huge.csv"
     rows = [line.split(",") for line in csv_text().splitlines()[1:]]
-    huge.write_text("joint,velocity[rad/s],torque[N.m]\n" + "".join(f"{j},{v},{float(t) * 1e306!r}\n" for j, v, t in rows))
+    body = "".join(f"{j},{v},{float(t) * 1e306!r}\n" for j, v, t in rows)
+    huge.write_text("joint,velocity[rad/s],torque[N.m]\n" + body)
     with pytest.raises(ModelError, match="joint 1, (positive|negative) direction: the .* fit failed|must be finite"):
         fid.fit_all(fid.read_csv(huge))
