@@ -28,6 +28,7 @@ from jointsim.components.ports import Boolean, Integer, PortSpec, quantity_for_u
 from jointsim.systems.errors import SimulationEnded, SimulationError
 
 from .archive import ArchiveError, check_archive, extract_private
+from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
@@ -45,11 +46,17 @@ class FMUBlock(Block):
     is_symbolic = False
 
     def __init__(self, name: str, path: str | Path, communication_step: float | str | None = None,
-                 input_defaults: bool | dict[str, Any] = False, **params: Any) -> None:
+                 input_defaults: bool | dict[str, Any] = False, isolate: bool = False,
+                 fmu_timeout: float = DEFAULT_TIMEOUT, **params: Any) -> None:
         """``input_defaults``: True: inputs left unconnected take their start values (running an FMU
-        alone); a dict (FMU variable name -> value): only those inputs have a default."""
+        alone); a dict (FMU variable name -> value): only those inputs have a default. ``isolate``:
+        run the FMU's code in a child process (fmus.isolation), where a crash or a call that takes
+        longer than ``fmu_timeout`` [s] becomes a SimulationError instead of ending jointsim."""
         self.path = Path(path)
         self.input_defaults = input_defaults
+        if not fmu_timeout > 0:
+            raise FMUError(f"FMU block {name}: fmu_timeout must be > 0 s, got {fmu_timeout!r}")
+        self.isolate, self.fmu_timeout = isolate, float(fmu_timeout)
         try:
             members = {m.filename for m in check_archive(self.path, "FMU")}
             version = _declared_version(self.path)
@@ -142,11 +149,14 @@ class FMUBlock(Block):
         return pairs
 
     def instantiate(self, step: float, t_end: float, values: dict[str, Any] | None = None,
-                    inputs: np.ndarray | None = None) -> FMURuntime:
+                    inputs: np.ndarray | None = None, unzipped: str | Path | None = None) -> Any:
         """A live instance for one run; ``values``: this run's parameter values (default the block's),
-        ``inputs``: the inputs at the start, set in initialisation mode (so the FMU initialises with them)."""
+        ``inputs``: the inputs at the start, set in initialisation mode (so the FMU initialises with them),
+        ``unzipped``: a folder the FMU is already extracted into (the isolation's child)."""
+        if self.isolate:
+            return IsolatedRuntime(self, step, t_end, values, inputs, self.fmu_timeout)
         runtime = (MODEL_EXCHANGE if self.interface == "model exchange" else RUNTIMES)[self.version]
-        return runtime(self, step, t_end, values, inputs)
+        return runtime(self, step, t_end, values, inputs, unzipped)
 
 
 def _declared_version(path: Path) -> str:
@@ -271,14 +281,14 @@ class FMURuntime:
     raw_get: Callable[[], int]
 
     def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None,
-                 inputs: np.ndarray | None = None) -> None:
+                 inputs: np.ndarray | None = None, unzipped: str | Path | None = None) -> None:
         values = block.values if values is None else values
         self.block, self.fatal, self.fmu, self.initialized = block, False, None, False
         self.errored = False  # after Error only freeInstance (or reset) is legal, not terminate
         self.t0 = block.start_time  # the FMU's clock at diagram time 0
         self.where = f"FMU {block.name} ({block.path})"
         md = block.md
-        self.dir = extract_private(block.path, "FMU")
+        self.dir = Path(unzipped) if unzipped else extract_private(block.path, "FMU")
         try:
             self.fmu = self.slave_class(guid=self.token(md), unzipDirectory=str(self.dir),
                                         modelIdentifier=block.model_identifier, instanceName=block.name)

@@ -14,7 +14,7 @@ import tempfile
 import warnings
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 from xml.etree import ElementTree as ET
 from xml.sax.saxutils import escape, quoteattr
 
@@ -170,10 +170,11 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
     return path
 
 
-def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
+def from_ssp(path: str | Path, name: str | None = None, **fmu_options: Any) -> Diagram:
     """A diagram of FMUBlocks from an .ssp of co-simulation FMUs (flat systems): inline SSV parameter
     values (and input defaults) set the FMUs' parameters, a step-size hint each component's
-    communication step (the diagram's step defaults to the smallest)."""
+    communication step (the diagram's step defaults to the smallest). ``fmu_options`` go to every
+    FMUBlock (``isolate``, ``fmu_timeout``)."""
     try:
         folder = extract_private(path, "SSP")
     except ArchiveError as exc:
@@ -203,7 +204,8 @@ def from_ssp(path: str | Path, name: str | None = None) -> Diagram:
                           if e.tag.endswith("}StepSizeHint")), None)  # any namespace URI, as OSP tools read it
         comm_step = float(step_note.get("value")) if step_note is not None else None
         try:
-            d.add(FMUBlock(cname, fmu, communication_step=comm_step, input_defaults=defaults, **values))
+            d.add(FMUBlock(cname, fmu, communication_step=comm_step, input_defaults=defaults, **fmu_options,
+                           **values))
         except ModelError as exc:
             raise ModelError(f"SSP {path}: component {cname}: {exc}") from None
         if comm_step is not None:

@@ -45,7 +45,8 @@ def _rate(d: Diagram, engine: str, steps: int, h: float, native: bool = False) -
 
 
 def fmu_step_cost(quick: bool = False) -> dict[str, float]:
-    """Microseconds per set + doStep + get on the reference rotor FMU, ours vs fmpy's."""
+    """Microseconds per set + doStep + get on the reference rotor FMU: ours in-process, fmpy's API,
+    and ours with the FMU in a child process (isolate=True: one round trip per step)."""
     import fmpy.fmi2
     import numpy as np
 
@@ -73,7 +74,18 @@ def fmu_step_cost(quick: bool = False) -> dict[str, float]:
             theirs = (time.perf_counter() - t0) / n * 1e6
         finally:
             rt.free()
-    return {"ours_us": ours, "fmpy_us": theirs}
+        iso = FMUBlock("rotor", path, isolate=True).instantiate(1e-4, 10.0)  # behind a process boundary
+        try:
+            m = max(n // 10, 200)
+            t0 = time.perf_counter()
+            for k in range(m):
+                iso.set_inputs(u)
+                iso.do_step(k * 1e-4, 1e-4)
+                iso.get_outputs()
+            isolated = (time.perf_counter() - t0) / m * 1e6
+        finally:
+            iso.free()
+    return {"ours_us": ours, "fmpy_us": theirs, "isolated_us": isolated}
 
 
 def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
@@ -102,6 +114,8 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
         figures["fmu_step.ours_us"] = {"value": cost["ours_us"], "unit": "us/step"}
         figures["fmu_step.fmpy_convenience_us"] = {"value": cost["fmpy_us"], "unit": "us/step"}
         figures["fmu_step.speedup"] = {"value": cost["fmpy_us"] / cost["ours_us"], "unit": "x"}
+        figures["fmu_step.isolated_us"] = {"value": cost["isolated_us"], "unit": "us/step (child process)"}
+        figures["fmu_step.isolation_overhead"] = {"value": cost["isolated_us"] / cost["ours_us"], "unit": "x"}
     return figures
 
 

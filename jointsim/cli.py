@@ -15,6 +15,7 @@ from typing import Any
 
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
+from jointsim.fmus.isolation import DEFAULT_TIMEOUT
 from jointsim.fmus.ssp import from_ssp, to_ssp
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
@@ -106,6 +107,10 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--step", type=float, help="base step [s]")
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
     sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
+    sp.add_argument("--isolate", action="store_true",
+                    help="run an .fmu/.ssp file's FMUs in child processes: a crash or hang becomes an error")
+    sp.add_argument("--fmu-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
+                    help=f"with --isolate: seconds one FMU call may take (default {DEFAULT_TIMEOUT:g})")
     sp.add_argument("--method", choices=list(METHODS), default="rk4")
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
                     help="compiled engine in generated C (gcc; cached by content hash); default: on for the "
@@ -189,15 +194,15 @@ def _system_options(experiment: Experiment, args: argparse.Namespace) -> dict[st
     return options
 
 
-def _file_system(path: str) -> Experiment:
+def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_TIMEOUT) -> Experiment:
     """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
     from jointsim.fmus import FMUBlock
 
     def build() -> Diagram:
         if path.endswith(".ssp"):
-            return from_ssp(path)
+            return from_ssp(path, isolate=isolate, fmu_timeout=fmu_timeout)
         d = Diagram("fmu")
-        d.add(FMUBlock("fmu", path, input_defaults=True))
+        d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout))
         return d
 
     return Experiment(path, build, f"the file {path}")
@@ -206,7 +211,7 @@ def _file_system(path: str) -> Experiment:
 def cmd_run(args: argparse.Namespace) -> int:
     check_out(args.out)
     if args.system.endswith((".fmu", ".ssp")):
-        experiment = _file_system(args.system)
+        experiment = _file_system(args.system, args.isolate, args.fmu_timeout)
         if args.step is None or args.t_end is None:
             raise ModelError(f"running {args.system} needs --t-end and --step (the communication step)")
     else:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from jointsim.components.block import ModelError
 
-from .errors import DivergenceError, EndedEarlyWarning
+from .errors import DivergenceError, EndedEarlyWarning, SimulationError
 from .layout import Params, RunLayout, record_interval
 from .ledger import flange_signals
 from .master import cached_engine, run_compiled
@@ -67,7 +67,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         progress = sys.stderr.isatty() and n_steps > 200_000
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
-    ended: dict[str, str] = {}  # a black box that ended the run itself: who and when
+    ended: dict[str, str] = {}  # a black box that ended the run itself (ended_early) or failed (fault)
     if engine == "compiled":
         lay, eng = cached_engine(plan, method, rec, native, inline_parameters, params)
         X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params)
@@ -79,12 +79,14 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     result.info.update(params=dict(params or {}), engine=engine, method=method, step=h, coupling=coupling,
                        inline_parameters=inline_parameters,
                        wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen, **ended)
-    if ended:
+    if "ended_early" in ended:
         warnings.warn(f"{diagram.name}: {ended['ended_early']}; the result ends there", EndedEarlyWarning,
                       stacklevel=2)
     if stopped is not None:
         result.partial = True
         result.info["stopped"] = stopped
+        if "fault" in ended:  # a black box failed: not a divergence of the model
+            raise SimulationError(stopped, result)
         raise DivergenceError(stopped, result)
     return result
 

@@ -48,7 +48,9 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     """Run and return (history of the recorded state entries, signal history, the complete state
     at the last record, stop message or None). ``inject`` replaces inputs of FMU or sampled blocks
     by functions of the step index (finite-difference analysis). When a black box ends the run
-    itself, the histories end at that time and ``info["ended_early"]`` says who and when."""
+    itself, the histories end at that time and ``info["ended_early"]`` says who and when; when one
+    fails (an error, a crash or a hang of an isolated FMU), they end before it and ``info["fault"]``
+    holds the message (without ``info`` the SimulationError is raised)."""
     plan = lay.plan
     for (path, port) in inject or {}:
         if path in lay.cont:
@@ -126,6 +128,12 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 return X_hist[:rec], sig_hist[:rec], last_full, None
         bar.close()
         return X_hist, sig_hist, X, None
+    except SimulationError as fault:  # a black box failed (error, crash, hang): keep what was recorded
+        bar.close()
+        if info is None or rec == 0:  # nothing recorded (e.g. instantiation failed): no partial result
+            raise
+        info["fault"] = str(fault)
+        return X_hist[:rec], sig_hist[:rec], last_full, str(fault)
     finally:
         for rt in runtimes.values():
             rt.free()

@@ -14,6 +14,7 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -215,6 +216,8 @@ CASES = [
         r"start.fmu: variable J: start value 'heavy' is not a number"),  # named neither file nor variable
     Case("GUID mismatch", lambda f: ["run", str(f / "badguid.fmu")] + FMU_RUN,
          lambda f: _run_fmu(f / "badguid.fmu"), r"instantiation failed.*GUID", code=1),
+]
+PARTIAL_CASES = [  # the run stops and the partial result is saved as such and marked
     Case("doStep returns Error",
          lambda f: ["run", str(f / "rotor_fmi2.fmu"), "--set", "fmu.fail_at_step=100"] + FMU_RUN,
          lambda f: _run_fmu(f / "rotor_fmi2.fmu", fail_at_step=100.0), r"FMU fmu .*doStep returned Error.*t = 0\.1 s",
@@ -222,8 +225,16 @@ CASES = [
     Case("doStep returns Fatal",
          lambda f: ["run", str(f / "rotor_fmi2.fmu"), "--set", "fmu.fatal_at_step=5"] + FMU_RUN,
          lambda f: _run_fmu(f / "rotor_fmi2.fmu", fatal_at_step=5.0), r"doStep returned Fatal", code=1),
-]
-PARTIAL_CASES = [  # the run stops and the partial result is saved as such and marked
+    # issue 18: an FMU whose code aborts or never returns, run behind a process boundary
+    Case("FMU crashes (abort in doStep, isolated)",
+         lambda f: ["run", str(f / "rotor_fmi2.fmu"), "--set", "fmu.crash_at_step=100", "--isolate"] + FMU_RUN,
+         lambda f: _run_fmu(f / "rotor_fmi2.fmu", crash_at_step=100.0, isolate=True),
+         r"FMU fmu .*crashed in doStep at t = 0\.1 s \(killed by SIGABRT\)", code=1),
+    Case("FMU hangs (doStep never returns, isolated)",
+         lambda f: ["run", str(f / "rotor_fmi2.fmu"), "--set", "fmu.hang_at_step=100", "--isolate",
+                    "--fmu-timeout", "1"] + FMU_RUN,
+         lambda f: _run_fmu(f / "rotor_fmi2.fmu", hang_at_step=100.0, isolate=True, fmu_timeout=1.0),
+         r"doStep did not return within 1 s .*stopped at t = 0\.1 s", code=1),
     Case("FMU outputs NaN", lambda f: ["run", str(f / "rotor_fmi2.fmu"), "--set", "fmu.nan_after=0.5"] + FMU_RUN,
          lambda f: _run_fmu(f / "rotor_fmi2.fmu", nan_after=0.5),
          r"diverged at t = 0\.5.* fmu\.phi .*last good step ended at t = 0\.499", code=1),
@@ -324,7 +335,7 @@ def _read_csv(path: Path) -> None:
     read_csv(path)
 
 
-def _run_fmu(path: Path, **params: float) -> None:
+def _run_fmu(path: Path, **params: Any) -> None:
     d = Diagram("fmu_run")
     d.add(FMUBlock("fmu", path, input_defaults=True, **params))
     d.simulate(t_end=1.0, step=1e-3)
@@ -412,4 +423,4 @@ def test_ctrl_c_leaves_no_half_written_files(tmp_path):
 
 
 def test_the_table_covers_the_issue():
-    assert len(CASES) + len(PARTIAL_CASES) == 36 + 13  # issue 10's cases and the 13 rows of issue 18
+    assert len(CASES) + len(PARTIAL_CASES) == 36 + 15  # issue 10's cases and the 15 rows of issue 18

@@ -152,3 +152,31 @@ def test_a_sweep_whose_every_run_fails_exits_2(tmp_path, capsys):
                      "--out", str(tmp_path / "sweep")])
     err = capsys.readouterr().err
     assert code == 2 and "every run of the sweep failed; the first: " in err and "diverged" in err
+
+
+def test_a_crashing_fmu_beside_a_healthy_one_ends_with_its_partial_result_and_no_folder_left(tmp_path, monkeypatch):
+    """abort() in an FMU's doStep killed jointsim with no message, leaving its temp folder."""
+    import tempfile
+
+    import numpy as np
+    from jointsim.components.ports import Angle
+    from jointsim.components.sources import Step
+    from jointsim.fmus import FMUBlock
+    from jointsim.fmus.reference_fmus import build_reference_fmu
+    from jointsim.systems import Diagram, SimulationError
+
+    plant, pd = build_reference_fmu("rotor", tmp_path), build_reference_fmu("pd", tmp_path)
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    d = Diagram("crash")
+    d.add(FMUBlock("plant", plant, isolate=True, crash_at_step=100))
+    d.add(FMUBlock("pd", pd, isolate=True))
+    d.add(Step("ref", 0.0, 0.0, 1.0, quantity=Angle))
+    for a, b in (("plant.phi", "pd.phi"), ("plant.w", "pd.w"), ("pd.tau", "plant.tau"), ("ref.y", "pd.ref")):
+        d.connect(a, b)
+    with pytest.raises(SimulationError, match="FMU plant .*crashed in doStep at t = 0.1 s") as err:
+        d.simulate(t_end=1.0, step=1e-3)
+    partial = err.value.result
+    assert partial.partial and partial.time[-1] == pytest.approx(0.1) and np.all(np.isfinite(partial["plant.phi"]))
+    assert list(temp.iterdir()) == []  # both FMUs' folders removed

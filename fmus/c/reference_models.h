@@ -3,7 +3,9 @@
  * Fault injection (for the master's error handling tests): fail_at_step / fatal_at_step make
  * doStep return Error / Fatal at that step index, nan_after makes the outputs NaN from that time,
  * terminate_at makes the FMU end the simulation itself: a step beyond that time is refused with
- * fmi2Discard + fmi2Terminated (FMI 2) or terminateSimulation (FMI 3). */
+ * fmi2Discard + fmi2Terminated (FMI 2) or terminateSimulation (FMI 3); crash_at_step calls abort()
+ * and hang_at_step never returns from doStep at that step index (the isolation tests). */
+#include <stdlib.h>
 #include <math.h>
 #include "model_vars.h"
 
@@ -157,6 +159,10 @@ static int model_do_step(ModelState* s, double t, double h) {
     if (s->terminated || (s->r[V_terminate_at] >= 0 && t + h > s->r[V_terminate_at] * (1 + 1e-12))) {
         s->terminated = 1;
         return 3;
+    }
+    if (s->r[V_crash_at_step] >= 0 && s->steps == s->r[V_crash_at_step]) abort();
+    if (s->r[V_hang_at_step] >= 0 && s->steps == s->r[V_hang_at_step]) {
+        for (volatile int spin = 1; spin;) { }
     }
     if (s->r[V_fatal_at_step] >= 0 && s->steps == s->r[V_fatal_at_step]) return 2;
     if (s->r[V_fail_at_step] >= 0 && s->steps == s->r[V_fail_at_step]) return 1;
