@@ -514,6 +514,9 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
     return "\n".join(lines) + "\n"
 
 
+MAX_PLOTTED = 4000  # measured points drawn per joint and direction
+
+
 def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str, Fit]]], path: Path) -> None:
     """Fig. 5 style: data (deg/s on the axis), the three fits, and the 14-point refits dashed."""
     import matplotlib
@@ -530,6 +533,7 @@ def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str,
             if j != joint:
                 continue
             raw = [m for m in points if m.joint == j and m.direction == direction]
+            raw = raw[:: max(1, len(raw) // MAX_PLOTTED)]  # a figure of a million dots shows no more
             ax.plot(np.rad2deg([m.velocity for m in raw]), [m.torque for m in raw], ".", color="k", ms=3)
             grid = np.linspace(v[0], 1.17 * v[-1], 200)  # from the slowest measured speed
             for m, f in fits[j][direction].items():

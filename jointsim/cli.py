@@ -7,7 +7,9 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,7 +43,14 @@ def _negative_values_attached(argv: Sequence[str]) -> list[str]:
     return out
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM unwinds like Ctrl-C, so staging folders and temporary files are removed on the way."""
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     parser = _parser()
     args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else argv))
     if not getattr(args, "command", None):
