@@ -223,22 +223,24 @@ def test_unrecorded_states_stay_out_of_the_history():
     assert r.final_state is not None and r.final_state.size == lay.X.size
 
 
-def test_heun_converges_at_second_order_and_the_engines_agree():
-    """A method added as one class in systems/integrators.py: Heun's error on the mass-spring-damper
-    falls 4x when h halves, and the stepwise engine runs it to the same numbers."""
+@pytest.mark.parametrize("method, order, steps", [("heun", 2, (4e-3, 2e-3)), ("rk3", 3, (8e-3, 4e-3))])
+def test_an_added_method_converges_at_its_order_and_the_engines_agree(method, order, steps):
+    """Methods added as one class each in systems/integrators.py (Heun; Kutta's RK3): the error on
+    the mass-spring-damper falls 2^order-fold when h halves, and the stepwise engine runs them to the
+    same numbers."""
     m, c, k, x0 = 1.0, 0.4, 25.0, 0.1
     wn, zeta = np.sqrt(k / m), c / (2 * np.sqrt(k * m))
     wd = wn * np.sqrt(1 - zeta**2)
     errors = []
-    for h in (4e-3, 2e-3):
+    for h in steps:
         d = Diagram("msd")
         d.add(MassSpringDamper("msd", m=m, c=c, k=k, x0=x0))
-        r = d.simulate(2.0, step=h, method="heun")
+        r = d.simulate(2.0, step=h, method=method)
         t = r.time
         exact = x0 * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
         errors.append(np.max(np.abs(r["msd.x"] - exact)))
-    assert 3.5 < errors[0] / errors[1] < 4.5
-    stepwise = d.simulate(2.0, step=2e-3, method="heun", engine="stepwise")
+    assert 0.875 * 2**order < errors[0] / errors[1] < 1.125 * 2**order
+    stepwise = d.simulate(2.0, step=steps[1], method=method, engine="stepwise")
     assert np.max(np.abs(stepwise["msd.x"] - r["msd.x"])) < 1e-12
 
 
@@ -297,22 +299,3 @@ def test_engines_are_cached_by_content_and_run_each_diagrams_own_values(monkeypa
     other.items["pd"] = PDController("pd", sample_period=2e-3, kp=3.0, kd=0.1)  # other equations: a new engine
     other.simulate(0.1, step=2.5e-4)
     assert len(built) == 3
-
-
-def test_rk3_converges_at_third_order_and_the_engines_agree():
-    """Kutta's RK3, added as one class in systems/integrators.py: its error on the mass-spring-damper
-    falls 8x when h halves, and the stepwise engine runs it to the same numbers."""
-    m, c, k, x0 = 1.0, 0.4, 25.0, 0.1
-    wn, zeta = np.sqrt(k / m), c / (2 * np.sqrt(k * m))
-    wd = wn * np.sqrt(1 - zeta**2)
-    errors = []
-    for h in (8e-3, 4e-3):
-        d = Diagram("msd")
-        d.add(MassSpringDamper("msd", m=m, c=c, k=k, x0=x0))
-        r = d.simulate(2.0, step=h, method="rk3")
-        t = r.time
-        exact = x0 * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
-        errors.append(np.max(np.abs(r["msd.x"] - exact)))
-    assert 7.0 < errors[0] / errors[1] < 9.0
-    stepwise = d.simulate(2.0, step=4e-3, method="rk3", engine="stepwise")
-    assert np.max(np.abs(stepwise["msd.x"] - r["msd.x"])) < 1e-12
