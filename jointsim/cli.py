@@ -58,6 +58,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # `jointsim blocks | head`: the reader has what it wanted
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("jointsim: interrupted", file=sys.stderr)
         return 130
@@ -109,6 +112,15 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command")
     sp = sub.add_parser("list", help="list the runnable systems")
     sp.set_defaults(func=cmd_list)
+
+    sp = sub.add_parser("blocks", help="the block catalogue: ports, states and parameters with units")
+    sp.add_argument("name", nargs="?", help="one block (class name), e.g. HarmonicDrive")
+    sp.add_argument("--markdown", action="store_true", help="the whole catalogue as Markdown (docs/blocks.md)")
+    sp.set_defaults(func=cmd_blocks)
+
+    sp = sub.add_parser("describe", help="a system's blocks, its parameters as --set names, and its wiring")
+    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.set_defaults(func=cmd_describe)
 
     sp = sub.add_parser("run", help="run a system (or an .fmu / .ssp file) and write results + a figure")
     _system_arguments(sp, "system name (see `jointsim list`), or an .fmu or .ssp file")
@@ -186,6 +198,29 @@ def _parser() -> argparse.ArgumentParser:
 def cmd_list(args: argparse.Namespace) -> int:
     for name in registry.SYSTEMS:
         print(f"{name:16s} {registry.describe(name)}")
+    return 0
+
+
+def cmd_blocks(args: argparse.Namespace) -> int:
+    from . import catalogue
+
+    if args.name:
+        print(catalogue.text(catalogue.entry(catalogue.find(args.name))))
+    elif args.markdown:
+        print(catalogue.markdown(catalogue.entries()))
+    else:
+        for e in catalogue.entries():
+            print(f"{e.name:26s} {e.summary}")
+    return 0
+
+
+def cmd_describe(args: argparse.Namespace) -> int:
+    from . import catalogue
+
+    experiment = registry.load(args.system)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        print(catalogue.describe(experiment.build()))
     return 0
 
 
