@@ -261,6 +261,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         experiment = registry.load(args.system)
     options = _system_options(experiment, args)
+    options_given = dict(options)
     if args.all:
         if experiment.run_all is None:
             raise ModelError(f"system '{args.system}' has no --all matrix")
@@ -283,7 +284,13 @@ def cmd_run(args: argparse.Namespace) -> int:
                                   inline_parameters=args.inline_parameters,
                                   progress=True if args.progress else None, params=params, **options)
     with output_folder(args.out) as stage:
-        written = _write_run(stage, args.system, result, experiment, diagram)
+        rerun = {"command": ["jointsim", *sys.argv[1:]] if sys.argv and "jointsim" in sys.argv[0] else None,
+                 "sets": list(args.set), "t_end": float(result.time[-1]) if len(result.time) else None,
+                 "t_end_asked": args.t_end if args.t_end is not None else diagram.scenario.get("t_end"),
+                 "step": result.info.get("step"), "output_step": args.output_step, "method": args.method,
+                 "engine": result.info.get("engine"), "native": result.info.get("native"),
+                 "options": {k: v for k, v in options_given.items()}}
+        written = _write_run(stage, args.system, result, experiment, diagram, rerun)
     out = Path(args.out)
     written = [out / p.relative_to(stage) for p in written]
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
@@ -295,11 +302,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram) -> list[Path]:
-    """A run's files: result.csv/.npz, signals.png, run.json (info and ledger), metrics.json."""
+def versions() -> dict[str, str]:
+    """The versions a result depends on (run.json): jointsim, Python and the numeric libraries."""
+    import importlib.metadata as md
+    import platform
+
+    out = {"python": platform.python_version()}
+    for dist in ("jointsim", "numpy", "scipy", "casadi", "fmpy"):
+        try:
+            out[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def _write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram,
+               rerun: dict[str, Any]) -> list[Path]:
+    """A run's files: result.csv/.npz, signals.png, run.json (what to rerun it, versions, info and
+    ledger), metrics.json."""
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
     written.append(plot_result(result, list(experiment.main_signals), out / "signals.png", title=system))
-    summary = {"system": system, "info": result.info,
+    summary = {"system": system, "rerun": rerun, "versions": versions(), "info": result.info,
                "ledger": [dict(connection=e.connection, received_j=e.energy_motion_j,
                                delivered_j=e.energy_force_j, created_j=e.created_j) for e in result.ledger]}
     with atomic_write(out / "run.json") as f:

@@ -18,6 +18,43 @@ CONVERSIONS: dict[tuple[str, str], float] = {
 }
 _PATH = re.compile(r"^[A-Za-z_][\w/]*\.[A-Za-z_]\w*$")
 
+# unit symbols as (factor to SI, SI base exponents): what compound units like 'mN.m/deg' are made of
+_SYMBOLS: dict[str, tuple[float, dict[str, int]]] = {
+    "m": (1.0, {"m": 1}), "g": (1e-3, {"kg": 1}), "s": (1.0, {"s": 1}), "A": (1.0, {"A": 1}),
+    "K": (1.0, {"K": 1}), "mol": (1.0, {"mol": 1}), "cd": (1.0, {"cd": 1}), "rad": (1.0, {"rad": 1}),
+    "N": (1.0, {"kg": 1, "m": 1, "s": -2}), "J": (1.0, {"kg": 1, "m": 2, "s": -2}),
+    "W": (1.0, {"kg": 1, "m": 2, "s": -3}), "V": (1.0, {"kg": 1, "m": 2, "s": -3, "A": -1}),
+    "Ohm": (1.0, {"kg": 1, "m": 2, "s": -3, "A": -2}), "H": (1.0, {"kg": 1, "m": 2, "s": -2, "A": -2}),
+    "Pa": (1.0, {"kg": 1, "m": -1, "s": -2}), "Hz": (1.0, {"s": -1}),
+    "deg": (math.pi / 180, {"rad": 1}), "rpm": (2 * math.pi / 60, {"rad": 1, "s": -1}),
+    "min": (60.0, {"s": 1}), "h": (3600.0, {"s": 1}), "1": (1.0, {}),
+}
+_PREFIXES = {"p": 1e-12, "n": 1e-9, "u": 1e-6, "µ": 1e-6, "m": 1e-3, "c": 1e-2, "d": 1e-1, "k": 1e3, "M": 1e6,
+             "G": 1e9}
+
+
+def unit_factor(unit: str) -> tuple[float, dict[str, int]] | None:
+    """(factor to SI, SI base exponents) of a unit written like ours: symbols joined by '.', one '/',
+    exponents after the symbol, SI prefixes ('mN.m/deg', 'g.cm2', 'kN.m/rad'); None if unknown."""
+    factor, exps = 1.0, {}
+    num, _, den = unit.partition("/")
+    for sign, part in ((1, num), (-1, den)):
+        for token in filter(None, part.split(".")):
+            m = re.fullmatch(r"([A-Za-zµ]+|1)(-?\d+)?", token)
+            if m is None:
+                return None
+            sym, power = m.group(1), sign * int(m.group(2) or 1)
+            if sym in _SYMBOLS:
+                f, base = _SYMBOLS[sym]
+            elif sym[:1] in _PREFIXES and sym[1:] in _SYMBOLS:
+                f, base = _PREFIXES[sym[0]] * _SYMBOLS[sym[1:]][0], _SYMBOLS[sym[1:]][1]
+            else:
+                return None
+            factor *= f**power
+            for b, e in base.items():
+                exps[b] = exps.get(b, 0) + power * e
+    return factor, {b: e for b, e in exps.items() if e}
+
 
 def parse_set(text: str) -> tuple[str, float | list, str | None]:
     """'block.param=value[unit]' -> (path, value, unit or None); a clear error otherwise."""
@@ -31,7 +68,9 @@ def parse_set(text: str) -> tuple[str, float | list, str | None]:
     try:
         value = json.loads(raw)
     except json.JSONDecodeError:
-        raise ModelError(f"--set '{text}': value '{raw}' is not a number or a [list]") from None
+        glued = re.fullmatch(r"([-+0-9.eE]+)\s*([A-Za-zµ][\w./µ-]*)", raw)
+        hint = f"; a unit goes in brackets: {path}={glued.group(1)}[{glued.group(2)}]" if glued else ""
+        raise ModelError(f"--set '{text}': value '{raw}' is not a number or a [list]{hint}") from None
     if not _numeric(value):
         raise ModelError(f"--set '{text}': value '{raw}' is not a number or a list of numbers")
     return path, value, unit
@@ -59,7 +98,10 @@ def to_si(value: float | list, unit: str | None, expected: str, where: str) -> f
         return value
     factor = CONVERSIONS.get((unit, expected))
     if factor is None:
-        raise ModelError(f"{where}: unit [{unit}] does not convert to the parameter's unit [{expected}]")
+        given, target = unit_factor(unit), unit_factor(expected)
+        if given is None or target is None or given[1] != target[1]:
+            raise ModelError(f"{where}: unit [{unit}] does not convert to the parameter's unit [{expected}]")
+        factor = given[0] / target[0]
     return _scale(value, factor)
 
 

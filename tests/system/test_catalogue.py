@@ -31,3 +31,14 @@ def test_blocks_and_describe_commands(capsys):
     assert main(["describe", "joint_torque"]) == 0
     out = capsys.readouterr().out
     assert "--set joint/spring.K=" in out and "[N.m/rad]" in out  # the names --set takes
+
+
+def test_run_json_holds_what_is_needed_to_rerun(tmp_path, capsys):
+    import json
+
+    assert main(["run", "rotor_pd", "--t-end", "0.2", "--set", "pd.kp=3", "--method", "heun",
+                 "--out", str(tmp_path / "r")]) == 0
+    doc = json.loads((tmp_path / "r" / "run.json").read_text())
+    assert doc["rerun"]["sets"] == ["pd.kp=3"] and doc["rerun"]["t_end"] == 0.2
+    assert doc["rerun"]["method"] == "heun" and doc["rerun"]["step"] == 1e-4
+    assert {"jointsim", "numpy", "casadi", "fmpy", "python"} <= set(doc["versions"])
