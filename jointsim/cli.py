@@ -318,10 +318,12 @@ def versions() -> dict[str, str]:
 
 def _write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram,
                rerun: dict[str, Any]) -> list[Path]:
-    """A run's files: result.csv/.npz, signals.png, run.json (what to rerun it, versions, info and
-    ledger), metrics.json."""
+    """A run's files: result.csv/.npz, signals.png, diagram.svg, run.json (what to rerun it, versions,
+    info and ledger), metrics.json."""
     written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
     written.append(plot_result(result, list(experiment.main_signals), out / "signals.png", title=system))
+    diagram.draw(out / "diagram.svg", collapse=True)  # its picture, each subsystem one box
+    written.append(out / "diagram.svg")
     summary = {"system": system, "rerun": rerun, "versions": versions(), "info": result.info,
                "ledger": [dict(connection=e.connection, received_j=e.energy_motion_j,
                                delivered_j=e.energy_force_j, created_j=e.created_j) for e in result.ledger]}

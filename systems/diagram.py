@@ -8,11 +8,14 @@ whole: every input driven, sample periods compatible, no algebraic loop; the mas
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from jointsim.components.block import Block, ModelError, check_name, suggest
 from jointsim.components.ports import FlangeSpec, PortRef, PortSpec, units_compatible
 
+from .drawing import draw as draw_picture
+from .drawing import svg as svg_picture
 from .schedule import Plan
 from .simulate import simulate
 from .structure import Connection, Flat, PhysicalConnection, UnitWarning, is_multiple  # noqa: F401
@@ -228,6 +231,14 @@ class Diagram:
                     out[f"{prefix}{name}.{exp}"] = f"{prefix}{name}/{path}.{port}"
                 out.update(item.aliases(f"{prefix}{name}/"))
         return out
+
+    def draw(self, path: str | Path | None = None, collapse: bool = False) -> Any:
+        """A picture of the diagram (systems.drawing): boxes, arrows labelled with quantities, flanges
+        as thick lines; written to ``path`` (.svg/.png/.pdf) when given; returns the figure."""
+        return draw_picture(self, path, collapse)
+
+    def _repr_svg_(self) -> str:  # Jupyter shows a diagram as its picture (subsystems collapsed)
+        return svg_picture(self)
 
     def connection_table(self) -> str:
         """The wiring, one line per driven input, with units; unchecked units are marked."""

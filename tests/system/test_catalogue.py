@@ -42,3 +42,24 @@ def test_run_json_holds_what_is_needed_to_rerun(tmp_path, capsys):
     assert doc["rerun"]["sets"] == ["pd.kp=3"] and doc["rerun"]["t_end"] == 0.2
     assert doc["rerun"]["method"] == "heun" and doc["rerun"]["step"] == 1e-4
     assert {"jointsim", "numpy", "casadi", "fmpy", "python"} <= set(doc["versions"])
+
+
+def test_a_diagram_draws_itself_expanded_or_collapsed(tmp_path):
+    """Issue 19: a picture of every diagram (boxes, ports, arrows labelled with quantities, flanges)."""
+    import warnings
+
+    from jointsim.experiments import collision, joint_torque
+    from jointsim.systems.drawing import layout
+
+    d = joint_torque.build()
+    d.draw(tmp_path / "joint.svg")
+    text = (tmp_path / "joint.svg").read_text()
+    assert "<svg" in text and "joint/spring" in text and "TorsionalSpring" in text
+    lay = layout(d)
+    assert ("joint/hd", "joint/spring", "rotational", "flange") in lay["edges"]
+    assert lay["column"]["ctrl"] > lay["column"]["ref"]  # drawn along the signal flow
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        collapsed = layout(collision.build(), collapse=True)
+    assert "joint1" in collapsed["nodes"] and "joint1/hd" not in collapsed["nodes"]
+    assert d._repr_svg_().lstrip().startswith("<?xml")

@@ -1,0 +1,145 @@
+"""A picture of a diagram (issue 19): blocks as boxes with their input ports on the left and outputs
+on the right, signal connections as arrows labelled with their quantity, physical (flange)
+connections as thick lines, feedback drawn below the boxes. ``collapse=True`` draws each subsystem as
+one box. Laid out in columns along the signal flow; drawn with matplotlib (already a dependency)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .diagram import Diagram
+
+
+def _node(path: str, collapse: bool) -> str:
+    return path.split("/", 1)[0] if collapse else path
+
+
+def layout(diagram: Diagram, collapse: bool = False) -> dict[str, Any]:
+    """Nodes (with their ports and type), edges (src, dst, label, kind) and a column per node."""
+    flat = diagram.flatten()
+    flange_ports = {(p, f"{name}.{sig}") for p, b in flat.blocks.items() for name in b.flanges
+                    for sig in ("phi", "w", "tau", "pos", "vel", "f")}
+    nodes: dict[str, dict[str, Any]] = {}
+    for path, blk in flat.blocks.items():
+        node = nodes.setdefault(_node(path, collapse), {"type": type(blk).__name__, "in": [], "out": []})
+        if collapse and "/" in path:
+            node["type"] = "subsystem"
+    edges: list[tuple[str, str, str, str]] = []
+    for c in flat.connections:
+        if (c.src, c.src_port) in flange_ports:
+            continue
+        a, b = _node(c.src, collapse), _node(c.dst, collapse)
+        if a == b:
+            continue
+        q = flat.blocks[c.src].port(c.src_port).quantity
+        label = q.name if q else "?"
+        if (a, b, label, "signal") not in edges:
+            edges.append((a, b, label, "signal"))
+        if f"{c.dst_port}" not in nodes[b]["in"] and not collapse:
+            nodes[b]["in"].append(c.dst_port)
+        if f"{c.src_port}" not in nodes[a]["out"] and not collapse:
+            nodes[a]["out"].append(c.src_port)
+    for pc in flat.physical:
+        a, b = _node(pc.motion, collapse), _node(pc.force, collapse)
+        if a != b and (a, b, pc.kind, "flange") not in edges:
+            edges.append((a, b, pc.kind, "flange"))
+    rank = {n: i for i, n in enumerate(_flow_order(diagram, collapse, list(nodes)))}
+    column = {n: 0 for n in nodes}
+    for _ in range(len(nodes)):  # longest path along the edges that go forward in the schedule
+        changed = False
+        for a, b, _label, _kind in edges:
+            if rank[a] < rank[b] and column[b] < column[a] + 1:
+                column[b], changed = column[a] + 1, True
+        if not changed:
+            break
+    return {"nodes": nodes, "edges": edges, "column": column}
+
+
+def _flow_order(diagram: Diagram, collapse: bool, fallback: list[str]) -> list[str]:
+    """The nodes in the schedule's order (sources and states first, feedthrough after what feeds
+    it), or as added when the diagram cannot be planned (an unconnected input: still drawable)."""
+    try:
+        order = diagram.plan(diagram.scenario.get("step")).order
+    except Exception:
+        return fallback
+    seen: list[str] = []
+    for path in order:
+        node = _node(path, collapse)
+        if node not in seen:
+            seen.append(node)
+    return seen + [n for n in fallback if n not in seen]
+
+
+def draw(diagram: Diagram, path: str | Path | None = None, collapse: bool = False) -> Any:
+    """Draw ``diagram``; write ``path`` (.svg, .png or .pdf) when given; returns the figure."""
+    import matplotlib
+
+    if path is not None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
+
+    lay = layout(diagram, collapse)
+    nodes, edges, column = lay["nodes"], lay["edges"], lay["column"]
+    rows: dict[int, int] = {}
+    pos: dict[str, tuple[float, float]] = {}
+    for name in nodes:
+        c = column[name]
+        pos[name] = (c * 3.2, -rows.get(c, 0) * 1.6)
+        rows[c] = rows.get(c, 0) + 1
+    width = max(6.0, 3.2 * (max(column.values(), default=0) + 1))
+    height = max(3.0, 1.6 * max(rows.values(), default=1) + 1.5)
+    fig, ax = plt.subplots(figsize=(min(width, 40), min(height, 40)))
+    w, h = 2.2, 0.9
+    for name, node in nodes.items():
+        x, y = pos[name]
+        ax.add_patch(FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.05",
+                                    fc="#eef3fb" if node["type"] != "subsystem" else "#f4efe6", ec="#34495e"))
+        ax.text(x, y + 0.12, name, ha="center", va="center", fontsize=8, weight="bold")
+        ax.text(x, y - 0.18, node["type"], ha="center", va="center", fontsize=6.5, color="#555")
+        for side, ports in ((-1, node["in"]), (1, node["out"])):
+            for i, port in enumerate(ports[:6]):
+                ax.text(x + side * (w / 2 - 0.05), y + h / 2 - 0.15 - i * 0.13, port, fontsize=5,
+                        ha="left" if side < 0 else "right", va="center", color="#2c3e50")
+    for a, b, label, kind in edges:
+        (xa, ya), (xb, yb) = pos[a], pos[b]
+        forward = xb > xa
+        start = (xa + w / 2, ya) if forward else (xa, ya - h / 2)
+        end = (xb - w / 2, yb) if forward else (xb, yb - h / 2)
+        style = "-" if kind == "flange" else "-|>"
+        arrow = FancyArrowPatch(start, end, arrowstyle=style, mutation_scale=8,
+                                connectionstyle="arc3,rad=0.0" if forward else "arc3,rad=0.35",
+                                lw=2.4 if kind == "flange" else 0.9,
+                                color="#8e5b2b" if kind == "flange" else "#2c3e50")
+        ax.add_patch(arrow)
+        ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35), label,
+                fontsize=5.5, ha="center", color="#7f8c8d")
+    xs = [p[0] for p in pos.values()] or [0.0]
+    ys = [p[1] for p in pos.values()] or [0.0]
+    ax.set_xlim(min(xs) - 1.6, max(xs) + 1.6)
+    ax.set_ylim(min(ys) - 1.6, max(ys) + 0.9)
+    ax.set_axis_off()
+    ax.set_title(f"{diagram.name}" + (" (subsystems collapsed)" if collapse else ""), fontsize=9)
+    fig.tight_layout()
+    if path is not None:
+        from .results import atomic_write
+
+        with atomic_write(path, "wb") as f:
+            fig.savefig(f, format=Path(path).suffix.lstrip(".") or "svg")
+        plt.close(fig)
+    return fig
+
+
+def svg(diagram: Diagram, collapse: bool = True) -> str:
+    """The picture as SVG text (a Diagram's _repr_svg_ in Jupyter)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    fig = draw(diagram, collapse=collapse)
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg")
+    plt.close(fig)
+    return buf.getvalue()
