@@ -349,6 +349,31 @@ def _sized(q: Quantity | None, size: int) -> Quantity | None:
     return None if q is None else q(size)
 
 
+class Declared(dict):
+    """The x / u / p dictionaries a block's equations receive: a name the block did not declare is a
+    ModelError that names the block, the kind and what is declared (not a bare KeyError)."""
+
+    def __init__(self, block: str, kind: str, items: dict[str, Any]) -> None:
+        super().__init__(items)
+        self.block, self.kind = block, kind
+
+    def __missing__(self, key: str) -> Any:
+        raise ModelError(f"block {self.block}: its equations use {self.kind} '{key}', which it does not declare"
+                         f"{suggest(str(key), list(self))}; declared: {', '.join(self) or 'none'}")
+
+
+def _equations(block: Block, method: str, *args: Any) -> Any:
+    """Call ``block.<method>`` on symbols, turning the errors a first block typically hits into advice."""
+    try:
+        return getattr(block, method)(*args)
+    except RuntimeError as exc:
+        if "truth value" in str(exc):
+            raise ModelError(f"block {block.name}: {method}() used a Python if / and / or / min / max on a "
+                             "symbolic value, which has no truth value while the model is built; write "
+                             "ca.if_else(condition, a, b), ca.logic_and / ca.logic_or, ca.fmin / ca.fmax") from None
+        raise
+
+
 class SymbolicModel:
     """CasADi functions of one block: ``out(t, x, u, p) -> y`` and ``dyn(t, x, u, p) -> dx | x+``."""
 
@@ -369,23 +394,24 @@ class SymbolicModel:
         x = ca.SX.sym("x", self.x_layout.size)
         u = ca.SX.sym("u", self.u_layout.size)
         p = ca.SX.sym("p", self.p_layout.size)
-        xd = {n: x[sl] for n, sl in self.x_layout.slices.items()}
-        ud = {n: u[sl] for n, sl in self.u_layout.slices.items()}
-        pd = {}
+        xd = Declared(block.name, "state", {n: x[sl] for n, sl in self.x_layout.slices.items()})
+        ud = Declared(block.name, "input", {n: u[sl] for n, sl in self.u_layout.slices.items()})
+        pd = Declared(block.name, "parameter", {})
         for prm in block.parameters:
             flat = p[self.p_layout.slices[prm.name]]
             pd[prm.name] = ca.reshape(flat, *prm.shape) if len(prm.shape) == 2 else flat
-        y = self._collect("output", block.outputs(t, xd, ud, pd), self.y_layout, block.outputs_spec)
+        y = self._collect("output", _equations(block, "outputs", t, xd, ud, pd), self.y_layout, block.outputs_spec)
         if block.is_discrete:
-            if block.derivatives(t, xd, ud, pd):
+            if _equations(block, "derivatives", t, xd, ud, pd):
                 raise ModelError(f"block {block.name} has continuous states but a sample period "
                                  f"of {block.sample_period:g} s; only stateless or discrete blocks "
                                  "can be sampled")
-            dyn = self._collect("update", block.update(t, xd, ud, pd), self.x_layout, block.states, xd)
+            dyn = self._collect("update", _equations(block, "update", t, xd, ud, pd), self.x_layout, block.states, xd)
         else:
             block._mode_symbols = modes = {}  # Block.mode() hands out a symbol per condition while this runs
             try:
-                dyn = self._collect("derivative", block.derivatives(t, xd, ud, pd), self.x_layout, block.states)
+                dyn = self._collect("derivative", _equations(block, "derivatives", t, xd, ud, pd), self.x_layout,
+                                    block.states)
             finally:
                 block._mode_symbols = None
             dyn = self._freeze_modes(block, dyn, modes, [t, x, u, p])

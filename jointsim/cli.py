@@ -1,6 +1,6 @@
-"""The ``jointsim`` command: list | run | analyse | export | identify | bench. Bad input gives a
-one-line error and exit code 2, and leaves no output files behind (results are written only after a
-run, each atomically)."""
+"""The ``jointsim`` command: list | blocks | describe | run | analyse | export | identify | sweep |
+bench. Bad input gives a one-line error and exit code 2, and leaves no output files behind (an output
+folder is replaced as a whole, only after a run)."""
 
 from __future__ import annotations
 
@@ -151,7 +151,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_analyse)
 
-    sp = sub.add_parser("export", help="export a system's closed-loop run as an FMI 2.0 co-simulation FMU")
+    sp = sub.add_parser("export", help="export a system's closed-loop run as an FMI 2.0 or 3.0 co-simulation FMU, "
+                                        "or as an SSP")
     _system_arguments(sp)
     _experiment_options(sp)
     sp.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version: 2.0 (default) or 3.0")

@@ -63,3 +63,36 @@ def test_a_diagram_draws_itself_expanded_or_collapsed(tmp_path):
         collapsed = layout(collision.build(), collapse=True)
     assert "joint1" in collapsed["nodes"] and "joint1/hd" not in collapsed["nodes"]
     assert d._repr_svg_().lstrip().startswith("<?xml")
+
+
+def test_the_guide_example_runs_and_a_first_blocks_mistakes_are_explained():
+    """docs/writing_a_block.md's block, and the two errors a first block typically hits."""
+    import re
+
+    import pytest
+    from jointsim.components.block import Block, ModelError
+    from jointsim.components.ports import AngularVelocity, Torque
+    from jointsim.systems import Diagram
+
+    guide = (DOC.parent / "writing_a_block.md").read_text()
+    code = "\n".join(re.findall(r"```python\n(.*?)```", guide, re.S))
+    exec(compile(code, "writing_a_block.md", "exec"), {})  # its own assert checks the saturation
+
+    class IfBlock(Block):
+        def declare(self):
+            self.add_input("w", AngularVelocity, default=1.0)
+            self.add_output("tau", Torque)
+
+        def outputs(self, t, x, u, p):
+            return {"tau": u["w"] if u["w"] > 0 else 0 * u["w"]}
+
+    class Undeclared(IfBlock):
+        def outputs(self, t, x, u, p):
+            return {"tau": p["k"] * u["w"]}
+
+    cases = ((IfBlock, r"used a Python if .* ca.if_else"), (Undeclared, r"parameter 'k', which it does not declare"))
+    for cls, message in cases:
+        d = Diagram("first")
+        d.add(cls("b"))
+        with pytest.raises(ModelError, match=message):
+            d.simulate(t_end=0.01, step=1e-3)
