@@ -64,6 +64,16 @@ class LoopMargins:
     open_loop_neutral: int = 0  # open-loop poles on its boundary (stuck drives, integrators)
     encirclements: int | None = None  # counter-clockwise encirclements of -1 (N); None: not resolved
 
+    def __repr__(self) -> str:
+        """The figures, not the poles and the linearisation (print(m) used to dump whole arrays)."""
+        def fig(v: float, unit: str) -> str:
+            return "inf" if not np.isfinite(v) else f"{v:.4g} {unit}"
+
+        return (f"LoopMargins({self.at}: GM {fig(self.gain_margin_db, 'dB')}, worst PM "
+                f"{fig(self.phase_margin_deg, 'deg')} at {fig(self.gain_crossover_rad_s / (2 * math.pi), 'Hz')}, delay margin "
+                f"{fig(self.delay_margin_s * 1e3, 'ms')}, {len(self.crossings)} crossover(s), "
+                f"{'stable' if self.stable else 'UNSTABLE'})")
+
     @property
     def gain_margin_db(self) -> float:
         return 20 * math.log10(self.gain_margin) if np.isfinite(self.gain_margin) and self.gain_margin > 0 \

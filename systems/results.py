@@ -52,6 +52,14 @@ class Result:
     info: dict[str, object] = field(default_factory=dict)
     final_state: np.ndarray | None = None  # the engine's complete state at the last record (analysis)
 
+    def __repr__(self) -> str:
+        """A summary, not the arrays: records, time span, signals with units, whether partial."""
+        span = f"t = {self.time[0]:g}..{self.time[-1]:g} s" if len(self.time) else "no records"
+        names = [f"{n} [{self.units.get(n) or '-'}]" for n in list(self.signals)[:8]]
+        more = f", ... ({len(self.signals)} in all)" if len(self.signals) > 8 else ""
+        return (f"Result({len(self.time)} records, {span}, signals: {', '.join(names)}{more}"
+                + (", PARTIAL" if self.partial else "") + ")")
+
     def _key(self, name: str) -> str:
         if name in self.signals:
             return name

@@ -96,3 +96,18 @@ def test_the_guide_example_runs_and_a_first_blocks_mistakes_are_explained():
         d.add(cls("b"))
         with pytest.raises(ModelError, match=message):
             d.simulate(t_end=0.01, step=1e-3)
+
+
+def test_printing_a_result_or_margins_shows_figures_not_arrays():
+    import warnings
+
+    from jointsim.analysis import report
+    from jointsim.experiments import rotor_pd
+    from jointsim.experiments.registry import load
+
+    r = rotor_pd.build().simulate(t_end=0.1)
+    assert repr(r).startswith("Result(101 records, t = 0..0.1 s, signals: plant.phi [rad]") and "array" not in repr(r)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = report.analyse(load("rotor_pd"), rotor_pd.build())["loops"]["position"]
+    assert repr(m).startswith("LoopMargins(plant.tau: GM inf, worst PM 51.") and "array" not in repr(m)
