@@ -70,7 +70,8 @@ class LoopMargins:
             return "inf" if not np.isfinite(v) else f"{v:.4g} {unit}"
 
         return (f"LoopMargins({self.at}: GM {fig(self.gain_margin_db, 'dB')}, worst PM "
-                f"{fig(self.phase_margin_deg, 'deg')} at {fig(self.gain_crossover_rad_s / (2 * math.pi), 'Hz')}, delay margin "
+                f"{fig(self.phase_margin_deg, 'deg')} at {fig(self.gain_crossover_rad_s / (2 * math.pi), 'Hz')}, "
+                "delay margin "
                 f"{fig(self.delay_margin_s * 1e3, 'ms')}, {len(self.crossings)} crossover(s), "
                 f"{'stable' if self.stable else 'UNSTABLE'})")
 
