@@ -8,6 +8,7 @@ import html
 import io
 import json
 import math
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -87,7 +88,7 @@ def _loop_figures(m: LoopMargins) -> str:
     top = math.pi / L.dt * 0.999 if L.dt else 1e5
     w = np.logspace(-1, math.log10(top), 800)
     H = frequency_response(L, w)
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
+    fig, ax = plt.subplots(1, 4, figsize=(12, 3.2))
     f = w / (2 * math.pi)
     ax[0].semilogx(f, 20 * np.log10(np.abs(H) + 1e-300))
     ax[0].axhline(0, color="k", lw=0.6)
@@ -110,12 +111,41 @@ def _loop_figures(m: LoopMargins) -> str:
         ax[2].plot(np.cos(th), np.sin(th), "k", lw=0.5)
     ax[2].plot(p.real, p.imag, "x")
     ax[2].set_title("closed-loop poles" + (" (z)" if L.dt else " (s)"))
+    # where the poles crowd (near z = 1, or the slowest in s): the panel the whole map cannot show
+    near = p[np.abs(p - 1) < 0.2] if L.dt else p[np.argsort(np.abs(p.real))[: max(1, len(p) // 3)]]
+    if len(near):
+        ax[3].plot(near.real, near.imag, "x", color="tab:red")
+        if L.dt:
+            th = np.linspace(-0.25, 0.25, 200)
+            ax[3].plot(np.cos(th), np.sin(th), "k", lw=0.5)
+        pad = max(np.ptp(near.real), np.ptp(near.imag), 1e-6) * 0.2
+        ax[3].set_xlim(near.real.min() - pad, near.real.max() + pad)
+        ax[3].set_ylim(near.imag.min() - pad, near.imag.max() + pad)
+    ax[3].set_title(f"zoom: {len(near)} poles " + ("within 0.2 of z = 1" if L.dt else "slowest third"))
     for a in ax:
         a.grid(True, alpha=0.3)
     fig.tight_layout()
     img = _png(fig)
     plt.close(fig)
-    return f'<img src="{img}" alt="Bode, Nyquist and pole map">'
+    return f'<img style="max-width:100%" src="{img}" alt="Bode, Nyquist, pole map and its zoom">'
+
+
+def _folded(values: dict[str, float], keep: int = 3) -> list[tuple[str, str]]:
+    """Operating-point rows with long vectors folded: 'pg.buffer[0..399]' shows its first entries and
+    its range instead of 400 rows."""
+    groups: dict[str, list[tuple[str, float]]] = {}
+    for k, v in values.items():
+        groups.setdefault(re.sub(r"\[\d+\]$", "", k), []).append((k, float(v)))
+    rows = []
+    for base, entries in groups.items():
+        if len(entries) <= keep + 1:
+            rows += [(k, f"{v:.6g}") for k, v in entries]
+        else:
+            vals = [v for _, v in entries]
+            head = ", ".join(f"{v:.4g}" for v in vals[:keep])
+            rows.append((f"{base}[0..{len(vals) - 1}]", f"{head}, ... ({len(vals)} entries, {min(vals):.4g} to "
+                                                      f"{max(vals):.4g})"))
+    return rows
 
 
 def _fmt(x: float, unit: str = "") -> str:
@@ -143,7 +173,7 @@ def _summary(loops: dict[str, LoopMargins], ports: dict[str, PassivityResult]) -
 
 def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, PassivityResult]) -> str:
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(system)}: loop analysis</title>",
-             "<style>body{font-family:sans-serif;max-width:1300px;margin:auto}td,th{padding:2px 10px;"
+             "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 1em}td,th{padding:2px 10px;"
              "border-bottom:1px solid #ddd}table{border-collapse:collapse}</style></head><body>",
              f"<h1>{html.escape(system)}: stability margins and passivity</h1>",
              "<p>Loops are opened at the named connection and linearised exactly from the model's equations; "
@@ -175,8 +205,9 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                              f"<td>{c.delay_margin_s * 1e3:.3g}</td></tr>" for c in m.crossings) + "</table>")
         parts.append(_loop_figures(m))
         op = L.operating_point.get("states", {})
-        parts.append("<details><summary>operating point</summary><table>" + "".join(
-            f"<tr><td>{html.escape(k)}</td><td>{v:.6g}</td></tr>" for k, v in op.items()) + "</table></details>")
+        rows_op = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>" for k, v in _folded(op))
+        parts.append(f"<details><summary>operating point ({len(op)} state entries)</summary><table>{rows_op}"
+                     "</table></details>")
     if not ports:
         parts.append("<h2>passivity</h2><p>This system declares no port for a passivity test.</p>")
     for name, p in ports.items():

@@ -111,3 +111,14 @@ def test_printing_a_result_or_margins_shows_figures_not_arrays():
         warnings.simplefilter("ignore")
         m = report.analyse(load("rotor_pd"), rotor_pd.build())["loops"]["position"]
     assert repr(m).startswith("LoopMargins(plant.tau: GM inf, worst PM 51.") and "array" not in repr(m)
+
+
+def test_the_report_folds_long_state_vectors_and_zooms_the_pole_map(tmp_path, capsys):
+    from jointsim.analysis.report import _folded
+
+    rows = _folded({"a.x": 1.0, **{f"pg.buffer[{i}]": float(i) for i in range(400)}})
+    assert rows == [("a.x", "1"), ("pg.buffer[0..399]", "0, 1, 2, ... (400 entries, 0 to 399)")]
+    assert main(["analyse", "rotor_pd", "--out", str(tmp_path / "a")]) == 0
+    page = (tmp_path / "a" / "report.html").read_text()
+    assert "<h2>summary</h2>" in page and page.index("<h2>summary</h2>") < page.index("loop at")
+    assert "operating point (" in page and "max-width:100%" in page
