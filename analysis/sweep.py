@@ -272,28 +272,43 @@ def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], m
     except ImportError:
         pass
     if param_cols:
-        _plot(table, param_cols[0], metric, out / "sweep.png")
+        _plot(table, param_cols, metric, out / "sweep.png")
 
 
-def _plot(table: list[dict[str, Any]], x: str, metric: str | None, path: Path) -> None:
+def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, path: Path) -> None:
+    """The metric against the swept parameter (one), or over the first two as coloured points (a
+    2-D grid's map); failed runs marked with a red x."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    numeric = [k for k in table[0] if k not in ("run", "error", "wall_s", x)
+    numeric = [k for k in table[0] if k not in ("run", "error", "wall_s", *params)
                and all(isinstance(r.get(k), (int, float)) for r in table)]
     y = metric if metric in numeric else (numeric[0] if numeric else None)
     if y is None:
         return
-    fig, ax = plt.subplots(figsize=(6, 4))
-    xs = [r[x] for r in table]
-    ax.plot(xs, [r[y] for r in table], "o")
-    failed = [r[x] for r in table if r.get("error")]
+    ok = [r for r in table if not r.get("error")]
+    failed = [r for r in table if r.get("error")]
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    if len(params) >= 2:
+        a, b = params[:2]
+        points = ax.scatter([r[a] for r in ok], [r[b] for r in ok], c=[r[y] for r in ok], cmap="viridis", s=60)
+        fig.colorbar(points, ax=ax, label=y)
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        if failed:
+            ax.plot([r[a] for r in failed], [r[b] for r in failed], "rx", ms=9, label="failed")
+    else:
+        x = params[0]
+        rows = sorted(ok, key=lambda r: r[x])
+        ax.plot([r[x] for r in rows], [r[y] for r in rows], "o-")
+        if failed:
+            ax.plot([r[x] for r in failed], [0] * len(failed), "rx", label="failed")
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
     if failed:
-        ax.plot(failed, [0] * len(failed), "rx", label="failed")
         ax.legend()
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    ax.set_title(f"{y} over {len(table)} runs" + (f" ({len(failed)} failed)" if failed else ""), fontsize=9)
     ax.grid(True, alpha=0.3)
     save_png(fig, path)

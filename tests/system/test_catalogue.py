@@ -122,3 +122,22 @@ def test_the_report_folds_long_state_vectors_and_zooms_the_pole_map(tmp_path, ca
     page = (tmp_path / "a" / "report.html").read_text()
     assert "<h2>summary</h2>" in page and page.index("<h2>summary</h2>") < page.index("loop at")
     assert "operating point (" in page and "max-width:100%" in page
+
+
+def test_a_two_parameter_sweep_figure_maps_the_metric(tmp_path, monkeypatch):
+    """A 2-D grid's figure showed the grid points only; now the metric colours them (and names itself)."""
+    from jointsim.analysis import sweep as sw
+
+    seen = {}
+    real = sw.save_png
+
+    def keep(fig, path):
+        seen["labels"] = [a.get_ylabel() for a in fig.axes] + [a.get_title() for a in fig.axes]
+        return real(fig, path)
+
+    monkeypatch.setattr(sw, "save_png", keep)
+    table = [{"run": i, "pd.kp": kp, "plant.J": J, "plant.phi.final": kp / J, "wall_s": 0.1, "error": ""}
+             for i, (kp, J) in enumerate([(1, 0.01), (2, 0.01), (1, 0.02), (2, 0.02)])]
+    sw.write_table(table, tmp_path, ["pd.kp", "plant.J"], "plant.phi.final")
+    assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert "plant.phi.final" in seen["labels"] and "plant.J" in seen["labels"]
