@@ -280,9 +280,9 @@ def run_all(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES), **kw: Any) -> 
     runs = []
     for scheme in schemes:
         for fc in (True, False):
-            m, r, _ = run(scheme, fc, energy=True, **kw)
+            m, r, d = run(scheme, fc, energy=True, **kw)
             runs.append({"metrics": m, "time": r.time, "z": r["arm.tool_pos"][:, 2],
-                         "force": r["surface.force_n"]})
+                         "force": r["surface.force_n"], "z_surface": d.experiment["z_surface"]})
     table = [x["metrics"] for x in runs]
     write_experiment(out, table, REPORT, markdown(table))
     plot(runs, out / "impact_z_force.png")
@@ -395,7 +395,7 @@ def markdown(table: list[dict[str, Any]]) -> str:
              "z-force error the stuck drives can hold at the final pose (breakaway over the loop's torque gain, "
              "mapped by J^-T).", "",
              "| scheme | FC | stable | steady F [N] | expected [N] | stiction band [N] | peak [N] | "
-             "overshoot [%] | settling [s] | impedance error [mm] | approach rms [mm] | contact losses |",
+             "overshoot [% of steady F] | settling [s] | impedance error [mm] | approach rms [mm] | contact losses |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in table:
         steady = f"{m['steady_force_n']:.3g}" if m["force_settled"] else force_text(m)
@@ -418,28 +418,45 @@ def markdown(table: list[dict[str, Any]]) -> str:
 
 
 def plot(runs: list[dict[str, Any]], path: Path) -> None:
-    """Fig. 7/8 style: z position and z force of the four schemes, with and without FC."""
+    """Fig. 7/8 style: z position and z force of every scheme, with and without FC; the surface is
+    marked, and a diverging trace is clipped to the range of the others (with a note) instead of
+    flattening them."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
+    z_surface = runs[0].get("z_surface") if runs else None
+    kept = [r_["z"] * 1e3 for r_ in runs if r_["metrics"]["stable"] and np.all(np.isfinite(r_["z"]))]
+    lo, hi = (min(float(z.min()) for z in kept), max(float(z.max()) for z in kept)) if kept else (None, None)
+    force_top = max([float(np.nanmax(r_["force"])) for r_ in runs if r_["metrics"]["stable"]] or [200.0]) * 1.3
     for col, fc in enumerate((True, False)):
+        clipped = []
         for run_ in runs:
             m = run_["metrics"]
-            if m["friction_comp"] != fc or m["scheme"] == "stiffness":
+            if m["friction_comp"] != fc:
                 continue
             label = m["scheme"] + ("" if m["stable"] else " (unstable)")
             axes[0, col].plot(run_["time"], run_["z"] * 1e3, lw=1, label=label)
-            axes[1, col].plot(run_["time"], np.clip(run_["force"], 0, 200), lw=1, label=label)
-        axes[0, col].set_title(f"friction compensation {'on' if fc else 'off'}")
-        axes[0, col].set_ylabel("z [mm]")
-        axes[1, col].set_ylabel("contact force z [N] (clipped at 200)")
+            axes[1, col].plot(run_["time"], np.clip(run_["force"], 0, force_top), lw=1, label=label)
+            if lo is not None and (np.nanmin(run_["z"] * 1e3) < lo - 2 or np.nanmax(run_["z"] * 1e3) > hi + 2):
+                clipped.append(m["scheme"])
+        if z_surface is not None:
+            axes[0, col].axhline(z_surface * 1e3, color="k", ls="--", lw=0.8, label="surface")
+        if lo is not None:
+            pad = max(hi - lo, 1.0) * 0.15
+            axes[0, col].set_ylim(lo - pad, hi + pad)
+        title = f"friction compensation {'on' if fc else 'off'}"
+        axes[0, col].set_title(title + (f"\n(clipped: {', '.join(clipped)} diverges)" if clipped else ""), fontsize=9)
+        axes[0, col].set_ylabel("tool z [mm]")
+        axes[1, col].set_ylabel(f"contact force z [N] (clipped at {force_top:.0f})")
         axes[1, col].set_xlabel("time [s]")
         for a in axes[:, col]:
             a.grid(True, alpha=0.3)
         axes[0, col].legend(fontsize=7)
+    fig.suptitle("Impact on a stiff surface (paper A Sec. 3, Fig. 7/8): every scheme with and without "
+                 "friction compensation", fontsize=10)
     fig.tight_layout()
     save_png(fig, path)
 

@@ -141,3 +141,25 @@ def test_a_two_parameter_sweep_figure_maps_the_metric(tmp_path, monkeypatch):
     sw.write_table(table, tmp_path, ["pd.kp", "plant.J"], "plant.phi.final")
     assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert "plant.phi.final" in seen["labels"] and "plant.J" in seen["labels"]
+
+
+def test_the_impact_figure_marks_the_surface_and_clips_a_diverging_trace(tmp_path, monkeypatch):
+    import numpy as np
+    from jointsim.experiments import impact
+
+    seen = {}
+    real = impact.save_png
+
+    def keep(fig, path):
+        seen["titles"] = [a.get_title() for a in fig.axes] + [fig._suptitle.get_text()]
+        seen["ylim"] = fig.axes[0].get_ylim()
+        return real(fig, path)
+
+    monkeypatch.setattr(impact, "save_png", keep)
+    t = np.linspace(0, 1, 101)
+    runs = [{"metrics": {"scheme": s, "friction_comp": fc, "stable": s != "pb-cs-ic"}, "time": t,
+             "z": (0.3 - 0.002 * t) if s != "pb-cs-ic" else 0.3 + t, "force": 10 * t, "z_surface": 0.299}
+            for s in ("fb-js-ic", "pb-cs-ic", "stiffness") for fc in (True, False)]
+    impact.plot(runs, tmp_path / "impact.png")
+    assert any("clipped: pb-cs-ic diverges" in s for s in seen["titles"]) and "paper A" in seen["titles"][-1]
+    assert seen["ylim"][1] < 320  # the diverging metre does not flatten the millimetres of the others
