@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from jointsim.components.block import ModelError
 
+from .buffered import FastCall
 from .errors import SimulationEnded, SimulationError
 from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
@@ -58,13 +59,13 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     h = plan.step
     steps_per_rec = rec
     n_steps = n_rec * rec
-    cont_step = Stepper(lay, method).continuous_step_function() if lay.cont else None
+    cont_step = FastCall(Stepper(lay, method).continuous_step_function()) if lay.cont else None
     X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
     xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else None)
     sig = np.zeros(lay.sig.size)
     X_hist = np.empty((n_rec + 1, lay.recorded.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
-    fns = {p: (plan.blocks[p].model.out, plan.blocks[p].model.dyn) for p in lay.cont + lay.disc}
+    fns = {p: (FastCall(plan.blocks[p].model.out), FastCall(plan.blocks[p].model.dyn)) for p in lay.cont + lay.disc}
     runtimes: dict[str, Any] = {}
     fresh: dict[str, np.ndarray] = {}  # each black box's outputs after its last step
     feeding = set(_feeding_black_boxes(lay)) if coupling == "gauss-seidel" else set()
