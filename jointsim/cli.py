@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus.isolation import DEFAULT_TIMEOUT
@@ -337,6 +339,27 @@ def _write_run(out: Path, system: str, result: Result, experiment: Experiment, d
     return written
 
 
+def envelope(time: np.ndarray, values: np.ndarray, points: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """A trace decimated for a figure: each of ``points // 2`` buckets keeps its minimum and maximum
+    (so a spike survives), in time order; short traces are returned as they are."""
+    n = len(time)
+    if n <= points:
+        return time, values
+    per = n // (points // 2)
+    m = (n // per) * per
+    v = values[:m].reshape(m // per, per, *values.shape[1:])
+    lo, hi = v.argmin(axis=1), v.argmax(axis=1)
+    first = np.minimum(lo, hi)
+    second = np.maximum(lo, hi)
+    base = np.arange(m // per)[:, None] * per if values.ndim == 2 else np.arange(m // per) * per
+    idx = np.stack([first + base, second + base], axis=1)  # per bucket: the earlier extreme first
+    if values.ndim == 1:
+        order = idx.reshape(-1)
+        return time[order], values[order]
+    cols = [idx[:, :, j].reshape(-1) for j in range(values.shape[1])]
+    return time[cols[0]], np.column_stack([values[c, j] for j, c in enumerate(cols)])
+
+
 def plot_result(result: Result, signals: list[str], path: Path, title: str = "") -> Path:
     """A PNG with one axis per signal (units on the labels), written atomically."""
     import matplotlib
@@ -347,8 +370,8 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
     names = [s for s in signals if s in result] or list(result.signals)[:4]
     fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 1.8 * len(names) + 0.6), squeeze=False)
     for ax, name in zip(axes[:, 0], names):
-        values = result[name]
-        lines = ax.plot(result.time, values)
+        time, values = envelope(result.time, result[name])
+        lines = ax.plot(time, values)
         if values.ndim == 2:
             ax.legend(lines, [f"[{i}]" for i in range(values.shape[1])], fontsize=7, ncol=values.shape[1],
                       loc="best")

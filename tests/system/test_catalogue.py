@@ -163,3 +163,14 @@ def test_the_impact_figure_marks_the_surface_and_clips_a_diverging_trace(tmp_pat
     impact.plot(runs, tmp_path / "impact.png")
     assert any("clipped: pb-cs-ic diverges" in s for s in seen["titles"]) and "paper A" in seen["titles"][-1]
     assert seen["ylim"][1] < 320  # the diverging metre does not flatten the millimetres of the others
+
+
+def test_figures_are_drawn_from_an_envelope_that_keeps_spikes():
+    import numpy as np
+    from jointsim.cli import envelope
+
+    t = np.linspace(0, 1, 100_001)
+    y = np.sin(50 * t)
+    y[31_234] = 9.0  # one sample: a decimation by striding would drop it
+    tt, yy = envelope(t, y)
+    assert len(tt) == 2000 and yy.max() == 9.0 and np.all(np.diff(tt) >= 0)
