@@ -276,6 +276,7 @@ class FMURuntime:
     status checks, so no method asks which version it runs."""
 
     slave_class: Any = None  # the fmpy slave class of the version
+    flags_end = True  # whether an OK doStep may still carry a request to end the simulation
     platform = ""  # its binaries/ folder name for this machine
     raw_set: Callable[[], int]
     raw_get: Callable[[], int]
@@ -380,6 +381,7 @@ class FMURuntime:
         self.in_ptr = self.in_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.out_ptr = self.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.n_in, self.n_out = n_in, n_out
+        self.in_view, self.out_view = self.in_buf[:n_in], self.out_buf[:n_out]
         self.in_groups, self.out_groups = typed_groups(b._in, self.fmi3), typed_groups(b._out, self.fmi3)
         self.n_in_values = sum(g.n for g in self.in_groups)
         self.n_out_values = sum(g.n for g in self.out_groups)
@@ -406,20 +408,26 @@ class FMURuntime:
         if not self.raw:
             self.set_typed(self.in_groups, np.asarray(u, float), "set inputs")
             return
-        self.in_buf[: self.n_in] = u
-        self._check(self.raw_set(), "set inputs")
+        self.in_view[:] = u
+        status = self.raw_set()
+        if status:  # 0 is OK: the common case costs no further call
+            self._check(status, "set inputs")
 
     def get_outputs(self) -> np.ndarray:
         if not self.n_out:
             return np.zeros(0)
         if not self.raw:
             return self.get_typed(self.out_groups, self.n_out_values, "get outputs")
-        self._check(self.raw_get(), "get outputs")
-        return self.out_buf[: self.n_out].copy()
+        status = self.raw_get()
+        if status:
+            self._check(status, "get outputs")
+        return self.out_view.copy()
 
     def do_step(self, t: float, h: float) -> None:
         """One communication step from diagram time ``t`` (FMU time t0 + t)."""
         status = self.raw_step(self.t0 + t, h)
+        if status == 0 and not self.flags_end:  # the common case: OK, and no terminate flag to read
+            return
         if status <= 2 and self.ended_itself(status):
             raise SimulationEnded(f"{self.where} ended the simulation in the step from t = {t:.9g} s")
         if status == 2:
@@ -452,6 +460,7 @@ class FMI2Runtime(FMURuntime):
 
     slave_class = fmpy.fmi2.FMU2Slave
     platform = fmpy.platform  # binaries/<platform>/
+    flags_end = False  # an FMI 2 FMU that ends the simulation returns Discard
 
     def token(self, md: Any) -> str:
         return md.guid
@@ -483,6 +492,7 @@ class FMI3Runtime(FMURuntime):
 
     slave_class = fmpy.fmi3.FMU3Slave
     platform = fmpy.platform_tuple
+    flags_end = True  # FMI 3 says so in doStep's terminateSimulation flag, also with status OK
 
     def token(self, md: Any) -> str:
         return md.instantiationToken
