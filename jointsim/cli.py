@@ -498,9 +498,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ModelError(f"--workers must be >= 1, got {args.workers}")
     native = registry.load(args.system).uses_native(args.native)
     spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
+    check_out(args.out)
     sw.check_parameters(spec)
     started = __import__("time").perf_counter()
-    table = sw.sweep(spec, Path(args.out), args.scheduler, args.workers, metric=args.metric)
+    with output_folder(args.out) as stage:  # replaced whole; a second sweep on the folder is refused
+        table = sw.sweep(spec, stage, args.scheduler, args.workers, metric=args.metric)
     failed = [r for r in table if r.get("error")]
     print(f"{len(table)} runs ({len(failed)} failed) in {__import__('time').perf_counter() - started:.1f} s; "
           f"wrote {Path(args.out) / 'sweep.csv'}")

@@ -152,6 +152,8 @@ def test_a_sweep_whose_every_run_fails_exits_2(tmp_path, capsys):
                      "--out", str(tmp_path / "sweep")])
     err = capsys.readouterr().err
     assert code == 2 and "every run of the sweep failed; the first: " in err and "diverged" in err
+    names = sorted(p.name for p in (tmp_path / "sweep").iterdir())  # the table of errors, swapped in whole
+    assert "sweep.csv" in names and not [p for p in tmp_path.iterdir() if p.name.startswith(".sweep.new-")]
 
 
 def test_a_crashing_fmu_beside_a_healthy_one_ends_with_its_partial_result_and_no_folder_left(tmp_path, monkeypatch):

@@ -167,6 +167,7 @@ def test_the_impact_figure_marks_the_surface_and_clips_a_diverging_trace(tmp_pat
 
 def test_figures_are_drawn_from_an_envelope_that_keeps_spikes():
     import numpy as np
+
     from jointsim.cli import envelope
 
     t = np.linspace(0, 1, 100_001)
