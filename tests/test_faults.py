@@ -182,3 +182,43 @@ def test_a_crashing_fmu_beside_a_healthy_one_ends_with_its_partial_result_and_no
     partial = err.value.result
     assert partial.partial and partial.time[-1] == pytest.approx(0.1) and np.all(np.isfinite(partial["plant.phi"]))
     assert list(temp.iterdir()) == []  # both FMUs' folders removed
+
+
+def test_ctrl_c_stops_a_run_whose_isolated_fmu_hangs_and_leaves_nothing(tmp_path):
+    """The FMU never returns from doStep (its own code, in the child); Ctrl-C must still end jointsim at
+    once, with the child stopped and its folder removed (before, only SIGKILL worked)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from jointsim.fmus.reference_fmus import build_reference_fmu
+
+    fmu = build_reference_fmu("rotor", tmp_path)
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = {**os.environ, "TMPDIR": str(temp)}
+    proc = subprocess.Popen([sys.executable, "-m", "jointsim", "run", str(fmu), "--set", "fmu.hang_at_step=100",
+                             "--isolate", "--fmu-timeout", "600", "--t-end", "1", "--step", "1e-3",
+                             "--out", str(tmp_path / "out")], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(p.name.startswith("jointsim_fmu_") for p in temp.iterdir()):
+        time.sleep(0.2)  # the FMU is unpacked: the child is up
+    time.sleep(2.0)  # and stuck in step 100
+    assert proc.poll() is None
+    started = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and b"interrupted" in err, err[-2000:]
+    assert time.monotonic() - started < 10
+    assert list(temp.iterdir()) == [] and not (tmp_path / "out").exists()
+    time.sleep(0.5)
+    workers = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if b"jointsim.fmus.isolation_worker" in cmdline.read_bytes():
+                workers.append(cmdline.parent.name)
+        except OSError:
+            pass
+    assert workers == []  # the hung child was killed, not orphaned
