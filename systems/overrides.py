@@ -105,6 +105,21 @@ def to_si(value: float | list, unit: str | None, expected: str, where: str) -> f
     return _scale(value, factor)
 
 
+def resolved_unit(block: object, unit: str) -> str:
+    """A generic block's parameter unit with its placeholders filled in: '(of y)' is the unit of the
+    block's port y (a Step driving an Angle takes --set ref.after=10[deg]); '(of y)/(of u)' a ratio."""
+    if "(of " not in unit:
+        return unit
+    ports = {**getattr(block, "inputs", {}), **getattr(block, "outputs_spec", {})}
+
+    def port_unit(m: re.Match[str]) -> str:
+        spec = ports.get(m.group(1))
+        return spec.unit if spec is not None and spec.unit else m.group(0)
+
+    filled = re.sub(r"\(of (\w+)\)", port_unit, unit)
+    return filled if "(of " in filled else filled.replace("(", "").replace(")", "")
+
+
 def _scale(v: float | list, f: float) -> float | list:
     return [_scale(x, f) for x in v] if isinstance(v, list) else v * f
 
@@ -119,7 +134,7 @@ def parse_params(diagram: object, sets: list[str]) -> dict[str, float | list]:
         blk = diagram._leaf_block(blk_path)  # type: ignore[attr-defined]
         spec = next((p for p in blk.parameters if p.name == pname), None)
         if spec is not None:
-            value = to_si(value, unit, spec.unit, f"--set {path}")
+            value = to_si(value, unit, resolved_unit(blk, spec.unit), f"--set {path}")
         params[path] = value
     return params
 

@@ -21,3 +21,14 @@ def test_a_wrong_dimension_and_a_unit_without_brackets_say_what_to_write():
         to_si(1.0, "N", "kg.m2", "--set plant.J")
     with pytest.raises(ModelError, match=r"a unit goes in brackets: plant.J=0.02\[kg.m2\]"):
         parse_set("plant.J=0.02kg.m2")
+
+
+def test_a_generic_source_takes_its_value_in_its_ports_unit():
+    """Step.after was '(of y)' with no unit accepted; it takes the unit of the port it drives."""
+    from jointsim.experiments import rotor_pd
+    from jointsim.systems.overrides import parse_params
+
+    d = rotor_pd.build()
+    assert parse_params(d, ["ref.after=10[deg]"])["ref.after"] == pytest.approx(math.radians(10))
+    with pytest.raises(ModelError, match=r"unit \[N.m\] does not convert to the parameter's unit \[rad\]"):
+        parse_params(d, ["ref.after=1[N.m]"])
