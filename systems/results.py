@@ -106,6 +106,8 @@ class Result:
         for name, arr in self.signals.items():
             arrays[name] = arr
         arrays["units"] = np.array([f"{k}={v}" for k, v in self.units.items()])
+        # the names Result and the figures use (joint.tau) -> the leaf signal stored (joint/spring.tau)
+        arrays["aliases"] = np.array([f"{k}={v}" for k, v in self.aliases.items()] or [""])
         with atomic_write(path, "wb") as f:
             np.savez(f, **arrays)
         return Path(path)

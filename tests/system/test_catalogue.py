@@ -175,3 +175,12 @@ def test_figures_are_drawn_from_an_envelope_that_keeps_spikes():
     y[31_234] = 9.0  # one sample: a decimation by striding would drop it
     tt, yy = envelope(t, y)
     assert len(tt) == 2000 and yy.max() == 9.0 and np.all(np.diff(tt) >= 0)
+
+
+def test_result_npz_says_which_leaf_each_subsystem_name_is(tmp_path):
+    import numpy as np
+    from jointsim.experiments import joint_torque
+
+    joint_torque.build().simulate(t_end=0.01).write_npz(tmp_path / "r.npz")
+    aliases = dict(a.split("=", 1) for a in np.load(tmp_path / "r.npz")["aliases"])
+    assert aliases["joint.tau"] == "joint/spring.tau"
