@@ -35,13 +35,18 @@ def describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:
 
 
 class Progress:
-    """A minimal progress bar on stderr for long runs."""
+    """A minimal progress bar on stderr for long runs; without it, a run that will take more than
+    LONG_RUN_S says so once (a long run does not go silent for minutes)."""
+
+    LONG_RUN_S = 60.0
 
     def __init__(self, total: int, enabled: bool) -> None:
         self.total, self.enabled, self.t0, self.last = total, enabled, _time.perf_counter(), -1
+        self.told = False
 
     def update(self, done: int) -> None:
         if not self.enabled:
+            self._notice(done)
             return
         pct = int(100 * done / max(self.total, 1))
         if pct != self.last:
@@ -50,6 +55,19 @@ class Progress:
             eta = el / max(done, 1) * (self.total - done)
             bar = "#" * (pct // 4)
             sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  {el:6.1f}s elapsed, {eta:6.1f}s left")
+            sys.stderr.flush()
+
+    def _notice(self, done: int) -> None:
+        if self.told or done <= 0:
+            return
+        el = _time.perf_counter() - self.t0
+        if el < 2.0:  # an estimate from the first seconds of a run
+            return
+        self.told = True
+        eta = el / done * (self.total - done)
+        if eta > self.LONG_RUN_S:
+            sys.stderr.write(f"jointsim: this run will take about {eta / 60:.1f} min more "
+                             f"({done} of {self.total} records after {el:.0f} s; --progress shows a bar)\n")
             sys.stderr.flush()
 
     def close(self) -> None:

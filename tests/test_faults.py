@@ -222,3 +222,16 @@ def test_ctrl_c_stops_a_run_whose_isolated_fmu_hangs_and_leaves_nothing(tmp_path
         except OSError:
             pass
     assert workers == []  # the hung child was killed, not orphaned
+
+
+def test_a_long_run_without_a_progress_bar_says_how_long_once(capsys, monkeypatch):
+    """--t-end 1e9 ran for ten minutes without a word when stderr was not a terminal."""
+    from jointsim.systems import progress
+
+    clock = iter([0.0, 3.0, 3.5, 4.0])
+    monkeypatch.setattr(progress._time, "perf_counter", lambda: next(clock))
+    bar = progress.Progress(total=1000, enabled=False)
+    bar.update(10)  # 3 s for 10 of 1000 records: about 5 min to go
+    bar.update(20)
+    err = capsys.readouterr().err
+    assert err.count("this run will take about") == 1 and "5.0 min more" in err  # 3 s / 10 * 990
