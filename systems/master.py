@@ -201,13 +201,13 @@ def engine_key(plan: Plan, method: str, rec: int, native: bool, values: tuple[fl
     return (blocks, tuple(plan.order), tuple(sorted(plan.source.items())), plan.step, method, rec, native, values)
 
 
-def cached_engine(plan: Plan, method: str, rec: int, native: bool, inline_parameters: bool = False,
-                  params: Params | None = None) -> tuple[RunLayout, CompiledEngine]:
+def cached_engine(lay: RunLayout, method: str, rec: int, native: bool, inline_parameters: bool = False,
+                  params: Params | None = None) -> CompiledEngine:
     """The compiled engine of this diagram's equations, built once per content: parameter values
     and start states are inputs, so a new run with other values, or another diagram built with the
     same equations (a sweep's, a rebuilt experiment's), reuses it; with inlined parameters the values
-    are part of the engine, so new values build a new one. The layout is always this plan's."""
-    lay = RunLayout(plan)
+    are part of the engine, so new values build a new one. The engine runs ``lay`` (this run's plan)."""
+    plan = lay.plan
     values = tuple(lay.p0(params)) if inline_parameters else None
     key = engine_key(plan, method, rec, native, values)
     eng = _ENGINES.get(key)
@@ -216,7 +216,7 @@ def cached_engine(plan: Plan, method: str, rec: int, native: bool, inline_parame
             _ENGINES.popitem(last=False)
         eng = _ENGINES[key] = CompiledEngine(lay, method, rec, native, inline_parameters, params)
     _ENGINES.move_to_end(key)
-    return lay, eng if eng.plan is plan else eng.bound_to(lay)
+    return eng if eng.lay is lay else eng.bound_to(lay)
 
 
 def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,

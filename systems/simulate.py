@@ -62,17 +62,17 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
                          f"{MAX_STEPS:.3g} a run can count; shorten t_end or lengthen the step")
     rec = record_interval(output_step, h, m, n_steps)
     n_rec = n_steps // rec
-    preflight_memory(plan, n_rec, rec * h)
+    lay = RunLayout(plan)
+    preflight_memory(lay, n_rec, rec * h)
     if progress is None:
         progress = sys.stderr.isatty() and n_steps > 200_000
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     ended: dict[str, str] = {}  # a black box that ended the run itself (ended_early) or failed (fault)
     if engine == "compiled":
-        lay, eng = cached_engine(plan, method, rec, native, inline_parameters, params)
+        eng = cached_engine(lay, method, rec, native, inline_parameters, params)
         X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params)
     else:
-        lay = RunLayout(plan)
         X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
                                                           info=ended)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
@@ -107,9 +107,8 @@ def available_memory() -> int | None:
     return None
 
 
-def preflight_memory(plan: Any, n_rec: int, dt_rec: float) -> None:
+def preflight_memory(lay: RunLayout, n_rec: int, dt_rec: float) -> None:
     """Refuse a run whose records would not fit in memory, with the figure and an output step that fits."""
-    lay = RunLayout(plan)
     per_record = 8 * (lay.recorded.size + lay.sig.size)
     need = (n_rec + 1) * per_record
     have = available_memory()

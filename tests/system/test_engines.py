@@ -174,7 +174,7 @@ def test_symplectic_euler_keeps_an_undamped_oscillator_bounded_where_euler_grows
 
 
 def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
-    from jointsim.systems.layout import record_interval
+    from jointsim.systems.layout import RunLayout, record_interval
     from jointsim.systems.master import cached_engine
 
     d = multirate()
@@ -184,7 +184,7 @@ def test_inlined_parameters_fold_the_values_and_rebuild_when_they_change():
     assert np.max(np.abs(inlined["plant.phi"] - tunable["plant.phi"])) < 1e-12
     plan = d.plan(2.5e-4)
     rec = record_interval(None, plan.step, plan.hyperperiod, 4000)
-    ops = [cached_engine(plan, "rk4", rec, False, inline)[1].hyper.n_instructions()
+    ops = [cached_engine(RunLayout(plan), "rk4", rec, False, inline).hyper.n_instructions()
            for inline in (False, True)]
     assert ops[1] < ops[0]  # the constants were folded
     d.set("pd.kp", 6.0)  # a new value: the inlined engine must not be the old one
