@@ -54,7 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     parser = _parser()
-    args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else argv))
+    arguments = _negative_values_attached(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(arguments)
+    args.argv = arguments  # the command as given (run.json records it)
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
@@ -264,7 +266,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         experiment = registry.load(args.system)
     options = _system_options(experiment, args)
-    options_given = dict(options)
     if args.all:
         if experiment.run_all is None:
             raise ModelError(f"system '{args.system}' has no --all matrix")
@@ -278,21 +279,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     diagram = experiment.build(**options)
     params = parse_params(diagram, args.set)  # run-time parameters: the built diagram is not changed
-    options = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
-               .items() if v is not None}
+    timing = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
+              .items() if v is not None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = diagram.simulate(engine=args.engine, method=args.method,
                                   native=experiment.uses_native(args.native),
                                   inline_parameters=args.inline_parameters,
-                                  progress=True if args.progress else None, params=params, **options)
+                                  progress=True if args.progress else None, params=params, **timing)
+    rerun = {"command": ["jointsim", *args.argv], "sets": list(args.set),
+             "t_end": float(result.time[-1]) if len(result.time) else None,
+             "t_end_asked": args.t_end if args.t_end is not None else diagram.scenario.get("t_end"),
+             "step": result.info.get("step"), "output_step": args.output_step, "method": args.method,
+             "engine": result.info.get("engine"), "native": result.info.get("native"), "options": options}
     with output_folder(args.out) as stage:
-        rerun = {"command": ["jointsim", *sys.argv[1:]] if sys.argv and "jointsim" in sys.argv[0] else None,
-                 "sets": list(args.set), "t_end": float(result.time[-1]) if len(result.time) else None,
-                 "t_end_asked": args.t_end if args.t_end is not None else diagram.scenario.get("t_end"),
-                 "step": result.info.get("step"), "output_step": args.output_step, "method": args.method,
-                 "engine": result.info.get("engine"), "native": result.info.get("native"),
-                 "options": {k: v for k, v in options_given.items()}}
         written = _write_run(stage, args.system, result, experiment, diagram, rerun)
     out = Path(args.out)
     written = [out / p.relative_to(stage) for p in written]

@@ -40,6 +40,7 @@ def test_run_json_holds_what_is_needed_to_rerun(tmp_path, capsys):
                  "--out", str(tmp_path / "r")]) == 0
     doc = json.loads((tmp_path / "r" / "run.json").read_text())
     assert doc["rerun"]["sets"] == ["pd.kp=3"] and doc["rerun"]["t_end"] == 0.2
+    assert doc["rerun"]["command"][:3] == ["jointsim", "run", "rotor_pd"]  # through main(), not sys.argv
     assert doc["rerun"]["method"] == "heun" and doc["rerun"]["step"] == 1e-4
     assert {"jointsim", "numpy", "casadi", "fmpy", "python"} <= set(doc["versions"])
 
