@@ -44,11 +44,21 @@ def _rate(d: Diagram, engine: str, steps: int, h: float, native: bool = False) -
     return steps / warm, max(cold - warm, 0.0)
 
 
+def _step_cost_us(rt: Any, n: int) -> float:
+    """Microseconds per set + doStep + get of a runtime (in process or isolated), over n steps."""
+    u = np.array([0.1])
+    t0 = time.perf_counter()
+    for k in range(n):
+        rt.set_inputs(u)
+        rt.do_step(k * 1e-4, 1e-4)
+        rt.get_outputs()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
 def fmu_step_cost(quick: bool = False) -> dict[str, float]:
     """Microseconds per set + doStep + get on the reference rotor FMU: ours in-process, fmpy's API,
     and ours with the FMU in a child process (isolate=True: one round trip per step)."""
     import fmpy.fmi2
-    import numpy as np
 
     from jointsim.fmus import FMUBlock
     from jointsim.fmus.reference_fmus import build_reference_fmu
@@ -57,14 +67,8 @@ def fmu_step_cost(quick: bool = False) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         path = build_reference_fmu("rotor", tmp, fmi_version=2)
         rt = FMUBlock("rotor", path).instantiate(1e-4, 10.0)
-        u = np.array([0.1])
         try:
-            t0 = time.perf_counter()
-            for k in range(n):
-                rt.set_inputs(u)
-                rt.do_step(k * 1e-4, 1e-4)
-                rt.get_outputs()
-            ours = (time.perf_counter() - t0) / n * 1e6
+            ours = _step_cost_us(rt, n)
             fmu: fmpy.fmi2.FMU2Slave = rt.fmu  # same instance through fmpy's convenience API
             t0 = time.perf_counter()
             for k in range(n):
@@ -76,13 +80,7 @@ def fmu_step_cost(quick: bool = False) -> dict[str, float]:
             rt.free()
         iso = FMUBlock("rotor", path, isolate=True).instantiate(1e-4, 10.0)  # behind a process boundary
         try:
-            m = max(n // 10, 200)
-            t0 = time.perf_counter()
-            for k in range(m):
-                iso.set_inputs(u)
-                iso.do_step(k * 1e-4, 1e-4)
-                iso.get_outputs()
-            isolated = (time.perf_counter() - t0) / m * 1e6
+            isolated = _step_cost_us(iso, max(n // 10, 200))
         finally:
             iso.free()
     return {"ours_us": ours, "fmpy_us": theirs, "isolated_us": isolated}
