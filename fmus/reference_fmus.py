@@ -283,7 +283,8 @@ def build_reference_me_fmu(out_dir: str | Path, fmi_version: int = 2) -> Path:
     zpath = out_dir / f"{ident}.fmu"
     with tempfile.TemporaryDirectory() as tmp:
         so = Path(tmp) / f"{ident}.so"
-        cmd = [gcc, "-shared", "-fPIC", "-O2", f'-DMODEL_GUID="{guid}"', "-DJS_NO_FMU_STATE", "-DJS_FMI3_ME",
+        defines = ["-DJS_NO_FMU_STATE"] if fmi_version == 2 else ["-DJS_FMI3_ME"]  # which stubs to leave out
+        cmd = [gcc, "-shared", "-fPIC", "-O2", f'-DMODEL_GUID="{guid}"', *defines,
                f"-I{headers}", f"-I{SRC}", str(wrapper), str(stubs), "-o", str(so), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
@@ -297,6 +298,12 @@ def build_reference_me_fmu(out_dir: str | Path, fmi_version: int = 2) -> Path:
     return zpath
 
 
+def _ball_units(units: list[str]) -> str:
+    """The unit definitions and default experiment the FMI 2 and FMI 3 ball descriptions share."""
+    rows = "\n".join(f'    <Unit name="{u}"/>' for u in units)
+    return f'  <UnitDefinitions>\n{rows}\n  </UnitDefinitions>\n  <DefaultExperiment startTime="0" stopTime="3"/>'
+
+
 def _ball_xml2(ident: str, guid: str, units: list[str]) -> str:
     rows = []
     for vr, (name, caus, var, init, start, unit, der) in enumerate(BALL_VARIABLES):
@@ -308,10 +315,7 @@ def _ball_xml2(ident: str, guid: str, units: list[str]) -> str:
 <fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" generationTool="jointsim reference C"
   numberOfEventIndicators="1">
   <ModelExchange modelIdentifier="{ident}" completedIntegratorStepNotNeeded="false"/>
-  <UnitDefinitions>
-{chr(10).join(f'    <Unit name="{u}"/>' for u in units)}
-  </UnitDefinitions>
-  <DefaultExperiment startTime="0" stopTime="3"/>
+{_ball_units(units)}
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -347,10 +351,7 @@ def _ball_xml3(ident: str, guid: str, units: list[str]) -> str:
 <fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{guid}"
   generationTool="jointsim reference C">
   <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true"/>
-  <UnitDefinitions>
-{chr(10).join(f'    <Unit name="{u}"/>' for u in units)}
-  </UnitDefinitions>
-  <DefaultExperiment startTime="0" stopTime="3"/>
+{_ball_units(units)}
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
