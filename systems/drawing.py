@@ -19,8 +19,8 @@ def _node(path: str, collapse: bool) -> str:
 def layout(diagram: Diagram, collapse: bool = False) -> dict[str, Any]:
     """Nodes (with their ports and type), edges (src, dst, label, kind) and a column per node."""
     flat = diagram.flatten()
-    flange_ports = {(p, f"{name}.{sig}") for p, b in flat.blocks.items() for name in b.flanges
-                    for sig in ("phi", "w", "tau", "pos", "vel", "f")}
+    flange_ports = {(p, port.name) for p, b in flat.blocks.items() for fl in b.flanges.values()
+                    for port in fl.signal_ports()}  # drawn once, as the flange's thick line
     nodes: dict[str, dict[str, Any]] = {}
     for path, blk in flat.blocks.items():
         node = nodes.setdefault(_node(path, collapse), {"type": type(blk).__name__, "in": [], "out": []})
@@ -37,10 +37,10 @@ def layout(diagram: Diagram, collapse: bool = False) -> dict[str, Any]:
         label = q.name if q else "?"
         if (a, b, label, "signal") not in edges:
             edges.append((a, b, label, "signal"))
-        if f"{c.dst_port}" not in nodes[b]["in"] and not collapse:
-            nodes[b]["in"].append(c.dst_port)
-        if f"{c.src_port}" not in nodes[a]["out"] and not collapse:
-            nodes[a]["out"].append(c.src_port)
+        if not collapse:
+            for side, port in ((nodes[b]["in"], c.dst_port), (nodes[a]["out"], c.src_port)):
+                if port not in side:
+                    side.append(port)
     for pc in flat.physical:
         a, b = _node(pc.motion, collapse), _node(pc.force, collapse)
         if a != b and (a, b, pc.kind, "flange") not in edges:
