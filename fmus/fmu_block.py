@@ -469,10 +469,14 @@ class FMI2Runtime(FMURuntime):
         self.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + t_end)
         self.fmu.enterInitializationMode()
 
-    def bind(self, functions: dict[str, Any]) -> None:
+    def bind_io(self, functions: dict[str, Any]) -> None:
+        """The raw set and get calls, bound to this instance's buffers (both interfaces have them)."""
         c = self.fmu.component
         self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
         self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        self.bind_io(functions)
         self._step = functions["fmi2DoStep"]
         self._boolean_status = functions["fmi2GetBooleanStatus"]
 
@@ -502,10 +506,14 @@ class FMI3Runtime(FMURuntime):
 
     fmi3 = True
 
-    def bind(self, functions: dict[str, Any]) -> None:
+    def bind_io(self, functions: dict[str, Any]) -> None:
+        """The raw set and get calls, bound to this instance's buffers (both interfaces have them)."""
         c = self.fmu.component
         self.raw_set = partial(functions["fmi3SetFloat64"], c, self.in_vr, self.n_in, self.in_ptr, self.n_in)
         self.raw_get = partial(functions["fmi3GetFloat64"], c, self.out_vr, self.n_out, self.out_ptr, self.n_out)
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        self.bind_io(functions)
         self._step = functions["fmi3DoStep"]
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last = ctypes.c_double()
@@ -540,6 +548,9 @@ class ModelExchange(FMURuntime):
 
     def get_derivatives(self) -> None:
         raise NotImplementedError
+
+    def bind(self, functions: dict[str, Any]) -> None:
+        self.bind_io(functions)  # the version's set/get (FMI2Runtime, FMI3Runtime); no doStep: jointsim integrates
 
     def after_initialization(self) -> None:
         md = self.block.md
@@ -649,11 +660,6 @@ class FMI2ModelExchange(ModelExchange, FMI2Runtime):
 
     slave_class = fmpy.fmi2.FMU2Model
 
-    def bind(self, functions: dict[str, Any]) -> None:
-        c = self.fmu.component
-        self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
-        self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
-
     def update_discrete_states(self) -> tuple[bool, bool, bool, float]:
         needed, terminate, _, _, has_next, next_time = self.fmu.newDiscreteStates()
         return needed, terminate, has_next, next_time
@@ -666,11 +672,6 @@ class FMI3ModelExchange(ModelExchange, FMI3Runtime):
     """FMI 3.0 model exchange: fmi3UpdateDiscreteStates, fmi3GetContinuousStateDerivatives."""
 
     slave_class = fmpy.fmi3.FMU3Model
-
-    def bind(self, functions: dict[str, Any]) -> None:
-        c = self.fmu.component
-        self.raw_set = partial(functions["fmi3SetFloat64"], c, self.in_vr, self.n_in, self.in_ptr, self.n_in)
-        self.raw_get = partial(functions["fmi3GetFloat64"], c, self.out_vr, self.n_out, self.out_ptr, self.n_out)
 
     def update_discrete_states(self) -> tuple[bool, bool, bool, float]:
         needed, terminate, _, _, has_next, next_time = self.fmu.updateDiscreteStates()
