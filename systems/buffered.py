@@ -57,28 +57,19 @@ class BufferedCall:
         return [o.reshape(shape, order="F") for o, shape in zip(outs, self.shapes)]
 
 
-class FastCall:
-    """A CasADi function called from numpy through its buffer API (no DM conversion): ~2 us per
-    call where ``fn(*arrays)`` takes ~60 us, bit for bit the same result. Functions with a sparse
-    output are called the usual way. The returned array is overwritten by the next call."""
+class FastCall(BufferedCall):
+    """The lean call of a single-output function (the stepwise engine's blocks): the buffers of
+    BufferedCall without its tiling and reshaping, ~2 us per call where ``fn(*arrays)`` takes ~60 us,
+    bit for bit the same result. The returned array is overwritten by the next call."""
 
     def __init__(self, fn: ca.Function) -> None:
-        self.fn = fn
-        self.dense = all(fn.sparsity_in(i).is_dense() for i in range(fn.n_in())) and \
-            all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out())) and fn.n_out() == 1
-        if not self.dense:
-            return
-        self.buf, self.run = fn.buffer()
-        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self.out = np.zeros(fn.nnz_out(0))
-        for i, a in enumerate(self.ins):
-            self.buf.set_arg(i, memoryview(a))
-        self.buf.set_res(0, memoryview(self.out))
+        super().__init__(fn)
+        self.lean = self.dense and fn.n_out() == 1 and all(fn.sparsity_in(i).is_dense() for i in range(fn.n_in()))
 
-    def __call__(self, *args: Any) -> np.ndarray:
-        if not self.dense:
+    def __call__(self, *args: Any) -> np.ndarray:  # type: ignore[override]
+        if not self.lean:
             return np.asarray(self.fn(*args), float).ravel(order="F")
         for buf, a in zip(self.ins, args):
             buf[:] = np.ravel(a)
         self.run()
-        return self.out
+        return self.outs[0]
