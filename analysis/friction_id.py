@@ -232,14 +232,22 @@ def fit_all(points: Sequence[Measurement], where: str = "") -> dict[str, dict[st
 
 
 def grouped(points: Sequence[Measurement]) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """(joint, direction, velocities sorted by |v|, mean torque at each) per joint and direction."""
-    groups: dict[tuple[str, str], dict[float, list[float]]] = {}
-    for m in points:
-        groups.setdefault((m.joint, m.direction), {}).setdefault(round(m.velocity, 12), []).append(m.torque)
+    """(joint, direction, velocities sorted by |v|, mean torque at each) per joint and direction
+    (vectorised: a million rows take a fraction of a second)."""
+    if not points:
+        return []
+    keys = sorted({(m.joint, m.direction) for m in points})
+    group = {k: i for i, k in enumerate(keys)}
+    g = np.fromiter((group[(m.joint, m.direction)] for m in points), np.int64, len(points))
+    v = np.round(np.fromiter((m.velocity for m in points), float, len(points)), 12)
+    T = np.fromiter((m.torque for m in points), float, len(points))
     out = []
-    for (joint, direction), by_v in sorted(groups.items()):
-        vs = np.array(sorted(by_v, key=abs))
-        out.append((joint, direction, vs, np.array([np.mean(by_v[v]) for v in vs])))
+    for i, (joint, direction) in enumerate(keys):
+        speeds, where = np.unique(v[g == i], return_inverse=True)
+        sums = np.bincount(where, weights=T[g == i], minlength=len(speeds))
+        means = sums / np.bincount(where, minlength=len(speeds))
+        order = np.argsort(np.abs(speeds), kind="stable")
+        out.append((joint, direction, speeds[order], means[order]))
     return out
 
 
@@ -346,6 +354,19 @@ def _column(header: list[str], name: str, units: dict[str, float], default: str,
     raise ModelError(f"{path}: no '{name}' column (header: {', '.join(header)})")
 
 
+def _numbers(texts: Sequence[str], lines: list[int], path: Path, what: str) -> np.ndarray:
+    """A CSV column as floats; a field that is not a number is named with its line."""
+    try:
+        return np.array(texts, dtype=float)
+    except ValueError:
+        for line, text in zip(lines, texts):
+            try:
+                float(text)
+            except ValueError:
+                raise ModelError(f"{path}, line {line}: {what} '{text}' is not a number") from None
+        raise
+
+
 def read_csv(path: str | Path) -> list[Measurement]:
     """Measurements from CSV: velocity [rad/s], torque [N.m], optional joint and direction;
     ``velocity[deg/s]``-style headers are converted. Errors name the file and line."""
@@ -365,28 +386,30 @@ def read_csv(path: str | Path) -> list[Measurement]:
     lower = [h.strip().lower() for h in header]
     ij = lower.index("joint") if "joint" in lower else None
     idr = lower.index("direction") if "direction" in lower else None
-    out = []
     for line, r in data:
         if len(r) != len(header):
             raise ModelError(f"{path}, line {line}: {len(r)} fields, expected {len(header)}")
-        try:
-            v, T = float(r[iv]) * fv, float(r[it]) * ft
-        except ValueError:
-            raise ModelError(f"{path}, line {line}: velocity '{r[iv]}' or torque '{r[it]}' is not a number") from None
-        if not (math.isfinite(v) and math.isfinite(T)):
-            raise ModelError(f"{path}, line {line}: velocity and torque must be finite numbers")
-        if idr is not None:
-            direction = r[idr].strip().lower()
-            direction = DIRECTION_ALIASES.get(direction, direction)
-            if direction not in DIRECTIONS:
-                raise ModelError(f"{path}, line {line}: direction '{r[idr]}' must be positive or negative")
-        else:
-            direction = "positive" if v > 0 else "negative"
-        if v == 0 or (v > 0) != (direction == "positive"):
-            raise ModelError(f"{path}, line {line}: velocity {r[iv]} cannot be fitted in the {direction} "
-                             "direction (zero or opposite sign)")
-        joint = r[ij].strip() if ij is not None else "1"
-        out.append(Measurement(joint or "1", v, T, direction, 0, line))
+    lines = [line for line, _ in data]
+    columns = list(zip(*(r for _, r in data))) or [()] * len(header)
+    v, T = _numbers(columns[iv], lines, path, "velocity") * fv, _numbers(columns[it], lines, path, "torque") * ft
+    bad = ~(np.isfinite(v) & np.isfinite(T))
+    if bad.any():
+        raise ModelError(f"{path}, line {lines[int(np.argmax(bad))]}: velocity and torque must be finite numbers")
+    if idr is not None:
+        directions = [DIRECTION_ALIASES.get(d.strip().lower(), d.strip().lower()) for d in columns[idr]]
+        for line, d, raw in zip(lines, directions, columns[idr]):
+            if d not in DIRECTIONS:
+                raise ModelError(f"{path}, line {line}: direction '{raw}' must be positive or negative")
+    else:
+        directions = ["positive" if x > 0 else "negative" for x in v]
+    wrong = (v == 0) | ((v > 0) != (np.array(directions, dtype=object) == "positive"))
+    if wrong.any():
+        k = int(np.argmax(wrong))
+        raise ModelError(f"{path}, line {lines[k]}: velocity {columns[iv][k]} cannot be fitted in the "
+                         f"{directions[k]} direction (zero or opposite sign)")
+    joints = [j.strip() or "1" for j in columns[ij]] if ij is not None else ["1"] * len(lines)
+    out = [Measurement(j, x, y, d, 0, line)
+           for j, x, y, d, line in zip(joints, v.tolist(), T.tolist(), directions, lines)]
     if not out:
         raise ModelError(f"{path}: no data rows")
     return out
@@ -402,11 +425,12 @@ def write_csv(points: Sequence[Measurement], path: Path) -> None:
 # ----------------------------------------------------------------------------------------
 # reports
 # ----------------------------------------------------------------------------------------
-def identify(points: Sequence[Measurement], out: str | Path, source: str = "") -> dict[str, Any]:
-    """Fit, compare extrapolation, and write friction_fit.json, friction_table.md, friction_fit.png."""
-
+def identify(points: Sequence[Measurement], out: str | Path, source: str = "",
+             fits: dict[str, dict[str, dict[str, Fit]]] | None = None) -> dict[str, Any]:
+    """Fit (unless ``fits`` of these points are given), compare extrapolation, and write
+    friction_fit.json, friction_table.md, friction_fit.png."""
     out = Path(out)
-    fits = fit_all(points, f"{source}: " if source else "")
+    fits = fits if fits is not None else fit_all(points, f"{source}: " if source else "")
     extra = {}
     for joint, direction, v, T in grouped(points):
         if len(v) >= 16:

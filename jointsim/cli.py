@@ -10,6 +10,7 @@ import re
 import signal
 import sys
 import threading
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -385,8 +386,6 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
 
 
 def cmd_analyse(args: argparse.Namespace) -> int:
-    import time
-
     from jointsim.analysis import report
 
     check_out(args.out)
@@ -460,10 +459,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
         points = fid.simulate_experiment(args.params, joints, args.trials, progress=sys.stderr.isatty())
         source = f"simulated experiment on {args.params}"
     else:
+        started = time.perf_counter()
         points = fid.read_csv(args.data)
         source = str(args.data)
+        print(f"read {len(points):,} measurements from {source} in {time.perf_counter() - started:.1f} s; "
+              "fitting the friction models", file=sys.stderr, flush=True)  # a large file takes seconds
+    fits = fid.fit_all(points, f"{source}: ")
     with output_folder(out) as stage:
-        doc = fid.identify(points, stage, source)
+        doc = fid.identify(points, stage, source, fits)
         written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
         if args.simulate:
             fid.write_csv(points, stage / "measurements.csv")
@@ -500,11 +503,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
     check_out(args.out)
     sw.check_parameters(spec)
-    started = __import__("time").perf_counter()
+    started = time.perf_counter()
     with output_folder(args.out) as stage:  # replaced whole; a second sweep on the folder is refused
         table = sw.sweep(spec, stage, args.scheduler, args.workers, metric=args.metric)
     failed = [r for r in table if r.get("error")]
-    print(f"{len(table)} runs ({len(failed)} failed) in {__import__('time').perf_counter() - started:.1f} s; "
+    print(f"{len(table)} runs ({len(failed)} failed) in {time.perf_counter() - started:.1f} s; "
           f"wrote {Path(args.out) / 'sweep.csv'}")
     if table and len(failed) == len(table):
         raise ModelError(f"every run of the sweep failed; the first: {failed[0]['error']}")

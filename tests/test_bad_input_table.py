@@ -202,7 +202,7 @@ CASES = [
          lambda f: _manipulator(Path("sooss_4dfo")),
          r"parameter set 'sooss_4dfo' not found \(did you mean 'sooss_4dof'\?\)"),
     Case("corrupt CSV", lambda f: ["identify", str(_csv(f))], lambda f: _read_csv(_csv(f)),
-         r"line 2: velocity 'fast' or torque"),
+         r"line 2: velocity 'fast' is not a number"),
     Case("FMU for another FMI version", lambda f: ["run", str(_fmu_variant(f, "v1.fmu", lambda s: s.replace(
         'fmiVersion="2.0"', 'fmiVersion="1.0"')))] + FMU_RUN,
         lambda f: FMUBlock("x", f / "v1.fmu"), r"FMI version 1\.0 is not supported"),

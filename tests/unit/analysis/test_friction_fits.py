@@ -90,7 +90,7 @@ def test_degrees_per_second_header_is_converted(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("velocity,torque\n0.1,abc\n", "line 2: velocity '0.1' or torque 'abc' is not a number"),
+    ("velocity,torque\n0.1,abc\n", "line 2: torque 'abc' is not a number"),
     ("velocity,torque\n0.1,1\nnan,2\n", "line 3: velocity and torque must be finite"),
     ("velocity,torque\n0.0,1\n", "line 2: velocity 0.0 cannot be fitted"),
     ("velocity,torque,direction\n0.1,1,negative\n", "line 2: velocity 0.1 cannot be fitted in the negative"),
