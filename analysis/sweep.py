@@ -19,16 +19,21 @@ from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
+from jointsim.systems.experiment import Experiment
 from jointsim.systems.layout import RunLayout
 from jointsim.systems.overrides import parse_params, parse_set
 from jointsim.systems.results import atomic_write, save_png
+from jointsim.systems.user_file import is_user_file, load_file
+
+from .step_response import METRICS as STEP_METRICS
+from .step_response import step_response
 
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2}
 
 
 @dataclass
 class SweepSpec:
-    system: str  # a registered system's name, or the dotted path of any module with build() (see system_module)
+    system: str  # a registered system's name, a user's file, or a module's dotted path (see experiment_of)
     grid: dict[str, list[Any]] = field(default_factory=dict)
     vary: dict[str, tuple[str, tuple[float, ...]]] = field(default_factory=dict)
     samples: int = 0
@@ -36,6 +41,7 @@ class SweepSpec:
     t_end: float | None = None
     method: str = "rk4"
     native: bool = False  # generated C: compiled once per worker (cached on disk by content hash)
+    tracking: dict[str, str] = field(default_factory=dict)  # signal -> reference, besides the experiment's
 
     def simulate_options(self) -> dict[str, Any]:
         """The keyword arguments every run passes to ``Diagram.simulate``."""
@@ -95,15 +101,17 @@ _DIAGRAMS: dict[str, Any] = {}
 _MAX_DIAGRAMS = 4
 
 
-def system_module(system: str) -> Any:
-    """The module a sweep runs: a registered system's name is jointsim.experiments.<name> (the
-    experiments sit above this floor, so they are looked up by name, not imported here); a dotted
-    path names any module with ``build()``."""
+def experiment_of(system: str) -> Experiment:
+    """The experiment a sweep runs: a user's file (``my_model.py[:build]``, see systems.user_file), a
+    registered system's name (jointsim.experiments.<name>: the experiments sit above this floor, so
+    they are looked up by name, not imported here), or the dotted path of a module with EXPERIMENT."""
     import importlib
 
+    if is_user_file(system):
+        return load_file(system)
     path = system if "." in system else f"jointsim.experiments.{system}"
     try:
-        return importlib.import_module(path)
+        return importlib.import_module(path).EXPERIMENT
     except ModuleNotFoundError as exc:
         if exc.name not in (path, path.rpartition(".")[0]):
             raise
@@ -126,23 +134,46 @@ def error_text(exc: BaseException, prefix: str = "") -> str:
 def check_parameters(spec: SweepSpec) -> None:
     """Before any worker starts: every swept name is a parameter of the system and its first value
     passes the parameter's checks (a misspelled --grid pd.kpp=1,2 ran every point into an error)."""
-    experiment = system_module(spec.system).EXPERIMENT
+    experiment = experiment_of(spec.system)
     d = _diagram(experiment, spec.system)
     first = points(spec)[:1]
     for pt in first:
         sets = [f"{path}={value!r}" + (f"[{unit}]" if unit else "") for path, (value, unit) in pt.items()]
         params = parse_params(d, sets)
         RunLayout(d.plan(d.scenario.get("step"))).values(params)  # unknown names and bad values raise here
+    for signal, reference in {**experiment.tracking, **spec.tracking}.items():
+        for name in (signal, reference):
+            d.resolve(name)  # a signal that is not an output of the diagram raises, naming the block
 
 
-def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
-    """One run on a worker: build (or reuse), override, simulate with ``options``, measure; never raises."""
+def metric_columns(spec: SweepSpec) -> tuple[list[str], bool]:
+    """The table columns a sweep will have besides its parameters (patterns for vector signals),
+    and whether that list is complete (an experiment's own metrics are known only after a run)."""
+    experiment = experiment_of(spec.system)
+    cols = [f"{name}{sfx}" for name in experiment.main_signals for sfx in (".final", ".max_abs")]
+    cols += [f"{signal}.{m}" for signal in {**experiment.tracking, **spec.tracking} for m in STEP_METRICS]
+    return cols, experiment.metrics is None
+
+
+def check_metric(spec: SweepSpec, metric: str) -> None:
+    """Before the run: a --metric the sweep cannot have is refused with the ones it will have."""
+    cols, complete = metric_columns(spec)
+    vector = re.sub(r"\[\d+\](?=\.(final|max_abs)$)", "", metric)  # joint.tau[2].final -> joint.tau.final
+    if complete and metric not in cols and vector not in cols:
+        raise ModelError(f"--metric {metric}: the sweep's columns are {', '.join(cols) or 'none'} (step metrics "
+                         "need --track SIGNAL=REFERENCE)")
+
+
+def run_one(system: str, params: dict[str, Any], options: dict[str, Any],
+            tracking: dict[str, str] | None = None) -> dict[str, Any]:
+    """One run on a worker: build (or reuse), override, simulate with ``options``, measure (the
+    step-response metrics of every tracked signal too); never raises."""
     import warnings
 
     started = time.perf_counter()
     row: dict[str, Any] = {}
     try:
-        experiment = system_module(system).EXPERIMENT
+        experiment = experiment_of(system)
         d = _diagram(experiment, system)
         sets = []
         for path, (value, unit) in params.items():
@@ -162,6 +193,8 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
                     sfx = f"[{i}]" if v.shape[1] > 1 else ""
                     row[f"{name}{sfx}.final"] = float(v[-1, i])
                     row[f"{name}{sfx}.max_abs"] = float(np.max(np.abs(v[:, i])))
+        for signal, reference in {**experiment.tracking, **(tracking or {})}.items():
+            row.update(step_response(r.time, r[signal], r[reference]).columns(signal))
         row["error"] = ""
     except Exception as exc:  # a failed run is a row with its error, not a lost sweep
         row["error"] = error_text(exc)
@@ -169,9 +202,10 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any]) -> dic
     return row
 
 
-def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any]) -> list[dict[str, Any]]:
+def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any],
+              tracking: dict[str, str] | None = None) -> list[dict[str, Any]]:
     """Several runs in one task, one after the other on one worker (see ``batches``)."""
-    return [run_one(system, params, options) for params in batch]
+    return [run_one(system, params, options, tracking) for params in batch]
 
 
 def batches(n_runs: int, n_workers: int, per_worker: int = 8) -> list[range]:
@@ -190,7 +224,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     submission to last result)."""
     from distributed import Client, LocalCluster, as_completed
 
-    system_module(spec.system)  # fail early on an unknown system
+    experiment_of(spec.system)  # fail early on an unknown system
     pts = points(spec)
     if progress is None:
         progress = sys.stderr.isatty()
@@ -208,7 +242,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         groups = batches(len(pts), n_workers)
         options = spec.simulate_options()
         stamp = time.time_ns()
-        futures = [client.submit(run_batch, spec.system, [pts[i] for i in g], options,
+        futures = [client.submit(run_batch, spec.system, [pts[i] for i in g], options, spec.tracking,
                                  key=f"runs-{spec.system}-{spec.seed}-{g.start}-{stamp}") for g in groups]
         group_of = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(pts)
@@ -228,7 +262,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
                 sys.stderr.flush()
         for i in lost:  # one at a time, so a run that kills its worker takes no other run with it
             try:
-                rows[i] = client.submit(run_batch, spec.system, [pts[i]], options,
+                rows[i] = client.submit(run_batch, spec.system, [pts[i]], options, spec.tracking,
                                         key=f"retry-{spec.system}-{spec.seed}-{i}-{stamp}").result()[0]
             except Exception as exc:
                 rows[i] = {"error": error_text(exc, "worker lost: ")}

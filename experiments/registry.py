@@ -9,6 +9,7 @@ import pkgutil
 
 from jointsim.components.block import ModelError, suggest
 from jointsim.systems.experiment import Experiment, Option
+from jointsim.systems.user_file import is_user_file, load_file
 
 
 def _discover() -> dict[str, str]:
@@ -29,8 +30,12 @@ SYSTEMS: dict[str, str] = _discover()
 
 
 def load(name: str) -> Experiment:
+    """A registered system by name, or a user's diagram file ``my_model.py[:NAME]`` (systems.user_file)."""
+    if is_user_file(name):
+        return load_file(name)
     if name not in SYSTEMS:
-        raise ModelError(f"unknown system '{name}'{suggest(name, list(SYSTEMS))}")
+        raise ModelError(f"unknown system '{name}'{suggest(name, list(SYSTEMS))}; a diagram of your own: "
+                         "FILE.py[:build]")
     return importlib.import_module(SYSTEMS[name]).EXPERIMENT
 
 

@@ -33,4 +33,5 @@ def build(**overrides: Any) -> Diagram:
     return d
 
 
-EXPERIMENT = Experiment("rotor_pd", build, __doc__ or "", tuple(MAIN_SIGNALS), loops=LOOPS)
+EXPERIMENT = Experiment("rotor_pd", build, __doc__ or "", tuple(MAIN_SIGNALS), loops=LOOPS,
+                        tracking={"plant.phi": "ref.y"})

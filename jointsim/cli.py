@@ -29,6 +29,7 @@ from jointsim.systems.outputs import check_out, output_folder
 from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
 from jointsim.systems.stepper import METHODS
+from jointsim.systems.user_file import canonical, is_user_file
 
 VALUE_FLAGS = ("--step", "--t-end", "--output-step")  # numbers that may be negative (then refused with a reason)
 _NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
@@ -97,7 +98,10 @@ def _interrupted(exc: BaseException) -> bool:
     return False
 
 
-def _system_arguments(sp: argparse.ArgumentParser, what: str = "system name (see `jointsim list`)") -> None:
+SYSTEM_HELP = "system name (see `jointsim list`), or your own diagram file FILE.py[:build]"
+
+
+def _system_arguments(sp: argparse.ArgumentParser, what: str = SYSTEM_HELP) -> None:
     """The system to act on and its parameter overrides (run, analyse, export)."""
     sp.add_argument("system", help=what)
     sp.add_argument("--set", action="append", default=[], metavar="BLOCK.PARAM=VALUE[UNIT]",
@@ -124,11 +128,11 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_blocks)
 
     sp = sub.add_parser("describe", help="a system's blocks, its parameters as --set names, and its wiring")
-    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.add_argument("system", help=SYSTEM_HELP)
     sp.set_defaults(func=cmd_describe)
 
     sp = sub.add_parser("run", help="run a system (or an .fmu / .ssp file) and write results + a figure")
-    _system_arguments(sp, "system name (see `jointsim list`), or an .fmu or .ssp file")
+    _system_arguments(sp, f"{SYSTEM_HELP}, or an .fmu or .ssp file")
     sp.add_argument("--t-end", type=float, help="end time [s]")
     sp.add_argument("--step", type=float, help="base step [s]")
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
@@ -176,7 +180,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_identify)
 
     sp = sub.add_parser("sweep", help="parameter sweeps on a dask.distributed cluster")
-    sp.add_argument("system", help="system name (see `jointsim list`)")
+    sp.add_argument("system", help=SYSTEM_HELP)
     sp.add_argument("--grid", action="append", default=[], metavar="BLOCK.PARAM=V1,V2,...[UNIT]")
     sp.add_argument("--samples", type=int, default=0, help="Monte-Carlo samples of the --vary distributions")
     sp.add_argument("--vary", action="append", default=[], metavar="BLOCK.PARAM=uniform(A,B)")
@@ -188,7 +192,10 @@ def _parser() -> argparse.ArgumentParser:
                          "default as for `jointsim run`")
     sp.add_argument("--scheduler", help="tcp://HOST:PORT of an existing dask scheduler")
     sp.add_argument("--workers", type=int, help="local workers (default: one per core)")
-    sp.add_argument("--metric", help="the metric the figure shows")
+    sp.add_argument("--track", action="append", default=[], metavar="SIGNAL=REFERENCE",
+                    help="step-response metrics of SIGNAL following REFERENCE in every run: SIGNAL.overshoot_pct, "
+                         ".settling_time_s, .steady_error, .rms_error, .settled (e.g. plant.phi=ref.y)")
+    sp.add_argument("--metric", help="the column the figure shows (checked before the runs)")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_sweep)
 
@@ -500,9 +507,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ModelError(f"--workers must be >= 1, got {args.workers}")
     native = registry.load(args.system).uses_native(args.native)
-    spec = sw.SweepSpec(args.system, grid, vary, args.samples, args.seed, args.t_end, args.method, native)
+    system = canonical(args.system) if is_user_file(args.system) else args.system
+    spec = sw.SweepSpec(system, grid, vary, args.samples, args.seed, args.t_end, args.method, native,
+                        dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track))
     check_out(args.out)
     sw.check_parameters(spec)
+    if args.metric:
+        sw.check_metric(spec, args.metric)
     started = time.perf_counter()
     with output_folder(args.out) as stage:  # replaced whole; a second sweep on the folder is refused
         table = sw.sweep(spec, stage, args.scheduler, args.workers, metric=args.metric)
@@ -516,6 +527,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ModelError(f"--metric {args.metric} is not a column of the sweep; it has: "
                          f"{', '.join(sorted(c for c in columns if c not in ('error', 'wall_s')))}")
     return 0
+
+
+def _pair(text: str, flag: str, form: str) -> tuple[str, str]:
+    """``A=B`` of a command-line option, refused with the expected form otherwise."""
+    a, eq, b = text.partition("=")
+    if not eq or not a.strip() or not b.strip():
+        raise ModelError(f"{flag} '{text}': expected {form}")
+    return a.strip(), b.strip()
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -46,6 +46,7 @@ class Experiment:
     run_all: Callable[[Path], list[dict[str, Any]]] | None = None  # `--all`: the comparison matrix
     report: str = ""  # the Markdown file run_all writes
     analyse_matrix: Callable[[Path], list[dict[str, Any]]] | None = None  # `analyse` runs its own matrix
+    tracking: Mapping[str, str] = field(default_factory=dict)  # output signal -> its reference (step metrics)
 
     def uses_native(self, asked: bool | None = None) -> bool:
         """Whether runs use generated C: what the user ``asked`` (--native / --no-native), else

@@ -129,12 +129,12 @@ def test_a_run_that_kills_its_worker_is_a_row_not_a_lost_sweep(tmp_path, monkeyp
 
     real = sw.run_batch
 
-    def crashing(system, batch, options):
+    def crashing(system, batch, options, tracking=None):
         if any(p["pd.kp"][0] == 2.0 for p in batch):
             import os
 
             os._exit(3)  # what a segfault in a run's C does to its worker
-        return real(system, batch, options)
+        return real(system, batch, options, tracking)
 
     monkeypatch.setattr(sw, "run_batch", crashing)
     spec = sw.SweepSpec("rotor_pd", grid=dict([sw.parse_grid("pd.kp=1,2,4")]), t_end=0.2)
