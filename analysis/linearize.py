@@ -263,6 +263,7 @@ def _assemble(md: _Model, kind: str, ABCD: Sequence[np.ndarray], X0: np.ndarray,
                  for name, sl in out_slices for i in range(sl.stop - sl.start)]
     names = _state_names(md.lay, idx)
     op = {"t": t_op, "states": dict(zip(names, map(float, X0[idx]))),
+          "units": {n: md.lay.state_unit(i) for n, i in zip(names, idx)},
           "opened": {n: float(v) for n, v in zip(in_names, w0)}}
     return Linearization(A, B, C, D, md.dt, names, in_names, out_names, op)
 

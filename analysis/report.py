@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from jointsim.systems.drawing import svg
 from jointsim.systems.results import atomic_write
 
 from .linearize import OperatingPoint
@@ -50,7 +51,9 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> d
     return {"loops": loops, "passivity": ports}
 
 
-def write(system: str, results: dict[str, Any], out: Path) -> list[Path]:
+def write(system: str, results: dict[str, Any], out: Path, diagram: Diagram | None = None) -> list[Path]:
+    """margins.json and report.html; with ``diagram``, the report opens with its picture, every
+    analysed loop's opening marked (subsystems collapsed)."""
     loops: dict[str, LoopMargins] = results["loops"]
     ports: dict[str, PassivityResult] = results["passivity"]
     doc = {"system": system,
@@ -60,8 +63,19 @@ def write(system: str, results: dict[str, Any], out: Path) -> list[Path]:
     with atomic_write(out / "margins.json") as f:
         json.dump(doc, f, indent=2, default=_json_default)
     with atomic_write(out / "report.html") as f:
-        f.write(_html(system, loops, ports))
+        f.write(_html(system, loops, ports, _picture(diagram, loops) if diagram is not None else ""))
     return [out / "margins.json", out / "report.html"]
+
+
+def _picture(diagram: Diagram, loops: dict[str, LoopMargins]) -> str:
+    """The diagram as an embedded SVG with each loop's opening in red."""
+    opened: dict[str, str] = {}
+    for name, m in loops.items():
+        opened[m.at] = ", ".join(filter(None, [opened.get(m.at), name]))
+    text = svg(diagram, collapse=True, opened=opened)
+    data = base64.b64encode(text.encode()).decode()
+    return (f'<img style="max-width:100%" src="data:image/svg+xml;base64,{data}" '
+            f'alt="the diagram, where each loop is opened marked in red">')
 
 
 def _json_default(x: Any) -> Any:
@@ -130,21 +144,24 @@ def _loop_figures(m: LoopMargins) -> str:
     return f'<img style="max-width:100%" src="{img}" alt="Bode, Nyquist, pole map and its zoom">'
 
 
-def _folded(values: dict[str, float], keep: int = 3) -> list[tuple[str, str]]:
-    """Operating-point rows with long vectors folded: 'pg.buffer[0..399]' shows its first entries and
-    its range instead of 400 rows."""
+def _folded(values: dict[str, float], units: dict[str, str] | None = None,
+            keep: int = 3) -> list[tuple[str, str]]:
+    """Operating-point rows with their units and long vectors folded: 'pg.buffer[0..399]' shows its
+    first entries and its range instead of 400 rows."""
     groups: dict[str, list[tuple[str, float]]] = {}
     for k, v in values.items():
         groups.setdefault(re.sub(r"\[\d+\]$", "", k), []).append((k, float(v)))
     rows = []
     for base, entries in groups.items():
+        unit = (units or {}).get(entries[0][0], "")
+        sfx = f" {unit}" if unit and unit != "1" else ""
         if len(entries) <= keep + 1:
-            rows += [(k, f"{v:.6g}") for k, v in entries]
+            rows += [(k, f"{v:.6g}{sfx}") for k, v in entries]
         else:
             vals = [v for _, v in entries]
             head = ", ".join(f"{v:.4g}" for v in vals[:keep])
             rows.append((f"{base}[0..{len(vals) - 1}]", f"{head}, ... ({len(vals)} entries, {min(vals):.4g} to "
-                                                      f"{max(vals):.4g})"))
+                                                      f"{max(vals):.4g}{sfx})"))
     return rows
 
 
@@ -171,7 +188,7 @@ def _summary(loops: dict[str, LoopMargins], ports: dict[str, PassivityResult]) -
     return "".join(rows)
 
 
-def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, PassivityResult]) -> str:
+def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, PassivityResult], picture: str = "") -> str:
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(system)}: loop analysis</title>",
              "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 1em}td,th{padding:2px 10px;"
              "border-bottom:1px solid #ddd}table{border-collapse:collapse}</style></head><body>",
@@ -180,6 +197,8 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
              "L = -dy/dw in python-control's negative-feedback convention. Discrete models are lifted over the "
              "hyperperiod (zero-order holds and sampling included).</p>"]
     parts.append(_summary(loops, ports))
+    if picture:
+        parts += ["<h2>the diagram: where each loop is opened (red)</h2>", picture]
     for name, m in loops.items():
         L = m.loop
         parts.append(f"<h2>{html.escape(name)} loop at <code>{html.escape(m.at)}</code></h2><table>")
@@ -205,7 +224,8 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                              f"<td>{c.delay_margin_s * 1e3:.3g}</td></tr>" for c in m.crossings) + "</table>")
         parts.append(_loop_figures(m))
         op = L.operating_point.get("states", {})
-        rows_op = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>" for k, v in _folded(op))
+        rows_op = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>"
+                          for k, v in _folded(op, L.operating_point.get("units")))
         parts.append(f"<details><summary>operating point ({len(op)} state entries)</summary><table>{rows_op}"
                      "</table></details>")
     if not ports:

@@ -415,7 +415,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")
         results = report.analyse(experiment, diagram, native=experiment.uses_native())
     with output_folder(args.out) as stage:
-        written = [Path(args.out) / p.relative_to(stage) for p in report.write(args.system, results, stage)]
+        written = [Path(args.out) / p.relative_to(stage) for p in report.write(args.system, results, stage, diagram)]
     for name, m in results["loops"].items():
         print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
               f"{m.crossover_hz:8.4g} Hz ({len(m.crossings)} crossover(s))  delay margin "

@@ -8,6 +8,7 @@ whole: every input driven, sample periods compatible, no algebraic loop; the mas
 from __future__ import annotations
 
 import warnings
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -232,10 +233,12 @@ class Diagram:
                 out.update(item.aliases(f"{prefix}{name}/"))
         return out
 
-    def draw(self, path: str | Path | None = None, collapse: bool = False) -> Any:
+    def draw(self, path: str | Path | None = None, collapse: bool | Collection[str] = False,
+             opened: Mapping[str, str] | None = None) -> Any:
         """A picture of the diagram (systems.drawing): boxes, arrows labelled with quantities, flanges
-        as thick lines; written to ``path`` (.svg/.png/.pdf) when given; returns the figure."""
-        return draw_picture(self, path, collapse)
+        as thick lines; ``collapse`` every subsystem (True) or the named ones to one box; ``opened``
+        {input port: loop name} in red; written to ``path`` (.svg/.png/.pdf) when given; returns the figure."""
+        return draw_picture(self, path, collapse, opened)
 
     def _repr_svg_(self) -> str:  # Jupyter shows a diagram as its picture (subsystems collapsed)
         return svg_picture(self)

@@ -1,24 +1,36 @@
 """A picture of a diagram (issue 19): blocks as boxes with their input ports on the left and outputs
 on the right, signal connections as arrows labelled with their quantity, physical (flange)
 connections as thick lines, feedback drawn below the boxes. ``collapse=True`` draws each subsystem as
-one box. Laid out in columns along the signal flow; drawn with matplotlib (already a dependency)."""
+one box (or ``collapse={"joint1", ...}`` only those); ``opened={"plant.tau": "position"}`` marks where
+loops are opened for analysis (the connection in red, labelled). Laid out in columns along the
+signal flow; drawn with matplotlib (already a dependency)."""
 
 from __future__ import annotations
 
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .diagram import Diagram
 
+Collapse = bool | Collection[str]  # every subsystem, or the named ones
+OPENED = "#c0392b"
 
-def _node(path: str, collapse: bool) -> str:
-    return path.split("/", 1)[0] if collapse else path
+
+def _node(path: str, collapse: Collapse) -> str:
+    top = path.split("/", 1)[0]
+    if collapse is True or (not isinstance(collapse, bool) and top in collapse):
+        return top
+    return path
 
 
-def layout(diagram: Diagram, collapse: bool = False) -> dict[str, Any]:
-    """Nodes (with their ports and type), edges (src, dst, label, kind) and a column per node."""
+def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """Nodes (with their ports and type), edges (src, dst, label, kind), a column per node, and the
+    opened loops: ``marks`` {(src, dst) or (node,): loop label} (a node when the loop is inside it)."""
     flat = diagram.flatten()
+    at = {tuple(diagram.resolve(port).rsplit(".", 1)): label for port, label in (opened or {}).items()}
+    marks: dict[tuple[str, ...], str] = {}
     flange_ports = {(p, port.name) for p, b in flat.blocks.items() for fl in b.flanges.values()
                     for port in fl.signal_ports()}  # drawn once, as the flange's thick line
     nodes: dict[str, dict[str, Any]] = {}
@@ -28,10 +40,11 @@ def layout(diagram: Diagram, collapse: bool = False) -> dict[str, Any]:
             node["type"] = "subsystem"
     edges: list[tuple[str, str, str, str]] = []
     for c in flat.connections:
-        if (c.src, c.src_port) in flange_ports:
-            continue
         a, b = _node(c.src, collapse), _node(c.dst, collapse)
-        if a == b:
+        if (c.dst, c.dst_port) in at:
+            key = (a, b) if a != b else (a,)
+            marks[key] = ", ".join(filter(None, [marks.get(key), at[(c.dst, c.dst_port)]]))
+        if (c.src, c.src_port) in flange_ports or a == b:
             continue
         q = flat.blocks[c.src].port(c.src_port).quantity
         label = q.name if q else "?"
@@ -54,10 +67,10 @@ def layout(diagram: Diagram, collapse: bool = False) -> dict[str, Any]:
                 column[b], changed = column[a] + 1, True
         if not changed:
             break
-    return {"nodes": nodes, "edges": edges, "column": column}
+    return {"nodes": nodes, "edges": edges, "column": column, "marks": marks}
 
 
-def _flow_order(diagram: Diagram, collapse: bool, fallback: list[str]) -> list[str]:
+def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> list[str]:
     """The nodes in the schedule's order (sources and states first, feedthrough after what feeds
     it), or as added when the diagram cannot be planned (an unconnected input: still drawable)."""
     try:
@@ -72,7 +85,8 @@ def _flow_order(diagram: Diagram, collapse: bool, fallback: list[str]) -> list[s
     return seen + [n for n in fallback if n not in seen]
 
 
-def draw(diagram: Diagram, path: str | Path | None = None, collapse: bool = False) -> Any:
+def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse = False,
+         opened: Mapping[str, str] | None = None) -> Any:
     """Draw ``diagram``; write ``path`` (.svg, .png or .pdf) when given; returns the figure."""
     import matplotlib
 
@@ -81,8 +95,8 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: bool = Fals
     import matplotlib.pyplot as plt
     from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
 
-    lay = layout(diagram, collapse)
-    nodes, edges, column = lay["nodes"], lay["edges"], lay["column"]
+    lay = layout(diagram, collapse, opened)
+    nodes, edges, column, marks = lay["nodes"], lay["edges"], lay["column"], lay["marks"]
     rows: dict[int, int] = {}
     pos: dict[str, tuple[float, float]] = {}
     for name in nodes:
@@ -95,27 +109,37 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: bool = Fals
     w, h = 2.2, 0.9
     for name, node in nodes.items():
         x, y = pos[name]
+        inside = marks.get((name,))  # a loop opened inside this (collapsed) box
         ax.add_patch(FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.05",
-                                    fc="#eef3fb" if node["type"] != "subsystem" else "#f4efe6", ec="#34495e"))
+                                    fc="#eef3fb" if node["type"] != "subsystem" else "#f4efe6",
+                                    ec=OPENED if inside else "#34495e", lw=2.2 if inside else 1.0))
+        if inside:
+            ax.text(x, y + h / 2 + 0.12, f"opened inside: {inside}", ha="center", fontsize=6, color=OPENED)
         ax.text(x, y + 0.12, name, ha="center", va="center", fontsize=8, weight="bold")
         ax.text(x, y - 0.18, node["type"], ha="center", va="center", fontsize=6.5, color="#555")
         for side, ports in ((-1, node["in"]), (1, node["out"])):
             for i, port in enumerate(ports[:6]):
                 ax.text(x + side * (w / 2 - 0.05), y + h / 2 - 0.15 - i * 0.13, port, fontsize=5,
                         ha="left" if side < 0 else "right", va="center", color="#2c3e50")
+    drawn = {(a, b) for a, b, _label, kind in edges}
+    edges = edges + [(a, b, "", "signal") for a, b, *rest in [k for k in marks if len(k) == 2]
+                     if (a, b) not in drawn]  # an opened flange signal: its own arrow
     for a, b, label, kind in edges:
         (xa, ya), (xb, yb) = pos[a], pos[b]
+        loop = marks.get((a, b))
         forward = xb > xa
         start = (xa + w / 2, ya) if forward else (xa, ya - h / 2)
         end = (xb - w / 2, yb) if forward else (xb, yb - h / 2)
         style = "-" if kind == "flange" else "-|>"
+        color = OPENED if loop else "#8e5b2b" if kind == "flange" else "#2c3e50"
         arrow = FancyArrowPatch(start, end, arrowstyle=style, mutation_scale=8,
                                 connectionstyle="arc3,rad=0.0" if forward else "arc3,rad=0.35",
-                                lw=2.4 if kind == "flange" else 0.9,
-                                color="#8e5b2b" if kind == "flange" else "#2c3e50")
+                                lw=2.4 if kind == "flange" or loop else 0.9, color=color,
+                                linestyle="--" if loop else "-")
         ax.add_patch(arrow)
-        ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35), label,
-                fontsize=5.5, ha="center", color="#7f8c8d")
+        text = f"{label} (opened: {loop})" if loop else label
+        ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35), text,
+                fontsize=5.5, ha="center", color=OPENED if loop else "#7f8c8d")
     xs = [p[0] for p in pos.values()] or [0.0]
     ys = [p[1] for p in pos.values()] or [0.0]
     ax.set_xlim(min(xs) - 1.6, max(xs) + 1.6)
@@ -132,13 +156,13 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: bool = Fals
     return fig
 
 
-def svg(diagram: Diagram, collapse: bool = True) -> str:
-    """The picture as SVG text (a Diagram's _repr_svg_ in Jupyter)."""
+def svg(diagram: Diagram, collapse: Collapse = True, opened: Mapping[str, str] | None = None) -> str:
+    """The picture as SVG text (a Diagram's _repr_svg_ in Jupyter, the analysis report)."""
     import io
 
     import matplotlib.pyplot as plt
 
-    fig = draw(diagram, collapse=collapse)
+    fig = draw(diagram, collapse=collapse, opened=opened)
     buf = io.StringIO()
     fig.savefig(buf, format="svg")
     plt.close(fig)

@@ -156,6 +156,18 @@ class RunLayout:
                 return "step counter" if key == STEP else f"energy ledger of {key.owner}"
         return f"X[{index}]"
 
+    def state_unit(self, index: int) -> str:
+        """The SI unit of entry ``index`` of X ('' for bookkeeping entries and states without a quantity)."""
+        for key, sl in self.X.slices.items():
+            if sl.start <= index < sl.stop and key.kind in ("continuous", "discrete", "held"):
+                blk = self.plan.blocks[key.owner]
+                held = key.kind == "held"  # a sampled block's held outputs: the unit of their port
+                for name, ssl in (blk.model.y_layout if held else blk.model.x_layout).slices.items():
+                    if ssl.start <= index - sl.start < ssl.stop:
+                        spec = blk.outputs_spec.get(name) if held else blk.states.get(name)
+                        return spec.quantity.unit if spec is not None and spec.quantity else ""
+        return ""
+
     def signal_name(self, index: int) -> str:
         for name, sl in self.sig.slices.items():
             if sl.start <= index < sl.stop:

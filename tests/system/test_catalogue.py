@@ -66,6 +66,30 @@ def test_a_diagram_draws_itself_expanded_or_collapsed(tmp_path):
     assert d._repr_svg_().lstrip().startswith("<?xml")
 
 
+def test_opened_loops_are_marked_and_subsystems_collapse_one_by_one(tmp_path):
+    """The analysis report's picture: each loop's opening in red; collapse=True or only named subsystems."""
+    import base64
+    import re
+    import warnings
+
+    from jointsim.experiments import collision, rotor_pd
+    from jointsim.systems.drawing import layout
+
+    assert layout(rotor_pd.build(), opened={"plant.tau": "position"})["marks"] == {("pd", "plant"): "position"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = collision.build()
+    opened = {spec["at"]: name for name, spec in collision.EXPERIMENT.loops.items()}
+    marks = layout(c, collapse=True, opened=opened)["marks"]
+    assert marks[("jc1", "joint1")] == "joint 1 torque" and len(marks) == 4
+    some = layout(c, collapse={"joint1"}, opened=opened)
+    assert "joint1" in some["nodes"] and "joint2/hd" in some["nodes"] and "joint1/hd" not in some["nodes"]
+    assert main(["analyse", "rotor_pd", "--out", str(tmp_path / "a")]) == 0
+    page = (tmp_path / "a" / "report.html").read_text()
+    picture = base64.b64decode(re.search(r"data:image/svg\+xml;base64,([A-Za-z0-9+/=]+)", page).group(1)).decode()
+    assert "opened: position" in picture and "#c0392b" in picture
+
+
 def test_the_guide_example_runs_and_a_first_blocks_mistakes_are_explained():
     """docs/writing_a_block.md's block, and the two errors a first block typically hits."""
     import re
@@ -123,6 +147,9 @@ def test_the_report_folds_long_state_vectors_and_zooms_the_pole_map(tmp_path, ca
     page = (tmp_path / "a" / "report.html").read_text()
     assert "<h2>summary</h2>" in page and page.index("<h2>summary</h2>") < page.index("loop at")
     assert "operating point (" in page and "max-width:100%" in page
+    assert "<td>plant.w</td><td>0 rad/s</td>" in page and "<td>pd.held_output[0]</td><td>0 N.m</td>" in page
+    units = _folded({"q[0]": 0.5, "q[1]": 1.0, "n": 3.0}, {"q[0]": "rad", "q[1]": "rad", "n": "1"})
+    assert units == [("q[0]", "0.5 rad"), ("q[1]", "1 rad"), ("n", "3")]
 
 
 def test_a_two_parameter_sweep_figure_maps_the_metric(tmp_path, monkeypatch):
