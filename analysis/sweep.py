@@ -310,22 +310,28 @@ def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], m
 
 
 def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, path: Path) -> None:
-    """The metric against the swept parameter (one), or over the first two as coloured points (a
-    2-D grid's map); failed runs marked with a red x."""
+    """The metric against the swept parameter (one); a heat map over a full 2-D grid (each cell
+    annotated); over more parameters, or Monte-Carlo samples of two, lines or coloured points;
+    failed runs marked with a red x (or a grey cell)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    numeric = [k for k in table[0] if k not in ("run", "error", "wall_s", *params)
-               and all(isinstance(r.get(k), (int, float)) for r in table)]
+    ok = [r for r in table if not r.get("error")]
+    failed = [r for r in table if r.get("error")]
+    numeric = [k for k in (ok or [{}])[0] if k not in ("run", "error", "wall_s", *params)
+               and all(isinstance(r.get(k), (int, float)) for r in ok)]
     y = metric if metric in numeric else (numeric[0] if numeric else None)
     if y is None:
         return
-    ok = [r for r in table if not r.get("error")]
-    failed = [r for r in table if r.get("error")]
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    if len(params) >= 2:
+    heat = len(params) == 2 and _is_grid(table, params)
+    if heat:
+        _heat_map(fig, ax, table, params, y)
+    elif len(params) >= 2 and _is_grid(table, params):
+        _lines(ax, ok, params, y)
+    elif len(params) >= 2:
         a, b = params[:2]
         points = ax.scatter([r[a] for r in ok], [r[b] for r in ok], c=[r[y] for r in ok], cmap="viridis", s=60)
         fig.colorbar(points, ax=ax, label=y)
@@ -341,8 +347,58 @@ def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, pa
             ax.plot([r[x] for r in failed], [0] * len(failed), "rx", label="failed")
         ax.set_xlabel(x)
         ax.set_ylabel(y)
-    if failed:
-        ax.legend()
+    if failed and ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     ax.set_title(f"{y} over {len(table)} runs" + (f" ({len(failed)} failed)" if failed else ""), fontsize=9)
-    ax.grid(True, alpha=0.3)
+    if not heat:
+        ax.grid(True, alpha=0.3)
     save_png(fig, path)
+
+
+def _levels(table: list[dict[str, Any]], name: str) -> list[Any]:
+    return sorted({r[name] for r in table})
+
+
+def _is_grid(table: list[dict[str, Any]], params: list[str]) -> bool:
+    """Whether the runs are every combination of their parameters' values, each once (a --grid)."""
+    return len(table) == math.prod(len(_levels(table, p)) for p in params) == \
+        len({tuple(r[p] for p in params) for r in table})
+
+
+def _heat_map(fig: Any, ax: Any, table: list[dict[str, Any]], params: list[str], y: str) -> None:
+    """A 2-D grid as cells coloured by the metric, the value written in each (grey: 'failed' for a run
+    that failed, 'n/a' for a metric that is NaN, e.g. a response that has not settled)."""
+    a, b = params
+    xs, ys = _levels(table, a), _levels(table, b)
+    grid = np.full((len(ys), len(xs)), np.nan)
+    failed = np.zeros(grid.shape, bool)
+    for r in table:
+        i, j = ys.index(r[b]), xs.index(r[a])
+        failed[i, j] = bool(r.get("error"))
+        grid[i, j] = np.nan if failed[i, j] else r[y]
+    ax.set_facecolor("#dddddd")
+    image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis")
+    fig.colorbar(image, ax=ax, label=y)
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            text = "failed" if failed[i, j] else "n/a" if not np.isfinite(grid[i, j]) else f"{grid[i, j]:.3g}"
+            ax.text(j, i, text, ha="center", va="center", fontsize=7,
+                    color="k" if not np.isfinite(grid[i, j]) else "w")
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xlabel(a)
+    ax.set_ylabel(b)
+
+
+def _lines(ax: Any, ok: list[dict[str, Any]], params: list[str], y: str, most: int = 12) -> None:
+    """The metric against the first parameter, one line per combination of the others (the first
+    ``most`` of them)."""
+    x, rest = params[0], params[1:]
+    combos = sorted({tuple(r[p] for p in rest) for r in ok})
+    for combo in combos[:most]:
+        rows = sorted((r for r in ok if tuple(r[p] for p in rest) == combo), key=lambda r: r[x])
+        ax.plot([r[x] for r in rows], [r[y] for r in rows], "o-", ms=3,
+                label=", ".join(f"{p}={v:g}" if isinstance(v, float) else f"{p}={v}" for p, v in zip(rest, combo)))
+    ax.legend(fontsize=6, title=None if len(combos) <= most else f"first {most} of {len(combos)}")
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
