@@ -149,6 +149,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="compiled engine: parameter values as constants in the equations (faster; a new "
                          "build for every new set of values)")
     sp.add_argument("--progress", action="store_true", help="force the progress bar on")
+    sp.add_argument("--csv", action="store_true",
+                    help=f"write result.csv whatever its size (default: only up to {CSV_AUTO_BYTES / 1e6:g} MB; "
+                         "result.npz always holds every record)")
     _experiment_options(sp)
     with_all = [n for n in registry.SYSTEMS if registry.load(n).run_all is not None]
     sp.add_argument("--all", action="store_true", help=f"the full comparison matrix ({', '.join(with_all)})")
@@ -301,7 +304,8 @@ def cmd_run(args: argparse.Namespace) -> int:
              "step": result.info.get("step"), "output_step": args.output_step, "method": args.method,
              "engine": result.info.get("engine"), "native": result.info.get("native"), "options": options}
     with output_folder(args.out) as stage:
-        written = _write_run(stage, args.system, result, experiment, diagram, rerun)
+        written = _write_run(stage, args.system, result, experiment, diagram, rerun,
+                             "always" if args.csv else "auto")
     out = Path(args.out)
     written = [out / p.relative_to(stage) for p in written]
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
@@ -327,11 +331,25 @@ def versions() -> dict[str, str]:
     return out
 
 
+CSV_AUTO_BYTES = 20e6  # a CSV up to this size is written by default (about 1 s of text formatting)
+
+
+def csv_bytes(result: Result) -> float:
+    """About how large result.csv would be: ~22 characters per number."""
+    return 22.0 * len(result.time) * (1 + sum(a.shape[1] for a in result.signals.values()))
+
+
 def _write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram,
-               rerun: dict[str, Any]) -> list[Path]:
-    """A run's files: result.csv/.npz, signals.png, diagram.svg, run.json (what to rerun it, versions,
-    info and ledger), metrics.json."""
-    written = [result.write_csv(out / "result.csv"), result.write_npz(out / "result.npz")]
+               rerun: dict[str, Any], csv: str = "auto") -> list[Path]:
+    """A run's files: result.npz (and result.csv when small or ``csv="always"``), signals.png,
+    diagram.svg, run.json (what to rerun it, versions, info and ledger), metrics.json."""
+    written = [result.write_npz(out / "result.npz")]
+    size = csv_bytes(result)
+    if csv in ("always", True) or (csv == "auto" and size <= CSV_AUTO_BYTES):
+        written.insert(0, result.write_csv(out / "result.csv"))
+    else:  # text of every record would cost more time than the run: binary, CSV on request
+        print(f"  result.csv not written (about {size / 1e6:.0f} MB of text); result.npz holds every record, "
+              "--csv writes the CSV too, --output-step thins the records", file=sys.stderr)
     written.append(plot_result(result, list(experiment.main_signals), out / "signals.png", title=system))
     diagram.draw(out / "diagram.svg", collapse=True)  # its picture, each subsystem one box
     written.append(out / "diagram.svg")

@@ -112,3 +112,18 @@ def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
     monkeypatch.setattr(module, "EXPERIMENT", dataclasses.replace(module.EXPERIMENT, native=True))
     assert native_of() and not native_of("--no-native")
     assert registry.load("collision").uses_native() is True
+
+
+def test_a_large_run_writes_binary_results_and_csv_on_request(tmp_path, monkeypatch, capsys):
+    """Issue 20: text for every record cost more than the run; above CSV_AUTO_BYTES only result.npz."""
+    import numpy as np
+
+    from jointsim import cli
+
+    monkeypatch.setattr(cli, "CSV_AUTO_BYTES", 1000.0)
+    assert main(["run", "rotor_pd", "--t-end", "1", "--out", str(tmp_path / "big")]) == 0
+    assert not (tmp_path / "big" / "result.csv").exists()
+    assert "result.csv not written (about 0 MB of text)" in capsys.readouterr().err
+    assert len(np.load(tmp_path / "big" / "result.npz")["time"]) == 1001  # every record at the default 1 ms output step
+    assert main(["run", "rotor_pd", "--t-end", "1", "--csv", "--out", str(tmp_path / "asked")]) == 0
+    assert len((tmp_path / "asked" / "result.csv").read_text().splitlines()) == 1002
