@@ -27,6 +27,7 @@ from jointsim.components.block import Block, ModelError, Parameter
 from jointsim.components.ports import Boolean, Integer, PortSpec, quantity_for_unit
 from jointsim.systems.errors import SimulationEnded, SimulationError
 
+from . import cycle
 from .archive import ArchiveError, check_archive, extract_private
 from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
@@ -280,6 +281,7 @@ class FMURuntime:
     platform = ""  # its binaries/ folder name for this machine
     raw_set: Callable[[], int]
     raw_get: Callable[[], int]
+    cycle_call: Callable[[float, float], int] | None = None  # set + doStep + get in one C call (fmus.cycle)
 
     def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None,
                  inputs: np.ndarray | None = None, unzipped: str | Path | None = None) -> None:
@@ -428,6 +430,38 @@ class FMURuntime:
         status = self.raw_step(self.t0 + t, h)
         if status == 0 and not self.flags_end:  # the common case: OK, and no terminate flag to read
             return
+        self._after_step(status, t, h)
+
+    def cycle(self, u: np.ndarray, t: float, h: float) -> np.ndarray:
+        """set_inputs(u), do_step(t, h), get_outputs() in one C call where the shim is built
+        (fmus.cycle; ~half the cost), the same calls, checks and errors either way."""
+        call = self.cycle_call
+        if call is None:
+            self.set_inputs(u)
+            self.do_step(t, h)
+            return self.get_outputs()
+        self.in_view[:] = u
+        stopped = call(self.t0 + t, h)
+        if stopped == 3:  # every call returned OK (or a warning from set/get)
+            return self.out_view.copy()
+        status = self.cycle_args.status
+        if stopped == 0:
+            self._check(status[0], "set inputs")
+        elif stopped == 1:  # doStep returned non-OK or asked to end: the checks of do_step, then the get
+            self._after_step(status[1], t, h)
+            return self.get_outputs()
+        self._check(status[2], "get outputs")
+        return self.out_view.copy()  # not reached: _check raises for a status > Warning
+
+    def bind_cycle(self, version: int, functions: dict[str, Any]) -> None:
+        """``cycle_call`` through the shim when every port is a real scalar (the raw path) and it is built."""
+        bound = cycle.bind(version, functions, self.fmu.component, self.in_vr, self.n_in, self.in_ptr,
+                           self.out_vr, self.n_out, self.out_ptr) if self.raw else None
+        if bound is not None:
+            self.cycle_call, self.cycle_args = bound
+
+    def _after_step(self, status: int, t: float, h: float) -> None:
+        """What a doStep's status other than plain OK means: the end of the simulation, Discard, an error."""
         if status <= 2 and self.ended_itself(status):
             raise SimulationEnded(f"{self.where} ended the simulation in the step from t = {t:.9g} s")
         if status == 2:
@@ -479,6 +513,7 @@ class FMI2Runtime(FMURuntime):
         self.bind_io(functions)
         self._step = functions["fmi2DoStep"]
         self._boolean_status = functions["fmi2GetBooleanStatus"]
+        self.bind_cycle(2, functions)
 
     def raw_step(self, t: float, h: float) -> int:
         return self._step(self.fmu.component, t, h, 1)
@@ -517,6 +552,7 @@ class FMI3Runtime(FMURuntime):
         self._step = functions["fmi3DoStep"]
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last = ctypes.c_double()
+        self.bind_cycle(3, functions)
 
     def raw_step(self, t: float, h: float) -> int:
         e, term, early = self._flags
@@ -525,7 +561,9 @@ class FMI3Runtime(FMURuntime):
                           ctypes.byref(early), ctypes.byref(self._last))
 
     def ended_itself(self, status: int) -> bool:
-        return bool(self._flags[1].value)  # FMI 3.0 fmi3DoStep's terminateSimulation
+        """FMI 3.0 fmi3DoStep's terminateSimulation, of the last raw_step or cycle (each clears its flag)."""
+        args = getattr(self, "cycle_args", None)
+        return bool(self._flags[1].value or (args is not None and args.terminate))
 
 
 RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version

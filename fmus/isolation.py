@@ -68,6 +68,12 @@ class IsolatedRuntime:
         self.t = t
         self.outputs = self._call(("step", self.pending, t, h), "doStep", self.timeout)
 
+    def cycle(self, u: np.ndarray, t: float, h: float) -> np.ndarray:
+        """set_inputs, do_step, get_outputs: one round trip to the child."""
+        self.set_inputs(u)
+        self.do_step(t, h)
+        return self.get_outputs()
+
     def get_outputs(self) -> np.ndarray:
         if self.outputs is None:  # before the first step: the outputs after initialisation
             self.outputs = self._call(("get",), "get outputs", self.timeout)

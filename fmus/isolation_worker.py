@@ -28,9 +28,7 @@ def serve(conn: Any, spec: dict[str, Any]) -> None:
             try:
                 if call == "step":
                     u, t, h = args
-                    rt.set_inputs(u)
-                    rt.do_step(t, h)
-                    conn.send(("ok", rt.get_outputs()))
+                    conn.send(("ok", rt.cycle(u, t, h)))
                 elif call == "get":
                     conn.send(("ok", rt.get_outputs()))
                 elif call == "free":

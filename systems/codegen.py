@@ -88,33 +88,40 @@ def default_flags(cc: str) -> tuple[str, ...]:
     return FLAGS + TUNED if native_target(cc) is not None else FLAGS
 
 
+def shared_library(source: str, stem: str, flags: tuple[str, ...] | None = None,
+                   what: str = "native code") -> tuple[Path, bool]:
+    """``source`` built as a shared library in the cache folder, keyed by the SHA-256 of the source,
+    the flags and the CPU; returns (path, whether it was cached). Built inside the cache folder and
+    renamed into place, so concurrent runs never load a half-written library."""
+    cc = compiler()
+    if cc is None:
+        raise NativeBuildError(f"{what} needs a C compiler (gcc or $CC) on PATH; run without --native")
+    flags = default_flags(cc) if flags is None else flags
+    target = native_target(cc) if "-march=native" in flags else ""
+    key = hashlib.sha256("\n".join((source, " ".join(flags), target or "")).encode()).hexdigest()[:20]
+    so = cache_dir() / f"js_{stem}_{key}.so"
+    if so.exists():
+        return so, True
+    # built inside the cache folder, so the final rename never crosses filesystems (a tmpfs /tmp)
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
+        c_file = Path(tmp) / "gen.c"
+        c_file.write_text(source)
+        out = Path(tmp) / "gen.so"
+        try:
+            proc = subprocess.run([cc, *flags, "-shared", "-fPIC", str(c_file), "-o", str(out), "-lm"],
+                                  capture_output=True, text=True)
+        except OSError as exc:
+            raise NativeBuildError(f"{what}: cannot run the C compiler {cc}: {exc}; run without --native") from None
+        if proc.returncode != 0:
+            first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
+            raise NativeBuildError(f"{what}: {cc} failed building {stem}: {first}; run without --native")
+        os.replace(out, so)
+    return so, False
+
+
 def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Function, dict[str, float | bool]]:
     """The same function as compiled C; returns (function, {'cached': bool, 'compile_s': s}).
     ``flags``: gcc options (default: ``default_flags``)."""
-    cc = compiler()
-    if cc is None:
-        raise NativeBuildError("native code needs a C compiler (gcc or $CC) on PATH; run without --native")
-    flags = default_flags(cc) if flags is None else flags
-    source = c_source(f"{f.name()}_gen", f)
-    target = native_target(cc) if "-march=native" in flags else ""
-    key = hashlib.sha256("\n".join((source, " ".join(flags), target or "")).encode()).hexdigest()[:20]
-    so = cache_dir() / f"js_{f.name()}_{key}.so"
     started = time.perf_counter()
-    cached = so.exists()
-    if not cached:
-        # built inside the cache folder, so the final rename never crosses filesystems (a tmpfs /tmp)
-        with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
-            c_file = Path(tmp) / "gen.c"
-            c_file.write_text(source)
-            out = Path(tmp) / "gen.so"
-            try:
-                proc = subprocess.run([cc, *flags, "-shared", "-fPIC", str(c_file), "-o", str(out), "-lm"],
-                                      capture_output=True, text=True)
-            except OSError as exc:
-                raise NativeBuildError(f"native code: cannot run the C compiler {cc}: {exc}; run without --native") \
-                    from None
-            if proc.returncode != 0:
-                first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
-                raise NativeBuildError(f"native code: {cc} failed building {f.name()}: {first}; run without --native")
-            os.replace(out, so)  # atomic: concurrent runs never load a half-written library
+    so, cached = shared_library(c_source(f"{f.name()}_gen", f), f.name(), flags)
     return ca.external(f.name(), str(so)), {"cached": cached, "compile_s": time.perf_counter() - started}

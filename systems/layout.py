@@ -72,6 +72,7 @@ class RunLayout:
             else:
                 self.block_sig[path] = slice(0, 0)
         self.inputs = {p: self._input_plan(p) for p in plan.order}
+        self._gather_plans: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.recorded = np.array(self._recorded_entries(), dtype=int)
         self.column = {int(x): c for c, x in enumerate(self.recorded)}  # X index -> history column
 
@@ -102,6 +103,27 @@ class RunLayout:
                 base = self.block_sig[src[0]].start
                 out.append(("sig", src[0], slice(gsl.start - base, gsl.stop - base)))
         return out
+
+    def gather_plan(self, path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A block's input vector as one indexing of the signal vector: (signal indices, the vector
+        with the defaults of undriven inputs in place, where the signals go), built once per block."""
+        cache = self._gather_plans
+        if path not in cache:
+            parts, idx, pos = [], [], []
+            at = 0
+            for kind, ref, sl in self.inputs[path]:
+                if kind == "const":
+                    parts.append(ref)
+                    at += len(ref)
+                else:
+                    g = self.global_slice(ref, sl)
+                    parts.append(np.zeros(g.stop - g.start))
+                    idx += range(g.start, g.stop)
+                    pos += range(at, at + g.stop - g.start)
+                    at += g.stop - g.start
+            template = np.concatenate(parts) if parts else np.zeros(0)
+            cache[path] = (np.array(idx, dtype=np.intp), template, np.array(pos, dtype=np.intp))
+        return cache[path]
 
     def global_slice(self, src: str, local: slice) -> slice:
         base = self.block_sig[src].start

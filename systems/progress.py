@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time as _time
 
@@ -24,6 +25,24 @@ def first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, t
             if bad.any():
                 return i, ("state", int(np.flatnonzero(bad)[0]))
     return None
+
+
+class Guard:
+    """The per-step check of the stepwise engine: ``ok(x, s)`` in well under a microsecond on small
+    vectors where ``first_bad`` takes ~8 (numpy's per-call overhead): the sum of all entries as
+    Python floats is finite unless one is NaN or infinite (an overflow of a huge but finite sum is
+    a false alarm that the exact check then clears); bounds are checked only where there are some."""
+
+    def __init__(self, bounds: np.ndarray) -> None:
+        self.bounds = bounds
+        self.bounded = np.flatnonzero(np.isfinite(bounds))
+        self.limits = bounds[self.bounded]
+
+    def ok(self, x: np.ndarray, s: np.ndarray) -> bool:
+        screen = math.isfinite(sum(x.tolist()) + sum(s.tolist()))
+        if screen and (not self.bounded.size or (np.abs(x[self.bounded]) <= self.limits).all()):
+            return True
+        return first_bad(x[None, :], s[None, :], self.bounds) is None
 
 
 def describe_bad(lay: RunLayout, what: tuple[str, int], t: float) -> str:

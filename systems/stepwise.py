@@ -13,6 +13,7 @@ once the faster parts have reached the step's end. A box that ends the simulatio
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -22,16 +23,24 @@ from .buffered import FastCall
 from .errors import SimulationEnded, SimulationError
 from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
-from .progress import Progress, describe_bad, first_bad
+from .progress import Guard, Progress, describe_bad, first_bad
 from .stepper import Stepper
 
 Inject = dict[tuple[str, str], Any]  # (block, input) -> f(step index) -> value (analysis)
 
 
 def _gather(lay: RunLayout, path: str, sig: np.ndarray, inject: Inject | None = None, k: int = 0) -> np.ndarray:
+    """A block's inputs at step ``k`` from the signal vector (one fancy indexing; defaults in place)."""
+    if not inject:
+        idx, template, pos = lay.gather_plan(path)
+        if len(pos) == len(template):
+            return sig[idx]
+        out = template.copy()
+        out[pos] = sig[idx]
+        return out
     parts = [ref if kind == "const" else sig[lay.global_slice(ref, sl)]
              for kind, ref, sl in lay.inputs[path]]
-    if inject:
+    if inject:  # analysis: some inputs replaced by functions of the step
         for i, port in enumerate(lay.plan.blocks[path].inputs):
             if (path, port) in inject:
                 parts[i] = np.atleast_1d(np.asarray(inject[(path, port)](k), float))
@@ -59,53 +68,62 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     h = plan.step
     steps_per_rec = rec
     n_steps = n_rec * rec
-    cont_step = FastCall(Stepper(lay, method).continuous_step_function()) if lay.cont else None
     X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
-    xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else None)
+    xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else slice(0, 0))
+    # the continuous group's step (none when it has no states, e.g. only sources)
+    cont_step = FastCall(Stepper(lay, method).continuous_step_function()) if xc_sl.stop > xc_sl.start else None
     sig = np.zeros(lay.sig.size)
     X_hist = np.empty((n_rec + 1, lay.recorded.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
     fns = {p: (FastCall(plan.blocks[p].model.out), FastCall(plan.blocks[p].model.dyn)) for p in lay.cont + lay.disc}
+    timed = _time_tables(lay, P, n_steps, h)
     runtimes: dict[str, Any] = {}
     fresh: dict[str, np.ndarray] = {}  # each black box's outputs after its last step
     feeding = set(_feeding_black_boxes(lay)) if coupling == "gauss-seidel" else set()
-    gs_order = [p for p in plan.order if p in feeding or p in lay.black]
+    gs_phase = [(p, lay.block_sig[p], timed[p][1] if p in timed else None, p in lay.black, plan.rates[p])
+                for p in plan.order if p in feeding or p in lay.black]  # what _step_gauss_seidel visits
     bar = Progress(n_rec, progress)
+    guard = Guard(bounds)
     rec = 0
     last_full: np.ndarray | None = None
     run_values = lay.values(params)  # an FMU's run parameters are set at its initialisation
+    # the output phase, decided once per block: (path, its signals, its time table, symbolic, sampled, rate)
+    phase = [(path, lay.block_sig[path], timed[path][0] if path in timed else None, path in lay.xc or path in lay.xd,
+              path in lay.xd, plan.rates[path]) for path in plan.order]
     try:
         for k in range(n_steps + 1):
             t = k * h
             X[0] = k
             X_start = X.copy()
             hits: list[str] = []
-            for path in plan.order:  # 1. output phase
-                bs = lay.block_sig[path]
-                if path in lay.xc or path in lay.xd:
+            for path, bs, table, symbolic, sampled, rate in phase:  # 1. output phase
+                if table is not None:
+                    sig[bs] = table[k]
+                elif symbolic:
                     sig[bs] = _symbolic_output(lay, fns, path, X, P, sig, k, t, inject)
-                    if path in lay.xd and plan.rates[path].hit(k):
+                    if sampled and rate.hit(k):
                         hits.append(path)
-                    continue
-                if k == 0:  # started with its inputs at t = 0 set in initialisation mode
-                    runtimes[path] = _start(plan.blocks[path], plan.rates[path].period * h, n_steps * h,
+                elif k == 0:  # started with its inputs at t = 0 set in initialisation mode
+                    runtimes[path] = _start(plan.blocks[path], rate.period * h, n_steps * h,
                                             run_values.get(path), _gather(lay, path, sig, inject, k))
                     fresh[path] = runtimes[path].get_outputs()
                     sig[bs] = fresh[path]
-                elif plan.rates[path].hit(k):
+                elif rate.hit(k):
                     sig[bs] = fresh[path]
             if k % steps_per_rec == 0:
                 X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
-                bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
-                if bad is not None:
+                if not guard.ok(X_hist[rec], sig):
+                    bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
                     return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
                 last_full = X_start  # the complete state at the last good record
                 rec += 1
-                bar.update(rec - 1)
-            elif not np.all(np.isfinite(sig)):
+                if not rec & 63:  # the bar moves by 1 % at most; its clock need not be read every step
+                    bar.update(rec - 1)
+            elif not math.isfinite(sum(sig.tolist())) and not np.all(np.isfinite(sig)):  # cheap screen first
                 bad = first_bad(X[None, lay.recorded], sig[None, :], bounds)
                 return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
-            ledger_update_numeric(lay, X, sig, k, h)  # 2.
+            if lay.ledger:
+                ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:
                 X_hist[rec - 1, 1:] = X[lay.recorded[1:]]  # the final record carries the complete ledger
                 break
@@ -121,7 +139,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 if coupling == "jacobi":
                     _step_jacobi(lay, runtimes, fresh, sig, k, t, inject)
                 else:
-                    _step_gauss_seidel(lay, fns, gs_order, runtimes, fresh, sig, X, P, k, t, inject)
+                    _step_gauss_seidel(lay, fns, gs_phase, runtimes, fresh, sig, X, P, k, t, inject)
             except SimulationEnded as end:
                 if info is not None:
                     info["ended_early"] = str(end)
@@ -152,6 +170,30 @@ def _symbolic_output(lay: RunLayout, fns: dict[str, Any], path: str, X: np.ndarr
     return X[lay.hold[path]]
 
 
+TABLE_VALUES = 4_000_000  # at most this many values of time-only outputs are tabulated ahead (32 MB)
+
+
+def _time_tables(lay: RunLayout, P: np.ndarray, n_steps: int, h: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The outputs of the continuous blocks that depend on time alone (sources: no state, no input)
+    at every t_k = k h and at t_k + h, as the loop computes those times, each in one mapped call
+    instead of one call per step (~10 us each); the same operations, so the same bits."""
+    import casadi as ca
+
+    tables = {}
+    t_now = np.arange(n_steps + 1, dtype=float) * h
+    for path in lay.cont:
+        out = lay.plan.blocks[path].model.out
+        sl = lay.xc[path]
+        if sl.stop > sl.start or lay.inputs[path] or out.nnz_out(0) * len(t_now) > TABLE_VALUES:
+            continue
+        mapped = out.map(len(t_now))
+        p = P[lay.p[path]]
+        now, ahead = (np.asarray(mapped(ca.DM(times).T, ca.DM.zeros(0, 1), ca.DM.zeros(0, 1), p), float).T
+                      for times in (t_now, t_now + h))
+        tables[path] = (np.ascontiguousarray(now), np.ascontiguousarray(ahead))
+    return tables
+
+
 def _feeding_black_boxes(lay: RunLayout) -> list[str]:
     """The symbolic blocks whose outputs reach a black box's inputs (through other symbolic blocks)."""
     plan = lay.plan
@@ -176,9 +218,7 @@ def _start(block: Any, step: float, t_end: float, values: dict[str, Any] | None,
 def _step_box(rt: Any, u: np.ndarray, t: float, h: float) -> np.ndarray:
     """One communication step of a black box: set its inputs once, doStep, read its outputs."""
     try:
-        rt.set_inputs(u)
-        rt.do_step(t, h)
-        return rt.get_outputs()
+        return rt.cycle(u, t, h)
     except SimulationEnded as end:
         raise SimulationEnded(f"{end} (run ended at t = {t:.9g} s)") from None
     except SimulationError as exc:
@@ -195,21 +235,23 @@ def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.n
         fresh[path] = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
 
 
-def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], order: list[str], runtimes: dict[str, Any],
+def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[Any, ...]], runtimes: dict[str, Any],
                        fresh: dict[str, np.ndarray], sig: np.ndarray, X: np.ndarray, P: np.ndarray, k: int,
                        t: float, inject: Inject | None) -> None:
     """The boxes whose communication step ends at t_k+1 step now, in schedule order; each sees the
     values at t_k+1 of what ran before it: the symbolic blocks (already advanced) and the boxes already
     stepped. A box slower than the base step is stepped last, when the faster parts have reached its
-    step's end (so a sampled box sees at its sample instant what a sampled block would)."""
-    plan, h = lay.plan, lay.plan.step
+    step's end (so a sampled box sees at its sample instant what a sampled block would). ``phase``:
+    (path, its signals, its table at t_k + h or None, black box, rate) of the blocks that take part."""
+    h = lay.plan.step
     seen = sig.copy()
-    for path in order:
-        bs = lay.block_sig[path]
-        if path not in runtimes:
+    for path, bs, table, black, rate in phase:
+        if table is not None:
+            seen[bs] = table[k]
+            continue
+        if not black:
             seen[bs] = _symbolic_output(lay, fns, path, X, P, seen, k + 1, t + h, inject)
             continue
-        rate = plan.rates[path]
         start = k + 1 - rate.period
         if start >= 0 and rate.hit(k + 1):
             fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h, rate.period * h)
