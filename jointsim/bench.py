@@ -44,15 +44,31 @@ def _rate(d: Diagram, engine: str, steps: int, h: float, native: bool = False) -
     return steps / warm, max(cold - warm, 0.0)
 
 
-def _step_cost_us(rt: Any, n: int) -> float:
-    """Microseconds per set + doStep + get of a runtime (in process or isolated), over n steps."""
+def _step_cost_us(rt: Any, n: int, tries: int = 3) -> float:
+    """Microseconds per set + doStep + get of a runtime (in process or isolated) as the stepwise
+    engine calls it (``cycle``), best of ``tries`` runs of n steps."""
     u = np.array([0.1])
-    t0 = time.perf_counter()
-    for k in range(n):
-        rt.set_inputs(u)
-        rt.do_step(k * 1e-4, 1e-4)
-        rt.get_outputs()
-    return (time.perf_counter() - t0) / n * 1e6
+    best = float("inf")
+    for attempt in range(tries):
+        t0 = time.perf_counter()
+        for k in range(n):
+            rt.cycle(u, (attempt * n + k) * 1e-4, 1e-4)
+        best = min(best, (time.perf_counter() - t0) / n * 1e6)
+    return best
+
+
+def _raw_ctypes_us(rt: Any, n: int, tries: int = 3) -> float:
+    """The floor through ctypes: the three FMI calls bound to their buffers, called bare."""
+    raw_set, raw_step, raw_get = rt.raw_set, rt.raw_step, rt.raw_get
+    best = float("inf")
+    for attempt in range(tries):
+        t0 = time.perf_counter()
+        for k in range(n):
+            raw_set()
+            raw_step((attempt * n + k) * 1e-4, 1e-4)
+            raw_get()
+        best = min(best, (time.perf_counter() - t0) / n * 1e6)
+    return best
 
 
 def fmu_step_cost(quick: bool = False) -> dict[str, float]:
@@ -66,24 +82,25 @@ def fmu_step_cost(quick: bool = False) -> dict[str, float]:
     n = 2000 if quick else 20000
     with tempfile.TemporaryDirectory() as tmp:
         path = build_reference_fmu("rotor", tmp, fmi_version=2)
-        rt = FMUBlock("rotor", path).instantiate(1e-4, 10.0)
+        rt = FMUBlock("rotor", path).instantiate(1e-4, 100.0)
         try:
             ours = _step_cost_us(rt, n)
+            raw = _raw_ctypes_us(rt, n)
             fmu: fmpy.fmi2.FMU2Slave = rt.fmu  # same instance through fmpy's convenience API
             t0 = time.perf_counter()
             for k in range(n):
                 fmu.setReal([0], [0.1])
-                fmu.doStep(k * 1e-4 + n * 1e-4, 1e-4)
+                fmu.doStep(k * 1e-4 + 6 * n * 1e-4, 1e-4)
                 fmu.getReal([1, 2])
             theirs = (time.perf_counter() - t0) / n * 1e6
         finally:
             rt.free()
         iso = FMUBlock("rotor", path, isolate=True).instantiate(1e-4, 10.0)  # behind a process boundary
         try:
-            isolated = _step_cost_us(iso, max(n // 10, 200))
+            isolated = _step_cost_us(iso, max(n // 10, 200), tries=1)
         finally:
             iso.free()
-    return {"ours_us": ours, "fmpy_us": theirs, "isolated_us": isolated}
+    return {"ours_us": ours, "fmpy_us": theirs, "raw_ctypes_us": raw, "isolated_us": isolated}
 
 
 def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
@@ -109,12 +126,37 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
     except RuntimeError as exc:  # no compiler: report, do not fail the other figures
         figures["fmu_step.error"] = {"value": float("nan"), "unit": str(exc)}
     else:
-        figures["fmu_step.ours_us"] = {"value": cost["ours_us"], "unit": "us/step"}
+        figures["fmu_step.ours_us"] = {"value": cost["ours_us"], "target": 3.0, "met": cost["ours_us"] <= 3.0,
+                                       "unit": "us/step (set + doStep + get; the rotor FMU's own doStep is 50 RK4 "
+                                               "substeps)"}
+        figures["fmu_step.raw_ctypes_us"] = {"value": cost["raw_ctypes_us"],
+                                             "unit": "us/step (the three FMI calls through ctypes, bare)"}
+        over_raw = cost["ours_us"] / cost["raw_ctypes_us"]
+        figures["fmu_step.ours_over_raw_ctypes"] = {  # the issue's 3 us against 2.2 us raw, as a ratio
+            "value": over_raw, "target": 3.0 / 2.2, "met": over_raw <= 3.0 / 2.2, "unit": "x"}
         figures["fmu_step.fmpy_convenience_us"] = {"value": cost["fmpy_us"], "unit": "us/step"}
         figures["fmu_step.speedup"] = {"value": cost["fmpy_us"] / cost["ours_us"], "unit": "x"}
         figures["fmu_step.isolated_us"] = {"value": cost["isolated_us"], "unit": "us/step (child process)"}
         figures["fmu_step.isolation_overhead"] = {"value": cost["isolated_us"] / cost["ours_us"], "unit": "x"}
+    figures.update(two_fmu_loop(quick))
     return figures
+
+
+def two_fmu_loop(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """The stepwise engine on a two-FMU loop against a hand-written fmpy loop (benchmarks/two_fmu_loop.py)."""
+    from jointsim.benchmarks import two_fmu_loop as loop
+
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            found = loop.compare(Path(tmp), tries=2 if quick else 5)
+        except RuntimeError as exc:  # no compiler for the reference FMUs
+            return {"two_fmu_loop.error": {"value": float("nan"), "unit": str(exc)}}
+    ratio = found["jointsim_s"] / found["plain_fmpy_s"]
+    return {"two_fmu_loop.jointsim_s": {"value": found["jointsim_s"], "unit": "s (PI + drivetrain FMUs, 4 s at 1 ms)"},
+            "two_fmu_loop.plain_fmpy_s": {"value": found["plain_fmpy_s"], "unit": "s (the same, a plain fmpy loop)"},
+            "two_fmu_loop.jointsim_over_plain": {"value": ratio, "target": 1.2, "met": ratio <= 1.2, "unit": "x"},
+            "two_fmu_loop.max_speed_difference": {"value": found["max_speed_difference"], "target": 0.0,
+                                                  "met": found["max_speed_difference"] == 0.0, "unit": "rad/s"}}
 
 
 def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
