@@ -25,7 +25,7 @@ from jointsim.fmus.ssp import from_ssp, to_ssp
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.outputs import check_out, output_folder
+from jointsim.systems.outputs import check_out, output_folder, records_folder
 from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
 from jointsim.systems.stepper import METHODS
@@ -292,12 +292,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     params = parse_params(diagram, args.set)  # run-time parameters: the built diagram is not changed
     timing = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
               .items() if v is not None}
-    with warnings.catch_warnings():
+    # the compiled engine streams its records to disk beside --out (flat memory on long runs);
+    # result.npz is written from them, then they go
+    symbolic = all(b.is_symbolic for b in diagram.flatten().blocks.values())
+    with records_folder(args.out) as scratch, warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = diagram.simulate(engine=args.engine, method=args.method,
-                                  native=experiment.uses_native(args.native),
-                                  inline_parameters=args.inline_parameters,
-                                  progress=True if args.progress else None, params=params, **timing)
+        result = diagram.simulate(engine=args.engine, method=args.method, native=experiment.uses_native(args.native),
+                                  inline_parameters=args.inline_parameters, progress=True if args.progress else None,
+                                  params=params, stream_to=scratch if symbolic and args.engine != "stepwise" else None,
+                                  **timing)
+        return _finish_run(args, experiment, diagram, options, result)
+
+
+def _finish_run(args: argparse.Namespace, experiment: Experiment, diagram: Diagram, options: dict[str, object],
+                result: Result) -> int:
+    """Write a finished run's files into --out (replaced whole) and say what was written."""
     rerun = {"command": ["jointsim", *args.argv], "sets": list(args.set),
              "t_end": float(result.time[-1]) if len(result.time) else None,
              "t_end_asked": args.t_end if args.t_end is not None else diagram.scenario.get("t_end"),

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 from collections import OrderedDict
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -31,6 +32,7 @@ from .buffered import BufferedCall
 from .layout import Entry, Params, RunLayout, assemble
 from .ledger import ledger_update, ledger_update_numeric
 from .progress import Progress, describe_bad, first_bad
+from .recording import Histories, StreamedHistories
 from .schedule import Plan
 from .stepper import Stepper, maybe_expand, rows
 
@@ -220,20 +222,22 @@ def cached_engine(lay: RunLayout, method: str, rec: int, native: bool, inline_pa
 
 
 def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
-                 params: Params | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
+                 params: Params | None = None, stream_to: str | Path | None = None,
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
     """(history of the recorded entries of X, signal history, complete X at the last record,
     why the run stopped early or None). A run that stops keeps its records up to the start of
     the last good unit (the chunks know the complete state only there; one hyperperiod at most
-    is dropped when a unit holds several records)."""
+    is dropped when a unit holds several records). With ``stream_to`` (a folder) the histories
+    are written there chunk by chunk and returned as memory maps (systems.recording)."""
     lay, rec = eng.lay, eng.rec
     eng.codegen = {"cached": True, "compile_s": 0.0} if eng.native else {}  # until chunk() builds C
     X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
     rpu = eng.records_per_unit
     n_units = n_rec // rpu
-    X_hist = np.empty((n_rec + 1, lay.recorded.size))
-    sig_hist = np.empty((n_rec + 1, lay.sig.size))
     steps_per_unit = rec * rpu
     batch = max(1, min(20_000 // steps_per_unit, 1000))
+    hist = Histories(n_rec + 1, lay.recorded.size, lay.sig.size) if stream_to is None else \
+        StreamedHistories(stream_to, n_rec + 1, lay.recorded.size, lay.sig.size, max(batch * rpu, 1))
     bar = Progress(n_units, progress)
     done = 0
     last_start: tuple[int, np.ndarray] | None = None  # (record, complete X) of the last good unit start
@@ -245,7 +249,9 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
             unit = (good - r0) // rpu  # the chunk's unit holding the last good record; it started from
             keep = (r0 + unit * rpu, X_in if unit == 0 or Xs is None else Xs[:, unit - 1])  # input or a unit's end
         row, state = keep if keep is not None else (-1, None)
-        return X_hist[:row + 1], sig_hist[:row + 1], None if state is None else state.copy(), why
+        hist.commit(r0, max(row + 1, r0))  # the good records of this block
+        X_kept, S_kept = hist.head(row + 1)
+        return X_kept, S_kept, None if state is None else state.copy(), why
 
     while done < n_units:
         # two chunk sizes per engine whatever the run length (each size is a mapaccum and, native,
@@ -254,11 +260,13 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
         r0, r1 = done * rpu, (done + units) * rpu
         # the chunk writes its records straight into the histories (one record is one column of
         # its outputs, one row here): no copy of ~40 000 x 300 values on the flagship
-        Xs, _, _ = eng.call_chunk(units, X, P, into={1: sig_hist[r0:r1], 2: X_hist[r0:r1]})
-        bad = first_bad(X_hist[r0:r1], sig_hist[r0:r1], bounds)
+        x_rows, s_rows = hist.block(r0, r1)
+        Xs, _, _ = eng.call_chunk(units, X, P, into={1: s_rows, 2: x_rows})
+        bad = first_bad(x_rows, s_rows, bounds)
         if bad is not None:
             row = r0 + bad[0]
             return stop(row, X, Xs, r0, describe_bad(lay, bad[1], row * rec * lay.plan.step))
+        hist.commit(r0, r1)
         last_start = (r0 + (units - 1) * rpu, (X if units == 1 else Xs[:, -2]).copy())  # the last unit's start
         X = Xs[:, -1].copy()
         done += units
@@ -266,10 +274,13 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
     bar.close()
     if info is not None:
         info.update(eng.codegen)
-    sig_hist[n_rec] = np.asarray(eng.record(X, P)).ravel()
-    ledger_update_numeric(lay, X, sig_hist[n_rec], int(X[0]), lay.plan.step)
-    X_hist[n_rec] = X[lay.recorded]
-    bad = first_bad(X_hist[n_rec:], sig_hist[n_rec:], bounds)
+    x_last, s_last = hist.block(n_rec, n_rec + 1)
+    s_last[0] = np.asarray(eng.record(X, P)).ravel()
+    ledger_update_numeric(lay, X, s_last[0], int(X[0]), lay.plan.step)
+    x_last[0] = X[lay.recorded]
+    bad = first_bad(x_last, s_last, bounds)
     if bad is not None:
         return stop(n_rec, X, None, n_rec, describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))
+    hist.commit(n_rec, n_rec + 1)
+    X_hist, sig_hist = hist.head(n_rec + 1)
     return X_hist, sig_hist, X, None

@@ -57,6 +57,20 @@ def output_folder(out: str | Path) -> Iterator[Path]:
         os.close(lock_fd)  # releases the lock
 
 
+@contextlib.contextmanager
+def records_folder(out: str | Path) -> Iterator[Path]:
+    """A scratch folder beside ``out`` (on its filesystem, not a RAM-backed /tmp) for a run's
+    streamed records, removed on every exit but a kill."""
+    out = Path(out)
+    parent = out.parent if str(out.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(prefix=f".{out.name}.records-", dir=parent))
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _swap(stage: Path, out: Path) -> None:
     """``stage`` becomes ``out``: the old folder is moved aside, the new one renamed in (the two
     renames leave out missing for an instant, never half-written), then the old one is deleted."""

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import io
+import mmap
 import os
 import tempfile
+import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -102,14 +104,21 @@ class Result:
         return Path(path)
 
     def write_npz(self, path: str | Path) -> Path:
+        """One array per signal (as numpy.savez lays them out: np.load(path)[name]), plus time,
+        partial, units and aliases. Written one array at a time; records mapped from a streamed run
+        are read once and their pages released again, so writing does not grow the memory either."""
         arrays = {"time": self.time, "partial": np.array(self.partial)}
         for name, arr in self.signals.items():
             arrays[name] = arr
         arrays["units"] = np.array([f"{k}={v}" for k, v in self.units.items()])
         # the names Result and the figures use (joint.tau) -> the leaf signal stored (joint/spring.tau)
         arrays["aliases"] = np.array([f"{k}={v}" for k, v in self.aliases.items()] or [""])
-        with atomic_write(path, "wb") as f:
-            np.savez(f, **arrays)
+        with atomic_write(path, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for name, arr in arrays.items():
+                member = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))  # the same bytes every run
+                with zf.open(member, "w", force_zip64=True) as m:
+                    np.lib.format.write_array(m, np.ascontiguousarray(arr), allow_pickle=False)  # C order always
+                release_pages(arr)
         return Path(path)
 
     def write_mat(self, path: str | Path) -> Path:
@@ -147,6 +156,17 @@ class Result:
             rows.append(f"{e.connection} | {e.energy_motion_j:.6g} | {e.energy_force_j:.6g} | "
                         f"{e.created_j:.3g} | {'integrated' if e.coupled else 'held'}")
         return "\n".join(rows)
+
+
+def release_pages(arr: np.ndarray) -> None:
+    """Drop the pages a memory-mapped array (or a view of one) has read from its process's memory;
+    they are read again from the file if used (a streamed run's records after writing them out)."""
+    base: Any = arr
+    while base is not None and getattr(base, "_mmap", None) is None:
+        base = getattr(base, "base", None)
+    mm = getattr(base, "_mmap", None)
+    if mm is not None and hasattr(mm, "madvise"):
+        mm.madvise(mmap.MADV_DONTNEED)
 
 
 def over(mask: np.ndarray, values: np.ndarray, how: Callable[[np.ndarray], Any] = np.mean) -> float:

@@ -4,9 +4,11 @@ Result with units, the energy ledger and subsystem aliases."""
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time as _time
 import warnings
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -27,7 +29,8 @@ if TYPE_CHECKING:
 def simulate(diagram: Diagram, t_end: float, step: float | None = None,
              output_step: float | None = None, engine: str = "auto", method: str = "rk4",
              coupling: str = "gauss-seidel", progress: bool | None = None,
-             native: bool = False, inline_parameters: bool = False, params: Params | None = None) -> Result:
+             native: bool = False, inline_parameters: bool = False, params: Params | None = None,
+             stream_to: str | Path | None = None) -> Result:
     """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
     fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
     at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
@@ -36,7 +39,9 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     inlined parameters: ~14 % faster on the collision flagship, but every new set of values is a
     new build; by default the values are inputs and one build serves them all). ``params``: this run's
     parameter values ("block.param" -> value in the parameter's SI unit), validated like
-    ``Diagram.set`` but leaving the diagram unchanged, so one built diagram serves many runs."""
+    ``Diagram.set`` but leaving the diagram unchanged, so one built diagram serves many runs.
+    ``stream_to``: a folder the compiled engine writes the records to chunk by chunk (states.npy,
+    signals.npy), so memory stays flat however long the run; the result's signals map those files."""
     if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
         raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
     if engine not in ("auto", "compiled", "stepwise"):
@@ -48,6 +53,8 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         engine = "compiled" if plan.symbolic else "stepwise"
     if inline_parameters and engine != "compiled":
         raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
+    if stream_to is not None and engine != "compiled":
+        raise ModelError("stream_to needs the compiled engine (the stepwise engine keeps its records in memory)")
     if engine == "compiled" and not plan.symbolic:
         black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
         raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
@@ -63,7 +70,10 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     rec = record_interval(output_step, h, m, n_steps)
     n_rec = n_steps // rec
     lay = RunLayout(plan)
-    preflight_memory(lay, n_rec, rec * h)
+    if stream_to is None:
+        preflight_memory(lay, n_rec, rec * h)
+    else:
+        preflight_disk(lay, n_rec, rec * h, Path(stream_to))
     if progress is None:
         progress = sys.stderr.isatty() and n_steps > 200_000
     started = _time.perf_counter()
@@ -71,7 +81,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     ended: dict[str, str] = {}  # a black box that ended the run itself (ended_early) or failed (fault)
     if engine == "compiled":
         eng = cached_engine(lay, method, rec, native, inline_parameters, params)
-        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params)
+        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params, stream_to)
     else:
         X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
                                                           info=ended)
@@ -105,6 +115,19 @@ def available_memory() -> int | None:
     except OSError:
         return None
     return None
+
+
+def preflight_disk(lay: RunLayout, n_rec: int, dt_rec: float, folder: Path) -> None:
+    """Refuse a streamed run whose records would not fit on the disk of ``folder``."""
+    per_record = 8 * (lay.recorded.size + lay.sig.size)
+    need = (n_rec + 1) * per_record
+    probe = folder if folder.exists() else next((p for p in folder.parents if p.exists()), Path("."))
+    free = shutil.disk_usage(probe).free
+    if need > free:
+        suggest = dt_rec * n_rec / max(free // per_record - 1, 1)
+        raise ModelError(f"the run's {n_rec + 1:.3g} records need {need / 1024**3:.3g} GiB, more than the "
+                         f"{free / 1024**3:.3g} GiB free on the disk of {probe}; record less often, e.g. "
+                         f"--output-step {suggest:.3g}")
 
 
 def preflight_memory(lay: RunLayout, n_rec: int, dt_rec: float) -> None:

@@ -137,7 +137,8 @@ CASES = [
          lambda f: rotor_pd.build().simulate(t_end=1e300), r"1e\+304 base steps, more than the .* a run can count"),
     Case("records beyond memory", lambda f: RUN + ["--t-end", "1e6", "--output-step", "1e-4"],  # was MemoryError
          lambda f: rotor_pd.build().simulate(t_end=1e6, output_step=1e-4),
-         r"records need .* GiB, more than half of the .* GiB available; record less often, e\.g\. --output-step"),
+         r"records need .* GiB, more than (half of the .* GiB available|the .* GiB free on the disk of .*); record "
+         r"less often, e\.g\. --output-step"),  # the API keeps records in memory, the CLI streams them to disk
     Case("sweep with no workers", lambda f: ["sweep", "rotor_pd", "--grid", "pd.kp=1,2", "--workers", "-1"], None,
          r"--workers must be >= 1, got -1"),  # hung forever
     Case("sweep over a misspelled parameter", lambda f: ["sweep", "rotor_pd", "--grid", "pd.kpp=1,2"], None,

@@ -46,11 +46,16 @@ def test_bad_input_exit_code_2_one_line_no_files(tmp_path, capsys, args, message
 def test_bench_core_prints_json_figures():
     proc = subprocess.run([sys.executable, "-m", "jointsim", "bench", "core", "--quick", "--json"],
                           capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode in (0, 1), proc.stderr  # 1: a speed target missed on this machine (printed, not tested)
     figures = json.loads(proc.stdout)
     for n in (10, 100):
         assert figures[f"chain{n}.compiled_over_stepwise"]["value"] > 1
     assert figures["fmu_step.ours_us"]["value"] > 0
+    for name in ("fmu_step.ours_us", "fmu_step.ours_over_raw_ctypes", "two_fmu_loop.jointsim_over_plain"):
+        assert isinstance(figures[name]["met"], bool) and figures[name]["target"] > 0
+    assert figures["two_fmu_loop.max_speed_difference"]["value"] == 0.0  # the same bits as the plain loop
+    missed = [k for k, f in figures.items() if not f.get("met", True)]
+    assert (proc.returncode == 1) == bool(missed)
 
 
 def test_bench_flagship_reports_every_issue_9_target():
