@@ -4,6 +4,8 @@ calls. Ratios are taken in one process on one machine, so they do not depend on 
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -165,6 +167,7 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     compiled over stepwise, instructions of the arm's dynamics (recursive vs Lagrangian), the time of
     `jointsim analyse collision`, and the compiled engine against a hand-written solve_ivp loop."""
     figures = _flagship_speed(4.0 if quick else 40.0)
+    figures.update(command_rate(quick))
     figures.update(_arm_instructions())
     figures.update(_analysis_time())
     figures.update(solve_ivp_baseline(quick))
@@ -245,6 +248,52 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     figures["collision.compiled_over_stepwise"] = {"value": ratio, "target": 100.0, "unit": "x (both RK4)",
                                                    "met": ratio >= 100.0}
     return figures
+
+
+PEAK_MEMORY = """
+import resource, sys, tempfile, warnings
+warnings.simplefilter("ignore")
+from jointsim.experiments import collision
+d = collision.build(t_end=float(sys.argv[1]))
+with tempfile.TemporaryDirectory(dir=sys.argv[2]) as folder:
+    r = d.simulate(native=True, stream_to=folder)
+    collision.metrics(r, d)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def _timed_command(args: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "jointsim", *args], check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def command_rate(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """What a user's command delivers: the marginal real-time rate of `jointsim run collision` (its
+    own settings: RK4, BLDC + FOC joints, generated C) between a short and a long run of the whole
+    command (start-up cancels; recording, writing and plotting count), and the peak memory of a
+    streamed 40 s and 400 s run (the records go to disk: memory must not grow with t_end)."""
+    short, long = (2.0, 8.0) if quick else (4.0, 40.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        run = ["run", "collision", "--out", str(Path(tmp) / "out")]
+        _timed_command([*run, "--t-end", str(short)])  # the C and the figure fonts cached
+        walls = {t: min(_timed_command([*run, "--t-end", str(t)]) for _ in range(2)) for t in (short, long)}
+        rate = (long - short) / max(walls[long] - walls[short], 1e-9)
+        peaks = {}
+        for t in ((4.0, 40.0) if quick else (40.0, 400.0)):
+            proc = subprocess.run([sys.executable, "-c", PEAK_MEMORY, str(t), tmp], check=True, capture_output=True,
+                                  text=True)
+            peaks[t] = float(proc.stdout.split()[-1])
+    lo, hi = sorted(peaks)
+    growth = peaks[hi] / peaks[lo]
+    return {"command.collision_marginal_realtime": {
+                "value": rate, "target": 50.0, "met": rate >= 50.0,
+                "unit": f"x real time (`jointsim run collision`, {short:g} s vs {long:g} s, whole command)"},
+            f"command.collision_{long:g}s_wall_s": {"value": walls[long], "unit": "s (the whole command)"},
+            f"memory.collision_{lo:g}s_peak_mb": {"value": peaks[lo], "unit": "MB (streamed records)"},
+            f"memory.collision_{hi:g}s_peak_mb": {"value": peaks[hi], "unit": "MB (streamed records)"},
+            "memory.growth_10x_longer": {"value": growth, "target": 1.25, "met": growth <= 1.25,
+                                         "unit": "x (peak of the 10x longer run)"}}
 
 
 def _arm_instructions() -> dict[str, dict[str, Any]]:
