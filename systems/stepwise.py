@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from jointsim.components.block import ModelError
 
@@ -177,9 +178,9 @@ def _time_tables(lay: RunLayout, P: np.ndarray, n_steps: int, h: float) -> dict[
     """The outputs of the continuous blocks that depend on time alone (sources: no state, no input)
     at every t_k = k h and at t_k + h, as the loop computes those times, each in one mapped call
     instead of one call per step (~10 us each); the same operations, so the same bits."""
-    import casadi as ca
-
-    tables = {}
+    tables: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    if n_steps + 1 > TABLE_VALUES:  # a long run: the per-step calls (the tables would not fit)
+        return tables
     t_now = np.arange(n_steps + 1, dtype=float) * h
     for path in lay.cont:
         out = lay.plan.blocks[path].model.out

@@ -256,3 +256,30 @@ def test_the_fmus_start_time_and_default_step_are_honoured(tmp_path, version):
     assert d.plan(1e-4).rates["plant"].period == 10
     with pytest.raises(DivergenceError, match="t = 0.25"):
         d.simulate(t_end=1.0, step=1e-4)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_one_call_step_gives_what_the_three_calls_give(fmu_dir, version, monkeypatch):
+    """set + doStep + get in one C call (fmus.cycle) is a shortcut, not another algorithm: the same
+    bits, the same end of the run, the same errors as the three ctypes calls it replaces."""
+    from jointsim.fmus import cycle
+    from jointsim.systems import EndedEarlyWarning
+
+    def runs():
+        with pytest.warns(EndedEarlyWarning):
+            ended = loop(fmu_dir, version, terminate_at=0.5).simulate(t_end=1.0, step=1e-3)
+        with pytest.raises(SimulationError) as failed:
+            loop(fmu_dir, version, fail_at_step=120.0).simulate(t_end=1.0, step=1e-3)
+        return loop(fmu_dir, version).simulate(t_end=1.0, step=1e-3), ended, str(failed.value)
+
+    rt = FMUBlock("plant", fmu_dir / f"rotor_fmi{version}.fmu").instantiate(1e-3, 1.0)
+    try:
+        assert rt.cycle_call is not None  # the shim is built on a machine with gcc
+    finally:
+        rt.free()
+    one = runs()
+    monkeypatch.setattr(cycle, "library", lambda: None)  # as on a machine without a compiler
+    three = runs()
+    for a, b in zip(one[:2], three[:2]):
+        assert all(np.array_equal(a[n], b[n]) for n in a.signals)
+    assert one[2] == three[2] and "doStep returned Error" in one[2]
