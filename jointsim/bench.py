@@ -229,6 +229,13 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     rk4_rate, reference = _warm_rate(d, t_sim)
     figures["collision_rk4.realtime_factor"] = {"value": rk4_rate,
                                                 "unit": "x real time (the same run in RK4, the experiment's default)"}
+    for name, method, factor in (("rk4", "rk4", rk4_rate), ("realtime", REALTIME["method"], rate)):
+        ops, period = hyperperiod_instructions(d, method, inline=name == "realtime")
+        figures[f"collision_{name}.instructions_per_hyperperiod"] = {
+            "value": ops, "unit": f"SX instructions per {period * 1e6:g} us hyperperiod ({method})"}
+        figures[f"collision_{name}.ns_per_instruction"] = {
+            "value": period / factor / ops * 1e9, "unit": "ns (wall time per hyperperiod / its instructions; gcc "
+                                                          "merges some, see benchmarks/flagship_elimination.py)"}
     if t_sim < ACCURACY_T_MIN:  # quick runs: the accuracy needs the table contact
         fast = d.simulate(native=True, t_end=ACCURACY_T_MIN, **REALTIME)
         reference = d.simulate(native=True, t_end=ACCURACY_T_MIN)
@@ -294,6 +301,18 @@ def command_rate(quick: bool = False) -> dict[str, dict[str, Any]]:
             f"memory.collision_{hi:g}s_peak_mb": {"value": peaks[hi], "unit": "MB (streamed records)"},
             "memory.growth_10x_longer": {"value": growth, "target": 1.25, "met": growth <= 1.25,
                                          "unit": "x (peak of the 10x longer run)"}}
+
+
+def hyperperiod_instructions(d: Any, method: str, inline: bool = False) -> tuple[int, float]:
+    """(SX instructions of the fused one-hyperperiod map the engine compiles, the hyperperiod [s])."""
+    from jointsim.systems.layout import RunLayout
+    from jointsim.systems.master import cached_engine
+
+    lay = RunLayout(d.plan(d.scenario.get("step")))
+    eng = cached_engine(lay, method, 1, False, inline_parameters=inline)
+    hyper = eng.hyper
+    ops = hyper.n_instructions() if hyper.is_a("SXFunction") else hyper.expand().n_instructions()
+    return ops, lay.plan.hyperperiod * lay.plan.step
 
 
 def _arm_instructions() -> dict[str, dict[str, Any]]:
