@@ -410,6 +410,6 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
     ratio = runs[2] / runs[1]
     return {"sweep.runs_per_s_1_worker": {"value": runs[1], "unit": "runs/s"},
             "sweep.runs_per_s_2_workers": {"value": runs[2], "unit": "runs/s"},
-            "sweep.scaling_2_over_1": {"value": ratio, "target": 1.7, "unit": f"x ({n} runs)", "met": ratio >= 1.7},
+            "sweep.scaling_2_over_1": {"value": ratio, "target": 1.8, "unit": f"x ({n} runs)", "met": ratio >= 1.8},
             "sweep.scaling_2_over_1_whole_call": {"value": whole[2] / whole[1],
                                                   "unit": "x (the same, cluster start and table included)"}}
