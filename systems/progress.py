@@ -62,6 +62,8 @@ class Progress:
     def __init__(self, total: int, enabled: bool) -> None:
         self.total, self.enabled, self.t0, self.last = total, enabled, _time.perf_counter(), -1
         self.told = False
+        self.first: tuple[float, int] | None = None  # (time, done) at the first update: what came before
+        # it (a C compile, the first chunk's set-up) says nothing about the rate of the rest
 
     def update(self, done: int) -> None:
         if not self.enabled:
@@ -79,11 +81,16 @@ class Progress:
     def _notice(self, done: int) -> None:
         if self.told or done <= 0:
             return
-        el = _time.perf_counter() - self.t0
-        if el < 2.0:  # an estimate from the first seconds of a run
+        now = _time.perf_counter()
+        if self.first is None:
+            self.first = (now, done)
+            return
+        t1, d1 = self.first
+        if now - t1 < 2.0 or done <= d1:  # an estimate from two seconds of steady running
             return
         self.told = True
-        eta = el / done * (self.total - done)
+        el = now - self.t0
+        eta = (now - t1) / (done - d1) * (self.total - done)
         if eta > self.LONG_RUN_S:
             sys.stderr.write(f"jointsim: this run will take about {eta / 60:.1f} min more "
                              f"({done} of {self.total} records after {el:.0f} s; --progress shows a bar)\n")

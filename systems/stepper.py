@@ -136,4 +136,16 @@ def rows(X: Any, start: int, stop: int | None = None) -> Any:
 
 
 def maybe_expand(f: ca.Function, method: str) -> ca.Function:
-    return f.expand() if INTEGRATORS[method].expand else f
+    """``f`` expanded to SX with its common subexpressions computed once, where the method allows."""
+    return common_subexpressions(f.expand()) if INTEGRATORS[method].expand else f
+
+
+def common_subexpressions(f: ca.Function) -> ca.Function:
+    """The same SX function with every subexpression that occurs more than once computed once
+    (CasADi's cse). The blocks build the same quantities independently (the arm's kinematics in
+    its dynamics, the Cartesian law and the contact; every RK4 stage's parameter terms): on the
+    collision flagship 44,570 -> 30,265 instructions per hyperperiod, sin and cos 428 -> 73 each.
+    It merges only identical operations on identical operands, so every value keeps its bits."""
+    ins = f.sx_in()
+    outs = ca.cse(f.call(ins))
+    return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())

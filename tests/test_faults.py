@@ -228,10 +228,11 @@ def test_a_long_run_without_a_progress_bar_says_how_long_once(capsys, monkeypatc
     """--t-end 1e9 ran for ten minutes without a word when stderr was not a terminal."""
     from jointsim.systems import progress
 
-    clock = iter([0.0, 3.0, 3.5, 4.0])
+    clock = iter([0.0, 30.0, 33.0, 33.5, 34.0])
     monkeypatch.setattr(progress._time, "perf_counter", lambda: next(clock))
     bar = progress.Progress(total=1000, enabled=False)
-    bar.update(10)  # 3 s for 10 of 1000 records: about 5 min to go
-    bar.update(20)
+    bar.update(10)  # 30 s for the first 10 records (a C compile in the first chunk): not the rate
+    bar.update(20)  # 3 s for the next 10 of 1000 records: about 5 min to go
+    bar.update(30)
     err = capsys.readouterr().err
-    assert err.count("this run will take about") == 1 and "5.0 min more" in err  # 3 s / 10 * 990
+    assert err.count("this run will take about") == 1 and "4.9 min more" in err  # 3 s / 10 * 980
