@@ -51,7 +51,8 @@ def plain_loop(pi_path: Path, drive_path: Path, t_end: float = T_END, h: float =
     return np.array(speeds)
 
 
-def diagram(pi_path: Path, drive_path: Path):  # -> Diagram (imported late: jointsim sits above)
+def diagram(pi_path: Path, drive_path: Path, t_step: float = T_STEP, w_ref: float = W_REF):  # -> Diagram
+    """The loop as a jointsim diagram: the speed reference steps from 0 to ``w_ref`` at ``t_step``."""
     from jointsim.components.ports import AngularVelocity
     from jointsim.components.sources import Step
     from jointsim.fmus import FMUBlock
@@ -60,7 +61,7 @@ def diagram(pi_path: Path, drive_path: Path):  # -> Diagram (imported late: join
     d = Diagram("pi_drivetrain")
     d.add(FMUBlock("pi", pi_path))
     d.add(FMUBlock("drive", drive_path))
-    d.add(Step("ref", t_step=T_STEP, before=0.0, after=W_REF, quantity=AngularVelocity))
+    d.add(Step("ref", t_step=t_step, before=0.0, after=w_ref, quantity=AngularVelocity))
     d.connect("ref.y", "pi.w_ref")
     d.connect("drive.w2", "pi.w")
     d.connect("pi.y", "drive.tau")

@@ -8,11 +8,8 @@ import fmpy.fmi2
 import numpy as np
 import pytest
 from fmpy.model_description import read_model_description
-from jointsim.components.ports import AngularVelocity
-from jointsim.components.sources import Step
-from jointsim.fmus import FMUBlock
+from jointsim.benchmarks.two_fmu_loop import diagram
 from jointsim.fmus.reference_fmus import build_reference_fmu
-from jointsim.systems import Diagram
 
 T_END, T_STEP, W_REF = 1.0, 0.1, 10.0  # s, s, rad/s: the speed reference steps at 0.1 s
 
@@ -83,14 +80,7 @@ def plain_master(pi_path, drive_path, h, coupling):
 
 
 def jointsim_loop(pi_path, drive_path, h, coupling):
-    d = Diagram("pi_drivetrain")
-    d.add(FMUBlock("pi", pi_path))
-    d.add(FMUBlock("drive", drive_path))
-    d.add(Step("ref", t_step=T_STEP, before=0.0, after=W_REF, quantity=AngularVelocity))
-    d.connect("ref.y", "pi.w_ref")
-    d.connect("drive.w2", "pi.w")
-    d.connect("pi.y", "drive.tau")
-    return d.simulate(t_end=T_END, step=h, coupling=coupling)
+    return diagram(pi_path, drive_path, T_STEP, W_REF).simulate(t_end=T_END, step=h, coupling=coupling)
 
 
 @pytest.fixture(scope="module")
