@@ -434,7 +434,9 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         print(f"{len(rows)} runs analysed; wrote {Path(args.out) / 'analysis.json'}, analysis.md")
         return 0
     if not experiment.loops and not experiment.passivity:
-        raise ModelError(f"system '{args.system}' declares no loops to analyse")
+        hint = (" (in the file: EXPERIMENT = Experiment(name, build, loops={'position': {'at': 'plant.tau', "
+                "'kind': 'joint position'}}), as examples/my_rotor.py does)") if is_user_file(args.system) else ""
+        raise ModelError(f"system '{args.system}' declares no loops to analyse{hint}")
     diagram = experiment.build()
     apply_sets(diagram, args.set)
     started = time.perf_counter()

@@ -51,6 +51,11 @@ def test_run_a_plain_build_function_with_sets(user_file, tmp_path, capsys):
     assert "records to t = 0.5 s" in capsys.readouterr().out  # the file's own scenario
 
 
+def test_analysing_a_file_without_loops_says_how_to_declare_them(user_file, tmp_path, capsys):
+    assert main(["analyse", str(user_file), "--out", str(tmp_path / "a")]) == 2
+    assert "declares no loops to analyse (in the file: EXPERIMENT = Experiment(" in capsys.readouterr().err
+
+
 def test_describe_and_export_a_user_file(user_file, tmp_path, capsys):
     assert main(["describe", str(user_file)]) == 0
     assert "--set pd.kp=1" in capsys.readouterr().out
