@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from jointsim.analysis.step_response import step_response
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus.isolation import DEFAULT_TIMEOUT
@@ -368,8 +369,14 @@ def _write_run(out: Path, system: str, result: Result, experiment: Experiment, d
     with atomic_write(out / "run.json") as f:
         json.dump(summary, f, indent=2, default=str)
     written.append(out / "run.json")
-    if experiment.metrics is not None:
-        write_json(out / "metrics.json", experiment.metrics(result, diagram))
+    metrics = experiment.metrics(result, diagram) if experiment.metrics is not None else {}
+    for tracked, reference in experiment.tracking.items():  # step-response figures, with why one is NaN
+        if tracked in result and reference in result and len(result.time) >= 3:
+            sr = step_response(result.time, result[tracked], result[reference])
+            metrics.setdefault("step_response", {})[tracked] = {**sr.columns(tracked), "reference": reference,
+                                                                "note": sr.note}
+    if metrics:
+        write_json(out / "metrics.json", metrics)
         written.append(out / "metrics.json")
     return written
 
