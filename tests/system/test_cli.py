@@ -20,7 +20,9 @@ def test_run_writes_results_figure_and_summary(tmp_path, capsys):
     names = sorted(p.name for p in out.iterdir())
     assert names == ["diagram.svg", "metrics.json", "result.csv", "result.npz", "run.json", "signals.png"]
     step = json.loads((out / "metrics.json").read_text())["step_response"]["plant.phi"]  # rotor_pd tracks ref.y
-    assert step["plant.phi.settled"] == 1 and step["plant.phi.overshoot_pct"] > 0 and step["reference"] == "ref.y"
+    assert step["reference"] == "ref.y" and step["plant.phi.rms_error"] > 0
+    assert step["plant.phi.settled"] == 0 and step["plant.phi.settling_time_s"] is None  # 1 s: still ringing
+    assert step["note"].startswith("not settled")
     assert (out / "signals.png").read_bytes()[:4] == b"\x89PNG"
     first = (out / "result.csv").read_text().splitlines()[1].split(",")
     assert float(first[1]) == pytest.approx(0.17453292519943295)  # 10 deg in rad
