@@ -284,10 +284,11 @@ def command_rate(quick: bool = False) -> dict[str, dict[str, Any]]:
     with tempfile.TemporaryDirectory() as tmp:
         run = ["run", "collision", "--out", str(Path(tmp) / "out")]
         _timed_command([*run, "--t-end", str(short)])  # the C and the figure fonts cached
-        walls = {t: min(_timed_command([*run, "--t-end", str(t)]) for _ in range(2)) for t in (short, long)}
+        walls = {t: min(_timed_command([*run, "--t-end", str(t)]) for _ in range(1 if quick else 2))
+                 for t in (short, long)}
         rate = (long - short) / max(walls[long] - walls[short], 1e-9)
         peaks = {}
-        for t in ((4.0, 40.0) if quick else (40.0, 400.0)):
+        for t in ((2.0, 20.0) if quick else (40.0, 400.0)):
             proc = subprocess.run([sys.executable, "-c", PEAK_MEMORY, str(t), tmp], check=True, capture_output=True,
                                   text=True)
             peaks[t] = float(proc.stdout.split()[-1])
