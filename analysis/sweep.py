@@ -311,8 +311,9 @@ def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], m
 
 def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, path: Path) -> None:
     """The metric against the swept parameter (one); a heat map over a full 2-D grid (each cell
-    annotated); over more parameters, or Monte-Carlo samples of two, lines or coloured points;
-    failed runs marked with a red x (or a grey cell)."""
+    annotated); lines per combination over a grid of more; Monte-Carlo samples of several parameters
+    as one scatter per parameter (which one drives the metric shows at a glance); failed runs marked
+    with a red x (or a grey cell)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -325,20 +326,15 @@ def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, pa
     y = metric if metric in numeric else (numeric[0] if numeric else None)
     if y is None:
         return
+    if len(params) >= 2 and not _is_grid(table, params):
+        _samples(table, params, y, path)
+        return
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     heat = len(params) == 2 and _is_grid(table, params)
     if heat:
         _heat_map(fig, ax, table, params, y)
     elif len(params) >= 2 and _is_grid(table, params):
         _lines(ax, ok, params, y)
-    elif len(params) >= 2:
-        a, b = params[:2]
-        points = ax.scatter([r[a] for r in ok], [r[b] for r in ok], c=[r[y] for r in ok], cmap="viridis", s=60)
-        fig.colorbar(points, ax=ax, label=y)
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
-        if failed:
-            ax.plot([r[a] for r in failed], [r[b] for r in failed], "rx", ms=9, label="failed")
     else:
         x = params[0]
         rows = sorted(ok, key=lambda r: r[x])
@@ -352,6 +348,34 @@ def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, pa
     ax.set_title(f"{y} over {len(table)} runs" + (f" ({len(failed)} failed)" if failed else ""), fontsize=9)
     if not heat:
         ax.grid(True, alpha=0.3)
+    save_png(fig, path)
+
+
+def _samples(table: list[dict[str, Any]], params: list[str], y: str, path: Path, most: int = 4) -> None:
+    """Monte-Carlo samples: the metric against each varied parameter (the first ``most``), with the
+    correlation coefficient in each title; failed runs as red x at the bottom."""
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in table if not r.get("error") and np.isfinite(r[y])]
+    failed = [r for r in table if r.get("error")]
+    shown = params[:most]
+    fig, axes = plt.subplots(1, len(shown), figsize=(3.4 * len(shown), 3.4), sharey=True, squeeze=False)
+    values = np.array([r[y] for r in ok], float)
+    for ax, name in zip(axes[0], shown):
+        xs = np.array([r[name] for r in ok], float)
+        ax.plot(xs, values, ".", ms=3, alpha=0.6)
+        rho = float(np.corrcoef(xs, values)[0, 1]) if len(ok) > 2 and np.ptp(xs) > 0 and np.ptp(values) > 0 \
+            else float("nan")
+        ax.set_title(f"{name} (r = {rho:+.2f})", fontsize=8)
+        ax.set_xlabel(name, fontsize=8)
+        ax.grid(True, alpha=0.3)
+        if failed:
+            bottom = float(values.min()) if len(values) else 0.0
+            ax.plot([r[name] for r in failed], [bottom] * len(failed), "rx", label="failed")
+    axes[0, 0].set_ylabel(y)
+    fig.suptitle(f"{y} over {len(table)} runs" + (f" ({len(failed)} failed)" if failed else "")
+                 + (f"; {len(params) - most} more parameters not shown" if len(params) > most else ""), fontsize=9)
+    fig.tight_layout()
     save_png(fig, path)
 
 

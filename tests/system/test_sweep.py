@@ -158,12 +158,12 @@ def test_metrics_see_the_run_parameters_of_a_reused_diagram():
 
 
 def test_figures_pick_a_heat_map_for_a_grid_and_lines_for_more(tmp_path):
-    """A full 2-D grid is a heat map (NaN cells 'n/a', failed ones 'failed'); 3 parameters lines."""
+    """A full 2-D grid is a heat map (NaN cells "n/a", failed ones "failed"), a 3-D grid lines, samples scatters."""
     grid2 = [{"run": i, "a": a, "b": b, "m": float(a * b), "error": "x" if (a, b) == (2, 20) else ""}
              for i, (a, b) in enumerate((a, b) for a in (1, 2, 3) for b in (10, 20))]
     assert sw._is_grid(grid2, ["a", "b"]) and not sw._is_grid(grid2[:-1], ["a", "b"])
     samples = [{"run": i, "a": 0.1 * i, "b": 0.3 * i, "m": 1.0, "error": ""} for i in range(5)]
-    assert not sw._is_grid(samples, ["a", "b"])  # Monte-Carlo samples: coloured points
+    assert not sw._is_grid(samples, ["a", "b"])  # Monte-Carlo samples: one scatter per parameter
     grid3 = [{"run": 0, "a": a, "b": b, "c": c, "m": float(a + b + c), "error": ""}
              for a in (1, 2) for b in (1, 2) for c in (5, 6)]
     for name, table, params in (("heat", grid2, ["a", "b"]), ("scatter", samples, ["a", "b"]),
