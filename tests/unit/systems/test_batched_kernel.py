@@ -1,0 +1,41 @@
+"""The batched-kernel generator (benchmarks/batched_kernel.py, issue 20 item 2's measurement): every
+operation it emits gives, in every lane, the bits CasADi's own evaluation gives for that instance."""
+
+import ctypes
+import subprocess
+
+import casadi as ca
+import numpy as np
+from jointsim.benchmarks.batched_kernel import vector_c
+from jointsim.systems.codegen import FLAGS, TUNED, compiler
+
+LANES = 4
+
+
+def test_every_generated_operation_matches_casadi_bit_for_bit(tmp_path):
+    x = ca.SX.sym("x", 3)
+    a, b, c = x[0], x[1], x[2]
+    outs = [a + b, a - b, a * b, a / b, -a, a**2, 2 * a, 1 / a, a < b, a <= b, a == b, a != b, ca.logic_not(a),
+            ca.logic_and(a, b), ca.logic_or(a, c), ca.if_else(a < b, c, 0), ca.fmax(a, b), ca.fmin(a, c),
+            ca.sign(a), ca.exp(a), ca.log(ca.fabs(b)), ca.sin(c), ca.cos(a * c), ca.sqrt(ca.fabs(a)),
+            ca.floor(b), ca.fabs(c), a * 0.1 + 3.0]
+    f = ca.Function("f", [x], [ca.cse(ca.vertcat(*outs))])
+    (tmp_path / "k.c").write_text(vector_c(f, LANES, name="k"))
+    so = tmp_path / "k.so"
+    subprocess.run([compiler(), *FLAGS, *TUNED, "-shared", "-fPIC", str(tmp_path / "k.c"), "-o", str(so), "-lm"],
+                   check=True)
+    kernel = ctypes.CDLL(str(so)).k
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        inputs = rng.normal(scale=3.0, size=(LANES, 3))
+        inputs[rng.integers(LANES), rng.integers(3)] = rng.choice([0.0, np.nan, np.inf, 1.5])  # edge values
+        inputs[1, 1] = inputs[1, 0]  # equal operands (fmax/fmin ties, ==)
+        arg = np.ascontiguousarray(inputs.T).ravel()  # nonzero k of lane l at [k * LANES + l]
+        res = np.zeros(f.nnz_out(0) * LANES)
+        arg_ptrs = (ctypes.c_void_p * 1)(arg.ctypes.data)
+        res_ptrs = (ctypes.c_void_p * 1)(res.ctypes.data)
+        kernel(arg_ptrs, res_ptrs)
+        for lane in range(LANES):
+            expected = np.asarray(f(inputs[lane]), float).ravel()
+            got = res.reshape(-1, LANES)[:, lane]
+            assert expected.tobytes() == got.tobytes(), (lane, inputs[lane], expected, got)
