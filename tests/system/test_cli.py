@@ -71,7 +71,7 @@ def test_bench_flagship_reports_every_issue_9_target():
                             "collision.cold_start_s", "collision.compiled_over_stepwise", "analyse.collision_s",
                             "baseline.compiled_over_solve_ivp"}
     lower_is_better = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm",
-                       "collision.realtime_tab4_deviation"}
+                       "collision.realtime_tab4_deviation", "memory.growth_10x_longer"}
     for name, fig in targets.items():
         better = fig["value"] < fig["target"] if name in lower_is_better else fig["value"] >= fig["target"]
         assert fig["met"] == better, name
