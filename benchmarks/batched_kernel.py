@@ -20,59 +20,8 @@ import warnings
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 from jointsim.systems.codegen import FLAGS, TUNED, compiler, inline_minmax
-
-OPS = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
-LIBM = {"OP_EXP": "exp", "OP_LOG": "log", "OP_SIN": "sin", "OP_COS": "cos", "OP_TAN": "tan", "OP_ATAN": "atan",
-        "OP_ASIN": "asin", "OP_ACOS": "acos", "OP_TANH": "tanh", "OP_SQRT": "sqrt", "OP_FLOOR": "floor",
-        "OP_CEIL": "ceil", "OP_FABS": "fabs"}  # called lane by lane: the scalar libm's own bits
-
-
-def _expression(op: str, a: str, b: str | None) -> str:
-    """C for one SX operation on vectors, with CasADi's scalar semantics (comparisons give 1.0 / 0.0)."""
-    table = {"OP_ASSIGN": a, "OP_ADD": f"{a}+{b}", "OP_SUB": f"{a}-{b}", "OP_MUL": f"{a}*{b}", "OP_DIV": f"{a}/{b}",
-             "OP_NEG": f"-{a}", "OP_SQ": f"{a}*{a}", "OP_TWICE": f"2.*{a}", "OP_INV": f"1./{a}",
-             "OP_LT": f"B({a}<{b})", "OP_LE": f"B({a}<={b})", "OP_EQ": f"B({a}=={b})", "OP_NE": f"B({a}!={b})",
-             "OP_NOT": f"B({a}==ZERO)", "OP_AND": f"B(({a}!=ZERO)&({b}!=ZERO))",
-             "OP_OR": f"B(({a}!=ZERO)|({b}!=ZERO))", "OP_IF_ELSE_ZERO": f"SEL({a}!=ZERO, {b}, ZERO)",
-             "OP_FMAX": f"SEL(({a}>{b})|({b}!={b}), {a}, {b})",  # codegen.inline_minmax's semantics
-             "OP_FMIN": f"SEL(({a}<{b})|({b}!={b}), {a}, {b})",
-             "OP_SIGN": f"SEL({a}<ZERO, ZERO-1., SEL({a}>ZERO, ZERO+1., {a}))"}
-    if op in LIBM:
-        return f"PER_LANE({LIBM[op]}, {a})"
-    if op not in table:
-        raise NotImplementedError(f"batched kernel: operation {op} is not generated yet")
-    return table[op]
-
-
-def vector_c(f: ca.Function, lanes: int, name: str = "batched", libm: bool = True) -> str:
-    """An SX function as C on ``lanes``-wide vectors: argument and result i hold nonzero k of lane l at
-    [k * lanes + l]; one local per work-vector slot, as CasADi's own code generator does."""
-    head = [f"#include <math.h>\n#include <string.h>\n#define L {lanes}",
-            "typedef double vd __attribute__((vector_size(8 * L)));",
-            "typedef long long vl __attribute__((vector_size(8 * L)));",
-            "#define B(m) __builtin_convertvector(-(m), vd)",
-            "#define SEL(m, a, b) ((vd)(((vl)(a) & (m)) | ((vl)(b) & ~(m))))",
-            "#define PER_LANE(fn, a) ({ vd _a = (a), _r; for (int _l = 0; _l < L; _l++) _r[_l] = fn(_a[_l]); _r; })"
-            if libm else "#define PER_LANE(fn, a) (a)",
-            f"void {name}(const double** arg, double** res) {{", "  const vd ZERO = {0};",
-            "  vd " + ", ".join(f"w{i}" for i in range(f.sz_w())) + ";"]
-    body = []
-    for k in range(f.n_instructions()):
-        op, i, o = OPS[f.instruction_id(k)], f.instruction_input(k), f.instruction_output(k)
-        if op == "OP_INPUT":
-            body.append(f"  memcpy(&w{o[0]}, arg[{i[0]}] + {i[1] * lanes}, sizeof(vd));")
-        elif op == "OP_OUTPUT":
-            body.append(f"  memcpy(res[{o[0]}] + {o[1] * lanes}, &w{i[0]}, sizeof(vd));")
-        elif op == "OP_CONST":
-            c = f.instruction_constant(k)
-            literal = "NAN" if np.isnan(c) else ("INFINITY" if c > 0 else "-INFINITY") if np.isinf(c) else repr(c)
-            body.append(f"  w{o[0]} = ZERO + {literal};")
-        else:
-            body.append(f"  w{o[0]} = {_expression(op, f'w{i[0]}', f'w{i[1]}' if len(i) > 1 else None)};")
-    return "\n".join(head + body + ["}"])
-
+from jointsim.systems.vectorized import vector_c
 
 HARNESS = r"""
 #include <stdio.h>

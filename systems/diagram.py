@@ -8,7 +8,7 @@ whole: every input driven, sample periods compatible, no algebraic loop; the mas
 from __future__ import annotations
 
 import warnings
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -18,7 +18,7 @@ from jointsim.components.ports import FlangeSpec, PortRef, PortSpec, units_compa
 from .drawing import draw as draw_picture
 from .drawing import svg as svg_picture
 from .schedule import Plan
-from .simulate import simulate
+from .simulate import simulate, simulate_many
 from .structure import Connection, Flat, PhysicalConnection, UnitWarning, is_multiple  # noqa: F401
 
 if TYPE_CHECKING:
@@ -278,3 +278,11 @@ class Diagram:
                                      dict(t_end=t_end, step=step, output_step=output_step).items()
                                      if v is not None}, **options}
         return simulate(self, **args)
+
+    def simulate_many(self, params: Sequence[Mapping[str, Any] | None], t_end: float | None = None,
+                      step: float | None = None, output_step: float | None = None, **options: Any) -> list[Result]:
+        """One run per parameter set, four at a time in one native loop, each bit for bit
+        ``simulate(params=p, native=True)``; see ``systems.simulate.simulate_many``."""
+        given = {k: v for k, v in dict(t_end=t_end, step=step, output_step=output_step).items() if v is not None}
+        args = {k: v for k, v in {**self.scenario, **given}.items() if k in ("t_end", "step", "output_step", "method")}
+        return simulate_many(self, [dict(p) if p else None for p in params], **args, **options)

@@ -8,12 +8,14 @@ import shutil
 import sys
 import time as _time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from jointsim.components.block import ModelError
 
+from .batch import LANES, run_batched
 from .errors import DivergenceError, EndedEarlyWarning, SimulationError
 from .layout import Params, RunLayout, record_interval
 from .ledger import flange_signals
@@ -58,16 +60,8 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     if engine == "compiled" and not plan.symbolic:
         black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
         raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
-    h, m = plan.step, plan.hyperperiod
-    n_steps = is_multiple(t_end, h * m, rel=1e-9)
-    if n_steps is None:
-        raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
-                         f"({m} x {h:g} s = {h * m:g} s)")
-    n_steps *= m
-    if n_steps > MAX_STEPS:
-        raise ModelError(f"t_end {t_end:g} s at a step of {h:g} s is {n_steps:.3g} base steps, more than the "
-                         f"{MAX_STEPS:.3g} a run can count; shorten t_end or lengthen the step")
-    rec = record_interval(output_step, h, m, n_steps)
+    h = plan.step
+    n_steps, rec = _step_counts(plan, t_end, output_step)
     n_rec = n_steps // rec
     lay = RunLayout(plan)
     if stream_to is None:
@@ -99,6 +93,57 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
             raise SimulationError(stopped, result)
         raise DivergenceError(stopped, result)
     return result
+
+
+def _step_counts(plan: Any, t_end: float, output_step: float | None) -> tuple[int, int]:
+    """(base steps to t_end, base steps per record), refused where t_end is no whole number of
+    hyperperiods or beyond what a run can count."""
+    h, m = plan.step, plan.hyperperiod
+    n_steps = is_multiple(t_end, h * m, rel=1e-9)
+    if n_steps is None:
+        raise ModelError(f"t_end {t_end:g} s must be a whole number of base periods "
+                         f"({m} x {h:g} s = {h * m:g} s)")
+    n_steps *= m
+    if n_steps > MAX_STEPS:
+        raise ModelError(f"t_end {t_end:g} s at a step of {h:g} s is {n_steps:.3g} base steps, more than the "
+                         f"{MAX_STEPS:.3g} a run can count; shorten t_end or lengthen the step")
+    return n_steps, record_interval(output_step, h, m, n_steps)
+
+
+def simulate_many(diagram: Diagram, params: Sequence[Params | None], t_end: float, step: float | None = None,
+                  output_step: float | None = None, method: str = "rk4") -> list[Result]:
+    """One run per parameter set in generated C, four at a time in one native loop (systems.batch:
+    the instances side by side in each vector register): each Result is bit for bit what
+    ``simulate(params=p, native=True)`` gives, a diverged run partial with its reason in
+    ``info["stopped"]`` (not raised: the other runs are results too). ~1.9x the throughput per core
+    of single runs on the collision flagship (benchmarks/batched_kernel.py)."""
+    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
+        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    if method == "implicit":
+        raise ModelError("simulate_many: the implicit method runs in CasADi's VM; batched runs need another")
+    plan = diagram.plan(step)
+    if not plan.symbolic:
+        raise ModelError("simulate_many needs symbolic blocks only (the compiled engine)")
+    n_steps, rec = _step_counts(plan, t_end, output_step)
+    n_rec = n_steps // rec
+    lay = RunLayout(plan)
+    for p in params:
+        lay.values(p)  # every set validated before anything runs
+    preflight_memory(lay, n_rec * len(params), rec * plan.step)
+    started = _time.perf_counter()
+    runs = run_batched(cached_engine(lay, method, rec, True), n_rec, list(params))
+    wall = (_time.perf_counter() - started) / max(len(params), 1)
+    results = []
+    for p, (X_hist, sig_hist, X_final, stopped) in zip(params, runs):
+        r = _make_result(diagram, lay, X_hist, sig_hist, rec * plan.step, X_final)
+        r.info.update(params=dict(p or {}), engine="compiled", method=method, step=plan.step,
+                      coupling="gauss-seidel", inline_parameters=False, wall_time_s=wall, native=True,
+                      batched=LANES)
+        if stopped is not None:
+            r.partial = True
+            r.info["stopped"] = stopped
+        results.append(r)
+    return results
 
 
 MAX_STEPS = 2**40  # base steps a run may take: the step counter is exact far beyond, a year of wall time is not

@@ -6,8 +6,8 @@ import subprocess
 
 import casadi as ca
 import numpy as np
-from jointsim.benchmarks.batched_kernel import vector_c
 from jointsim.systems.codegen import FLAGS, TUNED, compiler
+from jointsim.systems.vectorized import vector_c
 
 LANES = 4
 
