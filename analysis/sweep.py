@@ -13,12 +13,15 @@ import os
 import re
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
+from jointsim.systems.batch import LANES
+from jointsim.systems.errors import DivergenceError
 from jointsim.systems.experiment import Experiment
 from jointsim.systems.layout import RunLayout
 from jointsim.systems.overrides import parse_params, parse_set
@@ -42,6 +45,7 @@ class SweepSpec:
     method: str = "rk4"
     native: bool = False  # generated C: compiled once per worker (cached on disk by content hash)
     tracking: dict[str, str] = field(default_factory=dict)  # signal -> reference, besides the experiment's
+    batched: bool | None = None  # four runs per native call (simulate_many); None: when it pays (see sweep)
 
     def simulate_options(self) -> dict[str, Any]:
         """The keyword arguments every run passes to ``Diagram.simulate``."""
@@ -164,55 +168,96 @@ def check_metric(spec: SweepSpec, metric: str) -> None:
                          "need --track SIGNAL=REFERENCE)")
 
 
+def _run_params(d: Any, params: dict[str, Any]) -> dict[str, Any]:
+    """A sweep point's (value, unit) pairs as validated run parameters of ``d`` (never changed)."""
+    sets = [f"{path}={value!r}" + (f"[{unit}]" if unit else "") for path, (value, unit) in params.items()]
+    return parse_params(d, sets)
+
+
+def measure(experiment: Experiment, d: Any, r: Any, tracking: dict[str, str] | None = None) -> dict[str, Any]:
+    """A run's table row: the experiment's numeric metrics, final and largest values of its main
+    signals, and the step-response figures of every tracked signal."""
+    row: dict[str, Any] = {}
+    if experiment.metrics is not None:
+        m = experiment.metrics(r, d)
+        row.update({k: v for k, v in m.items() if isinstance(v, (int, float, bool)) and not isinstance(v, bool)})
+        row.update({k: int(v) for k, v in m.items() if isinstance(v, bool)})
+    for name in experiment.main_signals:
+        v = np.atleast_2d(r[name].T).T if name in r else None
+        if v is not None:
+            for i in range(v.shape[1]):
+                sfx = f"[{i}]" if v.shape[1] > 1 else ""
+                row[f"{name}{sfx}.final"] = float(v[-1, i])
+                row[f"{name}{sfx}.max_abs"] = float(np.max(np.abs(v[:, i])))
+    for signal, reference in {**experiment.tracking, **(tracking or {})}.items():
+        row.update(step_response(r.time, r[signal], r[reference]).columns(signal))
+    row["error"] = ""
+    return row
+
+
 def run_one(system: str, params: dict[str, Any], options: dict[str, Any],
             tracking: dict[str, str] | None = None) -> dict[str, Any]:
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure (the
     step-response metrics of every tracked signal too); never raises."""
-    import warnings
-
     started = time.perf_counter()
-    row: dict[str, Any] = {}
     try:
         experiment = experiment_of(system)
         d = _diagram(experiment, system)
-        sets = []
-        for path, (value, unit) in params.items():
-            sets.append(f"{path}={value!r}" + (f"[{unit}]" if unit else ""))
-        run_params = parse_params(d, sets)  # passed to the run: the reused diagram never changes
+        run_params = _run_params(d, params)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = d.simulate(params=run_params, **options)
-        if experiment.metrics is not None:
-            m = experiment.metrics(r, d)
-            row.update({k: v for k, v in m.items() if isinstance(v, (int, float, bool)) and not isinstance(v, bool)})
-            row.update({k: int(v) for k, v in m.items() if isinstance(v, bool)})
-        for name in experiment.main_signals:
-            v = np.atleast_2d(r[name].T).T if name in r else None
-            if v is not None:
-                for i in range(v.shape[1]):
-                    sfx = f"[{i}]" if v.shape[1] > 1 else ""
-                    row[f"{name}{sfx}.final"] = float(v[-1, i])
-                    row[f"{name}{sfx}.max_abs"] = float(np.max(np.abs(v[:, i])))
-        for signal, reference in {**experiment.tracking, **(tracking or {})}.items():
-            row.update(step_response(r.time, r[signal], r[reference]).columns(signal))
-        row["error"] = ""
+        row = measure(experiment, d, r, tracking)
     except Exception as exc:  # a failed run is a row with its error, not a lost sweep
-        row["error"] = error_text(exc)
+        row = {"error": error_text(exc)}
     row["wall_s"] = time.perf_counter() - started
     return row
 
 
 def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any],
-              tracking: dict[str, str] | None = None) -> list[dict[str, Any]]:
-    """Several runs in one task, one after the other on one worker (see ``batches``)."""
-    return [run_one(system, params, options, tracking) for params in batch]
+              tracking: dict[str, str] | None = None, batched: bool = False) -> list[dict[str, Any]]:
+    """Several runs in one task on one worker (see ``batches``): one after the other, or with
+    ``batched`` four at a time in one native call (Diagram.simulate_many: the same results bit for
+    bit; a worker builds that kernel once). A run that fails alone is a row with its error."""
+    if not batched or len(batch) < 2:
+        return [run_one(system, params, options, tracking) for params in batch]
+    started = time.perf_counter()
+    experiment = experiment_of(system)
+    d = _diagram(experiment, system)
+    rows: list[dict[str, Any] | None] = [None] * len(batch)
+    valid: list[tuple[int, dict[str, Any]]] = []
+    for i, params in enumerate(batch):
+        try:
+            valid.append((i, _run_params(d, params)))
+        except Exception as exc:
+            rows[i] = {"error": error_text(exc), "wall_s": 0.0}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            results = d.simulate_many([p for _, p in valid], **{k: v for k, v in options.items() if k != "native"})
+    except Exception:  # the kernel could not be built or run: one at a time, as without batching
+        return [run_one(system, params, options, tracking) for params in batch]
+    wall = (time.perf_counter() - started) / max(len(valid), 1)
+    for (i, _), r in zip(valid, results):
+        try:
+            if r.partial:  # what the single run raises, as its row says
+                raise DivergenceError(str(r.info.get("stopped")), r)
+            rows[i] = {**measure(experiment, d, r, tracking), "wall_s": wall}
+        except Exception as exc:
+            rows[i] = {"error": error_text(exc), "wall_s": wall}
+    return [row or {"error": "lost", "wall_s": 0.0} for row in rows]
 
 
-def batches(n_runs: int, n_workers: int, per_worker: int = 8) -> list[range]:
+BATCHED_FROM = 32  # runs per worker from which batched runs pay for their kernel's build (~50 s, collision)
+
+
+def batches(n_runs: int, n_workers: int, per_worker: int = 8, multiple: int = 1) -> list[range]:
     """Consecutive run indices in about ``per_worker`` tasks per worker: dask's cost per task (~5 ms
     of scheduler and worker time here, on the same two cores as the runs) is paid per batch, while
-    every worker still gets several tasks to balance the load."""
+    every worker still gets several tasks to balance the load; sizes a ``multiple`` of the lanes
+    when runs are batched."""
     size = max(1, math.ceil(n_runs / (max(1, n_workers) * per_worker)))
+    size = math.ceil(size / multiple) * multiple
     return [range(i, min(i + size, n_runs)) for i in range(0, n_runs, size)]
 
 
@@ -239,10 +284,12 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     connected = time.perf_counter()
     try:
         n_workers = sum(client.nthreads().values()) or 1
-        groups = batches(len(pts), n_workers)
+        batched = spec.batched if spec.batched is not None else \
+            spec.native and spec.method != "implicit" and len(pts) >= BATCHED_FROM * n_workers
+        groups = batches(len(pts), n_workers, multiple=LANES if batched else 1)
         options = spec.simulate_options()
         stamp = time.time_ns()
-        futures = [client.submit(run_batch, spec.system, [pts[i] for i in g], options, spec.tracking,
+        futures = [client.submit(run_batch, spec.system, [pts[i] for i in g], options, spec.tracking, batched,
                                  key=f"runs-{spec.system}-{spec.seed}-{g.start}-{stamp}") for g in groups]
         group_of = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(pts)

@@ -194,6 +194,10 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
                     help="runs in generated C (built once per worker; ~20x faster on the arm systems); "
                          "default as for `jointsim run`")
+    sp.add_argument("--batched", action=argparse.BooleanOptionalAction, default=None,
+                    help="with --native: four runs per native call on vector registers (the same results bit for "
+                         "bit, ~1.9x the runs per core; its kernel is built once, ~50 s for collision); default: "
+                         f"on from {32} runs per worker")
     sp.add_argument("--scheduler", help="tcp://HOST:PORT of an existing dask scheduler")
     sp.add_argument("--workers", type=int, help="local workers (default: one per core)")
     sp.add_argument("--track", action="append", default=[], metavar="SIGNAL=REFERENCE",
@@ -545,7 +549,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     native = registry.load(args.system).uses_native(args.native)
     system = canonical(args.system) if is_user_file(args.system) else args.system
     spec = sw.SweepSpec(system, grid, vary, args.samples, args.seed, args.t_end, args.method, native,
-                        dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track))
+                        dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track), args.batched)
     check_out(args.out)
     sw.check_parameters(spec)
     if args.metric:

@@ -129,12 +129,12 @@ def test_a_run_that_kills_its_worker_is_a_row_not_a_lost_sweep(tmp_path, monkeyp
 
     real = sw.run_batch
 
-    def crashing(system, batch, options, tracking=None):
+    def crashing(system, batch, options, tracking=None, batched=False):
         if any(p["pd.kp"][0] == 2.0 for p in batch):
             import os
 
             os._exit(3)  # what a segfault in a run's C does to its worker
-        return real(system, batch, options, tracking)
+        return real(system, batch, options, tracking, batched)
 
     monkeypatch.setattr(sw, "run_batch", crashing)
     spec = sw.SweepSpec("rotor_pd", grid=dict([sw.parse_grid("pd.kp=1,2,4")]), t_end=0.2)
@@ -171,3 +171,34 @@ def test_figures_pick_a_heat_map_for_a_grid_and_lines_for_more(tmp_path):
         path = tmp_path / f"{name}.png"
         sw._plot(table, params, "m", path)
         assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_batched_task_runs_in_one_native_call(monkeypatch):
+    from jointsim.systems.diagram import Diagram
+
+    calls = []
+    real = Diagram.simulate_many
+    monkeypatch.setattr(Diagram, "simulate_many", lambda self, params, **kw: calls.append(len(params)) or
+                        real(self, params, **kw))
+    points = [{"pd.kp": (v, None)} for v in (1.0, 2.0, 4.0, 8.0)]
+    rows = sw.run_batch("rotor_pd", points, sw.SweepSpec("rotor_pd", t_end=0.5, native=True).simulate_options(),
+                        batched=True)
+    assert calls == [4] and all(r["error"] == "" for r in rows)
+
+
+def test_a_batched_sweep_gives_the_single_runs_table(tmp_path):
+    """Four runs per native call (Diagram.simulate_many): every cell as the runs one at a time give
+    it, a failed point still its own row."""
+    grid = dict([sw.parse_grid("pd.kp=1,2,4,8,16,-1")])
+    tables = {}
+    for batched in (False, True):
+        spec = sw.SweepSpec("rotor_pd", grid=grid, t_end=0.5, native=True, tracking={"plant.phi": "ref.y"},
+                            batched=batched)
+        tables[batched] = sw.sweep(spec, tmp_path / str(batched), workers=1, progress=False)
+    def same(a, b):
+        return a == b or (isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b))
+
+    for single, batch in zip(tables[False], tables[True]):
+        assert set(single) == set(batch)
+        assert all(same(single[k], batch[k]) for k in single if k != "wall_s"), (single, batch)
+    assert "must be >= 0" in tables[True][-1]["error"] and tables[True][0]["plant.phi.settled"] in (0, 1)

@@ -39,3 +39,31 @@ def test_every_generated_operation_matches_casadi_bit_for_bit(tmp_path):
             expected = np.asarray(f(inputs[lane]), float).ravel()
             got = res.reshape(-1, LANES)[:, lane]
             assert expected.tobytes() == got.tobytes(), (lane, inputs[lane], expected, got)
+
+
+def test_simulate_many_is_bit_for_bit_the_single_native_runs():
+    """Batched runs (issue 20): five rotor_pd runs (two groups of lanes, one diverging) and three of the
+    4-DOF arm, each equal to ``simulate(params=p, native=True)`` in every record, state and ledger entry."""
+    import warnings
+
+    import pytest
+    from jointsim.experiments import arm_free_swing, rotor_pd
+    from jointsim.systems.errors import DivergenceError
+
+    warnings.simplefilter("ignore")
+    for build, t_end, sets in ((rotor_pd.build, 1.0, [{"pd.kp": v} for v in (1.0, 2.0, 20000.0, 8.0, 16.0)]),
+                               (arm_free_swing.build, 0.2, [None, {"arm.q0": [0.1, -0.5, 0.8, 0.2]}, None])):
+        d = build()
+        many = d.simulate_many(sets, t_end=t_end)
+        for p, r in zip(sets, many):
+            try:
+                single = d.simulate(t_end=t_end, params=p, native=True)
+            except DivergenceError as exc:
+                single = exc.result
+                assert r.partial and r.info["stopped"] == single.info["stopped"]
+            assert r.info["batched"] == 4 and len(r.time) == len(single.time)
+            for name in single.signals:
+                assert np.array_equal(single.signals[name], r.signals[name], equal_nan=True), name
+            assert [e.energy_motion_j for e in single.ledger] == [e.energy_motion_j for e in r.ledger]
+    with pytest.raises(Exception, match="implicit"):
+        rotor_pd.build().simulate_many([None], t_end=0.1, method="implicit")
