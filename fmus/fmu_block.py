@@ -27,8 +27,8 @@ from jointsim.components.block import Block, ModelError, Parameter
 from jointsim.components.ports import Boolean, Integer, PortSpec, quantity_for_unit
 from jointsim.systems.errors import SimulationEnded, SimulationError
 
-from . import cycle
 from .archive import ArchiveError, check_archive, extract_private
+from .cycle import bind as bind_cycle_call
 from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
@@ -455,7 +455,7 @@ class FMURuntime:
 
     def bind_cycle(self, version: int, functions: dict[str, Any]) -> None:
         """``cycle_call`` through the shim when every port is a real scalar (the raw path) and it is built."""
-        bound = cycle.bind(version, functions, self.fmu.component, self.in_vr, self.n_in, self.in_ptr,
+        bound = bind_cycle_call(version, functions, self.fmu.component, self.in_vr, self.n_in, self.in_ptr,
                            self.out_vr, self.n_out, self.out_ptr) if self.raw else None
         if bound is not None:
             self.cycle_call, self.cycle_args = bound

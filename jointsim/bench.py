@@ -257,15 +257,15 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     return figures
 
 
-PEAK_MEMORY = """
-import resource, sys, tempfile, warnings
+PEAK_MEMORY = """  # the child's own peak (VmHWM; ru_maxrss would carry over the bench's through fork + exec)
+import sys, tempfile, warnings
 warnings.simplefilter("ignore")
 from jointsim.experiments import collision
 d = collision.build(t_end=float(sys.argv[1]))
 with tempfile.TemporaryDirectory(dir=sys.argv[2]) as folder:
     r = d.simulate(native=True, stream_to=folder)
     collision.metrics(r, d)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print(next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM")) / 1024)
 """
 
 
@@ -383,6 +383,36 @@ def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
                                                   "met": diff < 1e-3}}
 
 
+def batched_throughput(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """Runs per second on one core of N collision runs (4 s each, table stiffness varied), four per
+    native call (Diagram.simulate_many) against one at a time, after both are built; and whether
+    every batched result is bit for bit its single run."""
+    from jointsim.experiments import collision
+
+    n, t_end = (8, 2.0) if quick else (64, 4.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = collision.build(t_end=t_end)
+        sets = [{"table.k": float(k)} for k in np.linspace(1e5, 4e5, n)]
+        t0 = time.perf_counter()
+        d.simulate_many(sets[:4])  # the kernel: built once per machine (cached by content)
+        build = time.perf_counter() - t0
+        d.simulate(params=sets[0], native=True)
+        t0 = time.perf_counter()
+        many = d.simulate_many(sets)
+        batched = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        singles = [d.simulate(params=p, native=True) for p in sets]
+        single = time.perf_counter() - t0
+    same = all(np.array_equal(s.signals[k], r.signals[k], equal_nan=True) for s, r in zip(singles, many)
+               for k in s.signals)
+    ratio = single / batched
+    return {"batched.throughput_over_single": {"value": ratio, "target": 3.0, "met": ratio >= 3.0,
+                                               "unit": f"x runs per core ({n} collision runs of {t_end:g} s)"},
+            "batched.same_bits": {"value": float(same), "target": 1.0, "met": same, "unit": "1 = every record equal"},
+            "batched.first_build_s": {"value": build, "unit": "s (kernel build, or found in the cache, + 4 runs)"}}
+
+
 def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
     """Throughput of a 64-run sweep (1 s joint_step responses over a stiffness grid, ~60 ms per run)
     with 2 workers against 1: runs per second from the first submission to the last result (the
@@ -409,7 +439,8 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
             whole[workers] = max(whole[workers], len(table) / (time.perf_counter() - t0))
             runs[workers] = max(runs[workers], len(table) / timings["runs_s"])
     ratio = runs[2] / runs[1]
-    return {"sweep.runs_per_s_1_worker": {"value": runs[1], "unit": "runs/s"},
+    return {**batched_throughput(quick),
+            "sweep.runs_per_s_1_worker": {"value": runs[1], "unit": "runs/s"},
             "sweep.runs_per_s_2_workers": {"value": runs[2], "unit": "runs/s"},
             "sweep.scaling_2_over_1": {"value": ratio, "target": 1.8, "unit": f"x ({n} runs)", "met": ratio >= 1.8},
             "sweep.scaling_2_over_1_whole_call": {"value": whole[2] / whole[1],

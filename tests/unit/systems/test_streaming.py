@@ -43,17 +43,18 @@ def test_streaming_needs_the_compiled_engine(tmp_path):
 
 
 PEAK = """
-import resource, sys, tempfile
+import sys, tempfile
 from jointsim.experiments import rotor_pd
 stream = tempfile.mkdtemp(dir=sys.argv[2]) if sys.argv[1] == "stream" else None
 r = rotor_pd.build().simulate(t_end=100.0, output_step=1e-4, stream_to=stream)
 assert len(r.time) == 1_000_001
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print(next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM")) / 1024)
 """
 
 
 def test_streamed_memory_does_not_hold_the_records(tmp_path):
-    """1e6 records x 6 columns (48 MB) held in memory, or not."""
+    """1e6 records x 6 columns (48 MB) held in memory, or not. The peak is the child's own VmHWM:
+    ru_maxrss would carry over the (large) test process's peak through fork and exec."""
     peak = {mode: float(subprocess.run([sys.executable, "-c", PEAK, mode, str(tmp_path)], capture_output=True,
                                        text=True, check=True).stdout) for mode in ("memory", "stream")}
     assert peak["memory"] - peak["stream"] > 30, peak
