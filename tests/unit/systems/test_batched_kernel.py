@@ -65,5 +65,10 @@ def test_simulate_many_is_bit_for_bit_the_single_native_runs():
             for name in single.signals:
                 assert np.array_equal(single.signals[name], r.signals[name], equal_nan=True), name
             assert [e.energy_motion_j for e in single.ledger] == [e.energy_motion_j for e in r.ledger]
+    d = rotor_pd.build()  # several records per hyperperiod, and several hyperperiods per record
+    for output_step in (1e-4, 5e-3):
+        many = d.simulate_many([{"pd.kp": 3.0}], t_end=0.5, output_step=output_step)
+        single = d.simulate(t_end=0.5, output_step=output_step, params={"pd.kp": 3.0}, native=True)
+        assert all(np.array_equal(single.signals[n], many[0].signals[n]) for n in single.signals)
     with pytest.raises(Exception, match="implicit"):
         rotor_pd.build().simulate_many([None], t_end=0.1, method="implicit")
