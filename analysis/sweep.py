@@ -265,8 +265,8 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
           progress: bool | None = None, metric: str | None = None,
           timings: dict[str, float] | None = None) -> list[dict[str, Any]]:
     """Run the sweep and write DIR/sweep.csv (+ .parquet with pyarrow) and DIR/sweep.png.
-    ``timings`` (if given) receives 'connect_s' (cluster start or connection) and 'runs_s' (first
-    submission to last result)."""
+    ``timings`` (if given) receives 'connect_s' (cluster start or connection), 'runs_s' (first
+    submission to last result) and 'batched' (1.0 when four runs went per native call)."""
     from distributed import Client, LocalCluster, as_completed
 
     experiment_of(spec.system)  # fail early on an unknown system
@@ -316,7 +316,8 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         if progress:
             sys.stderr.write("\n")
         if timings is not None:
-            timings.update(connect_s=connected - started, runs_s=time.perf_counter() - connected)
+            timings.update(connect_s=connected - started, runs_s=time.perf_counter() - connected,
+                           batched=float(batched))
     finally:
         client.close()
         if cluster is not None:

@@ -556,9 +556,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         sw.check_metric(spec, args.metric)
     started = time.perf_counter()
     with output_folder(args.out) as stage:  # replaced whole; a second sweep on the folder is refused
-        table = sw.sweep(spec, stage, args.scheduler, args.workers, metric=args.metric)
+        timings: dict[str, float] = {}
+        table = sw.sweep(spec, stage, args.scheduler, args.workers, metric=args.metric, timings=timings)
     failed = [r for r in table if r.get("error")]
-    print(f"{len(table)} runs ({len(failed)} failed) in {time.perf_counter() - started:.1f} s; "
+    how = ", four per native call" if timings.get("batched") else ""
+    print(f"{len(table)} runs ({len(failed)} failed) in {time.perf_counter() - started:.1f} s{how}; "
           f"wrote {Path(args.out) / 'sweep.csv'}")
     if table and len(failed) == len(table):
         raise ModelError(f"every run of the sweep failed; the first: {failed[0]['error']}")
