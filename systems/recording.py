@@ -45,8 +45,13 @@ class ColumnFile:
 
     def write(self, r0: int, block: np.ndarray) -> None:
         columns = np.ascontiguousarray(block.T)  # one contiguous run of rows per column
-        for j in range(self.cols):
-            os.pwrite(self.fd, memoryview(columns[j]), self.offset + 8 * (j * self.rows + r0))
+        try:
+            for j in range(self.cols):
+                os.pwrite(self.fd, memoryview(columns[j]), self.offset + 8 * (j * self.rows + r0))
+        except OSError as exc:  # a full disk: say where, and what to do
+            os.close(self.fd)
+            raise OSError(exc.errno, f"writing the run's records to {self.path.parent}: {exc.strerror}; free space "
+                                     "there or record less often (--output-step)") from None
 
     def close(self) -> np.ndarray:
         """The matrix as a read-only memory map (no record is read until used)."""

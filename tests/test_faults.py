@@ -236,3 +236,22 @@ def test_a_long_run_without_a_progress_bar_says_how_long_once(capsys, monkeypatc
     bar.update(30)
     err = capsys.readouterr().err
     assert err.count("this run will take about") == 1 and "4.9 min more" in err  # 3 s / 10 * 980
+
+
+def test_a_full_disk_while_streaming_records_names_the_folder_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """Issue 20's streamed records meet issue 18's full disk: one line, exit 2, no output, no scratch."""
+    import errno
+
+    from jointsim.systems import recording
+
+    from jointsim import cli
+
+    def full(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(recording.os, "pwrite", full)
+    out = tmp_path / "out"
+    assert cli.main(["run", "rotor_pd", "--t-end", "0.5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "writing the run's records to" in err and "No space left on device" in err and "--output-step" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) in ([], [".out.lock"])  # no folder, no stray records
