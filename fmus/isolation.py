@@ -8,9 +8,11 @@ together."""
 from __future__ import annotations
 
 import os
+import pickle
 import shutil
 import signal
 import socket
+import struct
 import subprocess
 import sys
 from multiprocessing.connection import Connection
@@ -85,9 +87,9 @@ class IsolatedRuntime:
         if proc is not None:
             try:
                 if proc.poll() is None:
-                    self.conn.send(("free",))
+                    self.conn.send_bytes(_frame(("free",)))
                     if self.conn.poll(5.0):
-                        self.conn.recv()
+                        self.conn.recv_bytes()
             except (OSError, EOFError, ValueError):
                 pass
             try:
@@ -107,7 +109,7 @@ class IsolatedRuntime:
         assert proc is not None
         try:
             if send:
-                self.conn.send(message)
+                self.conn.send_bytes(_frame(message))
             ready = self.conn.poll(timeout)
         except (OSError, EOFError):
             ready = True  # the child is gone: recv below says how
@@ -120,7 +122,7 @@ class IsolatedRuntime:
             raise SimulationError(f"{self.where}: {call} did not return within {timeout:g} s (fmu_timeout); "
                                   f"the FMU process was stopped at t = {self.t:.9g} s")
         try:
-            status, payload = self.conn.recv()
+            raw = self.conn.recv_bytes()
         except (EOFError, OSError):
             try:
                 code = proc.wait(5.0)
@@ -128,11 +130,25 @@ class IsolatedRuntime:
                 code = None
             raise SimulationError(f"{self.where}: the FMU crashed in {call} at t = {self.t:.9g} s "
                                   f"({_exit_text(code)})") from None
+        if raw[:1] == FLOATS:  # a step's outputs
+            return np.frombuffer(raw, dtype="<f8", offset=1).copy()
+        status, payload = pickle.loads(raw[1:])
         if status == "ended":
             raise SimulationEnded(payload)
         if status == "error":
             raise SimulationError(payload)
         return payload
+
+
+STEP, FLOATS, PICKLED = b"S", b"K", b"P"  # frame kinds: a step call, its outputs as float64, any other message
+
+
+def _frame(message: tuple[Any, ...]) -> bytes:
+    """A call as one frame: a step as binary floats (t, h, inputs), anything else pickled."""
+    if message[0] == "step":
+        _, u, t, h = message
+        return STEP + struct.pack("<2d", t, h) + np.ascontiguousarray(u, dtype="<f8").tobytes()
+    return PICKLED + pickle.dumps(message)
 
 
 def _ignore_sigint() -> None:
