@@ -203,12 +203,17 @@ def _warm_rate(d: Any, t_sim: float, repeats: int = 5, **options: Any) -> tuple[
     return t_sim / best, result
 
 
-def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> float:
-    """The largest relative difference of the ACCURACY_FIGURES of two collision runs' metrics (those
-    the runs reach)."""
-    devs = [abs(fast[k] - reference[k]) / abs(reference[k]) for k in ACCURACY_FIGURES
-            if np.isfinite(reference[k]) and reference[k] != 0]
-    return max(devs) if devs else float("nan")
+def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> tuple[float, str]:
+    """(the largest relative difference of the ACCURACY_FIGURES of two collision runs' metrics, the
+    figure it is on), over the figures the reference run reaches. A figure the fast run does not reach
+    (NaN: not settled) where the reference has one counts as infinitely far: it was silently skipped,
+    because a NaN never wins max() (the real-time run's push force hid that way)."""
+    devs = {k: (abs(fast[k] - reference[k]) / abs(reference[k]) if np.isfinite(fast[k]) else float("inf"))
+            for k in ACCURACY_FIGURES if np.isfinite(reference[k]) and reference[k] != 0}
+    if not devs:
+        return float("nan"), ""
+    worst = max(devs, key=lambda k: devs[k])
+    return devs[worst], worst
 
 
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
@@ -239,11 +244,12 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     if t_sim < ACCURACY_T_MIN:  # quick runs: the accuracy needs the table contact
         fast = d.simulate(native=True, t_end=ACCURACY_T_MIN, **REALTIME)
         reference = d.simulate(native=True, t_end=ACCURACY_T_MIN)
-    dev = tab4_deviation(collision.metrics(fast, d), collision.metrics(reference, d))
+    dev, worst = tab4_deviation(collision.metrics(fast, d), collision.metrics(reference, d))
     figures["collision.realtime_tab4_deviation"] = {
         "value": dev, "target": ACCURACY_TOLERANCE, "met": bool(dev < ACCURACY_TOLERANCE),
         "unit": f"largest relative difference of {len(ACCURACY_FIGURES)} Tab. 4 figures from RK4's "
-                f"({max(t_sim, ACCURACY_T_MIN):g} s runs)"}
+                f"({max(t_sim, ACCURACY_T_MIN):g} s runs), on {worst or 'none'}"
+                + (" (not reached by the fast run)" if dev == float("inf") else "")}
     what = "build + run; C found in the cache (empty JOINTSIM_CACHE to time the compile)" if r.info.get("cached") \
         else "build + C compile + run"
     figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": f"s ({what})", "met": cold < 30.0}
