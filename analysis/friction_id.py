@@ -222,16 +222,20 @@ def _fit_stribeck(v: np.ndarray, T: np.ndarray, direction: str) -> tuple[np.ndar
     return best.x, best.jac, notes
 
 
-def fit_all(points: Sequence[Measurement], where: str = "") -> dict[str, dict[str, dict[str, Fit]]]:
-    """{joint: {direction: {model: Fit}}} on per-velocity means."""
+Groups = list[tuple[str, str, np.ndarray, np.ndarray]]  # grouped(): (joint, direction, speeds, mean torques)
+
+
+def fit_all(points: Sequence[Measurement], where: str = "",
+            groups: Groups | None = None) -> dict[str, dict[str, dict[str, Fit]]]:
+    """{joint: {direction: {model: Fit}}} on per-velocity means (``groups``: grouped(points), if at hand)."""
     out: dict[str, dict[str, dict[str, Fit]]] = {}
-    for joint, direction, v, T in grouped(points):
+    for joint, direction, v, T in groups if groups is not None else grouped(points):
         label = f"{where}joint {joint}, {direction} direction"
         out.setdefault(joint, {})[direction] = {m: fit(v, T, m, direction, label) for m in MODELS}
     return out
 
 
-def grouped(points: Sequence[Measurement]) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+def grouped(points: Sequence[Measurement]) -> Groups:
     """(joint, direction, velocities sorted by |v|, mean torque at each) per joint and direction
     (vectorised: a million rows take a fraction of a second)."""
     if not points:
@@ -425,14 +429,15 @@ def write_csv(points: Sequence[Measurement], path: Path) -> None:
 # ----------------------------------------------------------------------------------------
 # reports
 # ----------------------------------------------------------------------------------------
-def identify(points: Sequence[Measurement], out: str | Path, source: str = "",
-             fits: dict[str, dict[str, dict[str, Fit]]] | None = None) -> dict[str, Any]:
-    """Fit (unless ``fits`` of these points are given), compare extrapolation, and write
-    friction_fit.json, friction_table.md, friction_fit.png."""
+def identify(points: Sequence[Measurement], out: str | Path,
+             source: str = "") -> tuple[dict[str, Any], dict[str, dict[str, dict[str, Fit]]]]:
+    """Fit, compare extrapolation, and write friction_fit.json, friction_table.md, friction_fit.png;
+    returns (the JSON document, the fits). The points are grouped once (a million rows: ~1 s each time)."""
     out = Path(out)
-    fits = fits if fits is not None else fit_all(points, f"{source}: " if source else "")
+    groups = grouped(points)
+    fits = fit_all(points, f"{source}: " if source else "", groups)
     extra = {}
-    for joint, direction, v, T in grouped(points):
+    for joint, direction, v, T in groups:
         if len(v) >= 16:
             extra.setdefault(joint, {})[direction] = extrapolation(v, T, direction)
     doc = {"source": source, "velocity_unit": "rad/s", "torque_unit": "N.m",
@@ -444,8 +449,8 @@ def identify(points: Sequence[Measurement], out: str | Path, source: str = "",
         json.dump(doc, f, indent=2)
     with atomic_write(out / "friction_table.md") as f:
         f.write(markdown_tables(fits, extra))
-    plot_fits(points, fits, out / "friction_fit.png")
-    return doc
+    plot_fits(points, fits, out / "friction_fit.png", groups)
+    return doc, fits
 
 
 def summary_lines(fits: dict[str, dict[str, dict[str, Fit]]], model: str = "stribeck") -> list[str]:
@@ -541,14 +546,15 @@ def markdown_tables(fits: dict[str, dict[str, dict[str, Fit]]], extra: dict[str,
 MAX_PLOTTED = 4000  # measured points drawn per joint and direction
 
 
-def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str, Fit]]], path: Path) -> None:
+def plot_fits(points: Sequence[Measurement], fits: dict[str, dict[str, dict[str, Fit]]], path: Path,
+              groups: Groups | None = None) -> None:
     """Fig. 5 style: data (deg/s on the axis), the three fits, and the 14-point refits dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = grouped(points)
+    groups = groups if groups is not None else grouped(points)
     joints = sorted({g[0] for g in groups})
     fig, axes = plt.subplots(1, len(joints), figsize=(4.2 * len(joints), 3.6), squeeze=False)
     colors = {"viscous": "tab:gray", "cubic": "tab:red", "stribeck": "tab:blue"}  # others: the next default

@@ -511,14 +511,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
         source = str(args.data)
         print(f"read {len(points):,} measurements from {source} in {time.perf_counter() - started:.1f} s; "
               "fitting the friction models", file=sys.stderr, flush=True)  # a large file takes seconds
-    fits = fid.fit_all(points, f"{source}: ")
     with output_folder(out) as stage:
-        doc = fid.identify(points, stage, source, fits)
+        doc, fits = fid.identify(points, stage, source)
         written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
         if args.simulate:
             fid.write_csv(points, stage / "measurements.csv")
             written.append("measurements.csv")
-        fits = fid.fit_all(points)
         if args.simulate and sorted(doc["joints"]) == ["1", "2", "3", "4"]:
             try:
                 fid.write_stribeck_parameter_set(fits, args.params, stage / "friction_params.toml")
