@@ -142,9 +142,7 @@ def check_parameters(spec: SweepSpec) -> None:
     d = _diagram(experiment, spec.system)
     first = points(spec)[:1]
     for pt in first:
-        sets = [f"{path}={value!r}" + (f"[{unit}]" if unit else "") for path, (value, unit) in pt.items()]
-        params = parse_params(d, sets)
-        RunLayout(d.plan(d.scenario.get("step"))).values(params)  # unknown names and bad values raise here
+        RunLayout(d.plan(d.scenario.get("step"))).values(_run_params(d, pt))  # unknown names, bad values raise
     for signal, reference in {**experiment.tracking, **spec.tracking}.items():
         for name in (signal, reference):
             d.resolve(name)  # a signal that is not an output of the diagram raises, naming the block

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from jointsim.analysis.step_response import step_response
+from jointsim.analysis.sweep import BATCHED_FROM
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus.isolation import DEFAULT_TIMEOUT
@@ -197,7 +198,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--batched", action=argparse.BooleanOptionalAction, default=None,
                     help="with --native: four runs per native call on vector registers (the same results bit for "
                          "bit, ~1.9x the runs per core; its kernel is built once, ~50 s for collision); default: "
-                         f"on from {32} runs per worker")
+                         f"on from {BATCHED_FROM} runs per worker")
     sp.add_argument("--scheduler", help="tcp://HOST:PORT of an existing dask scheduler")
     sp.add_argument("--workers", type=int, help="local workers (default: one per core)")
     sp.add_argument("--track", action="append", default=[], metavar="SIGNAL=REFERENCE",
@@ -318,8 +319,7 @@ def _finish_run(args: argparse.Namespace, experiment: Experiment, diagram: Diagr
              "step": result.info.get("step"), "output_step": args.output_step, "method": args.method,
              "engine": result.info.get("engine"), "native": result.info.get("native"), "options": options}
     with output_folder(args.out) as stage:
-        written = _write_run(stage, args.system, result, experiment, diagram, rerun,
-                             "always" if args.csv else "auto")
+        written = _write_run(stage, args.system, result, experiment, diagram, rerun, args.csv)
     out = Path(args.out)
     written = [out / p.relative_to(stage) for p in written]
     print(f"{args.system}: {len(result.time)} records to t = {result.time[-1]:g} s, "
@@ -354,12 +354,12 @@ def csv_bytes(result: Result) -> float:
 
 
 def _write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram,
-               rerun: dict[str, Any], csv: str = "auto") -> list[Path]:
-    """A run's files: result.npz (and result.csv when small or ``csv="always"``), signals.png,
+               rerun: dict[str, Any], force_csv: bool = False) -> list[Path]:
+    """A run's files: result.npz (and result.csv when small or ``force_csv``), signals.png,
     diagram.svg, run.json (what to rerun it, versions, info and ledger), metrics.json."""
     written = [result.write_npz(out / "result.npz")]
     size = csv_bytes(result)
-    if csv in ("always", True) or (csv == "auto" and size <= CSV_AUTO_BYTES):
+    if force_csv or size <= CSV_AUTO_BYTES:
         written.insert(0, result.write_csv(out / "result.csv"))
     else:  # text of every record would cost more time than the run: binary, CSV on request
         print(f"  result.csv not written (about {size / 1e6:.0f} MB of text); result.npz holds every record, "
