@@ -99,9 +99,12 @@ def test_a_worker_reuses_its_diagram_and_gets_what_a_fresh_build_gets(monkeypatc
 
 
 def test_native_sweep_runs_in_generated_c(tmp_path, monkeypatch):
-    from jointsim.systems import codegen
+    from collections import OrderedDict
+
+    from jointsim.systems import codegen, master
 
     monkeypatch.setattr(sw, "_DIAGRAMS", {})
+    monkeypatch.setattr(master, "_ENGINES", OrderedDict())  # an engine built natively by an earlier test is no build
     built = []
     real_native = codegen.native
     monkeypatch.setattr(codegen, "native", lambda f, *a: built.append(f.name()) or real_native(f, *a))
