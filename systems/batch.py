@@ -14,7 +14,6 @@ import numpy as np
 
 from .codegen import shared_library
 from .layout import Params
-from .ledger import ledger_update_numeric
 from .master import CompiledEngine, run_compiled
 from .progress import first_bad
 from .vectorized import header, vector_function
@@ -101,7 +100,7 @@ def _run_lanes(eng: CompiledEngine, n_rec: int, params: list[Params | None]) -> 
     n_sig, n_xr = lay.sig.size, lay.recorded.size
     S_hist = np.empty((LANES, n_rec + 1, n_sig))
     X_hist = np.empty((LANES, n_rec + 1, n_xr))
-    batch = max(1, min(20_000 // (eng.rec * rpu), 1000))
+    batch = eng.units_per_chunk
     done = 0
     while done < n_units:
         units = min(batch, n_units - done)
@@ -116,9 +115,7 @@ def _run_lanes(eng: CompiledEngine, n_rec: int, params: list[Params | None]) -> 
     for lane, p in enumerate(params):
         x = X.reshape(-1, LANES)[:, lane].copy()
         pl = P.reshape(-1, LANES)[:, lane]
-        S_hist[lane, n_rec] = np.asarray(eng.record(x, pl)).ravel()
-        ledger_update_numeric(lay, x, S_hist[lane, n_rec], int(x[0]), lay.plan.step)
-        X_hist[lane, n_rec] = x[lay.recorded]
+        eng.close_record(x, pl, X_hist[lane, n_rec], S_hist[lane, n_rec])
         bad = first_bad(X_hist[lane], S_hist[lane], bounds)
         if bad is not None:  # diverged: the single run stops where it must and says why
             runs.append(run_compiled(eng, n_rec, False, {}, p))

@@ -163,6 +163,18 @@ class CompiledEngine:
     def records_per_unit(self) -> int:
         return len(self.sub)
 
+    @property
+    def units_per_chunk(self) -> int:
+        """Units per native call: about 20 000 base steps, at most 1 000 units."""
+        return max(1, min(20_000 // (self.rec * self.records_per_unit), 1000))
+
+    def close_record(self, X: np.ndarray, P: np.ndarray, x_row: np.ndarray, s_row: np.ndarray) -> None:
+        """The run's last record, at its final state ``X`` (updated: the ledger's final interval):
+        the signals into ``s_row``, the recorded states into ``x_row``."""
+        s_row[:] = np.asarray(self.record(X, P)).ravel()
+        ledger_update_numeric(self.lay, X, s_row, int(X[0]), self.plan.step)
+        x_row[:] = X[self.lay.recorded]
+
     def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray,
                    into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:
         """chunk(units)(X, P) as numpy arrays, through preallocated buffers: converting CasADi's
@@ -234,8 +246,7 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
     X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
     rpu = eng.records_per_unit
     n_units = n_rec // rpu
-    steps_per_unit = rec * rpu
-    batch = max(1, min(20_000 // steps_per_unit, 1000))
+    batch = eng.units_per_chunk
     hist = Histories(n_rec + 1, lay.recorded.size, lay.sig.size) if stream_to is None else \
         StreamedHistories(stream_to, n_rec + 1, lay.recorded.size, lay.sig.size, max(batch * rpu, 1))
     bar = Progress(n_units, progress)
@@ -275,9 +286,7 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
     if info is not None:
         info.update(eng.codegen)
     x_last, s_last = hist.block(n_rec, n_rec + 1)
-    s_last[0] = np.asarray(eng.record(X, P)).ravel()
-    ledger_update_numeric(lay, X, s_last[0], int(X[0]), lay.plan.step)
-    x_last[0] = X[lay.recorded]
+    eng.close_record(X, P, x_last[0], s_last[0])
     bad = first_bad(x_last, s_last, bounds)
     if bad is not None:
         return stop(n_rec, X, None, n_rec, describe_bad(lay, bad[1], n_rec * rec * lay.plan.step))

@@ -44,8 +44,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     ``Diagram.set`` but leaving the diagram unchanged, so one built diagram serves many runs.
     ``stream_to``: a folder the compiled engine writes the records to chunk by chunk (states.npy,
     signals.npy), so memory stays flat however long the run; the result's signals map those files."""
-    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
-        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    _check_t_end(t_end)
     if engine not in ("auto", "compiled", "stepwise"):
         raise ModelError(f"unknown engine '{engine}'; expected auto, compiled or stepwise")
     if coupling not in ("gauss-seidel", "jacobi"):
@@ -95,6 +94,11 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     return result
 
 
+def _check_t_end(t_end: Any) -> None:
+    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
+        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
+
+
 def _step_counts(plan: Any, t_end: float, output_step: float | None) -> tuple[int, int]:
     """(base steps to t_end, base steps per record), refused where t_end is no whole number of
     hyperperiods or beyond what a run can count."""
@@ -117,8 +121,7 @@ def simulate_many(diagram: Diagram, params: Sequence[Params | None], t_end: floa
     ``simulate(params=p, native=True)`` gives, a diverged run partial with its reason in
     ``info["stopped"]`` (not raised: the other runs are results too). ~1.9x the throughput per core
     of single runs on the collision flagship (benchmarks/batched_kernel.py)."""
-    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > 0):
-        raise ModelError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    _check_t_end(t_end)
     if method == "implicit":
         raise ModelError("simulate_many: the implicit method runs in CasADi's VM; batched runs need another")
     plan = diagram.plan(step)
@@ -162,30 +165,29 @@ def available_memory() -> int | None:
     return None
 
 
-def preflight_disk(lay: RunLayout, n_rec: int, dt_rec: float, folder: Path) -> None:
-    """Refuse a streamed run whose records would not fit on the disk of ``folder``."""
+def _refuse_records(lay: RunLayout, n_rec: int, dt_rec: float, limit: float, room: str) -> None:
+    """Refuse a run whose records need more than ``limit`` bytes, naming ``room`` and an output step that fits."""
     per_record = 8 * (lay.recorded.size + lay.sig.size)
     need = (n_rec + 1) * per_record
+    if need <= limit:
+        return
+    suggest = dt_rec * n_rec / max(int(limit // per_record) - 1, 1)
+    raise ModelError(f"the run's {n_rec + 1:.3g} records need {need / 1024**3:.3g} GiB, more than {room}; record "
+                     f"less often, e.g. --output-step {suggest:.3g}")
+
+
+def preflight_disk(lay: RunLayout, n_rec: int, dt_rec: float, folder: Path) -> None:
+    """Refuse a streamed run whose records would not fit on the disk of ``folder``."""
     probe = folder if folder.exists() else next((p for p in folder.parents if p.exists()), Path("."))
     free = shutil.disk_usage(probe).free
-    if need > free:
-        suggest = dt_rec * n_rec / max(free // per_record - 1, 1)
-        raise ModelError(f"the run's {n_rec + 1:.3g} records need {need / 1024**3:.3g} GiB, more than the "
-                         f"{free / 1024**3:.3g} GiB free on the disk of {probe}; record less often, e.g. "
-                         f"--output-step {suggest:.3g}")
+    _refuse_records(lay, n_rec, dt_rec, free, f"the {free / 1024**3:.3g} GiB free on the disk of {probe}")
 
 
 def preflight_memory(lay: RunLayout, n_rec: int, dt_rec: float) -> None:
     """Refuse a run whose records would not fit in memory, with the figure and an output step that fits."""
-    per_record = 8 * (lay.recorded.size + lay.sig.size)
-    need = (n_rec + 1) * per_record
     have = available_memory()
-    if have is None or need <= MEMORY_SHARE * have:
-        return
-    fits = int(MEMORY_SHARE * have // per_record)
-    suggest = dt_rec * n_rec / max(fits - 1, 1)
-    raise ModelError(f"the run's {n_rec + 1:.3g} records need {need / 1024**3:.3g} GiB, more than half of the "
-                     f"{have / 1024**3:.3g} GiB available; record less often, e.g. --output-step {suggest:.3g}")
+    if have is not None:
+        _refuse_records(lay, n_rec, dt_rec, MEMORY_SHARE * have, f"half of the {have / 1024**3:.3g} GiB available")
 
 
 def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
