@@ -282,6 +282,7 @@ class FMURuntime:
     raw_set: Callable[[], int]
     raw_get: Callable[[], int]
     cycle_call: Callable[[float, float], int] | None = None  # set + doStep + get in one C call (fmus.cycle)
+    cycle_args: Any = None  # its CycleArgs: the statuses and FMI 3's flags of the last cycle
 
     def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None,
                  inputs: np.ndarray | None = None, unzipped: str | Path | None = None) -> None:
@@ -562,8 +563,7 @@ class FMI3Runtime(FMURuntime):
 
     def ended_itself(self, status: int) -> bool:
         """FMI 3.0 fmi3DoStep's terminateSimulation, of the last raw_step or cycle (each clears its flag)."""
-        args = getattr(self, "cycle_args", None)
-        return bool(self._flags[1].value or (args is not None and args.terminate))
+        return bool(self._flags[1].value or (self.cycle_args is not None and self.cycle_args.terminate))
 
 
 RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version

@@ -92,7 +92,7 @@ def fmu_step_cost(quick: bool = False) -> dict[str, float]:
             t0 = time.perf_counter()
             for k in range(n):
                 fmu.setReal([0], [0.1])
-                fmu.doStep(k * 1e-4 + 6 * n * 1e-4, 1e-4)
+                fmu.doStep(k * 1e-4 + 6 * n * 1e-4, 1e-4)  # after the 2 x 3 timed loops above
                 fmu.getReal([1, 2])
             theirs = (time.perf_counter() - t0) / n * 1e6
         finally:
