@@ -25,15 +25,19 @@ class PaperRow:
 
 
 def compare(figure: str, paper: float, ours: float, rule: str, ok: Callable[[float, float], bool],
-            fmt: str = "{:.3g}", reason: str = "", settled: bool = True, doubt: str = "") -> PaperRow:
-    """A numeric row; NaN or an unsettled value of ours is never 'agrees' and says why."""
+            fmt: str = "{:.3g}", reason: str = "", settled: bool = True, doubt: str = "",
+            marginal: str = "") -> PaperRow:
+    """A numeric row; NaN or an unsettled value of ours is never 'agrees' and says why. ``marginal``:
+    why a settled value is not to be read to its digits (shown beside it, the verdict still computed)."""
     if not math.isfinite(ours):
         return PaperRow(figure, fmt.format(paper), "not measured", rule, False, doubt or reason)
     if not settled:
         return PaperRow(figure, fmt.format(paper), f"{fmt.format(ours)} (not settled)", rule, False,
                         doubt or reason)
     agrees = bool(ok(paper, ours))
-    return PaperRow(figure, fmt.format(paper), fmt.format(ours), rule, agrees, "" if agrees else reason)
+    shown = f"{fmt.format(ours)} (marginal)" if marginal else fmt.format(ours)
+    why = "; ".join(w for w in (marginal, "" if agrees else reason) if w)
+    return PaperRow(figure, fmt.format(paper), shown, rule, agrees, why)
 
 
 def within(tol: float) -> Callable[[float, float], bool]:

@@ -83,6 +83,11 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
 
 
 FORCE_BAND = 0.10  # Tab. 4's response time: the force stays within 10 % of its settled level
+# the response time is the last exit from that band: when an isolated spike near the band's edge sets
+# it, a band one point narrower or wider moves it a lot (and so does the integration step: at 50 us the
+# RK4 run's last spike, at 8.03 s, says 1.54 s; at 25 and 12.5 us 1.37 and 1.34 s). Judged on these:
+BAND_PROBES = (0.09, 0.11)
+MARGINAL = 0.10  # the probes moving it by more than 10 % of its value: reported as marginal
 
 
 def _when(mask: np.ndarray, t: np.ndarray) -> float:
@@ -132,6 +137,12 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
                                                    / held)
     out["force_rise_time_s"] = _when(contact & (t > touch_t) & (np.abs(Fz - held) <= FORCE_BAND * held), t) - touch_t
     out["response_time_s"] = force.since_s - touch_t if force.settled else float("nan")
+    probes = {band: steady_state(t, Fz, touch_t if np.isfinite(touch_t) else 12.0, 12.0, rel_band=band,
+                                 abs_band=0.2, min_window=1.0).since_s - touch_t for band in BAND_PROBES}
+    spread = max(abs(v - out["response_time_s"]) for v in probes.values())
+    out["response_time_marginal"] = bool(force.settled and not spread <= MARGINAL * out["response_time_s"])
+    checks["response_time"] = {"band": FORCE_BAND, "probes": {f"{b:.0%}": float(v) for b, v in probes.items()},
+                               "marginal": out["response_time_marginal"]}
     out["approach_speed_m_per_s"] = float(np.interp(touch_t, t, np.gradient(pos[:, 2], t))) \
         if np.isfinite(touch_t) else float("nan")
     # pushing the box (13 .. 30 s): horizontal contact force and how far the box moved
@@ -151,6 +162,15 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     return {**out, **paper_b_energy(result, diagram)}
 
 
+def _marginal(m: dict[str, Any]) -> str:
+    """Why the response time is not to be read to its digits ('' when it is robust)."""
+    if not m.get("response_time_marginal"):
+        return ""
+    probes = ", ".join(f"{band}: {v:.3g} s" for band, v in m["checks"]["response_time"]["probes"].items())
+    return (f"an isolated spike near the band's edge sets it: a band of {probes} (the integration step moves "
+            "it as much)")
+
+
 def paper_rows(m: dict[str, Any]) -> list[Any]:
     """Tab. 4 figure by figure (one run: VDC with collision detection), verdicts computed."""
 
@@ -166,6 +186,7 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                     "{:.3g}", settled=m["force_settled"], doubt="the table force did not settle"),
             compare("response time [s]", tab["response_time_s"], m["response_time_s"], "<= 1.5 x paper",
                     at_most(1.5), "{:.3g}", settled=m["force_settled"], doubt="the table force did not settle",
+                    marginal=_marginal(m),
                     reason=(f"after the {m['force_overshoot_after_detection']:.0%} overshoot the drives stick (Karnopp "
                             "stiction, static 9 / 3.8 N.m assumed) short of the held force, and the torque "
                             "integral of the joint controller (lam_i) winds them free over about a second; the "
@@ -220,9 +241,13 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     head = "| figure | " + " | ".join(
         f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}" for r in rows) + " |"
     lines = ["# Paper B 6.4: collision detection", "", head, "|---|" + "---|" * len(rows)]
+    def cell(r: dict[str, Any], key: str) -> str:
+        if isinstance(r[key], bool):
+            return "yes" if r[key] else "**no**"
+        return f"{r[key]:.4g}" + (" (marginal)" if r.get(key.removesuffix("_s") + "_marginal") else "")
+
     for key, label in keys:
-        lines.append(f"| {label} | " + " | ".join(
-            (("yes" if r[key] else "**no**") if isinstance(r[key], bool) else f"{r[key]:.4g}") for r in rows) + " |")
+        lines.append(f"| {label} | " + " | ".join(cell(r, key) for r in rows) + " |")
     lines += ["", "![tool z, table force, push force](collision.png)", ""]
     on = next((r for r in rows if r["collision_detection"] and r["law"] == "vdc"), None)
     off = next((r for r in rows if not r["collision_detection"]), None)

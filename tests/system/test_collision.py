@@ -81,3 +81,16 @@ def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
     assert rows["steady-state moment error Ry [N m]"].agrees is None
     md = collision.markdown([m])
     assert "| force overshoot [%] | 20 |" in md and "comparable figures agree" in md
+
+
+def test_a_response_time_set_by_one_spike_at_the_band_edge_is_reported_as_marginal(runs):
+    # the default run's force leaves the +-10 % band last with one spike at 8.03 s (1.54 s after touching);
+    # with an 11 % band it settles 1.29 s after: the figure is not to be read to three digits
+    m = collision.metrics(*runs[True])
+    probes = m["checks"]["response_time"]["probes"]
+    spread = max(abs(v - m["response_time_s"]) for v in probes.values())
+    assert m["response_time_marginal"] == (spread > collision.MARGINAL * m["response_time_s"])
+    assert m["response_time_marginal"] and probes["11%"] < 0.9 * m["response_time_s"]
+    row = next(r for r in collision.paper_rows(m) if r.figure == "response time [s]")
+    assert row.ours.endswith("(marginal)") and "11%" in row.reason and "Karnopp" in row.reason
+    assert "(marginal)" in collision.markdown([m]).split("## ")[0]
