@@ -174,17 +174,19 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     return figures
 
 
-# The flagship's real-time configuration: semi-implicit Euler (one evaluation of the plant per 50 us
-# step where RK4 makes four) on equations with the parameter values folded in. It is accepted only
-# with the accuracy figure below: its Tab. 4 figures within ACCURACY_TOLERANCE of the RK4 run's.
-REALTIME = {"method": "symplectic", "inline_parameters": True}
+# The flagship's real-time configuration: fewer plant evaluations per 50 us step than RK4's four, on
+# equations with the parameter values folded in. A candidate is accepted only with the accuracy gate
+# below; the bench reports the fastest accepted one (none accepted: the fastest, marked as failing).
+REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # one evaluation per step
+                       {"method": "heun", "inline_parameters": True})  # two
 # the figures of the collision report that measure the contact, the push and the pulse; the free-space
 # position overshoot and error (micrometres, set by sensor noise and encoder counts: a second noise
 # seed changes them 3-20x) say nothing about the integration
 ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
                     "box_travel_m", "pulse_z_deviation_m")
-# RK4 itself moves these figures by up to 6 % when its step is halved (25 us), a second sensor-noise seed
-# by up to 5.6 %: an integrator within 5 % of RK4 stays inside the model's own spread
+# The gate: each figure within ACCURACY_TOLERANCE of a fine RK4 run (half the step), or no farther from
+# it than the experiment's own RK4 run at its step is (measured 40 s runs: the RK4 run's response time
+# is 13 % from the fine run's, a marginal figure set by one spike; its other figures within 4.4 %)
 ACCURACY_TOLERANCE = 0.05
 ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
 
@@ -203,17 +205,42 @@ def _warm_rate(d: Any, t_sim: float, repeats: int = 5, **options: Any) -> tuple[
     return t_sim / best, result
 
 
+def _relative(value: float, reference: float) -> float:
+    """|value - reference| / |reference|; a value not reached (NaN) is infinitely far."""
+    return abs(value - reference) / abs(reference) if np.isfinite(value) else float("inf")
+
+
 def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> tuple[float, str]:
     """(the largest relative difference of the ACCURACY_FIGURES of two collision runs' metrics, the
     figure it is on), over the figures the reference run reaches. A figure the fast run does not reach
     (NaN: not settled) where the reference has one counts as infinitely far: it was silently skipped,
     because a NaN never wins max() (the real-time run's push force hid that way)."""
-    devs = {k: (abs(fast[k] - reference[k]) / abs(reference[k]) if np.isfinite(fast[k]) else float("inf"))
-            for k in ACCURACY_FIGURES if np.isfinite(reference[k]) and reference[k] != 0}
+    devs = {k: _relative(fast[k], reference[k]) for k in ACCURACY_FIGURES
+            if np.isfinite(reference[k]) and reference[k] != 0}
     if not devs:
         return float("nan"), ""
     worst = max(devs, key=lambda k: devs[k])
     return devs[worst], worst
+
+
+def accuracy_gate(fast: dict[str, Any], default: dict[str, Any], fine: dict[str, Any]) -> dict[str, Any]:
+    """The fast run's figures against the fine RK4 run's, each allowed ACCURACY_TOLERANCE or the default
+    run's own distance from the fine run, whichever is larger. Returns the worst figure (by distance over
+    its allowance), its distance, allowance, and whether every figure passed."""
+    rows = {}
+    for k in ACCURACY_FIGURES:
+        if np.isfinite(fine[k]) and fine[k] != 0:
+            allowed = max(ACCURACY_TOLERANCE, _relative(default[k], fine[k]))
+            rows[k] = (_relative(fast[k], fine[k]), allowed)
+    if not rows:
+        return {"passed": False, "figure": "", "deviation": float("nan"), "allowed": float("nan")}
+    worst = max(rows, key=lambda k: rows[k][0] / rows[k][1])
+    return {"passed": all(dev <= allowed for dev, allowed in rows.values()), "figure": worst,
+            "deviation": rows[worst][0], "allowed": rows[worst][1]}
+
+
+def _label(options: dict[str, Any]) -> str:
+    return options["method"] + (" + inlined parameters" if options.get("inline_parameters") else "")
 
 
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
@@ -224,35 +251,59 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     figures["collision_lag_motor.realtime_factor"] = {"value": _warm_rate(lag, t_sim)[0],
                                                       "unit": "x real time (current loops as a lag, RK4)"}
     d = collision.build(t_end=t_sim, motor="bldc")  # the flagship: BLDC dq models with 20 kHz FOC
+    first = REALTIME_CANDIDATES[0]
     t0 = time.perf_counter()
-    r = d.simulate(native=True, **REALTIME)
+    r = d.simulate(native=True, **first)
     cold = time.perf_counter() - t0
-    rate, fast = _warm_rate(d, t_sim, **REALTIME)
-    figures["collision.realtime_factor"] = {
-        "value": rate, "target": 50.0, "met": rate >= 50.0,
-        "unit": "x real time (BLDC + FOC joints; semi-implicit Euler, parameters inlined)"}
-    rk4_rate, reference = _warm_rate(d, t_sim)
+    rk4_rate, default_run = _warm_rate(d, t_sim)
     figures["collision_rk4.realtime_factor"] = {"value": rk4_rate,
                                                 "unit": "x real time (the same run in RK4, the experiment's default)"}
-    for name, method, factor in (("rk4", "rk4", rk4_rate), ("realtime", REALTIME["method"], rate)):
+    t_acc = max(t_sim, ACCURACY_T_MIN)  # quick runs: the accuracy needs the table contact
+    step = d.scenario["step"]
+    if t_sim < ACCURACY_T_MIN:
+        default_run = d.simulate(native=True, t_end=t_acc)
+    default = collision.metrics(default_run, d)
+    fine = collision.metrics(d.simulate(native=True, t_end=t_acc, step=step / 2), d)
+    own, own_worst = tab4_deviation(default, fine)
+    figures["collision_rk4.step_error"] = {
+        "value": own, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at half the "
+                              f"step ({t_acc:g} s runs), on {own_worst or 'none'}"}
+    candidates = []
+    for options in REALTIME_CANDIDATES:
+        rate, fast = _warm_rate(d, t_sim, **options)
+        if t_sim < ACCURACY_T_MIN:
+            fast = d.simulate(native=True, t_end=t_acc, **options)
+        gate = accuracy_gate(collision.metrics(fast, d), default, fine)
+        name = options["method"]
+        figures[f"collision_{name}.realtime_factor"] = {"value": rate, "unit": f"x real time ({_label(options)})"}
+        figures[f"collision_{name}.accuracy_passed"] = {
+            "value": float(gate["passed"]),
+            "unit": f"1 = passes the accuracy gate; worst {gate['figure']}: {gate['deviation']:.3g} from fine RK4, "
+                    f"{gate['allowed']:.3g} allowed"}
+        candidates.append((rate, options, gate))
+    accepted = [c for c in candidates if c[2]["passed"]]
+    rate, options, gate = max(accepted or candidates, key=lambda c: c[0])
+    verdict = "" if accepted else "; no candidate passes the accuracy gate"
+    figures["collision.realtime_factor"] = {
+        "value": rate, "target": 100.0, "met": bool(accepted) and rate >= 100.0,
+        "unit": f"x real time (BLDC + FOC joints; {_label(options)}: the fastest configuration that passes the "
+                f"accuracy gate{verdict})"}
+    figures["collision.realtime_tab4_deviation"] = {
+        "value": gate["deviation"], "target": gate["allowed"], "met": bool(gate["passed"]),
+        "unit": f"relative difference from RK4 at half the step ({t_acc:g} s runs) on the worst figure, "
+                f"{gate['figure'] or 'none'} (allowed: {ACCURACY_TOLERANCE:.0%} or the RK4 run's own difference)"
+                + (" (not reached by the fast run)" if gate["deviation"] == float("inf") else "")}
+    for name, method, factor in (("rk4", "rk4", rk4_rate), ("realtime", options["method"], rate)):
         ops, period = hyperperiod_instructions(d, method, inline=name == "realtime")
         figures[f"collision_{name}.instructions_per_hyperperiod"] = {
             "value": ops, "unit": f"SX instructions per {period * 1e6:g} us hyperperiod ({method})"}
         figures[f"collision_{name}.ns_per_instruction"] = {
             "value": period / factor / ops * 1e9, "unit": "ns (wall time per hyperperiod / its instructions; gcc "
                                                           "merges some, see benchmarks/flagship_elimination.py)"}
-    if t_sim < ACCURACY_T_MIN:  # quick runs: the accuracy needs the table contact
-        fast = d.simulate(native=True, t_end=ACCURACY_T_MIN, **REALTIME)
-        reference = d.simulate(native=True, t_end=ACCURACY_T_MIN)
-    dev, worst = tab4_deviation(collision.metrics(fast, d), collision.metrics(reference, d))
-    figures["collision.realtime_tab4_deviation"] = {
-        "value": dev, "target": ACCURACY_TOLERANCE, "met": bool(dev < ACCURACY_TOLERANCE),
-        "unit": f"largest relative difference of {len(ACCURACY_FIGURES)} Tab. 4 figures from RK4's "
-                f"({max(t_sim, ACCURACY_T_MIN):g} s runs), on {worst or 'none'}"
-                + (" (not reached by the fast run)" if dev == float("inf") else "")}
     what = "build + run; C found in the cache (empty JOINTSIM_CACHE to time the compile)" if r.info.get("cached") \
         else "build + C compile + run"
-    figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": f"s ({what})", "met": cold < 30.0}
+    figures["collision.cold_start_s"] = {"value": cold, "target": 30.0, "unit": f"s ({what}, {_label(first)})",
+                                         "met": cold < 30.0}
     steps = 200
     t0 = time.perf_counter()
     d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6)

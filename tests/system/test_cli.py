@@ -71,12 +71,20 @@ def test_bench_flagship_reports_every_issue_9_target():
                             "collision.cold_start_s", "collision.compiled_over_stepwise", "analyse.collision_s",
                             "baseline.compiled_over_solve_ivp"}
     lower_is_better = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm",
-                       "collision.realtime_tab4_deviation", "memory.growth_10x_longer"}
+                       "memory.growth_10x_longer"}
     for name, fig in targets.items():
+        if name == "collision.realtime_tab4_deviation":
+            assert fig["met"] == (fig["value"] <= fig["target"])
+            continue
         better = fig["value"] < fig["target"] if name in lower_is_better else fig["value"] >= fig["target"]
         assert fig["met"] == better, name
-    # the real-time configuration's accuracy is measured (contact forces of a 12 s run against RK4's)
-    assert 0 <= figures["collision.realtime_tab4_deviation"]["value"] < 1
+    # the real-time configuration's accuracy is measured (contact forces of a 12 s run against RK4 at half
+    # the step), and the configuration reported is the fastest that passes, if any does
+    gate = figures["collision.realtime_tab4_deviation"]
+    assert gate["value"] >= 0 and gate["target"] >= 0.05
+    passed = {k for k, f in figures.items() if k.endswith(".accuracy_passed") and f["value"] == 1.0}
+    assert len([k for k in figures if k.endswith(".accuracy_passed")]) == 2
+    assert gate["met"] == bool(passed)
     assert figures["collision_rk4.realtime_factor"]["value"] > 0
     assert proc.returncode == (0 if all(f["met"] for f in targets.values()) else 1)  # exits 1 while one is missed
     assert figures["baseline.max_torque_difference_nm"]["value"] < 1e-3  # the baseline integrates the same loop

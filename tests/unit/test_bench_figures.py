@@ -1,8 +1,9 @@
-"""The bench's accuracy gate of the real-time configuration cannot pass on a figure it did not reach."""
+"""The bench's accuracy gate of the real-time configuration: it cannot pass on a figure it did not reach, and
+allows a figure no more than the tolerance or the default RK4 run's own distance from a fine RK4 run."""
 
 import math
 
-from jointsim.bench import ACCURACY_FIGURES, tab4_deviation
+from jointsim.bench import ACCURACY_FIGURES, ACCURACY_TOLERANCE, accuracy_gate, tab4_deviation
 
 
 def test_a_figure_the_fast_run_does_not_reach_fails_the_gate():
@@ -14,3 +15,18 @@ def test_a_figure_the_fast_run_does_not_reach_fails_the_gate():
     assert tab4_deviation(fast, reference) == (float("inf"), "push_force_n")
     reference["push_force_n"] = float("nan")  # reached by neither run (a short run): not compared
     assert tab4_deviation(fast, reference)[0] < 0.02
+
+
+def test_the_gate_allows_a_figure_the_default_run_itself_misses_by_as_much_and_no_more():
+    fine = {k: 1.0 for k in ACCURACY_FIGURES}
+    default = dict(fine, response_time_s=1.13)  # the RK4 run at its step: 13 % from RK4 at half the step
+    fast = dict(fine, response_time_s=0.9)
+    gate = accuracy_gate(fast, default, fine)
+    assert gate["passed"] and gate["figure"] == "response_time_s" and math.isclose(gate["allowed"], 0.13)
+    fast["response_time_s"] = 0.86  # farther from the fine run than the default run is
+    assert not accuracy_gate(fast, default, fine)["passed"]
+    fast = dict(fine, peak_force_n=1 + 1.2 * ACCURACY_TOLERANCE)  # elsewhere the tolerance holds
+    gate = accuracy_gate(fast, default, fine)
+    assert not gate["passed"] and gate["figure"] == "peak_force_n"
+    fast = dict(fine, push_force_n=float("nan"))  # not settled in the fast run, settled in both RK4 runs
+    assert not accuracy_gate(fast, default, fine)["passed"]
