@@ -3,6 +3,7 @@ part replaced by a trivial stand-in at a time. More reliable than instruction co
 much; libm calls and PLT calls cost far more than their count says).
 
     python -m jointsim.benchmarks.flagship_elimination [--method rk4|symplectic] [--inline] [PART ...]
+    python -m jointsim.benchmarks.flagship_elimination --blocks   # instructions per block and hyperperiod
 
 PART: base (nothing replaced), noise (torque-sensor noise), friction_exp (the Stribeck exponential),
 arm (the rigid arm's forward dynamics), encoder (quantisers), curtailed (the curtailed law instead of
@@ -16,6 +17,7 @@ import subprocess
 import sys
 import time
 
+EVALUATIONS = {"rk4": 4, "symplectic": 1}  # plant evaluations per step
 PARTS = ("base", "noise", "friction_exp", "arm", "encoder", "curtailed")
 
 
@@ -71,15 +73,53 @@ def hyperperiod_us(part: str, method: str, inline: bool = False, n: int = 5000, 
     return best * 1e6
 
 
+def block_instructions(method: str = "rk4") -> list[tuple[str, int, int, bool]]:
+    """(block, its instructions per evaluation (outputs + update or derivatives), per hyperperiod, an
+    upper bound?) for every block, most first: discrete blocks count their hits, continuous ones with
+    states their evaluations (4 per RK4 step, and the output phase), stateless ones one per base step at
+    most (an upper bound: the fused map drops what nothing reads, such as the waypoints between the
+    Cartesian controller's hits). Counted before the fused map's common subexpressions are merged (its
+    total is smaller: forward kinematics shared by outputs and dynamics, constants folded)."""
+    from jointsim.experiments import collision
+
+    plan = collision.build(t_end=0.01).plan(None)
+    m = plan.hyperperiod
+    stages = EVALUATIONS[method]
+    rows = []
+    for name, blk in plan.blocks.items():
+        model = blk.model
+        if model is None:
+            continue
+        rate = plan.rates.get(name)
+        per = model.out.n_instructions() + model.dyn.n_instructions()
+        stateless = not blk.states
+        if rate is not None and rate.period:
+            hits = m // rate.period
+        else:
+            hits = m if stateless else m * (stages + 1)
+        rows.append((name, per, per * hits, stateless and not (rate is not None and rate.period)))
+    return sorted(rows, key=lambda r: -r[2])
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("parts", nargs="*", help=f"any of {', '.join(PARTS)} (default: all)")
     ap.add_argument("--method", default="symplectic", choices=("rk4", "symplectic"))
     ap.add_argument("--inline", action="store_true", help="parameters inlined as constants (the real-time set-up)")
+    ap.add_argument("--blocks", action="store_true", help="instructions per block instead of timings")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # the child process: time this part and print it
     args = ap.parse_args(argv)
     if args.one:
         print(hyperperiod_us(args.one, args.method, args.inline))
+        return 0
+    if args.blocks:
+        rows = block_instructions(args.method)
+        total = sum(r[2] for r in rows)
+        for name, per, hyper, bound in rows:
+            print(f"{name:16s} {per:6d} per evaluation {'<=' if bound else '  '}{hyper:7d} per hyperperiod "
+                  f"({hyper / total:5.1%})")
+        print(f"{'total':16s} {'':6s}                {total:9d} (<=: stateless, at most once per step; before "
+              "common subexpressions are merged)")
         return 0
     unknown = [p for p in args.parts if p not in PARTS]
     if unknown:
