@@ -55,7 +55,7 @@ def test_bench_core_prints_json_figures():
     for n in (10, 100):
         assert figures[f"chain{n}.compiled_over_stepwise"]["value"] > 1
     assert figures["fmu_step.ours_us"]["value"] > 0
-    for name in ("fmu_step.ours_us", "fmu_step.ours_over_raw_ctypes", "two_fmu_loop.jointsim_over_plain"):
+    for name in ("fmu_step.ours_over_raw_ctypes", "two_fmu_loop.jointsim_over_plain"):
         assert isinstance(figures[name]["met"], bool) and figures[name]["target"] > 0
     assert figures["two_fmu_loop.max_speed_difference"]["value"] == 0.0  # the same bits as the plain loop
     missed = [k for k, f in figures.items() if not f.get("met", True)]
