@@ -145,11 +145,17 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
                                "marginal": out["response_time_marginal"]}
     out["approach_speed_m_per_s"] = float(np.interp(touch_t, t, np.gradient(pos[:, 2], t))) \
         if np.isfinite(touch_t) else float("nan")
-    # pushing the box (13 .. 30 s): horizontal contact force and how far the box moved
+    # pushing the box (13 .. 25 s): the horizontal contact force while the box slides (from 20 s, once
+    # steady), and how far the box moved. Once the reference stops (25 s) the tool holds still against a
+    # box at rest, a force set by where the drives stick: reported apart, over 25 .. 30 s
     box_force = -result["box.wrench"][:, 0]
-    push = steady_state(t, box_force, 20.0, 30.0, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
+    push_end = exp["times"][-2]
+    push = steady_state(t, box_force, 20.0, push_end, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
     checks["push_force"] = push.as_json()
     out["push_force_n"], out["push_settled"] = push.value, push.settled
+    hold = steady_state(t, box_force, push_end, 30.0, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
+    checks["held_force_after_push"] = hold.as_json()
+    out["held_force_after_push_n"], out["held_after_push_settled"] = hold.value, hold.settled
     box = result.block_values(diagram, "box")
     out["box_resistance_n"] = float(box["mass"] * box["g"] * (box["mu"] * np.cos(box["beta"]) + np.sin(box["beta"])))
     out["box_travel_m"] = float(result["box.position"][-1] - result["box.position"][0])
@@ -236,7 +242,10 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             ("response_time_s", "response time: force inside +-10 % from first touch [s]"),
             ("approach_speed_m_per_s", "approach speed at first touch [m/s]"),
             ("position_overshoot", "position overshoot"), ("steady_position_error_m", "free-space position error [m]"),
-            ("push_force_n", "push force on the box [N]"), ("box_resistance_n", "box sliding resistance [N]"),
+            ("push_force_n", "push force on the box while it slides [N]"),
+            ("box_resistance_n", "box sliding resistance [N]"),
+            ("held_force_after_push_n", "force held against the box at rest, 25-30 s [N]"),
+            ("held_after_push_settled", "held force settled"),
             ("box_travel_m", "box travel [m]"), ("pulse_z_deviation_m", "z deviation under the 31 s pulse [m]")]
     head = "| figure | " + " | ".join(
         f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}" for r in rows) + " |"

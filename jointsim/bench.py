@@ -186,7 +186,7 @@ REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # o
 # position overshoot and error (micrometres, set by sensor noise and encoder counts: a second noise
 # seed changes them 3-20x) say nothing about the integration
 ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
-                    "box_travel_m", "pulse_z_deviation_m")
+                    "held_force_after_push_n", "box_travel_m", "pulse_z_deviation_m")
 # The gate: each figure within ACCURACY_TOLERANCE of a fine RK4 run (half the step), or no farther from
 # it than the experiment's own RK4 run at its step is (measured 40 s runs: the RK4 run's response time
 # is 13 % from the fine run's, a marginal figure set by one spike; its other figures within 4.4 %)

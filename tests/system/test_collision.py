@@ -94,3 +94,17 @@ def test_a_response_time_set_by_one_spike_at_the_band_edge_is_reported_as_margin
     row = next(r for r in collision.paper_rows(m) if r.figure == "response time [s]")
     assert row.ours.endswith("(marginal)") and "11%" in row.reason and "Karnopp" in row.reason
     assert "(marginal)" in collision.markdown([m]).split("## ")[0]
+
+
+def test_the_push_force_is_judged_while_the_box_slides_and_the_hold_after_it_apart():
+    d = collision.build(t_end=30.0)
+    r = d.simulate(native=True)
+    m = collision.metrics(r, d)
+    push_end = d.experiment["times"][-2]
+    moving = np.abs(r["ref.dy"][:, 0]) > 0  # the reference pushes until push_end, then holds still
+    assert r.time[moving].max() == pytest.approx(push_end, abs=2e-3) and push_end < 30.0
+    # sliding at about its own resistance m g (mu cos b + sin b); at rest, whatever the drives hold
+    assert m["push_settled"] and abs(m["push_force_n"] - m["box_resistance_n"]) < 0.05 * m["box_resistance_n"]
+    assert m["checks"]["push_force"]["since_s"] < push_end
+    assert isinstance(m["held_after_push_settled"], bool)
+    assert m["held_after_push_settled"] == np.isfinite(m["held_force_after_push_n"])
