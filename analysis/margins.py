@@ -131,14 +131,17 @@ class LoopMargins:
     def delay_check(self, factors: Sequence[float] = (0.8, 1.2), steps: int = 20000) -> dict[float, bool]:
         """Whether the loop stays stable with a pure delay of ``factor`` x the delay margin inserted
         at the analysis point (rounded to whole samples): the delayed closed loop simulated from an
-        impulse for ``steps`` samples, stable when its response at the end is below its start's."""
+        impulse for ``steps`` samples, stable when its response at the end is below its start's.
+        Computed once per loop (the JSON and the report both show it)."""
         if not self.loop.dt or not math.isfinite(self.delay_margin_s) or not self.stable:
             return {}
-        out = {}
-        for f in factors:
-            k = max(1, round(f * self.delay_margin_s / self.loop.dt))
-            out[f] = _decays(closed_loop_with_delay(self.loop, k), self.loop, steps)
-        return out
+        cache = self.__dict__.setdefault("_delay_checks", {})
+        key = (tuple(factors), steps)
+        if key not in cache:
+            cache[key] = {f: _decays(closed_loop_with_delay(self.loop, max(1, round(f * self.delay_margin_s
+                                                                                   / self.loop.dt))),
+                                     self.loop, steps) for f in factors}
+        return dict(cache[key])
 
     def as_json(self) -> dict[str, Any]:
         L = self.loop
@@ -171,14 +174,23 @@ def closed_loop_with_delay(L: Linearization, samples: int) -> np.ndarray:
 
 
 def _decays(A: np.ndarray, L: Linearization, steps: int) -> bool:
-    x = np.zeros(A.shape[0])
-    x[:L.A.shape[0]] = L.B[:, 0]
-    y = np.empty(steps)
-    for k in range(steps):
-        x = A @ x
-        y[k] = L.C[0] @ x[:L.A.shape[0]]
-    tenth = max(steps // 10, 1)
-    return bool(np.max(np.abs(y[-tenth:])) < np.max(np.abs(y[:tenth])))
+    """Whether the impulse response y_k = C x_k, x_k = A^k B, is smaller over its last tenth of
+    ``steps`` than over its first: both tenths stepped sample by sample, the samples between skipped
+    with one matrix power (repeated squaring: ~20 products where stepping takes 16 000 steps)."""
+    n, tenth = L.A.shape[0], max(steps // 10, 1)
+
+    def window(x: np.ndarray) -> np.ndarray:
+        y = np.empty(tenth)
+        for k in range(tenth):
+            x = A @ x
+            y[k] = L.C[0] @ x[:n]
+        return y
+
+    x0 = np.zeros(A.shape[0])
+    x0[:n] = L.B[:, 0]
+    with np.errstate(over="ignore", invalid="ignore"):  # a growing loop may overflow: inf or NaN, not below
+        late = window(np.linalg.matrix_power(A, steps - tenth) @ x0)
+    return bool(np.max(np.abs(late)) < np.max(np.abs(window(x0))))
 
 
 def _num(x: float) -> float | str:

@@ -27,15 +27,17 @@ if TYPE_CHECKING:
 def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> dict[str, Any]:
     """Margins of the experiment's loops and passivity of its ports on ``diagram``; a spec's
     ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact),
-    simulated there in generated C when ``native``."""
+    all found by one run to the latest of them, in generated C when ``native``."""
+    specs = experiment.loops
+    times = sorted({s["t_op"] for s in [*specs.values(), *experiment.passivity.values()] if s.get("t_op")})
     operating: dict[float | None, dict[str, Any]] = {None: {}}
+    if times:
+        run = diagram.simulate(t_end=times[-1], native=native, snapshot_times=times)
+        operating.update({t: {"op": OperatingPoint(t, run.snapshots[t], steady=False)} for t in times})
 
     def at(t_op: float | None) -> dict[str, Any]:
-        if t_op not in operating:
-            operating[t_op] = {"op": OperatingPoint.of_run(diagram.simulate(t_end=t_op, native=native))}
-        return operating[t_op]
+        return operating[t_op or None]
 
-    specs = experiment.loops
     groups: dict[tuple[Any, str], list[str]] = {}  # loops at one operating point are linearised together
     for name, spec in specs.items():
         groups.setdefault((spec.get("t_op"), spec.get("model", "discrete")), []).append(name)

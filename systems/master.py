@@ -171,9 +171,20 @@ class CompiledEngine:
     def close_record(self, X: np.ndarray, P: np.ndarray, x_row: np.ndarray, s_row: np.ndarray) -> None:
         """The run's last record, at its final state ``X`` (updated: the ledger's final interval):
         the signals into ``s_row``, the recorded states into ``x_row``."""
-        s_row[:] = np.asarray(self.record(X, P)).ravel()
-        ledger_update_numeric(self.lay, X, s_row, int(X[0]), self.plan.step)
+        s_row[:] = self._close_ledger(X, P)
         x_row[:] = X[self.lay.recorded]
+
+    def final_state(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """A copy of ``X`` as a run ending there reports it (its ledger's final interval added)."""
+        X = X.copy()
+        self._close_ledger(X, P)
+        return X
+
+    def _close_ledger(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Adds the ledger's final interval to ``X`` in place; returns the signals at ``X``."""
+        signals = np.asarray(self.record(X, P)).ravel()
+        ledger_update_numeric(self.lay, X, signals, int(X[0]), self.plan.step)
+        return signals
 
     def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray,
                    into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:
@@ -235,12 +246,15 @@ def cached_engine(lay: RunLayout, method: str, rec: int, native: bool, inline_pa
 
 def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | None = None,
                  params: Params | None = None, stream_to: str | Path | None = None,
+                 snapshots: dict[int, np.ndarray] | None = None,
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
     """(history of the recorded entries of X, signal history, complete X at the last record,
     why the run stopped early or None). A run that stops keeps its records up to the start of
     the last good unit (the chunks know the complete state only there; one hyperperiod at most
     is dropped when a unit holds several records). With ``stream_to`` (a folder) the histories
-    are written there chunk by chunk and returned as memory maps (systems.recording)."""
+    are written there chunk by chunk and returned as memory maps (systems.recording).
+    ``snapshots``: units completed -> filled with a copy of the complete X there (the chunks
+    return it after every unit)."""
     lay, rec = eng.lay, eng.rec
     eng.codegen = {"cached": True, "compile_s": 0.0} if eng.native else {}  # until chunk() builds C
     X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
@@ -278,6 +292,8 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
             row = r0 + bad[0]
             return stop(row, X, Xs, r0, describe_bad(lay, bad[1], row * rec * lay.plan.step))
         hist.commit(r0, r1)
+        for completed in set(snapshots or ()) & set(range(done + 1, done + units + 1)):
+            snapshots[completed] = eng.final_state(Xs[:, completed - done - 1], P)  # type: ignore[index]
         last_start = (r0 + (units - 1) * rpu, (X if units == 1 else Xs[:, -2]).copy())  # the last unit's start
         X = Xs[:, -1].copy()
         done += units

@@ -53,6 +53,7 @@ class Result:
     partial: bool = False  # the run stopped early (divergence); data up to the stop
     info: dict[str, object] = field(default_factory=dict)
     final_state: np.ndarray | None = None  # the engine's complete state at the last record (analysis)
+    snapshots: dict[float, np.ndarray] = field(default_factory=dict)  # time [s] -> complete state there
 
     def __repr__(self) -> str:
         """A summary, not the arrays: records, time span, signals with units, whether partial."""

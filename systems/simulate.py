@@ -32,7 +32,7 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
              output_step: float | None = None, engine: str = "auto", method: str = "rk4",
              coupling: str = "gauss-seidel", progress: bool | None = None,
              native: bool = False, inline_parameters: bool = False, params: Params | None = None,
-             stream_to: str | Path | None = None) -> Result:
+             stream_to: str | Path | None = None, snapshot_times: Sequence[float] = ()) -> Result:
     """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
     fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
     at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
@@ -43,7 +43,9 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     parameter values ("block.param" -> value in the parameter's SI unit), validated like
     ``Diagram.set`` but leaving the diagram unchanged, so one built diagram serves many runs.
     ``stream_to``: a folder the compiled engine writes the records to chunk by chunk (states.npy,
-    signals.npy), so memory stays flat however long the run; the result's signals map those files."""
+    signals.npy), so memory stays flat however long the run; the result's signals map those files.
+    ``snapshot_times``: times [s] at which the compiled engine keeps its complete state, in
+    ``result.snapshots`` (operating points for linearisation from one run instead of one run each)."""
     _check_t_end(t_end)
     if engine not in ("auto", "compiled", "stepwise"):
         raise ModelError(f"unknown engine '{engine}'; expected auto, compiled or stepwise")
@@ -72,13 +74,19 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     ended: dict[str, str] = {}  # a black box that ended the run itself (ended_early) or failed (fault)
+    if snapshot_times and engine != "compiled":
+        raise ModelError("snapshot_times needs the compiled engine (the stepwise engine keeps no complete states)")
+    snapshots: dict[float, int] = {}
     if engine == "compiled":
         eng = cached_engine(lay, method, rec, native, inline_parameters, params)
-        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params, stream_to)
+        snapshots = _snapshot_units(snapshot_times, t_end, rec * eng.records_per_unit * h)
+        kept: dict[int, Any] = dict.fromkeys(snapshots.values())
+        X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params, stream_to, kept)
     else:
         X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
                                                           info=ended)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
+    result.snapshots = {t: kept[u] for t, u in snapshots.items() if kept[u] is not None}  # a stopped run: up to it
     result.info.update(params=dict(params or {}), engine=engine, method=method, step=h, coupling=coupling,
                        inline_parameters=inline_parameters,
                        wall_time_s=_time.perf_counter() - started, native=bool(codegen), **codegen, **ended)
@@ -92,6 +100,18 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
             raise SimulationError(stopped, result)
         raise DivergenceError(stopped, result)
     return result
+
+
+def _snapshot_units(times: Sequence[float], t_end: float, unit: float) -> dict[float, int]:
+    """time -> engine units completed there, for times inside the run on the engine's unit grid."""
+    out = {}
+    for t in times:
+        units = is_multiple(t, unit, rel=1e-9) if 0 < t <= t_end * (1 + 1e-12) else None
+        if units is None:
+            raise ModelError(f"snapshot time {t:g} s must lie in (0, {t_end:g}] s on the engine's grid of "
+                             f"{unit:g} s (one record interval or hyperperiod)")
+        out[float(t)] = units
+    return out
 
 
 def _check_t_end(t_end: Any) -> None:
