@@ -246,6 +246,28 @@ def _label(options: dict[str, Any]) -> str:
     return options["method"] + (" + inlined parameters" if options.get("inline_parameters") else "")
 
 
+def _realtime_candidates(d: Any, t_sim: float, t_acc: float, default: dict[str, Any], fine: dict[str, Any],
+                         figures: dict[str, dict[str, Any]]) -> list[tuple[float, dict[str, Any], dict[str, Any]]]:
+    """(rate, options, accuracy gate) of each REALTIME_CANDIDATES configuration; each one's figures
+    added to ``figures``."""
+    from jointsim.experiments import collision
+
+    candidates = []
+    for options in REALTIME_CANDIDATES:
+        rate, fast = _warm_rate(d, t_sim, **options)
+        if t_sim < t_acc:
+            fast = d.simulate(native=True, t_end=t_acc, **options)
+        gate = accuracy_gate(collision.metrics(fast, d), default, fine)
+        name = options["method"]
+        figures[f"collision_{name}.realtime_factor"] = {"value": rate, "unit": f"x real time ({_label(options)})"}
+        figures[f"collision_{name}.accuracy_passed"] = {
+            "value": float(gate["passed"]),
+            "unit": f"1 = passes the accuracy gate; worst {gate['figure']}: {gate['deviation']:.3g} from fine RK4, "
+                    f"{gate['allowed']:.3g} allowed"}
+        candidates.append((rate, options, gate))
+    return candidates
+
+
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     from jointsim.experiments import collision
 
@@ -271,19 +293,7 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     figures["collision_rk4.step_error"] = {
         "value": own, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at half the "
                               f"step ({t_acc:g} s runs), on {own_worst or 'none'}"}
-    candidates = []
-    for options in REALTIME_CANDIDATES:
-        rate, fast = _warm_rate(d, t_sim, **options)
-        if t_sim < ACCURACY_T_MIN:
-            fast = d.simulate(native=True, t_end=t_acc, **options)
-        gate = accuracy_gate(collision.metrics(fast, d), default, fine)
-        name = options["method"]
-        figures[f"collision_{name}.realtime_factor"] = {"value": rate, "unit": f"x real time ({_label(options)})"}
-        figures[f"collision_{name}.accuracy_passed"] = {
-            "value": float(gate["passed"]),
-            "unit": f"1 = passes the accuracy gate; worst {gate['figure']}: {gate['deviation']:.3g} from fine RK4, "
-                    f"{gate['allowed']:.3g} allowed"}
-        candidates.append((rate, options, gate))
+    candidates = _realtime_candidates(d, t_sim, t_acc, default, fine, figures)
     accepted = [c for c in candidates if c[2]["passed"]]
     rate, options, gate = max(accepted or candidates, key=lambda c: c[0])
     verdict = "" if accepted else "; no candidate passes the accuracy gate"
