@@ -7,6 +7,7 @@ installed) is written atomically after the last run, so an interrupted sweep lea
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import math
 import os
@@ -273,11 +274,14 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         progress = sys.stderr.isatty()
     cluster = None
     started = time.perf_counter()
+    # the workers import jointsim while they start (~0.3 s each), not in their first task: the run
+    # phase then times the runs (and each worker's first build of the diagram), not the imports
     if scheduler:
         client = Client(scheduler, timeout=30)
+        client.run(importlib.import_module, __name__)
     else:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, preload=[__name__])
         client = Client(cluster)
     connected = time.perf_counter()
     try:

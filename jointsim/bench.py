@@ -497,6 +497,7 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
     spec = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid(f"joint/spring.K={values}")]), t_end=1.0)
     runs = {1: 0.0, 2: 0.0}
     whole = {1: 0.0, 2: 0.0}
+    busy = {1: float("inf"), 2: float("inf")}  # the runs' own wall times, summed
     with tempfile.TemporaryDirectory() as tmp:
         # untimed: the first cluster's worker processes read the modules from disk, which would count
         # against the first timed sweep alone (measured as 2.2x, more than 2 workers can give)
@@ -508,10 +509,15 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
             table = sw.sweep(spec, Path(tmp) / f"{attempt}", workers=workers, progress=False, timings=timings)
             whole[workers] = max(whole[workers], len(table) / (time.perf_counter() - t0))
             runs[workers] = max(runs[workers], len(table) / timings["runs_s"])
+            busy[workers] = min(busy[workers], sum(row.get("wall_s", 0.0) for row in table))
     ratio = runs[2] / runs[1]
+    slowdown = busy[2] / busy[1]
     return {**batched_throughput(quick),
             "sweep.runs_per_s_1_worker": {"value": runs[1], "unit": "runs/s"},
             "sweep.runs_per_s_2_workers": {"value": runs[2], "unit": "runs/s"},
             "sweep.scaling_2_over_1": {"value": ratio, "target": 1.8, "unit": f"x ({n} runs)", "met": ratio >= 1.8},
             "sweep.scaling_2_over_1_whole_call": {"value": whole[2] / whole[1],
-                                                  "unit": "x (the same, cluster start and table included)"}}
+                                                  "unit": "x (the same, cluster start and table included)"},
+            "sweep.run_slowdown_2_workers": {
+                "value": slowdown, "unit": "x (each run's own wall time with both cores busy over one core busy: "
+                                           f"the machine's share, which bounds the scaling at {2 / slowdown:.2f}x)"}}
