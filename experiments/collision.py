@@ -250,13 +250,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     head = "| figure | " + " | ".join(
         f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}" for r in rows) + " |"
     lines = ["# Paper B 6.4: collision detection", "", head, "|---|" + "---|" * len(rows)]
-    def cell(r: dict[str, Any], key: str) -> str:
-        if isinstance(r[key], bool):
-            return "yes" if r[key] else "**no**"
-        return f"{r[key]:.4g}" + (" (marginal)" if r.get(key.removesuffix("_s") + "_marginal") else "")
-
     for key, label in keys:
-        lines.append(f"| {label} | " + " | ".join(cell(r, key) for r in rows) + " |")
+        lines.append(f"| {label} | " + " | ".join(_cell(r, key) for r in rows) + " |")
     lines += ["", "![tool z, table force, push force](collision.png)", ""]
     on = next((r for r in rows if r["collision_detection"] and r["law"] == "vdc"), None)
     off = next((r for r in rows if not r["collision_detection"]), None)
@@ -268,6 +263,13 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                   f"({off['steady_force_n']:.3g} N; K x 30 mm = 39 N)", ""]
     lines.append(energy_sections(rows, lambda r: f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}"))
     return "\n".join(lines) + "\n"
+
+
+def _cell(r: dict[str, Any], key: str) -> str:
+    """One figure of one run in the report's table; a marginal figure says so beside its value."""
+    if isinstance(r[key], bool):
+        return "yes" if r[key] else "**no**"
+    return f"{r[key]:.4g}" + (" (marginal)" if r.get(key.removesuffix("_s") + "_marginal") else "")
 
 
 def _plot(runs: list[Any], path: Path) -> None:

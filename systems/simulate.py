@@ -76,11 +76,12 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     ended: dict[str, str] = {}  # a black box that ended the run itself (ended_early) or failed (fault)
     if snapshot_times and engine != "compiled":
         raise ModelError("snapshot_times needs the compiled engine (the stepwise engine keeps no complete states)")
-    snapshots: dict[float, int] = {}
+    snapshots: dict[float, int] = {}  # time -> units completed there
+    kept: dict[int, Any] = {}  # units completed -> the complete state, filled by the run
     if engine == "compiled":
         eng = cached_engine(lay, method, rec, native, inline_parameters, params)
         snapshots = _snapshot_units(snapshot_times, t_end, rec * eng.records_per_unit * h)
-        kept: dict[int, Any] = dict.fromkeys(snapshots.values())
+        kept = dict.fromkeys(snapshots.values())
         X_hist, sig_hist, X_final, stopped = run_compiled(eng, n_rec, progress, codegen, params, stream_to, kept)
     else:
         X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
