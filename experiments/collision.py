@@ -147,7 +147,8 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
         if np.isfinite(touch_t) else float("nan")
     # pushing the box (13 .. 25 s): the horizontal contact force while the box slides (from 20 s, once
     # steady), and how far the box moved. Once the reference stops (25 s) the tool holds still against a
-    # box at rest, a force set by where the drives stick: reported apart, over 25 .. 30 s
+    # box at rest, a force set by where the box's last slip stopped (7.8 or 7.3 N in RK4, Heun and
+    # semi-implicit Euler runs at 50 and 25 us): reported apart, over 25 .. 30 s
     box_force = -result["box.wrench"][:, 0]
     push_end = exp["times"][-2]
     push = steady_state(t, box_force, 20.0, push_end, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
@@ -244,7 +245,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             ("position_overshoot", "position overshoot"), ("steady_position_error_m", "free-space position error [m]"),
             ("push_force_n", "push force on the box while it slides [N]"),
             ("box_resistance_n", "box sliding resistance [N]"),
-            ("held_force_after_push_n", "force held against the box at rest, 25-30 s [N]"),
+            ("held_force_after_push_n", "force held against the box at rest, 25-30 s [N] (set by where the "
+                                        "push's last slip stops: differs between integrators and steps)"),
             ("held_after_push_settled", "held force settled"),
             ("box_travel_m", "box travel [m]"), ("pulse_z_deviation_m", "z deviation under the 31 s pulse [m]")]
     head = "| figure | " + " | ".join(

@@ -184,9 +184,11 @@ REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # o
                        {"method": "heun", "inline_parameters": True})  # two
 # the figures of the collision report that measure the contact, the push and the pulse; the free-space
 # position overshoot and error (micrometres, set by sensor noise and encoder counts: a second noise
-# seed changes them 3-20x) say nothing about the integration
+# seed changes them 3-20x) say nothing about the integration, nor does the force held against the box
+# after the push: it is bistable, 7.8 or 7.3 N as the push's last slip ends 54.8 or 55.0 mm along
+# (RK4 at 50 and 25 us and Heun at 50 us hold 7.8 N, Heun at 25 us and semi-implicit Euler 7.3 N)
 ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
-                    "held_force_after_push_n", "box_travel_m", "pulse_z_deviation_m")
+                    "box_travel_m", "pulse_z_deviation_m")
 # The gate: each figure within ACCURACY_TOLERANCE of a fine RK4 run (half the step), or no farther from
 # it than the experiment's own RK4 run at its step is (measured 40 s runs: the RK4 run's response time
 # is 13 % from the fine run's, a marginal figure set by one spike; its other figures within 4.4 %)
