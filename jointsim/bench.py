@@ -9,6 +9,7 @@ import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -190,8 +191,9 @@ REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # o
 ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
                     "box_travel_m", "pulse_z_deviation_m")
 # The gate: each figure within ACCURACY_TOLERANCE of a fine RK4 run (half the step), or no farther from
-# it than the experiment's own RK4 run at its step is (measured 40 s runs: the RK4 run's response time
-# is 13 % from the fine run's, a marginal figure set by one spike; its other figures within 4.4 %)
+# it than the experiment's own RK4 runs at its step land with three sensor-noise seeds (measured 40 s
+# runs: their response times 1.54 / 1.37 / 1.41 s against the fine run's 1.37 s, a marginal figure set
+# by one spike; the force overshoot 0.906 / 0.941 / 0.901 against 0.946; the others within 2 %)
 ACCURACY_TOLERANCE = 0.05
 ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
 
@@ -228,14 +230,15 @@ def tab4_deviation(fast: dict[str, Any], reference: dict[str, Any]) -> tuple[flo
     return devs[worst], worst
 
 
-def accuracy_gate(fast: dict[str, Any], default: dict[str, Any], fine: dict[str, Any]) -> dict[str, Any]:
-    """The fast run's figures against the fine RK4 run's, each allowed ACCURACY_TOLERANCE or the default
-    run's own distance from the fine run, whichever is larger. Returns the worst figure (by distance over
-    its allowance), its distance, allowance, and whether every figure passed."""
+def accuracy_gate(fast: dict[str, Any], own: Sequence[dict[str, Any]], fine: dict[str, Any]) -> dict[str, Any]:
+    """The fast run's figures against the fine RK4 run's, each allowed ACCURACY_TOLERANCE or as far as
+    the experiment's own RK4 runs at its step land from the fine run (``own``: the default run and
+    re-seeded ones, the model's own spread), whichever is larger. Returns the worst figure (by
+    distance over its allowance), its distance, allowance, and whether every figure passed."""
     rows = {}
     for k in ACCURACY_FIGURES:
         if np.isfinite(fine[k]) and fine[k] != 0:
-            allowed = max(ACCURACY_TOLERANCE, _relative(default[k], fine[k]))
+            allowed = max(ACCURACY_TOLERANCE, *(_relative(run[k], fine[k]) for run in own))
             rows[k] = (_relative(fast[k], fine[k]), allowed)
     if not rows:
         return {"passed": False, "figure": "", "deviation": float("nan"), "allowed": float("nan")}
@@ -248,7 +251,14 @@ def _label(options: dict[str, Any]) -> str:
     return options["method"] + (" + inlined parameters" if options.get("inline_parameters") else "")
 
 
-def _realtime_candidates(d: Any, t_sim: float, t_acc: float, default: dict[str, Any], fine: dict[str, Any],
+def _reseeded(d: Any, others: int = 2) -> list[dict[str, float]]:
+    """Run parameters giving every torque sensor of ``d`` another noise seed (``others`` sets)."""
+    seeds = {f"{path}.seed": float(d._leaf_block(path).values_with({})["seed"]) for path in d.plan(None).blocks
+             if path.endswith("/tsens")}
+    return [{name: seed + 97 * k for name, seed in seeds.items()} for k in range(1, others + 1)]
+
+
+def _realtime_candidates(d: Any, t_sim: float, t_acc: float, own: list[dict[str, Any]], fine: dict[str, Any],
                          figures: dict[str, dict[str, Any]]) -> list[tuple[float, dict[str, Any], dict[str, Any]]]:
     """(rate, options, accuracy gate) of each REALTIME_CANDIDATES configuration; each one's figures
     added to ``figures``."""
@@ -259,7 +269,7 @@ def _realtime_candidates(d: Any, t_sim: float, t_acc: float, default: dict[str, 
         rate, fast = _warm_rate(d, t_sim, **options)
         if t_sim < t_acc:
             fast = d.simulate(native=True, t_end=t_acc, **options)
-        gate = accuracy_gate(collision.metrics(fast, d), default, fine)
+        gate = accuracy_gate(collision.metrics(fast, d), own, fine)
         name = options["method"]
         figures[f"collision_{name}.realtime_factor"] = {"value": rate, "unit": f"x real time ({_label(options)})"}
         figures[f"collision_{name}.accuracy_passed"] = {
@@ -291,11 +301,17 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
         default_run = d.simulate(native=True, t_end=t_acc)
     default = collision.metrics(default_run, d)
     fine = collision.metrics(d.simulate(native=True, t_end=t_acc, step=step / 2), d)
-    own, own_worst = tab4_deviation(default, fine)
+    step_error, step_worst = tab4_deviation(default, fine)
     figures["collision_rk4.step_error"] = {
-        "value": own, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at half the "
-                              f"step ({t_acc:g} s runs), on {own_worst or 'none'}"}
-    candidates = _realtime_candidates(d, t_sim, t_acc, default, fine, figures)
+        "value": step_error, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at "
+                                     f"half the step ({t_acc:g} s runs), on {step_worst or 'none'}"}
+    reseeded = [collision.metrics(d.simulate(native=True, t_end=t_acc, params=p), d) for p in _reseeded(d)]
+    seed_error, seed_worst = max((tab4_deviation(r, default) for r in reseeded),
+                                 key=lambda dev: dev[0] if np.isfinite(dev[0]) else -1.0)
+    figures["collision_rk4.seed_spread"] = {
+        "value": seed_error, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures under "
+                                     f"{len(reseeded)} other sensor-noise seeds, on {seed_worst or 'none'}"}
+    candidates = _realtime_candidates(d, t_sim, t_acc, [default, *reseeded], fine, figures)
     accepted = [c for c in candidates if c[2]["passed"]]
     rate, options, gate = max(accepted or candidates, key=lambda c: c[0])
     verdict = "" if accepted else "; no candidate passes the accuracy gate"
@@ -306,7 +322,8 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     figures["collision.realtime_tab4_deviation"] = {
         "value": gate["deviation"], "target": gate["allowed"], "met": bool(gate["passed"]),
         "unit": f"relative difference from RK4 at half the step ({t_acc:g} s runs) on the worst figure, "
-                f"{gate['figure'] or 'none'} (allowed: {ACCURACY_TOLERANCE:.0%} or the RK4 run's own difference)"
+                f"{gate['figure'] or 'none'} (allowed: {ACCURACY_TOLERANCE:.0%}, or as far as the RK4 runs at the "
+                f"experiment's step land with three sensor-noise seeds)"
                 + (" (not reached by the fast run)" if gate["deviation"] == float("inf") else "")}
     for name, method, factor in (("rk4", "rk4", rk4_rate), ("realtime", options["method"], rate)):
         ops, period = hyperperiod_instructions(d, method, inline=name == "realtime")

@@ -1,5 +1,5 @@
 """The bench's accuracy gate of the real-time configuration: it cannot pass on a figure it did not reach, and
-allows a figure no more than the tolerance or the default RK4 run's own distance from a fine RK4 run."""
+allows a figure no more than the tolerance or the experiment's own RK4 runs' distance from a fine RK4 run."""
 
 import math
 
@@ -17,16 +17,20 @@ def test_a_figure_the_fast_run_does_not_reach_fails_the_gate():
     assert tab4_deviation(fast, reference)[0] < 0.02
 
 
-def test_the_gate_allows_a_figure_the_default_run_itself_misses_by_as_much_and_no_more():
+def test_the_gate_allows_a_figure_as_far_as_the_own_rk4_runs_land_and_no_farther():
     fine = {k: 1.0 for k in ACCURACY_FIGURES}
     default = dict(fine, response_time_s=1.13)  # the RK4 run at its step: 13 % from RK4 at half the step
+    reseeded = dict(fine, response_time_s=0.95, force_overshoot=1.07)  # another sensor-noise seed
     fast = dict(fine, response_time_s=0.9)
-    gate = accuracy_gate(fast, default, fine)
+    gate = accuracy_gate(fast, [default, reseeded], fine)
     assert gate["passed"] and gate["figure"] == "response_time_s" and math.isclose(gate["allowed"], 0.13)
-    fast["response_time_s"] = 0.86  # farther from the fine run than the default run is
-    assert not accuracy_gate(fast, default, fine)["passed"]
+    fast["response_time_s"] = 0.86  # farther from the fine run than any own run is
+    assert not accuracy_gate(fast, [default, reseeded], fine)["passed"]
+    fast = dict(fine, force_overshoot=1.065)  # within what the other seed moves it
+    assert accuracy_gate(fast, [default, reseeded], fine)["passed"]
+    assert not accuracy_gate(fast, [default], fine)["passed"]  # without that seed: only the 5 %
     fast = dict(fine, peak_force_n=1 + 1.2 * ACCURACY_TOLERANCE)  # elsewhere the tolerance holds
-    gate = accuracy_gate(fast, default, fine)
+    gate = accuracy_gate(fast, [default, reseeded], fine)
     assert not gate["passed"] and gate["figure"] == "peak_force_n"
-    fast = dict(fine, push_force_n=float("nan"))  # not settled in the fast run, settled in both RK4 runs
-    assert not accuracy_gate(fast, default, fine)["passed"]
+    fast = dict(fine, push_force_n=float("nan"))  # not settled in the fast run, settled in the RK4 runs
+    assert not accuracy_gate(fast, [default, reseeded], fine)["passed"]
