@@ -31,9 +31,8 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> d
     specs = experiment.loops
     times = sorted({s["t_op"] for s in [*specs.values(), *experiment.passivity.values()] if s.get("t_op")})
     operating: dict[float | None, dict[str, Any]] = {None: {}}
-    if times:
-        run = diagram.simulate(t_end=times[-1], native=native, snapshot_times=times)
-        operating.update({t: {"op": OperatingPoint(t, run.snapshots[t], steady=False)} for t in times})
+    for t, x in _states_at(diagram, times, native).items():
+        operating[t] = {"op": OperatingPoint(t, x, steady=False)}
 
     def at(t_op: float | None) -> dict[str, Any]:
         return operating[t_op or None]
@@ -51,6 +50,16 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> d
         ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"),
                                 lmi=spec.get("lmi", True), **at(spec.get("t_op")))
     return {"loops": loops, "passivity": ports}
+
+
+def _states_at(diagram: Diagram, times: list[float], native: bool) -> dict[float, Any]:
+    """The engine's complete state at each of ``times`` on the diagram's trajectory: from one compiled
+    run to the latest of them, or for FMU diagrams (which run stepwise) from a run each."""
+    if not times:
+        return {}
+    if diagram.plan(diagram.scenario.get("step")).symbolic:
+        return dict(diagram.simulate(t_end=times[-1], native=native, snapshot_times=times).snapshots)
+    return {t: diagram.simulate(t_end=t, native=native).final_state for t in times}
 
 
 def write(system: str, results: dict[str, Any], out: Path, diagram: Diagram | None = None) -> list[Path]:

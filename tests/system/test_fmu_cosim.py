@@ -283,3 +283,13 @@ def test_the_one_call_step_gives_what_the_three_calls_give(fmu_dir, version, mon
     for a, b in zip(one[:2], three[:2]):
         assert all(np.array_equal(a[n], b[n]) for n in a.signals)
     assert one[2] == three[2] and "doStep returned Error" in one[2]
+
+
+def test_operating_points_of_an_fmu_loop_come_from_a_stepwise_run_each(fmu_dir):
+    from jointsim.analysis.report import _states_at
+
+    d = loop(fmu_dir)  # black boxes: no compiled engine, so no snapshots of one run
+    d.scenario = {"step": 1e-3}
+    states = _states_at(d, [0.05, 0.1], native=False)
+    for t in (0.05, 0.1):
+        assert states[t] is not None and np.array_equal(states[t], d.simulate(t_end=t).final_state), t

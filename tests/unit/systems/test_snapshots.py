@@ -24,3 +24,13 @@ def test_snapshot_times_off_the_grid_or_outside_the_run_are_refused():
             d.simulate(t_end=0.05, snapshot_times=(bad,))
     with pytest.raises(ModelError, match="needs the compiled engine"):
         d.simulate(t_end=0.05, engine="stepwise", snapshot_times=(0.01,))
+
+
+
+def test_analysis_states_come_from_one_compiled_run():
+    from jointsim.analysis.report import _states_at
+
+    d = arm_free_swing.build()
+    states = _states_at(d, [0.01, 0.03], native=False)
+    for t in (0.01, 0.03):
+        assert np.array_equal(states[t], d.simulate(t_end=t).final_state), t
