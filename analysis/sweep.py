@@ -278,7 +278,12 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     # phase then times the runs (and each worker's first build of the diagram), not the imports
     if scheduler:
         client = Client(scheduler, timeout=30)
-        client.run(importlib.import_module, __name__)
+        try:
+            client.run(importlib.import_module, __name__)
+        except Exception as exc:
+            client.close()
+            raise ModelError(f"--scheduler {scheduler}: its workers cannot import {__name__} ({exc}); install "
+                             "jointsim where they run") from exc
     else:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                dashboard_address=None, preload=[__name__])

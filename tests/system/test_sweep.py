@@ -8,7 +8,9 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from jointsim.analysis import sweep as sw
+from jointsim.components.block import ModelError
 
 from jointsim.cli import main
 
@@ -77,6 +79,29 @@ def test_existing_cluster_gives_the_same_table(tmp_path):
         strip = [{k: v for k, v in r.items() if k != "wall_s"} for r in read(tmp_path / "remote" / "sweep.csv")]
         local = [{k: v for k, v in r.items() if k != "wall_s"} for r in read(tmp_path / "local" / "sweep.csv")]
         assert strip == local
+    finally:
+        worker.terminate()
+        sched.terminate()
+        worker.wait(timeout=30)
+        sched.wait(timeout=30)
+
+
+def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
+    port = _free_port()
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    sched = subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # a worker in whose process jointsim cannot be imported (as on a machine without it installed)
+    without = ("import sys; sys.modules['jointsim'] = None; from distributed.cli.dask_worker import main; "
+               f"sys.argv = ['dask-worker', 'tcp://127.0.0.1:{port}', '--nthreads', '1', '--no-dashboard', "
+               "'--no-nanny']; main()")
+    worker = subprocess.Popen([sys.executable, "-c", without], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(3.0)
+        spec = sw.SweepSpec("rotor_pd", grid=dict([sw.parse_grid("pd.kp=1")]), t_end=0.5)
+        with pytest.raises(ModelError, match="cannot import jointsim.analysis.sweep.*install jointsim"):
+            sw.sweep(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
+        assert not (tmp_path / "out").exists()  # nothing half-written
     finally:
         worker.terminate()
         sched.terminate()
