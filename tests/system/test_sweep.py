@@ -97,7 +97,10 @@ def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
                "'--no-nanny']; main()")
     worker = subprocess.Popen([sys.executable, "-c", without], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        time.sleep(3.0)
+        from distributed import Client
+
+        with Client(f"tcp://127.0.0.1:{port}", timeout=30) as probe:  # the worker has joined
+            probe.wait_for_workers(1, timeout=60)
         spec = sw.SweepSpec("rotor_pd", grid=dict([sw.parse_grid("pd.kp=1")]), t_end=0.5)
         with pytest.raises(ModelError, match="cannot import jointsim.analysis.sweep.*install jointsim"):
             sw.sweep(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
