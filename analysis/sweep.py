@@ -384,11 +384,11 @@ def _plot(table: list[dict[str, Any]], params: list[str], metric: str | None, pa
     if len(params) >= 2 and not _is_grid(table, params):
         _samples(table, params, y, path)
         return
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    heat = len(params) == 2 and _is_grid(table, params)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))  # one parameter, or a full grid of several
+    heat = len(params) == 2
     if heat:
         _heat_map(fig, ax, table, params, y)
-    elif len(params) >= 2 and _is_grid(table, params):
+    elif len(params) > 2:
         _lines(ax, ok, params, y)
     else:
         x = params[0]

@@ -47,7 +47,6 @@ class BatchKernel:
         if not (rec.is_a("SXFunction") and hyper.is_a("SXFunction")):
             raise ValueError("batched runs need an expanded (SX) engine: every method but implicit")
         self.nx, self.ns, self.nxs = rec.nnz_out(0), rec.nnz_out(1), rec.nnz_out(2)
-        self.np = rec.nnz_in(1)
         source = "\n".join([header(LANES), f"#define NX {self.nx}\n#define NS {self.ns}\n#define NXS {self.nxs}",
                             vector_function(rec, LANES, "hyper_rec_v"), vector_function(hyper, LANES, "hyper_v"),
                             DRIVER])

@@ -27,11 +27,17 @@ def first_bad(Xs: np.ndarray, S: np.ndarray, bounds: np.ndarray) -> tuple[int, t
     return None
 
 
+def all_finite(v: np.ndarray) -> bool:
+    """Whether every entry of ``v`` is finite, in well under a microsecond on small vectors: their sum as
+    Python floats is finite unless one is NaN or infinite; only when it is not (or overflows, a false
+    alarm) are the entries checked one by one."""
+    return math.isfinite(sum(v.tolist())) or bool(np.all(np.isfinite(v)))
+
+
 class Guard:
-    """The per-step check of the stepwise engine: ``ok(x, s)`` in well under a microsecond on small
-    vectors where ``first_bad`` takes ~8 (numpy's per-call overhead): the sum of all entries as
-    Python floats is finite unless one is NaN or infinite (an overflow of a huge but finite sum is
-    a false alarm that the exact check then clears); bounds are checked only where there are some."""
+    """The per-record check of the stepwise engine: ``ok(x, s)`` in well under a microsecond on small
+    vectors where ``first_bad`` takes ~8 (numpy's per-call overhead): ``all_finite`` on both, and
+    the bounds only where there are some."""
 
     def __init__(self, bounds: np.ndarray) -> None:
         self.bounds = bounds
@@ -39,8 +45,8 @@ class Guard:
         self.limits = bounds[self.bounded]
 
     def ok(self, x: np.ndarray, s: np.ndarray) -> bool:
-        screen = math.isfinite(sum(x.tolist()) + sum(s.tolist()))
-        if screen and (not self.bounded.size or (np.abs(x[self.bounded]) <= self.limits).all()):
+        within = not self.bounded.size or bool((np.abs(x[self.bounded]) <= self.limits).all())
+        if all_finite(x) and all_finite(s) and within:
             return True
         return first_bad(x[None, :], s[None, :], self.bounds) is None
 

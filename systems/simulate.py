@@ -58,6 +58,8 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
     if stream_to is not None and engine != "compiled":
         raise ModelError("stream_to needs the compiled engine (the stepwise engine keeps its records in memory)")
+    if snapshot_times and engine != "compiled":
+        raise ModelError("snapshot_times needs the compiled engine (the stepwise engine keeps no complete states)")
     if engine == "compiled" and not plan.symbolic:
         black = [p for p, b in plan.blocks.items() if not b.is_symbolic]
         raise ModelError(f"engine 'compiled' needs symbolic blocks only; black boxes: {', '.join(black)}")
@@ -74,8 +76,6 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     started = _time.perf_counter()
     codegen: dict[str, Any] = {}
     ended: dict[str, str] = {}  # a black box that ended the run itself (ended_early) or failed (fault)
-    if snapshot_times and engine != "compiled":
-        raise ModelError("snapshot_times needs the compiled engine (the stepwise engine keeps no complete states)")
     snapshots: dict[float, int] = {}  # time -> units completed there
     kept: dict[int, Any] = {}  # units completed -> the complete state, filled by the run
     if engine == "compiled":

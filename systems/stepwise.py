@@ -13,7 +13,6 @@ once the faster parts have reached the step's end. A box that ends the simulatio
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import casadi as ca
@@ -24,7 +23,7 @@ from .buffered import FastCall
 from .errors import SimulationEnded, SimulationError
 from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
-from .progress import Guard, Progress, describe_bad, first_bad
+from .progress import Guard, Progress, all_finite, describe_bad, first_bad
 from .stepper import Stepper
 
 Inject = dict[tuple[str, str], Any]  # (block, input) -> f(step index) -> value (analysis)
@@ -41,10 +40,9 @@ def _gather(lay: RunLayout, path: str, sig: np.ndarray, inject: Inject | None = 
         return out
     parts = [ref if kind == "const" else sig[lay.global_slice(ref, sl)]
              for kind, ref, sl in lay.inputs[path]]
-    if inject:  # analysis: some inputs replaced by functions of the step
-        for i, port in enumerate(lay.plan.blocks[path].inputs):
-            if (path, port) in inject:
-                parts[i] = np.atleast_1d(np.asarray(inject[(path, port)](k), float))
+    for i, port in enumerate(lay.plan.blocks[path].inputs):  # analysis: inputs replaced by functions of the step
+        if (path, port) in inject:
+            parts[i] = np.atleast_1d(np.asarray(inject[(path, port)](k), float))
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
@@ -120,7 +118,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 rec += 1
                 if not rec & 63:  # the bar moves by 1 % at most; its clock need not be read every step
                     bar.update(rec - 1)
-            elif not math.isfinite(sum(sig.tolist())) and not np.all(np.isfinite(sig)):  # cheap screen first
+            elif not all_finite(sig):
                 bad = first_bad(X[None, lay.recorded], sig[None, :], bounds)
                 return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
             if lay.ledger:
