@@ -251,13 +251,49 @@ BATCHED_FROM = 32  # runs per worker from which batched runs pay for their kerne
 
 
 def batches(n_runs: int, n_workers: int, per_worker: int = 8, multiple: int = 1) -> list[range]:
-    """Consecutive run indices in about ``per_worker`` tasks per worker: dask's cost per task (~5 ms
-    of scheduler and worker time here, on the same two cores as the runs) is paid per batch, while
-    every worker still gets several tasks to balance the load; sizes a ``multiple`` of the lanes
-    when runs are batched."""
-    size = max(1, math.ceil(n_runs / (max(1, n_workers) * per_worker)))
-    size = math.ceil(size / multiple) * multiple
-    return [range(i, min(i + size, n_runs)) for i in range(0, n_runs, size)]
+    """Consecutive run indices in tasks of about ``n_runs / (n_workers * per_worker)`` runs:
+    dask's cost per task (~5 ms of scheduler and worker time here, on the same two cores as the
+    runs) is paid per batch, while every worker still gets several tasks to balance the load.
+    The last tasks shrink (each at most 1 / (2 n_workers) of the runs left, guided
+    self-scheduling), so the workers finish within about one run of each other instead of one
+    task (64 joint_step runs on 2 workers: 0.03-0.22 s apart with equal tasks). Sizes are a
+    ``multiple`` of the lanes when runs are batched."""
+    workers = max(1, n_workers)
+
+    def up(k: int) -> int:
+        return math.ceil(k / multiple) * multiple
+
+    size = up(math.ceil(n_runs / (workers * per_worker)))
+    groups, start = [], 0
+    while start < n_runs:
+        take = min(size, up(math.ceil((n_runs - start) / (2 * workers))))
+        groups.append(range(start, min(start + take, n_runs)))
+        start += take
+    return groups
+
+
+# A local cluster has no dashboard, so what its processes sample for one only takes time from the
+# runs: with every core running a task, the workers' statistical profiler (a stack sample every
+# 10 ms), the system and memory monitors (every 0.5 s and 0.1 s in each of 5 processes) and the
+# event loops' 20 ms ticks made each run 6-12 % slower (64 joint_step runs: sum of the runs' walls
+# 7.2-7.7 s on 2 workers against 6.7 s on one; 6.7-7.2 s with these settings). Memory limits still apply.
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def local_cluster(n_workers: int) -> Any:
+    """A dask LocalCluster of ``n_workers`` single-threaded worker processes that import jointsim
+    while they start (not in their first task) and run with ``QUIET_CLUSTER``'s settings."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(QUIET_CLUSTER):  # the nannies hand this configuration to their workers
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, preload=[__name__])
 
 
 def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
@@ -266,7 +302,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     """Run the sweep and write DIR/sweep.csv (+ .parquet with pyarrow) and DIR/sweep.png.
     ``timings`` (if given) receives 'connect_s' (cluster start or connection), 'runs_s' (first
     submission to last result) and 'batched' (1.0 when four runs went per native call)."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     experiment_of(spec.system)  # fail early on an unknown system
     pts = points(spec)
@@ -275,7 +311,8 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     cluster = None
     started = time.perf_counter()
     # the workers import jointsim while they start (~0.3 s each), not in their first task: the run
-    # phase then times the runs (and each worker's first build of the diagram), not the imports
+    # phase then times the runs (and each worker's first build of the diagram), not the imports;
+    # an existing cluster's workers at connection (its settings are its own)
     if scheduler:
         client = Client(scheduler, timeout=30)
         try:
@@ -285,8 +322,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
             raise ModelError(f"--scheduler {scheduler}: its workers cannot import {__name__} ({exc}); install "
                              "jointsim where they run") from exc
     else:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, preload=[__name__])
+        cluster = local_cluster(workers or os.cpu_count() or 1)
         client = Client(cluster)
     connected = time.perf_counter()
     try:

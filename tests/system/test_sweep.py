@@ -147,12 +147,16 @@ def test_native_sweep_runs_in_generated_c(tmp_path, monkeypatch):
     assert all(r["error"] == "" for r in read(tmp_path / "n" / "sweep.csv"))
 
 
-def test_batches_cover_every_run_once_in_about_eight_tasks_per_worker():
-    for n_runs, n_workers in [(64, 2), (7, 2), (1, 4), (100, 3), (5, 0)]:
-        groups = sw.batches(n_runs, n_workers)
-        assert [i for g in groups for i in g] == list(range(n_runs))
-        assert len(groups) <= max(1, n_workers) * 8 and (n_runs < 8 * max(1, n_workers) or len(groups) > 4)
-    assert len(sw.batches(64, 2)) == 16
+def test_batches_cover_every_run_once_and_shrink_towards_the_end():
+    for n_runs, n_workers, multiple in [(64, 2, 1), (7, 2, 1), (1, 4, 1), (100, 3, 1), (5, 0, 1), (1000, 2, 1),
+                                        (64, 2, 4), (1000, 2, 4), (10, 2, 4)]:
+        sizes = [len(g) for g in sw.batches(n_runs, n_workers, multiple=multiple)]
+        assert [i for g in sw.batches(n_runs, n_workers, multiple=multiple) for i in g] == list(range(n_runs))
+        assert sizes == sorted(sizes, reverse=True)  # the big tasks first, the small ones balance the end
+        assert all(k % multiple == 0 for k in sizes[:-1])
+        assert sizes[-1] <= multiple
+    sizes = [len(g) for g in sw.batches(64, 2)]
+    assert sizes[:13] == [4] * 13 and sizes[-4:] == [1] * 4 and len(sizes) == 20
 
 
 def test_a_run_that_kills_its_worker_is_a_row_not_a_lost_sweep(tmp_path, monkeypatch):
@@ -233,3 +237,19 @@ def test_a_batched_sweep_gives_the_single_runs_table(tmp_path):
         assert set(single) == set(batch)
         assert all(same(single[k], batch[k]) for k in single if k != "wall_s"), (single, batch)
     assert "must be >= 0" in tables[True][-1]["error"] and tables[True][0]["plant.phi.settled"] in (0, 1)
+
+
+def _worker_settings() -> tuple[bool, float, bool]:
+    import dask
+
+    return (dask.config.get("distributed.worker.profile.enabled"),
+            dask.utils.parse_timedelta(dask.config.get("distributed.admin.tick.interval")),
+            "jointsim.analysis.sweep" in sys.modules)
+
+
+def test_local_workers_run_without_the_dashboards_samplers_and_with_jointsim_loaded():
+    from distributed import Client
+
+    with sw.local_cluster(1) as cluster, Client(cluster) as client:
+        (settings,) = client.run(_worker_settings).values()
+    assert settings == (False, 0.5, True)
