@@ -539,4 +539,5 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
                                                   "unit": "x (the same, cluster start and table included)"},
             "sweep.run_slowdown_2_workers": {
                 "value": slowdown, "unit": "x (each run's own wall time with both cores busy over one core busy: "
-                                           f"the machine's share, which bounds the scaling at {2 / slowdown:.2f}x)"}}
+                                           "what the cluster's other processes and the machine take, which "
+                                           f"bounds the scaling at {2 / slowdown:.2f}x)"}}
