@@ -6,10 +6,15 @@ lane's state is bit for bit the single run's.
 
     python -m jointsim.benchmarks.batched_kernel [--lanes 4] [--steps 20000] [--no-libm]
 
-Measured on the 2-core AMD EPYC VM (AVX2): 2.0x, same bits. With the transcendental calls left out
-(``--no-libm``: wrong numbers, timing only) 3.9x: the ~250 sin/cos/exp/log per hyperperiod are called
-lane by lane, because a vector libm (libmvec) rounds differently from the scalar one and would break
-"batched == single, bit for bit". The generator covers the operations the flagship uses."""
+Measured on the 2-core AMD EPYC VM (AVX2), best of 5: 2.4x, same bits (batched 3.65 us per instance and
+hyperperiod against single 9.0 us). It was 2.0x (4.95 us) while comparisons became doubles lane by lane
+(AVX2 has no int64 -> double: now a mask of 1.0's bits), sqrt, floor and fabs went lane by lane, and a
+sine and cosine of one value were two calls (now one sincos, as gcc pairs them in the single code).
+With the transcendental calls left out (``--no-libm``: wrong numbers, timing only) 4.6x (1.95 us): the
+84 exp, 73 sincos and 16 log per hyperperiod are called lane by lane, and every call makes gcc spill the
+live vector registers, because a vector libm (libmvec) rounds differently from the scalar one and
+would break "batched == single, bit for bit". The generator covers the operations
+the flagship uses."""
 
 from __future__ import annotations
 
@@ -65,8 +70,9 @@ int main(int argc, char** argv) {
 """
 
 
-def measure(lanes: int = 4, steps: int = 20000, libm: bool = True) -> dict[str, float]:
-    """Microseconds per instance and hyperperiod, single and batched, the ratio, and bit equality."""
+def measure(lanes: int = 4, steps: int = 20000, libm: bool = True, repeats: int = 5) -> dict[str, float]:
+    """Microseconds per instance and hyperperiod, single and batched (each the best of ``repeats``
+    runs of the harness: single runs here scatter by up to 50 %), the ratio, and bit equality."""
     from jointsim.experiments import collision
     from jointsim.systems.layout import RunLayout
     from jointsim.systems.master import cached_engine
@@ -93,10 +99,11 @@ def measure(lanes: int = 4, steps: int = 20000, libm: bool = True) -> dict[str, 
             subprocess.run([cc, *flags, "-c", str(folder / f"{name}.c"), "-o", str(folder / f"{name}.o")], check=True)
         subprocess.run([cc, *(str(folder / f"{n}.o") for n in ("single", "batched", "harness")), "-o",
                         str(folder / "run"), "-lm"], check=True)
-        out = subprocess.run([str(folder / "run"), str(hyper.nnz_in(0)), str(hyper.nnz_in(1)), str(steps),
-                              str(folder / "x0.bin"), str(folder / "p0.bin")], capture_output=True, text=True,
-                             check=True).stdout.split()
-    single, batched, same = float(out[0]), float(out[1]), out[2] == "1"
+        runs = [subprocess.run([str(folder / "run"), str(hyper.nnz_in(0)), str(hyper.nnz_in(1)), str(steps),
+                                str(folder / "x0.bin"), str(folder / "p0.bin")], capture_output=True, text=True,
+                               check=True).stdout.split() for _ in range(repeats)]
+    single, batched = min(float(r[0]) for r in runs), min(float(r[1]) for r in runs)
+    same = all(r[2] == "1" for r in runs)
     return {"single_us": single, "batched_us": batched, "throughput": single / batched, "same_bits": same}
 
 

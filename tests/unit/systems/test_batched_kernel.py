@@ -18,9 +18,11 @@ def test_every_generated_operation_matches_casadi_bit_for_bit(tmp_path):
     outs = [a + b, a - b, a * b, a / b, -a, a**2, 2 * a, 1 / a, a < b, a <= b, a == b, a != b, ca.logic_not(a),
             ca.logic_and(a, b), ca.logic_or(a, c), ca.if_else(a < b, c, 0), ca.fmax(a, b), ca.fmin(a, c),
             ca.sign(a), ca.exp(a), ca.log(ca.fabs(b)), ca.sin(c), ca.cos(a * c), ca.sqrt(ca.fabs(a)),
-            ca.floor(b), ca.fabs(c), a * 0.1 + 3.0]
+            ca.floor(b), ca.fabs(c), a * 0.1 + 3.0, ca.sin(a + b), ca.cos(a + b), ca.ceil(c), ca.sqrt(b)]
     f = ca.Function("f", [x], [ca.cse(ca.vertcat(*outs))])
-    (tmp_path / "k.c").write_text(vector_c(f, LANES, name="k"))
+    source = vector_c(f, LANES, name="k")
+    assert source.count("SINCOS(") == 1 + 1  # its definition, and the one pair: sin and cos of a + b
+    (tmp_path / "k.c").write_text(source)
     so = tmp_path / "k.so"
     subprocess.run([compiler(), *FLAGS, *TUNED, "-shared", "-fPIC", str(tmp_path / "k.c"), "-o", str(so), "-lm"],
                    check=True)
@@ -28,7 +30,8 @@ def test_every_generated_operation_matches_casadi_bit_for_bit(tmp_path):
     rng = np.random.default_rng(3)
     for _ in range(20):
         inputs = rng.normal(scale=3.0, size=(LANES, 3))
-        inputs[rng.integers(LANES), rng.integers(3)] = rng.choice([0.0, np.nan, np.inf, 1.5])  # edge values
+        edge = rng.choice([0.0, -0.0, np.nan, np.inf, -np.inf, 1.5])
+        inputs[rng.integers(LANES), rng.integers(3)] = edge
         inputs[1, 1] = inputs[1, 0]  # equal operands (fmax/fmin ties, ==)
         arg = np.ascontiguousarray(inputs.T).ravel()  # nonzero k of lane l at [k * LANES + l]
         res = np.zeros(f.nnz_out(0) * LANES)
