@@ -506,7 +506,8 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
     """Throughput of a 64-run sweep (1 s joint_step responses over a stiffness grid, ~60 ms per run)
     with 2 workers against 1: runs per second from the first submission to the last result (the
     target), and of the whole ``sweep`` call with the cluster's start (~0.45 s here, the same for any
-    sweep size) and the table; best of 2 interleaved tries each. Shorter runs measure dask rather
+    sweep size) and the table; best of 3 interleaved tries each (single tries scatter
+    by +-6 % on this VM). Shorter runs measure dask rather
     than the sweep: 0.2 s responses take 12 ms once a worker reuses its engine, and each worker's
     start-up (imports, first build, ~0.3 s) then dominates."""
     from jointsim.analysis import sweep as sw
@@ -522,7 +523,7 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
         # against the first timed sweep alone (measured as 2.2x, more than 2 workers can give)
         warm = sw.SweepSpec("joint_step", grid=dict([sw.parse_grid("joint/spring.K=5e4,6e4")]), t_end=0.2)
         sw.sweep(warm, Path(tmp) / "warm-up", workers=1, progress=False)
-        for attempt, workers in enumerate((1, 2) if quick else (1, 2, 1, 2)):
+        for attempt, workers in enumerate((1, 2) if quick else (1, 2) * 3):
             timings: dict[str, float] = {}
             t0 = time.perf_counter()
             table = sw.sweep(spec, Path(tmp) / f"{attempt}", workers=workers, progress=False, timings=timings)
