@@ -17,6 +17,7 @@ import numpy as np
 
 from jointsim.components.basic import FirstOrderLag
 from jointsim.components.sources import Sine
+from jointsim.systems.batch import LANES
 from jointsim.systems.diagram import Diagram
 
 
@@ -474,8 +475,8 @@ def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
 
 def batched_throughput(quick: bool = False) -> dict[str, dict[str, Any]]:
     """Runs per second on one core of N collision runs (4 s each, table stiffness varied), four per
-    native call (Diagram.simulate_many) against one at a time, after both are built; and whether
-    every batched result is bit for bit its single run."""
+    native call (Diagram.simulate_many) against one at a time, after both are built, timed group by
+    group in turn; and whether every batched result is bit for bit its single run."""
     from jointsim.experiments import collision
 
     n, t_end = (8, 2.0) if quick else (64, 4.0)
@@ -487,14 +488,18 @@ def batched_throughput(quick: bool = False) -> dict[str, dict[str, Any]]:
         d.simulate_many(sets[:4])  # the kernel: built once per machine (cached by content)
         build = time.perf_counter() - t0
         d.simulate(params=sets[0], native=True)
-        t0 = time.perf_counter()
-        many = d.simulate_many(sets)
-        batched = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        singles = [d.simulate(params=p, native=True) for p in sets]
-        single = time.perf_counter() - t0
-    same = all(np.array_equal(s.signals[k], r.signals[k], equal_nan=True) for s, r in zip(singles, many)
-               for k in s.signals)
+        batched = single = 0.0
+        same = True
+        for i in range(0, n, LANES):  # interleaved by groups, so this VM's slow spells hit both alike
+            group = sets[i: i + LANES]
+            t0 = time.perf_counter()
+            many = d.simulate_many(group)
+            batched += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            singles = [d.simulate(params=p, native=True) for p in group]
+            single += time.perf_counter() - t0
+            same = same and all(np.array_equal(s.signals[k], r.signals[k], equal_nan=True)
+                                for s, r in zip(singles, many) for k in s.signals)
     ratio = single / batched
     return {"batched.throughput_over_single": {"value": ratio, "target": 3.0, "met": ratio >= 3.0,
                                                "unit": f"x runs per core ({n} collision runs of {t_end:g} s)"},
