@@ -14,8 +14,8 @@ import numpy as np
 OPS = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
 LIBM = {"OP_EXP": "exp", "OP_LOG": "log", "OP_SIN": "sin", "OP_COS": "cos", "OP_TAN": "tan", "OP_ATAN": "atan",
         "OP_ASIN": "asin", "OP_ACOS": "acos", "OP_TANH": "tanh"}  # called lane by lane: the scalar libm's own bits
-EXACT = {"OP_SQRT": "VSQRT", "OP_FLOOR": "VFLOOR", "OP_CEIL": "VCEIL", "OP_FABS": "VFABS"}  # exact (correctly
-# rounded) in one vector instruction: the bits of the scalar call
+# exact or correctly rounded in one vector instruction: the bits of the scalar call
+EXACT = {"OP_SQRT": "VSQRT", "OP_FLOOR": "VFLOOR", "OP_CEIL": "VCEIL", "OP_FABS": "VFABS"}
 
 
 def _expression(op: str, a: str, b: str | None) -> str:
