@@ -230,20 +230,25 @@ def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any],
             valid.append((i, _run_params(d, params)))
         except Exception as exc:
             rows[i] = {"error": error_text(exc), "wall_s": 0.0}
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            results = d.simulate_many([p for _, p in valid], **{k: v for k, v in options.items() if k != "native"})
-    except Exception:  # the kernel could not be built or run: one at a time, as without batching
-        return [run_one(system, params, options, tracking) for params in batch]
-    wall = (time.perf_counter() - started) / max(len(valid), 1)
-    for (i, _), r in zip(valid, results):
+    batch_options = {k: v for k, v in options.items() if k != "native"}
+    for g in range(0, len(valid), LANES):  # one native call's results at a time: a task's 64 runs of
+        group = valid[g: g + LANES]         # 40 s held together took 6.5 GB and ran at half the speed
         try:
-            if r.partial:  # what the single run raises, as its row says
-                raise DivergenceError(str(r.info.get("stopped")), r)
-            rows[i] = {**measure(experiment, d, r, tracking), "wall_s": wall}
-        except Exception as exc:
-            rows[i] = {"error": error_text(exc), "wall_s": wall}
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                results = d.simulate_many([p for _, p in group], **batch_options)
+        except Exception:  # the kernel could not be built or run: the rest one at a time, as unbatched
+            return [row or run_one(system, params, options, tracking) for row, params in zip(rows, batch)]
+        wall = (time.perf_counter() - started) / len(group)
+        for (i, _), r in zip(group, results):
+            try:
+                if r.partial:  # what the single run raises, as its row says
+                    raise DivergenceError(str(r.info.get("stopped")), r)
+                rows[i] = {**measure(experiment, d, r, tracking), "wall_s": wall}
+            except Exception as exc:
+                rows[i] = {"error": error_text(exc), "wall_s": wall}
+        del results  # before the next call fills its own
+        started = time.perf_counter()
     return [row or {"error": "lost", "wall_s": 0.0} for row in rows]
 
 

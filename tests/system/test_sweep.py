@@ -208,17 +208,20 @@ def test_figures_pick_a_heat_map_for_a_grid_and_lines_for_more(tmp_path):
         assert path.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_a_batched_task_runs_in_one_native_call(monkeypatch):
+def test_a_batched_task_runs_four_per_native_call_and_holds_one_calls_results(monkeypatch):
     from jointsim.systems.diagram import Diagram
 
     calls = []
     real = Diagram.simulate_many
     monkeypatch.setattr(Diagram, "simulate_many", lambda self, params, **kw: calls.append(len(params)) or
                         real(self, params, **kw))
-    points = [{"pd.kp": (v, None)} for v in (1.0, 2.0, 4.0, 8.0)]
-    rows = sw.run_batch("rotor_pd", points, sw.SweepSpec("rotor_pd", t_end=0.5, native=True).simulate_options(),
-                        batched=True)
-    assert calls == [4] and all(r["error"] == "" for r in rows)
+    points = [{"pd.kp": (v, None)} for v in (1.0, 2.0, 4.0, 8.0, 0.5, 3.0)]
+    options = sw.SweepSpec("rotor_pd", t_end=0.5, native=True).simulate_options()
+    rows = sw.run_batch("rotor_pd", points, options, batched=True)
+    assert calls == [4, 2] and all(r["error"] == "" for r in rows)  # a task's runs never all in memory at once
+    alone = [sw.run_one("rotor_pd", p, options) for p in points]
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in rows] == \
+        [{k: v for k, v in r.items() if k != "wall_s"} for r in alone]
 
 
 def test_a_batched_sweep_gives_the_single_runs_table(tmp_path):
