@@ -231,8 +231,8 @@ def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any],
         except Exception as exc:
             rows[i] = {"error": error_text(exc), "wall_s": 0.0}
     batch_options = {k: v for k, v in options.items() if k != "native"}
-    for g in range(0, len(valid), LANES):  # one native call's results at a time: a task's 64 runs of
-        group = valid[g: g + LANES]         # 40 s held together took 6.5 GB and ran at half the speed
+    for g in range(0, len(valid), LANES):  # one native call's results at a time (a task's 64 collision
+        group = valid[g: g + LANES]         # runs of 40 s, ~100 MB each, held together took 6.5 GB)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
