@@ -292,7 +292,7 @@ def run_compiled(eng: CompiledEngine, n_rec: int, progress: bool, info: dict | N
             row = r0 + bad[0]
             return stop(row, X, Xs, r0, describe_bad(lay, bad[1], row * rec * lay.plan.step))
         hist.commit(r0, r1)
-        for completed in set(snapshots or ()) & set(range(done + 1, done + units + 1)):
+        for completed in [u for u in snapshots or () if done < u <= done + units]:
             snapshots[completed] = eng.final_state(Xs[:, completed - done - 1], P)  # type: ignore[index]
         last_start = (r0 + (units - 1) * rpu, (X if units == 1 else Xs[:, -2]).copy())  # the last unit's start
         X = Xs[:, -1].copy()

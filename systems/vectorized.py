@@ -46,8 +46,8 @@ def header(lanes: int, libm: bool = True) -> str:
         "typedef long long vl __attribute__((vector_size(8 * L)));",
         "#define B(m) ((vd)((m) & 0x3ff0000000000000LL))  /* mask -> 1.0 / 0.0: AVX2 has no int64 -> double */",
         "#define SEL(m, a, b) ((vd)(((vl)(a) & (m)) | ((vl)(b) & ~(m))))",
-        "#define PER_LANE(fn, a) ({ vd _a = (a), _r; for (int _l = 0; _l < L; _l++) _r[_l] = fn(_a[_l]); _r; })"
-        if libm else "#define PER_LANE(fn, a) (a)",
+        "#define EACH(fn, a) ({ vd _a = (a), _r; for (int _l = 0; _l < L; _l++) _r[_l] = fn(_a[_l]); _r; })",
+        "#define PER_LANE(fn, a) EACH(fn, a)" if libm else "#define PER_LANE(fn, a) (a)",
         # glibc's sincos gives sin's and cos's bits (the single runs' code calls it where gcc pairs them)
         "#define SINCOS(a, s, c) do { vd _a = (a); for (int _l = 0; _l < L; _l++) sincos(_a[_l], &s[_l], &c[_l]); "
         "} while (0)" if libm else "#define SINCOS(a, s, c) do { s = (a); c = (a); } while (0)",
@@ -58,7 +58,6 @@ def header(lanes: int, libm: bool = True) -> str:
         "#define VFLOOR(a) ((vd)_mm256_round_pd((__m256d)(a), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC))",
         "#define VCEIL(a) ((vd)_mm256_round_pd((__m256d)(a), _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC))",
         "#else",
-        "#define EACH(fn, a) ({ vd _a = (a), _r; for (int _l = 0; _l < L; _l++) _r[_l] = fn(_a[_l]); _r; })",
         "#define VSQRT(a) EACH(sqrt, a)\n#define VFLOOR(a) EACH(floor, a)\n#define VCEIL(a) EACH(ceil, a)",
         "#endif", ""])
 
