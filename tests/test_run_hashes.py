@@ -1,7 +1,10 @@
 """Every registered system's short run is bit for bit what it was before the restructuring
 (issue 16: move and split, keep every result). The hashes in tests/data/run_hashes.json were
 recorded before the move with `python tests/test_run_hashes.py --record`; a change of physics
-records them anew in its own commit, saying why."""
+records them anew in its own commit, saying why. A system may have several recorded hashes, one
+per machine class, where its numbers pass through OpenBLAS (whose kernel follows the CPU): impact's
+friction compensator is a least-squares fit, 3e-8 apart between the Haswell/Zen kernel (AVX2) and
+the SkylakeX one (AVX-512), so its runs are bit for bit per kernel, not across them."""
 
 from __future__ import annotations
 
@@ -35,8 +38,9 @@ def run_hash(system: str) -> str:
 
 @pytest.mark.parametrize("system", list(T_END))
 def test_short_run_is_bit_for_bit_the_recorded_one(system):
-    recorded = json.loads(HASHES.read_text())
-    assert run_hash(system) == recorded[system], f"{system}: results changed (see this file's docstring)"
+    recorded = json.loads(HASHES.read_text())[system]
+    assert run_hash(system) in (recorded if isinstance(recorded, list) else [recorded]), \
+        f"{system}: results changed (see this file's docstring)"
 
 
 if __name__ == "__main__" and "--record" in sys.argv:
