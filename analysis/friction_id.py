@@ -45,7 +45,7 @@ PAPER_TAB1_SSE = {"1": (20.62, 3.059, 3.101), "2": (51.55, 38.630, 39.110), "3":
                   "4": (96.53, 5.351, 5.916)}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)  # slots: a million measurements of a large file in ~100 MB, not ~300
 class Measurement:
     joint: str
     velocity: float  # rad/s, signed
@@ -358,62 +358,61 @@ def _column(header: list[str], name: str, units: dict[str, float], default: str,
     raise ModelError(f"{path}: no '{name}' column (header: {', '.join(header)})")
 
 
-def _numbers(texts: Sequence[str], lines: list[int], path: Path, what: str) -> np.ndarray:
-    """A CSV column as floats; a field that is not a number is named with its line."""
+def _number(text: str, line: int, path: Path, what: str) -> float:
+    """A CSV field as a float; a field that is not a number is named with its line."""
     try:
-        return np.array(texts, dtype=float)
+        return float(text)
     except ValueError:
-        for line, text in zip(lines, texts):
-            try:
-                float(text)
-            except ValueError:
-                raise ModelError(f"{path}, line {line}: {what} '{text}' is not a number") from None
-        raise
+        raise ModelError(f"{path}, line {line}: {what} '{text}' is not a number") from None
 
 
 def read_csv(path: str | Path) -> list[Measurement]:
     """Measurements from CSV: velocity [rad/s], torque [N.m], optional joint and direction;
-    ``velocity[deg/s]``-style headers are converted. Errors name the file and line."""
+    ``velocity[deg/s]``-style headers are converted. Errors name the file and line. Read row by
+    row (a 30 MB file never sits in memory as text, rows and columns at once)."""
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"measurement file not found: {path}")
+    out: list[Measurement] = []
+    names: dict[str, str] = {}  # one string object per joint name, shared by its measurements
     try:
-        rows = list(csv.reader(path.read_text(encoding="utf-8-sig").splitlines()))  # a BOM is no header
+        with open(path, encoding="utf-8-sig", newline="") as f:  # a BOM is no header
+            reader = csv.reader(f)
+            header: list[str] | None = None
+            for r in reader:
+                line = reader.line_num
+                if not r or r[0].lstrip().startswith("#"):
+                    continue
+                if header is None:
+                    header = r
+                    iv, fv = _column(header, "velocity", VELOCITY_UNITS, "rad/s", path)
+                    it, ft = _column(header, "torque", TORQUE_UNITS, "N.m", path)
+                    lower = [h.strip().lower() for h in header]
+                    ij = lower.index("joint") if "joint" in lower else None
+                    idr = lower.index("direction") if "direction" in lower else None
+                    continue
+                if len(r) != len(header):
+                    raise ModelError(f"{path}, line {line}: {len(r)} fields, expected {len(header)}")
+                v = _number(r[iv], line, path, "velocity") * fv
+                T = _number(r[it], line, path, "torque") * ft
+                if not (math.isfinite(v) and math.isfinite(T)):
+                    raise ModelError(f"{path}, line {line}: velocity and torque must be finite numbers")
+                if idr is not None:
+                    raw = r[idr]
+                    d = DIRECTION_ALIASES.get(raw.strip().lower(), raw.strip().lower())
+                    if d not in DIRECTIONS:
+                        raise ModelError(f"{path}, line {line}: direction '{raw}' must be positive or negative")
+                else:
+                    d = "positive" if v > 0 else "negative"
+                if v == 0 or (v > 0) != (d == "positive"):
+                    raise ModelError(f"{path}, line {line}: velocity {r[iv]} cannot be fitted in the "
+                                     f"{d} direction (zero or opposite sign)")
+                j = (r[ij].strip() or "1") if ij is not None else "1"
+                out.append(Measurement(names.setdefault(j, j), v, T, DIRECTIONS[DIRECTIONS.index(d)], 0, line))
     except (UnicodeDecodeError, csv.Error) as exc:
         raise ModelError(f"{path}: not a readable CSV file: {exc}") from None
-    rows = [(i + 1, r) for i, r in enumerate(rows) if r and not r[0].lstrip().startswith("#")]
-    if not rows:
+    if header is None:
         raise ModelError(f"{path}: empty file")
-    (_, header), data = rows[0], rows[1:]
-    iv, fv = _column(header, "velocity", VELOCITY_UNITS, "rad/s", path)
-    it, ft = _column(header, "torque", TORQUE_UNITS, "N.m", path)
-    lower = [h.strip().lower() for h in header]
-    ij = lower.index("joint") if "joint" in lower else None
-    idr = lower.index("direction") if "direction" in lower else None
-    for line, r in data:
-        if len(r) != len(header):
-            raise ModelError(f"{path}, line {line}: {len(r)} fields, expected {len(header)}")
-    lines = [line for line, _ in data]
-    columns = list(zip(*(r for _, r in data))) or [()] * len(header)
-    v, T = _numbers(columns[iv], lines, path, "velocity") * fv, _numbers(columns[it], lines, path, "torque") * ft
-    bad = ~(np.isfinite(v) & np.isfinite(T))
-    if bad.any():
-        raise ModelError(f"{path}, line {lines[int(np.argmax(bad))]}: velocity and torque must be finite numbers")
-    if idr is not None:
-        directions = [DIRECTION_ALIASES.get(d.strip().lower(), d.strip().lower()) for d in columns[idr]]
-        for line, d, raw in zip(lines, directions, columns[idr]):
-            if d not in DIRECTIONS:
-                raise ModelError(f"{path}, line {line}: direction '{raw}' must be positive or negative")
-    else:
-        directions = ["positive" if x > 0 else "negative" for x in v]
-    wrong = (v == 0) | ((v > 0) != (np.array(directions, dtype=object) == "positive"))
-    if wrong.any():
-        k = int(np.argmax(wrong))
-        raise ModelError(f"{path}, line {lines[k]}: velocity {columns[iv][k]} cannot be fitted in the "
-                         f"{directions[k]} direction (zero or opposite sign)")
-    joints = [j.strip() or "1" for j in columns[ij]] if ij is not None else ["1"] * len(lines)
-    out = [Measurement(j, x, y, d, 0, line)
-           for j, x, y, d, line in zip(joints, v.tolist(), T.tolist(), directions, lines)]
     if not out:
         raise ModelError(f"{path}: no data rows")
     return out

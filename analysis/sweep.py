@@ -13,6 +13,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -301,6 +302,50 @@ def local_cluster(n_workers: int) -> Any:
                             dashboard_address=None, preload=[__name__])
 
 
+MAX_RUNS = 100_000  # runs in one sweep: more is refused before any starts (split it by --seed or by grid)
+CONNECT_TIMEOUT_S = 30.0  # for an existing scheduler to answer the handshake
+
+
+def run_count(spec: SweepSpec) -> int:
+    """How many runs ``spec`` makes, computed without generating them."""
+    return spec.samples or math.prod(len(v) for v in spec.grid.values())
+
+
+def check_size(spec: SweepSpec) -> None:
+    """Refuse a sweep of more than MAX_RUNS runs before any work (its table alone would not fit)."""
+    n = run_count(spec)
+    if n > MAX_RUNS:
+        raise ModelError(f"a sweep of {n:,} runs is more than the {MAX_RUNS:,} one sweep may make; split it "
+                         "(several --seed values, or a coarser --grid) and join the tables")
+
+
+def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
+    """A client of the scheduler at ``scheduler``, or a ModelError after ``timeout`` s: dask's own
+    timeout does not bound a peer that accepts the connection and never answers."""
+    from distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout=timeout)
+        except Exception as exc:  # refused, unreachable, not a dask scheduler
+            box["error"] = exc
+
+    worker = threading.Thread(target=attempt, name="jointsim-scheduler-connect", daemon=True)
+    worker.start()
+    worker.join(timeout + 1.0)
+    if "client" in box:
+        return box["client"]
+    why = f"{type(box['error']).__name__}: {box['error']}" if "error" in box else f"no answer within {timeout:g} s"
+    raise ModelError(f"--scheduler {scheduler}: cannot connect ({why}); is a dask scheduler running there?")
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min" if seconds < 7200 else \
+        f"{seconds / 3600:.1f} h"
+
+
 def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, workers: int | None = None,
           progress: bool | None = None, metric: str | None = None,
           timings: dict[str, float] | None = None) -> list[dict[str, Any]]:
@@ -310,6 +355,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     from distributed import Client, as_completed
 
     experiment_of(spec.system)  # fail early on an unknown system
+    check_size(spec)
     pts = points(spec)
     if progress is None:
         progress = sys.stderr.isatty()
@@ -319,7 +365,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     # phase then times the runs (and each worker's first build of the diagram), not the imports;
     # an existing cluster's workers at connection (its settings are its own)
     if scheduler:
-        client = Client(scheduler, timeout=30)
+        client = connect(scheduler)
         try:
             client.run(importlib.import_module, __name__)
         except Exception as exc:
@@ -351,6 +397,10 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
             except Exception:  # its worker died (a crash in some run): the batch's runs are retried alone
                 lost.extend(group)
             done += len(group)
+            if done == len(group) and len(pts) > 4 * len(group):  # the first result: what the whole will take
+                per_run = (time.perf_counter() - connected) / len(group)
+                sys.stderr.write(f"{len(pts)} runs: about {_duration(per_run * len(pts) / n_workers)} on {n_workers} "
+                                 f"worker(s), from the first {len(group)} run(s)\n")
             if progress:
                 bar = "#" * int(25 * done / len(pts))
                 sys.stderr.write(f"\r[{bar:<25}] {done}/{len(pts)} runs")

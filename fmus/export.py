@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import shutil
 import subprocess
 import tempfile
@@ -21,7 +22,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
-from xml.sax.saxutils import escape
+from xml.sax import saxutils
 
 import casadi as ca
 import fmpy
@@ -30,6 +31,7 @@ from jointsim.components.block import ModelError
 from jointsim.systems.codegen import c_source
 from jointsim.systems.layout import RunLayout
 from jointsim.systems.master import hyperperiod_map
+from jointsim.systems.outputs import permitted
 from jointsim.systems.stepper import Stepper
 
 if TYPE_CHECKING:
@@ -48,6 +50,11 @@ class Variable:
     min: float = -math.inf  # a parameter's bounds (Parameter lower/upper; positive: min 0, enforced > 0)
     max: float = math.inf
     positive: bool = False
+
+
+def escape(text: str) -> str:
+    """``text`` for a double-quoted XML attribute: &, <, > and both quotes as entities."""
+    return saxutils.escape(text, {'"': "&quot;", "'": "&apos;"})
 
 
 def _free_inputs(diagram: Diagram) -> list[str]:
@@ -139,7 +146,8 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         for r, c in zip(rows, cols):
             feed[r].append(c)
     name = model_name or diagram.name
-    ident = "".join(ch if ch.isalnum() else "_" for ch in name)
+    ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)  # a C identifier, file name
+    ident = ident if ident[:1].isalpha() else f"m{ident}"
     code = c_source("model", f_step, f_out)
     scenario = diagram.scenario
     h_hyper = plan.step * plan.hyperperiod
@@ -168,8 +176,9 @@ def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Pa
         so = work / f"{ident}.so"
         _compile(work, so, wrapper, stubs)
         path.parent.mkdir(parents=True, exist_ok=True)
-        part = path.with_name(f".{path.name}.part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+        fd, part_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)  # one per export
+        part = Path(part_name)
+        with os.fdopen(fd, "wb") as raw, zipfile.ZipFile(raw, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
             zf.write(so, f"binaries/{plat}/{ident}.so")
             for f in ("model.c", "model_info.h"):
@@ -180,6 +189,9 @@ def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Pa
                 zf.writestr(name, text)
             zf.writestr("sources/README.txt", f"Rebuild: cc -shared -fPIC -O2 -I<FMI headers> "
                         f"{' '.join(sources)} -o {ident}.so -lm\n")
+            raw.flush()
+            os.fsync(raw.fileno())
+        os.chmod(part, permitted(0o666))
         part.replace(path)  # atomic: a failed export leaves no half-written FMU
     return path
 
@@ -431,7 +443,8 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                                     float) for p, port in opened]) if opened else np.zeros(0)
     guid = "{" + str(uuid.UUID(hashlib.sha256((code + repr(x0.tolist())).encode()).hexdigest()[:32])) + "}"
     name = model_name or diagram.name
-    ident = "".join(ch if ch.isalnum() else "_" for ch in name)
+    ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)  # a C identifier, file name
+    ident = ident if ident[:1].isalpha() else f"m{ident}"
     unit = {n: plan.blocks[leaf.split(".", 1)[0]].port(leaf.split(".", 1)[1]).unit or "" for n, leaf, _ in slices}
     rows: list[Variable] = []
     ny = sum(sl.stop - sl.start for _, _, sl in slices)

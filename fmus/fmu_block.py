@@ -28,9 +28,11 @@ from jointsim.components.ports import Boolean, Integer, PortSpec, quantity_for_u
 from jointsim.systems.errors import SimulationEnded, SimulationError
 
 from .archive import ArchiveError, check_archive, extract_private
+from .crash_report import watch as watch_for_crashes
 from .cycle import bind as bind_cycle_call
 from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
+MAX_NAME = 1024  # characters of an FMU variable name that becomes a port (and a column of every result file)
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 
@@ -96,9 +98,14 @@ class FMUBlock(Block):
                            f"it has: {', '.join(have) or 'no binaries'}")
         self._vars = {v.name: v for v in md.modelVariables}
         usable = [v for v in md.modelVariables if kind_of(v) is not None]
+        long = next((v.name for v in usable if len(v.name) > MAX_NAME), None)
+        if long is not None:  # a result file (.npz, a zip) names its members in at most 64 KiB
+            raise FMUError(f"FMU {self.path}: variable name of {len(long):,} characters ('{long[:40]}...'); "
+                           f"jointsim takes names of up to {MAX_NAME} characters")
         try:
             self.parameters = tuple(
-                Parameter(v.name, _parameter_default(v), _unit(v) or "1", v.description or "")
+                Parameter(v.name, _parameter_default(v), _unit(v) or "1", v.description or "",
+                          lower=_bound(v, "min"), upper=_bound(v, "max"))  # the FMU's own min/max, checked as ours
                 for v in usable if v.causality == "parameter")
             for v in usable:
                 if v.causality == "input" and v.start is not None:
@@ -211,6 +218,15 @@ def _starts(v: Any) -> list[float]:
     return out
 
 
+def _bound(v: Any, which: str) -> float | None:
+    """A variable's declared ``min`` or ``max`` as a number (None when it declares none)."""
+    value = getattr(v, which, None)
+    try:
+        return None if value is None else float(value)
+    except (TypeError, ValueError):
+        raise FMUError(f"variable {v.name}: {which}={value!r} is not a number") from None
+
+
 def _parameter_default(v: Any) -> float | tuple[float, ...]:
     if v.start is None:
         return 0.0 if size_of(v) == 1 else (0.0,) * size_of(v)
@@ -296,6 +312,7 @@ class FMURuntime:
         try:
             self.fmu = self.slave_class(guid=self.token(md), unzipDirectory=str(self.dir),
                                         modelIdentifier=block.model_identifier, instanceName=block.name)
+            watch_for_crashes(self.fmu.dll._name, f"{block.name} ({block.path})")
             try:
                 self.fmu.instantiate()
             except Exception as exc:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from jointsim.systems.errors import SimulationEnded, SimulationError
 
+from .crash_report import disable as no_crash_line
 from .fmu_block import FMUBlock
 from .isolation import FLOATS, PICKLED, STEP
 
@@ -64,5 +65,6 @@ def serve(conn: Any, spec: dict[str, Any]) -> None:
 
 
 if __name__ == "__main__":
+    no_crash_line()  # the parent names the crash and keeps the partial result
     connection = Connection(int(sys.argv[1]))
     serve(connection, connection.recv())

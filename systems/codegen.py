@@ -10,6 +10,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,10 +24,67 @@ class NativeBuildError(ModelError):
 
 
 def cache_dir() -> Path:
+    """The folder of built libraries ($JOINTSIM_CACHE or ~/.cache/jointsim), made private (0700).
+    A folder that another user owns or that others may write is refused: a library planted there
+    would run its code inside jointsim."""
     root = os.environ.get("JOINTSIM_CACHE") or Path.home() / ".cache" / "jointsim"
     path = Path(root)
-    path.mkdir(parents=True, exist_ok=True)
+    if not path.exists():
+        path.mkdir(parents=True, mode=0o700, exist_ok=True)
+        os.chmod(path, 0o700)  # mkdir's mode is masked by the umask
+    _check_private(path, "cache folder")
     return path
+
+
+def _check_private(path: Path, what: str) -> None:
+    """Refuse ``path`` unless this user owns it and nobody else may write it."""
+    st = path.stat()
+    if st.st_uid != os.getuid() or st.st_mode & 0o022:
+        mode = f"writable by others (mode {st.st_mode & 0o777:o})"
+        who = "owned by another user" if st.st_uid != os.getuid() else mode
+        raise NativeBuildError(f"the {what} {path} is {who}, so a library in it cannot be trusted; set JOINTSIM_CACHE "
+                               "to a folder of your own (made 0700), or chmod go-w it")
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _verified(so: Path) -> str | None:
+    """None when the cached library ``so`` may be loaded: this user's, not writable by others, and
+    with the content digest recorded when it was built; otherwise what is wrong with it."""
+    record = so.with_name(so.name + ".sha256")
+    try:
+        _check_private(so, "cached library")
+        recorded = record.read_text().strip()
+    except NativeBuildError as exc:
+        return str(exc).split(", so")[0]
+    except OSError:
+        return "it has no recorded digest"
+    if _digest(so) != recorded:
+        return "its content differs from the digest recorded at build (edited, swapped or truncated)"
+    return None
+
+
+def _install(built: Path, so: Path) -> None:
+    """Put a freshly built library into the cache: data and digest fsynced, then renamed in (the
+    digest last, so a library is never trusted before it is whole)."""
+    os.chmod(built, 0o700)
+    with open(built, "rb") as f:
+        os.fsync(f.fileno())
+    record = built.with_name(built.name + ".sha256")
+    with open(record, "w") as f:
+        f.write(_digest(built) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.chmod(record, 0o600)
+    os.replace(built, so)
+    os.replace(record, so.with_name(so.name + ".sha256"))
+    dir_fd = os.open(so.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
 
 
 def compiler() -> str | None:
@@ -92,7 +150,9 @@ def shared_library(source: str, stem: str, flags: tuple[str, ...] | None = None,
                    what: str = "native code") -> tuple[Path, bool]:
     """``source`` built as a shared library in the cache folder, keyed by the SHA-256 of the source,
     the flags and the CPU; returns (path, whether it was cached). Built inside the cache folder and
-    renamed into place, so concurrent runs never load a half-written library."""
+    renamed into place, so concurrent runs never load a half-written library. A cached library is
+    loaded only after its owner, mode and content digest are checked; a bad one is rebuilt with a
+    one-line notice."""
     cc = compiler()
     if cc is None:
         raise NativeBuildError(f"{what} needs a C compiler (gcc or $CC) on PATH; run without --native")
@@ -101,7 +161,11 @@ def shared_library(source: str, stem: str, flags: tuple[str, ...] | None = None,
     key = hashlib.sha256("\n".join((source, " ".join(flags), target or "")).encode()).hexdigest()[:20]
     so = cache_dir() / f"js_{stem}_{key}.so"
     if so.exists():
-        return so, True
+        problem = _verified(so)
+        if problem is None:
+            return so, True
+        print(f"jointsim: {what}: the cached library {so.name} is not used ({problem}); rebuilding it",
+              file=sys.stderr)
     # built inside the cache folder, so the final rename never crosses filesystems (a tmpfs /tmp)
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
         c_file = Path(tmp) / "gen.c"
@@ -115,7 +179,7 @@ def shared_library(source: str, stem: str, flags: tuple[str, ...] | None = None,
         if proc.returncode != 0:
             first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
             raise NativeBuildError(f"{what}: {cc} failed building {stem}: {first}; run without --native")
-        os.replace(out, so)
+        _install(out, so)
     return so, False
 
 

@@ -31,7 +31,7 @@ class Diagram:
     """A system diagram. ``add`` blocks or sub-diagrams, ``connect`` ports, ``simulate``."""
 
     def __init__(self, name: str) -> None:
-        self.name = check_name("diagram", name)
+        self.name = check_name("diagram", name, casadi=False)
         self.items: dict[str, Block | Diagram] = {}
         self.connections: list[Connection] = []
         self.physical: list[PhysicalConnection] = []

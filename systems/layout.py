@@ -208,6 +208,8 @@ def record_interval(output_step: float | None, h: float, m: int, n_steps: int) -
     if output_step is None:
         n_hyper = n_steps // m
         return m * max(1, -(-n_hyper // MAX_RECORDS))
+    if not (isinstance(output_step, (int, float)) and np.isfinite(output_step) and output_step > 0):
+        raise ModelError(f"output_step must be a positive number of seconds, got {output_step!r}")
     rec = is_multiple(output_step, h, rel=1e-9)
     if rec is None or not (rec % m == 0 or m % rec == 0):
         raise ModelError(f"output_step {output_step:g} s must be a whole number of base steps "

@@ -7,6 +7,7 @@ the run's chunks are written to it with one ``pwrite`` per column."""
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,16 +33,19 @@ class Histories:
 
 
 class ColumnFile:
-    """A (rows x cols) float64 .npy matrix in Fortran order, filled by blocks of rows with pwrite."""
+    """A (rows x cols) float64 .npy matrix in Fortran order, filled by blocks of rows with pwrite.
+    It is written as a new file of its own and named ``path`` when closed, so a second run into the
+    same folder never writes into the records an earlier run's result still maps."""
 
     def __init__(self, path: Path, rows: int, cols: int) -> None:
         self.path, self.rows, self.cols = path, rows, cols
         header = {"descr": "<f8", "fortran_order": True, "shape": (rows, cols)}
-        with open(path, "wb") as f:
+        self.fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+        self.tmp = Path(tmp)
+        with os.fdopen(os.dup(self.fd), "wb") as f:
             np.lib.format.write_array_header_1_0(f, header)
             self.offset = f.tell()
             f.truncate(self.offset + 8 * rows * cols)  # sparse until written
-        self.fd = os.open(path, os.O_WRONLY)
 
     def write(self, r0: int, block: np.ndarray) -> None:
         columns = np.ascontiguousarray(block.T)  # one contiguous run of rows per column
@@ -49,14 +53,23 @@ class ColumnFile:
             for j in range(self.cols):
                 os.pwrite(self.fd, memoryview(columns[j]), self.offset + 8 * (j * self.rows + r0))
         except OSError as exc:  # a full disk: say where, and what to do
-            os.close(self.fd)
+            self.discard()
             raise OSError(exc.errno, f"writing the run's records to {self.path.parent}: {exc.strerror}; free space "
                                      "there or record less often (--output-step)") from None
 
-    def close(self) -> np.ndarray:
-        """The matrix as a read-only memory map (no record is read until used)."""
+    def discard(self) -> None:
+        """Close and remove the file (a run that could not finish writing it)."""
         os.close(self.fd)
-        return np.load(self.path, mmap_mode="r")
+        self.tmp.unlink(missing_ok=True)
+
+    def close(self) -> np.ndarray:
+        """The matrix as a read-only memory map (no record is read until used), now named ``path``;
+        the map holds this run's file even when a later run takes the name."""
+        with open(self.tmp, "rb") as f:
+            records = np.memmap(f, dtype="<f8", mode="r", offset=self.offset, shape=(self.rows, self.cols), order="F")
+        os.close(self.fd)
+        os.replace(self.tmp, self.path)
+        return records
 
 
 class StreamedHistories(Histories):

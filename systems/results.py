@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import csv
 import io
 import mmap
 import os
@@ -93,7 +94,9 @@ class Result:
     # ----- writers (atomic: temp file in the target folder, then rename) -----------------
     def write_csv(self, path: str | Path) -> Path:
         cols = list(self.columns())
-        header = ",".join(["time[s]"] + [f"{n}[{u}]" if u else n for n, u, _ in cols])
+        fields = io.StringIO()  # quoted where a name or unit holds a comma or a quote (RFC 4180)
+        csv.writer(fields, lineterminator="").writerow(["time[s]"] + [f"{n}[{u}]" if u else n for n, u, _ in cols])
+        header = fields.getvalue()
         data = np.column_stack([self.time] + [c for _, _, c in cols])
         buf = io.StringIO()
         if self.partial:

@@ -390,7 +390,7 @@ def test_stopped_runs_save_a_marked_partial_result(case, files, tmp_path, capsys
     code = main(case.cli(files) + ["--out", str(out)])
     err = capsys.readouterr().err
     assert code == 1 and re.search(case.message, err), err
-    assert sorted(p.name for p in out.iterdir()) == ["result.partial.npz"]
+    assert sorted(p.name for p in out.iterdir()) == [".jointsim-output", "result.partial.npz"]
     data = np.load(out / "result.partial.npz")
     assert bool(data["partial"]) and len(data["time"]) > 1
 

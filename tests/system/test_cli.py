@@ -18,7 +18,8 @@ def test_run_writes_results_figure_and_summary(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", "rotor_pd", "--set", "plant.phi0=10[deg]", "--t-end", "1", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["diagram.svg", "metrics.json", "result.csv", "result.npz", "run.json", "signals.png"]
+    assert names == [".jointsim-output", "diagram.svg", "metrics.json", "result.csv", "result.npz", "run.json",
+                     "signals.png"]  # the marker: a folder jointsim may replace
     step = json.loads((out / "metrics.json").read_text())["step_response"]["plant.phi"]  # rotor_pd tracks ref.y
     assert step["reference"] == "ref.y" and step["plant.phi.rms_error"] > 0
     assert step["plant.phi.settled"] == 0 and step["plant.phi.settling_time_s"] is None  # 1 s: still ringing

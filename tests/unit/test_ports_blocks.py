@@ -106,8 +106,10 @@ def test_undeclared_output_is_refused():
 
 
 def test_bad_block_names_and_sample_periods():
-    with pytest.raises(ModelError, match="must be an identifier"):
-        Rotor("my.rotor")
+    for bad in ("my.rotor", "plant_", "_plant", "a__b", "plant\n", "1plant", ""):
+        with pytest.raises(ModelError, match="must start with a letter and hold letters, digits and single"):
+            Rotor(bad)  # each once became a CasADi traceback at the first run, or passed ('$' before '\n')
+    assert Rotor("plant_2").name == "plant_2"
     with pytest.raises(ModelError, match="sample_period must be >= 0"):
         PDController("pd", sample_period=-1.0)
     with pytest.raises(ModelError, match="offset must be in"):
