@@ -156,6 +156,7 @@ class _Model:
     X: Any
     W: Any
     S: Any  # selection of the opened connections (selectable models), else empty
+    Z: Any  # 1: the modes blocks fix for linearisation (friction sliding), 0: the modes as found
     F_x: Any
     y: Any
     src_vals: Any
@@ -164,7 +165,7 @@ class _Model:
 
 
 def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence[str], kind: str,
-           t_op: float, selectable: bool = False) -> _Model:
+           t_op: float, selectable: bool = False, method: str = "rk4") -> _Model:
 
     lay = RunLayout(plan)
     opened = [connection(diagram, a) for a in inputs]
@@ -181,39 +182,44 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
     if k_op % m:
         raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
     if kind == "discrete":
-        X, W, S, F_x, sig0 = _discrete_map(lay, inject, P, selectable)
+        X, W, S, Z, F_x, sig0 = _discrete_map(lay, inject, P, selectable, method)
         dt = m * h
     else:
-        X, W, S, F_x, sig0 = _continuous_map(lay, inject, P)
+        X, W, S, Z, F_x, sig0 = _continuous_map(lay, inject, P)
         dt = 0.0
     y = ca.vertcat(*[sig0[sl] for _, sl in out_slices]) if out_slices else ca.DM(0, 1)
     src_vals = ca.vertcat(*[sig0[lay.sig.slices[f"{src[0]}.{src[1]}"]] if src is not None
                             else ca.DM(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
                             for dst, src, _ in opened]) if opened else ca.DM(0, 1)
-    return _Model(lay, opened, out_slices, X, W, S, F_x, y, src_vals, dt, k_op)
+    return _Model(lay, opened, out_slices, X, W, S, Z, F_x, y, src_vals, dt, k_op)
 
 
-def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool) -> tuple[Any, ...]:
-    """(X, W, S, X after one hyperperiod, signals at its start): the exact lifted model in SX."""
+def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool,
+                  method: str = "rk4") -> tuple[Any, ...]:
+    """(X, W, S, Z, X after one hyperperiod, signals at its start): the exact lifted model in SX,
+    integrated by the run's ``method``."""
 
     m = lay.plan.hyperperiod
-    hyper_w, eng = hyperperiod_map(lay, opened=inject, small_signal=True, selectable=selectable and bool(inject))
+    hyper_w, eng = hyperperiod_map(lay, opened=inject, small_signal=True, selectable=selectable and bool(inject),
+                                   method=method)
     # the expanded hyperperiod called on SX symbols: its Jacobians are sparse SX AD, several
     # times faster than MX AD through the call
     X, W, S = ca.SX.sym("X", lay.X.size), ca.SX.sym("W", eng.W.numel()), ca.SX.sym("S", eng.S.numel())
-    F_x, sig0 = hyper_w(X, P, W, S) if S.numel() else hyper_w(X, P, W)
+    Z = ca.SX.sym("Z", 1)
+    F_x, sig0 = hyper_w(X, P, W, *([S] if S.numel() else []), Z)
     F_x = F_x - ca.vertcat(m, ca.DM.zeros(lay.X.size - 1))  # the step counter is not a state
-    return X, W, S, F_x, sig0
+    return X, W, S, Z, F_x, sig0
 
 
 def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray) -> tuple[Any, ...]:
-    """(X, W, S, dX/dt, signals): sampled blocks replaced by their continuous equivalents, in MX."""
+    """(X, W, S, Z, dX/dt, signals): sampled blocks replaced by their continuous equivalents, in MX."""
 
     plan, h = lay.plan, lay.plan.step
     X = ca.MX.sym("X", lay.X.size)
     st = Stepper(lay, "rk4")
     st.small_signal = True
-    W, S = ca.MX.sym("W", sum(inject.values())), ca.MX.sym("S", 0)
+    W, S, Z = ca.MX.sym("W", sum(inject.values())), ca.MX.sym("S", 0), ca.MX.sym("Z", 1)
+    st.sliding = Z[0]
     off = 0
     for key, n in inject.items():
         st.inject[key] = W[off: off + n]
@@ -227,19 +233,43 @@ def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray)
         path = key.owner
         blk = plan.blocks.get(path)
         if key.kind == "continuous":
-            parts.append(blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]))
+            args = (t, X[sl], ins[path], P[lay.p[path]])
+            model = blk.model
+            parts.append(model.dyn(*args) if model.modes is None else model.dyn_frozen(*args, st.modes_of(model, args)))
         elif key.kind == "discrete":
             parts.append((blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]) - X[sl]) / blk.sample_period)
         elif sl.stop > sl.start:  # held outputs follow the block's output; ledger: not dynamic
             parts.append(outs[path] - X[sl] if key.kind == "held" else ca.MX.zeros(sl.stop - sl.start))
     sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
-    return X, W, S, ca.vertcat(*parts), sig0
+    return X, W, S, Z, ca.vertcat(*parts), sig0
+
+
+def stuck_elements(lay: RunLayout, X0: np.ndarray) -> list[str]:
+    """The modes a linearisation fixes that differ at the state ``X0`` from what the run has there,
+    as 'block (mode)': a drive stuck at rest (its stick band) that the margins take as sliding."""
+    held = [p for p in lay.cont if lay.plan.blocks[p].model.mode_overrides]
+    if not held:
+        return []
+    st = Stepper(lay, "rk4")
+    st.small_signal = True
+    X, P = ca.MX.sym("X", lay.X.size), lay.p0()
+    t = X[0] * lay.plan.step
+    _, ins = st.eval_symbolic(t, X, P, {p: X[lay.hold[p]] for p in lay.disc}, lay.cont)
+    found = []
+    for path in held:
+        model = lay.plan.blocks[path].model
+        actual = np.asarray(ca.Function("m", [X], [model.modes(t, X[lay.xc[path]], ins[path], P[lay.p[path]])])(X0))
+        for name, (sl, value) in model.mode_overrides.items():
+            if np.any(actual.ravel()[sl] != value):
+                found.append(f"{path} ({name})")
+    return found
 
 
 def _operating_point(md: _Model, kind: str, x_op: np.ndarray | None, steady: bool) -> tuple[np.ndarray, np.ndarray]:
     """(X0, w0): the given state or a steady state with every loop closed, and the opened signals there."""
     closed = ca.DM.zeros(md.S.numel())  # selectable models: every connection on its own source
-    f_all = ca.Function("lin", [md.X, md.W], [ca.substitute(e, md.S, closed) for e in (md.F_x, md.y, md.src_vals)])
+    as_run = [ca.substitute(ca.substitute(e, md.S, closed), md.Z, ca.DM.zeros(1)) for e in (md.F_x, md.y, md.src_vals)]
+    f_all = ca.Function("lin", [md.X, md.W], as_run)  # the operating point: the modes as the run has them
     X0 = md.lay.x0() if x_op is None else np.asarray(x_op, float).copy()
     X0[0] = md.k_op
     if steady and x_op is None:
@@ -249,12 +279,23 @@ def _operating_point(md: _Model, kind: str, x_op: np.ndarray | None, steady: boo
 
 
 def _jacobians(md: _Model) -> ca.Function:
-    return ca.Function("lin_jacobians", [md.X, md.W, md.S], [ca.jacobian(md.F_x, md.X), ca.jacobian(md.F_x, md.W),
-                                                             ca.jacobian(md.y, md.X), ca.jacobian(md.y, md.W)])
+    """(X, W, S, Z) -> A, B, C, D; Z = 1 takes the modes as linearised (friction sliding)."""
+    return ca.Function("lin_jacobians", [md.X, md.W, md.S, md.Z],
+                       [ca.jacobian(md.F_x, md.X), ca.jacobian(md.F_x, md.W), ca.jacobian(md.y, md.X),
+                        ca.jacobian(md.y, md.W)])
+
+
+FRICTION_AT_REST = ("sliding", "held")  # how a friction element stuck at the operating point is linearised
+
+
+def _sliding(friction: str) -> float:
+    if friction not in FRICTION_AT_REST:
+        raise ModelError(f"linearize: friction '{friction}' must be one of {', '.join(FRICTION_AT_REST)}")
+    return 1.0 if friction == "sliding" else 0.0
 
 
 def _assemble(md: _Model, kind: str, ABCD: Sequence[np.ndarray], X0: np.ndarray, w0: np.ndarray, t_op: float,
-              opened: Sequence[Any], out_slices: Sequence[Any]) -> Linearization:
+              opened: Sequence[Any], out_slices: Sequence[Any], numerics: dict[str, Any]) -> Linearization:
     idx = _dynamic_indices(md.lay, kind)
     A, B, C, D = ABCD
     A, B, C = A[np.ix_(idx, idx)], B[idx, :], C[:, idx]
@@ -264,7 +305,7 @@ def _assemble(md: _Model, kind: str, ABCD: Sequence[np.ndarray], X0: np.ndarray,
     names = _state_names(md.lay, idx)
     op = {"t": t_op, "states": dict(zip(names, map(float, X0[idx]))),
           "units": {n: md.lay.state_unit(i) for n, i in zip(names, idx)},
-          "opened": {n: float(v) for n, v in zip(in_names, w0)}}
+          "opened": {n: float(v) for n, v in zip(in_names, w0)}, **numerics}
     return Linearization(A, B, C, D, md.dt, names, in_names, out_names, op)
 
 
@@ -281,44 +322,70 @@ def _symbolic(plan: Any, kind: str) -> bool:
 
 def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
               kind: str = "discrete", step: float | None = None, t_op: float = 0.0,
-              x_op: np.ndarray | None = None, steady: bool = True, op: OperatingPoint | None = None) -> Linearization:
+              x_op: np.ndarray | None = None, steady: bool = True, op: OperatingPoint | None = None,
+              method: str | None = None, friction: str = "sliding") -> Linearization:
     """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
     point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
     loops closed), at time ``t_op``; ``op`` gives the three as one OperatingPoint. ``kind``: discrete (exact
-    lifted) | continuous."""
+    lifted) | continuous. ``step`` and ``method``: the base step and integration method of the
+    lifted model (give the run's: an RK4 step over a whole controller period can make a stable
+    loop look unstable); by default the diagram's scenario's, as its runs use. ``friction``: a friction
+    element stuck at the operating point is linearised
+    'sliding' (its law's slope at zero speed; the default) or 'held' (a rigid lock: no loop gain
+    through it); the elements that were stuck are listed in ``operating_point['stuck']``."""
     if op is not None:
         t_op, x_op, steady = op.t, op.x, op.steady
+    sliding = _sliding(friction)
+    step, method = run_numerics(diagram, step, method)
     plan = diagram.plan(step)
     if not _symbolic(plan, kind):
-        return _linearize_numerically(diagram, inputs, outputs, step, t_op)
-    md = _model(diagram, plan, inputs, outputs, kind, t_op)
+        return _linearize_numerically(diagram, inputs, outputs, step, t_op, method=method)
+    md = _model(diagram, plan, inputs, outputs, kind, t_op, method=method)
     X0, w0 = _operating_point(md, kind, x_op, steady)
-    ABCD = [np.array(M) for M in _jacobians(md)(X0, w0, np.zeros(0))]
-    return _assemble(md, kind, ABCD, X0, w0, t_op, md.opened, md.out_slices)
+    ABCD = [np.array(M) for M in _jacobians(md)(X0, w0, np.zeros(0), sliding)]
+    return _assemble(md, kind, ABCD, X0, w0, t_op, md.opened, md.out_slices, _numerics(md, kind, method, friction, X0))
+
+
+def run_numerics(diagram: Diagram, step: float | None, method: str | None) -> tuple[float | None, str]:
+    """The base step and method a linearisation of ``diagram`` uses: those given, else the diagram
+    scenario's (what its runs use), else the fastest sample period and RK4."""
+    scenario = getattr(diagram, "scenario", {}) or {}
+    return (scenario.get("step") if step is None else step), (method or scenario.get("method") or "rk4")
+
+
+def _numerics(md: _Model, kind: str, method: str, friction: str, X0: np.ndarray) -> dict[str, Any]:
+    """What the operating point record says of how the model was made: step, method, friction."""
+    return {"step": md.lay.plan.step, "method": method if kind == "discrete" else "continuous equivalent",
+            "friction": friction, "stuck": stuck_elements(md.lay, X0)}
 
 
 def linearize_each(diagram: Diagram, pairs: Sequence[tuple[str, str]], kind: str = "discrete",
                    step: float | None = None, t_op: float = 0.0, x_op: np.ndarray | None = None,
-                   steady: bool = True, op: OperatingPoint | None = None) -> list[Linearization]:
+                   steady: bool = True, op: OperatingPoint | None = None, method: str | None = None,
+                   friction: str = "sliding") -> list[Linearization]:
     """One model per (input, output) pair with only that input opened, the other connections closed:
     the same as ``linearize(diagram, [input], [output])`` for each pair, from one symbolic build and
     one differentiation (each opened connection is switched by a 0/1 selector)."""
     if op is not None:
         t_op, x_op, steady = op.t, op.x, op.steady
+    sliding = _sliding(friction)
+    step, method = run_numerics(diagram, step, method)
     inputs = [i for i, _ in pairs]
     plan = diagram.plan(step) if len(set(inputs)) == len(inputs) > 1 and kind == "discrete" else None
     if plan is None or not _symbolic(plan, kind):  # one loop, a repeated input, continuous, FMUs: one by one
-        return [linearize(diagram, [i], [o], kind, step, t_op, x_op, steady) for i, o in pairs]
-    md = _model(diagram, plan, inputs, [o for _, o in pairs], kind, t_op, selectable=True)
+        return [linearize(diagram, [i], [o], kind, step, t_op, x_op, steady, method=method, friction=friction)
+                for i, o in pairs]
+    md = _model(diagram, plan, inputs, [o for _, o in pairs], kind, t_op, selectable=True, method=method)
     X0, w0 = _operating_point(md, kind, x_op, steady)
     jac = _jacobians(md)
+    numerics = _numerics(md, kind, method, friction, X0)
     models, col, row = [], 0, 0
     for k, (opened, out) in enumerate(zip(md.opened, md.out_slices)):
         n_in, n_out = opened[2], out[1].stop - out[1].start
-        A, B, C, D = (np.array(M) for M in jac(X0, w0, np.eye(len(pairs))[k]))
+        A, B, C, D = (np.array(M) for M in jac(X0, w0, np.eye(len(pairs))[k], sliding))
         cols, rows = slice(col, col + n_in), slice(row, row + n_out)
         models.append(_assemble(md, kind, [A, B[:, cols], C[rows, :], D[rows, cols]], X0, w0[cols], t_op,
-                                [opened], [out]))
+                                [opened], [out], numerics))
         col, row = col + n_in, row + n_out
     return models
 
@@ -351,7 +418,7 @@ def _steady_state(f_all: ca.Function, X0: np.ndarray, idx: list[int], nw: int, k
 
 
 def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str],
-                           step: float | None, t_op: float, horizon: int = 400) -> Linearization:
+                           step: float | None, t_op: float, horizon: int = 400, method: str = "rk4") -> Linearization:
     """Finite-difference linearisation of a diagram with FMU blocks (their states are hidden):
     the response of the lifted map to an impulse on the opened input, held for one hyperperiod at
     t_op, from two deterministic stepwise runs (with and without it), realised as a state-space
@@ -374,7 +441,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     n_steps = k_op + horizon * m
     out_slices = [lay.sig.slices[diagram.resolve(o)] for o in outputs]
     # the operating trajectory: the closed loop up to t_op, then the opened input held at its value
-    _, S0, _, stop = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False)
+    _, S0, _, stop = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False)
     if stop:
         raise ModelError(f"finite-difference linearisation: the closed loop stopped: {stop}")
     if src is None:
@@ -388,7 +455,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
         def w(k: int) -> float:
             return w_base[min(k, n_steps)] + (pulse if k_op <= k < k_op + m else 0.0)
 
-        _, S, _, halted = run_stepwise(lay, "rk4", "gauss-seidel", 1, n_steps, False, inject={dst: w})
+        _, S, _, halted = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False, inject={dst: w})
         if halted:
             raise ModelError(f"finite-difference linearisation: a perturbed run stopped: {halted}")
         return np.column_stack([S[k_op::m, sl] for sl in out_slices])
@@ -398,7 +465,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     names = [f"era[{i}]" for i in range(A.shape[0])]
     out_names = [str(o) for o in outputs]
     return Linearization(A, B, C, D, m * h, names, [f"{dst[0]}.{dst[1]}"], out_names,
-                         {"t": t_op, "method": "finite differences + ERA", "states": {}})
+                         {"t": t_op, "method": f"finite differences + ERA ({method})", "step": h, "states": {}})
 
 
 def _era(markov: np.ndarray, tol: float = 1e-7, max_order: int = 60) -> tuple[np.ndarray, ...]:

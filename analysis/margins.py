@@ -102,10 +102,87 @@ class LoopMargins:
     def crossover_hz(self) -> float:
         return self.gain_crossover_rad_s / (2 * math.pi)
 
+    @property
+    def ss(self) -> Any:
+        """The open loop L as a python-control StateSpace (discrete with its dt, or continuous)."""
+        return self.loop.ss
+
+    def response(self, omega: np.ndarray) -> np.ndarray:
+        """L(jw) (discrete: L(e^{jw dt})) at ``omega`` [rad/s]."""
+        return frequency_response(self.loop, np.asarray(omega, float))
+
+    def figure(self) -> Any:
+        """Bode and Nyquist with every crossover and the gain margin marked, and the closed-loop poles
+        (a matplotlib Figure)."""
+        from .loop_plots import loop_figure
+
+        return loop_figure(self)
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the figures' table and the picture."""
+        import base64
+        import html
+        import io
+
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig = self.figure()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=80)
+        plt.close(fig)
+        rows = [("verdict", self.verdict), ("gain margin", f"{self.gain_margin_db:.4g} dB"),
+                ("worst phase margin", f"{self.phase_margin_deg:.4g} deg at {self.crossover_hz:.4g} Hz"),
+                ("delay margin", f"{self.delay_margin_s * 1e3:.4g} ms"), ("model", self.how()),
+                ("why", self.explanation())]
+        table = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows)
+        img = base64.b64encode(buf.getvalue()).decode()
+        return (f"<b>loop at {html.escape(self.at)}</b><table>{table}</table>"
+                f"<img src='data:image/png;base64,{img}'>")
+
+    @property
+    def stuck(self) -> list[str]:
+        """Friction elements stuck at the operating point (linearised as the loop spec says)."""
+        return list(self.loop.operating_point.get("stuck", []))
+
+    def growth(self) -> tuple[float, float] | None:
+        """(growth rate [1/s], frequency [Hz]) of the fastest-growing closed-loop mode, None if stable."""
+        p = self.closed_loop_poles
+        if self.stable or not p.size:
+            return None
+        if self.loop.dt:
+            i = int(np.argmax(np.abs(p)))
+            return math.log(abs(p[i])) / self.loop.dt, abs(float(np.angle(p[i]))) / (2 * math.pi * self.loop.dt)
+        i = int(np.argmax(p.real))
+        return float(p[i].real), abs(float(p[i].imag)) / (2 * math.pi)
+
+    def how(self) -> str:
+        """How the loop was modelled: time base, integration, operating point, stuck friction."""
+        L, op = self.loop, self.loop.operating_point
+        base = (f"discrete, dt = {L.dt:g} s (one hyperperiod), integrated by {op.get('method', 'rk4')} at the base "
+                f"step {op['step']:g} s" if L.dt and "step" in op else "discrete" if L.dt else
+                "continuous (sampled blocks as their continuous equivalents)")
+        where = f"operating point t = {op.get('t', 0.0):g} s"
+        stuck = self.stuck
+        friction = op.get("friction", "sliding")
+        note = (f"; friction stuck there ({', '.join(stuck)}) linearised as "
+                + ("sliding at its law's slope at zero speed" if friction == "sliding" else
+                   "held (a rigid lock: no loop gain through it)")) if stuck else ""
+        return f"{base}; {len(L.states)} states; {where}{note}"
+
     def explanation(self) -> str:
         """Why the verdict is what it is, in the Nyquist criterion's terms, and what a designer can
         change without losing stability."""
         parts = []
+        grows = self.growth()
+        if grows is not None:
+            parts.append(f"The closed loop grows at {grows[0]:.3g} 1/s (doubling in {math.log(2) / grows[0]:.3g} s)"
+                         + (f", oscillating at {grows[1]:.4g} Hz." if grows[1] > 0 else ", without oscillating."))
+        if self.stuck and self.loop.operating_point.get("friction") == "held":
+            parts.append(f"Friction held stuck at the operating point ({', '.join(self.stuck)}): no loop gain passes "
+                         "it, so these margins describe the locked drive only.")
         if self.encirclements is None:
             parts.append(f"open loop: {self.open_loop_unstable} unstable pole(s), {self.open_loop_neutral} on the "
                          "stability boundary; the Nyquist curve's encirclements of -1 are not resolved there, the "
@@ -155,6 +232,8 @@ class LoopMargins:
                 "encirclements": self.encirclements, "closed_loop_unstable_poles": self.closed_loop_unstable,
                 "delay_check": {f"{f:g}x": ok for f, ok in self.delay_check().items()},
                 "stable": bool(self.stable), "verdict": self.verdict, "explanation": self.explanation(),
+                "model": self.how(), "stuck_friction": self.stuck,
+                "growth_rate_per_s": None if self.growth() is None else self.growth()[0],
                 "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
                 "A": L.A.tolist(), "B": L.B.tolist(), "C": L.C.tolist(), "D": L.D.tolist(), "dt": L.dt,
                 "states": L.states, "operating_point": L.operating_point}
@@ -403,6 +482,7 @@ class PassivityResult:
     input_index: float | None  # input feedforward passivity index nu (LMI)
     model: Linearization
     scale: float = 1.0  # max over the grid of |G(jw)| (2-norm): min_eig / scale says how far from passive
+    lmi_note: str = ""  # how the LMI verdict came about, or why there is none
 
     @property
     def relative_min_eig(self) -> float:
@@ -412,6 +492,7 @@ class PassivityResult:
         return {"input": self.input, "output": self.output, "min_eig": self.min_eig, "worst_hz": self.worst_hz,
                 "max_gain": self.scale, "relative_min_eig": self.relative_min_eig,
                 "passive_frequency_test": self.passive_frequency_test, "passive_lmi": self.passive_lmi,
+                "lmi_note": self.lmi_note,
                 "input_feedforward_index": self.input_index}
 
 
@@ -435,10 +516,12 @@ def passivity(diagram: Diagram, input: str, output: str, channels: Sequence[tupl
 def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: np.ndarray | None = None,
                  lmi: bool = True) -> PassivityResult:
     """``lmi=False`` skips python-control's LMI (seconds for tens of states)."""
-    import control
 
     sys = G.ss
-    nyq = math.pi / G.dt if G.dt else None
+    # the Nyquist frequency of the lifted model, or of the fastest sampling in a continuous one
+    # (its sampled blocks as continuous equivalents say nothing of frequencies the samples cannot carry)
+    base = G.operating_point.get("step") if not G.dt else None
+    nyq = math.pi / G.dt if G.dt else math.pi / base if base else None
     if omega is None:
         top = nyq * 0.999 if nyq else 1e6
         omega = np.logspace(-3, math.log10(top), 2000)
@@ -450,22 +533,29 @@ def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: n
     eigs = np.array([np.linalg.eigvalsh((resp[:, :, k] + resp[:, :, k].conj().T) / 2).min()
                      for k in range(resp.shape[2])])
     worst = int(np.argmin(eigs))
-    passive_lmi: bool | None
-    index: float | None
-    try:
-        if not lmi:
-            raise ImportError("LMI not requested")
-        import cvxopt  # noqa: F401
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            passive_lmi = bool(control.ispassive(sys))
-            try:
-                index = float(control.passivity.get_input_ff_index(sys))
-            except Exception:
-                index = None
-    except ImportError:
-        passive_lmi, index = None, None
+    passive_lmi, index, lmi_note = _lmi(sys) if lmi else (None, None, "not requested (lmi: false)")
     scale = float(max(np.linalg.norm(resp[:, :, k], 2) for k in range(resp.shape[2])))
     return PassivityResult(input, output, float(eigs[worst]), float(omega[worst] / (2 * math.pi)),
-                           bool(eigs.min() >= -1e-9), passive_lmi, index, G, scale)
+                           bool(eigs.min() >= -1e-9), passive_lmi, index, G, scale, lmi_note)
+
+
+def _lmi(sys: Any) -> tuple[bool | None, float | None, str]:
+    """python-control's LMI passivity test and input feedforward index: (verdict, index, note);
+    verdict None with the reason when cvxopt is missing or its SDP fails (ill-conditioned models)."""
+    import control
+
+    try:
+        import cvxopt  # noqa: F401
+    except ImportError:
+        return None, None, "not run: cvxopt is not installed"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            verdict = bool(control.ispassive(sys))
+        except ValueError as exc:  # cvxopt's SDP on an ill-conditioned model: no verdict
+            return None, None, f"no verdict: python-control's LMI failed ({exc})"
+        try:
+            index = float(control.passivity.get_input_ff_index(sys))
+        except Exception:  # the index LMI can fail where the feasibility one did not
+            index = None
+    return verdict, index, "python-control's LMI"

@@ -13,53 +13,95 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from jointsim.components.block import ModelError
 from jointsim.systems.drawing import svg
 from jointsim.systems.results import atomic_write
 
-from .linearize import OperatingPoint
-from .margins import LoopMargins, PassivityResult, frequency_response, loop_margins_each, passivity
+from .linearize import OperatingPoint, run_numerics
+from .margins import LoopMargins, PassivityResult, loop_margins_each, passivity
 
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
     from jointsim.systems.experiment import Experiment
 
 
-def analyse(experiment: Experiment, diagram: Diagram, native: bool = False) -> dict[str, Any]:
+LOOP_KEYS = {"at": "the connection to open (block.input)", "kind": "a label (joint position, current, ...)",
+             "t_op": "operating time [s] on the run's trajectory (default: the start, solved for a steady state)",
+             "model": "discrete (default) or continuous", "friction": "sliding (default) or held"}
+PORT_KEYS = {"input": "the force-like input (block.port)", "output": "its velocity (block.port)",
+             "channels": "[(input element, output element), ...]", "lmi": "run the LMI test (default true)",
+             "t_op": LOOP_KEYS["t_op"], "friction": LOOP_KEYS["friction"]}
+
+
+def check_specs(experiment: Experiment) -> None:
+    """Refuse a loop or port spec with a key ``analyse`` does not read, or without its required
+    ones, in one line naming the spec and the keys it may have."""
+    for what, specs, known, required in (("loop", experiment.loops, LOOP_KEYS, ("at",)),
+                                         ("passivity port", experiment.passivity, PORT_KEYS, ("input", "output"))):
+        for name, spec in specs.items():
+            if not isinstance(spec, dict):
+                raise ModelError(f"{what} '{name}' of {experiment.name}: expected a dict of {', '.join(known)}")
+            wrong = sorted(set(spec) - set(known))
+            missing = [k for k in required if k not in spec]
+            if wrong or missing:
+                what_is = f"unknown key(s) {', '.join(wrong)}" if wrong else f"missing {', '.join(missing)}"
+                raise ModelError(f"{what} '{name}' of {experiment.name}: {what_is}; a {what} spec has "
+                                 + "; ".join(f"{k}: {v}" for k, v in known.items()))
+
+
+def analyse(experiment: Experiment, diagram: Diagram, native: bool = False, step: float | None = None,
+            method: str | None = None, t_op: float | None = None, friction: str | None = None) -> dict[str, Any]:
     """Margins of the experiment's loops and passivity of its ports on ``diagram``; a spec's
     ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact),
-    all found by one run to the latest of them, in generated C when ``native``."""
-    specs = experiment.loops
-    times = sorted({s["t_op"] for s in [*specs.values(), *experiment.passivity.values()] if s.get("t_op")})
+    all found by one run to the latest of them, in generated C when ``native``. ``step`` and
+    ``method`` (default: the diagram scenario's) are the run's and the linearisation's numerics;
+    ``t_op`` and ``friction`` given here apply to every spec instead of its own."""
+    check_specs(experiment)
+    step, method = run_numerics(diagram, step, method)
+
+    def spec_of(s: dict[str, Any]) -> dict[str, Any]:
+        return {**s, **({"t_op": t_op} if t_op is not None else {}), **({"friction": friction} if friction else {})}
+
+    specs = {n: spec_of(s) for n, s in experiment.loops.items()}
+    ports_spec = {n: spec_of(s) for n, s in experiment.passivity.items()}
+    times = sorted({s["t_op"] for s in [*specs.values(), *ports_spec.values()] if s.get("t_op")})
     operating: dict[float | None, dict[str, Any]] = {None: {}}
-    for t, x in _states_at(diagram, times, native).items():
+    for t, x in _states_at(diagram, times, native, step, method).items():
         operating[t] = {"op": OperatingPoint(t, x, steady=False)}
 
-    def at(t_op: float | None) -> dict[str, Any]:
-        return operating[t_op or None]
+    def at(spec: dict[str, Any]) -> dict[str, Any]:
+        return {**operating[spec.get("t_op") or None], "step": step, "method": method,
+                "friction": spec.get("friction", "sliding")}
 
-    groups: dict[tuple[Any, str], list[str]] = {}  # loops at one operating point are linearised together
+    groups: dict[tuple[Any, str, str], list[str]] = {}  # loops at one operating point are linearised together
     for name, spec in specs.items():
-        groups.setdefault((spec.get("t_op"), spec.get("model", "discrete")), []).append(name)
+        groups.setdefault((spec.get("t_op"), spec.get("model", "discrete"), spec.get("friction", "sliding")),
+                          []).append(name)
     found: dict[str, LoopMargins] = {}
-    for (t_op, kind), names in groups.items():
-        for name, m in zip(names, loop_margins_each(diagram, [specs[n]["at"] for n in names], kind, **at(t_op))):
+    for (_, kind, _), names in groups.items():
+        ats = [specs[n]["at"] for n in names]
+        for name, m in zip(names, loop_margins_each(diagram, ats, kind, **at(specs[names[0]]))):
             found[name] = m
     loops = {name: found[name] for name in specs}  # declaration order
     ports: dict[str, PassivityResult] = {}
-    for name, spec in experiment.passivity.items():
+    for name, spec in ports_spec.items():
         ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"),
-                                lmi=spec.get("lmi", True), **at(spec.get("t_op")))
-    return {"loops": loops, "passivity": ports}
+                                lmi=spec.get("lmi", True), **at(spec))
+    return {"loops": loops, "passivity": ports, "numerics": {"step": diagram.plan(step).step, "method": method}}
 
 
-def _states_at(diagram: Diagram, times: list[float], native: bool) -> dict[float, Any]:
+def _states_at(diagram: Diagram, times: list[float], native: bool, step: float | None = None,
+               method: str | None = None) -> dict[float, Any]:
     """The engine's complete state at each of ``times`` on the diagram's trajectory: from one compiled
-    run to the latest of them, or for FMU diagrams (which run stepwise) from a run each."""
+    run to the latest of them, or for FMU diagrams (which run stepwise) from a run each; ``step`` and
+    ``method`` default to the diagram scenario's."""
     if not times:
         return {}
-    if diagram.plan(diagram.scenario.get("step")).symbolic:
-        return dict(diagram.simulate(t_end=times[-1], native=native, snapshot_times=times).snapshots)
-    return {t: diagram.simulate(t_end=t, native=native).final_state for t in times}
+    step, method = run_numerics(diagram, step, method)
+    numerics = {"step": step, "method": method} if step is not None else {"method": method}
+    if diagram.plan(step).symbolic:
+        return dict(diagram.simulate(t_end=times[-1], native=native, snapshot_times=times, **numerics).snapshots)
+    return {t: diagram.simulate(t_end=t, native=native, **numerics).final_state for t in times}
 
 
 def write(system: str, results: dict[str, Any], out: Path, diagram: Diagram | None = None) -> list[Path]:
@@ -89,6 +131,12 @@ def _picture(diagram: Diagram, loops: dict[str, LoopMargins]) -> str:
             f'alt="the diagram, where each loop is opened marked in red">')
 
 
+def lmi_text(p: PassivityResult) -> str:
+    """python-control's LMI verdict in words, or why there is none (not requested: the LMI takes
+    seconds for tens of states; cvxopt missing; the solver failed)."""
+    return {True: "passive", False: "not passive"}.get(p.passive_lmi, p.lmi_note)  # type: ignore[arg-type]
+
+
 def _json_default(x: Any) -> Any:
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
@@ -109,50 +157,10 @@ def _loop_figures(m: LoopMargins) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    L = m.loop
-    top = math.pi / L.dt * 0.999 if L.dt else 1e5
-    w = np.logspace(-1, math.log10(top), 800)
-    H = frequency_response(L, w)
-    fig, ax = plt.subplots(1, 4, figsize=(12, 3.2))
-    f = w / (2 * math.pi)
-    ax[0].semilogx(f, 20 * np.log10(np.abs(H) + 1e-300))
-    ax[0].axhline(0, color="k", lw=0.6)
-    ax[0].set_ylabel("|L| [dB]")
-    ax[0].set_xlabel("frequency [Hz]")
-    ax0b = ax[0].twinx()
-    ax0b.semilogx(f, np.degrees(np.unwrap(np.angle(H))), color="tab:orange", lw=0.9)
-    ax0b.set_ylabel("phase [deg]", color="tab:orange")
-    ax[0].set_title("Bode")
-    ax[1].plot(H.real, H.imag, lw=0.9)
-    ax[1].plot(H.real, -H.imag, lw=0.6, ls="--", color="tab:blue")
-    ax[1].plot([-1], [0], "r+", ms=12)
-    lim = 3.0
-    ax[1].set_xlim(-lim, lim)
-    ax[1].set_ylim(-lim, lim)
-    ax[1].set_title("Nyquist (zoom on -1)")
-    p = m.closed_loop_poles
-    if L.dt:
-        th = np.linspace(0, 2 * math.pi, 200)
-        ax[2].plot(np.cos(th), np.sin(th), "k", lw=0.5)
-    ax[2].plot(p.real, p.imag, "x")
-    ax[2].set_title("closed-loop poles" + (" (z)" if L.dt else " (s)"))
-    # where the poles crowd (near z = 1, or the slowest in s): the panel the whole map cannot show
-    near = p[np.abs(p - 1) < 0.2] if L.dt else p[np.argsort(np.abs(p.real))[: max(1, len(p) // 3)]]
-    if len(near):
-        ax[3].plot(near.real, near.imag, "x", color="tab:red")
-        if L.dt:
-            th = np.linspace(-0.25, 0.25, 200)
-            ax[3].plot(np.cos(th), np.sin(th), "k", lw=0.5)
-        pad = max(np.ptp(near.real), np.ptp(near.imag), 1e-6) * 0.2
-        ax[3].set_xlim(near.real.min() - pad, near.real.max() + pad)
-        ax[3].set_ylim(near.imag.min() - pad, near.imag.max() + pad)
-    ax[3].set_title(f"zoom: {len(near)} poles " + ("within 0.2 of z = 1" if L.dt else "slowest third"))
-    for a in ax:
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
+    fig = m.figure()
     img = _png(fig)
     plt.close(fig)
-    return f'<img style="max-width:100%" src="{img}" alt="Bode, Nyquist, pole map and its zoom">'
+    return f'<img style="max-width:100%" src="{img}" alt="Bode and Nyquist with the margins marked, pole map, zoom">'
 
 
 def _folded(values: dict[str, float], units: dict[str, str] | None = None,
@@ -225,7 +233,7 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                     + ")" if checked else "")),
                 ("closed loop", m.verdict),
                 ("why", m.explanation()),
-                ("model", f"{'discrete, dt = ' + _fmt(L.dt, ' s') if L.dt else 'continuous'}, {len(L.states)} states")]
+                ("model", m.how())]
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
         if m.crossings:
@@ -247,7 +255,7 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                 ("min eig (G + G^H)/2", f"{p.min_eig:.4g} at {p.worst_hz:.4g} Hz ({p.relative_min_eig:.2g} of the "
                                         f"largest gain {p.scale:.3g})"),
                 ("frequency test", "passive" if p.passive_frequency_test else "not passive"),
-                ("LMI test", {True: "passive", False: "not passive", None: "unavailable (cvxopt)"}[p.passive_lmi]),
+                ("LMI test", lmi_text(p)),
                 ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}")]
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")

@@ -23,7 +23,11 @@ import numpy as np
 from .ports import Energy, FlangeSpec, PortRef, PortSpec, Quantity
 
 SymDict = dict[str, ca.SX]
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# CasADi's rule for the function names built from symbolic blocks' names: a letter, then letters,
+# digits and single underscores between them (so also no trailing underscore); other names (FMU
+# blocks, diagrams) are identifiers. Always fullmatch: `$` would let "x\n" pass.
+_NAME = re.compile(r"[A-Za-z](?:_?[A-Za-z0-9])*")
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class ModelError(ValueError):
@@ -38,8 +42,13 @@ def suggest(name: str, candidates: Sequence[str]) -> str:
     return f" (known: {', '.join(sorted(candidates)) or 'none'})"
 
 
-def check_name(kind: str, name: str) -> str:
-    if not isinstance(name, str) or not _NAME.match(name):
+def check_name(kind: str, name: str, casadi: bool = True) -> str:
+    """``name`` if it is a valid name of a ``kind`` (block, port, ...), else a ModelError saying the
+    rule; ``casadi``: the name becomes part of CasADi function names (symbolic blocks and their parts)."""
+    if casadi and not (isinstance(name, str) and _NAME.fullmatch(name)):
+        raise ModelError(f"{kind} name {name!r} must start with a letter and hold letters, digits and single "
+                         "underscores between them (no leading, trailing or double _)")
+    if not (isinstance(name, str) and _IDENTIFIER.fullmatch(name)):
         raise ModelError(f"{kind} name {name!r} must be an identifier (letters, digits, _)")
     return name
 
@@ -151,7 +160,7 @@ class Block:
 
     def __init__(self, name: str, *, sample_period: float | None = None,
                  sample_offset: float | None = None, energy: bool = False, **params: Any) -> None:
-        self.name = check_name("block", name)
+        self.name = check_name("block", name, casadi=self.is_symbolic)
         self.energy_audit = bool(energy and (self.energy_flows or self.stores_energy))
         self._mode_symbols: dict[str, tuple[Any, Any]] | None = None  # only while the model is built
         if sample_period is not None:
@@ -250,12 +259,15 @@ class Block:
         """Time derivatives of the continuous states (continuous blocks)."""
         return {}
 
-    def mode(self, name: str, condition: Any) -> Any:
+    def mode(self, name: str, condition: Any, small_signal: bool | None = None) -> Any:
         """Use in ``derivatives`` for a switching condition (stick or slip, contact or not): the
         integrator decides it once per step, at the step's start, and keeps it through its stages
         (the major/minor step semantics of fixed-step solvers): RK4 keeps its order within each
         mode instead of blending branches that its stages straddle. ``condition`` depends on the
-        block's state, inputs and parameters only. Outside model building it is the condition."""
+        block's state, inputs and parameters only. ``small_signal``: the value the mode takes in a
+        linearisation (a friction element's stick band: False, so a drive at rest is linearised as
+        sliding, not as a rigid lock with no loop gain); None: as found at the operating point.
+        Outside model building it is the condition."""
         modes = self._mode_symbols
         if modes is None:
             return condition
@@ -264,7 +276,7 @@ class Block:
             raise ModelError(f"block {self.name}: mode '{name}' declared twice")
         size = condition.numel() if hasattr(condition, "numel") else 1
         symbol = ca.SX.sym(f"mode_{name}", size)
-        modes[name] = (symbol, condition)
+        modes[name] = (symbol, condition, small_signal)
         return symbol
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
@@ -381,6 +393,8 @@ class SymbolicModel:
         self.block = block
         self.modes: ca.Function | None = None  # continuous blocks with modes (see Block.mode)
         self.dyn_frozen: ca.Function | None = None
+        self.modes_small_signal: ca.Function | None = None  # the modes a linearisation uses (Block.mode)
+        self.mode_overrides: dict[str, tuple[slice, float]] = {}
         self.u_layout, self.y_layout, self.x_layout, self.p_layout = Layout(), Layout(), Layout(), Layout()
         for n, s in block.inputs.items():
             self.u_layout.add(n, s.size)
@@ -443,16 +457,28 @@ class SymbolicModel:
 
     def _freeze_modes(self, block: Block, dyn: ca.SX, modes: dict[str, Any], args: list[ca.SX]) -> ca.SX:
         """``modes(t, x, u, p) -> m`` and ``dyn_frozen(t, x, u, p, m) -> dx`` when the block declares
-        modes (both None otherwise); returns dx with the modes evaluated where dx is (``dyn``)."""
+        modes (both None otherwise), ``modes_small_signal`` with the modes a linearisation fixes
+        (``mode_overrides``: name -> (slice of m, value)); returns dx with the modes evaluated where
+        dx is (``dyn``)."""
         if not modes:
             return dyn
-        m = ca.vertcat(*[sym for sym, _ in modes.values()])
-        conditions = ca.vertcat(*[ca.SX(cond) for _, cond in modes.values()])
+        m = ca.vertcat(*[sym for sym, _, _ in modes.values()])
+        conditions = ca.vertcat(*[ca.SX(cond) for _, cond, _ in modes.values()])
         if ca.depends_on(conditions, m):
             raise ModelError(f"block {block.name}: a mode's condition uses another mode")
         self.modes = ca.Function(f"{block.name}_modes", args, [conditions], ["t", "x", "u", "p"], ["m"])
         self.dyn_frozen = ca.Function(f"{block.name}_dyn_frozen", [*args, m], [dyn],
                                       ["t", "x", "u", "p", "m"], ["dx"])
+        small, off = [], 0
+        for name, (sym, cond, fixed) in modes.items():
+            n = sym.numel()
+            small.append(ca.SX(cond) if fixed is None else ca.SX.ones(n) * float(fixed))
+            if fixed is not None:
+                self.mode_overrides[name] = (slice(off, off + n), float(fixed))
+            off += n
+        if self.mode_overrides:
+            self.modes_small_signal = ca.Function(f"{block.name}_modes_lin", args, [ca.vertcat(*small)],
+                                                  ["t", "x", "u", "p"], ["m"])
         return ca.substitute(dyn, m, conditions)
 
     def _collect(self, what: str, values: SymDict, layout: Layout, specs: dict[str, Any],

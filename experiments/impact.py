@@ -226,9 +226,8 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     peak = float(np.max(F)) if finite else float("nan")
     tail = t >= t[-1] - SETTLE_WINDOW
     contact_kept = bool(contact[tail].all())
-    # stable: bounded, in contact over the last window, the force settled (no sustained ripple, no
-    # trend) and its peak-to-peak ripple there below 10 % of it
-    stable = finite and contact_kept and force.settled and force.ripple <= RIPPLE_FRACTION * abs(steady)
+    verdict, why = run_verdict(finite, contact_kept, force, bool(np.sum(contact[tail][:-1] & ~contact[tail][1:])))
+    stable = verdict == "stable"
     z_ref = result["ref.y"][:, 2]
     approach = (t > T_MOVE) & (t < (t[first] if first is not None else t[-1]))
     track = float(np.sqrt(np.mean((z[approach] - z_ref[approach]) ** 2))) if approach.any() else float("nan")
@@ -236,6 +235,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     band = stiction_band_n(result, diagram) if finite and contact_kept else float("nan")
     reached = float(T_MOVE + GAP / SPEED)  # the reference reaches the surface
     return {"scheme": exp["scheme"], "friction_comp": exp["friction_comp"], "stable": bool(stable),
+            "verdict": verdict, "verdict_reason": why,
             "steady_force_n": steady, "force_settled": force.settled, "force": force.as_json(),
             "final_force_n": force.last, "force_drift_n_per_s": force.drift_per_s,
             "expected_force_n": float(expected), "force_error_n": steady - expected,
@@ -249,6 +249,28 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             "surface_stiffness_n_per_m": exp["surface_k"], "diverged": not finite,
             "first_contact_s": start if first is not None else float("nan"), "reference_at_surface_s": reached,
             **_energy(result, diagram)}
+
+
+VERDICTS = ("stable", "unstable", "not settled")
+
+
+def run_verdict(finite: bool, contact_kept: bool, force: Any, losses: int) -> tuple[str, str]:
+    """One run's verdict, three-valued, with what says so: 'unstable' (diverged, or a sustained
+    oscillation: contact lost at the end, or a ripple above RIPPLE_FRACTION of the force), 'not
+    settled' (bounded and in contact, but still drifting when the run ends: a longer run decides),
+    'stable' (settled, small ripple)."""
+    if not finite:
+        return "unstable", "diverged (NaN or unbounded)"
+    level = abs(force.value) if force.settled else abs(force.last)
+    if not contact_kept or force.ripple > RIPPLE_FRACTION * max(level, FORCE_BAND_ABS):
+        return "unstable", (f"sustained oscillation: force ripple {force.ripple:.3g} N over the last {SETTLE_WINDOW} s"
+                            + (f", contact lost {losses} time(s) there" if losses else "")
+                            + ("" if contact_kept else ", not in contact at the end"))
+    if not force.settled:
+        return "not settled", (f"still drifting {force.drift_per_s:+.3g} N/s when the run ends (ripple "
+                               f"{force.ripple:.3g} N): bounded, but not settled within the run; a longer run "
+                               "(--t-end) decides")
+    return "stable", f"settled at {force.value:.3g} N, ripple {force.ripple:.3g} N"
 
 
 def _energy(result: Any, diagram: Diagram) -> dict[str, Any]:
@@ -268,7 +290,8 @@ def run(scheme: str, friction_comp: bool, t_end: float | None = None, **kw: Any,
             raise
     m = metrics(r, d)
     if r.partial:
-        m.update(stable=False, diverged=True, stopped=str(r.info.get("stopped", "")), diverged_at_s=float(r.time[-1]))
+        m.update(stable=False, diverged=True, stopped=str(r.info.get("stopped", "")), diverged_at_s=float(r.time[-1]),
+                 verdict="unstable", verdict_reason=f"diverged at t = {float(r.time[-1]):.4g} s")
     return m, r, d
 
 
@@ -294,41 +317,53 @@ def _by(table: list[dict[str, Any]], scheme: str, fc: bool) -> dict[str, Any]:
 
 
 def conclusions(table: list[dict[str, Any]]) -> list[tuple[str, bool, str]]:
-    """Paper A's four conclusions (DIGEST), each (claim, agrees, the numbers that say so)."""
+    """Paper A's four conclusions (DIGEST), each (claim, agrees, the numbers that say so). A claim
+    that names a run that did not settle is not decided by these runs: it does not agree, and its
+    numbers say which run and why."""
     def m(s: str, fc: bool) -> dict[str, Any]:
         return _by(table, s, fc)
 
+    def is_(s: str, fc: bool, verdict: str) -> bool:
+        return m(s, fc)["verdict"] == verdict
+
     def st(s: str, fc: bool) -> str:
         x = m(s, fc)
-        return (f"{s} {'with' if fc else 'without'} FC: {'stable' if x['stable'] else 'unstable'}, "
+        return (f"{s} {'with' if fc else 'without'} FC: {x['verdict']}, "
                 f"{force_text(x)}, impedance error {x['steady_position_error_m'] * 1e3:.3g} mm, "
                 f"tracking {x['approach_tracking_rms_m'] * 1e3:.3g} mm")
 
+    def undecided(*runs: tuple[str, bool]) -> str:
+        open_ = [f"{s} {'with' if fc else 'without'} FC" for s, fc in runs if is_(s, fc, "not settled")]
+        return f" (not decided: {', '.join(open_)} did not settle within the run)" if open_ else ""
+
     out = []
-    c1 = m("fb-cs-ic", True)["stable"] and m("fb-cs-ic", False)["stable"]
+    c1 = is_("fb-cs-ic", True, "stable") and is_("fb-cs-ic", False, "stable")
     out.append(("1. FB-CS-IC is stable at low stiffness, small steady error; without FC more stable but "
-                "worse tracking", c1, f"{st('fb-cs-ic', True)}; {st('fb-cs-ic', False)}"))
-    c2 = m("fb-js-ic", True)["stable"] and m("fb-js-ic", False)["stable"]
+                "worse tracking", c1, f"{st('fb-cs-ic', True)}; {st('fb-cs-ic', False)}"
+                + undecided(("fb-cs-ic", True), ("fb-cs-ic", False))))
+    c2 = is_("fb-js-ic", True, "stable") and is_("fb-js-ic", False, "stable")
     out.append(("2. FB-JS-IC is the best trade-off: stable with and without FC", c2,
-                f"{st('fb-js-ic', True)}; {st('fb-js-ic', False)}"))
+                f"{st('fb-js-ic', True)}; {st('fb-js-ic', False)}"
+                + undecided(("fb-js-ic", True), ("fb-js-ic", False))))
     pb_track = all(m(s, True)["approach_tracking_rms_m"] < m(s, False)["approach_tracking_rms_m"]
                    for s in ("pb-cs-ic", "pb-js-ic"))
-    pb_contact = not m("pb-cs-ic", True)["stable"] and not m("pb-js-ic", True)["stable"]
-    pb_without = not m("pb-js-ic", False)["stable"]
+    pb_contact = is_("pb-cs-ic", True, "unstable") and is_("pb-js-ic", True, "unstable")
+    pb_without = is_("pb-js-ic", False, "unstable")
     out.append(("3. PB-CS-IC / PB-JS-IC track well with FC, but contact with the stiff surface is unstable "
                 "with the same gains; without FC PB-CS-IC tracks worse and PB-JS-IC is unstable",
                 pb_track and pb_contact and pb_without,
-                f"{st('pb-cs-ic', True)}; {st('pb-cs-ic', False)}; {st('pb-js-ic', True)}; {st('pb-js-ic', False)}"))
+                f"{st('pb-cs-ic', True)}; {st('pb-cs-ic', False)}; {st('pb-js-ic', True)}; {st('pb-js-ic', False)}"
+                + undecided(("pb-cs-ic", True), ("pb-js-ic", True), ("pb-js-ic", False))))
+    present = [s for s in SCHEMES if any(x["scheme"] == s for x in table)]
     better_tracking = sum(m(s, True)["approach_tracking_rms_m"] < m(s, False)["approach_tracking_rms_m"]
-                          for s in SCHEMES if any(x["scheme"] == s for x in table))
-    less_stable = sum(m(s, False)["stable"] and not m(s, True)["stable"] for s in SCHEMES
-                      if any(x["scheme"] == s for x in table))
-    more_stable = sum(m(s, True)["stable"] and not m(s, False)["stable"] for s in SCHEMES
-                      if any(x["scheme"] == s for x in table))
+                          for s in present)
+    less_stable = sum(is_(s, False, "stable") and is_(s, True, "unstable") for s in present)
+    more_stable = sum(is_(s, True, "stable") and is_(s, False, "unstable") for s in present)
     out.append(("4. Friction compensation improves tracking but reduces stability", better_tracking >= 3
                 and less_stable >= 1 and more_stable == 0,
                 f"FC improved approach tracking in {better_tracking} of {len(SCHEMES)} schemes; removed stability in "
-                f"{less_stable}, added it in {more_stable}"))
+                f"{less_stable}, added it in {more_stable}"
+                + undecided(*[(s, fc) for s in present for fc in (True, False)])))
     return out
 
 
@@ -390,16 +425,18 @@ def markdown(table: list[dict[str, Any]]) -> str:
              f"{table[0]['reference_penetration_m'] * 1e3:.0f} mm below a {table[0]['surface_stiffness_n_per_m']:.0e} "
              "N/m surface. Same gains with and without friction compensation (FC).", "",
              f"A steady force is reported only once it stays within +-{FORCE_BAND_REL:.0%} (at least "
-             f"{FORCE_BAND_ABS} N) of its level for the last {SETTLE_WINDOW} s with no trend; stable = bounded, in "
-             f"contact, settled, sustained ripple < {RIPPLE_FRACTION:.0%} of the force. The stiction band is the "
-             "z-force error the stuck drives can hold at the final pose (breakaway over the loop's torque gain, "
+             f"{FORCE_BAND_ABS} N) of its level for the last {SETTLE_WINDOW} s with no trend. Verdict: stable = "
+             f"bounded, in contact, settled, sustained ripple < {RIPPLE_FRACTION:.0%} of the force; unstable = "
+             "diverged, or a sustained oscillation (that ripple exceeded, or contact lost at the end); not settled = "
+             "bounded and in contact but still drifting when the run ends (a longer run decides). The stiction band "
+             "is the z-force error the stuck drives can hold at the final pose (breakaway over the loop's torque gain, "
              "mapped by J^-T).", "",
-             "| scheme | FC | stable | steady F [N] | expected [N] | stiction band [N] | peak [N] | "
+             "| scheme | FC | verdict | steady F [N] | expected [N] | stiction band [N] | peak [N] | "
              "overshoot [% of steady F] | settling [s] | impedance error [mm] | approach rms [mm] | contact losses |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in table:
         steady = f"{m['steady_force_n']:.3g}" if m["force_settled"] else force_text(m)
-        lines.append(f"| {m['scheme']} | {'on' if m['friction_comp'] else 'off'} | {'yes' if m['stable'] else 'NO'} | "
+        lines.append(f"| {m['scheme']} | {'on' if m['friction_comp'] else 'off'} | {m['verdict']} | "
                      f"{steady} | {m['expected_force_n']:.3g} | {_band(m['stiction_band_n'])} | "
                      f"{m['peak_force_n']:.3g} | {m['force_overshoot'] * 100:.3g} | {m['settling_time_s']:.3g} | "
                      f"{m['steady_position_error_m'] * 1e3:.3g} | {m['approach_tracking_rms_m'] * 1e3:.3g} | "
@@ -472,18 +509,28 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
     op = OperatingPoint.of_run(result)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lin = linearize(diagram, op=op)
+        lin = linearize(diagram, op=op)  # drives stuck at the end linearised as sliding
+        stuck = lin.operating_point.get("stuck", [])
+        # and as the run holds them: a run can be stable only because stiction locks its drives
+        held = linearize(diagram, op=op, friction="held") if stuck else lin
         ev = np.linalg.eigvals(lin.A)
         i = int(np.argmax(np.abs(ev)))
         rho = float(np.abs(ev[i]))
+        rho_held = float(np.max(np.abs(np.linalg.eigvals(held.A))))
         loop = loop_margins(diagram, "joint2.tau_m", op=op)
         port = passivity(diagram, "arm.f_ext", "arm.tool_vel", channels=[(2, 2)], lmi=lmi, op=op)
-    stable = rho <= 1 + 1e-6
+    stable, stable_held = rho <= 1 + 1e-6, rho_held <= 1 + 1e-6
     growing = ev[(np.abs(ev) > 1 + 1e-6) & (np.abs(ev.imag) > 1e-9)]  # growing oscillations (complex pairs)
     fastest = growing[int(np.argmax(np.abs(growing)))] if growing.size else None
+    # the run is compared with the model of the state it is in: drives stuck -> held
+    as_run = stable_held if stuck else stable
     return {"scheme": metrics_["scheme"], "friction_comp": metrics_["friction_comp"],
-            "simulated_stable": metrics_["stable"], "analysis_stable": stable,
-            "agree": stable == metrics_["stable"], "spectral_radius": rho,
+            "simulated_stable": metrics_["stable"], "simulated_verdict": metrics_["verdict"],
+            "simulated_reason": metrics_["verdict_reason"], "analysis_stable": stable,
+            "analysis_stable_held": stable_held, "stuck_drives": stuck,
+            "held_by_stiction": bool(stuck) and stable_held and not stable,
+            "agree": None if metrics_["verdict"] == "not settled" else as_run == metrics_["stable"],
+            "spectral_radius": rho, "spectral_radius_held": rho_held,
             "dominant_hz": float(abs(np.angle(ev[i])) / (2 * np.pi * lin.dt)),
             "growing_oscillation_hz": float("nan") if fastest is None else float(abs(np.angle(fastest))
                                                                                  / (2 * np.pi * lin.dt)),
@@ -506,19 +553,31 @@ def analyse_matrix(out: Path, schemes: tuple[str, ...] = tuple(SCHEMES)) -> list
     write_json(out / "analysis.json", rows)  # strict JSON: an infinite margin is null
     lines = ["# Impact schemes: analysis against simulation", "",
              "Linearised (exact, lifted over 200 us) at each run's last state; stable when the closed-loop "
-             "spectral radius is <= 1 (a stuck drive is a neutral pole at z = 1).", "",
-             "| scheme | FC | simulated | analysis | agree | spectral radius | at [Hz] | growing oscillation [Hz] | "
-             "joint 2 GM [dB] | PM [deg] | z port passive | min eig |", "|---" * 12 + "|"]
+             "spectral radius is <= 1. Drives stuck there are linearised twice: sliding (their friction law's "
+             "slope at zero speed: the loops as they are when the drives move; the margins use this) and held "
+             "(locked, as the run has them). A run is compared with the model of the state it is in (held when "
+             "stuck); 'held by stiction' marks a contact that is stable only while the drives stay stuck.", "",
+             "| scheme | FC | simulated | analysis, sliding | analysis, held | held by stiction | agree | "
+             "spectral radius | at [Hz] | growing oscillation [Hz] | joint 2 GM [dB] | PM [deg] | z port passive | "
+             "min eig |", "|---" * 14 + "|"]
     for x in rows:
+        held = ("stable" if x["analysis_stable_held"] else "unstable") if x["stuck_drives"] else "(none stuck)"
         lines.append(f"| {x['scheme']} | {'on' if x['friction_comp'] else 'off'} | "
-                     f"{'stable' if x['simulated_stable'] else 'unstable'} | "
-                     f"{'stable' if x['analysis_stable'] else 'unstable'} | {'yes' if x['agree'] else 'no'} | "
+                     f"{x['simulated_verdict']} | "
+                     f"{'stable' if x['analysis_stable'] else 'unstable'} | "
+                     f"{held} | "
+                     f"{'yes' if x['held_by_stiction'] else 'no'} | "
+                     f"{'n/a (not settled)' if x['agree'] is None else 'yes' if x['agree'] else 'no'} | "
                      f"{x['spectral_radius']:.6f} | {x['dominant_hz']:.3g} | {x['growing_oscillation_hz']:.3g} | "
                      f"{x['joint2_gain_margin_db']:.3g} | "
                      f"{x['joint2_phase_margin_deg']:.3g} | {'yes' if x['z_port_passive'] else 'no'} | "
                      f"{x['z_port_min_eig']:.3g} |")
-    n_agree = sum(x["agree"] for x in rows)
-    lines += ["", f"Analysis and simulation agree on {n_agree} of {len(rows)} runs."]
+    decided = [x for x in rows if x["agree"] is not None]
+    n_agree = sum(x["agree"] for x in decided)
+    lines += ["", f"Analysis and simulation agree on {n_agree} of {len(decided)} runs whose simulation decided "
+              f"({len(rows) - len(decided)} did not settle within the run: "
+              + ("; ".join(f"{x['scheme']} FC {'on' if x['friction_comp'] else 'off'}: {x['simulated_reason']}"
+                           for x in rows if x["agree"] is None) or "none") + ")."]
     with atomic_write(out / "analysis.md") as f:
         f.write("\n".join(lines) + "\n")
     return rows

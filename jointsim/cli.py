@@ -5,6 +5,7 @@ folder is replaced as a whole, only after a run)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import re
 import signal
@@ -22,12 +23,13 @@ from jointsim.analysis.step_response import step_response
 from jointsim.analysis.sweep import BATCHED_FROM
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
+from jointsim.fmus import crash_report
 from jointsim.fmus.isolation import DEFAULT_TIMEOUT
 from jointsim.fmus.ssp import from_ssp, to_ssp
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.outputs import check_out, output_folder, records_folder
+from jointsim.systems.outputs import MARKER, check_out, output_folder, records_folder, reserve, save_partial, target
 from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result, atomic_write, save_png, write_json
 from jointsim.systems.stepper import METHODS
@@ -54,9 +56,22 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+FOLDER_COMMANDS = ("run", "analyse", "identify", "sweep")  # their --out is a folder, locked for the whole command
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _terminate)
+    """The command line; returns the exit code. SIGTERM's handler is jointsim's only while it runs."""
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    try:
+        with crash_report.sigterm_watchdog() if in_main_thread else contextlib.nullcontext():
+            return _main(argv)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = _parser()
     arguments = _negative_values_attached(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(arguments)
@@ -65,7 +80,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        folder = getattr(args, "out", None) if args.command in FOLDER_COMMANDS else None
+        with reserve(folder) if folder else contextlib.nullcontext():  # refused now, not after the work
+            return int(args.func(args) or 0)
     except BrokenPipeError:  # `jointsim blocks | head`: the reader has what it wanted
         sys.stderr.close()
         return 0
@@ -78,10 +95,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 130
         if isinstance(exc, SimulationError):
             if exc.result is not None and getattr(args, "out", None):
-                out = Path(args.out)
-                with output_folder(out) as stage:  # the failed run's set: its partial result alone
-                    exc.result.write_npz(stage / "result.partial.npz")
-                print(f"jointsim: partial result saved to {out / 'result.partial.npz'}", file=sys.stderr)
+                kept = (target(args.out) / MARKER).exists()
+                path = save_partial(args.out, exc.result.write_npz)
+                print(f"jointsim: partial result saved to {path}"
+                      + (" (the previous complete output beside it is kept)" if kept else ""), file=sys.stderr)
             print(f"jointsim: error: {exc}", file=sys.stderr)
             return 1
         if isinstance(exc, (ModelError, ValueError, OSError)):
@@ -141,7 +158,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
     sp.add_argument("--isolate", action="store_true",
                     help="run an .fmu/.ssp file's FMUs in child processes: a crash or hang becomes an error")
-    sp.add_argument("--fmu-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
+    sp.add_argument("--fmu-timeout", type=float, metavar="S",
                     help=f"with --isolate: seconds one FMU call may take (default {DEFAULT_TIMEOUT:g})")
     sp.add_argument("--method", choices=list(METHODS), default="rk4")
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
@@ -162,6 +179,16 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("analyse", help="loop margins and passivity of a system, as margins.json + report.html")
     _system_arguments(sp)
+    sp.add_argument("--step", type=float, help="base step [s] of the run and of the linearised model "
+                                               "(default: the system's, as `run` uses)")
+    sp.add_argument("--method", choices=list(METHODS), help="integration method of the linearised model "
+                                                            "(default: the system's, as `run` uses)")
+    sp.add_argument("--t-op", type=float, metavar="T",
+                    help="linearise every loop and port at time T [s] of the run (default: each spec's own t_op, "
+                         "else the start, solved for a steady state)")
+    sp.add_argument("--friction", choices=["sliding", "held"],
+                    help="friction stuck at the operating point: linearised sliding (its law's slope at zero speed; "
+                         "the default) or held (a rigid lock, no loop gain through it)")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")
     sp.set_defaults(func=cmd_analyse)
 
@@ -276,8 +303,12 @@ def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_
 
 def cmd_run(args: argparse.Namespace) -> int:
     check_out(args.out)
+    if args.fmu_timeout is not None and not args.isolate:
+        raise ModelError("--fmu-timeout needs --isolate: an FMU call in this process cannot be stopped; "
+                         "with --isolate each FMU runs in a child process that can")
     if args.system.endswith((".fmu", ".ssp")):
-        experiment = _file_system(args.system, args.isolate, args.fmu_timeout)
+        experiment = _file_system(args.system, args.isolate,
+                                  DEFAULT_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout)
         if args.step is None or args.t_end is None:
             raise ModelError(f"running {args.system} needs --t-end and --step (the communication step)")
     else:
@@ -453,16 +484,19 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        results = report.analyse(experiment, diagram, native=experiment.uses_native())
+        results = report.analyse(experiment, diagram, native=experiment.uses_native(), step=args.step,
+                                 method=args.method, t_op=args.t_op, friction=args.friction)
     with output_folder(args.out) as stage:
         written = [Path(args.out) / p.relative_to(stage) for p in report.write(args.system, results, stage, diagram)]
     for name, m in results["loops"].items():
         print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
               f"{m.crossover_hz:8.4g} Hz ({len(m.crossings)} crossover(s))  delay margin "
               f"{m.delay_margin_s * 1e3:8.3g} ms  {m.verdict}")
+        print(f"{'':20s} {m.how()}")
         print(f"{'':20s} {m.explanation()}")
     for name, p in results["passivity"].items():
-        print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test), {p.passive_lmi} (LMI), "
+        lmi = report.lmi_text(p)
+        print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test); LMI: {lmi}; "
               f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz ({p.relative_min_eig:.2g} of the largest gain "
               f"{p.scale:.3g})")
     print(f"analysed in {time.perf_counter() - started:.2f} s")
@@ -549,6 +583,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = sw.SweepSpec(system, grid, vary, args.samples, args.seed, args.t_end, args.method, native,
                         dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track), args.batched)
     check_out(args.out)
+    sw.check_size(spec)
     sw.check_parameters(spec)
     if args.metric:
         sw.check_metric(spec, args.metric)

@@ -57,6 +57,9 @@ class HyperperiodModel:
         opened = opened or {}
         self.W = ca.MX.sym("W", sum(opened.values()))
         self.S = ca.MX.sym("S", len(opened) if selectable else 0)
+        self.Z = ca.MX.sym("Z", 1 if small_signal else 0)  # 1: modes as linearised (friction sliding)
+        if small_signal:
+            self.st.sliding = self.Z[0]
         off = 0
         for i, (key, n) in enumerate(opened.items()):
             self.st.inject[key] = self.W[off: off + n]
@@ -112,12 +115,13 @@ class HyperperiodModel:
 
 def hyperperiod_map(lay: RunLayout, opened: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
                     selectable: bool = False, method: str = "rk4") -> tuple[ca.Function, HyperperiodModel]:
-    """(X, P, W[, S]) -> (X after one hyperperiod, the signals at its start), with the connections
-    ``opened`` driven by W (see HyperperiodModel), and the model behind it (its W and S symbols)."""
+    """(X, P, W[, S][, Z]) -> (X after one hyperperiod, the signals at its start), with the connections
+    ``opened`` driven by W (see HyperperiodModel), and the model behind it (its W, S and Z symbols;
+    Z, with ``small_signal``: 1 takes the modes blocks fix for linearisation, 0 those found)."""
     model = HyperperiodModel(lay, method, None, opened, small_signal, selectable)
     X, P = ca.MX.sym("X", lay.X.size), ca.MX.sym("P", lay.P.size)
     Xn, sigs, _ = model.step(X, P)
-    args = [X, P, model.W] + ([model.S] if selectable else [])
+    args = [X, P, model.W] + ([model.S] if selectable else []) + ([model.Z] if small_signal else [])
     return maybe_expand(ca.Function("hyper_w", args, [Xn, sigs[0]]), method), model
 
 

@@ -26,6 +26,9 @@ class Stepper:
         # or the injected value (1), so one model holds every single-opened variant
         self.select: dict[tuple[str, str], Any] = {}
         self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
+        # analysis: 1 takes the modes a block fixes for linearisation (friction sliding), 0 the modes
+        # as found; a symbol, so one model gives the operating point (0) and the Jacobians (1)
+        self.sliding: Any = None
         self.integrator = INTEGRATORS[method]
         self.kinematic_pairs = _kinematic_pairs(lay) if self.integrator.kinematic_pairs else []
 
@@ -76,11 +79,19 @@ class Stepper:
             if model.modes is None:
                 parts.append(model.dyn(*args))
                 continue
-            m = frozen[p] if frozen is not None else model.modes(*args)
+            m = frozen[p] if frozen is not None else self.modes_of(model, args)
             if modes is not None:
                 modes[p] = m
             parts.append(model.dyn_frozen(*args, m))
         return ca.vertcat(*parts) if parts else ca.MX(0, 1)
+
+    def modes_of(self, model: Any, args: tuple[Any, ...]) -> Any:
+        """A block's modes at ``args``: as its conditions decide, or blended by ``sliding`` with those
+        it fixes for linearisation (modes are 0 or 1, so the blend is exact at 0 and 1)."""
+        m = model.modes(*args)
+        if self.sliding is not None and model.modes_small_signal is not None:
+            m = self.sliding * model.modes_small_signal(*args) + (1 - self.sliding) * m
+        return m
 
     def _with_xc(self, X: Any, xc: Any) -> Any:
         if not self.lay.cont:

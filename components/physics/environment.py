@@ -87,8 +87,10 @@ class InclinedObject(Block):
         m, g = p["mass"], p["g"]
         applied = fc - m * g * ca.sin(p["beta"])
         coulomb = p["mu"] * m * g * ca.cos(p["beta"])
+        # held by static friction, the box stays held under small forces: linearised as found (a stuck
+        # box is part of the rigid environment the tool port is judged against), unlike the drives
         friction = karnopp(self, x["v"], applied, coulomb, coulomb, m, p["v_eps"], p["t_stick"],
-                           ca.sign(x["v"]) * coulomb)
+                           ca.sign(x["v"]) * coulomb, linearise_sliding=False)
         return {"s": x["v"], "v": (applied - friction) / m}
 
 

@@ -20,13 +20,16 @@ Ctx = dict[str, Any]
 
 
 def karnopp(block: Block, v: Any, applied: Any, up: Any, down: Any, inertia: Any, v_eps: Any, t_stick: Any,
-            kinetic: Any) -> Any:
+            kinetic: Any, linearise_sliding: bool = True) -> Any:
     """Karnopp stick-slip (Karnopp 1985), the one helper for every static friction in the library:
     inside the stick band |v| < v_eps, friction cancels the applied force up to its breakaway
     levels (``up`` for motion in +, ``down`` in -, both >= 0) and damps v to zero within t_stick;
     outside it, or beyond breakaway, it is ``kinetic`` / the breakaway level. Stick or slip is a
-    mode of ``block`` (Block.mode): decided at each step's start and kept through the stages."""
-    slow = block.mode("stick_band", ca.fabs(v) < v_eps)
+    mode of ``block`` (Block.mode): decided at each step's start and kept through the stages. With
+    ``linearise_sliding`` (a drive) a linearisation takes it as sliding (the kinetic law's local slope;
+    a Coulomb level adds none): a drive stuck at rest would otherwise be a rigid lock and its loop
+    would show no gain at all; without it (an object held in the environment) as found."""
+    slow = block.mode("stick_band", ca.fabs(v) < v_eps, small_signal=False if linearise_sliding else None)
     holds = block.mode("holds", ca.logic_and(applied <= up, applied >= -down))
     stick = applied + inertia * v / t_stick
     breaking = ca.if_else(applied > 0, up, -down)

@@ -60,7 +60,9 @@ def test_impact_verdicts_come_from_the_metrics():
     assert not bad["stable"] and bad["contact_losses"] > 5
     table = [good, bad]
     md = impact.markdown(table)
-    assert "| fb-js-ic | on | yes |" in md and "| pb-js-ic | on | NO |" in md
+    assert good["verdict"] == "stable" and bad["verdict"] == "unstable"
+    assert "sustained oscillation" in bad["verdict_reason"] and "contact lost" in bad["verdict_reason"]
+    assert "| fb-js-ic | on | stable |" in md and "| pb-js-ic | on | unstable |" in md
 
 
 def test_cli_runs_one_scheme_and_writes_metrics(tmp_path, capsys):
@@ -79,7 +81,8 @@ def test_cli_runs_one_scheme_and_writes_metrics(tmp_path, capsys):
 def test_analysis_at_the_operating_point_agrees_with_simulation():
     good = impact.analyse_run(*impact.run("fb-js-ic", False))
     bad = impact.analyse_run(*impact.run("pb-js-ic", True))
-    assert good["simulated_stable"] and good["analysis_stable"] and good["agree"]
+    assert good["simulated_stable"] and good["agree"] and good["stuck_drives"]  # stuck in contact at the end
+    assert good["analysis_stable_held"]  # as the run holds its drives; sliding says what stiction holds back
     assert not bad["simulated_stable"] and not bad["analysis_stable"] and bad["spectral_radius"] > 1 + 1e-4
     # the growing oscillation: the joints' motor-spring resonance region (~30 Hz) and above
     assert 15 < bad["growing_oscillation_hz"] < 200
