@@ -35,6 +35,7 @@ from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 MAX_NAME = 1024  # characters of an FMU variable name that becomes a port (and a column of every result file)
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
 
 
 class FMUError(ModelError):
@@ -121,6 +122,10 @@ class FMUBlock(Block):
                           f"{', '.join(skipped)}", stacklevel=2)
         experiment = md.defaultExperiment
         self.start_time = float(experiment.startTime) if experiment and experiment.startTime else 0.0
+        # what the FMU's DefaultExperiment says of a run: its length and step (None where it is silent)
+        self.default_t_end = float(experiment.stopTime) - self.start_time if experiment and experiment.stopTime \
+            else None
+        self.default_step = float(experiment.stepSize) if experiment and experiment.stepSize else None
         if communication_step == "default":
             if not (experiment and experiment.stepSize):
                 raise FMUError(f"FMU {self.path}: communication_step='default' but its DefaultExperiment "
@@ -422,6 +427,10 @@ class FMURuntime:
         """Whether the FMU asked to end the simulation in the step that returned ``status``."""
         raise NotImplementedError
 
+    def last_successful_time(self) -> float | None:
+        """FMU time up to which the last doStep computed (None where the FMU does not say)."""
+        raise NotImplementedError
+
     def set_inputs(self, u: np.ndarray) -> None:
         if not self.n_in:
             return
@@ -479,8 +488,13 @@ class FMURuntime:
             self.cycle_call, self.cycle_args = bound
 
     def _after_step(self, status: int, t: float, h: float) -> None:
-        """What a doStep's status other than plain OK means: the end of the simulation, Discard, an error."""
+        """What a doStep's status other than plain OK means: the end of the simulation (after the step
+        completed, with its outputs, or before it), Discard, an error."""
         if status <= 2 and self.ended_itself(status):
+            last = self.last_successful_time()
+            if last is not None and last - self.t0 >= t + h - 1e-9 * max(1.0, abs(t + h)):
+                raise SimulationEnded(f"{self.where} ended the simulation after completing the step to t = "
+                                      f"{t + h:.9g} s", self.get_outputs(), t + h)
             raise SimulationEnded(f"{self.where} ended the simulation in the step from t = {t:.9g} s")
         if status == 2:
             raise SimulationError(f"{self.where}: doStep returned Discard (it could not complete the step "
@@ -531,6 +545,7 @@ class FMI2Runtime(FMURuntime):
         self.bind_io(functions)
         self._step = functions["fmi2DoStep"]
         self._boolean_status = functions["fmi2GetBooleanStatus"]
+        self._real_status = functions.get("fmi2GetRealStatus")
         self.bind_cycle(2, functions)
 
     def raw_step(self, t: float, h: float) -> int:
@@ -542,6 +557,14 @@ class FMI2Runtime(FMURuntime):
         flag = ctypes.c_int(0)
         st = self._boolean_status(self.fmu.component, FMI2_TERMINATED, ctypes.byref(flag))
         return st == 0 and bool(flag.value)
+
+    def last_successful_time(self) -> float | None:
+        """FMI 2.0 fmi2GetRealStatus(fmi2LastSuccessfulTime), asked after a Discard."""
+        if self._real_status is None:
+            return None
+        value = ctypes.c_double(0.0)
+        st = self._real_status(self.fmu.component, FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(value))
+        return value.value if st == 0 else None
 
 
 class FMI3Runtime(FMURuntime):
@@ -581,6 +604,12 @@ class FMI3Runtime(FMURuntime):
     def ended_itself(self, status: int) -> bool:
         """FMI 3.0 fmi3DoStep's terminateSimulation, of the last raw_step or cycle (each clears its flag)."""
         return bool(self._flags[1].value or (self.cycle_args is not None and self.cycle_args.terminate))
+
+    def last_successful_time(self) -> float | None:
+        """FMI 3.0 fmi3DoStep's lastSuccessfulTime, of the call that asked to end."""
+        if self.cycle_args is not None and self.cycle_args.terminate:
+            return float(self.cycle_args.last)
+        return float(self._last.value)
 
 
 RUNTIMES: dict[str, type[FMURuntime]] = {"2.0": FMI2Runtime, "3.0": FMI3Runtime}  # one object per FMI version

@@ -46,7 +46,8 @@ class Var:
 
 FAULTS = (Var("fail_at_step", "parameter", "", -1.0), Var("fatal_at_step", "parameter", "", -1.0),
           Var("nan_after", "parameter", "s", -1.0), Var("terminate_at", "parameter", "s", -1.0),
-          Var("crash_at_step", "parameter", "", -1.0), Var("hang_at_step", "parameter", "", -1.0))
+          Var("crash_at_step", "parameter", "", -1.0), Var("hang_at_step", "parameter", "", -1.0),
+          Var("end_after", "parameter", "s", -1.0))
 
 MODELS: dict[str, tuple[str, tuple[Var, ...], bool]] = {
     # name: (C macro, variables in value-reference order, outputs feed through from inputs)

@@ -295,10 +295,25 @@ def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_
         if path.endswith(".ssp"):
             return from_ssp(path, isolate=isolate, fmu_timeout=fmu_timeout)
         d = Diagram("fmu")
-        d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout))
+        block = d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout))
+        d.scenario = {k: v for k, v in (("t_end", block.default_t_end), ("step", block.default_step)) if v}
         return d
 
     return Experiment(path, build, f"the file {path}")
+
+
+def _file_timing(args: argparse.Namespace, diagram: Diagram) -> None:
+    """An FMU's or SSP's run length and step: the flags, else what the file's DefaultExperiment (and
+    an SSP's step-size hints) say, printed; one line naming what is still missing."""
+    kind = "SSP" if args.system.endswith(".ssp") else "FMU"
+    missing = [flag for flag, key in (("--t-end", "t_end"), ("--step", "step"))
+               if getattr(args, key) is None and diagram.scenario.get(key) is None]
+    if missing:
+        raise ModelError(f"running {args.system} needs {' and '.join(missing)}: its {kind} declares no "
+                         + " nor ".join({"--t-end": "stopTime", "--step": "stepSize"}[m] for m in missing))
+    taken = [f"{key} {diagram.scenario[key]:g} s" for key in ("t_end", "step") if getattr(args, key) is None]
+    if taken:
+        print(f"{args.system}: {', '.join(taken)} from the {kind}'s DefaultExperiment", file=sys.stderr)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -309,8 +324,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.system.endswith((".fmu", ".ssp")):
         experiment = _file_system(args.system, args.isolate,
                                   DEFAULT_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout)
-        if args.step is None or args.t_end is None:
-            raise ModelError(f"running {args.system} needs --t-end and --step (the communication step)")
     else:
         experiment = registry.load(args.system)
     options = _system_options(experiment, args)
@@ -326,6 +339,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{len(table)} runs; wrote {Path(args.out) / 'metrics.json'}, {experiment.report} and the figure")
         return 0
     diagram = experiment.build(**options)
+    if args.system.endswith((".fmu", ".ssp")):
+        _file_timing(args, diagram)
     params = parse_params(diagram, args.set)  # run-time parameters: the built diagram is not changed
     timing = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
               .items() if v is not None}

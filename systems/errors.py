@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .results import Result
@@ -22,7 +22,14 @@ class DivergenceError(SimulationError):
 
 class SimulationEnded(Exception):
     """A black box ended the simulation itself (an FMU's fmi2Terminated / terminateSimulation): not a
-    failure; the engine ends the run there and keeps what it recorded."""
+    failure; the engine ends the run there and keeps what it recorded. ``outputs``: the block's
+    outputs after a step it completed before asking to end (FMI 3 terminateSimulation with OK, FMI 2
+    Discard with lastSuccessfulTime at the step's end), up to diagram time ``until`` [s]; None when
+    the step was not taken."""
+
+    def __init__(self, message: str, outputs: Any = None, until: float | None = None) -> None:
+        super().__init__(message)
+        self.outputs, self.until = outputs, until
 
 
 class EndedEarlyWarning(UserWarning):

@@ -87,6 +87,8 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
         X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
                                                           info=ended)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
+    if "final_time_s" in ended and len(result.time):  # a block ended the run between two records
+        result.time[-1] = ended.pop("final_time_s")
     result.snapshots = {t: kept[u] for t, u in snapshots.items() if kept[u] is not None}  # a stopped run: up to it
     result.info.update(params=dict(params or {}), engine=engine, method=method, step=h, coupling=coupling,
                        inline_parameters=inline_parameters,

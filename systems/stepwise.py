@@ -89,6 +89,8 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     # the output phase, decided once per block: (path, its signals, its time table, symbolic, sampled, rate)
     phase = [(path, lay.block_sig[path], timed[path][0] if path in timed else None, path in lay.xc or path in lay.xd,
               path in lay.xd, plan.rates[path]) for path in plan.order]
+    ending: SimulationEnded | None = None  # a box ended the run after completing a step: record its end
+    end_step = n_steps
     try:
         for k in range(n_steps + 1):
             t = k * h
@@ -109,7 +111,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                     sig[bs] = fresh[path]
                 elif rate.hit(k):
                     sig[bs] = fresh[path]
-            if k % steps_per_rec == 0:
+            if k % steps_per_rec == 0 or (ending is not None and k >= end_step):
                 X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
                 if not guard.ok(X_hist[rec], sig):
                     bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
@@ -121,6 +123,13 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
             elif not all_finite(sig):
                 bad = first_bad(X[None, lay.recorded], sig[None, :], bounds)
                 return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
+            if ending is not None and k >= end_step:  # the completed step's outputs are recorded: done
+                if info is not None:
+                    info["ended_early"] = str(ending)
+                    if k % steps_per_rec:
+                        info["final_time_s"] = t  # the last record is off the recording grid
+                bar.close()
+                return X_hist[:rec], sig_hist[:rec], last_full, None
             if lay.ledger:
                 ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:
@@ -140,6 +149,9 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 else:
                     _step_gauss_seidel(lay, fns, gs_phase, runtimes, fresh, sig, X, P, k, t, inject)
             except SimulationEnded as end:
+                if end.outputs is not None:  # completed: on to the step's end, recorded there
+                    ending, end_step = end, round(end.until / h)
+                    continue
                 if info is not None:
                     info["ended_early"] = str(end)
                 bar.close()
@@ -219,6 +231,8 @@ def _step_box(rt: Any, u: np.ndarray, t: float, h: float) -> np.ndarray:
     try:
         return rt.cycle(u, t, h)
     except SimulationEnded as end:
+        if end.outputs is not None:  # the step was completed: the run ends at its end, with its outputs
+            raise SimulationEnded(f"{end} (run ended at t = {end.until:.9g} s)", end.outputs, end.until) from None
         raise SimulationEnded(f"{end} (run ended at t = {t:.9g} s)") from None
     except SimulationError as exc:
         raise SimulationError(f"{exc} (step from t = {t:.9g} s; last good step ended there)") from exc
@@ -230,8 +244,16 @@ def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.n
     plan = lay.plan
     due = [p for p in lay.black if plan.rates[p].hit(k)]
     inputs = {p: _gather(lay, p, sig, inject, k) for p in due}
+    ended: SimulationEnded | None = None
     for path in due:
-        fresh[path] = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
+        try:
+            fresh[path] = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
+        except SimulationEnded as end:
+            if end.outputs is None:
+                raise
+            fresh[path], ended = end.outputs, end  # completed: the others complete this step too
+    if ended is not None:
+        raise ended
 
 
 def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[Any, ...]], runtimes: dict[str, Any],
@@ -244,6 +266,7 @@ def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[An
     (path, its signals, its table at t_k + h or None, black box, rate) of the blocks that take part."""
     h = lay.plan.step
     seen = sig.copy()
+    ended: SimulationEnded | None = None
     for path, bs, table, black, rate in phase:
         if table is not None:
             seen[bs] = table[k]
@@ -253,5 +276,13 @@ def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[An
             continue
         start = k + 1 - rate.period
         if start >= 0 and rate.hit(k + 1):
-            fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h, rate.period * h)
+            try:
+                fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h,
+                                        rate.period * h)
+            except SimulationEnded as end:
+                if end.outputs is None:
+                    raise
+                fresh[path], ended = end.outputs, end  # completed: the others complete this step too
             seen[bs] = fresh[path]
+    if ended is not None:
+        raise ended

@@ -54,7 +54,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
     (void)noSet;
     int rc = model_do_step(&((Inst*)c)->s, t, h);
-    return rc == 0 ? fmi2OK : (rc == 1 ? fmi2Error : (rc == 3 ? fmi2Discard : fmi2Fatal));
+    return rc == 0 ? fmi2OK : (rc == 1 ? fmi2Error : (rc == 3 || rc == 4 ? fmi2Discard : fmi2Fatal));
 }
 
 /* FMU state: the whole ModelState (canGetAndSetFMUstate, canSerializeFMUstate). */

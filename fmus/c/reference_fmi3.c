@@ -76,10 +76,10 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     Inst* i = (Inst*)c;
     int rc = model_do_step(&i->s, t, h);
     if (eventNeeded) *eventNeeded = fmi3False;
-    if (terminate) *terminate = rc == 3 ? fmi3True : fmi3False;
+    if (terminate) *terminate = rc == 3 || rc == 4 ? fmi3True : fmi3False;
     if (early) *early = fmi3False;
     if (last) *last = i->s.time;
-    return rc == 0 || rc == 3 ? fmi3OK : (rc == 1 ? fmi3Error : fmi3Fatal);
+    return rc == 0 || rc >= 3 ? fmi3OK : (rc == 1 ? fmi3Error : fmi3Fatal);
 }
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState* st) {
     if (*st == NULL) *st = malloc(sizeof(ModelState));

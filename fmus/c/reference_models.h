@@ -3,7 +3,10 @@
  * Fault injection (for the master's error handling tests): fail_at_step / fatal_at_step make
  * doStep return Error / Fatal at that step index, nan_after makes the outputs NaN from that time,
  * terminate_at makes the FMU end the simulation itself: a step beyond that time is refused with
- * fmi2Discard + fmi2Terminated (FMI 2) or terminateSimulation (FMI 3); crash_at_step calls abort()
+ * fmi2Discard + fmi2Terminated (FMI 2) or terminateSimulation (FMI 3); end_after completes the step
+ * that reaches that time and then asks to end, as the Modelica Reference FMU Stair does (FMI 2:
+ * fmi2Discard, fmi2Terminated, fmi2LastSuccessfulTime = the step's end; FMI 3: OK with
+ * terminateSimulation and lastSuccessfulTime = the step's end); crash_at_step calls abort()
  * and hang_at_step never returns from doStep at that step index (the isolation tests). */
 #include <stdlib.h>
 #include <math.h>
@@ -154,7 +157,8 @@ static void model_outputs(ModelState* s) {
 #error "define MODEL_ROTOR, MODEL_PD, MODEL_PI_LIMITED, MODEL_DRIVETRAIN, MODEL_COUNTER or MODEL_STATESPACE"
 #endif
 
-/* 0 ok, 1 error, 2 fatal, 3 the FMU ends the simulation (the step is not taken) */
+/* 0 ok, 1 error, 2 fatal, 3 the FMU ends the simulation (the step is not taken), 4 the step is taken
+ * and then the FMU ends the simulation */
 static int model_do_step(ModelState* s, double t, double h) {
     if (s->terminated || (s->r[V_terminate_at] >= 0 && t + h > s->r[V_terminate_at] * (1 + 1e-12))) {
         s->terminated = 1;
@@ -170,5 +174,9 @@ static int model_do_step(ModelState* s, double t, double h) {
     s->time = t + h;
     s->steps += 1;
     model_outputs(s);
+    if (s->r[V_end_after] >= 0 && s->time >= s->r[V_end_after] * (1 - 1e-12)) {
+        s->terminated = 1;
+        return 4;
+    }
     return 0;
 }
