@@ -29,6 +29,46 @@ class Gain(Block):
         return {"y": p["k"] * u["u"]}
 
 
+class Affine(Block):
+    """y = factor u + offset, from one quantity to another (SSP's LinearTransformation and the
+    conversion between compatible units on a connection)."""
+
+    parameters = (Parameter("factor", 1.0, "(of y)/(of u)", "factor"), Parameter("offset", 0.0, "(of y)", "offset"))
+
+    def __init__(self, name: str, factor: float = 1.0, offset: float = 0.0, quantity: Quantity | None = Dimensionless,
+                 out_quantity: Quantity | None = None) -> None:
+        self.q_in, self.q_out = quantity, out_quantity or quantity
+        super().__init__(name, factor=factor, offset=offset)
+
+    def declare(self) -> None:
+        self.add_input("u", self.q_in)
+        self.add_output("y", self.q_out)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"y": p["factor"] * u["u"] + p["offset"]}
+
+
+class ValueMap(Block):
+    """y = the target of the entry whose source equals u, else u itself (SSP's Boolean and Integer
+    mapping transformations; booleans as 0 / 1)."""
+
+    def __init__(self, name: str, entries: list[tuple[float, float]], quantity: Quantity | None = Dimensionless,
+                 out_quantity: Quantity | None = None) -> None:
+        self.entries = [(float(a), float(b)) for a, b in entries]
+        self.q_in, self.q_out = quantity, out_quantity or quantity
+        super().__init__(name)
+
+    def declare(self) -> None:
+        self.add_input("u", self.q_in)
+        self.add_output("y", self.q_out)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        y = u["u"]
+        for source, target in reversed(self.entries):
+            y = ca.if_else(u["u"] == source, target, y)
+        return {"y": y}
+
+
 class Sum(Block):
     """y = u1 - u2 (``signs`` chooses + or - per input), e.g. a tracking error."""
 

@@ -1,66 +1,30 @@
 """SSP 1.0 system files: a diagram as SystemStructure.ssd + one co-simulation FMU per block
 (``to_ssp``), and any .ssp of co-simulation FMUs read back as a diagram of FMUBlocks
-(``from_ssp``). The SSD carries the connectors' units (ssc:Units with SI base units), each
+(``from_ssp``, fmus/ssp_read.py). The SSD carries the connectors' units (ssc:Units with SI base units), each
 component's communication step (the OSP annotation ``osp:StepSizeHint`` that libcosim reads) and its
 parameter values and input defaults as an inline SSV parameter set: an input bound there and left
 unconnected keeps that value; an unconnected input without one is an error, as in a diagram."""
 
 from __future__ import annotations
 
-import atexit
-import re
-import shutil
 import tempfile
-import warnings
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-from xml.etree import ElementTree as ET
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import escape, quoteattr
 
 from fmpy.model_description import read_model_description
 from jointsim.components.block import ModelError
 from jointsim.systems.diagram import Diagram
 
-from .archive import ArchiveError, extract_private
 from .export import export_fmu
-from .fmu_block import FMUBlock, port_name
+from .ssp_common import NS, STEP_ANNOTATION, base_unit
+from .ssp_read import from_ssp
+
+__all__ = ["from_ssp", "to_ssp"]
 
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
-
-NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
-# a component's communication step, as the Open Simulation Platform writes it (libcosim and Vico read it)
-STEP_ANNOTATION = "com.opensimulationplatform"
-# SI base-unit exponents (kg, m, s, A, K, mol, cd, rad) of the unit symbols our ports use
-BASE_UNITS = {"kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1}, "mol": {"mol": 1},
-              "cd": {"cd": 1}, "rad": {"rad": 1}, "N": {"kg": 1, "m": 1, "s": -2},
-              "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
-              "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "Hz": {"s": -1}, "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
-              "H": {"kg": 1, "m": 2, "s": -2, "A": -2}, "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1},
-              "deg": None}
-
-
-def base_unit(unit: str) -> dict[str, int] | None:
-    """The SI base-unit exponents of a unit written like ours ('N.m.s/rad', 'kg.m2', 'm/s2'); None
-    when a symbol is not a product of SI units (then the connector carries no unit)."""
-    if not unit or unit == "1" or "|" in unit or "(" in unit:
-        return None
-    exps: dict[str, int] = {}
-    for sign, part in zip((1, -1), (unit.split("/", 1) + [""])[:2]):
-        for factor in filter(None, part.split(".")):
-            match = re.fullmatch(r"([A-Za-z]+?)(-?\d*)", factor)
-            symbol = match.group(1) if match else ""
-            if BASE_UNITS.get(symbol) is None:
-                return None
-            power = sign * int(match.group(2) or 1)
-            for b, e in BASE_UNITS[symbol].items():
-                exps[b] = exps.get(b, 0) + power * e
-    return {b: e for b, e in exps.items() if e}
-
 
 def _units_element(units: set[str]) -> str:
     rows = []
@@ -168,67 +132,3 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
                 zf.write(fmu, f"resources/{name}.fmu")
         part.replace(path)
     return path
-
-
-def from_ssp(path: str | Path, name: str | None = None, **fmu_options: Any) -> Diagram:
-    """A diagram of FMUBlocks from an .ssp of co-simulation FMUs (flat systems): inline SSV parameter
-    values (and input defaults) set the FMUs' parameters, a step-size hint each component's
-    communication step (the diagram's step defaults to the smallest). ``fmu_options`` go to every
-    FMUBlock (``isolate``, ``fmu_timeout``)."""
-    try:
-        folder = extract_private(path, "SSP")
-    except ArchiveError as exc:
-        raise ModelError(str(exc)) from None
-    atexit.register(shutil.rmtree, folder, True)  # the FMUBlocks read their files from here
-    ssd_file = folder / "SystemStructure.ssd"
-    if not ssd_file.is_file():
-        raise ModelError(f"SSP {path}: no SystemStructure.ssd")
-    try:
-        root = ET.parse(ssd_file).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"SSP {path}: SystemStructure.ssd is not valid XML: {exc}") from None
-    system = root.find("ssd:System", NS)
-    if system is None:
-        raise ModelError(f"SSP {path}: SystemStructure.ssd has no ssd:System")
-    d = Diagram("".join(ch if ch.isalnum() or ch == "_" else "_" for ch in (name or root.get("name") or "ssp")))
-    for comp in system.findall("ssd:Elements/ssd:Component", NS):
-        cname, source = comp.get("name"), comp.get("source", "")
-        fmu = (folder / source).resolve()
-        if folder.resolve() not in fmu.parents:
-            raise ModelError(f"SSP {path}: component {cname} points outside the archive ({source})")
-        bound = _bound_values(comp)
-        inputs = {c.get("name", "") for c in comp.findall("ssd:Connectors/ssd:Connector[@kind='input']", NS)}
-        values = {n: v for n, v in bound.items() if n not in inputs}
-        defaults = {n: v for n, v in bound.items() if n in inputs}
-        step_note = next((e for e in comp.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{STEP_ANNOTATION}']/*", NS)
-                          if e.tag.endswith("}StepSizeHint")), None)  # any namespace URI, as OSP tools read it
-        comm_step = float(step_note.get("value")) if step_note is not None else None
-        try:
-            d.add(FMUBlock(cname, fmu, communication_step=comm_step, input_defaults=defaults, **fmu_options,
-                           **values))
-        except ModelError as exc:
-            raise ModelError(f"SSP {path}: component {cname}: {exc}") from None
-        if comm_step is not None:
-            d.scenario["step"] = min(comm_step, d.scenario.get("step", comm_step))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # unit checks happen inside each FMU's description
-        for con in system.findall("ssd:Connections/ssd:Connection", NS):
-            d.connect(f"{con.get('startElement')}.{port_name(con.get('startConnector', ''))}",
-                      f"{con.get('endElement')}.{port_name(con.get('endConnector', ''))}")
-    exp = root.find("ssd:DefaultExperiment", NS)
-    if exp is not None and exp.get("stopTime"):
-        d.scenario["t_end"] = float(exp.get("stopTime"))
-    return d
-
-
-def _bound_values(comp: ET.Element) -> dict[str, float]:
-    """Parameter values of a component's inline SSV parameter sets (Real, Integer, Boolean)."""
-    values: dict[str, float] = {}
-    for prm in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
-                            "ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
-        for kind in ("Real", "Integer", "Boolean"):
-            value = prm.find(f"ssv:{kind}", NS)
-            if value is not None:
-                text = value.get("value", "")
-                values[prm.get("name", "")] = 1.0 if text == "true" else 0.0 if text == "false" else float(text)
-    return values

@@ -7,6 +7,7 @@ import warnings
 import fmpy
 import numpy as np
 import pytest
+from jointsim.components.block import ModelError
 from jointsim.fmus import FMUBlock
 from jointsim.fmus.reference_fmus import build_reference_fmu
 from jointsim.systems import Diagram
@@ -69,3 +70,153 @@ def test_the_cli_takes_the_run_from_the_fmus_default_experiment(ending, tmp_path
     assert main(["run", str(ending[2]), "--t-end", "0.5", "--out", str(tmp_path / "p")]) == 0
     assert "step 0.001 s from the FMU's DefaultExperiment" in capsys.readouterr().err
     assert np.load(tmp_path / "p" / "result.npz")["time"][-1] == pytest.approx(0.5)
+
+
+# ---- SSP: every construct that changes numbers is read, the rest refused -------------------------
+SSD_HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription '
+            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+            'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+            'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+            'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping" version="1.0" name="loop">\n')
+
+
+def _ssp(tmp_path, fmu_dir, connection_tau: str = "", rotor_binding: str = "", extra_files=None,
+         tau_units: tuple[str, str] = ("", ""), extra: str = "") -> str:
+    """rotor + PD (reference FMUs) as an SSP; ``connection_tau`` goes inside the pd.tau -> rotor.tau
+    connection, ``rotor_binding`` inside the rotor's ssd:ParameterBindings."""
+    import zipfile
+
+    def real(unit: str) -> str:
+        return f'<ssc:Real unit="{unit}"/>' if unit else "<ssc:Real/>"
+
+    ssd = SSD_HEAD + f"""  <ssd:System name="loop">
+    <ssd:Elements>
+      <ssd:Component name="rotor" source="resources/rotor.fmu" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors><ssd:Connector name="tau" kind="input">{real(tau_units[1])}</ssd:Connector>
+          <ssd:Connector name="phi" kind="output"/><ssd:Connector name="w" kind="output"/>
+          <ssd:Connector name="J" kind="parameter"/></ssd:Connectors>
+        <ssd:ParameterBindings>{rotor_binding}</ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="pd" source="resources/pd.fmu" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors><ssd:Connector name="tau" kind="output">{real(tau_units[0])}</ssd:Connector>
+          <ssd:Connector name="ref" kind="input"/><ssd:Connector name="phi" kind="input"/>
+          <ssd:Connector name="w" kind="input"/></ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0"
+          name="pd"><ssv:Parameters><ssv:Parameter name="ref"><ssv:Real value="1.0"/></ssv:Parameter>
+          </ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="pd" startConnector="tau" endElement="rotor" endConnector="tau">{connection_tau}
+      </ssd:Connection>
+      <ssd:Connection startElement="rotor" startConnector="phi" endElement="pd" endConnector="phi"/>
+      <ssd:Connection startElement="rotor" startConnector="w" endElement="pd" endConnector="w"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:Units><ssc:Unit name="N.m"><ssc:BaseUnit kg="1" m="2" s="-2"/></ssc:Unit>
+    <ssc:Unit name="N.cm"><ssc:BaseUnit kg="1" m="2" s="-2" factor="0.01"/></ssc:Unit>
+    <ssc:Unit name="rad/s"><ssc:BaseUnit s="-1" rad="1"/></ssc:Unit></ssd:Units>{extra}
+  <ssd:DefaultExperiment startTime="0" stopTime="0.5"/>
+</ssd:SystemStructureDescription>
+"""
+    path = tmp_path / f"loop{len(list(tmp_path.iterdir()))}.ssp"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.write(fmu_dir / "rotor_fmi2.fmu", "resources/rotor.fmu")
+        zf.write(fmu_dir / "pd_fmi2.fmu", "resources/pd.fmu")
+        for name, text in (extra_files or {}).items():
+            zf.writestr(name, text)
+    return str(path)
+
+
+def _run_ssp(path: str) -> np.ndarray:
+    from jointsim.fmus.ssp import from_ssp
+
+    d = from_ssp(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return np.ravel(d.simulate(t_end=0.5, step=1e-3)["rotor.phi"])
+
+
+def _run_blocks(fmu_dir, rotor: dict, pd: dict) -> np.ndarray:
+    d = Diagram("loop")
+    d.add(FMUBlock("rotor", fmu_dir / "rotor_fmi2.fmu", **rotor))
+    d.add(FMUBlock("pd", fmu_dir / "pd_fmi2.fmu", input_defaults={"ref": 1.0}, **pd))
+    d.connect("pd.tau", "rotor.tau")
+    d.connect("rotor.phi", "pd.phi")
+    d.connect("rotor.w", "pd.w")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return np.ravel(d.simulate(t_end=0.5, step=1e-3)["rotor.phi"])
+
+
+def test_a_linear_transformation_on_a_connection_scales_it(fmu_dir, tmp_path):
+    scaled = _run_ssp(_ssp(tmp_path, fmu_dir, '<ssc:LinearTransformation factor="2"/>'))
+    doubled = _run_blocks(fmu_dir, {}, {"kp": 4.0, "kd": 0.2})  # tau = 2 (kp e - kd w): doubling is exact
+    plain = _run_ssp(_ssp(tmp_path, fmu_dir))
+    assert np.array_equal(scaled, doubled) and not np.array_equal(scaled, plain)
+
+
+def test_parameters_from_an_external_ssv_with_a_mapping_and_units(fmu_dir, tmp_path):
+    ssv = ('<?xml version="1.0"?><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/'
+           'SystemStructureParameterValues" xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="inertia"><ssv:Real value="20" '
+           'unit="g.m2"/></ssv:Parameter></ssv:Parameters><ssv:Units><ssc:Unit name="g.m2"><ssc:BaseUnit kg="1" '
+           'm="2" factor="0.001"/></ssc:Unit><ssc:Unit name="kg.m2"><ssc:BaseUnit kg="1" m="2"/></ssc:Unit>'
+           '</ssv:Units></ssv:ParameterSet>')
+    ssm = ('<?xml version="1.0"?><ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/'
+           'SystemStructureParameterMapping"><ssm:MappingEntry source="inertia" target="J"/></ssm:ParameterMapping>')
+    binding = ('<ssd:ParameterBinding source="resources/rotor.ssv"><ssd:ParameterMapping '
+               'source="resources/rotor.ssm"/></ssd:ParameterBinding>')
+    # the rotor's J connector declares kg.m2, the SSV gives g.m2: 20 g.m2 = 0.02 kg.m2
+    path = _ssp(tmp_path, fmu_dir, rotor_binding=binding,
+                extra_files={"resources/rotor.ssv": ssv, "resources/rotor.ssm": ssm})
+    path = path.replace("\n", "")
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:
+        ssd = zf.read("SystemStructure.ssd").decode().replace('<ssd:Connector name="J" kind="parameter"/>',
+                                                              '<ssd:Connector name="J" kind="parameter">'
+                                                              '<ssc:Real unit="kg.m2"/></ssd:Connector>')
+        files = {n: zf.read(n) for n in zf.namelist()}
+    files["SystemStructure.ssd"] = ssd.replace("</ssd:Units>", '<ssc:Unit name="kg.m2"><ssc:BaseUnit kg="1" m="2"/>'
+                                               "</ssc:Unit></ssd:Units>").encode()
+    with zipfile.ZipFile(path, "w") as zf:
+        for n, data in files.items():
+            zf.writestr(n, data)
+    from jointsim.fmus.ssp import from_ssp
+
+    assert from_ssp(path).items["rotor"].values["J"] == pytest.approx(0.02, rel=1e-15)  # was the FMU's 0.01
+    assert np.array_equal(_run_ssp(path), _run_blocks(fmu_dir, {"J": 0.02}, {}))
+
+
+def test_connector_units_are_converted_and_incompatible_ones_refused(fmu_dir, tmp_path):
+    from jointsim.fmus.ssp import from_ssp
+
+    converted = _run_ssp(_ssp(tmp_path, fmu_dir, tau_units=("N.m", "N.cm")))  # 1 N.m arrives as 100 N.cm
+    assert np.array_equal(converted, _run_ssp(_ssp(tmp_path, fmu_dir, '<ssc:LinearTransformation factor="100"/>')))
+    with pytest.raises(ModelError, match=r"units N.m and rad/s measure different quantities"):
+        from_ssp(_ssp(tmp_path, fmu_dir, tau_units=("N.m", "rad/s")))
+
+
+@pytest.mark.parametrize("construct, named", [
+    ('<ssd:SignalDictionaries><ssd:SignalDictionary name="x"/></ssd:SignalDictionaries>', "ssd:SignalDictionaries"),
+    ('<ssd:Enumerations><ssc:Enumeration name="e"/></ssd:Enumerations>', "ssd:Enumerations"),
+])
+def test_what_the_reader_does_not_read_is_refused_in_one_line(fmu_dir, tmp_path, construct, named):
+    from jointsim.fmus.ssp import from_ssp
+
+    with pytest.raises(ModelError, match=f"<{named}> is not supported by jointsim's SSP reader") as err:
+        from_ssp(_ssp(tmp_path, fmu_dir, extra=construct))
+    assert "\n" not in str(err.value)
+    with pytest.raises(ModelError, match="EnumerationMappingTransformation> is not supported"):
+        from_ssp(_ssp(tmp_path, fmu_dir, '<ssc:EnumerationMappingTransformation/>'))
+
+
+def test_boolean_and_integer_mappings_map_their_entries():
+    from jointsim.components.basic import ValueMap
+
+    d = Diagram("maps")
+    d.add(ValueMap("m", [(1.0, 3.0), (2.0, 7.0)]))
+    model = d.items["m"].model
+    assert [float(model.out(0, [], [u], [])) for u in (1.0, 2.0, 5.0)] == [3.0, 7.0, 5.0]  # unmapped: unchanged
