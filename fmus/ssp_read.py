@@ -282,7 +282,11 @@ def _connect(d: Diagram, con: ET.Element, index: int, units: dict[str, Unit],
     src, dst = f"{s_el}.{port_name(s_con)}", f"{e_el}.{port_name(e_con)}"
     at = f"{where}: connection {s_el}.{s_con} -> {e_el}.{e_con}"
     transform = next((c for c in con if _local(c.tag)[1].endswith("Transformation")), None)
-    conv = conversion(connector_units.get((s_el, s_con), ""), connector_units.get((e_el, e_con), ""), units, at)
+    s_unit, e_unit = connector_units.get((s_el, s_con), ""), connector_units.get((e_el, e_con), "")
+    if s_unit and e_unit and s_unit in units and e_unit in units and units[s_unit][0] != units[e_unit][0]:
+        raise ModelError(f"unit mismatch: {e_el}.{e_con} [{e_unit}] <- {s_el}.{s_con} [{s_unit}] ({where}: the "
+                         "connectors' units measure different quantities)")
+    conv = conversion(s_unit, e_unit, units, at)
     if transform is None and conv is None:
         d.connect(src, dst)
         return

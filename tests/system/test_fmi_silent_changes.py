@@ -195,7 +195,7 @@ def test_connector_units_are_converted_and_incompatible_ones_refused(fmu_dir, tm
 
     converted = _run_ssp(_ssp(tmp_path, fmu_dir, tau_units=("N.m", "N.cm")))  # 1 N.m arrives as 100 N.cm
     assert np.array_equal(converted, _run_ssp(_ssp(tmp_path, fmu_dir, '<ssc:LinearTransformation factor="100"/>')))
-    with pytest.raises(ModelError, match=r"units N.m and rad/s measure different quantities"):
+    with pytest.raises(ModelError, match=r"unit mismatch: rotor.tau \[rad/s\] <- pd.tau \[N.m\]"):
         from_ssp(_ssp(tmp_path, fmu_dir, tau_units=("N.m", "rad/s")))
 
 
