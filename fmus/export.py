@@ -34,6 +34,8 @@ from jointsim.systems.master import hyperperiod_map
 from jointsim.systems.outputs import permitted
 from jointsim.systems.stepper import Stepper
 
+from .ssp_common import base_unit
+
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
 
@@ -134,7 +136,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
             lower = 0.0 if prm.positive and prm.lower is None else prm.lower
             for i in range(n):
                 p_vars.append(Variable(f"{pth}.{prm.name}" + (f"[{i}]" if n > 1 else ""), "parameter",
-                                       prm.unit, float(p0[sl.start + psl.start + i]),
+                                       element_unit(prm.unit, i, n), float(p0[sl.start + psl.start + i]),
                                        -math.inf if lower is None else float(lower),
                                        math.inf if prm.upper is None else float(prm.upper), prm.positive))
     variables = _unique_names(y_vars + w_vars + p_vars)
@@ -294,15 +296,26 @@ def _states_from_parameters(lay: RunLayout) -> list[tuple[int, int]]:
     return pairs
 
 
+def element_unit(unit: str, i: int, n: int) -> str:
+    """The unit of element ``i`` of an ``n``-element parameter: its own where the parameter lists one
+    per element ('N.m, N.m, N.m.s/rad, N.m'), else the parameter's."""
+    parts = [u.strip() for u in unit.split(",")]
+    return parts[i] if n > 1 and len(parts) == n else unit
+
+
 def _fmi_units(units: Iterable[str]) -> list[str]:
-    """The units worth declaring: not dimensionless "1", alternatives "a|b" or placeholders "(of y)"."""
-    return sorted({u for u in units if u and u != "1" and "|" not in u and "(" not in u})
+    """The units worth declaring: products of SI units (ssp_common.base_unit), not dimensionless "1",
+    alternatives "a|b", placeholders "(of y)" or lists "a, b"."""
+    return sorted({u for u in units if base_unit(u)})
 
 
 def _unit_definitions(units: list[str]) -> str:
+    """<UnitDefinitions>: each unit once, with its SI base-unit exponents (FMI 2.0 and 3.0 alike)."""
     if not units:
         return ""
-    rows = "".join(f'    <Unit name="{escape(u)}"/>\n' for u in units)
+    rows = "".join(f'    <Unit name="{escape(u)}"><BaseUnit '
+                   + " ".join(f'{b}="{e}"' for b, e in sorted((base_unit(u) or {}).items())) + "/></Unit>\n"
+                   for u in units)
     return f"  <UnitDefinitions>\n{rows}  </UnitDefinitions>\n"
 
 
@@ -464,7 +477,8 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
             psl = blk.model.p_layout.slices[prm.name]
             for i in range(psl.stop - psl.start):
                 rows.append(Variable(f"{pth}.{prm.name}" + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
-                                     "parameter", prm.unit, float(p0[sl.start + psl.start + i])))
+                                     "parameter", element_unit(prm.unit, i, psl.stop - psl.start),
+                                     float(p0[sl.start + psl.start + i])))
     s0 = len(rows)
     state_names = []
     for pth in lay.xc:

@@ -51,11 +51,13 @@ class FMUBlock(Block):
 
     def __init__(self, name: str, path: str | Path, communication_step: float | str | None = None,
                  input_defaults: bool | dict[str, Any] = False, isolate: bool = False,
-                 fmu_timeout: float = DEFAULT_TIMEOUT, **params: Any) -> None:
+                 fmu_timeout: float = DEFAULT_TIMEOUT, fmi_type: str | None = None, **params: Any) -> None:
         """``input_defaults``: True: inputs left unconnected take their start values (running an FMU
         alone); a dict (FMU variable name -> value): only those inputs have a default. ``isolate``:
         run the FMU's code in a child process (fmus.isolation), where a crash or a call that takes
-        longer than ``fmu_timeout`` [s] becomes a SimulationError instead of ending jointsim."""
+        longer than ``fmu_timeout`` [s] becomes a SimulationError instead of ending jointsim.
+        ``fmi_type``: "CoSimulation" or "ModelExchange" (fmpy's names) for an FMU that offers both;
+        default co-simulation where it has it."""
         self.path = Path(path)
         self.input_defaults = input_defaults
         if not fmu_timeout > 0:
@@ -86,10 +88,12 @@ class FMUBlock(Block):
         if clocks:
             raise FMUError(f"FMU {self.path}: clocked FMUs are not supported (jointsim does not run FMI 3 event "
                            f"mode or activate clocks: {', '.join(clocks)})")
-        self.interface = "co-simulation" if md.coSimulation is not None else "model exchange"
         if md.coSimulation is None and md.modelExchange is None:
             raise FMUError(f"FMU {self.path}: neither a co-simulation nor a model-exchange interface")
-        ident = (md.coSimulation or md.modelExchange).modelIdentifier
+        chosen = _interface(md, fmi_type, self.path)
+        self.fmi_type = "CoSimulation" if chosen is md.coSimulation else "ModelExchange"
+        self.interface = "co-simulation" if self.fmi_type == "CoSimulation" else "model exchange"
+        ident = chosen.modelIdentifier
         self.model_identifier = ident
         plat = RUNTIMES[self.version].platform
         binary = f"binaries/{plat}/{ident}{fmpy.sharedLibraryExtension}"
@@ -221,6 +225,22 @@ def _starts(v: Any) -> list[float]:
     if len(out) != n:
         raise FMUError(f"variable {v.name}: {len(out)} start values for {n} elements")
     return out
+
+
+FMI_TYPES = ("CoSimulation", "ModelExchange")
+
+
+def _interface(md: Any, fmi_type: str | None, path: Path) -> Any:
+    """The interface element of ``md`` that ``fmi_type`` asks for (default: co-simulation if offered)."""
+    if fmi_type is None:
+        return md.coSimulation or md.modelExchange
+    if fmi_type not in FMI_TYPES:
+        raise FMUError(f"FMU {path}: fmi_type '{fmi_type}' must be one of {', '.join(FMI_TYPES)}")
+    chosen = md.coSimulation if fmi_type == "CoSimulation" else md.modelExchange
+    if chosen is None:
+        have = "ModelExchange" if md.modelExchange is not None else "CoSimulation"
+        raise FMUError(f"FMU {path}: fmi_type {fmi_type} asked, but the FMU offers {have} only")
+    return chosen
 
 
 def _bound(v: Any, which: str) -> float | None:

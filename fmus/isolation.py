@@ -41,6 +41,7 @@ class IsolatedRuntime:
         self.outputs: np.ndarray | None = None
         self.t = 0.0
         spec = {"name": block.name, "path": str(block.path), "communication_step": block.sample_period or None,
+                "fmi_type": block.fmi_type,
                 "input_defaults": block.input_defaults, "params": dict(block.values), "step": step,
                 "t_end": t_end, "values": None if values is None else dict(values),
                 "inputs": None if inputs is None else np.asarray(inputs, float), "dir": str(self.dir)}

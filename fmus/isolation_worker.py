@@ -32,7 +32,8 @@ def serve(conn: Any, spec: dict[str, Any]) -> None:
     rt = None
     try:
         block = FMUBlock(spec["name"], spec["path"], communication_step=spec["communication_step"],
-                         input_defaults=spec["input_defaults"], isolate=False, **spec["params"])
+                         input_defaults=spec["input_defaults"], isolate=False, fmi_type=spec["fmi_type"],
+                         **spec["params"])
         rt = block.instantiate(spec["step"], spec["t_end"], spec["values"], spec["inputs"], unzipped=spec["dir"])
         reply(conn, "ok", None)
         while True:

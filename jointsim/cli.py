@@ -160,6 +160,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="run an .fmu/.ssp file's FMUs in child processes: a crash or hang becomes an error")
     sp.add_argument("--fmu-timeout", type=float, metavar="S",
                     help=f"with --isolate: seconds one FMU call may take (default {DEFAULT_TIMEOUT:g})")
+    sp.add_argument("--fmi-type", choices=["CoSimulation", "ModelExchange"],
+                    help="an .fmu file that offers both interfaces: which one to run (default CoSimulation)")
     sp.add_argument("--method", choices=list(METHODS), default="rk4")
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
                     help="compiled engine in generated C (gcc; cached by content hash); default: on for the "
@@ -287,7 +289,8 @@ def _system_options(experiment: Experiment, args: argparse.Namespace) -> dict[st
     return options
 
 
-def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_TIMEOUT) -> Experiment:
+def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_TIMEOUT,
+                 fmi_type: str | None = None) -> Experiment:
     """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
     from jointsim.fmus import FMUBlock
 
@@ -295,7 +298,8 @@ def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_
         if path.endswith(".ssp"):
             return from_ssp(path, isolate=isolate, fmu_timeout=fmu_timeout)
         d = Diagram("fmu")
-        block = d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout))
+        block = d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout,
+                               fmi_type=fmi_type))
         d.scenario = {k: v for k, v in (("t_end", block.default_t_end), ("step", block.default_step)) if v}
         return d
 
@@ -321,9 +325,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.fmu_timeout is not None and not args.isolate:
         raise ModelError("--fmu-timeout needs --isolate: an FMU call in this process cannot be stopped; "
                          "with --isolate each FMU runs in a child process that can")
+    if args.fmi_type and not args.system.endswith(".fmu"):
+        raise ModelError("--fmi-type chooses the interface of an .fmu file")
     if args.system.endswith((".fmu", ".ssp")):
         experiment = _file_system(args.system, args.isolate,
-                                  DEFAULT_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout)
+                                  DEFAULT_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout, args.fmi_type)
     else:
         experiment = registry.load(args.system)
     options = _system_options(experiment, args)
@@ -532,10 +538,20 @@ def cmd_export(args: argparse.Namespace) -> int:
         path = to_ssp(diagram, args.ssp)
         print(f"wrote {path} (SSP 1.0, {len(diagram.flatten().blocks)} FMI 2.0 components)")
         return 0
-    outputs = list(experiment.main_signals) or None
+    outputs = [s for s in experiment.main_signals if _is_signal(diagram, s)] or None  # states are not outputs
     path = export_fmu(diagram, args.out, outputs=outputs, fmi_version=int(args.fmi))
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")
     return 0
+
+
+def _is_signal(diagram: Diagram, name: str) -> bool:
+    """Whether ``name`` is a port's signal of ``diagram`` (a main signal may also be a recorded state)."""
+    try:
+        leaf = diagram.resolve(name)
+        path, port = leaf.split(".", 1)
+        return port in diagram.flatten().blocks[path].outputs_spec
+    except (ModelError, KeyError, ValueError):
+        return False
 
 
 def cmd_identify(args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
-from jointsim.components.ports import Position, Velocity, Wrench
+from jointsim.components.ports import Force, Position, Velocity, Wrench
 
 from .friction import karnopp
 
@@ -30,7 +30,7 @@ class ContactPlane(Block):
         self.add_input("pos", Position(3))
         self.add_input("vel", Velocity(3))
         self.add_output("wrench", Wrench)
-        self.add_output("force_n", None, description="normal contact force [N]")
+        self.add_output("force_n", Force, description="normal contact force")
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         n = p["normal"]

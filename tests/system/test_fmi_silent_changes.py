@@ -220,3 +220,71 @@ def test_boolean_and_integer_mappings_map_their_entries():
     d.add(ValueMap("m", [(1.0, 3.0), (2.0, 7.0)]))
     model = d.items["m"].model
     assert [float(model.out(0, [], [u], [])) for u in (1.0, 2.0, 5.0)] == [3.0, 7.0, 5.0]  # unmapped: unchanged
+
+
+# ---- the interface of an FMU that offers both -----------------------------------------------------
+def _both_interfaces(me: str, out) -> str:
+    """The model-exchange reference FMU declaring a CoSimulation interface too (its binary has no
+    doStep: choosing co-simulation for it fails, which shows which interface ran)."""
+    import re
+    import zipfile
+
+    dst = out / ("both_" + me.rsplit("/", 1)[-1])
+    with zipfile.ZipFile(me) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                ident = re.search(r'<ModelExchange modelIdentifier="([^"]+)"', text).group(1)
+                data = text.replace("<ModelExchange", f'<CoSimulation modelIdentifier="{ident}"/>\n  <ModelExchange',
+                                    1).encode()
+            zout.writestr(item, data)
+    return str(dst)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_model_exchange_can_be_chosen_for_an_fmu_that_offers_both(tmp_path, version):
+    from jointsim.fmus.fmu_block import FMUError
+    from jointsim.fmus.reference_fmus import build_reference_me_fmu
+
+    me = str(build_reference_me_fmu(tmp_path, fmi_version=version))
+    both = _both_interfaces(me, tmp_path)
+    assert FMUBlock("b", both).fmi_type == "CoSimulation"  # fmpy's default too
+    chosen = FMUBlock("b", both, fmi_type="ModelExchange")
+    assert chosen.interface == "model exchange"
+
+    def run(block: FMUBlock) -> np.ndarray:
+        d = Diagram("ball")
+        d.add(block)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = d.simulate(t_end=1.0, step=1e-3)
+        return np.column_stack([r[n] for n in sorted(r.signals)])
+
+    assert np.array_equal(run(chosen), run(FMUBlock("b", me)))
+    with pytest.raises(FMUError, match="fmi_type CoSimulation asked, but the FMU offers ModelExchange only"):
+        FMUBlock("b", me, fmi_type="CoSimulation")
+    with pytest.raises(FMUError, match="fmi_type 'Scheduled' must be one of CoSimulation, ModelExchange"):
+        FMUBlock("b", me, fmi_type="Scheduled")
+    assert main(["run", both, "--fmi-type", "ModelExchange", "--t-end", "0.5", "--step", "1e-3",
+                 "--out", str(tmp_path / "o")]) == 0
+
+
+# ---- exported units: one per scalar, each declared once with its SI base ----------------------------
+def test_exported_vector_parameters_carry_one_unit_per_element_and_units_their_base(tmp_path):
+    from fmpy.model_description import read_model_description
+    from jointsim.components.physics import ContactPlane
+    from jointsim.experiments import joint_adaptive
+    from jointsim.fmus.export import export_fmu
+
+    path = export_fmu(joint_adaptive.build(), tmp_path / "ja.fmu", outputs=["link.flange.phi"])
+    md = read_model_description(str(path), validate=True)
+    units = {v.name: v.unit for v in md.modelVariables if v.name.startswith("ctrl.K_nominal")}
+    assert units == {"ctrl.K_nominal[0]": "N.m", "ctrl.K_nominal[1]": "N.m", "ctrl.K_nominal[2]": "N.m.s/rad",
+                     "ctrl.K_nominal[3]": "N.m"}  # was "N.m, N.m, N.m.s/rad, N.m" on each, declared as a unit
+    defined = {u.name: u.baseUnit for u in md.unitDefinitions}
+    assert all(b is not None for b in defined.values()) and "," not in "".join(defined)
+    assert (defined["N.m.s/rad"].kg, defined["N.m.s/rad"].m, defined["N.m.s/rad"].s, defined["N.m.s/rad"].rad) == \
+        (1, 2, -1, -1)
+    assert {v.unit for v in md.modelVariables if v.unit} <= set(defined)
+    assert ContactPlane("table").port("force_n").unit == "N"  # collision's table.force_n had none
