@@ -42,16 +42,34 @@ def block_classes() -> dict[str, type[Block]]:
     return dict(sorted(found.items()))
 
 
+ABBREVIATIONS = ("Fig", "Figs", "Eq", "Eqs", "Tab", "Sec", "e.g", "i.e", "cf", "vs", "approx", "No", "ref")
+
+
+def first_sentence(text: str) -> str:
+    """The first sentence of ``text``: up to a full stop that is followed by a space and a capital
+    letter (or the end), outside brackets and not after an abbreviation (paper A Fig. 2, Eq. 3)."""
+    doc = " ".join(text.split())
+    depth = 0
+    for i, ch in enumerate(doc):
+        depth += ch in "([{"
+        depth -= ch in ")]}"
+        if ch != "." or depth > 0:
+            continue
+        after = doc[i + 1: i + 3]
+        word = doc[:i].rsplit(" ", 1)[-1].lstrip("([")
+        if (after == "" or (after[:1] == " " and after[1:2].isupper())) and word not in ABBREVIATIONS:
+            return doc[: i + 1]
+    return doc
+
+
 def _summary(cls: type) -> str:
     """The first sentence of the class docstring (else of its module's)."""
-    doc = " ".join((cls.__doc__ or inspect.getmodule(cls).__doc__ or "").split())
-    end = doc.find(". ")
-    return doc if end < 0 else doc[: end + 1]
+    return first_sentence(cls.__doc__ or inspect.getmodule(cls).__doc__ or "")
 
 
 def entry(cls: type[Block]) -> Entry:
     """A catalogue entry: ports and states of an instance built with the defaults, if it can be."""
-    e = Entry(cls.__name__, cls.__module__.removeprefix("jointsim."), _summary(cls))
+    e = Entry(cls.__name__, cls.__module__, _summary(cls))  # the import path that works
     try:
         block = cls("b")  # type: ignore[call-arg]
     except (TypeError, ModelError):

@@ -35,7 +35,10 @@ from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocit
 
 
 class AdaptiveJointController(Block):
-    """``external_tau_r``: the required joint torque and the joint references come from a
+    """Paper B's flexible-joint controller for one joint (Eq. 12-19): VDC of the link, motor-side
+    tracking of theta_d = q_d + tau_r / K, adaptive friction compensation (see the module docstring).
+
+    ``external_tau_r``: the required joint torque and the joint references come from a
     Cartesian-level controller (input ``tau_r``) instead of the one-link model."""
 
     sample_period = 50e-6  # paper B Tab. 4: joint controllers at 20 kHz

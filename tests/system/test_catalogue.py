@@ -212,3 +212,18 @@ def test_result_npz_says_which_leaf_each_subsystem_name_is(tmp_path):
     joint_torque.build().simulate(t_end=0.01).write_npz(tmp_path / "r.npz")
     aliases = dict(a.split("=", 1) for a in np.load(tmp_path / "r.npz")["aliases"])
     assert aliases["joint.tau"] == "joint/spring.tau"
+
+
+def test_every_summary_is_a_whole_sentence_and_every_module_imports():
+    import importlib
+
+    from jointsim import catalogue
+
+    for e in catalogue.entries():
+        assert e.summary.endswith((".", ")")) and not e.summary.endswith((" .", "Fig.", "Eq.", "Tab.")), e
+        assert e.summary[:1].isalnum() or e.summary[:1] in "y(", e  # not a fragment of a parameter's text
+        assert getattr(importlib.import_module(e.module), e.name).__name__ == e.name  # the path printed works
+    assert catalogue.first_sentence("Half-space {x : (x - point) . normal >= 0} is free. More.") == \
+        "Half-space {x : (x - point) . normal >= 0} is free."
+    assert catalogue.first_sentence("FB-CS-IC (paper A Fig. 1): F_d from Eq. 1, F = J^-T tau. Then.") == \
+        "FB-CS-IC (paper A Fig. 1): F_d from Eq. 1, F = J^-T tau."
