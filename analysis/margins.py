@@ -333,7 +333,9 @@ def response_grid(L: Linearization, max_step_deg: float = 20.0, rounds: int = 6)
     w = _grid(L)
     H = frequency_response(L, w)
     for _ in range(rounds):
-        jump = np.maximum(np.abs(np.angle(H[1:] / H[:-1])), np.abs(np.angle((1 + H[1:]) / (1 + H[:-1]))))
+        with np.errstate(invalid="ignore", divide="ignore"):  # L = 0 (a locked loop) has no phase: no refinement
+            jump = np.maximum(np.abs(np.angle(H[1:] / H[:-1])), np.abs(np.angle((1 + H[1:]) / (1 + H[:-1]))))
+        jump = np.nan_to_num(jump)
         coarse = np.flatnonzero(np.degrees(jump) > max_step_deg)
         if not coarse.size:
             break

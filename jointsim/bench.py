@@ -140,7 +140,7 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
         over_raw = cost["ours_us"] / cost["raw_ctypes_us"]
         figures["fmu_step.ours_over_raw_ctypes"] = {
             "value": over_raw, "target": 3.0 / 2.2, "met": over_raw <= 3.0 / 2.2,
-            "unit": "x (ours over the bare ctypes calls on the same FMU; the issue's 3 us against 2.2 us)"}
+            "unit": "x (ours over the bare ctypes calls on the same FMU; 3 us against their 2.2 us)"}
         figures["fmu_step.fmpy_convenience_us"] = {"value": cost["fmpy_us"], "unit": "us/step"}
         figures["fmu_step.speedup"] = {"value": cost["fmpy_us"] / cost["ours_us"], "unit": "x"}
         figures["fmu_step.isolated_us"] = {"value": cost["isolated_us"], "unit": "us/step (child process)"}

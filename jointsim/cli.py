@@ -239,7 +239,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
     sp.add_argument("which", nargs="?", default="all", choices=["all", "core", "opcount", "flagship", "sweep"],
-                    help="all (default): core, flagship and sweep, every target of issue 9 in one report")
+                    help="all (default): core, flagship and sweep, every speed target in one report")
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
@@ -458,6 +458,18 @@ def envelope(time: np.ndarray, values: np.ndarray, points: int = 2000) -> tuple[
     return time[cols[0]], np.column_stack([values[c, j] for j, c in enumerate(cols)])
 
 
+def element_labels(unit: str, n: int) -> list[str]:
+    """Legend labels of a vector signal's elements: x, y, z for a 3-vector in one unit, the wrench's
+    and twist's components for 6-vectors with a force|moment or velocity|rate unit, else [i]."""
+    if n == 3 and "|" not in unit:
+        return ["x", "y", "z"]
+    if n == 6 and unit == "N|N.m":
+        return ["fx", "fy", "fz", "mx", "my", "mz"]
+    if n == 6 and unit.startswith("m/s|"):
+        return ["vx", "vy", "vz", "wx", "wy", "wz"]
+    return [f"[{i}]" for i in range(n)]
+
+
 def plot_result(result: Result, signals: list[str], path: Path, title: str = "") -> Path:
     """A PNG with one axis per signal (units on the labels), written atomically."""
     import matplotlib
@@ -471,9 +483,9 @@ def plot_result(result: Result, signals: list[str], path: Path, title: str = "")
         time, values = envelope(result.time, result[name])
         lines = ax.plot(time, values)
         if values.ndim == 2:
-            ax.legend(lines, [f"[{i}]" for i in range(values.shape[1])], fontsize=7, ncol=values.shape[1],
+            ax.legend(lines, element_labels(result.unit(name), values.shape[1]), fontsize=7, ncol=values.shape[1],
                       loc="best")
-        ax.set_ylabel(f"{name}\n[{result.unit(name)}]", fontsize=8)
+        ax.set_ylabel(f"{name}\n[{result.unit(name) or '1'}]", fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     if title:
@@ -666,7 +678,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         figures.update(group)
         if not args.json:  # each group as it finishes: the whole report takes about a minute
             for fig_name, f in group.items():
-                target = "" if f.get("target") is None else f"  (target {f['target']}, met: {f['met']})"
+                target = "" if f.get("target") is None else f"  (target {f['target']:.4g}, met: {f['met']})"
                 print(f"{fig_name:40s} {f['value']:14.6g} {f['unit']}{target}", flush=True)
     missed = [k for k, f in figures.items() if not f.get("met", True)]
     if args.json:

@@ -64,6 +64,27 @@ class Result:
         return (f"Result({len(self.time)} records, {span}, signals: {', '.join(names)}{more}"
                 + (", PARTIAL" if self.partial else "") + ")")
 
+    def _repr_html_(self, most: int = 40) -> str:
+        """Jupyter: the records and time span, then a table of the signals with their units and their
+        last, smallest and largest values (the first ``most`` signals)."""
+        import html
+
+        span = f"t = {self.time[0]:g} .. {self.time[-1]:g} s" if len(self.time) else "no records"
+        rows = []
+        for name in list(self.signals)[:most]:
+            values = np.asarray(self.signals[name], float)
+            if values.size:
+                last, lo, hi = (np.array2string(v, precision=4, max_line_width=60) for v in
+                                (values[-1], values.min(axis=0), values.max(axis=0)))
+            else:
+                last = lo = hi = "-"
+            rows.append(f"<tr><td>{html.escape(name)}</td><td>{html.escape(self.units.get(name) or '1')}</td>"
+                        f"<td>{html.escape(last)}</td><td>{html.escape(lo)}</td><td>{html.escape(hi)}</td></tr>")
+        more = f"<p>... {len(self.signals) - most} more signals</p>" if len(self.signals) > most else ""
+        partial = " <b>PARTIAL: the run stopped early</b>" if self.partial else ""
+        return (f"<p>Result: {len(self.time)} records, {span}{partial}</p><table><tr><th>signal</th><th>unit</th>"
+                "<th>last</th><th>min</th><th>max</th></tr>" + "".join(rows) + "</table>" + more)
+
     def _key(self, name: str) -> str:
         if name in self.signals:
             return name

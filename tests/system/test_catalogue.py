@@ -227,3 +227,20 @@ def test_every_summary_is_a_whole_sentence_and_every_module_imports():
         "Half-space {x : (x - point) . normal >= 0} is free."
     assert catalogue.first_sentence("FB-CS-IC (paper A Fig. 1): F_d from Eq. 1, F = J^-T tau. Then.") == \
         "FB-CS-IC (paper A Fig. 1): F_d from Eq. 1, F = J^-T tau."
+
+
+def test_results_and_margins_show_themselves_in_a_notebook():
+    from jointsim.analysis.margins import loop_margins
+    from jointsim.experiments import rotor_pd
+
+    d = rotor_pd.build()
+    page = d.simulate(t_end=0.2)._repr_html_()
+    assert "<table>" in page and "plant.phi" in page and "<td>rad</td>" in page and "records" in page
+    assert "data:image/png;base64," in loop_margins(d, "plant.tau")._repr_html_()
+
+
+def test_figure_axes_say_1_for_dimensionless_and_vectors_name_their_elements():
+    from jointsim.cli import element_labels
+
+    assert element_labels("m", 3) == ["x", "y", "z"] and element_labels("N|N.m", 6)[3] == "mx"
+    assert element_labels("m/s|rad/s", 6)[0] == "vx" and element_labels("1", 2) == ["[0]", "[1]"]
