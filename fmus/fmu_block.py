@@ -10,7 +10,9 @@ Stepping uses preallocated buffers and the raw FMI calls (one set, one doStep, o
 from __future__ import annotations
 
 import ctypes
+import re
 import shutil
+import unicodedata
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -140,7 +142,14 @@ class FMUBlock(Block):
                            f"got '{communication_step}'")
         super().__init__(name, sample_period=communication_step, **params)
 
+    @property
+    def port_aliases(self) -> dict[str, str]:
+        """The FMU's own variable names -> our port names, where they differ (Diagram.connect and
+        results take the own names too)."""
+        return {own: port for own, port in self._ports.items() if own != port}
+
     def declare(self) -> None:
+        self._ports = port_names([v.name for v in self._in + self._out])
         given = self.input_defaults if isinstance(self.input_defaults, dict) else {}
         for v in self._in:
             default = None
@@ -148,20 +157,20 @@ class FMUBlock(Block):
                 default = tuple(np.broadcast_to(np.asarray(given[v.name], float), (size_of(v),)))
             elif self.input_defaults is True and v.start is not None:
                 default = tuple(_starts(v))
-            self._add_port(PortSpec(port_name(v.name), "in", _quantity(v), size_of(v), default))
+            self._add_port(PortSpec(self._ports[v.name], "in", _quantity(v), size_of(v), default))
         for v in self._out:
-            self._add_port(PortSpec(port_name(v.name), "out", _quantity(v), size_of(v)))
+            self._add_port(PortSpec(self._ports[v.name], "out", _quantity(v), size_of(v)))
 
     def feedthrough(self) -> set[tuple[str, str]]:
         """From the modelDescription's output dependencies (undeclared: every input)."""
-        inputs = {port_name(v.name) for v in self._in}
+        inputs = {self._ports[v.name] for v in self._in}
         pairs = set()
         for unknown in self.md.outputs:
-            out = port_name(unknown.variable.name)
+            out = self._ports.get(unknown.variable.name)
             if out not in self.outputs_spec:
                 continue
             deps = unknown.dependencies
-            names = inputs if deps is None else {port_name(d.name) for d in deps} & inputs
+            names = inputs if deps is None else {self._ports.get(d.name) for d in deps} & inputs
             pairs.update((u, out) for u in names)
         return pairs
 
@@ -269,8 +278,47 @@ def _quantity(v: Any) -> Any:
 
 
 def port_name(variable: str) -> str:
-    """Our port name for an FMU variable: array elements 'q[2]' become 'q_2'."""
-    return variable.replace("[", "_").replace("]", "")
+    """Our port name for an FMU variable name (the one documented rule): each dot-separated part
+    keeps its letters and digits, every run of other characters becomes one '_' ('q[2]' -> 'q_2',
+    'der(x)' -> 'der_x', 'motor speed' -> 'motor_speed'), a letter without an ASCII form is spelled
+    by its Unicode name ('ω' -> 'omega'), leading and trailing '_' go, and a part that would not start
+    with a letter gets a 'v' in front ('2x' -> 'v2x'). Two variables that map to one name are told
+    apart by ``port_names``."""
+    parts = []
+    for part in variable.split("."):
+        spelled = "".join(ch if ch.isascii() else _ascii(ch) for ch in part)
+        cleaned = re.sub(r"[^A-Za-z0-9]+", "_", spelled).strip("_")
+        parts.append(cleaned if cleaned[:1].isalpha() else f"v{cleaned}")
+    return ".".join(parts)
+
+
+def _ascii(ch: str) -> str:
+    """An ASCII spelling of a character: its decomposition ('é' -> 'e') or its Unicode name's last
+    word ('ω' -> 'omega'); '_' for what has neither."""
+    base = unicodedata.normalize("NFKD", ch).encode("ascii", "ignore").decode()
+    if base:
+        return base
+    name = unicodedata.name(ch, "")
+    return f"_{name.split()[-1].lower()}_" if name else "_"
+
+
+def port_names(names: list[str]) -> dict[str, str]:
+    """FMU variable name -> port name for every name, without collisions: a name that is a port name
+    already keeps it; the others take theirs in modelDescription order, _2, _3, ... where taken (so
+    'y_1' stays y_1 and 'y[1]' beside it becomes y_1_2: every own name still means one variable)."""
+    out: dict[str, str] = {n: n for n in names if port_name(n) == n}
+    taken: set[str] = set(out)
+    for n in names:
+        if n in out:
+            continue
+        base = port_name(n)
+        name, k = base, 1
+        while name in taken:
+            k += 1
+            name = f"{base}_{k}"
+        taken.add(name)
+        out[n] = name
+    return {n: out[n] for n in names}
 
 
 def _unit(v: Any) -> str | None:

@@ -22,7 +22,7 @@ from jointsim.components.block import ModelError
 from jointsim.systems.diagram import Diagram
 
 from .archive import ArchiveError, extract_private
-from .fmu_block import FMUBlock, port_name
+from .fmu_block import FMUBlock
 from .ssp_common import NS, STEP_ANNOTATION
 
 SSM = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
@@ -279,7 +279,7 @@ def _connect(d: Diagram, con: ET.Element, index: int, units: dict[str, Unit],
     if not s_el or not e_el:
         raise ModelError(f"{where}: connection {s_con} -> {e_con}: connections to the system's own connectors "
                          "are not supported (give startElement and endElement)")
-    src, dst = f"{s_el}.{port_name(s_con)}", f"{e_el}.{port_name(e_con)}"
+    src, dst = f"{s_el}.{s_con}", f"{e_el}.{e_con}"  # the FMUs' own names (FMUBlock.port_aliases)
     at = f"{where}: connection {s_el}.{s_con} -> {e_el}.{e_con}"
     transform = next((c for c in con if _local(c.tag)[1].endswith("Transformation")), None)
     s_unit, e_unit = connector_units.get((s_el, s_con), ""), connector_units.get((e_el, e_con), "")
@@ -292,8 +292,8 @@ def _connect(d: Diagram, con: ET.Element, index: int, units: dict[str, Unit],
         return
     if transform is not None and conv is not None:
         raise ModelError(f"{at}: a transformation between connectors of different units is not supported")
-    q_in = d.items[s_el].port(port_name(s_con)).quantity
-    q_out = d.items[e_el].port(port_name(e_con)).quantity
+    q_in, q_out = (d.items[el].port(d.items[el].port_aliases.get(c, c)).quantity
+                   for el, c in ((s_el, s_con), (e_el, e_con)))
     label = f"ssp_map{index + 1}"
     if conv is not None:
         block = Affine(label, conv[0], conv[1], quantity=q_in, out_quantity=q_out)

@@ -191,7 +191,8 @@ class Diagram:
                 return (f"{head}/{path}", port), item._leaf_block(path).port(port)
             known = list(item.exports) + list(item.export_flanges)
             raise ModelError(f"subsystem {head} exports no port '{ref.port}'{suggest(ref.port, known)}")
-        return (head, ref.port), item.port(ref.port)
+        port = getattr(item, "port_aliases", {}).get(ref.port, ref.port)  # an FMU variable by its own name
+        return (head, port), item.port(port)
 
     def resolve(self, name: str) -> str:
         """The leaf 'path.port' behind a (possibly exported) 'block.port' name."""
@@ -224,13 +225,17 @@ class Diagram:
         return Plan(self, self.flatten(), step, open_inputs)
 
     def aliases(self, prefix: str = "") -> dict[str, str]:
-        """Exported subsystem port names -> leaf names, so r['joint1.tau'] works."""
+        """Exported subsystem port names -> leaf names, so r['joint1.tau'] works; FMU variables' own
+        names -> their ports, so r['fmu.y[1]'] works."""
         out: dict[str, str] = {}
         for name, item in self.items.items():
             if isinstance(item, Diagram):
                 for exp, (path, port) in item.exports.items():
                     out[f"{prefix}{name}.{exp}"] = f"{prefix}{name}/{path}.{port}"
                 out.update(item.aliases(f"{prefix}{name}/"))
+            else:  # an FMU's variables by their own names (y[1], der(x)) for its ports (y_1, der_x)
+                out.update({f"{prefix}{name}.{own}": f"{prefix}{name}.{port}"
+                            for own, port in getattr(item, "port_aliases", {}).items()})
         return out
 
     def draw(self, path: str | Path | None = None, collapse: bool | Collection[str] = False,

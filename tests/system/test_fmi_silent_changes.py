@@ -288,3 +288,33 @@ def test_exported_vector_parameters_carry_one_unit_per_element_and_units_their_b
         (1, 2, -1, -1)
     assert {v.unit for v in md.modelVariables if v.unit} <= set(defined)
     assert ContactPlane("table").port("force_n").unit == "N"  # collision's table.force_n had none
+
+
+# ---- any legal FMI name becomes a port, by one rule, without collisions ------------------------
+def test_fmu_names_with_brackets_spaces_and_unicode_map_to_ports_and_keep_their_own_names(fmu_dir, tmp_path):
+    import zipfile
+
+    from jointsim.fmus.fmu_block import port_name
+
+    src = fmu_dir / "rotor_fmi2.fmu"
+    odd = tmp_path / "odd.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(odd, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = (data.decode().replace('name="tau"', 'name="τ in"').replace('name="phi"', 'name="y[1]"')
+                        .replace('name="w"', 'name="y_1"')).encode()
+            zout.writestr(item, data)
+    block = FMUBlock("fmu", odd, input_defaults=True, phi0=0.3)
+    assert set(block.inputs) == {"tau_in"} and set(block.outputs_spec) == {"y_1", "y_1_2"}
+    assert block.port_aliases == {"τ in": "tau_in", "y[1]": "y_1_2"}  # y_1 keeps its own name
+    d = Diagram("odd")
+    d.add(block)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = d.simulate(t_end=0.1, step=1e-3)
+    assert float(r["fmu.y[1]"][0]) == 0.3 and float(r["fmu.y_1"][0]) == 0.0  # the angle and the speed
+    assert np.array_equal(r["fmu.y[1]"], r["fmu.y_1_2"])
+    for name, port in (("der(x)", "der_x"), ("motor speed", "motor_speed"), ("ω", "omega"), ("2x", "v2x"),
+                       ("a.b[1]", "a.b_1")):
+        assert port_name(name) == port
