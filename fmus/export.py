@@ -147,6 +147,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         rows, cols = dep.get_triplet()
         for r, c in zip(rows, cols):
             feed[r].append(c)
+    init = _initial_dependencies(y, X, P, feed, len(y_vars), len(w_vars), _states_from_parameters(lay))
     name = model_name or diagram.name
     ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)  # a C identifier, file name
     ident = ident if ident[:1].isalpha() else f"m{ident}"
@@ -157,14 +158,35 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     info = _model_info(lay.x0(), p0, np.asarray(w0), len(y_vars), plan.step, h_hyper, guid, p_vars,
                        _states_from_parameters(lay))
     if fmi_version == 2:
-        xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
+        xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper, init)
         wrapper, stubs, plat = SRC / "fmi2_export.c", SRC / "fmi2_cs_unsupported.c", fmpy.platform
     else:
-        xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper)
+        xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper, init)
         wrapper, stubs, plat = SRC / "fmi3_export.c", SRC / "fmi3_unsupported.c", fmpy.platform_tuple
     extra = {"sources/buildDescription.xml": _build_description(ident, ["model.c", wrapper.name, stubs.name])} \
         if fmi_version == 3 else {}
     return _package(path, ident, xml, code, info, wrapper, stubs, plat, extra)
+
+
+def _initial_dependencies(y: Any, X: Any, P: Any, feed: dict[int, list[int]], ny: int, nw: int,
+                          x_from_p: list[tuple[int, int]]) -> dict[int, list[int]]:
+    """Per output, the variables (positions in ModelVariables: inputs, then parameters) it depends on
+    in initialisation mode: the inputs it feeds through from, the parameters in its equations and
+    those that set a state it reads (a state's start parameter, X_FROM_P)."""
+    out = {r: [ny + c for c in feed[r]] for r in range(ny)}
+    if not ny or not P.numel():
+        return out
+    rows, cols = ca.jacobian(y, P).sparsity().get_triplet()
+    for r, c in zip(rows, cols):
+        out[r].append(ny + nw + c)
+    reads = {}
+    rows, cols = ca.jacobian(y, X).sparsity().get_triplet()
+    for r, c in zip(rows, cols):
+        reads.setdefault(c, set()).add(r)
+    for x, p in x_from_p:
+        for r in reads.get(x, ()):
+            out[r].append(ny + nw + p)
+    return {r: sorted(set(v)) for r, v in out.items()}
 
 
 def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Path, stubs: Path, plat: str,
@@ -361,12 +383,14 @@ def _source_files() -> str:
 
 
 def _model_description(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
-                       ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
+                       ny: int, scenario: dict[str, Any], h_hyper: float, init: dict[int, list[int]]) -> str:
     units = _fmi_units(v.unit for v in variables)
     rows = _variable_rows(variables, units, 2)
     first_input = ny + 1
     outs = "\n".join(f'      <Unknown index="{i + 1}" dependencies="'
                      + " ".join(str(first_input + c) for c in sorted(feed[i])) + '"/>' for i in range(ny))
+    inits = "\n".join(f'      <Unknown index="{i + 1}" dependencies="' + " ".join(str(1 + v) for v in init[i]) + '"/>'
+                      for i in range(ny))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
   numberOfEventIndicators="0" variableNamingConvention="flat">
@@ -385,7 +409,7 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
 {outs}
     </Outputs>
     <InitialUnknowns>
-{outs}
+{inits}
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
@@ -393,13 +417,14 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
 
 
 def _model_description3(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
-                        ny: int, scenario: dict[str, Any], h_hyper: float) -> str:
+                        ny: int, scenario: dict[str, Any], h_hyper: float, init: dict[int, list[int]]) -> str:
     units = _fmi_units(v.unit for v in variables)
     rows = [f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
             'variability="continuous"/>', *_variable_rows(variables, units, 3)]
     deps = {i: " ".join(str(ny + c) for c in sorted(feed[i])) for i in range(ny)}
     outs = "\n".join(f'    <Output valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
-    inits = "\n".join(f'    <InitialUnknown valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
+    inits = "\n".join(f'    <InitialUnknown valueReference="{i}" dependencies="{" ".join(map(str, init[i]))}"/>'
+                      for i in range(ny))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{escape(name)}" instantiationToken="{guid}"
   generationTool="jointsim" variableNamingConvention="flat">

@@ -71,11 +71,16 @@ static inline const char* core_enter_init(Core* k) {
     return err;
 }
 
-/* Leaving initialisation: states that start from a parameter take its (possibly set) value. */
+/* States that start from a parameter take its (possibly set) value: read in initialisation mode
+ * (so outputs follow the parameters set there) and for good when it is left. */
+static inline void core_start_states(Core* k) {
+    for (int i = 0; i < N_X_FROM_P; i++) k->s.X[X_FROM_P[i][0]] = k->s.P[X_FROM_P[i][1]];
+}
+
 static inline const char* core_exit_init(Core* k) {
     const char* err = core_allowed(k, "ExitInitializationMode", IN_PHASE(PH_INIT));
     if (err) return err;
-    for (int i = 0; i < N_X_FROM_P; i++) k->s.X[X_FROM_P[i][0]] = k->s.P[X_FROM_P[i][1]];
+    core_start_states(k);
     k->s.y_valid = 0;
     k->phase = PH_STEP;
     return NULL;
@@ -114,7 +119,11 @@ static inline const char* core_get(Core* k, unsigned int r, double* v) {
     const char* err = core_allowed(k, "GetReal",
                                    IN_PHASE(PH_INIT) | IN_PHASE(PH_STEP) | IN_PHASE(PH_TERMINATED) | IN_PHASE(PH_ERROR));
     if (err) return err;
-    if (r < NY) { core_outputs(k); *v = k->s.Y[r]; }
+    if (r < NY) {
+        if (k->phase == PH_INIT && !k->s.y_valid) core_start_states(k);  /* as exiting would set them */
+        core_outputs(k);
+        *v = k->s.Y[r];
+    }
     else if (r < NY + NW) *v = k->s.W[r - NY];
     else if (r < NY + NW + NP) *v = k->s.P[r - NY - NW];
     else return core_fail(k, "unknown value reference");

@@ -318,3 +318,40 @@ def test_fmu_names_with_brackets_spaces_and_unicode_map_to_ports_and_keep_their_
     for name, port in (("der(x)", "der_x"), ("motor speed", "motor_speed"), ("ω", "omega"), ("2x", "v2x"),
                        ("a.b[1]", "a.b_1")):
         assert port_name(name) == port
+
+
+# ---- exported FMUs in initialisation mode ---------------------------------------------------------
+@pytest.mark.parametrize("version", [2, 3])
+def test_exported_outputs_follow_what_is_set_in_initialisation_mode(tmp_path, version):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+    from fmpy.model_description import read_model_description
+    from jointsim.experiments import rotor_pd
+    from jointsim.fmus.export import export_fmu
+
+    path = export_fmu(rotor_pd.build(), tmp_path / "rotor.fmu", outputs=["plant.phi"], fmi_version=version)
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    init = {u.variable.name: {d.name for d in (u.dependencies or [])} for u in md.initialUnknowns}
+    assert "plant.phi0" in init["plant.phi"]  # was declared with no dependencies at all
+    unzipped = extract(str(path))
+    cls = FMU2Slave if version == 2 else FMU3Slave
+    token = md.guid if version == 2 else md.instantiationToken
+    fmu = cls(guid=token, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="r")
+    fmu.instantiate()
+    if version == 2:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.setReal([vr["plant.phi0"]], [0.5])
+        during = fmu.getReal([vr["plant.phi"]])[0]
+    else:
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.setFloat64([vr["plant.phi0"]], [0.5])
+        during = fmu.getFloat64([vr["plant.phi"]])[0]
+    fmu.exitInitializationMode()
+    after = (fmu.getReal if version == 2 else fmu.getFloat64)([vr["plant.phi"]])[0]
+    fmu.terminate()
+    fmu.freeInstance()
+    assert during == after == 0.5  # read 0.0 until exitInitializationMode before
