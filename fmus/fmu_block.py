@@ -34,6 +34,7 @@ from .crash_report import watch as watch_for_crashes
 from .cycle import bind as bind_cycle_call
 from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
+EXACT_INTEGER = 2**53  # the largest integer every smaller one of which a float64 holds exactly
 MAX_NAME = 1024  # characters of an FMU variable name that becomes a port (and a column of every result file)
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
@@ -440,10 +441,18 @@ class FMURuntime:
             self._typed_call(f"set{g.call}", call, list(g.vrs), out)
 
     def get_typed(self, groups: list[TypedGroup], n: int, call: str) -> np.ndarray:
+        """Each group's values by its typed call, as the diagram's float64 signals; a 64-bit integer
+        beyond 2^53, which a float64 cannot hold exactly, is an error naming it, not a rounded value."""
         out = np.empty(n)
         for g in groups:
             args = (list(g.vrs), g.n) if self.fmi3 else (list(g.vrs),)
-            out[g.index] = np.asarray(self._typed_call(f"get{g.call}", call, *args), float)
+            raw = self._typed_call(f"get{g.call}", call, *args)
+            if g.call in ("Int64", "UInt64"):
+                big = [(name, int(v)) for name, v in zip(g.names, raw) if abs(int(v)) > EXACT_INTEGER]
+                if big:
+                    raise SimulationError(f"{self.where}: {g.call} {big[0][0]} = {big[0][1]} is beyond 2^53: a "
+                                          "diagram signal (float64) cannot carry it exactly")
+            out[g.index] = np.asarray(raw, float)
         return out
 
     def _typed_call(self, method: str, call: str, *args: Any) -> Any:

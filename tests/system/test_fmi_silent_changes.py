@@ -355,3 +355,23 @@ def test_exported_outputs_follow_what_is_set_in_initialisation_mode(tmp_path, ve
     fmu.terminate()
     fmu.freeInstance()
     assert during == after == 0.5  # read 0.0 until exitInitializationMode before
+
+
+def test_a_64_bit_integer_beyond_2_53_is_an_error_not_a_rounded_value():
+    from jointsim.fmus.fmu_block import FMI3Runtime, TypedGroup
+    from jointsim.systems.errors import SimulationError
+
+    class Fake:
+        def getUInt64(self, vrs, n):  # noqa: N802 - fmpy's name
+            return [2**63 + 5, 7][: len(vrs)]
+
+        def getInt64(self, vrs, n):  # noqa: N802
+            return [-(2**53), 3][: len(vrs)]
+
+    rt = FMI3Runtime.__new__(FMI3Runtime)  # the typed-get logic alone, on a stand-in for fmpy's instance
+    rt.fmu, rt.where = Fake(), "FMU big (big.fmu)"
+    ok = TypedGroup("Int64", "integer", (0, 1), ("a", "b"), np.array([0, 1]), 2)
+    assert rt.get_typed([ok], 2, "get outputs").tolist() == [-(2**53), 3.0]  # exact: within 2^53
+    big = TypedGroup("UInt64", "integer", (0, 1), ("count", "other"), np.array([0, 1]), 2)
+    with pytest.raises(SimulationError, match=r"UInt64 count = 9223372036854775813 is beyond 2\^53"):
+        rt.get_typed([big], 2, "get outputs")  # came back as 2^63, silently, before
