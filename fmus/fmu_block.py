@@ -723,7 +723,13 @@ class ModelExchange(FMURuntime):
         self.dx_ptr = self.dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.z_ptr = self.z.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self.next_time_event: float | None = None
-        self.events = {"state": 0, "time": 0, "step": 0}
+        self.events = {"state": 0, "time": 0, "step": 0, "input": 0}
+        # inputs of discrete variability may be set in event mode only (FMI 2.0 / 3.0 section 3.2)
+        ins = self.block._in
+        self.discrete_in = np.concatenate([np.full(size_of(v), v.variability == "discrete") for v in ins]) \
+            if ins else np.zeros(0, bool)
+        self.continuous_groups = typed_groups([v for v in ins if v.variability != "discrete"], self.fmi3)
+        self.held_inputs: np.ndarray | None = None
         self.event_iteration()
 
     def event_iteration(self) -> None:
@@ -741,6 +747,23 @@ class ModelExchange(FMURuntime):
         self.events[kind] += 1
         self.fmu.enterEventMode()
         self.event_iteration()
+
+    def set_inputs(self, u: np.ndarray) -> None:
+        """Inputs at a communication point: discrete ones that change are set in an event (enter event
+        mode, set, event iteration), the continuous ones in continuous-time mode."""
+        u = np.asarray(u, float)
+        if not self.discrete_in.any():
+            super().set_inputs(u)
+            return
+        held = self.held_inputs
+        self.held_inputs = u.copy()
+        if held is None or np.any(u[self.discrete_in] != held[self.discrete_in]):
+            self.events["input"] += 1
+            self.fmu.enterEventMode()
+            self.set_typed(self.in_groups, u, "set inputs")
+            self.event_iteration()
+        elif self.continuous_groups:
+            self.set_typed(self.continuous_groups, u[~self.discrete_in], "set inputs")
 
     def states(self) -> np.ndarray:
         self.fmu.getContinuousStates(self.x_ptr, self.nx)

@@ -13,6 +13,7 @@ import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import fmpy
 
@@ -264,15 +265,19 @@ BALL_VARIABLES = (  # (name, causality, variability, initial, start, unit, deriv
     ("bounces", "output", "discrete", "exact", "0.0", "", None),
     ("step_events", "output", "discrete", "exact", "0.0", "", None),
 )
+# the discrete-input variant's extra variable (value reference 12: VR_A_PUSH of reference_ball.h)
+BALL_PUSH = ("a_push", "input", "discrete", None, "0.0", "m/s2", None)
 
 
-def build_reference_me_fmu(out_dir: str | Path, fmi_version: int = 2) -> Path:
+def build_reference_me_fmu(out_dir: str | Path, fmi_version: int = 2, discrete_input: bool = False) -> Path:
     """The model-exchange bouncing ball of ``c/reference_ball.h`` (state, time and step events) as an
-    FMI 2.0 or 3.0 model-exchange FMU."""
-    ident = f"bouncing_ball_me{fmi_version}"
+    FMI 2.0 or 3.0 model-exchange FMU; ``discrete_input``: with the discrete input a_push, which it
+    accepts in initialisation and event mode only (as the standard says)."""
+    ident = f"bouncing_ball_me{fmi_version}" + ("_push" if discrete_input else "")
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"jointsim/{ident}")) + "}"
-    units = sorted({v[5] for v in BALL_VARIABLES if v[5]})
-    xml = (_ball_xml2 if fmi_version == 2 else _ball_xml3)(ident, guid, units)
+    variables = BALL_VARIABLES + ((BALL_PUSH,) if discrete_input else ())
+    units = sorted({v[5] for v in variables if v[5]})
+    xml = (_ball_xml2 if fmi_version == 2 else _ball_xml3)(ident, guid, units, variables)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     gcc = shutil.which("gcc") or shutil.which("cc")
@@ -305,13 +310,14 @@ def _ball_units(units: list[str]) -> str:
     return f'  <UnitDefinitions>\n{rows}\n  </UnitDefinitions>\n  <DefaultExperiment startTime="0" stopTime="3"/>'
 
 
-def _ball_xml2(ident: str, guid: str, units: list[str]) -> str:
+def _ball_xml2(ident: str, guid: str, units: list[str], variables: tuple[tuple[Any, ...], ...]) -> str:
     rows = []
-    for vr, (name, caus, var, init, start, unit, der) in enumerate(BALL_VARIABLES):
+    for vr, (name, caus, var, init, start, unit, der) in enumerate(variables):
         attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "") + \
             (f' derivative="{der}"' if der else "")
-        rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}" '
-                    f'initial="{init}"><Real{attrs}/></ScalarVariable>')
+        initial = f' initial="{init}"' if init else ""
+        rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"'
+                    f'{initial}><Real{attrs}/></ScalarVariable>')
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" generationTool="jointsim reference C"
   numberOfEventIndicators="1">
@@ -340,14 +346,15 @@ def _ball_xml2(ident: str, guid: str, units: list[str]) -> str:
 """
 
 
-def _ball_xml3(ident: str, guid: str, units: list[str]) -> str:
-    rows = [f'    <Float64 name="time" valueReference="{len(BALL_VARIABLES)}" causality="independent" '
+def _ball_xml3(ident: str, guid: str, units: list[str], variables: tuple[tuple[Any, ...], ...]) -> str:
+    rows = [f'    <Float64 name="time" valueReference="{len(BALL_VARIABLES) + 1}" causality="independent" '
             'variability="continuous"/>']
-    for vr, (name, caus, var, init, start, unit, der) in enumerate(BALL_VARIABLES):
+    for vr, (name, caus, var, init, start, unit, der) in enumerate(variables):
         attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "") + \
             (f' derivative="{der - 1}"' if der else "")
-        rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}" '
-                    f'initial="{init}"{attrs}/>')
+        initial = f' initial="{init}"' if init else ""
+        rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"'
+                    f'{initial}{attrs}/>')
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{guid}"
   generationTool="jointsim reference C">

@@ -4,7 +4,10 @@
  *   time event   at t_kick: v := v + kick (announced as the next event time);
  *   step event   the first completed integrator step at or after t_step_event asks for event mode,
  *                where step_events counts it.
- * Continuous states h [m], v [m/s]; der(h) = v, der(v) = -g. Value references are the enum below. */
+ * Continuous states h [m], v [m/s]; der(h) = v, der(v) = -g + a_push, with a_push [m/s2] a discrete
+ * input (declared only in the discrete-input variant): the standard lets it be set in initialisation
+ * and event mode only, and the wrappers refuse it in continuous-time mode. Value references are the
+ * enum below. */
 #ifndef REFERENCE_BALL_H
 #define REFERENCE_BALL_H
 #include <math.h>
@@ -12,18 +15,19 @@
 #include <string.h>
 
 enum { VR_H, VR_DER_H, VR_V, VR_DER_V, VR_G, VR_E, VR_H0, VR_T_KICK, VR_KICK, VR_T_STEP_EVENT, VR_BOUNCES,
-       VR_STEP_EVENTS, NVR };
+       VR_STEP_EVENTS, VR_A_PUSH, NVR };
+enum { MODE_INIT, MODE_EVENT, MODE_CONTINUOUS };
 
 typedef struct {
     double r[NVR];
     double time;
-    int kicked, step_event_pending, step_event_done;
+    int kicked, step_event_pending, step_event_done, mode;
 } Ball;
 
 static const double BALL_START[NVR] = {1.0, 0.0, 0.0, -9.81, 9.81, 0.7, 1.0, 0.55, 2.0, 0.35, 0.0, 0.0};
 
 static void ball_reset(Ball* b) { memset(b, 0, sizeof(*b)); memcpy(b->r, BALL_START, sizeof(BALL_START)); }
-static void ball_derivatives(Ball* b) { b->r[VR_DER_H] = b->r[VR_V]; b->r[VR_DER_V] = -b->r[VR_G]; }
+static void ball_derivatives(Ball* b) { b->r[VR_DER_H] = b->r[VR_V]; b->r[VR_DER_V] = -b->r[VR_G] + b->r[VR_A_PUSH]; }
 static void ball_start(Ball* b) { b->r[VR_H] = b->r[VR_H0]; b->r[VR_V] = 0.0; ball_derivatives(b); }
 
 /* One pass of the event iteration: returns whether the continuous states changed; the next time event. */
@@ -51,7 +55,10 @@ static int ball_step_completed(Ball* b) {
 }
 
 static int ball_get(Ball* b, unsigned int vr, double* v) { if (vr >= NVR) return 0; ball_derivatives(b); *v = b->r[vr]; return 1; }
-static int ball_set(Ball* b, unsigned int vr, double v) { if (vr >= NVR) return 0; b->r[vr] = v; return 1; }
+static int ball_set(Ball* b, unsigned int vr, double v) {
+    if (vr >= NVR || (vr == VR_A_PUSH && b->mode == MODE_CONTINUOUS)) return 0;  /* a discrete input */
+    b->r[vr] = v; return 1;
+}
 static void ball_set_states(Ball* b, const double* x) { b->r[VR_H] = x[0]; b->r[VR_V] = x[1]; ball_derivatives(b); }
 static void ball_get_states(const Ball* b, double* x) { x[0] = b->r[VR_H]; x[1] = b->r[VR_V]; }
 

@@ -24,7 +24,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
     (void)tolDef; (void)tol; (void)stopDef; (void)tStop; ((Inst*)c)->time = t0; return fmi2OK;
 }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { ball_start((Inst*)c); return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { ball_start((Inst*)c); ((Inst*)c)->mode = MODE_EVENT; return fmi2OK; }
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) { ball_reset((Inst*)c); return fmi2OK; }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
@@ -35,7 +35,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     for (size_t k = 0; k < n; k++) if (!ball_set((Inst*)c, vr[k], v[k])) return fmi2Error;
     return fmi2OK;
 }
-fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2EnterEventMode(fmi2Component c) { ((Inst*)c)->mode = MODE_EVENT; return fmi2OK; }
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* e) {
     int next_defined;
     double next_time;
@@ -45,7 +45,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* e) {
     e->nextEventTime = next_time;
     return fmi2OK;
 }
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ((Inst*)c)->mode = MODE_CONTINUOUS; return fmi2OK; }
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean* enter, fmi2Boolean* term) {
     (void)noSet;
     *term = fmi2False;

@@ -22,7 +22,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tolDef, fmi3F
         fmi3Boolean stopDef, fmi3Float64 stop) {
     (void)tolDef; (void)tol; (void)stopDef; (void)stop; ((Inst*)c)->time = t0; return fmi3OK;
 }
-fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { ball_start((Inst*)c); return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { ball_start((Inst*)c); ((Inst*)c)->mode = MODE_EVENT; return fmi3OK; }
 fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance c) { ball_reset((Inst*)c); return fmi3OK; }
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
@@ -38,7 +38,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     for (size_t k = 0; k < n; k++) if (!ball_set((Inst*)c, vr[k], v[k])) return fmi3Error;
     return fmi3OK;
 }
-fmi3Status fmi3EnterEventMode(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3EnterEventMode(fmi3Instance c) { ((Inst*)c)->mode = MODE_EVENT; return fmi3OK; }
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean* needUpdate, fmi3Boolean* terminate,
         fmi3Boolean* nominalsChanged, fmi3Boolean* valuesChanged, fmi3Boolean* nextDefined, fmi3Float64* nextTime) {
     int defined;
@@ -49,7 +49,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean* needUpdate, fmi
     *nextTime = next;
     return fmi3OK;
 }
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { ((Inst*)c)->mode = MODE_CONTINUOUS; return fmi3OK; }
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSet, fmi3Boolean* enter, fmi3Boolean* term) {
     (void)noSet;
     *term = fmi3False;

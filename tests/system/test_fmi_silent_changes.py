@@ -375,3 +375,28 @@ def test_a_64_bit_integer_beyond_2_53_is_an_error_not_a_rounded_value():
     big = TypedGroup("UInt64", "integer", (0, 1), ("count", "other"), np.array([0, 1]), 2)
     with pytest.raises(SimulationError, match=r"UInt64 count = 9223372036854775813 is beyond 2\^53"):
         rt.get_typed([big], 2, "get outputs")  # came back as 2^63, silently, before
+
+
+# ---- model exchange with discrete inputs ----------------------------------------------------------
+@pytest.mark.parametrize("version", [2, 3])
+def test_discrete_inputs_of_a_model_exchange_fmu_are_set_in_event_mode(tmp_path, version):
+    """The ball's a_push [m/s2] is a discrete input (it failed at t = 0: set in continuous-time mode,
+    which the FMU refuses, as the standard lets it): a step of it at 0.1 s is one input event, and the
+    fall follows the piecewise-constant acceleration exactly (RK4 is exact for it)."""
+    from jointsim.components.ports import Acceleration
+    from jointsim.components.sources import Step
+    from jointsim.fmus.reference_fmus import build_reference_me_fmu
+
+    fmu = build_reference_me_fmu(tmp_path, fmi_version=version, discrete_input=True)
+    d = Diagram("pushed")
+    d.add(FMUBlock("ball", fmu))
+    d.add(Step("push", t_step=0.1, before=0.0, after=2.0, quantity=Acceleration))
+    d.connect("push.y", "ball.a_push")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = d.simulate(t_end=0.3, step=1e-3, coupling="jacobi")  # inputs from t_k for both versions' schedules
+    g = 9.81
+    h1, v1 = 1.0 - 0.5 * g * 0.1**2, -g * 0.1
+    expected = h1 + v1 * 0.2 + 0.5 * (-g + 2.0) * 0.2**2
+    assert float(r["ball.h"][-1]) == pytest.approx(expected, abs=1e-12)
+    assert float(r["ball.v"][np.searchsorted(r.time, 0.1)]) == pytest.approx(v1, abs=1e-12)  # pushed from 0.1 s
