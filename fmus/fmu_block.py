@@ -827,16 +827,28 @@ class ModelExchange(FMURuntime):
                     lo, hi = (lo, mid) if self.crossed(z0, self.indicators()) else (mid, hi)
                 self.put(time + hi * dt, self.rk4(time, x0, hi * dt))  # just past the crossing
                 time += hi * dt
-                self.event("state")
+                try:
+                    self.event("state")
+                except SimulationEnded:
+                    self._ended(time, "in a state event")
                 continue
             enter, terminate = self.fmu.completedIntegratorStep()
-            if terminate:
-                raise SimulationEnded(f"{self.where} ended the simulation at t = {stop:.9g} s")
             time = stop
-            if enter:
-                self.event("step")
-            elif self.next_time_event is not None and abs(time - self.next_time_event) <= eps:
-                self.event("time")
+            if terminate:
+                self._ended(time, "at the end of an integrator step")
+            try:
+                if enter:
+                    self.event("step")
+                elif self.next_time_event is not None and abs(time - self.next_time_event) <= eps:
+                    self.event("time")
+            except SimulationEnded:
+                self._ended(time, "in an event")
+
+    def _ended(self, time: float, how: str) -> None:
+        """The FMU asked to end at FMU ``time``: the run ends there, with the outputs it reached (the
+        interval up to it is kept)."""
+        at = time - self.t0
+        raise SimulationEnded(f"{self.where} ended the simulation {how} at t = {at:.9g} s", self.get_outputs(), at)
 
 
 class FMI2ModelExchange(ModelExchange, FMI2Runtime):

@@ -265,17 +265,19 @@ BALL_VARIABLES = (  # (name, causality, variability, initial, start, unit, deriv
     ("bounces", "output", "discrete", "exact", "0.0", "", None),
     ("step_events", "output", "discrete", "exact", "0.0", "", None),
 )
-# the discrete-input variant's extra variable (value reference 12: VR_A_PUSH of reference_ball.h)
-BALL_PUSH = ("a_push", "input", "discrete", None, "0.0", "m/s2", None)
+# the discrete-input variant's extra variables (value references 12, 13: VR_A_PUSH, VR_T_END of reference_ball.h)
+BALL_PUSH = (("a_push", "input", "discrete", None, "0.0", "m/s2", None),
+             ("t_end", "parameter", "fixed", "exact", "-1.0", "s", None))
 
 
 def build_reference_me_fmu(out_dir: str | Path, fmi_version: int = 2, discrete_input: bool = False) -> Path:
     """The model-exchange bouncing ball of ``c/reference_ball.h`` (state, time and step events) as an
     FMI 2.0 or 3.0 model-exchange FMU; ``discrete_input``: with the discrete input a_push, which it
-    accepts in initialisation and event mode only (as the standard says)."""
+    accepts in initialisation and event mode only (as the standard says), and the parameter t_end,
+    a time event that ends the simulation."""
     ident = f"bouncing_ball_me{fmi_version}" + ("_push" if discrete_input else "")
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"jointsim/{ident}")) + "}"
-    variables = BALL_VARIABLES + ((BALL_PUSH,) if discrete_input else ())
+    variables = BALL_VARIABLES + (BALL_PUSH if discrete_input else ())
     units = sorted({v[5] for v in variables if v[5]})
     xml = (_ball_xml2 if fmi_version == 2 else _ball_xml3)(ident, guid, units, variables)
     out_dir = Path(out_dir)
@@ -347,7 +349,7 @@ def _ball_xml2(ident: str, guid: str, units: list[str], variables: tuple[tuple[A
 
 
 def _ball_xml3(ident: str, guid: str, units: list[str], variables: tuple[tuple[Any, ...], ...]) -> str:
-    rows = [f'    <Float64 name="time" valueReference="{len(BALL_VARIABLES) + 1}" causality="independent" '
+    rows = [f'    <Float64 name="time" valueReference="{len(BALL_VARIABLES) + len(BALL_PUSH)}" causality="independent" '
             'variability="continuous"/>']
     for vr, (name, caus, var, init, start, unit, der) in enumerate(variables):
         attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "") + \

@@ -13,6 +13,7 @@ once the faster parts have reached the step's end. A box that ends the simulatio
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import casadi as ca
@@ -126,8 +127,8 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
             if ending is not None and k >= end_step:  # the completed step's outputs are recorded: done
                 if info is not None:
                     info["ended_early"] = str(ending)
-                    if k % steps_per_rec:
-                        info["final_time_s"] = t  # the last record is off the recording grid
+                    if k % steps_per_rec or abs(ending.until - t) > 1e-9 * h:
+                        info["final_time_s"] = ending.until  # the last record is off the recording grid
                 bar.close()
                 return X_hist[:rec], sig_hist[:rec], last_full, None
             if lay.ledger:
@@ -149,8 +150,8 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 else:
                     _step_gauss_seidel(lay, fns, gs_phase, runtimes, fresh, sig, X, P, k, t, inject)
             except SimulationEnded as end:
-                if end.outputs is not None:  # completed: on to the step's end, recorded there
-                    ending, end_step = end, round(end.until / h)
+                if end.outputs is not None:  # completed up to its end: the others complete the step, recorded there
+                    ending, end_step = end, max(k + 1, math.ceil(end.until / h - 1e-9))
                     continue
                 if info is not None:
                     info["ended_early"] = str(end)

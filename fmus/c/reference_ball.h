@@ -6,8 +6,9 @@
  *                where step_events counts it.
  * Continuous states h [m], v [m/s]; der(h) = v, der(v) = -g + a_push, with a_push [m/s2] a discrete
  * input (declared only in the discrete-input variant): the standard lets it be set in initialisation
- * and event mode only, and the wrappers refuse it in continuous-time mode. Value references are the
- * enum below. */
+ * and event mode only, and the wrappers refuse it in continuous-time mode. That variant's parameter
+ * t_end (> 0) is a time event that ends the simulation (terminateSimulation in the event iteration).
+ * Value references are the enum below. */
 #ifndef REFERENCE_BALL_H
 #define REFERENCE_BALL_H
 #include <math.h>
@@ -15,7 +16,7 @@
 #include <string.h>
 
 enum { VR_H, VR_DER_H, VR_V, VR_DER_V, VR_G, VR_E, VR_H0, VR_T_KICK, VR_KICK, VR_T_STEP_EVENT, VR_BOUNCES,
-       VR_STEP_EVENTS, VR_A_PUSH, NVR };
+       VR_STEP_EVENTS, VR_A_PUSH, VR_T_END, NVR };
 enum { MODE_INIT, MODE_EVENT, MODE_CONTINUOUS };
 
 typedef struct {
@@ -24,11 +25,14 @@ typedef struct {
     int kicked, step_event_pending, step_event_done, mode;
 } Ball;
 
-static const double BALL_START[NVR] = {1.0, 0.0, 0.0, -9.81, 9.81, 0.7, 1.0, 0.55, 2.0, 0.35, 0.0, 0.0};
+static const double BALL_START[NVR] = {1.0, 0.0, 0.0, -9.81, 9.81, 0.7, 1.0, 0.55, 2.0, 0.35, 0.0, 0.0, 0.0, -1.0};
 
 static void ball_reset(Ball* b) { memset(b, 0, sizeof(*b)); memcpy(b->r, BALL_START, sizeof(BALL_START)); }
 static void ball_derivatives(Ball* b) { b->r[VR_DER_H] = b->r[VR_V]; b->r[VR_DER_V] = -b->r[VR_G] + b->r[VR_A_PUSH]; }
 static void ball_start(Ball* b) { b->r[VR_H] = b->r[VR_H0]; b->r[VR_V] = 0.0; ball_derivatives(b); }
+
+/* Whether the event iteration at the ball's time ends the simulation (the t_end time event). */
+static int ball_terminates(const Ball* b) { return b->r[VR_T_END] > 0 && b->time >= b->r[VR_T_END] - 1e-12; }
 
 /* One pass of the event iteration: returns whether the continuous states changed; the next time event. */
 static int ball_event(Ball* b, int* next_defined, double* next_time) {
@@ -40,8 +44,9 @@ static int ball_event(Ball* b, int* next_defined, double* next_time) {
         b->r[VR_V] += b->r[VR_KICK]; b->kicked = 1; changed = 1;
     }
     if (b->step_event_pending) { b->r[VR_STEP_EVENTS] += 1.0; b->step_event_pending = 0; }
-    *next_defined = !b->kicked;
-    *next_time = b->r[VR_T_KICK];
+    *next_defined = !b->kicked || b->r[VR_T_END] > b->time;
+    *next_time = !b->kicked && (b->r[VR_T_END] <= 0 || b->r[VR_T_KICK] < b->r[VR_T_END]) ? b->r[VR_T_KICK]
+                                                                                      : b->r[VR_T_END];
     ball_derivatives(b);
     return changed;
 }

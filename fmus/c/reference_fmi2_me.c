@@ -42,6 +42,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* e) {
     memset(e, 0, sizeof(*e));
     e->valuesOfContinuousStatesChanged = ball_event((Inst*)c, &next_defined, &next_time) ? fmi2True : fmi2False;
     e->nextEventTimeDefined = next_defined ? fmi2True : fmi2False;
+    e->terminateSimulation = ball_terminates((Inst*)c) ? fmi2True : fmi2False;
     e->nextEventTime = next_time;
     return fmi2OK;
 }

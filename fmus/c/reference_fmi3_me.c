@@ -44,7 +44,8 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean* needUpdate, fmi
     int defined;
     double next;
     *valuesChanged = ball_event((Inst*)c, &defined, &next) ? fmi3True : fmi3False;
-    *needUpdate = fmi3False; *terminate = fmi3False; *nominalsChanged = fmi3False;
+    *needUpdate = fmi3False; *nominalsChanged = fmi3False;
+    *terminate = ball_terminates((Inst*)c) ? fmi3True : fmi3False;
     *nextDefined = defined ? fmi3True : fmi3False;
     *nextTime = next;
     return fmi3OK;

@@ -400,3 +400,18 @@ def test_discrete_inputs_of_a_model_exchange_fmu_are_set_in_event_mode(tmp_path,
     expected = h1 + v1 * 0.2 + 0.5 * (-g + 2.0) * 0.2**2
     assert float(r["ball.h"][-1]) == pytest.approx(expected, abs=1e-12)
     assert float(r["ball.v"][np.searchsorted(r.time, 0.1)]) == pytest.approx(v1, abs=1e-12)  # pushed from 0.1 s
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_model_exchange_fmu_ending_in_a_time_event_keeps_the_interval_up_to_it(tmp_path, version):
+    from jointsim.fmus.reference_fmus import build_reference_me_fmu
+
+    fmu = build_reference_me_fmu(tmp_path, fmi_version=version, discrete_input=True)
+    d = Diagram("ends")
+    d.add(FMUBlock("ball", fmu, input_defaults={"a_push": 0.0}, t_end=0.2505))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = d.simulate(t_end=0.5, step=1e-3)
+    assert r.time[-1] == pytest.approx(0.2505, abs=1e-12) and r.time[-2] == pytest.approx(0.25)
+    assert float(r["ball.h"][-1]) == pytest.approx(1 - 0.5 * 9.81 * 0.2505**2, abs=1e-12)  # was dropped
+    assert "in an event at t = 0.2505 s" in r.info["ended_early"]
