@@ -106,7 +106,7 @@ def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target
     assert {k.split(".")[0] for k in figures} == {"core", "flagship", "sweep"}
     assert main(["bench", "flagship"]) == 0
     out = capsys.readouterr().out
-    assert "flagship.figure" in out and "target 2.0, met: True" in out and "sweep" not in out
+    assert "flagship.figure" in out and "target 2, met: True" in out and "sweep" not in out  # 4 digits, not repr
 
 
 def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
