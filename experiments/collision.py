@@ -178,6 +178,15 @@ def _marginal(m: dict[str, Any]) -> str:
             "it as much)")
 
 
+def _unsettled(m: dict[str, Any], check: str, what: str) -> str:
+    """Why a figure is not reported: ``what``, with the drift and the judge's reason from the run's
+    checks (metrics.json says the same)."""
+    c = m.get("checks", {}).get(check, {})
+    drift = f"drifting {c['drift_per_s']:+.3g}/s" if c.get("drift_per_s") is not None else ""
+    detail = "; ".join(x for x in (drift, c.get("reason", "")) if x)
+    return f"{what} ({detail})" if detail else what
+
+
 def paper_rows(m: dict[str, Any]) -> list[Any]:
     """Tab. 4 figure by figure (one run: VDC with collision detection), verdicts computed."""
 
@@ -187,12 +196,15 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                     "{:.0f}"),
             compare("steady-state position error, free space [mm]", tab["steady_position_error_m"] * 1e3,
                     m["steady_position_error_m"] * 1e3, "<= paper", at_most(), "{:.3g}",
-                    settled=m["position_settled"], doubt="the error did not settle in 2-4 s"),
+                    settled=m["position_settled"], doubt=_unsettled(m, "steady_position_error",
+                                                                    "the error did not settle in 2-4 s")),
             compare("steady-state force error on the table [N]", tab["force_tolerance_n"],
                     abs(m["steady_force_n"] - tab["steady_force_n"]), "<= 1 N around F_cd = 10 N", at_most(),
-                    "{:.3g}", settled=m["force_settled"], doubt="the table force did not settle"),
+                    "{:.3g}", settled=m["force_settled"], doubt=_unsettled(m, "steady_force",
+                                                                             "the table force did not settle")),
             compare("response time [s]", tab["response_time_s"], m["response_time_s"], "<= 1.5 x paper",
-                    at_most(1.5), "{:.3g}", settled=m["force_settled"], doubt="the table force did not settle",
+                    at_most(1.5), "{:.3g}", settled=m["force_settled"],
+                    doubt=_unsettled(m, "steady_force", "the table force did not settle"),
                     marginal=_marginal(m),
                     reason=(f"after the {m['force_overshoot_after_detection']:.0%} overshoot the drives stick (Karnopp "
                             "stiction, static 9 / 3.8 N.m assumed) short of the held force, and the torque "

@@ -15,6 +15,7 @@ import numpy as np
 
 import jointsim.components as components
 from jointsim.components.block import Block, ModelError, Parameter, suggest
+from jointsim.systems.overrides import resolved_unit
 
 
 @dataclass
@@ -170,6 +171,6 @@ def describe(diagram: Any) -> str:
     for path, blk in flat.blocks.items():
         lines.append(f"{path}  ({type(blk).__name__})")
         for p in blk.parameters:
-            lines.append(f"    --set {path}.{p.name}={_value(blk.values[p.name])}  [{p.unit}]")
+            lines.append(f"    --set {path}.{p.name}={_value(blk.values[p.name])}  [{resolved_unit(blk, p.unit)}]")
     lines += ["", diagram.connection_table()]
     return "\n".join(lines)

@@ -244,3 +244,18 @@ def test_figure_axes_say_1_for_dimensionless_and_vectors_name_their_elements():
 
     assert element_labels("m", 3) == ["x", "y", "z"] and element_labels("N|N.m", 6)[3] == "mx"
     assert element_labels("m/s|rad/s", 6)[0] == "vx" and element_labels("1", 2) == ["[0]", "[1]"]
+
+
+def test_set_names_show_the_unit_of_the_port_a_placeholder_stands_for(capsys):
+    assert main(["describe", "rotor_pd"]) == 0
+    out = capsys.readouterr().out
+    assert "--set ref.after=1  [rad]" in out and "(of y)" not in out
+
+
+def test_a_paper_row_that_is_not_reported_says_why_with_the_drift():
+    from jointsim.experiments.collision import _unsettled
+
+    m = {"checks": {"steady_force": {"drift_per_s": 0.171, "reason": "still drifting at the window's end"}}}
+    assert _unsettled(m, "steady_force", "the table force did not settle") == \
+        "the table force did not settle (drifting +0.171/s; still drifting at the window's end)"
+    assert _unsettled({}, "steady_force", "x") == "x"
