@@ -504,6 +504,7 @@ def _samples(table: list[dict[str, Any]], params: list[str], y: str, path: Path,
 
     ok = [r for r in table if not r.get("error") and np.isfinite(r[y])]
     failed = [r for r in table if r.get("error")]
+    unsettled = len(table) - len(ok) - len(failed)  # runs whose metric is NaN (not settled): said, not dropped
     shown = params[:most]
     fig, axes = plt.subplots(1, len(shown), figsize=(3.4 * len(shown), 3.4), sharey=True, squeeze=False)
     values = np.array([r[y] for r in ok], float)
@@ -520,6 +521,7 @@ def _samples(table: list[dict[str, Any]], params: list[str], y: str, path: Path,
             ax.plot([r[name] for r in failed], [bottom] * len(failed), "rx", label="failed")
     axes[0, 0].set_ylabel(y)
     fig.suptitle(f"{y} over {len(table)} runs" + (f" ({len(failed)} failed)" if failed else "")
+                 + (f"; {unsettled} without a value (not settled), not drawn" if unsettled else "")
                  + (f"; {len(params) - most} more parameters not shown" if len(params) > most else ""), fontsize=9)
     fig.tight_layout()
     save_png(fig, path)

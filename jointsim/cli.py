@@ -416,7 +416,8 @@ def _write_run(out: Path, system: str, result: Result, experiment: Experiment, d
     else:  # text of every record would cost more time than the run: binary, CSV on request
         print(f"  result.csv not written (about {size / 1e6:.0f} MB of text); result.npz holds every record, "
               "--csv writes the CSV too, --output-step thins the records", file=sys.stderr)
-    written.append(plot_result(result, list(experiment.main_signals), out / "signals.png", title=system))
+    shown = list(experiment.main_signals) or controlled_signals(diagram)
+    written.append(plot_result(result, shown, out / "signals.png", title=system))
     diagram.draw(out / "diagram.svg", collapse=True)  # its picture, each subsystem one box
     written.append(out / "diagram.svg")
     summary = {"system": system, "rerun": rerun, "versions": versions(), "info": result.info,
@@ -456,6 +457,16 @@ def envelope(time: np.ndarray, values: np.ndarray, points: int = 2000) -> tuple[
         return time[order], values[order]
     cols = [idx[:, :, j].reshape(-1) for j in range(values.shape[1])]
     return time[cols[0]], np.column_stack([values[c, j] for j, c in enumerate(cols)])
+
+
+def controlled_signals(diagram: Diagram, most: int = 4) -> list[str]:
+    """What a run without named main signals plots: the signals its sampled blocks (controllers)
+    measure, then what they command, in wiring order, at most ``most``."""
+    flat = diagram.flatten()
+    sampled = {p for p, b in flat.blocks.items() if b.is_symbolic and b.is_discrete}
+    measured = [f"{c.src}.{c.src_port}" for c in flat.connections if c.dst in sampled and c.src not in sampled]
+    commands = [f"{c.src}.{c.src_port}" for c in flat.connections if c.src in sampled and c.dst not in sampled]
+    return list(dict.fromkeys(measured + commands))[:most]
 
 
 def element_labels(unit: str, n: int) -> list[str]:

@@ -259,3 +259,11 @@ def test_a_paper_row_that_is_not_reported_says_why_with_the_drift():
     assert _unsettled(m, "steady_force", "the table force did not settle") == \
         "the table force did not settle (drifting +0.171/s; still drifting at the window's end)"
     assert _unsettled({}, "steady_force", "x") == "x"
+
+
+def test_a_run_without_named_signals_plots_what_its_controllers_measure_and_command():
+    from jointsim.experiments import rotor_pd
+
+    from jointsim.cli import controlled_signals
+
+    assert controlled_signals(rotor_pd.build()) == ["plant.phi", "plant.w", "ref.y", "pd.tau"]  # not the first four
