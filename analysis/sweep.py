@@ -302,6 +302,20 @@ def local_cluster(n_workers: int) -> Any:
                             dashboard_address=None, preload=[__name__])
 
 
+def die_with_parent() -> None:
+    """Linux: SIGKILL this process when its parent ends (prctl PR_SET_PDEATHSIG); elsewhere nothing.
+    For a scheduler or workers started as separate commands (``preexec_fn``): a local cluster's
+    nannies and workers end with their scheduler by themselves, separate ones do not."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+    if os.getppid() == 1:  # the parent was gone before the call
+        os._exit(1)
+
+
 MAX_RUNS = 100_000  # runs in one sweep: more is refused before any starts (split it by --seed or by grid)
 CONNECT_TIMEOUT_S = 30.0  # for an existing scheduler to answer the handshake
 

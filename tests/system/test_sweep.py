@@ -66,10 +66,10 @@ def test_existing_cluster_gives_the_same_table(tmp_path):
     port = _free_port()
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
     sched = subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=sw.die_with_parent)
     worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
                                "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+                              stderr=subprocess.DEVNULL, preexec_fn=sw.die_with_parent)  # no orphans, pytest killed
     try:
         time.sleep(3.0)
         grid = ["--grid", "pd.kp=1,3", "--t-end", "0.5"]
@@ -90,12 +90,13 @@ def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
     port = _free_port()
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
     sched = subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=sw.die_with_parent)
     # a worker in whose process jointsim cannot be imported (as on a machine without it installed)
     without = ("import sys; sys.modules['jointsim'] = None; from distributed.cli.dask_worker import main; "
                f"sys.argv = ['dask-worker', 'tcp://127.0.0.1:{port}', '--nthreads', '1', '--no-dashboard', "
                "'--no-nanny']; main()")
-    worker = subprocess.Popen([sys.executable, "-c", without], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([sys.executable, "-c", without], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              preexec_fn=sw.die_with_parent)
     try:
         from distributed import Client
 
@@ -256,3 +257,29 @@ def test_local_workers_run_without_the_dashboards_samplers_and_with_jointsim_loa
     with sw.local_cluster(1) as cluster, Client(cluster) as client:
         (settings,) = client.run(_worker_settings).values()
     assert settings == (False, 0.5, True)
+
+
+def test_a_process_started_with_die_with_parent_ends_when_its_parent_is_killed(tmp_path):
+    """What keeps the scheduler and worker the tests start from outliving a killed test session."""
+    import os
+    import signal
+
+    script = ("import subprocess, sys, time\n"
+              "from jointsim.analysis.sweep import die_with_parent\n"
+              "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'], "
+              "preexec_fn=die_with_parent)\n"
+              "print(child.pid, flush=True)\ntime.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        raise AssertionError("the child outlived its killed parent")
