@@ -39,17 +39,21 @@ def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, st
         if collapse and "/" in path:
             node["type"] = "subsystem"
     edges: list[tuple[str, str, str, str]] = []
+    ends: dict[tuple[str, str, str, str], list[str]] = {}  # each edge's connections, 'src.port -> dst.port'
     for c in flat.connections:
         a, b = _node(c.src, collapse), _node(c.dst, collapse)
         if (c.dst, c.dst_port) in at:
             key = (a, b) if a != b else (a,)
             marks[key] = ", ".join(filter(None, [marks.get(key), at[(c.dst, c.dst_port)]]))
-        if (c.src, c.src_port) in flange_ports or a == b:
+        # a flange's own signals (flange to flange) are its thick line; one read elsewhere (a measured
+        # angle into a controller) is a signal like any other
+        if ((c.src, c.src_port) in flange_ports and (c.dst, c.dst_port) in flange_ports) or a == b:
             continue
         q = flat.blocks[c.src].port(c.src_port).quantity
         label = q.name if q else "?"
         if (a, b, label, "signal") not in edges:
             edges.append((a, b, label, "signal"))
+        ends.setdefault((a, b, label, "signal"), []).append(f"{c.src}.{c.src_port} -> {c.dst}.{c.dst_port}")
         if not collapse:
             for side, port in ((nodes[b]["in"], c.dst_port), (nodes[a]["out"], c.src_port)):
                 if port not in side:
@@ -58,6 +62,8 @@ def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, st
         a, b = _node(pc.motion, collapse), _node(pc.force, collapse)
         if a != b and (a, b, pc.kind, "flange") not in edges:
             edges.append((a, b, pc.kind, "flange"))
+        if a != b:
+            ends.setdefault((a, b, pc.kind, "flange"), []).append(f"{pc.motion} <-> {pc.force} ({pc.kind})")
     rank = {n: i for i, n in enumerate(_flow_order(diagram, collapse, list(nodes)))}
     column = {n: 0 for n in nodes}
     for _ in range(len(nodes)):  # longest path along the edges that go forward in the schedule
@@ -67,7 +73,7 @@ def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, st
                 column[b], changed = column[a] + 1, True
         if not changed:
             break
-    return {"nodes": nodes, "edges": edges, "column": column, "marks": marks}
+    return {"nodes": nodes, "edges": edges, "column": column, "marks": marks, "ends": ends}
 
 
 def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> list[str]:
@@ -124,7 +130,17 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse = 
     drawn = {(a, b) for a, b, _label, kind in edges}
     edges = edges + [(a, b, "", "signal") for a, b, *rest in [k for k in marks if len(k) == 2]
                      if (a, b) not in drawn]  # an opened flange signal: its own arrow
+    titles: dict[str, str] = {}  # SVG group id -> the connections it draws (a <title> each, as graphviz writes)
+    merged: dict[tuple[str, str, str], list[str]] = {}  # one arrow per node pair and kind, its labels joined
     for a, b, label, kind in edges:
+        if label not in merged.setdefault((a, b, kind), []):
+            merged[(a, b, kind)].append(label)
+    connections: dict[tuple[str, str, str], list[str]] = {key: [] for key in merged}
+    for (a, b, _label, k), these in lay["ends"].items():
+        if (a, b, k) in connections:
+            connections[(a, b, k)] += these
+    for n, ((a, b, kind), labels) in enumerate(merged.items()):
+        label = ", ".join(x for x in labels if x)
         (xa, ya), (xb, yb) = pos[a], pos[b]
         loop = marks.get((a, b))
         forward = xb > xa
@@ -136,6 +152,8 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse = 
                                 connectionstyle="arc3,rad=0.0" if forward else "arc3,rad=0.35",
                                 lw=2.4 if kind == "flange" or loop else 0.9, color=color,
                                 linestyle="--" if loop else "-")
+        arrow.set_gid(f"js-edge-{n}")
+        titles[f"js-edge-{n}"] = "\n".join(connections[(a, b, kind)] or [f"{a} -> {b}"])
         ax.add_patch(arrow)
         text = f"{label} (opened: {loop})" if loop else label
         ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35), text,
@@ -147,23 +165,40 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse = 
     ax.set_axis_off()
     ax.set_title(f"{diagram.name}" + (" (subsystems collapsed)" if collapse else ""), fontsize=9)
     fig.tight_layout()
+    fig._js_titles = titles  # type: ignore[attr-defined]  # for svg_text
     if path is not None:
         from .results import atomic_write
 
-        with atomic_write(path, "wb") as f:
-            fig.savefig(f, format=Path(path).suffix.lstrip(".") or "svg")
+        kind = Path(path).suffix.lstrip(".") or "svg"
+        with atomic_write(path, "w" if kind == "svg" else "wb") as f:
+            if kind == "svg":
+                f.write(svg_text(fig))
+            else:
+                fig.savefig(f, format=kind)
         plt.close(fig)
     return fig
 
 
+def svg_text(fig: Any) -> str:
+    """A drawn diagram's SVG with a <title> in each connection's group naming its two ends
+    ('link.flange.phi -> pd.phi'): shown on hover, and what a test reads."""
+    import io
+    from xml.sax.saxutils import escape
+
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg")
+    text = buf.getvalue()
+    for gid, title in getattr(fig, "_js_titles", {}).items():
+        text = text.replace(f'<g id="{gid}">', f'<g id="{gid}"><title>{escape(title)}</title>', 1)
+    return text
+
+
 def svg(diagram: Diagram, collapse: Collapse = True, opened: Mapping[str, str] | None = None) -> str:
     """The picture as SVG text (a Diagram's _repr_svg_ in Jupyter, the analysis report)."""
-    import io
 
     import matplotlib.pyplot as plt
 
     fig = draw(diagram, collapse=collapse, opened=opened)
-    buf = io.StringIO()
-    fig.savefig(buf, format="svg")
+    text = svg_text(fig)
     plt.close(fig)
-    return buf.getvalue()
+    return text

@@ -267,3 +267,23 @@ def test_a_run_without_named_signals_plots_what_its_controllers_measure_and_comm
     from jointsim.cli import controlled_signals
 
     assert controlled_signals(rotor_pd.build()) == ["plant.phi", "plant.w", "ref.y", "pd.tau"]  # not the first four
+
+
+def test_every_connection_of_a_diagram_is_in_its_svg_with_its_two_ends(tmp_path):
+    """Signals read from a flange (a measured angle into a controller) were not drawn: the feedback
+    loop looked open. Each connection carries its ends in a <title>, as graphviz writes edges."""
+    import xml.etree.ElementTree as ET
+
+    from jointsim.experiments import joint_adaptive, rotor_pd
+
+    for d in (rotor_pd.build(), joint_adaptive.build()):
+        d.draw(tmp_path / "d.svg")
+        root = ET.parse(tmp_path / "d.svg").getroot()
+        titles = "\n".join(t.text or "" for t in root.iter("{http://www.w3.org/2000/svg}title"))
+        flat = d.flatten()
+        flange_ports = {(p, port.name) for p, b in flat.blocks.items() for fl in b.flanges.values()
+                        for port in fl.signal_ports()}
+        for c in flat.connections:
+            if (c.src, c.src_port) in flange_ports and (c.dst, c.dst_port) in flange_ports:
+                continue  # a physical connection: its flange line is titled with the two blocks
+            assert f"{c.src}.{c.src_port} -> {c.dst}.{c.dst_port}" in titles, (d.name, c)
