@@ -76,6 +76,12 @@ def stribeck_curve(v: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
     return a * exp(-b * v) + c * v + d
 
 
+def gaussian_stribeck(v: Any, vs: Any) -> Any:
+    """exp(-(v / vs)^2): the Gaussian Stribeck decay of LuGre's g(v) and paper B's regressor (Eq. 14-16),
+    defined once."""
+    return ca.exp(-((v / vs) ** 2))
+
+
 def _directional(v: Any, pos: Any, neg: Any) -> Any:
     return ca.if_else(v >= 0, pos, neg)
 
@@ -182,7 +188,7 @@ class LuGre(FrictionModel):
         )
 
     def _g(self, v: Any, p: dict[str, Any]) -> Any:
-        return p["fr_Fc"] + (p["fr_Fs"] - p["fr_Fc"]) * ca.exp(-((v / p["fr_vs"]) ** 2))
+        return p["fr_Fc"] + (p["fr_Fs"] - p["fr_Fc"]) * gaussian_stribeck(v, p["fr_vs"])
 
     def state_derivatives(self, v: Any, x: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
         return {"z": v - p["fr_sigma0"] * ca.fabs(v) * x["z"] / self._g(v, p)}
@@ -221,7 +227,7 @@ class PaperBFriction(FrictionModel):
         sgn = ca.sign(v)
         load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
         ripple = fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])  # polynomial: evaluated per stage
-        return ca.horzcat(sgn, load * ca.exp(-((v / p["fr_vs"]) ** 2)) * sgn, v, ripple)
+        return ca.horzcat(sgn, load * gaussian_stribeck(v, p["fr_vs"]) * sgn, v, ripple)
 
     def coefficients(self, p: dict[str, Any]) -> Any:
         return ca.vertcat(p["fr_a0"], p["fr_a1"], p["fr_a2"], p["fr_H"])
