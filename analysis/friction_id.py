@@ -1,9 +1,8 @@
 """Friction identification (paper A Section 2, Tab. 1, Tab. 2, Fig. 5).
 
-1. ``simulate_experiment``: each joint of the arm (alone on a rig: flexible joint + its link
-   inertia) tracks a constant-velocity ramp under a high-gain PD; the friction at that velocity
-   is the mean motor torque command minus the mean torque-sensor reading over the steady part
-   (covering whole periods of the position ripple). 16 velocities x 3 trials x 2 directions.
+1. The measurements: a user's CSV (``read_csv``) or the simulated experiment on the arm's joints
+   (``jointsim.experiments.friction_rig.simulate_experiment``, 16 velocities x 3 trials x 2
+   directions).
 2. ``fit``: the three models of the paper with scipy's least squares, per joint and direction,
    on the per-velocity means (16 points: the paper's RMSE = sqrt(SSE / (n - DOF)) with n = 16):
    kinetic + viscous (2), cubic (4), Stribeck a exp(-b v) + c v + d (4, Eq. 6), with parameter
@@ -19,7 +18,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,10 +26,7 @@ from typing import Any
 import numpy as np
 from jointsim.components import params as param_sets
 from jointsim.components.block import ModelError
-from jointsim.components.control import RampTrackingPD
-from jointsim.components.physics import Inertia, Manipulator, friction
-from jointsim.systems.arm import flexible_joint
-from jointsim.systems.diagram import Diagram
+from jointsim.components.physics import friction
 from jointsim.systems.results import atomic_write, save_png
 from scipy.optimize import least_squares
 
@@ -266,76 +261,6 @@ def extrapolation(v: np.ndarray, T: np.ndarray, direction: str, n_first: int = 1
         out[m] = {"max_divergence_nm": float(gap.max()),
                   "relative": float(gap.max() / max(np.max(np.abs(full(grid))), 1e-12)),
                   "at_last_velocity_nm": float(abs(part(v[-1:]) - full(v[-1:]))[0])}
-    return out
-
-
-# ----------------------------------------------------------------------------------------
-# the simulated experiment
-# ----------------------------------------------------------------------------------------
-@dataclass
-class Rig:
-    """One joint on the identification rig, built once and re-run with new parameter values."""
-
-    joint: int
-    diagram: Any
-    link_inertia: float
-    ripple_period_rad: float = field(default=0.0)
-
-
-def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
-    data = param_sets.load(params)
-    arm = Manipulator.from_params(params)
-    J = float(arm.mass_matrix(np.zeros(arm.n))[joint, joint])
-    d = Diagram(f"friction_rig_j{joint + 1}")
-    d.add(flexible_joint("joint", data, joint, motor, sensor_period=1e-4))
-    d.add(Inertia("link", J=J))
-    B = float(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"])[joint])
-    d.add(RampTrackingPD("pd", kd=100.0 * B, kp=2000.0 * B))
-    d.connect("joint.theta_meas", "pd.theta")
-    d.connect("pd.tau", "joint.tau_m")
-    d.connect("joint.link", "link.flange")
-    ratio = float(data["joint"]["gear_ratio"])
-    periods = float(data.get("friction", {}).get("ripple_periods_per_rev", 2.0))
-    return Rig(joint, d, J, 2 * np.pi / (periods * ratio))
-
-
-def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
-    """Friction [N.m] at one signed velocity: mean(command) - mean(sensor) at steady speed."""
-    d = rig.diagram
-    t_ramp, settle = 0.3, 0.4
-    window = max(1.0, 2 * rig.ripple_period_rad / abs(velocity))
-    window = min(window, 6.0)
-    theta0 = 0.01 * trial  # each trial starts elsewhere on the ripple
-    seed_value = float(1 + (seed * 7919 + rig.joint * 1009 + trial * 101 + (velocity > 0) * 13
-                            + int(abs(velocity) * 1e5)) % 2147483645)
-    params = {"pd.v_ref": velocity, "pd.theta0": theta0, "joint/hd.theta0": theta0, "link.phi0": theta0,
-              "joint/tsens.seed": seed_value}  # run-time values: the rig is built once and never changed
-    t_end = round((t_ramp + settle + window) / 1e-3) * 1e-3
-    r = d.simulate(t_end=t_end, step=1e-4, output_step=1e-3, params=params)
-    steady = r.time >= t_ramp + settle
-    return float(np.mean(r["pd.tau"][steady]) - np.mean(r["joint.tau_meas"][steady]))
-
-
-def simulate_experiment(params: str = "sooss_4dof", joints: Sequence[int] = (0, 1, 2, 3), trials: int = 3,
-                        velocities_deg: Sequence[float] = PAPER_VELOCITIES_DEG, motor: str = "lag",
-                        progress: bool = True) -> list[Measurement]:
-    """The paper's experiment in simulation: len(velocities) x trials x 2 directions per joint."""
-    out = []
-    total = len(joints) * len(velocities_deg) * trials * 2
-    done = 0
-    for j in joints:
-        rig = build_rig(params, j, motor)
-        for direction, sgn in (("positive", 1.0), ("negative", -1.0)):
-            for vdeg in velocities_deg:
-                v = sgn * np.deg2rad(vdeg)
-                for k in range(trials):
-                    out.append(Measurement(str(j + 1), float(v), run_point(rig, v, k), direction, k))
-                    done += 1
-                    if progress:
-                        sys.stderr.write(f"\ridentification runs: {done}/{total}")
-                        sys.stderr.flush()
-    if progress:
-        sys.stderr.write("\n")
     return out
 
 

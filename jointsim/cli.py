@@ -591,7 +591,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
             raise ModelError(f"--joints '{args.joints}': expected numbers like 1,2,3,4") from None
         if args.trials < 1:
             raise ModelError(f"--trials must be >= 1, got {args.trials}")
-        points = fid.simulate_experiment(args.params, joints, args.trials, progress=sys.stderr.isatty())
+        from jointsim.experiments.friction_rig import simulate_experiment
+
+        points = simulate_experiment(args.params, joints, args.trials, progress=sys.stderr.isatty())
         source = f"simulated experiment on {args.params}"
     else:
         started = time.perf_counter()

@@ -4,11 +4,12 @@ full 4 x 96 runs: `jointsim identify --simulate`)."""
 import numpy as np
 import pytest
 from jointsim.analysis import friction_id as fid
+from jointsim.experiments.friction_rig import simulate_experiment
 
 
 @pytest.fixture(scope="module")
 def points():
-    return fid.simulate_experiment("sooss_4dof", joints=(2,), trials=1, progress=False)
+    return simulate_experiment("sooss_4dof", joints=(2,), trials=1, progress=False)
 
 
 def test_experiment_has_the_papers_design(points):
