@@ -157,6 +157,13 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     hold = steady_state(t, box_force, push_end, 30.0, rel_band=FORCE_BAND, abs_band=0.2, min_window=2.0)
     checks["held_force_after_push"] = hold.as_json()
     out["held_force_after_push_n"], out["held_after_push_settled"] = hold.value, hold.settled
+    # the share of the push (13 .. 25 s, the reference moving into the box) during which the generated
+    # path holds x (its collision flag set): paper B's push/hold phase, engaged only when the box
+    # resists with more than F_cd
+    pushing = (t >= exp["times"][-3]) & (t < push_end)
+    flags = np.asarray(result["pg.collision"])[:, 0] if "pg.collision" in result else None
+    out["hold_share"] = float(np.mean(flags[pushing] > 0.5)) if flags is not None and pushing.any() \
+        else float("nan")
     box = result.block_values(diagram, "box")
     out["box_resistance_n"] = float(box["mass"] * box["g"] * (box["mu"] * np.cos(box["beta"]) + np.sin(box["beta"])))
     out["box_travel_m"] = float(result["box.position"][-1] - result["box.position"][0])
@@ -176,6 +183,23 @@ def _marginal(m: dict[str, Any]) -> str:
     probes = ", ".join(f"{band}: {v:.3g} s" for band, v in m["checks"]["response_time"]["probes"].items())
     return (f"an isolated spike near the band's edge sets it: a band of {probes} (the integration step moves "
             "it as much)")
+
+
+HELD_MOST = 0.5  # the paper's push is held at F_cd: x held for most of the push
+
+
+def _hold_row(m: dict[str, Any]) -> Any:
+    """Paper B 6.4's push/hold phase: the share of the push during which the path generator holds x."""
+    share = m["hold_share"]
+    if not np.isfinite(share):
+        return PaperRow("x held during the push [% of the push]", "most of it", "not measured", "> 50 %", None,
+                        "the run has no path generator collision flag")
+    ok = bool(share > HELD_MOST)
+    why = "" if ok else (f"the box resists with {m['box_resistance_n']:.3g} N, below F_cd = 10 N: x is held only "
+                         "around the first touch of its face, then the box slides and the hold releases (the box's "
+                         "mass, mu and incline are assumptions of ours)")
+    return PaperRow("x held during the push [% of the push]", "most of it (held at F_cd)", f"{share * 100:.3g}",
+                    "> 50 %", ok, why)
 
 
 def _unsettled(m: dict[str, Any], check: str, what: str) -> str:
@@ -228,7 +252,8 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                     doubt="the push force did not settle",
                     reason=(f"the box slides at its own resistance m g (mu cos b + sin b) = "
                             f"{m['box_resistance_n']:.3g} N (2 kg, mu 0.3, 0.1 rad: assumed, the paper gives none), "
-                            "below F_cd, so the x hold never engages; the paper's object evidently resisted more"))]
+                            "below F_cd, so the x hold never engages; the paper's object evidently resisted more")),
+            _hold_row(m)]
     rows.append(PaperRow("steady-state moment error Ry [N m]", "0.5", "not measured", "-", None,
                          "our scenario has no moment contact (the table and the box are pressed by forces)"))
     return rows
@@ -256,6 +281,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             ("approach_speed_m_per_s", "approach speed at first touch [m/s]"),
             ("position_overshoot", "position overshoot"), ("steady_position_error_m", "free-space position error [m]"),
             ("push_force_n", "push force on the box while it slides [N]"),
+            ("hold_share", "share of the push during which the path holds x"),
             ("box_resistance_n", "box sliding resistance [N]"),
             ("held_force_after_push_n", "force held against the box at rest, 25-30 s [N] (set by where the "
                                         "push's last slip stops: differs between integrators and steps)"),

@@ -72,7 +72,7 @@ def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
     r, d = runs[True]
     m = collision.metrics(r, d)
     rows = {row.figure: row for row in collision.paper_rows(m)}
-    assert len(rows) == 9 and rows["joint control cycle [us]"].agrees and rows["Cartesian control cycle [us]"].agrees
+    assert len(rows) == 10 and rows["joint control cycle [us]"].agrees and rows["Cartesian control cycle [us]"].agrees
     force = rows["steady-state force error on the table [N]"]
     assert force.agrees == (abs(m["steady_force_n"] - 10.0) <= 1.0)
     assert float(force.ours) == pytest.approx(abs(m["steady_force_n"] - 10.0), abs=1e-3)
@@ -108,3 +108,21 @@ def test_the_push_force_is_judged_while_the_box_slides_and_the_hold_after_it_apa
     assert m["checks"]["push_force"]["since_s"] < push_end
     assert isinstance(m["held_after_push_settled"], bool)
     assert m["held_after_push_settled"] == np.isfinite(m["held_force_after_push_n"])
+
+
+def test_the_push_is_held_at_f_cd_only_when_the_box_resists_more():
+    """Paper B 6.4's push/hold phase, measured: the default box (7.8 N resistance, below F_cd) is held
+    only around the first touch of its face; a box that resists 11.7 N (mu 0.5) is pushed at F_cd with
+    x held for most of the push."""
+    shares = {}
+    for mu in (0.3, 0.5):
+        d = collision.build(t_end=26.0)
+        r = d.simulate(native=True, params={"box.mu": mu})
+        m = collision.metrics(r, d)
+        shares[mu] = (m["hold_share"], m["push_force_n"], m["box_resistance_n"])
+    (low, push_low, res_low), (high, push_high, res_high) = shares[0.3], shares[0.5]
+    assert res_low < 10.0 < res_high
+    assert low < 0.2 and push_low == pytest.approx(res_low, abs=0.3)  # slides at its own resistance
+    assert high > 0.5 and push_high == pytest.approx(10.0, abs=0.5)  # held at F_cd
+    row = collision._hold_row({"hold_share": low, "box_resistance_n": res_low})
+    assert row.agrees is False and "below F_cd = 10 N" in row.reason
