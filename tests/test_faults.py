@@ -102,7 +102,9 @@ def test_the_output_folder_is_replaced_whole_and_a_failed_write_keeps_the_old_se
     def full_disk(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(cli, "plot_result", full_disk)  # the figure is written after the csv and npz
+    from jointsim.analysis import run_files
+
+    monkeypatch.setattr(run_files, "plot_result", full_disk)  # the figure is written after the csv and npz
     assert cli.main(RUN + ["--set", "pd.kp=4", "--out", str(out)]) == 2
     assert "No space left on device" in capsys.readouterr().err
     assert _files(out) == before  # the complete previous set, not a new csv beside an old npz

@@ -195,8 +195,7 @@ def test_the_impact_figure_marks_the_surface_and_clips_a_diverging_trace(tmp_pat
 
 def test_figures_are_drawn_from_an_envelope_that_keeps_spikes():
     import numpy as np
-
-    from jointsim.cli import envelope
+    from jointsim.analysis.run_files import envelope
 
     t = np.linspace(0, 1, 100_001)
     y = np.sin(50 * t)
@@ -240,7 +239,7 @@ def test_results_and_margins_show_themselves_in_a_notebook():
 
 
 def test_figure_axes_say_1_for_dimensionless_and_vectors_name_their_elements():
-    from jointsim.cli import element_labels
+    from jointsim.analysis.run_files import element_labels
 
     assert element_labels("m", 3) == ["x", "y", "z"] and element_labels("N|N.m", 6)[3] == "mx"
     assert element_labels("m/s|rad/s", 6)[0] == "vx" and element_labels("1", 2) == ["[0]", "[1]"]
@@ -262,9 +261,8 @@ def test_a_paper_row_that_is_not_reported_says_why_with_the_drift():
 
 
 def test_a_run_without_named_signals_plots_what_its_controllers_measure_and_command():
+    from jointsim.analysis.run_files import controlled_signals
     from jointsim.experiments import rotor_pd
-
-    from jointsim.cli import controlled_signals
 
     assert controlled_signals(rotor_pd.build()) == ["plant.phi", "plant.w", "ref.y", "pd.tau"]  # not the first four
 

@@ -135,10 +135,9 @@ def test_systems_with_long_runs_default_to_generated_c(tmp_path, monkeypatch):
 def test_a_large_run_writes_binary_results_and_csv_on_request(tmp_path, monkeypatch, capsys):
     """Issue 20: text for every record cost more than the run; above CSV_AUTO_BYTES only result.npz."""
     import numpy as np
+    from jointsim.analysis import run_files
 
-    from jointsim import cli
-
-    monkeypatch.setattr(cli, "CSV_AUTO_BYTES", 1000.0)
+    monkeypatch.setattr(run_files, "CSV_AUTO_BYTES", 1000.0)
     assert main(["run", "rotor_pd", "--t-end", "1", "--out", str(tmp_path / "big")]) == 0
     assert not (tmp_path / "big" / "result.csv").exists()
     assert "result.csv not written (about 0 MB of text)" in capsys.readouterr().err
