@@ -487,6 +487,11 @@ class PassivityResult:
     lmi_note: str = ""  # how the LMI verdict came about, or why there is none
 
     @property
+    def stuck(self) -> list[str]:
+        """Friction elements stuck at the operating point (linearised as the port spec says)."""
+        return list(self.model.operating_point.get("stuck", []))
+
+    @property
     def relative_min_eig(self) -> float:
         return self.min_eig / self.scale if self.scale > 0 else self.min_eig
 
@@ -494,7 +499,8 @@ class PassivityResult:
         return {"input": self.input, "output": self.output, "min_eig": self.min_eig, "worst_hz": self.worst_hz,
                 "max_gain": self.scale, "relative_min_eig": self.relative_min_eig,
                 "passive_frequency_test": self.passive_frequency_test, "passive_lmi": self.passive_lmi,
-                "lmi_note": self.lmi_note,
+                "lmi_note": self.lmi_note, "stuck_friction": self.stuck, "friction": self.model.operating_point.get(
+                    "friction", "sliding"),
                 "input_feedforward_index": self.input_index}
 
 

@@ -256,7 +256,9 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                                         f"largest gain {p.scale:.3g})"),
                 ("frequency test", "passive" if p.passive_frequency_test else "not passive"),
                 ("LMI test", lmi_text(p)),
-                ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}")]
+                ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}"),
+                ("stuck friction", (f"{', '.join(p.stuck)}, linearised "
+                                    f"{p.model.operating_point.get('friction', 'sliding')}") if p.stuck else "none")]
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
     parts.append("</body></html>")

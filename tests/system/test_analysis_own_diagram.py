@@ -181,3 +181,10 @@ def test_a_wrong_key_in_a_loop_or_port_spec_is_one_line(tmp_path, capsys):
     assert main(["analyse", str(model), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "unknown key(s) stepp" in err and err.count("\n") == 1 and not (tmp_path / "o").exists()
+
+
+def test_a_passivity_result_names_the_friction_stuck_at_its_operating_point():
+    p = passivity(bldc_joint(ViscousCoulomb()), "link.tau_drive", "link.flange.w", lmi=False)
+    assert p.stuck == ["joint/hd (stick_band)"] and p.as_json()["stuck_friction"] == p.stuck
+    held = passivity(bldc_joint(ViscousCoulomb()), "link.tau_drive", "link.flange.w", lmi=False, friction="held")
+    assert held.as_json()["friction"] == "held" and held.min_eig != p.min_eig  # the models differ
