@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import shutil
 import subprocess
 import tempfile
@@ -31,7 +30,7 @@ from jointsim.components.block import ModelError
 from jointsim.systems.codegen import c_source
 from jointsim.systems.layout import RunLayout
 from jointsim.systems.master import hyperperiod_map
-from jointsim.systems.outputs import permitted
+from jointsim.systems.results import atomic_write
 from jointsim.systems.stepper import Stepper
 
 from .ssp_common import base_unit
@@ -52,6 +51,13 @@ class Variable:
     min: float = -math.inf  # a parameter's bounds (Parameter lower/upper; positive: min 0, enforced > 0)
     max: float = math.inf
     positive: bool = False
+
+
+def c_identifier(name: str) -> str:
+    """The FMU's modelIdentifier for a model name: a C identifier (and file name), ASCII letters,
+    digits and '_', starting with a letter."""
+    ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)
+    return ident if ident[:1].isalpha() else f"m{ident}"
 
 
 def escape(text: str) -> str:
@@ -149,8 +155,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
             feed[r].append(c)
     init = _initial_dependencies(y, X, P, feed, len(y_vars), len(w_vars), _states_from_parameters(lay))
     name = model_name or diagram.name
-    ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)  # a C identifier, file name
-    ident = ident if ident[:1].isalpha() else f"m{ident}"
+    ident = c_identifier(name)
     code = c_source("model", f_step, f_out)
     scenario = diagram.scenario
     h_hyper = plan.step * plan.hyperperiod
@@ -199,10 +204,9 @@ def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Pa
         (work / "model_info.h").write_text(info)
         so = work / f"{ident}.so"
         _compile(work, so, wrapper, stubs)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, part_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)  # one per export
-        part = Path(part_name)
-        with os.fdopen(fd, "wb") as raw, zipfile.ZipFile(raw, "w", zipfile.ZIP_DEFLATED) as zf:
+        # atomic, with a temporary name of its own: a failed export leaves no half-written FMU, and two
+        # exports to one path never write into one file
+        with atomic_write(path, "wb") as raw, zipfile.ZipFile(raw, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
             zf.write(so, f"binaries/{plat}/{ident}.so")
             for f in ("model.c", "model_info.h"):
@@ -213,10 +217,6 @@ def _package(path: Path, ident: str, xml: str, code: str, info: str, wrapper: Pa
                 zf.writestr(name, text)
             zf.writestr("sources/README.txt", f"Rebuild: cc -shared -fPIC -O2 -I<FMI headers> "
                         f"{' '.join(sources)} -o {ident}.so -lm\n")
-            raw.flush()
-            os.fsync(raw.fileno())
-        os.chmod(part, permitted(0o666))
-        part.replace(path)  # atomic: a failed export leaves no half-written FMU
     return path
 
 
@@ -481,8 +481,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                                     float) for p, port in opened]) if opened else np.zeros(0)
     guid = "{" + str(uuid.UUID(hashlib.sha256((code + repr(x0.tolist())).encode()).hexdigest()[:32])) + "}"
     name = model_name or diagram.name
-    ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)  # a C identifier, file name
-    ident = ident if ident[:1].isalpha() else f"m{ident}"
+    ident = c_identifier(name)
     unit = {n: plan.blocks[leaf.split(".", 1)[0]].port(leaf.split(".", 1)[1]).unit or "" for n, leaf, _ in slices}
     rows: list[Variable] = []
     ny = sum(sl.stop - sl.start for _, _, sl in slices)

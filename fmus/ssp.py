@@ -16,6 +16,7 @@ from xml.sax.saxutils import escape, quoteattr
 from fmpy.model_description import read_model_description
 from jointsim.components.block import ModelError
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.results import atomic_write
 
 from .export import export_fmu
 from .ssp_common import NS, STEP_ANNOTATION, base_unit
@@ -124,11 +125,9 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
 {_units_element(units)}  <ssd:DefaultExperiment startTime="0.0" stopTime="{stop!r}"/>
 </ssd:SystemStructureDescription>
 """
-        path.parent.mkdir(parents=True, exist_ok=True)
-        part = path.with_name(f".{path.name}.part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+        # atomic with a temporary name of its own, as export_fmu writes: two writers never share one file
+        with atomic_write(path, "wb") as raw, zipfile.ZipFile(raw, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd)
             for name, fmu in fmu_files.items():
                 zf.write(fmu, f"resources/{name}.fmu")
-        part.replace(path)
     return path
