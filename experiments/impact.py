@@ -226,7 +226,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     peak = float(np.max(F)) if finite else float("nan")
     tail = t >= t[-1] - SETTLE_WINDOW
     contact_kept = bool(contact[tail].all())
-    verdict, why = run_verdict(finite, contact_kept, force, bool(np.sum(contact[tail][:-1] & ~contact[tail][1:])))
+    verdict, why = run_verdict(finite, contact_kept, force, int(np.sum(contact[tail][:-1] & ~contact[tail][1:])))
     stable = verdict == "stable"
     z_ref = result["ref.y"][:, 2]
     approach = (t > T_MOVE) & (t < (t[first] if first is not None else t[-1]))
@@ -249,9 +249,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             "surface_stiffness_n_per_m": exp["surface_k"], "diverged": not finite,
             "first_contact_s": start if first is not None else float("nan"), "reference_at_surface_s": reached,
             **_energy(result, diagram)}
-
-
-VERDICTS = ("stable", "unstable", "not settled")
 
 
 def run_verdict(finite: bool, contact_kept: bool, force: Any, losses: int) -> tuple[str, str]:

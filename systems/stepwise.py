@@ -112,7 +112,8 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                     sig[bs] = fresh[path]
                 elif rate.hit(k):
                     sig[bs] = fresh[path]
-            if k % steps_per_rec == 0 or (ending is not None and k >= end_step):
+            finishing = ending is not None and k >= end_step  # a box ended the run at this step's start
+            if k % steps_per_rec == 0 or finishing:
                 X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
                 if not guard.ok(X_hist[rec], sig):
                     bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
@@ -124,7 +125,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
             elif not all_finite(sig):
                 bad = first_bad(X[None, lay.recorded], sig[None, :], bounds)
                 return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
-            if ending is not None and k >= end_step:  # the completed step's outputs are recorded: done
+            if finishing:  # the completed step's outputs are recorded: done
                 if info is not None:
                     info["ended_early"] = str(ending)
                     if k % steps_per_rec or abs(ending.until - t) > 1e-9 * h:
@@ -227,14 +228,18 @@ def _start(block: Any, step: float, t_end: float, values: dict[str, Any] | None,
         raise SimulationError(f"{exc} at t = 0 s") from exc
 
 
-def _step_box(rt: Any, u: np.ndarray, t: float, h: float) -> np.ndarray:
-    """One communication step of a black box: set its inputs once, doStep, read its outputs."""
+def _step_box(rt: Any, u: np.ndarray, t: float, h: float) -> tuple[np.ndarray, SimulationEnded | None]:
+    """One communication step of a black box: set its inputs once, doStep, read its outputs. Returns
+    (outputs, None), or (outputs, the end) when the box completed the step and then asked to end the
+    run (the others complete the step too); a box that ended without taking the step raises."""
     try:
-        return rt.cycle(u, t, h)
+        return rt.cycle(u, t, h), None
     except SimulationEnded as end:
-        if end.outputs is not None:  # the step was completed: the run ends at its end, with its outputs
-            raise SimulationEnded(f"{end} (run ended at t = {end.until:.9g} s)", end.outputs, end.until) from None
-        raise SimulationEnded(f"{end} (run ended at t = {t:.9g} s)") from None
+        at = t if end.outputs is None else end.until
+        ended = SimulationEnded(f"{end} (run ended at t = {at:.9g} s)", end.outputs, end.until)
+        if end.outputs is None:
+            raise ended from None
+        return end.outputs, ended
     except SimulationError as exc:
         raise SimulationError(f"{exc} (step from t = {t:.9g} s; last good step ended there)") from exc
 
@@ -247,12 +252,8 @@ def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.n
     inputs = {p: _gather(lay, p, sig, inject, k) for p in due}
     ended: SimulationEnded | None = None
     for path in due:
-        try:
-            fresh[path] = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
-        except SimulationEnded as end:
-            if end.outputs is None:
-                raise
-            fresh[path], ended = end.outputs, end  # completed: the others complete this step too
+        fresh[path], end = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
+        ended = end or ended
     if ended is not None:
         raise ended
 
@@ -277,13 +278,9 @@ def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[An
             continue
         start = k + 1 - rate.period
         if start >= 0 and rate.hit(k + 1):
-            try:
-                fresh[path] = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h,
-                                        rate.period * h)
-            except SimulationEnded as end:
-                if end.outputs is None:
-                    raise
-                fresh[path], ended = end.outputs, end  # completed: the others complete this step too
+            fresh[path], end = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h,
+                                         rate.period * h)
+            ended = end or ended
             seen[bs] = fresh[path]
     if ended is not None:
         raise ended

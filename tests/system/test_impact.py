@@ -1,6 +1,7 @@
 """Paper A's schemes and the impact experiment: physics first, then free space, then contact."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -61,7 +62,8 @@ def test_impact_verdicts_come_from_the_metrics():
     table = [good, bad]
     md = impact.markdown(table)
     assert good["verdict"] == "stable" and bad["verdict"] == "unstable"
-    assert "sustained oscillation" in bad["verdict_reason"] and "contact lost" in bad["verdict_reason"]
+    assert "sustained oscillation" in bad["verdict_reason"]
+    assert re.search(r"contact lost \d+ time\(s\)", bad["verdict_reason"]), bad["verdict_reason"]  # a count
     assert "| fb-js-ic | on | stable |" in md and "| pb-js-ic | on | unstable |" in md
 
 
