@@ -32,18 +32,21 @@ def cache_dir() -> Path:
     if not path.exists():
         path.mkdir(parents=True, mode=0o700, exist_ok=True)
         os.chmod(path, 0o700)  # mkdir's mode is masked by the umask
-    _check_private(path, "cache folder")
+    problem = _not_private(path)
+    if problem:
+        raise NativeBuildError(f"the cache folder {path} is {problem}, so a library in it cannot be trusted; set "
+                               "JOINTSIM_CACHE to a folder of your own (made 0700), or chmod go-w it")
     return path
 
 
-def _check_private(path: Path, what: str) -> None:
-    """Refuse ``path`` unless this user owns it and nobody else may write it."""
+def _not_private(path: Path) -> str | None:
+    """Why ``path`` cannot be trusted (another user's, or writable by others), or None."""
     st = path.stat()
-    if st.st_uid != os.getuid() or st.st_mode & 0o022:
-        mode = f"writable by others (mode {st.st_mode & 0o777:o})"
-        who = "owned by another user" if st.st_uid != os.getuid() else mode
-        raise NativeBuildError(f"the {what} {path} is {who}, so a library in it cannot be trusted; set JOINTSIM_CACHE "
-                               "to a folder of your own (made 0700), or chmod go-w it")
+    if st.st_uid != os.getuid():
+        return "owned by another user"
+    if st.st_mode & 0o022:
+        return f"writable by others (mode {st.st_mode & 0o777:o})"
+    return None
 
 
 def _digest(path: Path) -> str:
@@ -54,11 +57,11 @@ def _verified(so: Path) -> str | None:
     """None when the cached library ``so`` may be loaded: this user's, not writable by others, and
     with the content digest recorded when it was built; otherwise what is wrong with it."""
     record = so.with_name(so.name + ".sha256")
+    problem = _not_private(so)
+    if problem:
+        return f"it is {problem}"
     try:
-        _check_private(so, "cached library")
         recorded = record.read_text().strip()
-    except NativeBuildError as exc:
-        return str(exc).split(", so")[0]
     except OSError:
         return "it has no recorded digest"
     if _digest(so) != recorded:
