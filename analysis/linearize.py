@@ -87,6 +87,19 @@ class Linearization:
         return control.ss(self.A, self.B, self.C, self.D, self.dt if self.dt else 0,
                           states=names(self.states), inputs=names(self.inputs), outputs=names(self.outputs))
 
+    @property
+    def stuck(self) -> list[str]:
+        """The friction elements stuck at the operating point, 'block (mode)'."""
+        return list(self.operating_point.get("stuck", []))
+
+    def friction_note(self) -> str:
+        """How the friction stuck at the operating point was linearised, in words ('' when none was)."""
+        if not self.stuck:
+            return ""
+        how = ("sliding at its law's slope at zero speed" if self.operating_point.get("friction", "sliding") ==
+               "sliding" else "held (a rigid lock: no loop gain through it)")
+        return f"friction stuck there ({', '.join(self.stuck)}) linearised as {how}"
+
     def closed_loop_A(self) -> np.ndarray:
         """State matrix with every opened connection closed again (w = y, same order)."""
         n = len(self.inputs)

@@ -13,6 +13,16 @@ if TYPE_CHECKING:
     from .margins import LoopMargins
 
 
+def png_data_uri(fig: Any, dpi: int = 100) -> str:
+    """A figure as an embeddable PNG (data: URI), for report.html and Jupyter."""
+    import base64
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
 def loop_figure(m: LoopMargins) -> Any:
     """A matplotlib figure of the loop ``m`` (four panels); the caller saves or shows it."""
     import matplotlib.pyplot as plt

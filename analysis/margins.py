@@ -120,32 +120,29 @@ class LoopMargins:
 
     def _repr_html_(self) -> str:
         """Jupyter: the figures' table and the picture."""
-        import base64
         import html
-        import io
 
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from .loop_plots import png_data_uri
+
         fig = self.figure()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=80)
+        img = png_data_uri(fig, dpi=80)
         plt.close(fig)
         rows = [("verdict", self.verdict), ("gain margin", f"{self.gain_margin_db:.4g} dB"),
                 ("worst phase margin", f"{self.phase_margin_deg:.4g} deg at {self.crossover_hz:.4g} Hz"),
                 ("delay margin", f"{self.delay_margin_s * 1e3:.4g} ms"), ("model", self.how()),
                 ("why", self.explanation())]
         table = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows)
-        img = base64.b64encode(buf.getvalue()).decode()
-        return (f"<b>loop at {html.escape(self.at)}</b><table>{table}</table>"
-                f"<img src='data:image/png;base64,{img}'>")
+        return f"<b>loop at {html.escape(self.at)}</b><table>{table}</table><img src='{img}'>"
 
     @property
     def stuck(self) -> list[str]:
         """Friction elements stuck at the operating point (linearised as the loop spec says)."""
-        return list(self.loop.operating_point.get("stuck", []))
+        return self.loop.stuck
 
     def growth(self) -> tuple[float, float] | None:
         """(growth rate [1/s], frequency [Hz]) of the fastest-growing closed-loop mode, None if stable."""
@@ -165,12 +162,7 @@ class LoopMargins:
                 f"step {op['step']:g} s" if L.dt and "step" in op else "discrete" if L.dt else
                 "continuous (sampled blocks as their continuous equivalents)")
         where = f"operating point t = {op.get('t', 0.0):g} s"
-        stuck = self.stuck
-        friction = op.get("friction", "sliding")
-        note = (f"; friction stuck there ({', '.join(stuck)}) linearised as "
-                + ("sliding at its law's slope at zero speed" if friction == "sliding" else
-                   "held (a rigid lock: no loop gain through it)")) if stuck else ""
-        return f"{base}; {len(L.states)} states; {where}{note}"
+        return "; ".join(filter(None, [base, f"{len(L.states)} states", where, L.friction_note()]))
 
     def explanation(self) -> str:
         """Why the verdict is what it is, in the Nyquist criterion's terms, and what a designer can
@@ -489,7 +481,7 @@ class PassivityResult:
     @property
     def stuck(self) -> list[str]:
         """Friction elements stuck at the operating point (linearised as the port spec says)."""
-        return list(self.model.operating_point.get("stuck", []))
+        return self.model.stuck
 
     @property
     def relative_min_eig(self) -> float:

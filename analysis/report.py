@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import math
 import re
@@ -18,6 +17,7 @@ from jointsim.systems.drawing import svg
 from jointsim.systems.results import atomic_write
 
 from .linearize import OperatingPoint, run_numerics
+from .loop_plots import png_data_uri
 from .margins import LoopMargins, PassivityResult, loop_margins_each, passivity
 
 if TYPE_CHECKING:
@@ -145,12 +145,6 @@ def _json_default(x: Any) -> Any:
     raise TypeError(type(x))
 
 
-def _png(fig: Any) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
-
-
 def _loop_figures(m: LoopMargins) -> str:
     import matplotlib
 
@@ -158,7 +152,7 @@ def _loop_figures(m: LoopMargins) -> str:
     import matplotlib.pyplot as plt
 
     fig = m.figure()
-    img = _png(fig)
+    img = png_data_uri(fig)
     plt.close(fig)
     return f'<img style="max-width:100%" src="{img}" alt="Bode and Nyquist with the margins marked, pole map, zoom">'
 
@@ -257,8 +251,7 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                 ("frequency test", "passive" if p.passive_frequency_test else "not passive"),
                 ("LMI test", lmi_text(p)),
                 ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}"),
-                ("stuck friction", (f"{', '.join(p.stuck)}, linearised "
-                                    f"{p.model.operating_point.get('friction', 'sliding')}") if p.stuck else "none")]
+                ("stuck friction", p.model.friction_note() or "none")]
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
     parts.append("</body></html>")

@@ -416,8 +416,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         print(f"{'':20s} {m.explanation()}")
     for name, p in results["passivity"].items():
         lmi = report.lmi_text(p)
-        stuck = f"; stuck friction linearised {p.model.operating_point.get('friction', 'sliding')}: " \
-            f"{', '.join(p.stuck)}" if p.stuck else ""
+        stuck = f"; {p.model.friction_note()}" if p.stuck else ""
         print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test); LMI: {lmi}; "
               f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz ({p.relative_min_eig:.2g} of the largest gain "
               f"{p.scale:.3g}){stuck}")
