@@ -81,7 +81,7 @@ SSD_HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescrip
 
 
 def _ssp(tmp_path, fmu_dir, connection_tau: str = "", rotor_binding: str = "", extra_files=None,
-         tau_units: tuple[str, str] = ("", ""), extra: str = "") -> str:
+         tau_units: tuple[str, str] = ("", ""), extra: str = "", j_unit: str = "") -> str:
     """rotor + PD (reference FMUs) as an SSP; ``connection_tau`` goes inside the pd.tau -> rotor.tau
     connection, ``rotor_binding`` inside the rotor's ssd:ParameterBindings."""
     import zipfile
@@ -94,7 +94,7 @@ def _ssp(tmp_path, fmu_dir, connection_tau: str = "", rotor_binding: str = "", e
       <ssd:Component name="rotor" source="resources/rotor.fmu" type="application/x-fmu-sharedlibrary">
         <ssd:Connectors><ssd:Connector name="tau" kind="input">{real(tau_units[1])}</ssd:Connector>
           <ssd:Connector name="phi" kind="output"/><ssd:Connector name="w" kind="output"/>
-          <ssd:Connector name="J" kind="parameter"/></ssd:Connectors>
+          <ssd:Connector name="J" kind="parameter">{real(j_unit)}</ssd:Connector></ssd:Connectors>
         <ssd:ParameterBindings>{rotor_binding}</ssd:ParameterBindings>
       </ssd:Component>
       <ssd:Component name="pd" source="resources/pd.fmu" type="application/x-fmu-sharedlibrary">
@@ -115,7 +115,8 @@ def _ssp(tmp_path, fmu_dir, connection_tau: str = "", rotor_binding: str = "", e
   </ssd:System>
   <ssd:Units><ssc:Unit name="N.m"><ssc:BaseUnit kg="1" m="2" s="-2"/></ssc:Unit>
     <ssc:Unit name="N.cm"><ssc:BaseUnit kg="1" m="2" s="-2" factor="0.01"/></ssc:Unit>
-    <ssc:Unit name="rad/s"><ssc:BaseUnit s="-1" rad="1"/></ssc:Unit></ssd:Units>{extra}
+    <ssc:Unit name="rad/s"><ssc:BaseUnit s="-1" rad="1"/></ssc:Unit>
+    <ssc:Unit name="kg.m2"><ssc:BaseUnit kg="1" m="2"/></ssc:Unit></ssd:Units>{extra}
   <ssd:DefaultExperiment startTime="0" stopTime="0.5"/>
 </ssd:SystemStructureDescription>
 """
@@ -169,21 +170,8 @@ def test_parameters_from_an_external_ssv_with_a_mapping_and_units(fmu_dir, tmp_p
     binding = ('<ssd:ParameterBinding source="resources/rotor.ssv"><ssd:ParameterMapping '
                'source="resources/rotor.ssm"/></ssd:ParameterBinding>')
     # the rotor's J connector declares kg.m2, the SSV gives g.m2: 20 g.m2 = 0.02 kg.m2
-    path = _ssp(tmp_path, fmu_dir, rotor_binding=binding,
+    path = _ssp(tmp_path, fmu_dir, rotor_binding=binding, j_unit="kg.m2",
                 extra_files={"resources/rotor.ssv": ssv, "resources/rotor.ssm": ssm})
-    path = path.replace("\n", "")
-    import zipfile
-
-    with zipfile.ZipFile(path) as zf:
-        ssd = zf.read("SystemStructure.ssd").decode().replace('<ssd:Connector name="J" kind="parameter"/>',
-                                                              '<ssd:Connector name="J" kind="parameter">'
-                                                              '<ssc:Real unit="kg.m2"/></ssd:Connector>')
-        files = {n: zf.read(n) for n in zf.namelist()}
-    files["SystemStructure.ssd"] = ssd.replace("</ssd:Units>", '<ssc:Unit name="kg.m2"><ssc:BaseUnit kg="1" m="2"/>'
-                                               "</ssc:Unit></ssd:Units>").encode()
-    with zipfile.ZipFile(path, "w") as zf:
-        for n, data in files.items():
-            zf.writestr(n, data)
     from jointsim.fmus.ssp import from_ssp
 
     assert from_ssp(path).items["rotor"].values["J"] == pytest.approx(0.02, rel=1e-15)  # was the FMU's 0.01
@@ -223,23 +211,29 @@ def test_boolean_and_integer_mappings_map_their_entries():
 
 
 # ---- the interface of an FMU that offers both -----------------------------------------------------
+def _with_description(src, dst, edit) -> str:
+    """A copy of the FMU ``src`` at ``dst`` with its modelDescription.xml passed through ``edit``."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return str(dst)
+
+
 def _both_interfaces(me: str, out) -> str:
     """The model-exchange reference FMU declaring a CoSimulation interface too (its binary has no
     doStep: choosing co-simulation for it fails, which shows which interface ran)."""
     import re
-    import zipfile
 
-    dst = out / ("both_" + me.rsplit("/", 1)[-1])
-    with zipfile.ZipFile(me) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item)
-            if item.filename == "modelDescription.xml":
-                text = data.decode()
-                ident = re.search(r'<ModelExchange modelIdentifier="([^"]+)"', text).group(1)
-                data = text.replace("<ModelExchange", f'<CoSimulation modelIdentifier="{ident}"/>\n  <ModelExchange',
-                                    1).encode()
-            zout.writestr(item, data)
-    return str(dst)
+    def add_cosimulation(text: str) -> str:
+        ident = re.search(r'<ModelExchange modelIdentifier="([^"]+)"', text).group(1)
+        return text.replace("<ModelExchange", f'<CoSimulation modelIdentifier="{ident}"/>\n  <ModelExchange', 1)
+
+    return _with_description(me, out / ("both_" + me.rsplit("/", 1)[-1]), add_cosimulation)
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -292,19 +286,10 @@ def test_exported_vector_parameters_carry_one_unit_per_element_and_units_their_b
 
 # ---- any legal FMI name becomes a port, by one rule, without collisions ------------------------
 def test_fmu_names_with_brackets_spaces_and_unicode_map_to_ports_and_keep_their_own_names(fmu_dir, tmp_path):
-    import zipfile
-
     from jointsim.fmus.fmu_block import port_name
 
-    src = fmu_dir / "rotor_fmi2.fmu"
-    odd = tmp_path / "odd.fmu"
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(odd, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item)
-            if item.filename == "modelDescription.xml":
-                data = (data.decode().replace('name="tau"', 'name="τ in"').replace('name="phi"', 'name="y[1]"')
-                        .replace('name="w"', 'name="y_1"')).encode()
-            zout.writestr(item, data)
+    odd = _with_description(fmu_dir / "rotor_fmi2.fmu", tmp_path / "odd.fmu", lambda x: x.replace(
+        'name="tau"', 'name="τ in"').replace('name="phi"', 'name="y[1]"').replace('name="w"', 'name="y_1"'))
     block = FMUBlock("fmu", odd, input_defaults=True, phi0=0.3)
     assert set(block.inputs) == {"tau_in"} and set(block.outputs_spec) == {"y_1", "y_1_2"}
     assert block.port_aliases == {"τ in": "tau_in", "y[1]": "y_1_2"}  # y_1 keeps its own name
