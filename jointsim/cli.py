@@ -27,7 +27,7 @@ from jointsim.fmus.ssp import from_ssp, to_ssp
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
-from jointsim.systems.outputs import MARKER, check_out, output_folder, records_folder, reserve, save_partial, target
+from jointsim.systems.outputs import MARKER, output_folder, records_folder, reserve, save_partial, target
 from jointsim.systems.overrides import apply_sets, parse_params
 from jointsim.systems.results import Result
 from jointsim.systems.stepper import METHODS
@@ -54,7 +54,8 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-FOLDER_COMMANDS = ("run", "analyse", "identify", "sweep")  # their --out is a folder, locked for the whole command
+# their --out is a folder: checked (systems.outputs.check_out) and locked for the whole command by _main
+FOLDER_COMMANDS = ("run", "analyse", "identify", "sweep")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -319,7 +320,6 @@ def _file_timing(args: argparse.Namespace, diagram: Diagram) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    check_out(args.out)
     if args.fmu_timeout is not None and not args.isolate:
         raise ModelError("--fmu-timeout needs --isolate: an FMU call in this process cannot be stopped; "
                          "with --isolate each FMU runs in a child process that can")
@@ -384,7 +384,6 @@ def _finish_run(args: argparse.Namespace, experiment: Experiment, diagram: Diagr
 def cmd_analyse(args: argparse.Namespace) -> int:
     from jointsim.analysis import report
 
-    check_out(args.out)
     experiment = registry.load(args.system)
     if experiment.analyse_matrix is not None:
         if args.set:
@@ -459,7 +458,6 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     if bool(args.data) == bool(args.simulate):
         raise ModelError("identify: give either a DATA.csv file or --simulate")
-    check_out(args.out)
     out = Path(args.out)
     if args.simulate:
         try:
@@ -515,7 +513,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     system = canonical(args.system) if is_user_file(args.system) else args.system
     spec = sw.SweepSpec(system, grid, vary, args.samples, args.seed, args.t_end, args.method, native,
                         dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track), args.batched)
-    check_out(args.out)
     sw.check_size(spec)
     sw.check_parameters(spec)
     if args.metric:
