@@ -130,8 +130,9 @@ def _parameter_set(ps: ET.Element, where: str) -> tuple[dict[str, float], dict[s
     return values, units
 
 
-def _read_xml(folder: Path, source: str, base: Path, where: str) -> ET.Element:
-    path = (base / source).resolve()
+def _read_xml(folder: Path, source: str, where: str) -> ET.Element:
+    """The XML file ``source`` names, relative to the SSD at the archive's root (never outside it)."""
+    path = (folder / source).resolve()
     if folder.resolve() not in path.parents:
         raise ModelError(f"{where}: {source} points outside the archive")
     if not path.is_file():
@@ -153,7 +154,7 @@ def _transform(el: ET.Element | None, value: float, where: str) -> float:
     return table.get(value, value)
 
 
-def binding_values(binding: ET.Element, folder: Path, base: Path, units: dict[str, Unit], where: str,
+def binding_values(binding: ET.Element, folder: Path, units: dict[str, Unit], where: str,
                    ) -> tuple[dict[str, float], dict[str, str], dict[str, Unit]]:
     """The connector values one ssd:ParameterBinding gives: its inline or external (SSV) parameter
     set, names with ``prefix``, through its parameter mapping (inline or SSM); (values, their units,
@@ -162,7 +163,7 @@ def binding_values(binding: ET.Element, folder: Path, base: Path, units: dict[st
         raise ModelError(f"{where}: parameter binding of type {binding.get('type')} is not supported (SSV)")
     inline = binding.find("ssd:ParameterValues/ssv:ParameterSet", NSR)
     if binding.get("source"):
-        ps = _read_xml(folder, binding.get("source", ""), base, where)
+        ps = _read_xml(folder, binding.get("source", ""), where)
         units = {**units, **unit_definitions(ps)}
     elif inline is not None:
         ps = inline
@@ -174,7 +175,7 @@ def binding_values(binding: ET.Element, folder: Path, base: Path, units: dict[st
     if mapping is not None:
         if mapping.get("type") not in SSM_TYPES:
             raise ModelError(f"{where}: parameter mapping of type {mapping.get('type')} is not supported (SSM)")
-        ssm = _read_xml(folder, mapping.get("source", ""), base, where) if mapping.get("source") else \
+        ssm = _read_xml(folder, mapping.get("source", ""), where) if mapping.get("source") else \
             mapping.find("ssm:ParameterMapping", NSR)
         if ssm is None:
             raise ModelError(f"{where}: a ParameterMapping with neither a source nor an inline ssm:ParameterMapping")
@@ -263,7 +264,7 @@ def _converted(binding: ET.Element, folder: Path, units: dict[str, Unit], connec
                where: str) -> dict[str, float]:
     """A binding's values in their connectors' units (a value given in another, compatible unit is
     converted; the FMU's own unit is its connector's where one is declared)."""
-    values, value_units, units = binding_values(binding, folder, folder, units, where)
+    values, value_units, units = binding_values(binding, folder, units, where)
     out = {}
     for n, v in values.items():
         conv = conversion(value_units.get(n, ""), connector_units.get(n, ""), units, f"{where}: parameter {n}")
