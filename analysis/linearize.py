@@ -132,6 +132,13 @@ def connection(diagram: Diagram, at: str) -> tuple[tuple[str, str], tuple[str, s
     raise ModelError(f"analysis point '{at}': block {path} has no port '{port}'{suggest(port, known)}")
 
 
+def planned(plan: Any, opened: tuple[tuple[str, str], Any, int]) -> tuple[tuple[str, str], Any, int]:
+    """An opened connection as the plan names its ends (an acausal element's ports are its network's)."""
+    (dst, src, size), leaf = opened, plan.networks.leaf
+    src = None if src is None else tuple(leaf(f"{src[0]}.{src[1]}").split(".", 1))
+    return tuple(leaf(f"{dst[0]}.{dst[1]}").split(".", 1)), src, size  # type: ignore[return-value]
+
+
 def _dynamic_indices(lay: Any, kind: str) -> list[int]:
     """X entries that are dynamic states (no step counter, no energy ledger; held outputs only
     in discrete time, where they carry the zero-order holds)."""
@@ -181,11 +188,11 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
            t_op: float, selectable: bool = False, method: str = "rk4") -> _Model:
 
     lay = RunLayout(plan)
-    opened = [connection(diagram, a) for a in inputs]
+    opened = [planned(plan, connection(diagram, a)) for a in inputs]
     inject = {dst: n for dst, _, n in opened}
     out_slices = []
     for name in outputs:
-        leaf = diagram.resolve(name)
+        leaf = plan.networks.leaf(diagram.resolve(name))
         if leaf not in lay.sig.slices:
             raise ModelError(f"linearize: output '{name}' is not a signal{suggest(leaf, list(lay.sig.slices))}")
         out_slices.append((leaf, lay.sig.slices[leaf]))
@@ -443,7 +450,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
                   "linearised by finite differences (impulse response + ERA)", LinearizationWarning, stacklevel=3)
     if len(inputs) != 1:
         raise ModelError("finite-difference linearisation opens one connection at a time")
-    dst, src, size = connection(diagram, inputs[0])
+    dst, src, size = planned(plan, connection(diagram, inputs[0]))
     if size != 1:
         raise ModelError(f"finite-difference linearisation: '{inputs[0]}' must carry one signal")
     lay = RunLayout(plan)
@@ -452,7 +459,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     if k_op % m:
         raise ModelError(f"linearize: t_op {t_op:g} s must be a whole number of hyperperiods ({m * h:g} s)")
     n_steps = k_op + horizon * m
-    out_slices = [lay.sig.slices[diagram.resolve(o)] for o in outputs]
+    out_slices = [lay.sig.slices[plan.networks.leaf(diagram.resolve(o))] for o in outputs]
     # the operating trajectory: the closed loop up to t_op, then the opened input held at its value
     _, S0, _, stop = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False)
     if stop:

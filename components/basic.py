@@ -88,6 +88,22 @@ class Sum(Block):
         return {"y": y}
 
 
+class Product(Block):
+    """y = u1 u2, a signal scaled by a dimensionless one (a window, a gain schedule); y has u1's quantity."""
+
+    def __init__(self, name: str, quantity: Quantity | None = Dimensionless) -> None:
+        self.quantity = quantity
+        super().__init__(name)
+
+    def declare(self) -> None:
+        self.add_input("u1", self.quantity)
+        self.add_input("u2", Dimensionless)
+        self.add_output("y", self.quantity)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return {"y": u["u1"] * u["u2"]}
+
+
 class Integrator(Block):
     """dx/dt = u, y = x."""
 

@@ -220,9 +220,9 @@ class Block:
     def add_flange(self, name: str, kind: str = "rotational", causality: str = "motion",
                    size: int = 1) -> None:
         check_name("flange", name)
-        if kind not in ("rotational", "translational") or causality not in ("motion", "force"):
+        if kind not in ("rotational", "translational") or causality not in ("motion", "force", "acausal"):
             raise ModelError(f"block {self.name}: flange {name} has kind {kind!r} / causality "
-                             f"{causality!r}; expected rotational|translational and motion|force")
+                             f"{causality!r}; expected rotational|translational and motion|force|acausal")
         flange = FlangeSpec(name, kind, causality, size)  # type: ignore[arg-type]
         self.flanges[name] = flange
         for spec in flange.signal_ports():

@@ -82,6 +82,7 @@ class PortSpec:
     size: int = 1
     default: tuple[float, ...] | None = None  # inputs only: value used when left unconnected
     description: str = ""
+    internal: bool = False  # wiring between the parts of one network (systems.network): not a result
 
     @property
     def unit(self) -> str | None:
@@ -93,7 +94,7 @@ class PortSpec:
 
 
 FlangeKind = Literal["rotational", "translational"]
-Causality = Literal["motion", "force"]
+Causality = Literal["motion", "force", "acausal"]  # acausal: a network flange (components.acausal)
 
 # (position, speed, effort) signal names and quantities of each connector kind.
 FLANGE_SIGNALS: dict[str, tuple[tuple[str, Quantity], tuple[str, Quantity], tuple[str, Quantity]]] = {
@@ -113,7 +114,10 @@ class FlangeSpec:
     size: int = 1
 
     def signal_ports(self) -> list[PortSpec]:
-        """The three signal ports this connector expands into, named ``<flange>.<signal>``."""
+        """The three signal ports this connector expands into, named ``<flange>.<signal>`` (none for an
+        acausal flange: the network it joins solves for its variables)."""
+        if self.causality == "acausal":
+            return []
         (pos, qpos), (spd, qspd), (eff, qeff) = FLANGE_SIGNALS[self.kind]
         motion_dir: Direction = "out" if self.causality == "motion" else "in"
         effort_dir: Direction = "in" if self.causality == "motion" else "out"

@@ -65,6 +65,12 @@ def escape(text: str) -> str:
     return saxutils.escape(text, {'"': "&quot;", "'": "&apos;"})
 
 
+def _signals(lay: RunLayout) -> list[str]:
+    """Every signal of a run but a network's internal wiring (the default outputs)."""
+    internal = {f"{p}.{n}" for p, b in lay.plan.blocks.items() for n, s in b.outputs_spec.items() if s.internal}
+    return [n for n in lay.sig.slices if n not in internal]
+
+
 def _free_inputs(diagram: Diagram) -> list[str]:
     flat = diagram.flatten()
     driven = {(c.dst, c.dst_port) for c in flat.connections}
@@ -94,7 +100,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     variables: list[Variable] = []
     w0: list[float] = []
     for name in in_names:
-        leaf = diagram.resolve(name)
+        leaf = plan.networks.leaf(diagram.resolve(name))
         pth, port = leaf.split(".", 1)
         spec = plan.blocks[pth].inputs.get(port)
         if spec is None:
@@ -103,10 +109,10 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         default = spec.default or (0.0,) * spec.size
         for i in range(spec.size):
             w0.append(float(default[i]))
-    out_names = list(outputs) if outputs else list(lay.sig.slices)
+    out_names = list(outputs) if outputs else _signals(lay)
     out_slices = []
     for name in out_names:
-        leaf = diagram.resolve(name) if "." in name else name
+        leaf = plan.networks.leaf(diagram.resolve(name)) if "." in name else name
         if leaf not in lay.sig.slices:
             raise ModelError(f"export: output '{name}' is not a signal of the diagram")
         out_slices.append((name, leaf, lay.sig.slices[leaf]))
@@ -126,7 +132,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
               for name, leaf, sl in out_slices for i in range(sl.stop - sl.start)]
     w_vars = []
     for name in in_names:
-        leaf = diagram.resolve(name)
+        leaf = plan.networks.leaf(diagram.resolve(name))
         pth, port = leaf.split(".", 1)
         spec = plan.blocks[pth].inputs[port]
         for i in range(spec.size):
@@ -141,7 +147,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
             n = psl.stop - psl.start
             lower = 0.0 if prm.positive and prm.lower is None else prm.lower
             for i in range(n):
-                p_vars.append(Variable(f"{pth}.{prm.name}" + (f"[{i}]" if n > 1 else ""), "parameter",
+                p_vars.append(Variable(plan.networks.parameter(pth, prm.name) + (f"[{i}]" if n > 1 else ""), "parameter",
                                        element_unit(prm.unit, i, n), float(p0[sl.start + psl.start + i]),
                                        -math.inf if lower is None else float(lower),
                                        math.inf if prm.upper is None else float(prm.upper), prm.positive))
@@ -455,6 +461,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     if sampled:
         raise ModelError(f"export (model exchange): only continuous symbolic blocks, not {', '.join(sampled)}")
     plan = diagram.plan(1.0, open_inputs=set(opened))  # type: ignore[arg-type]  # any step: no sampling
+    opened = [tuple(plan.networks.leaf(f"{p}.{port}").split(".", 1)) for p, port in opened]
     lay = RunLayout(plan)
     st = Stepper(lay, "rk4")
     sizes = [plan.blocks[p].inputs[port].size for p, port in opened]
@@ -470,8 +477,9 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     der = st.continuous_rhs(t, xc, X, P, {})
     outs, _ = st.eval_symbolic(t, X, P, {}, plan.order)
     sig = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
-    out_names = list(outputs) if outputs else list(lay.sig.slices)
-    slices = [(n, diagram.resolve(n), lay.sig.slices[diagram.resolve(n)]) for n in out_names]
+    out_names = list(outputs) if outputs else _signals(lay)
+    leaves = [plan.networks.leaf(diagram.resolve(n)) for n in out_names]
+    slices = [(n, leaf, lay.sig.slices[leaf]) for n, leaf in zip(out_names, leaves)]
     y = ca.vertcat(*[sig[sl] for _, _, sl in slices])
     f_der = ca.Function("js_der", [t, xc, P, W], [der]).expand()
     f_out = ca.Function("js_out", [t, xc, P, W], [y]).expand()
@@ -500,7 +508,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
         for prm in blk.parameters:
             psl = blk.model.p_layout.slices[prm.name]
             for i in range(psl.stop - psl.start):
-                rows.append(Variable(f"{pth}.{prm.name}" + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
+                rows.append(Variable(plan.networks.parameter(pth, prm.name) + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
                                      "parameter", element_unit(prm.unit, i, psl.stop - psl.start),
                                      float(p0[sl.start + psl.start + i])))
     s0 = len(rows)

@@ -35,6 +35,7 @@ class Diagram:
         self.items: dict[str, Block | Diagram] = {}
         self.connections: list[Connection] = []
         self.physical: list[PhysicalConnection] = []
+        self.acausal: list[tuple[tuple[str, str], tuple[str, str]]] = []  # network flanges joined
         self.exports: dict[str, tuple[str, str]] = {}  # exported port -> (leaf path, port)
         self.export_flanges: dict[str, tuple[str, str, FlangeSpec]] = {}
         self.scenario: dict[str, Any] = {}  # default simulate() arguments of an experiment
@@ -51,7 +52,8 @@ class Diagram:
         return item
 
     def connect(self, a: Endpoint, b: Endpoint) -> None:
-        """Connect an output to an input (either order) or a motion flange to a force flange."""
+        """Connect an output to an input (either order), a motion flange to a force flange, or
+        network flanges (components.rotational / translational) into one node."""
         ra, rb = self._ref(a), self._ref(b)
         fa, fb = self._flange(ra), self._flange(rb)
         if fa or fb:
@@ -94,6 +96,14 @@ class Diagram:
             raise ModelError(f"cannot connect {ra} ({spa.kind}) to {rb} ({spb.kind})")
         if spa.size != spb.size:
             raise ModelError(f"cannot connect {ra} (size {spa.size}) to {rb} (size {spb.size})")
+        if "acausal" in (spa.causality, spb.causality):
+            if spa.causality != spb.causality:
+                causal = ra if spa.causality != "acausal" else rb
+                raise ModelError(f"cannot connect {ra} to {rb}: {causal} is a causal flange (a signal bond) and the "
+                                 "other a network flange; build both sides from the elements of "
+                                 "jointsim.components.rotational / translational")
+            self.acausal.append(((pa, spa.name), (pb, spb.name)))
+            return
         if spa.causality == spb.causality:
             raise ModelError(f"causality conflict: {ra} and {rb} are both {spa.causality}-causal; "
                              "connect an inertial (motion) flange to a compliant (force) one")
@@ -213,10 +223,12 @@ class Diagram:
                 for pc in sub.physical:
                     flat.physical.append(PhysicalConnection(f"{name}/{pc.motion}", pc.motion_flange,
                                                             f"{name}/{pc.force}", pc.force_flange, pc.kind))
+                flat.acausal += [((f"{name}/{a}", fa), (f"{name}/{b}", fb)) for (a, fa), (b, fb) in sub.acausal]
             else:
                 flat.blocks[name] = item
         flat.connections.extend(self.connections)
         flat.physical.extend(self.physical)
+        flat.acausal.extend(self.acausal)
         return flat
 
     def plan(self, step: float | None = None, open_inputs: set[tuple[str, str]] | None = None) -> Plan:

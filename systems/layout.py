@@ -138,6 +138,9 @@ class RunLayout:
             if "." not in path:
                 raise ModelError(f"parameter path '{path}' must look like block.param")
             blk, name = path.rsplit(".", 1)
+            if blk in self.plan.networks.members:  # an acausal element: its network holds its parameters
+                blk, rel = self.plan.networks.members[blk]
+                name = f"{rel}.{name}"
             if blk not in self.plan.blocks:
                 raise ModelError(f"run parameters: no block '{blk}'{suggest(blk, list(self.plan.blocks))}")
             grouped.setdefault(blk, {})[name] = value

@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from jointsim.components.block import Block, ModelError
 
-from .structure import Flat, PhysicalConnection, is_multiple
+from .network import absorb
+from .structure import Flat, is_multiple
 
 if TYPE_CHECKING:
     from .diagram import Diagram
@@ -36,20 +37,23 @@ class Plan:
                  open_inputs: set[tuple[str, str]] | None = None) -> None:
         self.diagram = diagram
         self.blocks: dict[str, Block] = flat.blocks
-        self.physical: list[PhysicalConnection] = flat.physical
         if not self.blocks:
             raise ModelError(f"diagram {diagram.name} has no blocks")
+        self.step = self._base_step(step)
+        # acausal elements become one network block per network, its causality derived (systems.network)
+        flat, self.networks = absorb(flat, self.step)
+        self.blocks, self.physical = flat.blocks, flat.physical
         # every input driven exactly once (twice is refused in connect), or has a default
         self.source: dict[tuple[str, str], tuple[str, str]] = {}
         for c in flat.connections:
             self.source[(c.dst, c.dst_port)] = (c.src, c.src_port)
-        exempt = open_inputs or set()  # inputs an exported FMU or an analysis drives from outside
+        # inputs an exported FMU or an analysis drives from outside
+        exempt = {r for p, n in open_inputs or () for r in self.networks.redirect_input(p, n)}
         missing = [f"{p}.{n} [{s.describe()}]" for p, b in self.blocks.items()
                    for n, s in b.inputs.items()
                    if (p, n) not in self.source and s.default is None and (p, n) not in exempt]
         if missing:
             raise ModelError(f"diagram {diagram.name}: unconnected input(s): {', '.join(missing)}")
-        self.step = self._base_step(step)
         self.rates = {p: self._rate(p, b) for p, b in self.blocks.items()}
         periods = [r.period for r in self.rates.values() if r.period]
         self.hyperperiod = math.lcm(*periods) if periods else 1

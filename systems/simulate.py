@@ -221,10 +221,15 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
     time = np.arange(n) * dt_rec
     signals, units = {}, {}
     # signals are views into the two histories (no copy per signal: a tenth of a long flagship run)
-    for name, sl in lay.sig.slices.items():
-        path, port = name.split(".", 1)
+    by_element = {leaf: own for own, leaf in lay.plan.networks.aliases.items()}  # a network's signals by element
+    for leaf, sl in lay.sig.slices.items():
+        path, port = leaf.split(".", 1)
+        spec = lay.plan.blocks[path].port(port)
+        if spec.internal:  # wiring inside a network, not a result
+            continue
+        name = by_element.get(leaf, leaf)
         signals[name] = sig_hist[:, sl]
-        units[name] = lay.plan.blocks[path].port(port).unit or ""
+        units[name] = spec.unit or ""
     for path in lay.cont + lay.disc:
         blk = lay.plan.blocks[path]
         base = (lay.xc.get(path) or lay.xd[path]).start
@@ -243,5 +248,5 @@ def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist:
         ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, pc.motion, pc.force))
         tau, w, _ = flange_signals(lay, pc, sig_hist.T)
         power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
-    aliases = diagram.aliases()
+    aliases = {**diagram.aliases(), **by_element}
     return Result(time, signals, units, ledger, power, aliases, final_state=X_final)

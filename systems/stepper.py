@@ -36,8 +36,9 @@ class Stepper:
         """A block's input vector from the outputs computed so far; inputs whose source is not
         evaluated yet are zeros (only valid where the block has no feedthrough from them)."""
         parts = []
+        shared = self.plan.networks.shared  # a network's readout sees what its network block is given
         for port, (kind, ref, sl) in zip(self.plan.blocks[path].inputs, self.lay.inputs[path]):
-            key = (path, port)
+            key = shared.get((path, port), (path, port))
             if key in self.inject and key not in self.select:
                 parts.append(self.inject[key])
                 continue

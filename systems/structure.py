@@ -49,6 +49,8 @@ class Flat:
     blocks: dict[str, Block] = field(default_factory=dict)
     connections: list[Connection] = field(default_factory=list)
     physical: list[PhysicalConnection] = field(default_factory=list)
+    # acausal flanges joined at one node (systems.network): ((leaf path, flange), (leaf path, flange))
+    acausal: list[tuple[tuple[str, str], tuple[str, str]]] = field(default_factory=list)
 
 
 def is_multiple(value: float, base: float, rel: float = 1e-9) -> int | None:

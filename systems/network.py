@@ -1,0 +1,637 @@
+"""Acausal networks: the elements of components.acausal that share nodes become one block, whose
+causality is derived here, symbolically, so every engine, the linearisation and FMU export see an
+ordinary block.
+
+Every node has a position. Rigid relations (an inertia's two flanges, an ideal gear, a fixed point,
+a motion source) are eliminated one by one, each removing one coordinate (the index reduction
+Modelica tools do: inertias joined rigidly become one degree of freedom); the coordinates left are
+the states, positions ``q`` and velocities ``qd``. Their accelerations solve
+
+    M(p) qdd + G' flow = Q(q, qd, u, p),   G_k qdd = target_k for every stuck cut k,
+
+where a cut is a friction element (stuck or sliding, decided per step as Block.mode does) or a
+torque/force sensor (always stuck): while stuck its flow is whatever keeps it stuck.
+
+A network is two blocks: the states and every variable of positions and velocities alone (no
+feedthrough), and a readout of what needs the accelerations (inertia ``a``, friction and sensor
+flows, modes), so that a controller reading a speed and driving a torque is no algebraic loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from jointsim.components.acausal import GROUND, Element, InertiaBase, Kinematics
+from jointsim.components.block import Block, ModelError, Parameter, SymDict
+from jointsim.components.ports import PortSpec
+
+from .structure import Connection, Flat
+
+Pin = tuple[str, str]  # (element name inside the network, flange)
+PerElement = dict[str, dict[str, Any]]  # element name -> its parameters, inputs or states by name
+Relation = tuple[str, dict[int, Any], Kinematics]  # (owner, coefficient per node, right-hand side)
+ZERO = Kinematics(0.0, 0.0, 0.0)
+
+
+# ----- structure --------------------------------------------------------------------------
+
+@dataclass
+class Topology:
+    """Which flanges share a node; node 0 is the ground (every implicit support)."""
+
+    members: dict[str, Element]
+    node_of: dict[Pin, int] = field(default_factory=dict)
+    n_nodes: int = 1
+
+    def node(self, rel: str, pin: str) -> int:
+        if (rel, pin) in self.node_of:
+            return self.node_of[(rel, pin)]
+        if pin == GROUND:  # no support flange declared: the fixed housing
+            return 0
+        raise ModelError(f"element {rel} has no flange '{pin}'")
+
+    def pins_at(self, node: int) -> list[str]:
+        names = [f"{rel}.{pin}" for (rel, pin), n in self.node_of.items() if n == node]
+        return names or ["the fixed support"]
+
+
+def topology(members: dict[str, Element], joined: list[tuple[Pin, Pin]]) -> Topology:
+    """Nodes from the connections: union-find over the flanges."""
+    parent: dict[Pin, Pin] = {}
+
+    def root(k: Pin) -> Pin:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for rel, el in members.items():
+        for pin in el.pins:
+            parent[(rel, pin)] = (rel, pin)
+    for a, b in joined:
+        parent[root(a)] = root(b)
+    top = Topology(members)
+    ids: dict[Pin, int] = {}
+    for k in parent:
+        r = root(k)
+        if r not in ids:
+            ids[r] = top.n_nodes
+            top.n_nodes += 1
+        top.node_of[k] = ids[r]
+    return top
+
+
+@dataclass
+class Reduction:
+    """The nodes' positions in the coordinates left after eliminating every rigid relation:
+    position of node n = sum_j rows[n][j] q_j + offset[n] (with velocity and acceleration)."""
+
+    rows: list[dict[int, Any]]
+    offset: list[Kinematics]
+    pivots: list[int]  # the coordinate each relation removed, in order
+    free: list[int]  # the coordinates left, in order: the states
+
+
+def eliminate(top: Topology, relations: list[Relation], pivots: list[int] | None = None) -> Reduction:
+    """Eliminate ``relations`` (owner, coefficient per node, right-hand side meaning sum coef *
+    motion = rhs) one by one. Without ``pivots`` (numeric values) each removes its largest
+    coefficient's coordinate and a relation with none left is a structural error; with them (the
+    symbolic pass) the same choice is repeated."""
+    rows: list[dict[int, Any]] = [{n: 1.0} for n in range(top.n_nodes)]
+    offset: list[Kinematics] = [ZERO] * top.n_nodes
+    rows[0], offset[0] = {}, ZERO  # the ground does not move
+    touched: list[set[str]] = [set() for _ in range(top.n_nodes)]
+    chosen: list[int] = []
+    for i, (owner, coefs, rhs) in enumerate(relations):
+        alpha: dict[int, Any] = {}
+        known = Kinematics(0.0, 0.0, 0.0)
+        for n, a in coefs.items():
+            for j, t in rows[n].items():
+                alpha[j] = alpha.get(j, 0.0) + a * t
+            known = Kinematics(*(k + a * o for k, o in zip(known, offset[n])))
+        if pivots is None:
+            size = {j: abs(float(v)) for j, v in alpha.items()}
+            scale = max([abs(float(a)) for a in coefs.values()] + [1.0])
+            if not size or max(size.values()) <= 1e-12 * scale:
+                nodes = sorted(coefs)
+                fixed_by = sorted(set().union(*(touched[n] for n in nodes)) - {owner})
+                pins = ", ".join(p for n in nodes for p in top.pins_at(n))
+                by = f" already determined by {', '.join(fixed_by)}" if fixed_by else " fixed"
+                raise ModelError(f"structurally singular network: {owner} constrains {pins}, whose motion is{by} "
+                                 "(a constraint too many: two sources on one node, a gear or clutch between "
+                                 "fixed points)")
+            piv = max(size, key=lambda j: (size[j], -j))
+        else:
+            piv = pivots[i]
+        chosen.append(piv)
+        a_piv = alpha.pop(piv)
+        rest = Kinematics(*((r - k) / a_piv for r, k in zip(rhs, known)))
+        for n in range(top.n_nodes):
+            t = rows[n].pop(piv, None)
+            if t is None:
+                continue
+            for j, a in alpha.items():
+                rows[n][j] = rows[n].get(j, 0.0) - t * a / a_piv
+            offset[n] = Kinematics(*(o + t * r for o, r in zip(offset[n], rest)))
+            touched[n].add(owner)
+    free = sorted({j for r in rows for j in r})
+    return Reduction(rows, offset, chosen, free)
+
+
+# ----- equations --------------------------------------------------------------------------
+
+class Equations:
+    """The network's equations over one element's symbols each, shared by its two blocks."""
+
+    def __init__(self, top: Topology, step: float) -> None:
+        self.top, self.h = top, step
+        self.members = top.members
+        self.cuts = [rel for rel, el in self.members.items() if el.cut is not None]
+        self.pivots: list[int] | None = None
+        self.free: list[int] = []
+
+    def relations(self, x: PerElement, u: PerElement, p: PerElement) -> list[Relation]:
+        """Every rigid relation and driven motion, per element in order."""
+        out = []
+        for rel, el in self.members.items():
+            for coefs, const in el.rigid(p[rel]):
+                nodes: dict[int, Any] = {}
+                for pin, c in coefs.items():
+                    n = self.top.node(rel, pin)
+                    nodes[n] = nodes.get(n, 0.0) + c
+                out.append((rel, nodes, Kinematics(const, 0.0, 0.0)))
+            drive = el.driver(x[rel], u[rel], p[rel])
+            if drive is not None:
+                out.append((rel, {self.top.node(rel, drive[0]): 1.0}, drive[1]))
+        return out
+
+    def reduce(self, x: dict[str, Any], u: dict[str, Any], p: dict[str, Any]) -> Reduction:
+        red = eliminate(self.top, self.relations(x, u, p), self.pivots)
+        if self.pivots is None:
+            self.pivots, self.free = red.pivots, red.free
+        return red
+
+    def solve(self, t: Any, q: Any, qd: Any, x: dict[str, Any], u: dict[str, Any], p: dict[str, Any],
+              mode: Callable[..., Any]) -> tuple[dict[str, dict[str, Kinematics]], Any, dict[str, Any], dict[str, Any]]:
+        """(kinematics per element and flange, qdd, flow per cut, mode per cut) at one state;
+        ``mode(name, condition, small_signal)`` is the block's Block.mode."""
+        red = self.reduce(x, u, p)
+        index = {j: i for i, j in enumerate(self.free)}
+        n = len(self.free)
+
+        def motion(node: int, qdd: Any = None) -> Kinematics:
+            row, off = red.rows[node], red.offset[node]
+            pos = off.pos + sum((c * q[index[j]] for j, c in row.items()), 0.0)
+            vel = off.vel + sum((c * qd[index[j]] for j, c in row.items()), 0.0)
+            acc = off.acc + (0.0 if qdd is None else sum((c * qdd[index[j]] for j, c in row.items()), 0.0))
+            return Kinematics(pos, vel, acc)
+
+        def gradient(node: int) -> ca.SX:
+            g = ca.SX.zeros(n)
+            for j, c in red.rows[node].items():
+                g[index[j]] = c
+            return g
+
+        kin = {rel: {pin: motion(self.top.node(rel, pin)) for pin in el.pins + [GROUND]}
+               for rel, el in self.members.items()}
+        M, Q = ca.SX.zeros(n, n), ca.SX.zeros(n)
+        for rel, el in self.members.items():
+            for pin, inertia in el.masses(p[rel]):
+                node = self.top.node(rel, pin)
+                g = gradient(node)
+                M += inertia * (g @ g.T)
+                Q -= inertia * g * red.offset[node].acc
+            for pin, effort in el.loads(kin[rel], x[rel], u[rel], p[rel]).items():
+                Q += effort * gradient(self.top.node(rel, pin))
+        G, rel_vel, rel_acc = [], [], []
+        for rel in self.cuts:
+            pos_pin, neg_pin = self.members[rel].cut  # type: ignore[misc]
+            a, b = self.top.node(rel, pos_pin), self.top.node(rel, neg_pin)
+            G.append(gradient(a) - gradient(b))
+            rel_vel.append(kin[rel][pos_pin].vel - kin[rel][neg_pin].vel)
+            rel_acc.append(red.offset[a].acc - red.offset[b].acc)
+
+        def accelerations(stuck: list[Any], target: list[Any], sliding: list[Any]) -> tuple[Any, list[Any]]:
+            K = len(self.cuts)
+            if K == 0:
+                return _solve(M, Q), []
+            A, rhs = ca.SX.zeros(n + K, n + K), ca.vertcat(Q, ca.SX.zeros(K))
+            A[:n, :n] = M
+            for k in range(K):
+                A[:n, n + k] = G[k]
+                A[n + k, :n] = stuck[k] * G[k].T
+                A[n + k, n + k] = 1 - stuck[k]
+                rhs[n + k] = stuck[k] * (target[k] - rel_acc[k]) + (1 - stuck[k]) * sliding[k]
+            z = ca.solve(A, rhs)
+            return z[:n], [z[n + k] for k in range(K)]
+
+        flows, modes = self._friction(accelerations, rel_vel, G, rel_acc, u, p, mode)
+        qdd, flow = accelerations(*flows)
+        for rel, el in self.members.items():
+            kin[rel] = {pin: motion(self.top.node(rel, pin), qdd) for pin in el.pins + [GROUND]}
+        return kin, qdd, dict(zip(self.cuts, flow)), modes
+
+    def _friction(self, accelerations: Callable[..., Any], rel_vel: list[Any], G: list[Any], rel_acc: list[Any],
+                  u: dict[str, Any], p: dict[str, Any], mode: Callable[..., Any],
+                  ) -> tuple[tuple[list[Any], list[Any], list[Any]], dict[str, Any]]:
+        """Stuck or sliding per friction cut, decided from the step's start (Block.mode): a cut
+        whose relative speed would reach zero within the step under sliding friction is a
+        candidate; it sticks if the flow that holds it is within breakaway, else breaks away the
+        way that flow pushes. While stuck its relative speed is brought to exactly zero by the
+        step's end (the target -w_rel(step start) / h)."""
+        els = [self.members[r] for r in self.cuts]
+        rigid = [el.cut_rigid for el in els]
+        speed = [ca.fabs(w) for w in rel_vel]
+        engaged = [ca.SX(1.0) if r else ca.if_else(el.engaged(u[c], p[c]), 1.0, 0.0)
+                   for r, el, c in zip(rigid, els, self.cuts)]
+        slide = [0.0 if r else el.sliding(s, u[c], p[c]) * e for r, el, c, s, e
+                 in zip(rigid, els, self.cuts, speed, engaged)]
+        K = len(els)
+        one = [1.0 if r else 0.0 for r in rigid]
+        by_sign = [ca.sign(w) * s for w, s in zip(rel_vel, slide)]  # sliding friction as the speeds are
+        qdd0, _ = accelerations(one, [0.0] * K, by_sign)
+        stuck, direction, target, modes = [], [], [], {}
+        candidates = []
+        for k in range(K):
+            a_rel = ca.dot(G[k], qdd0) + rel_acc[k]
+            candidates.append(ca.logic_and(engaged[k] > 0, rel_vel[k] * (rel_vel[k] + self.h * a_rel) <= 0))
+        _, hold = accelerations([1.0 if r else ca.if_else(cand, 1.0, 0.0) for r, cand in zip(rigid, candidates)],
+                                [0.0] * K, by_sign)
+        for k, c in enumerate(self.cuts):
+            tag = f"c{k}"
+            if rigid[k]:
+                stuck.append(1.0)
+                direction.append(0.0)
+                target.append(0.0)
+                continue
+            holds = ca.logic_and(candidates[k], ca.fabs(hold[k]) <= els[k].breakaway(u[c], p[c]))
+            s = mode(f"stuck_{tag}", holds, False)  # linearised sliding, as a drive at rest (Block.mode)
+            d = mode(f"dir_{tag}", ca.if_else(candidates[k], ca.sign(hold[k]), ca.sign(rel_vel[k])) * engaged[k])
+            w0 = mode(f"wrel_{tag}", rel_vel[k])
+            stuck.append(s)
+            direction.append(d)
+            target.append(-w0 / self.h)
+            modes[c] = ca.if_else(engaged[k] > 0, ca.if_else(s > 0, 0.0, d), 2.0)
+        sliding = [0.0 if rigid[k] else direction[k] * slide[k] for k in range(K)]
+        return (stuck, target, sliding), modes
+
+
+def _solve(M: ca.SX, Q: ca.SX) -> ca.SX:
+    """M \\ Q, by division where M is diagonal (chains of inertias and compliances)."""
+    n = M.shape[0]
+    if M.sparsity().is_diag() or n == 1:
+        return Q / ca.diag(M)
+    return ca.solve(M, Q)
+
+
+# ----- the two blocks ---------------------------------------------------------------------
+
+class _Symbols:
+    """Per element dicts of its parameters, inputs and own states, cut out of a block's vectors."""
+
+    @staticmethod
+    def params(net: NetworkBlock, p: SymDict) -> dict[str, dict[str, Any]]:
+        return {rel: {prm.name: p[f"{rel}.{prm.name}"] for prm in el.parameters} for rel, el in net.members.items()}
+
+    @staticmethod
+    def inputs(net: NetworkBlock, u: SymDict) -> dict[str, dict[str, Any]]:
+        return {rel: {name: u[f"{rel}.{name}"] for name in el.inputs} for rel, el in net.members.items()}
+
+    @staticmethod
+    def states(net: NetworkBlock, xs: Any) -> tuple[Any, Any, dict[str, dict[str, Any]]]:
+        n = net.dof
+        q, qd, at = xs[:n], xs[n:2 * n], 2 * n
+        own: dict[str, dict[str, Any]] = {}
+        for rel, el in net.members.items():
+            own[rel] = {}
+            for sname, spec in el.states.items():
+                own[rel][sname] = xs[at:at + spec.size]
+                at += spec.size
+        return q, qd, own
+
+
+class NetworkBlock(Block):
+    """The states of one acausal network and its variables of positions and velocities alone;
+    its parameters are the elements' own, named ``element.parameter``."""
+
+    def __init__(self, name: str, top: Topology, step: float, paths: dict[str, str]) -> None:
+        self.members, self.paths = top.members, paths
+        self.parameters = tuple(Parameter(f"{rel}.{prm.name}", el.values[prm.name].tolist(), prm.unit, prm.description,
+                                          prm.lower, prm.upper, prm.positive, prm.check, prm.source)
+                                for rel, el in self.members.items() for prm in el.parameters)
+        self.eq = Equations(top, step)
+        numeric = {rel: {k: (float(v) if np.ndim(v) == 0 else np.asarray(v)) for k, v in el.values.items()}
+                   for rel, el in self.members.items()}
+        starts = {rel: {s: float(np.ravel(el.state_start())[0]) if el.states else 0.0 for s in el.states}
+                  for rel, el in self.members.items()}
+        zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
+        self.eq.reduce(starts, zeros, numeric)  # decides the coordinates (errors here are structural)
+        self.dof = len(self.eq.free)
+        self._check_inertia(numeric)
+        self.readout_vars: dict[str, list[str]] = {}
+        self.state_vars: dict[str, list[str]] = {}
+        super().__init__(name)
+        self._partition()
+
+    def _check_inertia(self, values: dict[str, dict[str, Any]]) -> None:
+        """Every coordinate left must carry inertia, else its acceleration is undetermined."""
+        red = eliminate(self.eq.top, self.eq.relations(
+            {r: {s: 0.0 for s in el.states} for r, el in self.members.items()},
+            {r: {i: 0.0 for i in el.inputs} for r, el in self.members.items()}, values))
+        index = {j: i for i, j in enumerate(red.free)}
+        M = np.zeros((self.dof, self.dof))
+        for rel, el in self.members.items():
+            for pin, inertia in el.masses(values[rel]):
+                g = np.zeros(self.dof)
+                for j, c in red.rows[self.eq.top.node(rel, pin)].items():
+                    g[index[j]] = float(c)
+                M += float(inertia) * np.outer(g, g)
+        for i, j in enumerate(red.free):
+            if M[i, i] <= 0:
+                nodes = [n for n in range(self.eq.top.n_nodes) if j in red.rows[n]]
+                pins = ", ".join(p for n in nodes for p in self.eq.top.pins_at(n))
+                raise ModelError(f"acausal network: {pins} move(s) with no inertia attached, so its acceleration is "
+                                 "undetermined; attach an Inertia (Mass) there, or fix or drive it")
+        if self.dof and np.min(np.linalg.eigvalsh(M)) <= 1e-12 * np.max(np.diag(M)):
+            raise ModelError("acausal network: its inertias do not determine every motion (singular mass matrix)")
+
+    def declare(self) -> None:
+        n = self.dof
+        for rel, el in self.members.items():
+            for name, spec in el.inputs.items():
+                self._add_port(PortSpec(f"{rel}.{name}", "in", spec.quantity, spec.size, spec.default,
+                                        spec.description))
+        if n:
+            self.add_state("q", None, size=n, bound=1e7)
+            self.add_state("qd", None, size=n, bound=1e7)
+        for i, el in enumerate(self.members.values()):
+            for sname, spec in el.states.items():
+                self.add_state(f"e{i}_{sname}", spec.quantity, spec.size, bound=spec.bound)
+        size = self.X_size
+        self._add_port(PortSpec("state", "out", None, size, internal=True))
+        self._add_port(PortSpec("params", "out", None, self.P_size, internal=True))
+
+    @property
+    def X_size(self) -> int:
+        return 2 * self.dof + sum(s.size for el in self.members.values() for s in el.states.values())
+
+    @property
+    def P_size(self) -> int:
+        return sum(int(np.prod(prm.shape)) if prm.shape else 1 for prm in self.parameters)
+
+    def _partition(self) -> None:
+        """Which variables need the inputs (the readout's) and which do not (this block's)."""
+        xs = ca.SX.sym("x", self.X_size)
+        u = {k: ca.SX.sym(k.replace("/", "_").replace(".", "_"), s.size) for k, s in self.inputs.items()}
+        p = {prm.name: ca.SX.sym("p", *(prm.shape if len(prm.shape) == 2 else (int(np.prod(prm.shape)) or 1,)))
+             for prm in self.parameters}
+        values = self.variables(0.0, xs, u, p, direct_modes)
+        inputs = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
+        for rel, vars_ in values.items():
+            for var, expr in vars_.items():
+                needs_inputs = inputs.numel() > 0 and ca.depends_on(ca.SX(expr), inputs)
+                (self.readout_vars if needs_inputs else self.state_vars).setdefault(rel, []).append(var)
+        for rel, names in self.state_vars.items():
+            for var in names:
+                self._add_port(PortSpec(f"{rel}.{var}", "out", self.members[rel].variables[var]))
+
+    def variables(self, t: Any, xs: Any, u: SymDict, p: SymDict, mode: Callable[..., Any]) -> dict[str, dict[str, Any]]:
+        q, qd, own = _Symbols.states(self, xs)
+        pe, ue = _Symbols.params(self, p), _Symbols.inputs(self, u)
+        kin, _qdd, flow, modes = self.eq.solve(t, q, qd, own, ue, pe, mode)
+        return {rel: el.values_of(kin[rel], own[rel], ue[rel], pe[rel], flow.get(rel), modes.get(rel, 0.0))
+                for rel, el in self.members.items()}
+
+    def state_vector(self, x: SymDict) -> Any:
+        parts = ([x["q"], x["qd"]] if self.dof else []) + [x[f"e{i}_{s}"] for i, el in enumerate(self.members.values())
+                                                         for s in el.states]
+        return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        xs = self.state_vector(x)
+        values = self.variables(t, xs, u, p, direct_modes)
+        out: SymDict = {"state": xs, "params": ca.vertcat(*[ca.reshape(p[prm.name], -1, 1) for prm in self.parameters])
+                        if self.parameters else ca.SX(0, 1)}
+        for rel, names in self.state_vars.items():
+            out.update({f"{rel}.{var}": values[rel][var] for var in names})
+        return out
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        xs = self.state_vector(x)
+        q, qd, own = _Symbols.states(self, xs)
+        pe, ue = _Symbols.params(self, p), _Symbols.inputs(self, u)
+        _kin, qdd, _flow, _modes = self.eq.solve(t, q, qd, own, ue, pe, self.mode)
+        out: SymDict = {"q": qd, "qd": qdd} if self.dof else {}
+        for i, (rel, el) in enumerate(self.members.items()):
+            for sname, value in el.state_derivatives(own[rel], ue[rel], pe[rel]).items():
+                out[f"e{i}_{sname}"] = value
+        return out
+
+    def state_start(self, values: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """q and qd at t = 0 from the inertias' start values, which the rigid relations must allow."""
+        vals = self.values if values is None else values
+        numeric = {rel: {prm.name: np.asarray(vals[f"{rel}.{prm.name}"], float) for prm in el.parameters}
+                   for rel, el in self.members.items()}
+        numeric = {r: {k: (float(v) if v.ndim == 0 else v) for k, v in d.items()} for r, d in numeric.items()}
+        own_start = {rel: {s: float(np.ravel(el.state_start(el.values_with({})))[i])
+                           for i, s in enumerate(el.states)} for rel, el in self.members.items()}
+        zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
+        red = eliminate(self.eq.top, self.eq.relations(own_start, zeros, numeric))
+        index = {j: i for i, j in enumerate(red.free)}
+        rows, pos, vel, who = [], [], [], []
+        for rel, el in self.members.items():
+            if isinstance(el, InertiaBase):
+                node = self.eq.top.node(rel, "flange_a")
+                g = np.zeros(self.dof)
+                for j, c in red.rows[node].items():
+                    g[index[j]] = float(c)
+                d = el.domain
+                rows.append(g)
+                pos.append(float(el.start_position(numeric[rel])) - float(red.offset[node].pos))
+                vel.append(float(numeric[rel][f"{d.vel}_start"]) - float(red.offset[node].vel))
+                who.append(rel)
+        q0 = qd0 = np.zeros(self.dof)
+        if rows:
+            A = np.array(rows).reshape(len(rows), self.dof)
+            for target, what in ((np.array(pos), "position"), (np.array(vel), "velocity")):
+                sol = np.linalg.lstsq(A, target, rcond=None)[0] if self.dof else np.zeros(0)
+                bad = np.abs(A @ sol - target) > 1e-9 * (1 + np.abs(target))
+                if np.any(bad):
+                    names = ", ".join(who[i] for i in np.flatnonzero(bad))
+                    raise ModelError(f"acausal network: the start {what}s of {names} disagree with the rigid relations "
+                                     f"that tie them to the others ({', '.join(who)}); give start values that the "
+                                     "gears, fixed points and sources allow")
+                if what == "position":
+                    q0 = sol
+                else:
+                    qd0 = sol
+        own = [np.ravel(el.state_start(el.values_with({}))) for el in self.members.values() if el.states]
+        return np.concatenate([q0, qd0] + own).astype(float)
+
+
+def direct_modes(name: str, condition: Any, small_signal: bool | None = None) -> Any:
+    """Modes evaluated where they are used (outputs, at a step's start: the modes the step keeps)."""
+    return condition
+
+
+class NetworkReadout(Block):
+    """The network's variables that need its accelerations or solved flows (no states)."""
+
+    def __init__(self, name: str, hub: NetworkBlock) -> None:
+        self.hub = hub
+        super().__init__(name)
+
+    def declare(self) -> None:
+        hub = self.hub
+        for spec in hub.inputs.values():
+            self._add_port(spec)
+        self._add_port(PortSpec("state", "in", None, hub.X_size, internal=True))
+        self._add_port(PortSpec("params", "in", None, hub.P_size, internal=True))
+        for rel, names in hub.readout_vars.items():
+            for var in names:
+                self._add_port(PortSpec(f"{rel}.{var}", "out", hub.members[rel].variables[var]))
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        hub, at, pd = self.hub, 0, {}
+        for prm in hub.parameters:
+            size = int(np.prod(prm.shape)) if prm.shape else 1
+            flat = u["params"][at:at + size]
+            pd[prm.name] = ca.reshape(flat, *prm.shape) if len(prm.shape) == 2 else flat
+            at += size
+        values = hub.variables(t, u["state"], u, pd, direct_modes)
+        return {f"{rel}.{var}": values[rel][var] for rel, names in hub.readout_vars.items() for var in names}
+
+
+# ----- absorbing the elements of a flattened diagram --------------------------------------
+
+@dataclass
+class Absorbed:
+    """Where the elements went: element path -> (network block path, name inside), and the
+    aliases a result offers (``damper.w_rel`` for the network's signal)."""
+
+    members: dict[str, tuple[str, str]] = field(default_factory=dict)
+    aliases: dict[str, str] = field(default_factory=dict)
+    inputs: dict[tuple[str, str], list[tuple[str, str]]] = field(default_factory=dict)
+    # a readout's copy of an element input -> the network block's (an injected value feeds both)
+    shared: dict[tuple[str, str], tuple[str, str]] = field(default_factory=dict)
+    prefixes: dict[str, str] = field(default_factory=dict)  # network block path -> its subsystem prefix
+
+    def parameter(self, path: str, name: str) -> str:
+        """'block.parameter' as a user names it: an element's, not its network's."""
+        return f"{self.prefixes[path]}{name}" if path in self.prefixes else f"{path}.{name}"
+
+    def redirect_input(self, path: str, port: str) -> list[tuple[str, str]]:
+        """The network ports an element's input became (itself for any other block)."""
+        return self.inputs.get((path, port), [(path, port)])
+
+    def leaf(self, name: str) -> str:
+        """A flattened diagram's 'block.port' as the plan names it: an element's output is its
+        network's signal, an element's input its network block's input."""
+        if name in self.aliases:
+            return self.aliases[name]
+        path, _, port = name.partition(".")
+        return ".".join(self.inputs.get((path, port), [(path, port)])[0])
+
+
+def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
+    """``flat`` with its acausal elements replaced by one network block (and its readout) per
+    connected network; connections to elements' ports go to the network's."""
+    done = Absorbed()
+    elements = {p: b for p, b in flat.blocks.items() if isinstance(b, Element)}
+    if not elements:
+        if flat.acausal:
+            raise ModelError("acausal connections without elements")
+        return flat, done
+    for path, el in elements.items():
+        problem = el.network_problem()
+        if problem:
+            raise ModelError(f"element {path}: {problem}")
+    groups = _networks(elements, flat.acausal)
+    new = Flat(connections=[], physical=list(flat.physical), acausal=[])
+    placed: set[int] = set()
+    where: dict[str, tuple[str, str, NetworkBlock, NetworkReadout | None]] = {}
+    taken = set(flat.blocks)
+    for paths in groups:
+        prefix = _common_prefix(paths)
+        rel = {p: p[len(prefix):] for p in paths}
+        members = {rel[p]: elements[p] for p in paths}
+        joined = [((rel[a[0]], a[1]), (rel[b[0]], b[1])) for a, b in flat.acausal if a[0] in rel]
+        name = _fresh("network", {t.rsplit("/", 1)[-1] for t in taken if t.startswith(prefix)})
+        hub = NetworkBlock(name, topology(members, joined), step, {rel[p]: p for p in paths})
+        readout = NetworkReadout(f"{name}_out", hub) if hub.readout_vars else None
+        taken |= {prefix + name, prefix + f"{name}_out"}
+        for p in paths:
+            where[p] = (prefix, rel[p], hub, readout)
+    for path, blk in flat.blocks.items():
+        if path not in elements:
+            new.blocks[path] = blk
+            continue
+        prefix, _rel, hub, readout = where[path]
+        gi = id(hub)
+        if gi not in placed:  # the network takes its first element's place in the order
+            placed.add(gi)
+            new.blocks[prefix + hub.name] = hub
+            if readout is not None:
+                new.blocks[prefix + readout.name] = readout
+                new.connections += [Connection(prefix + hub.name, "state", prefix + readout.name, "state"),
+                                    Connection(prefix + hub.name, "params", prefix + readout.name, "params")]
+    for path, (prefix, rel, hub, readout) in where.items():
+        hub_path = prefix + hub.name
+        done.members[path] = (hub_path, rel)
+        done.prefixes[hub_path] = prefix
+        for var in hub.state_vars.get(rel, []):
+            done.aliases[f"{path}.{var}"] = f"{hub_path}.{rel}.{var}"
+        for var in hub.readout_vars.get(rel, []):
+            done.aliases[f"{path}.{var}"] = f"{prefix}{readout.name}.{rel}.{var}"  # type: ignore[union-attr]
+        for port in elements[path].inputs:
+            targets = [(hub_path, f"{rel}.{port}")] + ([(prefix + readout.name, f"{rel}.{port}")] if readout else [])
+            done.inputs[(path, port)] = targets
+            if readout:
+                done.shared[(prefix + readout.name, f"{rel}.{port}")] = targets[0]
+    for c in flat.connections:
+        src, sport = c.src, c.src_port
+        if src in elements:
+            src, sport = done.aliases[f"{src}.{sport}"].split(".", 1)
+        for dst, dport in done.redirect_input(c.dst, c.dst_port):
+            new.connections.append(Connection(src, sport, dst, dport, c.unchecked_unit))
+    return new, done
+
+
+def _networks(elements: dict[str, Element], joined: list[tuple[tuple[str, str], tuple[str, str]]]) -> list[list[str]]:
+    """The element paths of each connected network, in the diagram's order."""
+    parent = {p: p for p in elements}
+
+    def root(p: str) -> str:
+        while parent[p] != p:
+            parent[p] = parent[parent[p]]
+            p = parent[p]
+        return p
+
+    for (a, _), (b, _) in joined:
+        parent[root(a)] = root(b)
+    groups: dict[str, list[str]] = {}
+    for p in elements:
+        groups.setdefault(root(p), []).append(p)
+    return list(groups.values())
+
+
+def _common_prefix(paths: list[str]) -> str:
+    """The subsystem path all elements share ('' or 'sub/')."""
+    parts = [p.split("/")[:-1] for p in paths]
+    common: list[str] = []
+    for level in zip(*parts):
+        if len(set(level)) != 1:
+            break
+        common.append(level[0])
+    return "".join(f"{c}/" for c in common)
+
+
+def _fresh(base: str, taken: set[str]) -> str:
+    name, i = base, 2
+    while name in taken or f"{name}_out" in taken:
+        name, i = f"{base}{i}", i + 1
+    return name
