@@ -82,6 +82,7 @@ class Element(Block):
     domain: Domain = ROTATIONAL
     cut: tuple[str, str] | None = None  # (positive, negative) flange of a friction or sensing cut
     cut_rigid = False  # the cut never slips (a torque sensor): its flow is always solved
+    drives_by_signal = False  # a causal block's motion (MotionBond): the network returns the flow on it
 
     def __init__(self, name: str, **params: Any) -> None:
         self.variables: dict[str, Quantity] = {}
@@ -556,3 +557,56 @@ class FlowSensorBase(Element):
 
     def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
         return {self.domain.flow: -flow}  # the cut's flow is flange_b.tau; MSL reads flange_a.tau
+
+
+# ----- where a causal flange meets a network -------------------------------------------------
+
+
+class BondBase(Element):
+    """Where a causal flange (a signal bond: components.ports.FlangeSpec) joins a network node;
+    systems.network makes one per such connection, in the flange's domain."""
+
+    internal = True  # made by the framework, not a user's block (not in the catalogue)
+
+    def __init__(self, name: str, domain: Domain, joins: str = "") -> None:
+        self.domain, self.joins = domain, joins or name  # joins: the causal flange, as the user named it
+        super().__init__(name)
+
+
+class ForceBond(BondBase):
+    """A force-causal block (it takes phi, w and returns tau, e.g. a spring) on a network node: the
+    network sends the node's motion, the block's tau acts on the node."""
+
+    def declare(self) -> None:
+        d = self.domain
+        self.add_pin("flange")
+        self.add_input(d.flow, d.flow_q)
+        self.add_variable(d.pos, d.pos_q)
+        self.add_variable(d.vel, d.vel_q)
+
+    def loads(self, k, x, u, p):  # type: ignore[no-untyped-def]
+        return {"flange": u[self.domain.flow]}
+
+    def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
+        return {self.domain.pos: k["flange"].pos, self.domain.vel: k["flange"].vel}
+
+
+class MotionBond(BondBase):
+    """A motion-causal block (it sends phi, w and takes tau, e.g. an inertia or an FMU) on a network
+    node: it moves the node, and the network returns the torque its elements exert there. Its
+    acceleration is not known, so no network inertia may move rigidly with it."""
+
+    drives_by_signal = True
+
+    def declare(self) -> None:
+        d = self.domain
+        self.add_pin("flange")
+        self.add_input(d.pos, d.pos_q)
+        self.add_input(d.vel, d.vel_q)
+        self.add_variable(d.flow, d.flow_q)
+
+    def driver(self, x, u, p):  # type: ignore[no-untyped-def]
+        return "flange", Kinematics(u[self.domain.pos], u[self.domain.vel], 0.0)
+
+    def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
+        return {self.domain.flow: flow}

@@ -147,8 +147,9 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
             n = psl.stop - psl.start
             lower = 0.0 if prm.positive and prm.lower is None else prm.lower
             for i in range(n):
-                p_vars.append(Variable(plan.networks.parameter(pth, prm.name) + (f"[{i}]" if n > 1 else ""), "parameter",
-                                       element_unit(prm.unit, i, n), float(p0[sl.start + psl.start + i]),
+                label = plan.networks.parameter(pth, prm.name) + (f"[{i}]" if n > 1 else "")
+                p_vars.append(Variable(label, "parameter", element_unit(prm.unit, i, n),
+                                       float(p0[sl.start + psl.start + i]),
                                        -math.inf if lower is None else float(lower),
                                        math.inf if prm.upper is None else float(prm.upper), prm.positive))
     variables = _unique_names(y_vars + w_vars + p_vars)
@@ -508,8 +509,8 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
         for prm in blk.parameters:
             psl = blk.model.p_layout.slices[prm.name]
             for i in range(psl.stop - psl.start):
-                rows.append(Variable(plan.networks.parameter(pth, prm.name) + (f"[{i}]" if psl.stop - psl.start > 1 else ""),
-                                     "parameter", element_unit(prm.unit, i, psl.stop - psl.start),
+                label = plan.networks.parameter(pth, prm.name) + (f"[{i}]" if psl.stop - psl.start > 1 else "")
+                rows.append(Variable(label, "parameter", element_unit(prm.unit, i, psl.stop - psl.start),
                                      float(p0[sl.start + psl.start + i])))
     s0 = len(rows)
     state_names = []

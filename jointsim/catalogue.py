@@ -33,13 +33,17 @@ class Entry:
 
 def block_classes() -> dict[str, type[Block]]:
     """Every concrete Block subclass defined in jointsim.components, by class name."""
-    found: dict[str, type[Block]] = {}
+    listed: list[tuple[str, type[Block]]] = []
     for info in pkgutil.walk_packages(components.__path__, "jointsim.components."):
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():
             if (inspect.isclass(obj) and issubclass(obj, Block) and obj is not Block and obj.__module__ == info.name
-                    and not name.startswith("_") and not inspect.isabstract(obj)):
-                found[name] = obj
+                    and not name.startswith("_") and not inspect.isabstract(obj)
+                    and not getattr(obj, "internal", False)):
+                listed.append((name, obj))
+    # a name two modules use (rotational.Inertia, translational.Spring, physics' causal Inertia) by its module
+    count = {n: sum(1 for m, _ in listed if m == n) for n, _ in listed}
+    found = {(n if count[n] == 1 else f"{c.__module__.rsplit('.', 1)[1]}.{n}"): c for n, c in listed}
     return dict(sorted(found.items()))
 
 
@@ -68,11 +72,13 @@ def _summary(cls: type) -> str:
     return first_sentence(cls.__doc__ or inspect.getmodule(cls).__doc__ or "")
 
 
-def entry(cls: type[Block]) -> Entry:
+def entry(cls: type[Block], name: str | None = None) -> Entry:
     """A catalogue entry: ports and states of an instance built with the defaults, if it can be."""
-    e = Entry(cls.__name__, cls.__module__, _summary(cls))  # the import path that works
+    e = Entry(name or cls.__name__, cls.__module__, _summary(cls))  # the import path that works
     try:
         block = cls("b")  # type: ignore[call-arg]
+    except NotImplementedError:  # a base that its subclasses complete (components.acausal)
+        return e
     except (TypeError, ModelError):
         required = [p.name for p in inspect.signature(cls).parameters.values()
                     if p.default is inspect.Parameter.empty and p.kind is p.POSITIONAL_OR_KEYWORD and p.name != "name"]
@@ -84,7 +90,8 @@ def entry(cls: type[Block]) -> Entry:
             q = spec.quantity
             e.ports.append((direction, pname, q.name if q else "-", spec.unit or "-"))
     for flange_name, fl in getattr(block, "flanges", {}).items():
-        e.ports.append(("flange", flange_name, f"{fl.kind} ({fl.causality}-causal)", "-"))
+        causality = "acausal: joins a node" if fl.causality == "acausal" else f"{fl.causality}-causal"
+        e.ports.append(("flange", flange_name, f"{fl.kind} ({causality})", "-"))
     e.states = [(s.name, s.quantity.unit if s.quantity else "-") for s in block.states.values()]
     e.parameters = list(block.parameters)
     return e
@@ -94,10 +101,10 @@ def entries() -> list[Entry]:
     """The catalogue: every block but the bare bases others build on (no ports of their own)."""
     classes = block_classes()
     out = []
-    for cls in classes.values():
-        e = entry(cls)
+    for name, cls in classes.items():
+        e = entry(cls, name)
         is_base = any(issubclass(other, cls) and other is not cls for other in classes.values())
-        if is_base and not e.ports and not e.needs:
+        if is_base and ((not e.ports and not e.needs) or cls.__name__.endswith("Base")):
             continue
         out.append(e)
     return out

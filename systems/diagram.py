@@ -36,6 +36,7 @@ class Diagram:
         self.connections: list[Connection] = []
         self.physical: list[PhysicalConnection] = []
         self.acausal: list[tuple[tuple[str, str], tuple[str, str]]] = []  # network flanges joined
+        self.bonds: list[tuple[tuple[str, str, str, str], tuple[str, str]]] = []  # causal flange -> network flange
         self.exports: dict[str, tuple[str, str]] = {}  # exported port -> (leaf path, port)
         self.export_flanges: dict[str, tuple[str, str, FlangeSpec]] = {}
         self.scenario: dict[str, Any] = {}  # default simulate() arguments of an experiment
@@ -97,12 +98,12 @@ class Diagram:
         if spa.size != spb.size:
             raise ModelError(f"cannot connect {ra} (size {spa.size}) to {rb} (size {spb.size})")
         if "acausal" in (spa.causality, spb.causality):
-            if spa.causality != spb.causality:
-                causal = ra if spa.causality != "acausal" else rb
-                raise ModelError(f"cannot connect {ra} to {rb}: {causal} is a causal flange (a signal bond) and the "
-                                 "other a network flange; build both sides from the elements of "
-                                 "jointsim.components.rotational / translational")
-            self.acausal.append(((pa, spa.name), (pb, spb.name)))
+            if spa.causality == spb.causality:
+                self.acausal.append(((pa, spa.name), (pb, spb.name)))
+            else:  # a causal block's flange on a network node: systems.network puts a bond there
+                (cp, cs), (ap, an) = ((pa, spa), (pb, spb.name)) if spb.causality == "acausal" else \
+                    ((pb, spb), (pa, spa.name))
+                self.bonds.append(((cp, cs.name, cs.causality, cs.kind), (ap, an)))
             return
         if spa.causality == spb.causality:
             raise ModelError(f"causality conflict: {ra} and {rb} are both {spa.causality}-causal; "
@@ -224,11 +225,13 @@ class Diagram:
                     flat.physical.append(PhysicalConnection(f"{name}/{pc.motion}", pc.motion_flange,
                                                             f"{name}/{pc.force}", pc.force_flange, pc.kind))
                 flat.acausal += [((f"{name}/{a}", fa), (f"{name}/{b}", fb)) for (a, fa), (b, fb) in sub.acausal]
+                flat.bonds += [((f"{name}/{c}", *rest), (f"{name}/{a}", pin)) for (c, *rest), (a, pin) in sub.bonds]
             else:
                 flat.blocks[name] = item
         flat.connections.extend(self.connections)
         flat.physical.extend(self.physical)
         flat.acausal.extend(self.acausal)
+        flat.bonds.extend(self.bonds)
         return flat
 
     def plan(self, step: float | None = None, open_inputs: set[tuple[str, str]] | None = None) -> Plan:

@@ -25,7 +25,16 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from jointsim.components.acausal import GROUND, Element, InertiaBase, Kinematics
+from jointsim.components.acausal import (
+    GROUND,
+    ROTATIONAL,
+    TRANSLATIONAL,
+    Element,
+    ForceBond,
+    InertiaBase,
+    Kinematics,
+    MotionBond,
+)
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
 from jointsim.components.ports import PortSpec
 
@@ -199,6 +208,7 @@ class Equations:
         kin = {rel: {pin: motion(self.top.node(rel, pin)) for pin in el.pins + [GROUND]}
                for rel, el in self.members.items()}
         M, Q = ca.SX.zeros(n, n), ca.SX.zeros(n)
+        effort_at: dict[int, Any] = {}  # the elements' efforts on each node (for the flow on a causal block)
         for rel, el in self.members.items():
             for pin, inertia in el.masses(p[rel]):
                 node = self.top.node(rel, pin)
@@ -206,7 +216,9 @@ class Equations:
                 M += inertia * (g @ g.T)
                 Q -= inertia * g * red.offset[node].acc
             for pin, effort in el.loads(kin[rel], x[rel], u[rel], p[rel]).items():
-                Q += effort * gradient(self.top.node(rel, pin))
+                node = self.top.node(rel, pin)
+                Q += effort * gradient(node)
+                effort_at[node] = effort_at.get(node, 0.0) + effort
         G, rel_vel, rel_acc = [], [], []
         for rel in self.cuts:
             pos_pin, neg_pin = self.members[rel].cut  # type: ignore[misc]
@@ -233,7 +245,16 @@ class Equations:
         qdd, flow = accelerations(*flows)
         for rel, el in self.members.items():
             kin[rel] = {pin: motion(self.top.node(rel, pin), qdd) for pin in el.pins + [GROUND]}
-        return kin, qdd, dict(zip(self.cuts, flow)), modes
+        solved = dict(zip(self.cuts, flow))
+        for rel, f in solved.items():  # a cut acts on its two nodes (-flow on the positive one)
+            a, b = (self.top.node(rel, pin) for pin in self.members[rel].cut)  # type: ignore[union-attr]
+            effort_at[a], effort_at[b] = effort_at.get(a, 0.0) - f, effort_at.get(b, 0.0) + f
+        for rel, el in self.members.items():
+            if el.drives_by_signal:  # the flow on a causal block moving the node: the efforts there, by virtual work
+                driven = u[rel][el.domain.pos]
+                solved[rel] = sum((e * ca.jacobian(ca.SX(red.offset[node].pos), driven)
+                                   for node, e in effort_at.items()), ca.SX(0.0))
+        return kin, qdd, solved, modes
 
     def _friction(self, accelerations: Callable[..., Any], rel_vel: list[Any], G: list[Any], rel_acc: list[Any],
                   u: dict[str, Any], p: dict[str, Any], mode: Callable[..., Any],
@@ -335,6 +356,7 @@ class NetworkBlock(Block):
         self.readout_vars: dict[str, list[str]] = {}
         self.state_vars: dict[str, list[str]] = {}
         super().__init__(name)
+        self._check_bonds()
         self._partition()
 
     def _check_inertia(self, values: dict[str, dict[str, Any]]) -> None:
@@ -383,12 +405,34 @@ class NetworkBlock(Block):
     def P_size(self) -> int:
         return sum(int(np.prod(prm.shape)) if prm.shape else 1 for prm in self.parameters)
 
-    def _partition(self) -> None:
-        """Which variables need the inputs (the readout's) and which do not (this block's)."""
+    def _symbols(self) -> tuple[Any, SymDict, SymDict]:
+        """Free symbols for the states, inputs and parameters, to ask the equations about structure."""
         xs = ca.SX.sym("x", self.X_size)
         u = {k: ca.SX.sym(k.replace("/", "_").replace(".", "_"), s.size) for k, s in self.inputs.items()}
         p = {prm.name: ca.SX.sym("p", *(prm.shape if len(prm.shape) == 2 else (int(np.prod(prm.shape)) or 1,)))
              for prm in self.parameters}
+        return xs, u, p
+
+    def _check_bonds(self) -> None:
+        """A causal block that moves a node gives no acceleration: no network inertia may move with it."""
+        xs, u, p = self._symbols()
+        _q, _qd, own = _Symbols.states(self, xs)
+        ue, pe = _Symbols.inputs(self, u), _Symbols.params(self, p)
+        red = self.eq.reduce(own, ue, pe)
+        for rel, el in self.members.items():
+            if not el.drives_by_signal:
+                continue
+            driven = ue[rel][el.domain.pos]
+            for other, body in self.members.items():
+                for pin, _inertia in body.masses(pe[other]):
+                    if ca.depends_on(ca.SX(red.offset[self.eq.top.node(other, pin)].pos), driven):
+                        raise ModelError(f"acausal network: {getattr(el, 'joins', rel)} moves {other} rigidly, but a "
+                                         f"causal block gives no acceleration to move {other}'s inertia with; join "
+                                         "them through a Spring or Damper, or build that side from network elements")
+
+    def _partition(self) -> None:
+        """Which variables need the inputs (the readout's) and which do not (this block's)."""
+        xs, u, p = self._symbols()
         values = self.variables(0.0, xs, u, p, direct_modes)
         inputs = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
         for rel, vars_ in values.items():
@@ -543,9 +587,8 @@ def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
     done = Absorbed()
     elements = {p: b for p, b in flat.blocks.items() if isinstance(b, Element)}
     if not elements:
-        if flat.acausal:
-            raise ModelError("acausal connections without elements")
         return flat, done
+    flat = _with_bonds(flat, elements)
     for path, el in elements.items():
         problem = el.network_problem()
         if problem:
@@ -599,6 +642,29 @@ def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
         for dst, dport in done.redirect_input(c.dst, c.dst_port):
             new.connections.append(Connection(src, sport, dst, dport, c.unchecked_unit))
     return new, done
+
+
+def _with_bonds(flat: Flat, elements: dict[str, Element]) -> Flat:
+    """``flat`` with a bond element where a causal flange meets a network flange (added to
+    ``elements``), wired to the causal flange's three signals as the causal protocol has them."""
+    if not flat.bonds:
+        return flat
+    out = Flat(dict(flat.blocks), list(flat.connections), list(flat.physical), list(flat.acausal))
+    for (cpath, flange, causality, kind), (apath, pin) in flat.bonds:
+        domain = ROTATIONAL if kind == "rotational" else TRANSLATIONAL
+        name = _fresh(f"{cpath.replace('/', '_')}_{flange}", set(out.blocks))
+        bond: Element = (ForceBond if causality == "force" else MotionBond)(name, domain, f"{cpath}.{flange}")
+        path = apath.rpartition("/")[0] + ("/" if "/" in apath else "") + name  # beside the element it joins
+        out.blocks[path] = elements[path] = bond
+        out.acausal.append(((path, "flange"), (apath, pin)))
+        pos, vel, eff = (f"{flange}.{n}" for n in (domain.pos, domain.vel, domain.flow))
+        if causality == "force":  # the block takes the motion, gives the effort
+            out.connections += [Connection(path, domain.pos, cpath, pos), Connection(path, domain.vel, cpath, vel),
+                                Connection(cpath, eff, path, domain.flow)]
+        else:
+            out.connections += [Connection(cpath, pos, path, domain.pos), Connection(cpath, vel, path, domain.vel),
+                                Connection(path, domain.flow, cpath, eff)]
+    return out
 
 
 def _networks(elements: dict[str, Element], joined: list[tuple[tuple[str, str], tuple[str, str]]]) -> list[list[str]]:

@@ -51,6 +51,8 @@ class Flat:
     physical: list[PhysicalConnection] = field(default_factory=list)
     # acausal flanges joined at one node (systems.network): ((leaf path, flange), (leaf path, flange))
     acausal: list[tuple[tuple[str, str], tuple[str, str]]] = field(default_factory=list)
+    # a causal block's flange on a network flange: ((path, flange, causality, kind), (element path, flange))
+    bonds: list[tuple[tuple[str, str, str, str], tuple[str, str]]] = field(default_factory=list)
 
 
 def is_multiple(value: float, base: float, rel: float = 1e-9) -> int | None:

@@ -224,7 +224,8 @@ def test_two_clutches_in_a_chain():
     d = chain(("drive.y", "torque.tau"), ("torque.flange", "a.flange_a"), ("a.flange_b", "c1.flange_a"),
               ("c1.flange_b", "b.flange_a"), ("b.flange_b", "c2.flange_a"), ("c2.flange_b", "c.flange_a"),
               ("on.y", "c1.f_normalized"), ("on.y", "c2.f_normalized"),
-              blocks=[Constant("drive", 1.0, quantity=Torque), rot.Torque("torque"), rot.Inertia("a", J=1.0, w_start=10.0),
+              blocks=[Constant("drive", 1.0, quantity=Torque), rot.Torque("torque"),
+                      rot.Inertia("a", J=1.0, w_start=10.0),
                       rot.Clutch("c1", fn_max=20.0), rot.Inertia("b", J=1.0), rot.Clutch("c2", fn_max=10.0),
                       rot.Inertia("c", J=1.0), Constant("on", 1.0, quantity=Dimensionless)])
     r = d.simulate(t_end=3.0, step=1e-4)
@@ -245,7 +246,7 @@ def test_two_speed_sources_on_one_node_are_refused():
     # on the body's two flanges: the body itself is then the constraint too many
     d = chain(("r.y", "s1.w_ref"), ("r.y", "s2.w_ref"), ("s1.flange", "body.flange_a"), ("s2.flange", "body.flange_b"),
               blocks=blocks)
-    with pytest.raises(ModelError, match=r"structurally singular network: body constrains .*already determined by s1, s2"):
+    with pytest.raises(ModelError, match=r"singular network: body constrains .*already determined by s1, s2"):
         d.plan(1e-3)
 
 
@@ -281,10 +282,6 @@ def test_connection_errors_name_both_ends():
         d.connect("shaft.flange_a", "cart.flange_a")
     with pytest.raises(ModelError, match=r"cannot connect c.y to shaft.flange_a: a flange connects only to a flange"):
         d.connect("c.y", "shaft.flange_a")
-    from jointsim.components.physics import Inertia as CausalInertia
-    d.add(CausalInertia("old"))
-    with pytest.raises(ModelError, match=r"old.flange is a causal flange"):
-        d.connect("old.flange", "shaft.flange_b")
     with pytest.raises(ModelError, match=r"exact=True"):
         rot.Speed("s", exact=True)
 
@@ -326,3 +323,35 @@ def test_exported_fmu_reproduces_the_run_in_fmpy(tmp_path):
     r = d.simulate()
     for name in ("inertia3.w", "damper.w_rel", "inertia1.a"):
         assert np.array_equal(res[name], np.ravel(r[name])[:len(res[name])]), name
+
+
+# ----- where causal blocks meet a network -------------------------------------------------
+
+def test_causal_spring_on_a_network_inertia():
+    """A force-causal library block (it takes phi, w, returns tau) on a network node: the node's
+    motion goes out, its torque comes in; a 50 N.m/rad spring on 0.5 kg.m2 swings at 10 rad/s."""
+    from jointsim.components.physics.mechanics import SpringDamperToGround
+    d = chain(("body.flange_b", "k.flange"), blocks=[rot.Inertia("body", J=0.5, phi_start=0.1),
+                                                    SpringDamperToGround("k", k=50.0, d=0.0)])
+    r = d.simulate(t_end=1.0, step=1e-4)
+    assert np.max(np.abs(np.ravel(r["body.phi"]) - 0.1 * np.cos(10.0 * r.time))) < 1e-9
+
+
+def test_causal_inertia_moves_a_network_spring():
+    """A motion-causal block (it sends phi, w, takes tau) moves a node; the network returns the
+    spring's torque: momentum and energy of the two bodies are conserved."""
+    from jointsim.components.physics.mechanics import Inertia as CausalInertia
+    d = chain(("old.flange", "s.flange_a"), ("s.flange_b", "new.flange_a"),
+              blocks=[CausalInertia("old", J=1.0, w0=1.0), rot.Spring("s", c=100.0), rot.Inertia("new", J=1.0)])
+    r = d.simulate(t_end=1.0, step=1e-4)
+    w1, w2 = np.ravel(r["old.w"]), np.ravel(r["new.w"])
+    energy = 0.5 * w1 ** 2 + 0.5 * w2 ** 2 + 50.0 * np.ravel(r["s.phi_rel"]) ** 2
+    assert np.ptp(w1 + w2) < 1e-12 and np.ptp(energy) < 1e-9
+    assert np.ptp(w2) > 0.9  # the momentum went across
+
+
+def test_causal_motion_block_cannot_move_a_network_inertia_rigidly():
+    from jointsim.components.physics.mechanics import Inertia as CausalInertia
+    d = chain(("old.flange", "new.flange_a"), blocks=[CausalInertia("old"), rot.Inertia("new")])
+    with pytest.raises(ModelError, match=r"old.flange moves new rigidly.*Spring or Damper"):
+        d.plan(1e-3)
