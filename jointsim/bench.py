@@ -166,6 +166,54 @@ def two_fmu_loop(quick: bool = False) -> dict[str, dict[str, Any]]:
                                                   "met": found["max_speed_difference"] == 0.0, "unit": "rad/s"}}
 
 
+def inertia_chain(n: int) -> Diagram:
+    """n inertias joined by n - 1 spring-dampers (acausal elements), the first driven by a sine torque."""
+    from jointsim.components import rotational as rot
+    from jointsim.components.ports import Torque
+
+    d = Diagram(f"inertias{n}")
+    d.add(Sine("src", amplitude=1.0, frequency=2.0, quantity=Torque))
+    d.add(rot.Torque("drive"))
+    d.connect("src.y", "drive.tau")
+    for i in range(n):
+        d.add(rot.Inertia(f"j{i}", J=0.01 * (1 + i % 3)))
+        if i:
+            d.add(rot.SpringDamper(f"s{i}", c=1e3, d=0.1))
+            d.connect(f"j{i - 1}.flange_b", f"s{i}.flange_a")
+            d.connect(f"s{i}.flange_b", f"j{i}.flange_a")
+    d.connect("drive.flange", "j0.flange_a")
+    return d
+
+
+def run_acausal(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """Issue 34's speed targets: MSL First from ``build()`` to its result (jaxonomy 3.4.1 takes 17 s
+    for it), and a chain of 100 inertias and springs built and compiled (examples/msl/first.py)."""
+    import runpy
+
+    figures: dict[str, dict[str, Any]] = {}
+    example = Path(__file__).resolve().parents[1] / "examples" / "msl" / "first.py"
+    if example.exists():
+        build = runpy.run_path(str(example))["build"]
+        t0 = time.perf_counter()
+        build().simulate()
+        first = time.perf_counter() - t0
+        figures["acausal.first_build_to_result_s"] = {"value": first, "target": 2.0, "met": first < 2.0,
+                                                      "unit": "s (MSL First, 1 s at 0.1 ms, compiled engine)"}
+    n = 20 if quick else 100
+    t0 = time.perf_counter()
+    d = inertia_chain(n)
+    d.simulate(t_end=1e-2, step=1e-4)
+    chain_s = time.perf_counter() - t0
+    figures[f"acausal.chain{n}_build_and_compile_s"] = {"value": chain_s, "target": 10.0, "met": chain_s < 10.0,
+                                                        "unit": f"s ({n} inertias + {n - 1} springs: network, "
+                                                                "CasADi build, first run)"}
+    t0 = time.perf_counter()
+    steps = 1000 if quick else 10000
+    d.simulate(t_end=steps * 1e-4, step=1e-4)
+    figures[f"acausal.chain{n}_steps_per_s"] = {"value": steps / (time.perf_counter() - t0), "unit": "steps/s"}
+    return figures
+
+
 def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     """Issue 9's targets on paper B's collision run (4 flexible joints, 20 kHz joint control,
     5 kHz Cartesian control): real-time factors in generated C (compilation excluded and reported),

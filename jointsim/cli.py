@@ -237,7 +237,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
-    sp.add_argument("which", nargs="?", default="all", choices=["all", "core", "opcount", "flagship", "sweep"],
+    sp.add_argument("which", nargs="?", default="all", choices=["all", "core", "opcount", "flagship", "sweep", "acausal"],
                     help="all (default): core, flagship and sweep, every speed target in one report")
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
@@ -558,7 +558,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         vdc, lag = t["exponents"]["vdc"]["ours_total"], t["exponents"]["lagrangian"]["ours_total"]
         return 0 if vdc < lag else 1
 
-    runs = {"core": bench.run_core, "flagship": bench.run_flagship, "sweep": bench.run_sweep_scaling}
+    runs = {"core": bench.run_core, "flagship": bench.run_flagship, "sweep": bench.run_sweep_scaling,
+            "acausal": bench.run_acausal}
     figures: dict[str, dict[str, Any]] = {}
     for name in runs if args.which == "all" else (args.which,):
         group = runs[name](quick=args.quick)

@@ -58,12 +58,17 @@ def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, st
             for side, port in ((nodes[b]["in"], c.dst_port), (nodes[a]["out"], c.src_port)):
                 if port not in side:
                     side.append(port)
-    for pc in flat.physical:
-        a, b = _node(pc.motion, collapse), _node(pc.force, collapse)
-        if a != b and (a, b, pc.kind, "flange") not in edges:
-            edges.append((a, b, pc.kind, "flange"))
+    joined = [(pc.motion, pc.force, pc.kind, f"{pc.motion} <-> {pc.force} ({pc.kind})") for pc in flat.physical]
+    for (pa, fa), (pb, fb) in flat.acausal:  # network flanges joined at a node
+        kind = flat.blocks[pa].flanges[fa].kind
+        joined.append((pa, pb, kind, f"{pa}.{fa} <-> {pb}.{fb} ({kind})"))
+    joined += [(cp, ap, kind, f"{cp}.{fl} <-> {ap}.{pin} ({kind})") for (cp, fl, _c, kind), (ap, pin) in flat.bonds]
+    for src, dst, kind, text in joined:
+        a, b = _node(src, collapse), _node(dst, collapse)
+        if a != b and (a, b, kind, "flange") not in edges:
+            edges.append((a, b, kind, "flange"))
         if a != b:
-            ends.setdefault((a, b, pc.kind, "flange"), []).append(f"{pc.motion} <-> {pc.force} ({pc.kind})")
+            ends.setdefault((a, b, kind, "flange"), []).append(text)
     rank = {n: i for i, n in enumerate(_flow_order(diagram, collapse, list(nodes)))}
     column = {n: 0 for n in nodes}
     for _ in range(len(nodes)):  # longest path along the edges that go forward in the schedule

@@ -36,9 +36,9 @@ from jointsim.components.acausal import (
     MotionBond,
 )
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
-from jointsim.components.ports import PortSpec
+from jointsim.components.ports import FlangeSpec, PortSpec
 
-from .structure import Connection, Flat
+from .structure import Connection, Flat, PhysicalConnection
 
 Pin = tuple[str, str]  # (element name inside the network, flange)
 PerElement = dict[str, dict[str, Any]]  # element name -> its parameters, inputs or states by name
@@ -200,14 +200,14 @@ class Equations:
             return Kinematics(pos, vel, acc)
 
         def gradient(node: int) -> ca.SX:
-            g = ca.SX.zeros(n)
+            g = ca.SX(n, 1)  # structurally sparse: a chain's mass matrix stays diagonal
             for j, c in red.rows[node].items():
                 g[index[j]] = c
             return g
 
         kin = {rel: {pin: motion(self.top.node(rel, pin)) for pin in el.pins + [GROUND]}
                for rel, el in self.members.items()}
-        M, Q = ca.SX.zeros(n, n), ca.SX.zeros(n)
+        M, Q = ca.SX(n, n), ca.SX(n, 1)
         effort_at: dict[int, Any] = {}  # the elements' efforts on each node (for the flow on a causal block)
         for rel, el in self.members.items():
             for pin, inertia in el.masses(p[rel]):
@@ -231,7 +231,7 @@ class Equations:
             K = len(self.cuts)
             if K == 0:
                 return _solve(M, Q), []
-            A, rhs = ca.SX.zeros(n + K, n + K), ca.vertcat(Q, ca.SX.zeros(K))
+            A, rhs = ca.SX(n + K, n + K), ca.vertcat(Q, ca.SX.zeros(K))
             A[:n, :n] = M
             for k in range(K):
                 A[:n, n + k] = G[k]
@@ -635,6 +635,15 @@ def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
             done.inputs[(path, port)] = targets
             if readout:
                 done.shared[(prefix + readout.name, f"{rel}.{port}")] = targets[0]
+    for (cpath, cflange, causality, kind), (apath, _pin) in flat.bonds:  # the ledger books what crosses a bond
+        prefix, rel, hub, readout = where[_bond_path(apath, cpath, cflange, elements)]
+        if causality == "force":  # the network moves the causal block: its flange is the motion side
+            hub.flanges[rel] = FlangeSpec(rel, kind, "motion")  # type: ignore[arg-type]
+            new.physical.append(PhysicalConnection(prefix + hub.name, rel, cpath, cflange, kind))
+        else:
+            owner = readout if readout is not None and rel in hub.readout_vars else hub
+            owner.flanges[rel] = FlangeSpec(rel, kind, "force")  # type: ignore[arg-type]
+            new.physical.append(PhysicalConnection(cpath, cflange, prefix + owner.name, rel, kind))
     for c in flat.connections:
         src, sport = c.src, c.src_port
         if src in elements:
@@ -649,12 +658,14 @@ def _with_bonds(flat: Flat, elements: dict[str, Element]) -> Flat:
     ``elements``), wired to the causal flange's three signals as the causal protocol has them."""
     if not flat.bonds:
         return flat
-    out = Flat(dict(flat.blocks), list(flat.connections), list(flat.physical), list(flat.acausal))
+    out = Flat(dict(flat.blocks), list(flat.connections), list(flat.physical), list(flat.acausal), list(flat.bonds))
     for (cpath, flange, causality, kind), (apath, pin) in flat.bonds:
         domain = ROTATIONAL if kind == "rotational" else TRANSLATIONAL
-        name = _fresh(f"{cpath.replace('/', '_')}_{flange}", set(out.blocks))
+        path = _bond_path(apath, cpath, flange, out.blocks)
+        if path in out.blocks:
+            raise ModelError(f"{cpath}.{flange} is joined to a network twice; join the network flanges to each other")
+        name = path.rsplit("/", 1)[-1]
         bond: Element = (ForceBond if causality == "force" else MotionBond)(name, domain, f"{cpath}.{flange}")
-        path = apath.rpartition("/")[0] + ("/" if "/" in apath else "") + name  # beside the element it joins
         out.blocks[path] = elements[path] = bond
         out.acausal.append(((path, "flange"), (apath, pin)))
         pos, vel, eff = (f"{flange}.{n}" for n in (domain.pos, domain.vel, domain.flow))
@@ -665,6 +676,15 @@ def _with_bonds(flat: Flat, elements: dict[str, Element]) -> Flat:
             out.connections += [Connection(cpath, pos, path, domain.pos), Connection(cpath, vel, path, domain.vel),
                                 Connection(path, domain.flow, cpath, eff)]
     return out
+
+
+def _bond_path(element: str, causal: str, flange: str, taken: Any) -> str:
+    """Where the bond between ``causal.flange`` and network ``element`` sits: beside the element."""
+    folder = element.rpartition("/")[0] + ("/" if "/" in element else "")
+    for path in (f"{folder}{causal.replace('/', '_')}_{flange}", f"{folder}{causal.replace('/', '_')}_{flange}_bond"):
+        if path not in taken or isinstance(taken[path], (ForceBond, MotionBond)):
+            return path
+    raise ModelError(f"no name for the bond between {causal}.{flange} and {element}: rename a block")
 
 
 def _networks(elements: dict[str, Element], joined: list[tuple[tuple[str, str], tuple[str, str]]]) -> list[list[str]]:

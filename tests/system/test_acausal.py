@@ -335,6 +335,9 @@ def test_causal_spring_on_a_network_inertia():
                                                     SpringDamperToGround("k", k=50.0, d=0.0)])
     r = d.simulate(t_end=1.0, step=1e-4)
     assert np.max(np.abs(np.ravel(r["body.phi"]) - 0.1 * np.cos(10.0 * r.time))) < 1e-9
+    (entry,) = r.ledger  # the ledger books the work across the bond, and no network-internal connection
+    assert entry.force == "k" and entry.coupled and entry.energy_motion_j == entry.energy_force_j
+    assert entry.energy_force_j == pytest.approx(0.5 * 50.0 * (0.1 ** 2 - last(r, "body.phi") ** 2), abs=1e-6)
 
 
 def test_causal_inertia_moves_a_network_spring():
