@@ -237,8 +237,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
-    sp.add_argument("which", nargs="?", default="all", choices=["all", "core", "opcount", "flagship", "sweep", "acausal"],
-                    help="all (default): core, flagship and sweep, every speed target in one report")
+    sp.add_argument("which", nargs="?", default="all",
+                    choices=["all", "core", "opcount", "flagship", "sweep", "acausal"],
+                    help="all (default): core, flagship, sweep and acausal, every speed target in one report")
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
