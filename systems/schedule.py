@@ -39,21 +39,24 @@ class Plan:
         self.blocks: dict[str, Block] = flat.blocks
         if not self.blocks:
             raise ModelError(f"diagram {diagram.name} has no blocks")
+        # every input driven exactly once (twice is refused in connect), or has a default; checked on the
+        # blocks as the user wrote them (an acausal element's inputs by its own name)
+        driven = {(c.dst, c.dst_port) for c in flat.connections}
+        for (cp, fl, _causality, _kind), _pin in flat.bonds:  # a causal flange on a network: the network drives it
+            driven |= {(cp, n) for n in self.blocks[cp].inputs if n.startswith(f"{fl}.")}
+        exempt = open_inputs or set()  # inputs an exported FMU or an analysis drives from outside
+        missing = [f"{p}.{n} [{s.describe()}]" for p, b in self.blocks.items()
+                   for n, s in b.inputs.items()
+                   if (p, n) not in driven and s.default is None and (p, n) not in exempt]
+        if missing:
+            raise ModelError(f"diagram {diagram.name}: unconnected input(s): {', '.join(missing)}")
         self.step = self._base_step(step)
         # acausal elements become one network block per network, its causality derived (systems.network)
         flat, self.networks = absorb(flat, self.step)
         self.blocks, self.physical = flat.blocks, flat.physical
-        # every input driven exactly once (twice is refused in connect), or has a default
         self.source: dict[tuple[str, str], tuple[str, str]] = {}
         for c in flat.connections:
             self.source[(c.dst, c.dst_port)] = (c.src, c.src_port)
-        # inputs an exported FMU or an analysis drives from outside
-        exempt = {r for p, n in open_inputs or () for r in self.networks.redirect_input(p, n)}
-        missing = [f"{p}.{n} [{s.describe()}]" for p, b in self.blocks.items()
-                   for n, s in b.inputs.items()
-                   if (p, n) not in self.source and s.default is None and (p, n) not in exempt]
-        if missing:
-            raise ModelError(f"diagram {diagram.name}: unconnected input(s): {', '.join(missing)}")
         self.rates = {p: self._rate(p, b) for p, b in self.blocks.items()}
         periods = [r.period for r in self.rates.values() if r.period]
         self.hyperperiod = math.lcm(*periods) if periods else 1

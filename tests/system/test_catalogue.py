@@ -221,7 +221,8 @@ def test_every_summary_is_a_whole_sentence_and_every_module_imports():
     for e in catalogue.entries():
         assert e.summary.endswith((".", ")")) and not e.summary.endswith((" .", "Fig.", "Eq.", "Tab.")), e
         assert e.summary[:1].isalnum() or e.summary[:1] in "y(", e  # not a fragment of a parameter's text
-        assert getattr(importlib.import_module(e.module), e.name).__name__ == e.name  # the path printed works
+        own = e.name.rsplit(".", 1)[-1]  # a name two modules use is listed by its module (rotational.Inertia)
+        assert getattr(importlib.import_module(e.module), own).__name__ == own  # the path printed works
     assert catalogue.first_sentence("Half-space {x : (x - point) . normal >= 0} is free. More.") == \
         "Half-space {x : (x - point) . normal >= 0} is free."
     assert catalogue.first_sentence("FB-CS-IC (paper A Fig. 1): F_d from Eq. 1, F = J^-T tau. Then.") == \
