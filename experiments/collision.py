@@ -66,8 +66,11 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
     x0 = probe.task(np.array(Q0))
     z_table = float(x0[2] - GAP)
     table = ContactPlane("table", point=(0.0, 0.0, z_table), normal=(0.0, 0.0, 1.0), k=2e5, c=200.0)
-    # the box: its face 20 mm in front of the tool (in x), sliding on a 0.1 rad incline
-    box = InclinedObject("box", mass=2.0, beta=0.1, mu=0.3, origin=(float(x0[0]) + 0.02, 0.0, z_table),
+    # the box: its face 20 mm in front of the tool (in x), on a 0.1 rad incline. Paper B 6.4 pushes the
+    # object and holds the push at F_cd = 10 N, which needs an object that resists more than F_cd:
+    # m g (mu cos b + sin b) = 11.7 N with 2 kg and mu 0.5 (assumed: the paper gives no values; at
+    # mu 0.3, 7.8 N, the box slides ahead of the tool and the hold never engages)
+    box = InclinedObject("box", mass=2.0, beta=0.1, mu=0.5, origin=(float(x0[0]) + 0.02, 0.0, z_table),
                          k=2e5, c=200.0)
     pulse = ForcePulse("pulse", wrench=(0.0, 0.0, 20.0, 0.0, 0.0, 0.0), t_start=31.0, duration=1.0)
     times, points = scenario_points(x0)
@@ -166,6 +169,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
         else float("nan")
     box = result.block_values(diagram, "box")
     out["box_resistance_n"] = float(box["mass"] * box["g"] * (box["mu"] * np.cos(box["beta"]) + np.sin(box["beta"])))
+    out["box_mu"] = float(box["mu"])
     out["box_travel_m"] = float(result["box.position"][-1] - result["box.position"][0])
     # the external pulse at 31 s: largest z deviation it caused
     pulse = (t >= 31.0) & (t < 33.0)
@@ -251,8 +255,9 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                     within(tab["force_tolerance_n"]), "{:.3g}", settled=m["push_settled"],
                     doubt="the push force did not settle",
                     reason=(f"the box slides at its own resistance m g (mu cos b + sin b) = "
-                            f"{m['box_resistance_n']:.3g} N (2 kg, mu 0.3, 0.1 rad: assumed, the paper gives none), "
-                            "below F_cd, so the x hold never engages; the paper's object evidently resisted more")),
+                            f"{m['box_resistance_n']:.3g} N (2 kg, mu {m.get('box_mu', float('nan')):.2g}, 0.1 rad: "
+                            "assumed, the paper gives none), below F_cd, so the x hold never engages; the paper's "
+                            "object resisted more")),
             _hold_row(m)]
     rows.append(PaperRow("steady-state moment error Ry [N m]", "0.5", "not measured", "-", None,
                          "our scenario has no moment contact (the table and the box are pressed by forces)"))
@@ -280,7 +285,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             ("response_time_s", "response time: force inside +-10 % from first touch [s]"),
             ("approach_speed_m_per_s", "approach speed at first touch [m/s]"),
             ("position_overshoot", "position overshoot"), ("steady_position_error_m", "free-space position error [m]"),
-            ("push_force_n", "push force on the box while it slides [N]"),
+            ("push_force_n", "push force on the box during the push, 20-25 s [N]"),
             ("hold_share", "share of the push during which the path holds x"),
             ("box_resistance_n", "box sliding resistance [N]"),
             ("held_force_after_push_n", "force held against the box at rest, 25-30 s [N] (set by where the "

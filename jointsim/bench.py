@@ -235,8 +235,8 @@ REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # o
 # the figures of the collision report that measure the contact, the push and the pulse; the free-space
 # position overshoot and error (micrometres, set by sensor noise and encoder counts: a second noise
 # seed changes them 3-20x) say nothing about the integration, nor does the force held against the box
-# after the push: it is bistable, 7.8 or 7.3 N as the push's last slip ends 54.8 or 55.0 mm along
-# (RK4 at 50 and 25 us and Heun at 50 us hold 7.8 N, Heun at 25 us and semi-implicit Euler 7.3 N)
+# after the push: it is set by where the push's last slip ends (with a box of mu 0.3 it was bistable,
+# 7.8 or 7.3 N as that slip ended 54.8 or 55.0 mm along, between RK4, Heun and semi-implicit Euler)
 ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
                     "box_travel_m", "pulse_z_deviation_m")
 # The gate: each figure within ACCURACY_TOLERANCE of a fine RK4 run (half the step), or no farther from

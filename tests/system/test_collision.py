@@ -98,7 +98,7 @@ def test_a_response_time_set_by_one_spike_at_the_band_edge_is_reported_as_margin
 
 def test_the_push_force_is_judged_while_the_box_slides_and_the_hold_after_it_apart():
     d = collision.build(t_end=30.0)
-    r = d.simulate(native=True)
+    r = d.simulate(native=True, params={"box.mu": 0.3})  # a box that resists less than F_cd: it slides
     m = collision.metrics(r, d)
     push_end = d.experiment["times"][-2]
     moving = np.abs(r["ref.dy"][:, 0]) > 0  # the reference pushes until push_end, then holds still
@@ -111,9 +111,9 @@ def test_the_push_force_is_judged_while_the_box_slides_and_the_hold_after_it_apa
 
 
 def test_the_push_is_held_at_f_cd_only_when_the_box_resists_more():
-    """Paper B 6.4's push/hold phase, measured: the default box (7.8 N resistance, below F_cd) is held
-    only around the first touch of its face; a box that resists 11.7 N (mu 0.5) is pushed at F_cd with
-    x held for most of the push."""
+    """Paper B 6.4's push/hold phase, measured: a box of 7.8 N resistance (mu 0.3, below F_cd) is held
+    only around the first touch of its face; the default box, 11.7 N (mu 0.5), is pushed at F_cd with
+    x held for most of the push, and its Tab. 4 rows agree."""
     shares = {}
     for mu in (0.3, 0.5):
         d = collision.build(t_end=26.0)
@@ -126,3 +126,4 @@ def test_the_push_is_held_at_f_cd_only_when_the_box_resists_more():
     assert high > 0.5 and push_high == pytest.approx(10.0, abs=0.5)  # held at F_cd
     row = collision._hold_row({"hold_share": low, "box_resistance_n": res_low})
     assert row.agrees is False and "below F_cd = 10 N" in row.reason
+    assert collision.build().items["box"].values["mu"] == 0.5  # the default is the box that is held
