@@ -119,12 +119,16 @@ def solve_spd(A: Any, b: Any) -> Any:
     return ca.vertcat(*x)
 
 
-class RigidArm:
-    """Symbolic and numeric dynamics of a serial arm (numpy in, numpy out for the public API)."""
+class SerialArm:
+    """Symbolic and numeric dynamics of a serial arm (numpy in, numpy out for the public API). A
+    subclass gives the recursive Newton-Euler inverse dynamics (``rnea``), the frames (``fk_expr``),
+    each joint's axis and point in the base frame (``joint_axes``) and each body's mass and centre
+    (``centres``); the mass matrix, gravity, Coriolis, Jacobians and energy follow here."""
 
-    def __init__(self, links: list[Link], gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
-        self.links = links
-        self.n = n = len(links)
+    n = 0
+
+    def __init__(self, gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+        n = self.n
         self.gravity_vector = np.asarray(gravity, float)
         q, dq, ddq = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n)
         g = ca.SX.sym("g", 3)
@@ -158,78 +162,44 @@ class RigidArm:
         self._task = ca.Function("task", [q], [xt])
         self._task_J = ca.Function("task_J", [q], [ca.jacobian(xt, q)])
 
-    # ----- symbolic ----------------------------------------------------------------------
+    # ----- what a subclass gives -----------------------------------------------------------
     def rnea(self, q: Any, dq: Any, ddq: Any, g: Any) -> Any:
-        """Joint torques for motion (q, dq, ddq) under gravity acceleration g (base frame)."""
-        n = self.n
-        z = ca.DM([0, 0, 1])
-        w, dw, a = ca.SX.zeros(3), ca.SX.zeros(3), -g  # base acceleration -g carries gravity
-        Rs, ps, Fs, Ns, coms = [], [], [], [], []
-        for i, L in enumerate(self.links):
-            R, p = _dh(q[i] + L.offset, L)
-            Rt = R.T
-            pstar = ca.mtimes(Rt, p)  # origin i from origin i-1, in frame i
-            w_new = ca.mtimes(Rt, w + z * dq[i])
-            dw = ca.mtimes(Rt, dw + z * ddq[i] + ca.cross(w, z * dq[i]))
-            w = w_new
-            a = ca.mtimes(Rt, a) + ca.cross(dw, pstar) + ca.cross(w, ca.cross(w, pstar))
-            s = ca.DM(L.com)
-            ac = a + ca.cross(dw, s) + ca.cross(w, ca.cross(w, s))
-            I = ca.DM(np.array(L.inertia))
-            Fs.append(L.mass * ac)
-            Ns.append(ca.mtimes(I, dw) + ca.cross(w, ca.mtimes(I, w)))
-            Rs.append(R)
-            ps.append(pstar)
-            coms.append(s)
-        tau = [None] * n
-        f, nm = ca.SX.zeros(3), ca.SX.zeros(3)
-        for i in reversed(range(n)):
-            if i + 1 < n:
-                f_next = ca.mtimes(Rs[i + 1], f)
-                n_next = ca.mtimes(Rs[i + 1], nm)
-            else:
-                f_next, n_next = ca.SX.zeros(3), ca.SX.zeros(3)
-            nm = n_next + ca.cross(ps[i], f_next) + ca.cross(ps[i] + coms[i], Fs[i]) + Ns[i]
-            f = f_next + Fs[i]
-            tau[i] = ca.dot(nm, ca.mtimes(Rs[i].T, z))  # joint axis z_{i-1} in frame i
-        return ca.vertcat(*tau)
+        """Joint torques (forces at prismatic joints) for motion (q, dq, ddq) under gravity g."""
+        raise NotImplementedError
 
     def fk_expr(self, q: Any) -> tuple[Any, list[Any]]:
-        """(tool pose 4x4, [pose of frames 0..n]) in the base frame."""
-        T = ca.SX.eye(4)
-        frames = [T]
-        for i, L in enumerate(self.links):
-            R, p = _dh(q[i] + L.offset, L)
-            A = ca.vertcat(ca.horzcat(R, p), ca.horzcat(ca.SX.zeros(1, 3), 1))
-            T = ca.mtimes(T, A)
-            frames.append(T)
-        return T, frames
+        """(tool pose 4x4, the frames joint_axes and centres read) in the base frame."""
+        raise NotImplementedError
 
-    def jacobian_expr(self, q: Any) -> Any:
-        """Geometric Jacobian (6 x n: linear rows first) of the tool frame origin."""
-        _, frames = self.fk_expr(q)
-        pe = frames[-1][:3, 3]
-        cols = []
-        for i in range(self.n):
-            zi, pi = frames[i][:3, 2], frames[i][:3, 3]
-            cols.append(ca.vertcat(ca.cross(zi, pe - pi), zi))
-        return ca.horzcat(*cols)
+    def joint_axes(self, frames: list[Any]) -> list[tuple[Any, Any, bool]]:
+        """Per joint (unit axis, a point on it, prismatic?) in the base frame."""
+        raise NotImplementedError
+
+    def centres(self, frames: list[Any]) -> list[tuple[float, Any]]:
+        """Per body (mass, centre of mass in the base frame)."""
+        raise NotImplementedError
 
     def task_expr(self, q: Any) -> Any:
-        """Task coordinates of the 4-DOF arm (paper B Tab. 3: x, y, z and Ry): tool position [m]
-        and the pitch of the last link about the parallel joint axes 2..n [rad]."""
-        T = ca.substitute(self.T_expr, self.q, q)
-        pitch = sum(q[i] + self.links[i].offset for i in range(1, self.n))
-        return ca.vertcat(T[:3, 3], pitch)
+        """Task coordinates (the tool's pose as the controllers use it)."""
+        raise NotImplementedError
+
+    # ----- symbolic ----------------------------------------------------------------------
+    def jacobian_expr(self, q: Any) -> Any:
+        """Geometric Jacobian (6 x n: linear rows first) of the tool frame origin."""
+        T, frames = self.fk_expr(q)
+        pe = T[:3, 3]
+        cols = []
+        for z, point, prismatic in self.joint_axes(frames):
+            cols.append(ca.vertcat(z, ca.SX.zeros(3)) if prismatic else ca.vertcat(ca.cross(z, pe - point), z))
+        return ca.horzcat(*cols)
 
     def energy_expr(self, q: Any, dq: Any, g: Any) -> Any:
         """Kinetic + gravitational potential energy [J]."""
         _, frames = self.fk_expr(q)
         M = ca.substitute(self.M_expr, self.q, q)
         pot = 0
-        for i, L in enumerate(self.links):
-            pc = ca.mtimes(frames[i + 1], ca.vertcat(ca.DM(L.com), 1))[:3]
-            pot -= L.mass * ca.dot(g, pc)
+        for mass, centre in self.centres(frames):
+            pot -= mass * ca.dot(g, centre)
         return 0.5 * ca.mtimes([dq.T, M, dq]) + pot
 
     def forward_dynamics_expr(self, q: Any, dq: Any, tau: Any, f_ext: Any, g: Any) -> Any:
@@ -282,8 +252,77 @@ class RigidArm:
             err = np.asarray(x, float) - self.task(q)
             if np.linalg.norm(err) < 1e-12:
                 break
-            q += np.linalg.solve(self.task_jacobian(q), err)
+            J = self.task_jacobian(q)
+            q += np.linalg.solve(J, err) if J.shape[0] == J.shape[1] else np.linalg.lstsq(J, err, rcond=None)[0]
         return q
+
+
+class RigidArm(SerialArm):
+    """A serial arm from its standard-DH table (``Link``): revolute joints about z_{i-1}."""
+
+    def __init__(self, links: list[Link], gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+        self.links = links
+        self.n = len(links)
+        super().__init__(gravity)
+
+    def rnea(self, q: Any, dq: Any, ddq: Any, g: Any) -> Any:
+        """Joint torques for motion (q, dq, ddq) under gravity acceleration g (base frame)."""
+        n = self.n
+        z = ca.DM([0, 0, 1])
+        w, dw, a = ca.SX.zeros(3), ca.SX.zeros(3), -g  # base acceleration -g carries gravity
+        Rs, ps, Fs, Ns, coms = [], [], [], [], []
+        for i, L in enumerate(self.links):
+            R, p = _dh(q[i] + L.offset, L)
+            Rt = R.T
+            pstar = ca.mtimes(Rt, p)  # origin i from origin i-1, in frame i
+            w_new = ca.mtimes(Rt, w + z * dq[i])
+            dw = ca.mtimes(Rt, dw + z * ddq[i] + ca.cross(w, z * dq[i]))
+            w = w_new
+            a = ca.mtimes(Rt, a) + ca.cross(dw, pstar) + ca.cross(w, ca.cross(w, pstar))
+            s = ca.DM(L.com)
+            ac = a + ca.cross(dw, s) + ca.cross(w, ca.cross(w, s))
+            I = ca.DM(np.array(L.inertia))
+            Fs.append(L.mass * ac)
+            Ns.append(ca.mtimes(I, dw) + ca.cross(w, ca.mtimes(I, w)))
+            Rs.append(R)
+            ps.append(pstar)
+            coms.append(s)
+        tau = [None] * n
+        f, nm = ca.SX.zeros(3), ca.SX.zeros(3)
+        for i in reversed(range(n)):
+            if i + 1 < n:
+                f_next = ca.mtimes(Rs[i + 1], f)
+                n_next = ca.mtimes(Rs[i + 1], nm)
+            else:
+                f_next, n_next = ca.SX.zeros(3), ca.SX.zeros(3)
+            nm = n_next + ca.cross(ps[i], f_next) + ca.cross(ps[i] + coms[i], Fs[i]) + Ns[i]
+            f = f_next + Fs[i]
+            tau[i] = ca.dot(nm, ca.mtimes(Rs[i].T, z))  # joint axis z_{i-1} in frame i
+        return ca.vertcat(*tau)
+
+    def fk_expr(self, q: Any) -> tuple[Any, list[Any]]:
+        """(tool pose 4x4, [pose of frames 0..n]) in the base frame."""
+        T = ca.SX.eye(4)
+        frames = [T]
+        for i, L in enumerate(self.links):
+            R, p = _dh(q[i] + L.offset, L)
+            A = ca.vertcat(ca.horzcat(R, p), ca.horzcat(ca.SX.zeros(1, 3), 1))
+            T = ca.mtimes(T, A)
+            frames.append(T)
+        return T, frames
+
+    def joint_axes(self, frames: list[Any]) -> list[tuple[Any, Any, bool]]:
+        return [(frames[i][:3, 2], frames[i][:3, 3], False) for i in range(self.n)]  # z_{i-1} through o_{i-1}
+
+    def centres(self, frames: list[Any]) -> list[tuple[float, Any]]:
+        return [(L.mass, ca.mtimes(frames[i + 1], ca.vertcat(ca.DM(L.com), 1))[:3]) for i, L in enumerate(self.links)]
+
+    def task_expr(self, q: Any) -> Any:
+        """Task coordinates of the 4-DOF arm (paper B Tab. 3: x, y, z and Ry): tool position [m]
+        and the pitch of the last link about the parallel joint axes 2..n [rad]."""
+        T = ca.substitute(self.T_expr, self.q, q)
+        pitch = sum(q[i] + self.links[i].offset for i in range(1, self.n))
+        return ca.vertcat(T[:3, 3], pitch)
 
 
 class Manipulator(Block):
@@ -296,11 +335,13 @@ class Manipulator(Block):
 
     energy_flows = (("external", "external"),)
 
-    def __init__(self, name: str, links: list[Link], gravity: tuple[float, float, float] = (0, 0, -9.81),
-                 q0: Any = None, dq0: Any = None, energy: bool = False) -> None:
-        self.arm = RigidArm(links, gravity)
-        self.links = links
-        n = len(links)
+    def __init__(self, name: str, links: list[Link] | None = None, gravity: tuple[float, float, float] = (0, 0, -9.81),
+                 q0: Any = None, dq0: Any = None, energy: bool = False, arm: SerialArm | None = None) -> None:
+        if (links is None) == (arm is None):
+            raise ModelError(f"block {name}: give the arm as DH links or as a SerialArm (arm=), one of them")
+        self.arm = arm if arm is not None else RigidArm(links, gravity)  # type: ignore[arg-type]
+        self.links = links or []
+        n = self.arm.n
         self.parameters = (
             Parameter("gravity", tuple(float(v) for v in gravity), "m/s2", "gravity acceleration, base frame"),
             Parameter("q0", tuple(np.zeros(n) if q0 is None else np.asarray(q0, float)), "rad", "initial angles"),
@@ -318,8 +359,32 @@ class Manipulator(Block):
         gravity = tuple(arm.get("gravity_m_per_s2", (0.0, 0.0, -9.81)))
         return cls(name, links, gravity, **kw)  # type: ignore[arg-type]
 
+    @classmethod
+    def from_urdf(cls, path: str | Path, tool_frame: str | None = None, base_link: str | None = None,
+                  name: str = "arm", **kw: Any) -> Manipulator:
+        """The serial chain of a URDF file (components.physics.urdf) as the arm block; joint limits
+        bound ``q0``; ``arm.arm.limits`` has them with the URDF's drive damping and friction."""
+        from .urdf import URDFArm, parse
+
+        chain = parse(path, tool_frame, base_link)
+        arm = URDFArm(chain, tuple(kw.pop("gravity", (0.0, 0.0, -9.81))))  # type: ignore[arg-type]
+        block = cls(name, gravity=arm.gravity_vector, arm=arm, **kw)
+        lower, upper = arm.limits["lower"], arm.limits["upper"]
+        names = [j.name for j in chain.joints]
+
+        def within(values: np.ndarray) -> str | None:
+            bad = [f"{n} = {v:g} outside [{lo:g}, {hi:g}]" for n, v, lo, hi in zip(names, values, lower, upper)
+                   if not lo <= v <= hi]
+            return "beyond the URDF's joint limits: " + "; ".join(bad) if bad else None
+
+        q0 = next(p for p in block.parameters if p.name == "q0")
+        bounded = Parameter(q0.name, q0.default, q0.unit, q0.description + " (within the URDF's limits)", check=within)
+        block.parameters = tuple(bounded if p.name == "q0" else p for p in block.parameters)
+        block.set_parameter("q0", block.values["q0"])  # the start itself is checked
+        return block
+
     def declare(self) -> None:
-        n = len(self.links)
+        n = self.arm.n
         for i in range(n):
             self.add_flange(f"j{i + 1}", "rotational", "motion")
         self.add_input("f_ext", Wrench, default=0.0, description="wrench on the tool, base frame")
@@ -340,7 +405,7 @@ class Manipulator(Block):
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         q, dq = x["q"], x["dq"]
-        n = len(self.links)
+        n = self.arm.n
         T = ca.substitute(self.arm.T_expr, self.arm.q, q)
         J = ca.substitute(self.arm.J_expr, self.arm.q, q)
         out = {f"j{i + 1}.phi": q[i] for i in range(n)}
@@ -354,7 +419,7 @@ class Manipulator(Block):
         return self.audited(out, stored=self.arm.energy_expr(q, dq, p["gravity"]))
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        n = len(self.links)
+        n = self.arm.n
         tau = ca.vertcat(*[u[f"j{i + 1}.tau"] for i in range(n)])
         ddq = self.arm.forward_dynamics_expr(x["q"], x["dq"], tau, u["f_ext"], p["gravity"])
         if not self.energy_audit:

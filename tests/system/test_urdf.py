@@ -1,0 +1,121 @@
+"""Any serial arm from its URDF (issue 35), checked against pinocchio, an independent rigid-body
+library, on real robots' URDFs (example-robot-data: UR5, UR10, xArm7, Unitree Z1, SO-100) and on
+an arm of our own with a prismatic joint, tilted axes and merged fixed links."""
+
+from __future__ import annotations
+
+import site
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin  # the independent reference (a test dependency, pyproject [test])
+import pytest
+from jointsim.components.block import ModelError
+from jointsim.components.physics.manipulator import Manipulator
+from jointsim.components.physics.urdf import URDFArm, parse
+
+OWN = Path(__file__).resolve().parents[1] / "data" / "urdf" / "slider_arm.urdf"
+
+
+def robots() -> Path:
+    for root in site.getsitepackages():
+        p = Path(root) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+        if p.exists():
+            return p
+    raise AssertionError("example-robot-data is a test dependency (pyproject [test]) and is not installed")
+
+
+ROBOTS = [("ur_description/urdf/ur5_robot.urdf", "tool0"), ("ur_description/urdf/ur10_robot.urdf", "tool0"),
+          ("xarm_description/urdf/xarm7.urdf", None), ("z1_description/urdf/z1.urdf", None),
+          ("so_arm_description/urdf/so100.urdf", None)]
+
+
+def pinocchio_q(model, q: np.ndarray) -> np.ndarray:
+    """Pinocchio's configuration: a continuous joint is (cos, sin)."""
+    out = []
+    for i, jq in enumerate(q):
+        joint = model.joints[i + 1]
+        out += [np.cos(jq), np.sin(jq)] if joint.nq == 2 else [jq]
+    return np.array(out)
+
+
+def worst_errors(path: Path, tool: str | None, samples: int = 6) -> dict[str, float]:
+    chain = parse(path, tool)
+    arm = URDFArm(chain)
+    model = pin.buildModelFromUrdf(str(path))
+    data = model.createData()
+    assert [j.name for j in chain.joints] == [model.names[i] for i in range(1, model.njoints)]
+    frame = model.getFrameId(chain.tool_frame)
+    rng = np.random.default_rng(7)
+    worst: dict[str, float] = {}
+    for _ in range(samples):
+        q, dq, ddq = (rng.uniform(-2.0, 2.0, arm.n) for _ in range(3))
+        qp = pinocchio_q(model, q)
+        M = pin.crba(model, data, qp)
+        M = np.triu(M) + np.triu(M, 1).T
+        pin.framesForwardKinematics(model, data, qp)
+        pairs = {"M": (arm.mass_matrix(q), M), "g": (arm.gravity(q), pin.computeGeneralizedGravity(model, data, qp)),
+                 "tau": (arm.inverse_dynamics(q, dq, ddq), pin.rnea(model, data, qp, dq, ddq)),
+                 "T": (arm.forward_kinematics(q), data.oMf[frame].homogeneous),
+                 "J": (arm.jacobian(q), pin.computeFrameJacobian(model, data, qp, frame, pin.LOCAL_WORLD_ALIGNED))}
+        for key, (ours, theirs) in pairs.items():
+            worst[key] = max(worst.get(key, 0.0), float(np.max(np.abs(ours - theirs)) / np.max(np.abs(theirs))))
+    return worst
+
+
+@pytest.mark.parametrize("rel, tool", ROBOTS, ids=[r.split("/")[-1] for r, _ in ROBOTS])
+def test_real_robots_agree_with_pinocchio(rel: str, tool: str | None):
+    worst = worst_errors(robots() / rel, tool)
+    assert max(worst.values()) < 1e-9, worst
+
+
+def test_own_arm_with_a_prismatic_joint_agrees_with_pinocchio():
+    chain = parse(OWN)
+    assert [j.kind for j in chain.joints] == ["revolute", "prismatic", "continuous"]
+    assert chain.tool_frame == "tool"  # the chain's last link: through the fixed flange
+    assert chain.joints[0].body.mass == pytest.approx(3.4)  # the column with its fixed plate
+    worst = worst_errors(OWN, None)
+    assert max(worst.values()) < 1e-9, worst
+
+
+def test_limits_and_drive_friction_are_read_and_bound_the_start():
+    limits = URDFArm(parse(OWN)).limits
+    assert limits["lower"].tolist() == [-2.5, -0.2, -np.inf] and limits["effort"][1] == 300.0
+    assert limits["damping"].tolist() == [0.7, 0.0, 0.0] and limits["friction"][0] == 1.5
+    with pytest.raises(ModelError, match=r"q0 .*beyond the URDF's joint limits: lift = 0.5 outside \[-0.2, 0.4\]"):
+        Manipulator.from_urdf(OWN, q0=[0.0, 0.5, 0.0])
+
+
+def test_a_branching_chain_names_the_joint():
+    panda = robots() / "panda_description/urdf/panda.urdf"
+    with pytest.raises(ModelError, match=r"branches at link panda_hand \(joints panda_finger_joint1, panda_finger_joint2\)"):
+        parse(panda)
+    with pytest.raises(ModelError, match=r"joint panda_finger_joint1 (branches off|moves below)"):
+        parse(panda, tool_frame="panda_link8")
+    with pytest.raises(ModelError, match=r"joint panda_finger_joint2 branches off the chain to panda_leftfinger"):
+        parse(panda, tool_frame="panda_leftfinger")
+
+
+def test_bad_urdf_files_name_what_is_wrong(tmp_path):
+    with pytest.raises(ModelError, match=r"cannot read it"):
+        parse(tmp_path / "missing.urdf")
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(OWN.read_text().replace('type="continuous"', 'type="floating"'))
+    with pytest.raises(ModelError, match=r"joint wrist is 'floating'"):
+        parse(bad)
+    with pytest.raises(ModelError, match=r"no link 'nowhere' for tool_frame"):
+        parse(OWN, tool_frame="nowhere")
+
+
+def test_the_arm_block_of_a_urdf_conserves_energy_in_free_fall():
+    arm = Manipulator.from_urdf(robots() / "ur_description/urdf/ur5_robot.urdf", tool_frame="tool0",
+                                q0=[0.1, -1.0, 0.8, -0.5, 0.4, 0.2])
+    from jointsim.systems.diagram import Diagram
+    d = Diagram("ur5_falls")
+    d.add(arm)
+    r = d.simulate(t_end=0.5, step=2e-4)
+    q, dq = np.asarray(r["arm.q"]), np.asarray(r["arm.dq"])
+    energy = np.array([arm.energy(q[k], dq[k]) for k in range(0, len(q), 50)])
+    assert np.ptp(q[:, 1]) > 0.1  # it fell
+    assert np.ptp(energy) < 1e-6 * np.max(np.abs(energy))
+    assert r.unit("arm.tool_pos") == "m" and np.asarray(r["arm.tool_pos"]).shape[1] == 3
