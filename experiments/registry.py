@@ -33,6 +33,10 @@ def load(name: str) -> Experiment:
     """A registered system by name, or a user's diagram file ``my_model.py[:NAME]`` (systems.user_file)."""
     if is_user_file(name):
         return load_file(name)
+    if ".urdf" in name and (name.endswith(".urdf") or ".urdf:" in name):  # any arm: FILE.urdf[:TOOL_FRAME]
+        from jointsim.experiments.urdf_arm import experiment
+
+        return experiment(name)
     if name not in SYSTEMS:
         raise ModelError(f"unknown system '{name}'{suggest(name, list(SYSTEMS))}; a diagram of your own: "
                          "FILE.py[:build]")

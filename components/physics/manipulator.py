@@ -216,6 +216,10 @@ class SerialArm:
     def coriolis(self, q: Any, dq: Any) -> np.ndarray:
         return np.array(self._C(q, dq))
 
+    def gravity_expr(self, q: Any, g: Any) -> Any:
+        """g(q) for symbolic q and gravity vector g, for controllers built in CasADi."""
+        return self._g(q, g)
+
     def coriolis_expr(self, q: Any, dq: Any) -> Any:
         """C(q, dq) for symbolic q, dq (Christoffel symbols of M), for controllers built in CasADi."""
         return self._C(q, dq)

@@ -119,3 +119,28 @@ def test_the_arm_block_of_a_urdf_conserves_energy_in_free_fall():
     assert np.ptp(q[:, 1]) > 0.1  # it fell
     assert np.ptp(energy) < 1e-6 * np.max(np.abs(energy))
     assert r.unit("arm.tool_pos") == "m" and np.asarray(r["arm.tool_pos"]).shape[1] == 3
+
+
+def test_jointsim_run_a_urdf_holds_against_gravity_and_steps_each_joint(tmp_path):
+    """``jointsim run arm.urdf``: the first-look experiment on an arm it was not tuned for (ours,
+    with a prismatic joint): each joint reaches its step, the others are held."""
+    import json
+
+    from jointsim.cli import main
+    out = tmp_path / "out"
+    assert main(["run", str(OWN), "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["joints"] == 3
+    for i in (1, 2, 3):
+        assert m[f"joint{i}_error_at_step_end"] < 5e-3  # rad, or m for the prismatic lift (a 0.02 m step)
+        assert m[f"joint{i}_worst_error_while_others_step"] < 0.05
+    assert (out / "signals.png").stat().st_size > 1000
+
+
+def test_a_urdf_arm_loop_is_analysed():
+    from jointsim.analysis.margins import loop_margins
+    from jointsim.experiments.urdf_arm import build_for
+    d = build_for(f"{robots() / 'ur_description/urdf/ur5_robot.urdf'}:tool0")
+    m = loop_margins(d, at="arm.j2.tau")  # the shoulder, holding the arm's weight
+    assert m.stable and m.phase_margin_deg > 30.0
+    assert 1.0 < m.crossover_hz < 20.0  # the gains place each joint at 3 Hz with damping 0.8
