@@ -255,12 +255,18 @@ def cmd_list(args: argparse.Namespace) -> int:
 def cmd_blocks(args: argparse.Namespace) -> int:
     from . import catalogue
 
-    if args.name:
+    laws = {e.name: e for e in catalogue.friction_laws()}
+    if args.name in laws:
+        print(catalogue.text(laws[args.name]))
+    elif args.name:
         print(catalogue.text(catalogue.entry(catalogue.find(args.name))))
     elif args.markdown:
         print(catalogue.markdown(catalogue.entries()))
     else:
         for e in catalogue.entries():
+            print(f"{e.name:26s} {e.summary}")
+        print("\nfriction laws (HarmonicDrive(friction=...)):")
+        for e in catalogue.friction_laws():
             print(f"{e.name:26s} {e.summary}")
     return 0
 
