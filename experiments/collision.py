@@ -120,7 +120,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     error = np.linalg.norm(pos - ref[:, :3], axis=1)
     settled = steady_state(t, error, 2.0, 4.0, rel_band=0.5, abs_band=1e-4, min_window=1.0)
     checks["steady_position_error"] = settled.as_json()
-    out["steady_position_error_m"] = over((t >= 3.0) & (t < 4.0), error, np.max) if settled else float("nan")
+    out["steady_position_error_m"] = settled.value  # one value: the mean once settled, as checks says
     out["position_settled"] = settled.settled
     # table contact (4 .. 12 s): the steady force, once it has settled inside +-10 %
     contact = (t >= 4.0) & (t < 12.0)
@@ -280,13 +280,14 @@ def run_all(out: Path) -> list[dict[str, Any]]:
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     keys = [("steady_force_n", "steady table force [N]"), ("force_settled", "table force settled"),
-            ("force_overshoot", "force overshoot (from the impact peak)"),
-            ("force_overshoot_after_detection", "force overshoot after the z hold latched"),
+            ("force_overshoot", "force overshoot (from the impact peak) [%]"),
+            ("force_overshoot_after_detection", "force overshoot after the z hold latched [%]"),
             ("response_time_s", "response time: force inside +-10 % from first touch [s]"),
             ("approach_speed_m_per_s", "approach speed at first touch [m/s]"),
-            ("position_overshoot", "position overshoot"), ("steady_position_error_m", "free-space position error [m]"),
+            ("position_overshoot", "position overshoot [%]"),
+            ("steady_position_error_m", "free-space position error, mean once settled [m]"),
             ("push_force_n", "push force on the box during the push, 20-25 s [N]"),
-            ("hold_share", "share of the push during which the path holds x"),
+            ("hold_share", "share of the push during which the path holds x [%]"),
             ("box_resistance_n", "box sliding resistance [N]"),
             ("held_force_after_push_n", "force held against the box at rest, 25-30 s [N] (set by where the "
                                         "push's last slip stops: differs between integrators and steps)"),
@@ -310,11 +311,16 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+PERCENT = ("force_overshoot", "force_overshoot_after_detection", "position_overshoot", "hold_share")
+
+
 def _cell(r: dict[str, Any], key: str) -> str:
-    """One figure of one run in the report's table; a marginal figure says so beside its value."""
+    """One figure of one run in the report's table (fractions in %, as the paper table has them); a
+    marginal figure says so beside its value."""
     if isinstance(r[key], bool):
         return "yes" if r[key] else "**no**"
-    return f"{r[key]:.4g}" + (" (marginal)" if r.get(key.removesuffix("_s") + "_marginal") else "")
+    value = r[key] * 100 if key in PERCENT else r[key]
+    return f"{value:.4g}" + (" (marginal)" if r.get(key.removesuffix("_s") + "_marginal") else "")
 
 
 def _plot(runs: list[Any], path: Path) -> None:

@@ -286,3 +286,14 @@ def test_every_connection_of_a_diagram_is_in_its_svg_with_its_two_ends(tmp_path)
             if (c.src, c.src_port) in flange_ports and (c.dst, c.dst_port) in flange_ports:
                 continue  # a physical connection: its flange line is titled with the two blocks
             assert f"{c.src}.{c.src_port} -> {c.dst}.{c.dst_port}" in titles, (d.name, c)
+
+
+def test_every_friction_law_is_listed_with_its_parameters():
+    from jointsim.catalogue import friction_laws
+    from jointsim.components.physics import friction
+
+    laws = {e.name: e for e in friction_laws()}
+    assert {"ViscousCoulomb", "Cubic", "Stribeck", "LuGre", "PaperBFriction"} <= set(laws)
+    assert [p.name for p in laws["LuGre"].parameters] == [p.name for p in friction.LuGre().parameters]
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "blocks.md").read_text()
+    assert "# Friction laws" in docs and "## LuGre" in docs and "| fr_sigma0 |" in docs

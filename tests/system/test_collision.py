@@ -127,3 +127,14 @@ def test_the_push_is_held_at_f_cd_only_when_the_box_resists_more():
     row = collision._hold_row({"hold_share": low, "box_resistance_n": res_low})
     assert row.agrees is False and "below F_cd = 10 N" in row.reason
     assert collision.build().items["box"].values["mu"] == 0.5  # the default is the box that is held
+
+
+def test_each_figure_has_one_value_and_one_convention(runs):
+    """The free-space error is one number in metrics.json (the settled mean, as its check says), and
+    an overshoot reads in % in both of the report's tables."""
+    m = collision.metrics(*runs[True])
+    assert m["steady_position_error_m"] == m["checks"]["steady_position_error"]["value"]
+    md = collision.markdown([m])
+    row = next(line for line in md.splitlines() if line.startswith("| force overshoot (from the impact peak) [%]"))
+    assert row.split("|")[2].strip() == f"{m['force_overshoot'] * 100:.4g}"
+    assert f"| force overshoot [%] | 20 | {m['force_overshoot'] * 100:.3g}" in md
