@@ -289,8 +289,9 @@ def test_every_connection_of_a_diagram_is_in_its_svg_with_its_two_ends(tmp_path)
 
 
 def test_every_friction_law_is_listed_with_its_parameters():
-    from jointsim.catalogue import friction_laws
     from jointsim.components.physics import friction
+
+    from jointsim.catalogue import friction_laws
 
     laws = {e.name: e for e in friction_laws()}
     assert {"ViscousCoulomb", "Cubic", "Stribeck", "LuGre", "PaperBFriction"} <= set(laws)
