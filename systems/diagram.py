@@ -253,12 +253,13 @@ class Diagram:
                             for own, port in getattr(item, "port_aliases", {}).items()})
         return out
 
-    def draw(self, path: str | Path | None = None, collapse: bool | Collection[str] = False,
-             opened: Mapping[str, str] | None = None) -> Any:
+    def draw(self, path: str | Path | None = None, collapse: bool | Collection[str] | None = None,
+             opened: Mapping[str, str] | None = None, expand: Collection[str] = ()) -> Any:
         """A picture of the diagram (systems.drawing): boxes, arrows labelled with quantities, flanges
-        as thick lines; ``collapse`` every subsystem (True) or the named ones to one box; ``opened``
+        as thick lines; ``collapse`` every subsystem (True) or the named ones to one box (default: all
+        of them in a diagram of more than 20 blocks), ``expand`` the named ones open; ``opened``
         {input port: loop name} in red; written to ``path`` (.svg/.png/.pdf) when given; returns the figure."""
-        return draw_picture(self, path, collapse, opened)
+        return draw_picture(self, path, collapse, opened, expand)
 
     def _repr_svg_(self) -> str:  # Jupyter shows a diagram as its picture (subsystems collapsed)
         return svg_picture(self)

@@ -16,6 +16,25 @@ if TYPE_CHECKING:
 
 Collapse = bool | Collection[str]  # every subsystem, or the named ones
 OPENED = "#c0392b"
+FOLD_ABOVE = 20  # leaf blocks: a larger diagram is drawn with its subsystems folded, one box each
+
+
+def folding(diagram: Diagram, collapse: Collapse | None, expand: Collection[str] = ()) -> Collapse:
+    """What to fold: ``collapse`` as given, or (None) every subsystem when the diagram has more than
+    FOLD_ABOVE blocks; the subsystems named in ``expand`` are drawn open either way."""
+    subsystems = {name for name, item in diagram.items.items() if hasattr(item, "items")}
+    unknown = set(expand) - subsystems
+    if unknown:
+        from jointsim.components.block import ModelError, suggest
+
+        name = sorted(unknown)[0]
+        raise ModelError(f"draw: expand names no subsystem '{name}'{suggest(name, sorted(subsystems))}")
+    if collapse is None:
+        collapse = len(diagram.flatten().blocks) > FOLD_ABOVE
+    if not expand:
+        return collapse
+    chosen = subsystems if collapse is True else set(collapse or ())
+    return chosen - set(expand)
 
 
 def _node(path: str, collapse: Collapse) -> str:
@@ -36,7 +55,7 @@ def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, st
     nodes: dict[str, dict[str, Any]] = {}
     for path, blk in flat.blocks.items():
         node = nodes.setdefault(_node(path, collapse), {"type": type(blk).__name__, "in": [], "out": []})
-        if collapse and "/" in path:
+        if _node(path, collapse) != path:  # folded into its subsystem's box
             node["type"] = "subsystem"
     edges: list[tuple[str, str, str, str]] = []
     ends: dict[tuple[str, str, str, str], list[str]] = {}  # each edge's connections, 'src.port -> dst.port'
@@ -96,9 +115,11 @@ def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> li
     return seen + [n for n in fallback if n not in seen]
 
 
-def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse = False,
-         opened: Mapping[str, str] | None = None) -> Any:
-    """Draw ``diagram``; write ``path`` (.svg, .png or .pdf) when given; returns the figure."""
+def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse | None = None,
+         opened: Mapping[str, str] | None = None, expand: Collection[str] = ()) -> Any:
+    """Draw ``diagram``; write ``path`` (.svg, .png or .pdf) when given; returns the figure. A large
+    diagram folds its subsystems unless ``collapse`` says otherwise; ``expand`` opens named ones."""
+    collapse = folding(diagram, collapse, expand)
     import matplotlib
 
     if path is not None:

@@ -3,6 +3,8 @@ commands a new user reaches for first."""
 
 from pathlib import Path
 
+import pytest
+
 from jointsim import catalogue
 from jointsim.cli import main
 
@@ -298,3 +300,21 @@ def test_every_friction_law_is_listed_with_its_parameters():
     assert [p.name for p in laws["LuGre"].parameters] == [p.name for p in friction.LuGre().parameters]
     docs = (Path(__file__).resolve().parents[2] / "docs" / "blocks.md").read_text()
     assert "# Friction laws" in docs and "## LuGre" in docs and "| fr_sigma0 |" in docs
+
+
+def test_a_large_diagram_folds_its_subsystems_and_expand_opens_one():
+    import warnings
+
+    from jointsim.components.block import ModelError
+    from jointsim.experiments import collision
+    from jointsim.systems.drawing import folding, layout
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = collision.build()
+    assert folding(d, None) is True  # 47 blocks: each joint one box by default
+    opened = layout(d, folding(d, None, expand={"joint1"}))
+    assert "joint1/hd" in opened["nodes"] and opened["nodes"]["joint1/hd"]["type"] == "HarmonicDrive"
+    assert "joint2" in opened["nodes"] and opened["nodes"]["joint2"]["type"] == "subsystem"
+    with pytest.raises(ModelError, match="expand names no subsystem 'joint9'"):
+        d.draw(expand={"joint9"})
