@@ -10,6 +10,7 @@ Exports: input ``tau_m``; flange ``link``; outputs ``tau`` (true spring torque),
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -101,17 +102,52 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     return d
 
 
+def drive_data(drives: str | Path, arm: Manipulator) -> dict[str, dict[str, Any]]:
+    """The drive parameters of every joint of ``arm``: the set ``drives`` (per-joint lists must have
+    one value per joint; scalars serve all), with what a URDF gives where the set is silent: the
+    current limit from <limit effort> (effort / (ratio k_t)), viscous and Coulomb friction from
+    <dynamics damping friction>."""
+    data = param_sets.load(drives)
+    n, where = arm.arm.n, f"drive set {data['meta'].get('file', drives)}"
+    for section in ("joint", "motor", "current_loop", "friction", "sensors"):
+        for key, value in data.get(section, {}).items():
+            if isinstance(value, list) and len(value) != n and key not in ("stribeck_pos", "stribeck_neg"):
+                raise ModelError(f"{where}: [{section}] {key} lists {len(value)} values; the arm has {n} joints "
+                                 "(one per joint, or one scalar for all)")
+    limits = getattr(arm.arm, "limits", None)
+    if limits is None:
+        return data
+    motor = data.setdefault("motor", {})
+    ratio = np.broadcast_to(np.asarray(data["joint"]["gear_ratio"], float), n)
+    if "current_limit_A" not in motor and np.all(np.isfinite(limits["effort"])):
+        kt = np.broadcast_to(np.asarray(motor["torque_constant_Nm_per_A"], float), n)
+        motor["current_limit_A"] = (limits["effort"] / (ratio * kt)).tolist()
+    if "friction" not in data and np.any(limits["damping"] + limits["friction"] > 0):
+        data["friction"] = {"model": "viscous", "viscous_Nms_per_rad": limits["damping"].tolist(),
+                            "coulomb_Nm": limits["friction"].tolist()}
+    return data
+
+
 def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "arm_system",
                  q0: Any = None, preload: bool = True, environment: Sequence[Block] = (),
-                 friction: FrictionModel | None = None, energy: bool = False) -> Diagram:
+                 friction: FrictionModel | None = None, energy: bool = False, arm: Manipulator | None = None
+                 ) -> Diagram:
     """The full arm: ``arm`` (links) + ``joint1..n`` + link encoders ``enc_q`` + ``environment``
     blocks (each reads the tool's ``pos``/``vel`` and gives a ``wrench``; their sum drives the
     arm's f_ext). With ``preload`` each motor-side angle starts at theta0 = q0 + g(q0)/K, so the
     springs already hold gravity. Joint commands ``jointI.tau_m`` are left for a controller.
     ``friction`` replaces every joint's friction model (e.g. FrictionModel() for none); ``energy``
-    audits the links, drives and springs (analysis.energy.energy_balance)."""
-    data = param_sets.load(params)
-    arm = Manipulator.from_params(params, name="arm", q0=q0, energy=energy)
+    audits the links, drives and springs (analysis.energy.energy_balance). ``arm``: an arm of one's
+    own (``Manipulator.from_urdf``), its drives from the set ``params`` (drive_data; default for such
+    an arm: generic_drives)."""
+    if arm is None:
+        data = param_sets.load(params)
+        arm = Manipulator.from_params(params, name="arm", q0=q0, energy=energy)
+    else:
+        data = drive_data("generic_drives" if params == "sooss_4dof" else params, arm)
+        if q0 is not None:
+            arm.set_parameter("q0", q0)
+        q0 = arm.values["q0"]
     n = arm.arm.n
     q0v = np.zeros(n) if q0 is None else np.asarray(q0, float)
     K = np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"]).astype(float)

@@ -92,7 +92,9 @@ class Progress:
             self.first = (now, done)
             return
         t1, d1 = self.first
-        if now - t1 < 2.0 or done <= d1:  # an estimate from two seconds of steady running
+        # an estimate from two seconds of steady running over at least 1 % of the run: two records a
+        # compile apart (a native run's first chunk, then its build) say nothing about the rate
+        if now - t1 < 2.0 or done - d1 < max(1, self.total // 100):
             return
         self.told = True
         el = now - self.t0

@@ -257,3 +257,17 @@ def test_a_full_disk_while_streaming_records_names_the_folder_and_leaves_nothing
     err = capsys.readouterr().err
     assert "writing the run's records to" in err and "No space left on device" in err and "--output-step" in err
     assert sorted(p.name for p in tmp_path.iterdir()) in ([], [".out.lock"])  # no folder, no stray records
+
+
+def test_the_long_run_notice_waits_for_one_percent_of_the_run(capsys, monkeypatch):
+    """A native run printed 'about 459.5 min more' when its first two records were a C compile
+    (110 s) apart: the estimate needs 1 % of the run's records after the first update."""
+    from jointsim.systems import progress
+
+    clock = iter([0.0, 1.0, 111.0, 112.0, 116.0])
+    monkeypatch.setattr(progress._time, "perf_counter", lambda: next(clock))
+    bar = progress.Progress(total=1500, enabled=False)
+    bar.update(999)
+    bar.update(1001)  # 2 records after the compile: no estimate from that
+    bar.update(1400)  # 399 records in 5 s: ~6 s to go, under a minute: nothing said
+    assert "will take about" not in capsys.readouterr().err

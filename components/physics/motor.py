@@ -84,8 +84,9 @@ class TorqueLagMotor(Block):
 
 def motor_params(section: dict[str, Any], joint: int) -> dict[str, float]:
     """BLDC parameters of joint ``joint`` (0-based) from a parameter set's [motor] section."""
-    def pick(key: str) -> float:
-        return float(np.atleast_1d(section[key])[joint])
+    def pick(key: str) -> float:  # a list: one value per joint; a scalar: every joint's
+        v = section[key]
+        return float(np.atleast_1d(v)[joint]) if np.ndim(v) else float(v)
 
     return {"R": pick("resistance_ohm") / 2, "Ld": pick("inductance_H") / 2, "Lq": pick("inductance_H") / 2,
             "kt": pick("torque_constant_Nm_per_A"), "pole_pairs": pick("pole_pairs")}

@@ -144,3 +144,33 @@ def test_a_urdf_arm_loop_is_analysed():
     m = loop_margins(d, at="arm.j2.tau")  # the shoulder, holding the arm's weight
     assert m.stable and m.phase_margin_deg > 30.0
     assert 1.0 < m.crossover_hz < 20.0  # the gains place each joint at 3 Hz with damping 0.8
+
+
+def test_the_papers_drive_trains_on_a_urdf_arm_hold_it_against_gravity():
+    """Issue 35 item 2: per joint the papers' drive train (motor, harmonic drive, compliance, torque
+    sensor) for any n, parameters from a drive set with the URDF's limits filling its gaps; a
+    joint-space PD with gravity compensation holds the UR5 through its springs."""
+    from jointsim.components.basic import Demux
+    from jointsim.components.control import GravityCompensatedPD
+    from jointsim.components.ports import Angle, Torque
+    from jointsim.components.sources import Constant
+    from jointsim.systems.arm import drive_data, flexible_arm
+
+    arm = Manipulator.from_urdf(robots() / "ur_description/urdf/ur5_robot.urdf", tool_frame="tool0")
+    data = drive_data("generic_drives", arm)
+    assert data["motor"]["current_limit_A"] == pytest.approx([15.0] * 3 + [2.8] * 3)  # effort / (ratio k_t)
+    with pytest.raises(ModelError, match=r"\[joint\] motor_side_inertia_kgm2 lists 4 values; the arm has 6 joints"):
+        drive_data("sooss_4dof", arm)
+    q0 = np.array([0.0, -1.2, 1.0, -0.5, 0.3, 0.0])
+    d = flexible_arm(arm=arm, q0=q0, motor="lag")
+    d.add(GravityCompensatedPD.tuned("pd", arm.arm, q0, bandwidth_hz=2.0))
+    d.add(Constant("ref", list(q0), quantity=Angle(6)))
+    d.add(Demux("cmd", 6, quantity=Torque))
+    for a, b in (("arm.q", "pd.q"), ("arm.dq", "pd.dq"), ("ref.y", "pd.q_ref"), ("pd.tau", "cmd.u")):
+        d.connect(a, b)
+    for i in range(6):
+        d.connect(f"cmd.y{i + 1}", f"joint{i + 1}.tau_m")
+    r = d.simulate(t_end=0.5, step=50e-6)
+    assert np.max(np.abs(np.asarray(r["arm.q"]) - q0)) < 1e-3  # the springs were preloaded with g(q0)
+    shoulder = np.ravel(r["joint2.tau"])
+    assert abs(shoulder[-1] - arm.arm.gravity(q0)[1]) < 0.01 * abs(arm.arm.gravity(q0)[1])
