@@ -101,9 +101,10 @@ def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target
     monkeypatch.setattr(bench, "run_core", group("core", True))
     monkeypatch.setattr(bench, "run_flagship", group("flagship", True))
     monkeypatch.setattr(bench, "run_sweep_scaling", group("sweep", False))
+    monkeypatch.setattr(bench, "run_acausal", group("acausal", True))
     assert main(["bench", "--json"]) == 1  # the sweep group missed its target
     figures = json.loads(capsys.readouterr().out)
-    assert {k.split(".")[0] for k in figures} == {"core", "flagship", "sweep"}
+    assert {k.split(".")[0] for k in figures} == {"core", "flagship", "sweep", "acausal"}
     assert main(["bench", "flagship"]) == 0
     out = capsys.readouterr().out
     assert "flagship.figure" in out and "target 2, met: True" in out and "sweep" not in out  # 4 digits, not repr
