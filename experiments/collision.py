@@ -46,13 +46,21 @@ PASSIVITY = {"tool z, free space (1 s)": {"input": "arm.f_ext", "output": "arm.t
                                                 "channels": [(0, 0)], "t_op": 22.0, "lmi": False}}
 
 
+NEAR = 0.5e-3  # m: the approach ends this far above the table; the final descent then touches slowly
+
+
 def scenario_points(x0: np.ndarray) -> tuple[list[float], list[list[float]]]:
+    """Paper B 6.4 as it describes it: a sideways move in free space, an approach to just above the
+    table (4 .. 6 s), a slow final descent that touches it at about 7 mm/s and aims 30 mm below it
+    (6 .. 11 s; the paper gives no speeds: ours, so that the first touch is not an impact), the z
+    hold, then the lift and the push against the box."""
     side = x0 + np.array([0.0, 0.02, 0.0, 0.0])
+    near = side + np.array([0.0, 0.0, -(GAP - NEAR), 0.0])
     down = side + np.array([0.0, 0.0, -(GAP + PEN), 0.0])
     lift = side + np.array([0.0, 0.0, -GAP + 0.01, 0.0])  # back above the table, touching the box's face height
     push = lift + np.array([PUSH + 0.02, 0.0, 0.0, 0.0])
-    times = [0.0, 0.5, 2.0, 4.0, 9.0, 12.0, 13.0, 25.0, 40.0]
-    points = [x0, x0, side, side, down, down, lift, push, push]
+    times = [0.0, 0.5, 2.0, 4.0, 6.0, 11.0, 12.0, 13.0, 25.0, 40.0]
+    points = [x0, x0, side, side, near, down, down, lift, push, push]
     return times, [list(map(float, p)) for p in points]
 
 
@@ -139,9 +147,13 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     out["force_overshoot_after_detection"] = float(np.maximum(over(after, Fz, np.max) - out["steady_force_n"], 0)
                                                    / held)
     out["force_rise_time_s"] = _when(contact & (t > touch_t) & (np.abs(Fz - held) <= FORCE_BAND * held), t) - touch_t
-    out["response_time_s"] = force.since_s - touch_t if force.settled else float("nan")
+    # response time as the paper measures it: from the collision detection (the z hold latching) until
+    # the force stays inside +-10 % of its held level; from the first touch it includes the detection
+    # window's wait while the force builds (reported apart)
+    out["response_time_s"] = force.since_s - detected_t if force.settled else float("nan")
+    out["response_time_from_touch_s"] = force.since_s - touch_t if force.settled else float("nan")
     probes = {band: steady_state(t, Fz, touch_t if np.isfinite(touch_t) else 12.0, 12.0, rel_band=band,
-                                 abs_band=0.2, min_window=1.0).since_s - touch_t for band in BAND_PROBES}
+                                 abs_band=0.2, min_window=1.0).since_s - detected_t for band in BAND_PROBES}
     spread = max(abs(v - out["response_time_s"]) for v in probes.values())
     out["response_time_marginal"] = bool(force.settled and not spread <= MARGINAL * out["response_time_s"])
     checks["response_time"] = {"band": FORCE_BAND, "probes": {f"{b:.0%}": float(v) for b, v in probes.items()},
@@ -230,7 +242,8 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                     abs(m["steady_force_n"] - tab["steady_force_n"]), "<= 1 N around F_cd = 10 N", at_most(),
                     "{:.3g}", settled=m["force_settled"], doubt=_unsettled(m, "steady_force",
                                                                              "the table force did not settle")),
-            compare("response time [s]", tab["response_time_s"], m["response_time_s"], "<= 1.5 x paper",
+            compare("response time, from the detection [s]", tab["response_time_s"], m["response_time_s"],
+                    "<= 1.5 x paper",
                     at_most(1.5), "{:.3g}", settled=m["force_settled"],
                     doubt=_unsettled(m, "steady_force", "the table force did not settle"),
                     marginal=_marginal(m),
@@ -282,7 +295,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     keys = [("steady_force_n", "steady table force [N]"), ("force_settled", "table force settled"),
             ("force_overshoot", "force overshoot (from the impact peak) [%]"),
             ("force_overshoot_after_detection", "force overshoot after the z hold latched [%]"),
-            ("response_time_s", "response time: force inside +-10 % from first touch [s]"),
+            ("response_time_s", "response time: force inside +-10 % from the detection [s]"),
+            ("response_time_from_touch_s", "the same from the first touch [s]"),
             ("approach_speed_m_per_s", "approach speed at first touch [m/s]"),
             ("position_overshoot", "position overshoot [%]"),
             ("steady_position_error_m", "free-space position error, mean once settled [m]"),
@@ -304,9 +318,11 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     if on:
         lines.append(paper_markdown(paper_rows(on), "Tab. 4 against this run (VDC, collision detection on)"))
     if on and off:
-        grows = off["steady_force_n"] > 2 * on["steady_force_n"]
+        # the force without detection follows the reference down to the end of the descent, so it is not
+        # held steady: judged by the largest force it reached against the held one
+        grows = off["peak_force_n"] > 2 * on["steady_force_n"]
         lines += [f"- without detection the force grows with the penetration: **{'yes' if grows else 'no'}** "
-                  f"({off['steady_force_n']:.3g} N; K x 30 mm = 39 N)", ""]
+                  f"(up to {off['peak_force_n']:.3g} N; K x 30 mm = 39 N)", ""]
     lines.append(energy_sections(rows, lambda r: f"{r['law']}, CD {'on' if r['collision_detection'] else 'off'}"))
     return "\n".join(lines) + "\n"
 

@@ -83,17 +83,27 @@ def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
     assert "| force overshoot [%] | 20 |" in md and "comparable figures agree" in md
 
 
-def test_a_response_time_set_by_one_spike_at_the_band_edge_is_reported_as_marginal(runs):
-    # the default run's force leaves the +-10 % band last with one spike at 8.03 s (1.54 s after touching);
-    # with an 11 % band it settles 1.29 s after: the figure is not to be read to three digits
+def test_the_response_time_is_measured_from_the_detection_and_a_marginal_one_says_so(runs):
+    """Tab. 4's response time as the paper measures it: from the collision detection until the force
+    stays inside +-10 % (with the slow final approach, 0.1-0.17 s over three noise seeds; 1.2 s more
+    from the first touch, the detection window's wait). A figure that a band one point narrower or
+    wider moves by more than 10 % is reported as marginal."""
+    import copy
+
     m = collision.metrics(*runs[True])
+    assert m["touch_s"] < m["detection_s"] and m["response_time_s"] < 0.3  # <= 1.5 x the paper's 0.2 s
+    assert m["response_time_from_touch_s"] == pytest.approx(m["response_time_s"] + m["detection_s"] - m["touch_s"])
     probes = m["checks"]["response_time"]["probes"]
     spread = max(abs(v - m["response_time_s"]) for v in probes.values())
     assert m["response_time_marginal"] == (spread > collision.MARGINAL * m["response_time_s"])
-    assert m["response_time_marginal"] and probes["11%"] < 0.9 * m["response_time_s"]
-    row = next(r for r in collision.paper_rows(m) if r.figure == "response time [s]")
-    assert row.ours.endswith("(marginal)") and "11%" in row.reason and "Karnopp" in row.reason
-    assert "(marginal)" in collision.markdown([m]).split("## ")[0]
+    row = next(r for r in collision.paper_rows(m) if r.figure == "response time, from the detection [s]")
+    assert row.agrees and not row.ours.endswith("(marginal)")
+    spiky = copy.deepcopy(m)  # one spike at the band's edge: an 11 % band settles much earlier
+    spiky["checks"]["response_time"]["probes"] = {"9%": m["response_time_s"], "11%": 0.5 * m["response_time_s"]}
+    spiky["response_time_marginal"] = True
+    row = next(r for r in collision.paper_rows(spiky) if r.figure == "response time, from the detection [s]")
+    assert row.ours.endswith("(marginal)") and "11%" in row.reason
+    assert "(marginal)" in collision.markdown([spiky]).split("## ")[0]
 
 
 def test_the_push_force_is_judged_while_the_box_slides_and_the_hold_after_it_apart():
