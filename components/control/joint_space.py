@@ -9,7 +9,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
-from jointsim.components.physics.manipulator import SerialArm
+from jointsim.components.physics.serial_arm import SerialArm
 from jointsim.components.ports import Angle, AngularVelocity, Torque
 
 

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 from jointsim.components.block import ModelError
 
-from .manipulator import SerialArm
+from .serial_arm import SerialArm
 
 MOVABLE = ("revolute", "continuous", "prismatic")
 
