@@ -236,14 +236,10 @@ def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray)
 
     plan, h = lay.plan, lay.plan.step
     X = ca.MX.sym("X", lay.X.size)
-    st = Stepper(lay, "rk4")
+    st = Stepper(lay, "rk4", inject)
     st.small_signal = True
-    W, S, Z = ca.MX.sym("W", sum(inject.values())), ca.MX.sym("S", 0), ca.MX.sym("Z", 1)
+    W, S, Z = st.W, st.S, ca.MX.sym("Z", 1)
     st.sliding = Z[0]
-    off = 0
-    for key, n in inject.items():
-        st.inject[key] = W[off: off + n]
-        off += n
     t = X[0] * h
     outs, ins = st.eval_symbolic(t, X, P, {}, plan.order)
     parts = [ca.MX.zeros(1)]  # the step counter

@@ -342,16 +342,19 @@ class MotionSourceBase(Element):
         if exact:
             raise ModelError(f"block {name}: exact=True needs the derivatives of the reference signal, which a "
                              "signal port does not carry; use the filtered form (exact=False, f_crit)")
+        d = self.domain
         self.parameters = (Parameter("f_crit", 50.0, "Hz", "cut-off frequency of the reference filter",
-                                     positive=True),)
+                                     positive=True),
+                           Parameter(f"{d.pos}_start", 0.0, d.pos_q.unit, "the flange's position at t = 0"),
+                           Parameter(f"{d.vel}_start", 0.0, d.vel_q.unit, "the flange's velocity at t = 0"))
         super().__init__(name, **params)
 
     def declare(self) -> None:
         d = self.domain
         self.add_pin("flange")
         self.add_input(self.reference, self.reference_quantity())
-        self.add_state(d.pos, d.pos_q)
-        self.add_state(d.vel, d.vel_q)
+        self.add_state(d.pos, d.pos_q, start=f"{d.pos}_start")
+        self.add_state(d.vel, d.vel_q, start=f"{d.vel}_start")
 
     def reference_quantity(self) -> Quantity:
         raise NotImplementedError

@@ -464,13 +464,9 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     plan = diagram.plan(1.0, open_inputs=set(opened))  # type: ignore[arg-type]  # any step: no sampling
     opened = [tuple(plan.networks.leaf(f"{p}.{port}").split(".", 1)) for p, port in opened]
     lay = RunLayout(plan)
-    st = Stepper(lay, "rk4")
     sizes = [plan.blocks[p].inputs[port].size for p, port in opened]
-    W = ca.MX.sym("W", sum(sizes))
-    off = 0
-    for key, n in zip(opened, sizes):
-        st.inject[key] = W[off: off + n]  # type: ignore[index]
-        off += n
+    st = Stepper(lay, "rk4", dict(zip(opened, sizes)))  # type: ignore[arg-type]
+    W = st.W
     t = ca.MX.sym("t")
     xc = ca.MX.sym("x", sum(sl.stop - sl.start for sl in lay.xc.values()))
     P = ca.MX.sym("P", lay.P.size)

@@ -287,8 +287,10 @@ def accuracy_gate(fast: dict[str, Any], own: Sequence[dict[str, Any]], fine: dic
     rows = {}
     for k in ACCURACY_FIGURES:
         if np.isfinite(fine[k]) and fine[k] != 0:
-            allowed = max(ACCURACY_TOLERANCE, *(_relative(run[k], fine[k]) for run in own))
-            rows[k] = (_relative(fast[k], fine[k]), allowed)
+            # an own run that does not reach the figure (NaN: not settled) says nothing about its spread:
+            # counted as infinitely far it made the allowance infinite and let any fast run pass
+            spread = [_relative(run[k], fine[k]) for run in own if np.isfinite(run[k])]
+            rows[k] = (_relative(fast[k], fine[k]), max([ACCURACY_TOLERANCE, *spread]))
     if not rows:
         return {"passed": False, "figure": "", "deviation": float("nan"), "allowed": float("nan")}
     worst = max(rows, key=lambda k: rows[k][0] / rows[k][1])

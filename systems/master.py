@@ -52,20 +52,12 @@ class HyperperiodModel:
     def __init__(self, lay: RunLayout, method: str = "rk4", rec: int | None = None,
                  opened: dict[tuple[str, str], int] | None = None, small_signal: bool = False,
                  selectable: bool = False) -> None:
-        self.lay, self.plan, self.st = lay, lay.plan, Stepper(lay, method)
+        self.lay, self.plan, self.st = lay, lay.plan, Stepper(lay, method, opened, selectable)
         self.st.small_signal = small_signal
-        opened = opened or {}
-        self.W = ca.MX.sym("W", sum(opened.values()))
-        self.S = ca.MX.sym("S", len(opened) if selectable else 0)
+        self.W, self.S = self.st.W, self.st.S
         self.Z = ca.MX.sym("Z", 1 if small_signal else 0)  # 1: modes as linearised (friction sliding)
         if small_signal:
             self.st.sliding = self.Z[0]
-        off = 0
-        for i, (key, n) in enumerate(opened.items()):
-            self.st.inject[key] = self.W[off: off + n]
-            if selectable:
-                self.st.select[key] = self.S[i]
-            off += n
         m = self.plan.hyperperiod
         rec = rec or m
         self.sub = list(range(0, m, rec)) if rec < m else [0]  # the recorded sub-steps of one hyperperiod

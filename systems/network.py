@@ -347,8 +347,7 @@ class NetworkBlock(Block):
         self.eq = Equations(top, step)
         numeric = {rel: {k: (float(v) if np.ndim(v) == 0 else np.asarray(v)) for k, v in el.values.items()}
                    for rel, el in self.members.items()}
-        starts = {rel: {s: float(np.ravel(el.state_start())[0]) if el.states else 0.0 for s in el.states}
-                  for rel, el in self.members.items()}
+        starts = {rel: dict(zip(el.states, np.ravel(el.state_start()).tolist())) for rel, el in self.members.items()}
         zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
         self.eq.reduce(starts, zeros, numeric)  # decides the coordinates (errors here are structural)
         self.dof = len(self.eq.free)
@@ -481,8 +480,8 @@ class NetworkBlock(Block):
         numeric = {rel: {prm.name: np.asarray(vals[f"{rel}.{prm.name}"], float) for prm in el.parameters}
                    for rel, el in self.members.items()}
         numeric = {r: {k: (float(v) if v.ndim == 0 else v) for k, v in d.items()} for r, d in numeric.items()}
-        own_start = {rel: {s: float(np.ravel(el.state_start(el.values_with({})))[i])
-                           for i, s in enumerate(el.states)} for rel, el in self.members.items()}
+        own_start = {rel: dict(zip(el.states, np.ravel(el.state_start(self._element_values(rel, vals))).tolist()))
+                     for rel, el in self.members.items()}
         zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
         red = eliminate(self.eq.top, self.eq.relations(own_start, zeros, numeric))
         index = {j: i for i, j in enumerate(red.free)}
@@ -513,8 +512,14 @@ class NetworkBlock(Block):
                     q0 = sol
                 else:
                     qd0 = sol
-        own = [np.ravel(el.state_start(el.values_with({}))) for el in self.members.values() if el.states]
+        own = [np.ravel(el.state_start(self._element_values(rel, vals))) for rel, el in self.members.items()
+               if el.states]
         return np.concatenate([q0, qd0] + own).astype(float)
+
+    def _element_values(self, rel: str, values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One element's parameter values out of this block's (``element.parameter`` names)."""
+        el = self.members[rel]
+        return {prm.name: values[f"{rel}.{prm.name}"] for prm in el.parameters}
 
 
 def direct_modes(name: str, condition: Any, small_signal: bool | None = None) -> Any:

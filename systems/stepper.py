@@ -17,14 +17,26 @@ METHODS = tuple(INTEGRATORS)  # every method registered in systems/integrators.p
 class Stepper:
     """Builds the CasADi pieces both engines share: block evaluation and the continuous step."""
 
-    def __init__(self, lay: RunLayout, method: str) -> None:
+    def __init__(self, lay: RunLayout, method: str, opened: dict[tuple[str, str], int] | None = None,
+                 selectable: bool = False) -> None:
+        """``opened``: (block, input) -> size of the inputs driven from the extra input ``W`` instead of
+        their sources (analysis points, an exported FMU's inputs), in order; ``selectable``: each is
+        switched by an entry of ``S`` (0: its own source, 1: W), so one model holds every
+        single-opened variant."""
         if method not in METHODS:
             raise ModelError(f"unknown integration method '{method}'; expected one of {METHODS}")
         self.lay, self.plan, self.h, self.method = lay, lay.plan, lay.plan.step, method
         self.inject: dict[tuple[str, str], Any] = {}  # opened connections: (block, input) -> value
-        # analysis of several loops at once: (block, input) -> 0/1 symbol choosing its own source (0)
-        # or the injected value (1), so one model holds every single-opened variant
-        self.select: dict[tuple[str, str], Any] = {}
+        self.select: dict[tuple[str, str], Any] = {}  # (block, input) -> its 0/1 selector
+        opened = opened or {}
+        self.W = ca.MX.sym("W", sum(opened.values()))
+        self.S = ca.MX.sym("S", len(opened) if selectable else 0)
+        off = 0
+        for i, (key, n) in enumerate(opened.items()):
+            self.inject[key] = self.W[off: off + n]
+            if selectable:
+                self.select[key] = self.S[i]
+            off += n
         self.small_signal = False  # analysis: use blocks' small-signal outputs (quantisers as identity)
         # analysis: 1 takes the modes a block fixes for linearisation (friction sliding), 0 the modes
         # as found; a symbol, so one model gives the operating point (0) and the Jacobians (1)

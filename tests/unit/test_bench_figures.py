@@ -34,3 +34,13 @@ def test_the_gate_allows_a_figure_as_far_as_the_own_rk4_runs_land_and_no_farther
     assert not gate["passed"] and gate["figure"] == "peak_force_n"
     fast = dict(fine, push_force_n=float("nan"))  # not settled in the fast run, settled in the RK4 runs
     assert not accuracy_gate(fast, [default, reseeded], fine)["passed"]
+
+
+def test_an_own_run_that_does_not_reach_a_figure_does_not_widen_its_allowance():
+    """A re-seeded RK4 run whose push force did not settle (NaN) made that figure's allowance infinite,
+    so any fast run passed on it: the gate let semi-implicit Euler through on the new collision scenario."""
+    fine = {k: 1.0 for k in ACCURACY_FIGURES}
+    unsettled = dict(fine, push_force_n=float("nan"))
+    fast = dict(fine, push_force_n=1.5)  # 50 % off the fine run
+    gate = accuracy_gate(fast, [fine, unsettled], fine)
+    assert not gate["passed"] and gate["figure"] == "push_force_n" and gate["allowed"] == ACCURACY_TOLERANCE
