@@ -95,8 +95,8 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
 
 FORCE_BAND = 0.10  # Tab. 4's response time: the force stays within 10 % of its settled level
 # the response time is the last exit from that band: when an isolated spike near the band's edge sets
-# it, a band one point narrower or wider moves it a lot (and so does the integration step: at 50 us the
-# RK4 run's last spike, at 8.03 s, says 1.54 s; at 25 and 12.5 us 1.37 and 1.34 s). Judged on these:
+# it, a band one point narrower or wider moves it a lot (so does the integration step: from the
+# detection, 0.10 s at 50 us and 42 % more at 25 us, `jointsim bench flagship`). Judged on these:
 BAND_PROBES = (0.09, 0.11)
 MARGINAL = 0.10  # the probes moving it by more than 10 % of its value: reported as marginal
 

@@ -240,9 +240,10 @@ REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # o
 ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "response_time_s", "push_force_n",
                     "box_travel_m", "pulse_z_deviation_m")
 # The gate: each figure within ACCURACY_TOLERANCE of a fine RK4 run (half the step), or no farther from
-# it than the experiment's own RK4 runs at its step land with three sensor-noise seeds (measured 40 s
-# runs: their response times 1.54 / 1.37 / 1.41 s against the fine run's 1.37 s, a marginal figure set
-# by one spike; the force overshoot 0.906 / 0.941 / 0.901 against 0.946; the others within 2 %)
+# it than the experiment's own RK4 runs at its step land with three sensor-noise seeds (an own run that
+# does not reach a figure widens nothing). Measured on the scenario with the slow final approach: the
+# default run's response time from the detection is 42 % from the fine run's, one band exit on the
+# step grid; another seed's push force does not settle
 ACCURACY_TOLERANCE = 0.05
 ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
 

@@ -384,7 +384,7 @@ class NetworkBlock(Block):
         n = self.dof
         for rel, el in self.members.items():
             for name, spec in el.inputs.items():
-                self._add_port(PortSpec(f"{rel}.{name}", "in", spec.quantity, spec.size, spec.default,
+                _put(self, PortSpec(f"{rel}.{name}", "in", spec.quantity, spec.size, spec.default,
                                         spec.description))
         if n:
             self.add_state("q", None, size=n, bound=1e7)
@@ -393,8 +393,8 @@ class NetworkBlock(Block):
             for sname, spec in el.states.items():
                 self.add_state(f"e{i}_{sname}", spec.quantity, spec.size, bound=spec.bound)
         size = self.X_size
-        self._add_port(PortSpec("state", "out", None, size, internal=True))
-        self._add_port(PortSpec("params", "out", None, self.P_size, internal=True))
+        _put(self, PortSpec("state", "out", None, size, internal=True))
+        _put(self, PortSpec("params", "out", None, self.P_size, internal=True))
 
     @property
     def X_size(self) -> int:
@@ -440,7 +440,7 @@ class NetworkBlock(Block):
                 (self.readout_vars if needs_inputs else self.state_vars).setdefault(rel, []).append(var)
         for rel, names in self.state_vars.items():
             for var in names:
-                self._add_port(PortSpec(f"{rel}.{var}", "out", self.members[rel].variables[var]))
+                _put(self, PortSpec(f"{rel}.{var}", "out", self.members[rel].variables[var]))
 
     def variables(self, t: Any, xs: Any, u: SymDict, p: SymDict, mode: Callable[..., Any]) -> dict[str, dict[str, Any]]:
         q, qd, own = _Symbols.states(self, xs)
@@ -500,15 +500,15 @@ class NetworkBlock(Block):
         q0 = qd0 = np.zeros(self.dof)
         if rows:
             A = np.array(rows).reshape(len(rows), self.dof)
-            for target, what in ((np.array(pos), "position"), (np.array(vel), "velocity")):
+            for target, what in ((np.array(pos), "positions"), (np.array(vel), "velocities")):
                 sol = np.linalg.lstsq(A, target, rcond=None)[0] if self.dof else np.zeros(0)
                 bad = np.abs(A @ sol - target) > 1e-9 * (1 + np.abs(target))
                 if np.any(bad):
                     names = ", ".join(who[i] for i in np.flatnonzero(bad))
-                    raise ModelError(f"acausal network: the start {what}s of {names} disagree with the rigid relations "
+                    raise ModelError(f"acausal network: the start {what} of {names} disagree with the rigid relations "
                                      f"that tie them to the others ({', '.join(who)}); give start values that the "
                                      "gears, fixed points and sources allow")
-                if what == "position":
+                if what == "positions":
                     q0 = sol
                 else:
                     qd0 = sol
@@ -520,6 +520,12 @@ class NetworkBlock(Block):
         """One element's parameter values out of this block's (``element.parameter`` names)."""
         el = self.members[rel]
         return {prm.name: values[f"{rel}.{prm.name}"] for prm in el.parameters}
+
+
+def _put(block: Block, spec: PortSpec) -> None:
+    """Declare a port named ``element.variable``, where the element may sit in a subsystem
+    (``sub/element.w``): the element's own names were checked when it was made."""
+    (block.inputs if spec.direction == "in" else block.outputs_spec)[spec.name] = spec
 
 
 def direct_modes(name: str, condition: Any, small_signal: bool | None = None) -> Any:
@@ -537,12 +543,12 @@ class NetworkReadout(Block):
     def declare(self) -> None:
         hub = self.hub
         for spec in hub.inputs.values():
-            self._add_port(spec)
-        self._add_port(PortSpec("state", "in", None, hub.X_size, internal=True))
-        self._add_port(PortSpec("params", "in", None, hub.P_size, internal=True))
+            _put(self, spec)
+        _put(self, PortSpec("state", "in", None, hub.X_size, internal=True))
+        _put(self, PortSpec("params", "in", None, hub.P_size, internal=True))
         for rel, names in hub.readout_vars.items():
             for var in names:
-                self._add_port(PortSpec(f"{rel}.{var}", "out", hub.members[rel].variables[var]))
+                _put(self, PortSpec(f"{rel}.{var}", "out", hub.members[rel].variables[var]))
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         hub, at, pd = self.hub, 0, {}

@@ -266,7 +266,7 @@ def test_flange_without_inertia_is_refused():
 def test_inconsistent_start_values_are_named():
     d = chain(("a.flange_b", "gear.flange_a"), ("gear.flange_b", "b.flange_a"),
               blocks=[rot.Inertia("a", w_start=1.0), rot.IdealGear("gear", ratio=2.0), rot.Inertia("b", w_start=1.0)])
-    with pytest.raises(ModelError, match=r"start velocitys? of .*disagree"):
+    with pytest.raises(ModelError, match=r"start velocities of .*disagree"):
         d.simulate(t_end=0.1, step=1e-3)
     d.set("b.w_start", 0.5)  # a = 2 b: consistent
     r = d.simulate(t_end=0.1, step=1e-3)
@@ -358,3 +358,41 @@ def test_causal_motion_block_cannot_move_a_network_inertia_rigidly():
     d = chain(("old.flange", "new.flange_a"), blocks=[CausalInertia("old"), rot.Inertia("new")])
     with pytest.raises(ModelError, match=r"old.flange moves new rigidly.*Spring or Damper"):
         d.plan(1e-3)
+
+
+def test_a_network_across_a_subsystem_boundary():
+    """A drive subsystem exports its output flange; the load outside joins it: one network, its
+    elements and parameters by their paths (sub/element), results and --set alike."""
+    drive = Diagram("drive")
+    for b in (Constant("cmd", 2.0, quantity=Torque), rot.Torque("motor"), rot.Inertia("rotor", J=0.1),
+              rot.IdealGear("gear", ratio=4.0)):
+        drive.add(b)
+    drive.connect("cmd.y", "motor.tau")
+    drive.connect("motor.flange", "rotor.flange_a")
+    drive.connect("rotor.flange_b", "gear.flange_a")
+    drive.export("out", "gear.flange_b")
+    d = Diagram("machine")
+    d.add(drive)
+    d.add(rot.Inertia("load", J=1.0))
+    d.add(rot.Damper("bearing", d=0.5))
+    d.add(rot.Fixed("ground"))
+    d.connect("drive.out", "load.flange_a")
+    d.connect("load.flange_b", "bearing.flange_a")
+    d.connect("bearing.flange_b", "ground.flange")
+    r = d.simulate(t_end=2.0, step=1e-3, params={"drive/gear.ratio": 2.0})
+    # one degree of freedom: (J_load + J_rotor ratio^2) dw/dt = ratio tau - d w
+    J, tau, damp = 1.0 + 0.1 * 4.0, 2.0 * 2.0, 0.5
+    expected = tau / damp * (1 - np.exp(-damp / J * r.time))
+    assert np.max(np.abs(np.ravel(r["load.w"]) - expected)) < 1e-9
+    assert np.allclose(np.ravel(r["drive/rotor.w"]), 2.0 * np.ravel(r["load.w"]), rtol=1e-12)
+
+
+def test_a_speed_source_starting_at_speed_drives_an_inertia_that_starts_there_too():
+    d = chain(("ref.y", "speed.w_ref"), ("speed.flange", "shaft.flange_a"),
+              blocks=[Constant("ref", 10.0, quantity=AngularVelocity), rot.Speed("speed", w_start=10.0),
+                      rot.Inertia("shaft", w_start=10.0)])
+    r = d.simulate(t_end=0.1, step=1e-3)
+    assert np.allclose(np.ravel(r["shaft.w"]), 10.0)
+    d.set("shaft.w_start", 0.0)  # a constraint the start values do not keep: named
+    with pytest.raises(ModelError, match=r"start velocities of shaft disagree"):
+        d.simulate(t_end=0.1, step=1e-3)
