@@ -437,20 +437,71 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     table = []
     for i, (p, r) in enumerate(zip(pts, rows)):
         table.append({"run": i, **{k: v[0] for k, v in p.items()}, **(r or {"error": "lost"})})
-    write_table(table, Path(out), list(pts[0]) if pts else [], metric)
+    params = list(pts[0]) if pts else []
+    columns = sorted({k for row in table for k in row})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a build's unit warnings were shown by the runs
+        units = column_units(experiment_of(spec.system).build(), columns, params)
+    write_table(table, Path(out), params, metric, units)
     return table
 
 
-def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], metric: str | None) -> None:
+# a metric's unit from the suffix its name carries (our metrics are named so: push_force_n, touch_s)
+SUFFIX_UNITS = (("_m_per_s", "m/s"), ("_nms", "N.m.s"), ("_nm", "N.m"), ("_pct", "%"), ("_mb", "MB"),
+                ("_hz", "Hz"), ("_deg", "deg"), ("_rad", "rad"), ("_j", "J"), ("_w", "W"), ("_n", "N"),
+                ("_s", "s"), ("_m", "m"))
+STEP_UNITS = {"overshoot_pct": "%", "settling_time_s": "s", "settled": "1"}  # the rest in the signal's unit
+
+
+def column_units(d: Any, columns: list[str], params: list[str]) -> dict[str, str]:
+    """The unit of each sweep-table column (SI, "1" for a plain number, "" for run / error): a swept
+    parameter's declared unit, a signal's final / largest value or step figure in that signal's unit,
+    an experiment's metric by its name's suffix."""
+    flat = d.flatten()
+
+    def signal_unit(name: str) -> str:
+        try:
+            path, port = d.resolve(name).split(".", 1)
+        except Exception:
+            path, _, port = name.partition(".")
+        blk = flat.blocks.get(path)
+        if blk is None:
+            return "1"
+        spec = blk.inputs.get(port) or blk.outputs_spec.get(port)
+        q = spec.quantity if spec is not None else (blk.states[port].quantity if port in blk.states else None)
+        return q.unit if q is not None else "1"
+
+    units: dict[str, str] = {"run": "", "error": "", "wall_s": "s"}
+    for name in params:
+        blk_path, _, pname = name.rpartition(".")
+        prm = next((p for p in getattr(flat.blocks.get(blk_path), "parameters", ()) if p.name == pname), None)
+        units[name] = prm.unit if prm is not None else "1"
+    for col in columns:
+        if col in units:
+            continue
+        base, _, last = col.rpartition(".")
+        if last in ("final", "max_abs"):
+            units[col] = signal_unit(re.sub(r"\[\d+\]$", "", base))
+        elif last in STEP_UNITS or last in ("steady_error", "rms_error"):
+            units[col] = STEP_UNITS.get(last) or signal_unit(base)
+        else:
+            units[col] = next((u for sfx, u in SUFFIX_UNITS if col.lower().endswith(sfx)), "1")
+    return units
+
+
+def write_table(table: list[dict[str, Any]], out: Path, param_cols: list[str], metric: str | None,
+                units: dict[str, str] | None = None) -> None:
+    """sweep.csv with each column's unit in its header (``pd.kp[N.m/rad]``, as result.csv has
+    them), sweep.parquet with plain names (pyarrow), and the figure."""
     import csv
     import io
-
 
     cols = ["run"] + param_cols + sorted({k for row in table for k in row} - {"run", "error", "wall_s", *param_cols}) \
         + ["wall_s", "error"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
+    headed = {c: f"{c}[{(units or {}).get(c)}]" if (units or {}).get(c) else c for c in cols}
+    w.writerow(headed)
     for row in table:
         w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
     out.mkdir(parents=True, exist_ok=True)

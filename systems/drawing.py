@@ -2,8 +2,9 @@
 on the right, signal connections as arrows labelled with their quantity, physical (flange)
 connections as thick lines, feedback drawn below the boxes. ``collapse=True`` draws each subsystem as
 one box (or ``collapse={"joint1", ...}`` only those); ``opened={"plant.tau": "position"}`` marks where
-loops are opened for analysis (the connection in red, labelled). Laid out in columns along the
-signal flow; drawn with matplotlib (already a dependency)."""
+loops are opened for analysis (the connection in red, labelled). Laid out in layers: columns along
+the signal flow, the rows in each column ordered to cross fewer lines (barycentre sweeps); drawn
+with matplotlib (already a dependency)."""
 
 from __future__ import annotations
 
@@ -97,7 +98,36 @@ def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, st
                 column[b], changed = column[a] + 1, True
         if not changed:
             break
-    return {"nodes": nodes, "edges": edges, "column": column, "marks": marks, "ends": ends}
+    return {"nodes": nodes, "edges": edges, "column": column, "marks": marks, "ends": ends,
+            "row": order_rows(list(nodes), column, edges)}
+
+
+def order_rows(nodes: list[str], column: dict[str, int], edges: list[tuple[str, str, str, str]],
+               sweeps: int = 4) -> dict[str, int]:
+    """Each node's row within its column, ordered to cross fewer lines (the barycentre heuristic of
+    layered graph drawing, Sugiyama et al. 1981): sweeping left to right and back, a node moves to
+    the mean row of its neighbours in the columns beside it; ties keep the diagram's order."""
+    by_column: dict[int, list[str]] = {}
+    for n in nodes:
+        by_column.setdefault(column[n], []).append(n)
+    row = {n: i for col in by_column.values() for i, n in enumerate(col)}
+    neighbours: dict[str, set[str]] = {n: set() for n in nodes}
+    for a, b, _label, _kind in edges:
+        if a in neighbours and b in neighbours and a != b:
+            neighbours[a].add(b)
+            neighbours[b].add(a)
+    def centre(n: str, side: int) -> float:
+        near = [row[m] for m in neighbours[n] if column[m] == side]
+        return sum(near) / len(near) if near else row[n]
+
+    cols = sorted(by_column)
+    for sweep in range(sweeps):
+        forward = sweep % 2 == 0
+        for c in cols if forward else reversed(cols):
+            side = c - 1 if forward else c + 1
+            by_column[c].sort(key=lambda n, side=side: (centre(n, side), row[n]))  # type: ignore[misc]
+            row.update({n: i for i, n in enumerate(by_column[c])})
+    return row
 
 
 def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> list[str]:
@@ -131,9 +161,9 @@ def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse | 
     nodes, edges, column, marks = lay["nodes"], lay["edges"], lay["column"], lay["marks"]
     rows: dict[int, int] = {}
     pos: dict[str, tuple[float, float]] = {}
-    for name in nodes:
+    for name in nodes:  # layered: columns along the signal flow, rows ordered to cross fewer lines
         c = column[name]
-        pos[name] = (c * 3.2, -rows.get(c, 0) * 1.6)
+        pos[name] = (c * 3.2, -lay["row"][name] * 1.6)
         rows[c] = rows.get(c, 0) + 1
     width = max(6.0, 3.2 * (max(column.values(), default=0) + 1))
     height = max(3.0, 1.6 * max(rows.values(), default=1) + 1.5)

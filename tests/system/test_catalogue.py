@@ -318,3 +318,13 @@ def test_a_large_diagram_folds_its_subsystems_and_expand_opens_one():
     assert "joint2" in opened["nodes"] and opened["nodes"]["joint2"]["type"] == "subsystem"
     with pytest.raises(ModelError, match="expand names no subsystem 'joint9'"):
         d.draw(expand={"joint9"})
+
+
+def test_the_layered_layout_orders_rows_to_cross_fewer_lines():
+    from jointsim.systems.drawing import order_rows
+
+    nodes = ["a1", "a2", "b1", "b2"]
+    column = {"a1": 0, "a2": 0, "b1": 1, "b2": 1}
+    edges = [("a1", "b2", "Torque", "signal"), ("a2", "b1", "Torque", "signal")]  # crossed as added
+    row = order_rows(nodes, column, edges)
+    assert row["b2"] < row["b1"] and row["a1"] < row["a2"]  # uncrossed

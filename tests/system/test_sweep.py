@@ -16,14 +16,19 @@ from jointsim.cli import main
 
 
 def read(path):
+    """sweep.csv's rows by plain column names (its header carries units: pd.kp[N.m/rad])."""
     with open(path) as f:
-        return list(csv.DictReader(f))
+        return [{(k.rpartition("[")[0] if k.endswith("]") else k): v for k, v in row.items()}
+                for row in csv.DictReader(f)]
 
 
 def test_grid_sweep_table_and_figure(tmp_path, capsys):
     out = tmp_path / "grid"
     assert main(["sweep", "rotor_pd", "--grid", "pd.kp=1,2,4", "--grid", "plant.J=0.01,0.02", "--t-end", "1",
                  "--workers", "2", "--out", str(out)]) == 0
+    header = (out / "sweep.csv").read_text().splitlines()[0].split(",")
+    assert {"run", "pd.kp[N.m/rad]", "plant.J[kg.m2]", "plant.phi.final[rad]", "pd.tau.max_abs[N.m]",
+            "wall_s[s]", "error"} <= set(header)  # every column says its unit, as result.csv does
     rows = read(out / "sweep.csv")
     assert len(rows) == 6 and {r["pd.kp"] for r in rows} == {"1", "2", "4"}
     finals = {(r["pd.kp"], r["plant.J"]): float(r["plant.phi.final"]) for r in rows}

@@ -72,7 +72,10 @@ def test_the_example_runs_analyses_and_sweeps_with_step_metrics(tmp_path, monkey
     assert "position" in json.loads((tmp_path / "a" / "margins.json").read_text())["loops"]
     assert main(["sweep", "my_rotor.py", "--grid", "pd.kp=2,8", "--track", "plant.phi=ref.y", "--t-end", "3",
                  "--workers", "1", "--metric", "plant.phi.overshoot_pct", "--out", "s"]) == 0
-    rows = list(csv.DictReader(open(tmp_path / "s" / "sweep.csv")))
+    rows = [{k.rpartition("[")[0] if k.endswith("]") else k: v for k, v in row.items()}  # header units off
+            for row in csv.DictReader(open(tmp_path / "s" / "sweep.csv"))]
+    header = (tmp_path / "s" / "sweep.csv").read_text().splitlines()[0]
+    assert "plant.phi.overshoot_pct[%]" in header and "plant.phi.settled[1]" in header
     over = {r["pd.kp"]: float(r["plant.phi.overshoot_pct"]) for r in rows}
     assert all(r["plant.phi.settled"] == "1" for r in rows) and over["8"] > over["2"] > 0
 
