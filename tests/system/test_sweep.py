@@ -111,11 +111,15 @@ def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
         with pytest.raises(ModelError, match="cannot import jointsim.analysis.sweep.*install jointsim"):
             sw.sweep(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
         assert not (tmp_path / "out").exists()  # nothing half-written
-    finally:
-        worker.terminate()
-        sched.terminate()
-        worker.wait(timeout=30)
-        sched.wait(timeout=30)
+    finally:  # a dask process may take its time to shut down gracefully on a loaded machine: then killed
+        for proc in (worker, sched):
+            proc.terminate()
+        for proc in (worker, sched):
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=15)
 
 
 def test_a_worker_reuses_its_diagram_and_gets_what_a_fresh_build_gets(monkeypatch):
