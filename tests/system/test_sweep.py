@@ -61,6 +61,19 @@ def test_sweep_input_errors(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+def _stop(*procs: subprocess.Popen) -> None:
+    """End a test's dask processes: a graceful exit can take long on a loaded machine (CI waited 30 s
+    for one and failed), so one still running after 15 s is killed."""
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=15)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -85,10 +98,7 @@ def test_existing_cluster_gives_the_same_table(tmp_path):
         local = [{k: v for k, v in r.items() if k != "wall_s"} for r in read(tmp_path / "local" / "sweep.csv")]
         assert strip == local
     finally:
-        worker.terminate()
-        sched.terminate()
-        worker.wait(timeout=30)
-        sched.wait(timeout=30)
+        _stop(worker, sched)
 
 
 def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
@@ -111,15 +121,8 @@ def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
         with pytest.raises(ModelError, match="cannot import jointsim.analysis.sweep.*install jointsim"):
             sw.sweep(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
         assert not (tmp_path / "out").exists()  # nothing half-written
-    finally:  # a dask process may take its time to shut down gracefully on a loaded machine: then killed
-        for proc in (worker, sched):
-            proc.terminate()
-        for proc in (worker, sched):
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=15)
+    finally:
+        _stop(worker, sched)
 
 
 def test_a_worker_reuses_its_diagram_and_gets_what_a_fresh_build_gets(monkeypatch):
