@@ -1,6 +1,7 @@
-"""Paper A's joint-torque-based Cartesian impedance schemes (Fig. 1-4, Eq. 1-5) for the 4-DOF
-arm, in task coordinates x = [x, y, z, pitch] (paper B Tab. 3: x, y, z, Ry), plus the gravity
-and friction compensation blocks any scheme can use.
+"""Paper A's joint-torque-based Cartesian impedance schemes (Fig. 1-4, Eq. 1-5) for any serial arm
+(physics.serial_arm), in its task coordinates: x = [x, y, z, pitch] for paper B's 4-DOF arm (Tab. 3:
+x, y, z, Ry), the tool pose [x, y, z, roll, pitch, yaw] for a URDF arm; plus the gravity and
+friction compensation blocks any scheme can use.
 
 Conventions: F is the task force the robot applies (on the environment); from the joint torque
 sensors, F = J^-T (tau - g(q)) (no end-effector sensor). Target impedance (Eq. 1):
@@ -18,7 +19,7 @@ import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict, symmetric_positive_definite
 from jointsim.components.discrete import lowpass
 from jointsim.components.physics.friction import stribeck_curve
-from jointsim.components.physics.manipulator import RigidArm
+from jointsim.components.physics.serial_arm import SerialArm
 from jointsim.components.ports import Angle, AngularVelocity, Quantity, Torque
 
 TaskPosition = Quantity("TaskPosition", "m|rad", 4)  # [x, y, z, pitch]
@@ -28,6 +29,28 @@ TaskVelocity = Quantity("TaskVelocity", "m/s|rad/s", 4)
 K_PAPER_A = np.diag([5000.0, 5000.0, 500.0, 50.0]).tolist()
 D_DEFAULT = np.diag([300.0, 300.0, 100.0, 5.0]).tolist()  # assumed: ~critical for ~5 kg at the tool
 M_DEFAULT = np.diag([5.0, 5.0, 5.0, 0.05]).tolist()  # admittance mass (Eq. 2), assumed
+
+
+def solve(A: Any, b: Any) -> Any:
+    """A^-1 b, or the least-squares / least-norm solution where A is not square (a redundant arm)."""
+    return ca.solve(A, b) if A.shape[0] == A.shape[1] else ca.mtimes(ca.pinv(A), b)
+
+
+def sized(prm: Parameter, m: int, n: int) -> Parameter:
+    """A paper default (4 task coordinates [x, y, z, pitch], 4 joints) for an arm of ``m`` task
+    coordinates and ``n`` joints: task matrices keep x, y, z and give every rotation the pitch's
+    value (our assumption); per-joint values repeat the last joint's."""
+    arr = np.asarray(prm.default, float)
+    if arr.ndim == 2:
+        diag = np.diag(arr)
+        new = np.diag(np.concatenate([diag[:3], np.full(m - 3, diag[3])]) if m >= 3 else diag[:m]).tolist()
+        return Parameter(prm.name, new, prm.unit, prm.description, prm.lower, prm.upper, prm.positive, prm.check,
+                         prm.source)
+    if arr.ndim == 1 and arr.size == 4:
+        new = tuple(np.concatenate([arr, np.full(max(n - 4, 0), arr[-1])])[:n])
+        return Parameter(prm.name, new, prm.unit, prm.description, prm.lower, prm.upper, prm.positive, prm.check,
+                         prm.source)
+    return prm
 
 
 def spd_parameter(name: str, default: Any, unit: str, text: str) -> Parameter:
@@ -44,8 +67,11 @@ class _TaskController(Block):
         spd_parameter("D", D_DEFAULT, "N.s/m|N.m.s/rad", "target damping (Eq. 1)"),
     )
 
-    def __init__(self, name: str, arm: RigidArm, sample_period: float | None = None, **params: Any) -> None:
+    def __init__(self, name: str, arm: SerialArm, sample_period: float | None = None, **params: Any) -> None:
         self.arm = arm
+        self.m = int(arm._task.size1_out(0))  # task coordinates: 4 for paper B's arm, 6 (pose) for a URDF arm
+        if (self.m, arm.n) != (4, 4):  # another arm: every default sized to its task and joints
+            self.parameters = tuple(sized(prm, self.m, arm.n) for prm in type(self).parameters)
         super().__init__(name, sample_period=sample_period or self.cartesian_period, **params)
 
     def declare(self) -> None:
@@ -56,8 +82,8 @@ class _TaskController(Block):
         self.add_input("tau_g", Torque(n), default=0.0, description="gravity compensation g(q)")
         self.add_input("theta", Angle(n), default=0.0, description="motor-side angles (link side)")
         self.add_input("dtheta", AngularVelocity(n), default=0.0, description="motor-side speeds")
-        self.add_input("x_ref", TaskPosition)
-        self.add_input("dx_ref", TaskVelocity, default=0.0)
+        self.add_input("x_ref", TaskPosition(self.m))
+        self.add_input("dx_ref", TaskVelocity(self.m), default=0.0)
         self.add_output("tau", Torque(n), description="motor torque command (link side)")
         self.declare_states()
 
@@ -70,7 +96,7 @@ class _TaskController(Block):
 
     def measured_force(self, J: Any, u: SymDict) -> Any:
         """F = J^-T (tau - g): the task force the robot applies, from joint torques."""
-        return ca.solve(J.T, u["tau_meas"] - u["tau_g"])
+        return solve(J.T, u["tau_meas"] - u["tau_g"])
 
     def target_force(self, x: Any, dx: Any, u: SymDict, p: SymDict) -> Any:
         return ca.mtimes(p["K"], u["x_ref"] - x) + ca.mtimes(p["D"], u["dx_ref"] - dx)
@@ -94,8 +120,8 @@ class FBCSIC(_TaskController):
     )
 
     def declare_states(self) -> None:
-        self.add_state("F", None, size=4)
-        self.add_state("integral", None, size=4, bound=1e6)
+        self.add_state("F", None, size=self.m)
+        self.add_state("integral", None, size=self.m, bound=1e6)
 
     def _law(self, x: SymDict, u: SymDict, p: SymDict) -> tuple[Any, Any, Any]:
         xt, J = self.kinematics(u["q"])
@@ -130,8 +156,8 @@ class _Admittance(_TaskController):
     parameters = _TaskController.parameters + (spd_parameter("M", M_DEFAULT, "kg|kg.m2", "target inertia (Eq. 2)"),)
 
     def declare_states(self) -> None:
-        self.add_state("x_a", None, size=4, bound=10.0)
-        self.add_state("v_a", None, size=4, bound=1e3)
+        self.add_state("x_a", None, size=self.m, bound=10.0)
+        self.add_state("v_a", None, size=self.m, bound=1e3)
 
     def admittance_update(self, x: SymDict, u: SymDict, p: SymDict, J: Any) -> SymDict:
         ts = self.sample_period
@@ -180,11 +206,11 @@ class PBJSIC(_Admittance):
 
     def declare_states(self) -> None:
         super().declare_states()
-        self.add_state("q_d", None, size=4, start="q0", bound=1e3)
+        self.add_state("q_d", None, size=self.arm.n, start="q0", bound=1e3)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         _, Jd = self.kinematics(x["q_d"])
-        dqd = ca.solve(Jd, u["dx_ref"] - x["v_a"])
+        dqd = solve(Jd, u["dx_ref"] - x["v_a"])
         theta_d = x["q_d"] + u["tau_g"] / p["K_joint"]
         tau = p["Kq"] * (theta_d - u["theta"]) + p["Dq"] * (dqd - u["dtheta"]) + u["tau_g"]
         return {"tau": tau}
@@ -193,7 +219,7 @@ class PBJSIC(_Admittance):
         new = self.admittance_update(x, u, p, self.kinematics(u["q"])[1])
         xd = u["x_ref"] - new["x_a"]
         xq, Jd = self.kinematics(x["q_d"])
-        return {**new, "q_d": x["q_d"] + ca.solve(Jd, xd - xq)}
+        return {**new, "q_d": x["q_d"] + solve(Jd, xd - xq)}
 
 
 class StiffnessControl(_TaskController):
@@ -207,31 +233,31 @@ class StiffnessControl(_TaskController):
     )
 
     def declare_states(self) -> None:
-        self.add_state("q_d", None, size=4, start="q0", bound=1e3)
+        self.add_state("q_d", None, size=self.arm.n, start="q0", bound=1e3)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         q = u["q"]
         xt, J = self.kinematics(q)
         F = ca.mtimes(p["K"], u["x_ref"] - xt)
-        Fs = ca.SX.sym("Fs", 4)
-        qs = ca.SX.sym("qs", 4)
+        Fs = ca.SX.sym("Fs", self.m)
+        qs = ca.SX.sym("qs", self.arm.n)
         _, Js = self.kinematics(qs)
         dJtF = ca.Function("dJtF", [qs, Fs], [ca.jacobian(ca.mtimes(Js.T, Fs), qs)])
         Kj = ca.mtimes([J.T, p["K"], J]) - dJtF(q, F)
         Dj = ca.mtimes([J.T, p["D"], J])
         _, Jd = self.kinematics(x["q_d"])
-        dqd = ca.solve(Jd, u["dx_ref"])
+        dqd = solve(Jd, u["dx_ref"])
         return {"tau": ca.mtimes(Kj, x["q_d"] - q) + ca.mtimes(Dj, dqd - u["dq"]) + u["tau_g"]}
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         xq, Jd = self.kinematics(x["q_d"])
-        return {"q_d": x["q_d"] + ca.solve(Jd, u["x_ref"] - xq)}
+        return {"q_d": x["q_d"] + solve(Jd, u["x_ref"] - xq)}
 
 
 class GravityCompensation(Block):
     """tau_g = g(q) from the arm model (continuous: evaluated wherever it is read)."""
 
-    def __init__(self, name: str, arm: RigidArm) -> None:
+    def __init__(self, name: str, arm: SerialArm) -> None:
         self.arm = arm
         super().__init__(name)
 

@@ -174,3 +174,35 @@ def test_the_papers_drive_trains_on_a_urdf_arm_hold_it_against_gravity():
     assert np.max(np.abs(np.asarray(r["arm.q"]) - q0)) < 1e-3  # the springs were preloaded with g(q0)
     shoulder = np.ravel(r["joint2.tau"])
     assert abs(shoulder[-1] - arm.arm.gravity(q0)[1]) < 0.01 * abs(arm.arm.gravity(q0)[1])
+
+
+def test_paper_a_cartesian_impedance_on_a_6_dof_urdf_arm():
+    """Issue 35 item 2: the Cartesian schemes on any arm, with a 6-D task (tool position and roll,
+    pitch, yaw): FB-JS-IC (paper A Fig. 2) with gravity compensation moves the UR5's tool 10 mm in x
+    and holds the other five coordinates, with defaults sized to its task and joints."""
+    from jointsim.components.basic import Demux
+    from jointsim.components.control.impedance import FBJSIC, GravityCompensation, TaskPosition, TaskVelocity
+    from jointsim.components.ports import Torque
+    from jointsim.components.sources import VectorRamp
+    from jointsim.systems.diagram import Diagram
+
+    q0 = [0.0, -1.2, 1.0, -0.5, 0.3, 0.0]
+    arm = Manipulator.from_urdf(robots() / "ur_description/urdf/ur5_robot.urdf", tool_frame="tool0", q0=q0)
+    x0 = arm.arm.task(np.array(q0))
+    x1 = x0 + np.array([0.01, 0, 0, 0, 0, 0])
+    ctrl = FBJSIC("ctrl", arm.arm, sample_period=1e-3)
+    assert ctrl.inputs["x_ref"].size == 6 and np.asarray(ctrl.values["K"]).shape == (6, 6)
+    d = Diagram("ur5_impedance")
+    for b in (arm, ctrl, GravityCompensation("grav", arm.arm), Demux("tau", 6, quantity=Torque),
+              VectorRamp("ref", list(x0), list(x1), t_start=0.2, duration=0.3, quantity=TaskPosition(6),
+                         rate_quantity=TaskVelocity(6))):
+        d.add(b)
+    for a, b in (("arm.q", "ctrl.q"), ("arm.dq", "ctrl.dq"), ("arm.q", "grav.q"), ("grav.tau_g", "ctrl.tau_g"),
+                 ("ref.y", "ctrl.x_ref"), ("ref.dy", "ctrl.dx_ref"), ("ctrl.tau", "tau.u")):
+        d.connect(a, b)
+    for i in range(6):
+        d.connect(f"tau.y{i + 1}", f"arm.j{i + 1}.tau")
+    r = d.simulate(t_end=2.0, step=2e-4)
+    x_end = arm.arm.task(np.asarray(r["arm.q"])[-1])
+    assert abs(x_end[0] - x1[0]) < 1e-3  # the 10 mm move, to within 1 mm (stiffness 5000 N/m)
+    assert np.max(np.abs(x_end[1:3] - x1[1:3])) < 2e-3 and np.max(np.abs(x_end[3:] - x1[3:])) < 0.02
