@@ -207,4 +207,14 @@ def describe(diagram: Any) -> str:
         for p in blk.parameters:
             lines.append(f"    --set {path}.{p.name}={_value(blk.values[p.name])}  [{resolved_unit(blk, p.unit)}]")
     lines += ["", diagram.connection_table()]
+    if flat.acausal:  # how the framework reduced each network (systems.network)
+        try:
+            plan = diagram.plan(diagram.scenario.get("step") or 1e-3)
+        except ModelError as exc:
+            lines += ["", f"acausal network: {exc}"]
+        else:
+            for path, blk in plan.blocks.items():
+                if hasattr(blk, "dof") and hasattr(blk, "members"):
+                    lines += ["", f"{path}: acausal network of {len(blk.members)} elements, {blk.dof} degree(s) of "
+                              f"freedom ({2 * blk.dof} states q, qd); its variables are results by element name"]
     return "\n".join(lines)

@@ -289,6 +289,13 @@ class Diagram:
             lines.append("")
             lines.append("physical connections (motion <-> force):")
             lines.extend(f"  {pc.label} ({pc.kind})" for pc in flat.physical)
+        if flat.acausal or flat.bonds:
+            lines.append("")
+            lines.append("network connections (flanges joined at a node; causality derived):")
+            lines.extend(f"  {a}.{fa} -- {b}.{fb} ({flat.blocks[a].flanges[fa].kind})"
+                         for (a, fa), (b, fb) in flat.acausal)
+            lines.extend(f"  {c}.{fl} ({causality}-causal) -- {a}.{pin} ({kind}, through a bond)"
+                         for (c, fl, causality, kind), (a, pin) in flat.bonds)
         return "\n".join(lines)
 
     # ----- running -----------------------------------------------------------------------

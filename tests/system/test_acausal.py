@@ -396,3 +396,11 @@ def test_a_speed_source_starting_at_speed_drives_an_inertia_that_starts_there_to
     d.set("shaft.w_start", 0.0)  # a constraint the start values do not keep: named
     with pytest.raises(ModelError, match=r"start velocities of shaft disagree"):
         d.simulate(t_end=0.1, step=1e-3)
+
+
+def test_describe_lists_the_network_connections_and_its_degrees_of_freedom():
+    from jointsim import catalogue
+    text = catalogue.describe(first.build())
+    assert "inertia1.flange_b -- idealGear.flange_a (rotational)" in text
+    assert "acausal network of 8 elements, 2 degree(s) of freedom" in text
+    assert "--set idealGear.ratio=10" in text
