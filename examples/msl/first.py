@@ -6,6 +6,7 @@ from jointsim.components.ports import Torque as TorqueQ
 from jointsim.components.rotational import Damper, Fixed, IdealGear, Inertia, Spring, Torque
 from jointsim.components.sources import Sine
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 
 
 def build() -> Diagram:
@@ -24,3 +25,8 @@ def build() -> Diagram:
     d.connect("damper.flange_b", "fixed.flange")
     d.scenario = {"t_end": 1.0, "step": 1e-4}
     return d
+
+
+# what `jointsim run examples/msl/first.py` plots: the variables MSL's example reads
+EXPERIMENT = Experiment("msl_first", build, __doc__ or "", ("damper.phi_rel", "damper.w_rel", "inertia3.phi",
+                                                           "inertia3.w"))

@@ -8,6 +8,7 @@ from jointsim.components.ports import Torque as TorqueQ
 from jointsim.components.rotational import Brake, Clutch, Inertia, SpringDamper, Torque
 from jointsim.components.sources import Constant, Sine, Step
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.experiment import Experiment
 
 
 def build() -> Diagram:
@@ -33,3 +34,9 @@ def build() -> Diagram:
     d.connect("brake.flange_b", "inertia1.flange_a")
     d.scenario = {"t_end": 3.0, "step": 1e-4}
     return d
+
+
+# what `jointsim run examples/msl/friction.py` plots: the three speeds, the clutch slipping and
+# sticking, and the brake taking the train
+EXPERIMENT = Experiment("msl_friction", build, __doc__ or "", ("inertia3.w", "inertia2.w", "inertia1.w",
+                                                              "clutch.w_rel", "clutch.mode", "brake.mode"))
