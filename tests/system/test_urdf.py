@@ -176,12 +176,15 @@ def test_the_papers_drive_trains_on_a_urdf_arm_hold_it_against_gravity():
     assert abs(shoulder[-1] - arm.arm.gravity(q0)[1]) < 0.01 * abs(arm.arm.gravity(q0)[1])
 
 
-def test_paper_a_cartesian_impedance_on_a_6_dof_urdf_arm():
+@pytest.mark.parametrize("scheme", ["FBJSIC", "StiffnessControl"])
+def test_paper_a_cartesian_impedance_on_a_6_dof_urdf_arm(scheme: str):
     """Issue 35 item 2: the Cartesian schemes on any arm, with a 6-D task (tool position and roll,
-    pitch, yaw): FB-JS-IC (paper A Fig. 2) with gravity compensation moves the UR5's tool 10 mm in x
-    and holds the other five coordinates, with defaults sized to its task and joints."""
+    pitch, yaw): FB-JS-IC (paper A Fig. 2) and stiffness control (Eq. 3-5) with gravity compensation
+    move the UR5's tool 10 mm in x and hold the other five coordinates, with defaults sized to its
+    task and joints. (The force-based schemes read joint torque sensors, which rigid joints lack.)"""
     from jointsim.components.basic import Demux
-    from jointsim.components.control.impedance import FBJSIC, GravityCompensation, TaskPosition, TaskVelocity
+    from jointsim.components.control import impedance
+    from jointsim.components.control.impedance import GravityCompensation, TaskPosition, TaskVelocity
     from jointsim.components.ports import Torque
     from jointsim.components.sources import VectorRamp
     from jointsim.systems.diagram import Diagram
@@ -190,7 +193,8 @@ def test_paper_a_cartesian_impedance_on_a_6_dof_urdf_arm():
     arm = Manipulator.from_urdf(robots() / "ur_description/urdf/ur5_robot.urdf", tool_frame="tool0", q0=q0)
     x0 = arm.arm.task(np.array(q0))
     x1 = x0 + np.array([0.01, 0, 0, 0, 0, 0])
-    ctrl = FBJSIC("ctrl", arm.arm, sample_period=1e-3)
+    ctrl = getattr(impedance, scheme)("ctrl", arm.arm, sample_period=1e-3,
+                                      **({"q0": q0} if scheme == "StiffnessControl" else {}))
     assert ctrl.inputs["x_ref"].size == 6 and np.asarray(ctrl.values["K"]).shape == (6, 6)
     d = Diagram("ur5_impedance")
     for b in (arm, ctrl, GravityCompensation("grav", arm.arm), Demux("tau", 6, quantity=Torque),
