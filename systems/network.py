@@ -20,7 +20,7 @@ flows, modes), so that a controller reading a speed and driving a torque is no a
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -35,7 +35,7 @@ from jointsim.components.acausal import (
     Kinematics,
     MotionBond,
 )
-from jointsim.components.block import Block, ModelError, Parameter, SymDict
+from jointsim.components.block import Block, ModelError, SymDict
 from jointsim.components.ports import FlangeSpec, PortSpec
 
 from .structure import Connection, Flat, PhysicalConnection
@@ -103,6 +103,14 @@ class Reduction:
     offset: list[Kinematics]
     pivots: list[int]  # the coordinate each relation removed, in order
     free: list[int]  # the coordinates left, in order: the states
+
+    def numeric_row(self, node: int) -> np.ndarray:
+        """A numeric pass's node position as a dense vector over the free coordinates."""
+        g = np.zeros(len(self.free))
+        index = {j: i for i, j in enumerate(self.free)}
+        for j, c in self.rows[node].items():
+            g[index[j]] = float(c)
+        return g
 
 
 def eliminate(top: Topology, relations: list[Relation], pivots: list[int] | None = None) -> Reduction:
@@ -192,12 +200,15 @@ class Equations:
         index = {j: i for i, j in enumerate(self.free)}
         n = len(self.free)
 
-        def motion(node: int, qdd: Any = None) -> Kinematics:
+        def motion(node: int) -> Kinematics:
+            """A node's position and velocity; its acceleration is 0 until the accelerations are solved."""
             row, off = red.rows[node], red.offset[node]
             pos = off.pos + sum((c * q[index[j]] for j, c in row.items()), 0.0)
             vel = off.vel + sum((c * qd[index[j]] for j, c in row.items()), 0.0)
-            acc = off.acc + (0.0 if qdd is None else sum((c * qdd[index[j]] for j, c in row.items()), 0.0))
-            return Kinematics(pos, vel, acc)
+            return Kinematics(pos, vel, 0.0)
+
+        def acceleration(node: int, qdd: Any) -> Any:
+            return red.offset[node].acc + sum((c * qdd[index[j]] for j, c in red.rows[node].items()), 0.0)
 
         def gradient(node: int) -> ca.SX:
             g = ca.SX(n, 1)  # structurally sparse: a chain's mass matrix stays diagonal
@@ -243,8 +254,9 @@ class Equations:
 
         flows, modes = self._friction(accelerations, rel_vel, G, rel_acc, u, p, mode)
         qdd, flow = accelerations(*flows)
-        for rel, el in self.members.items():
-            kin[rel] = {pin: motion(self.top.node(rel, pin), qdd) for pin in el.pins + [GROUND]}
+        for rel, pins in kin.items():  # positions and velocities as before; the accelerations now known
+            for pin, k in pins.items():
+                pins[pin] = k._replace(acc=acceleration(self.top.node(rel, pin), qdd))
         solved = dict(zip(self.cuts, flow))
         for rel, f in solved.items():  # a cut acts on its two nodes (-flow on the positive one)
             a, b = (self.top.node(rel, pin) for pin in self.members[rel].cut)  # type: ignore[union-attr]
@@ -341,35 +353,37 @@ class NetworkBlock(Block):
 
     def __init__(self, name: str, top: Topology, step: float, paths: dict[str, str]) -> None:
         self.members, self.paths = top.members, paths
-        self.parameters = tuple(Parameter(f"{rel}.{prm.name}", el.values[prm.name].tolist(), prm.unit, prm.description,
-                                          prm.lower, prm.upper, prm.positive, prm.check, prm.source)
+        self.parameters = tuple(replace(prm, name=f"{rel}.{prm.name}", default=el.values[prm.name].tolist())
                                 for rel, el in self.members.items() for prm in el.parameters)
         self.eq = Equations(top, step)
-        numeric = {rel: {k: (float(v) if np.ndim(v) == 0 else np.asarray(v)) for k, v in el.values.items()}
-                   for rel, el in self.members.items()}
-        starts = {rel: dict(zip(el.states, np.ravel(el.state_start()).tolist())) for rel, el in self.members.items()}
-        zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
-        self.eq.reduce(starts, zeros, numeric)  # decides the coordinates (errors here are structural)
+        numeric = {rel: _numbers(el.values) for rel, el in self.members.items()}
+        red = self._numeric_reduction(numeric, None)  # decides the coordinates (errors here are structural)
         self.dof = len(self.eq.free)
-        self._check_inertia(numeric)
+        self._check_inertia(red, numeric)
         self.readout_vars: dict[str, list[str]] = {}
         self.state_vars: dict[str, list[str]] = {}
         super().__init__(name)
         self._check_bonds()
         self._partition()
 
-    def _check_inertia(self, values: dict[str, dict[str, Any]]) -> None:
+    def _numeric_reduction(self, numeric: PerElement, values: dict[str, np.ndarray] | None) -> Reduction:
+        """The rigid relations eliminated with numbers: the elements' own values (``values`` None:
+        the first pass, which fixes the pivots) or this block's run values, the sources' states at
+        their start, the inputs 0."""
+        starts = {rel: dict(zip(el.states, np.ravel(el.state_start(
+            None if values is None else self._element_values(rel, values))).tolist()))
+            for rel, el in self.members.items()}
+        zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
+        if values is None:
+            return self.eq.reduce(starts, zeros, numeric)
+        return eliminate(self.eq.top, self.eq.relations(starts, zeros, numeric))
+
+    def _check_inertia(self, red: Reduction, values: PerElement) -> None:
         """Every coordinate left must carry inertia, else its acceleration is undetermined."""
-        red = eliminate(self.eq.top, self.eq.relations(
-            {r: {s: 0.0 for s in el.states} for r, el in self.members.items()},
-            {r: {i: 0.0 for i in el.inputs} for r, el in self.members.items()}, values))
-        index = {j: i for i, j in enumerate(red.free)}
         M = np.zeros((self.dof, self.dof))
         for rel, el in self.members.items():
             for pin, inertia in el.masses(values[rel]):
-                g = np.zeros(self.dof)
-                for j, c in red.rows[self.eq.top.node(rel, pin)].items():
-                    g[index[j]] = float(c)
+                g = red.numeric_row(self.eq.top.node(rel, pin))
                 M += float(inertia) * np.outer(g, g)
         for i, j in enumerate(red.free):
             if M[i, i] <= 0:
@@ -477,23 +491,14 @@ class NetworkBlock(Block):
     def state_start(self, values: dict[str, np.ndarray] | None = None) -> np.ndarray:
         """q and qd at t = 0 from the inertias' start values, which the rigid relations must allow."""
         vals = self.values if values is None else values
-        numeric = {rel: {prm.name: np.asarray(vals[f"{rel}.{prm.name}"], float) for prm in el.parameters}
-                   for rel, el in self.members.items()}
-        numeric = {r: {k: (float(v) if v.ndim == 0 else v) for k, v in d.items()} for r, d in numeric.items()}
-        own_start = {rel: dict(zip(el.states, np.ravel(el.state_start(self._element_values(rel, vals))).tolist()))
-                     for rel, el in self.members.items()}
-        zeros = {rel: {i: 0.0 for i in el.inputs} for rel, el in self.members.items()}
-        red = eliminate(self.eq.top, self.eq.relations(own_start, zeros, numeric))
-        index = {j: i for i, j in enumerate(red.free)}
+        numeric = {rel: _numbers(self._element_values(rel, vals)) for rel in self.members}
+        red = self._numeric_reduction(numeric, vals)
         rows, pos, vel, who = [], [], [], []
         for rel, el in self.members.items():
             if isinstance(el, InertiaBase):
                 node = self.eq.top.node(rel, "flange_a")
-                g = np.zeros(self.dof)
-                for j, c in red.rows[node].items():
-                    g[index[j]] = float(c)
                 d = el.domain
-                rows.append(g)
+                rows.append(red.numeric_row(node))
                 pos.append(float(el.start_position(numeric[rel])) - float(red.offset[node].pos))
                 vel.append(float(numeric[rel][f"{d.vel}_start"]) - float(red.offset[node].vel))
                 who.append(rel)
@@ -520,6 +525,11 @@ class NetworkBlock(Block):
         """One element's parameter values out of this block's (``element.parameter`` names)."""
         el = self.members[rel]
         return {prm.name: values[f"{rel}.{prm.name}"] for prm in el.parameters}
+
+
+def _numbers(values: dict[str, Any]) -> dict[str, Any]:
+    """Parameter values as the numeric pass of the equations takes them: floats, arrays for tables."""
+    return {k: (float(v) if np.ndim(v) == 0 else np.asarray(v, float)) for k, v in values.items()}
 
 
 def _put(block: Block, spec: PortSpec) -> None:
@@ -589,7 +599,7 @@ class Absorbed:
         if name in self.aliases:
             return self.aliases[name]
         path, _, port = name.partition(".")
-        return ".".join(self.inputs.get((path, port), [(path, port)])[0])
+        return ".".join(self.redirect_input(path, port)[0])
 
 
 def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
