@@ -15,6 +15,7 @@ import numpy as np
 
 import jointsim.components as components
 from jointsim.components.block import Block, ModelError, Parameter, suggest
+from jointsim.systems.network import NetworkBlock
 from jointsim.systems.overrides import resolved_unit
 
 
@@ -214,7 +215,7 @@ def describe(diagram: Any) -> str:
             lines += ["", f"acausal network: {exc}"]
         else:
             for path, blk in plan.blocks.items():
-                if hasattr(blk, "dof") and hasattr(blk, "members"):
+                if isinstance(blk, NetworkBlock):
                     lines += ["", f"{path}: acausal network of {len(blk.members)} elements, {blk.dof} degree(s) of "
                               f"freedom ({2 * blk.dof} states q, qd); its variables are results by element name"]
     return "\n".join(lines)

@@ -12,6 +12,7 @@ the per-joint torque loops (components.control.JointTorquePD).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -44,12 +45,9 @@ def sized(prm: Parameter, m: int, n: int) -> Parameter:
     if arr.ndim == 2:
         diag = np.diag(arr)
         new = np.diag(np.concatenate([diag[:3], np.full(m - 3, diag[3])]) if m >= 3 else diag[:m]).tolist()
-        return Parameter(prm.name, new, prm.unit, prm.description, prm.lower, prm.upper, prm.positive, prm.check,
-                         prm.source)
+        return replace(prm, default=new)
     if arr.ndim == 1 and arr.size == 4:
-        new = tuple(np.concatenate([arr, np.full(max(n - 4, 0), arr[-1])])[:n])
-        return Parameter(prm.name, new, prm.unit, prm.description, prm.lower, prm.upper, prm.positive, prm.check,
-                         prm.source)
+        return replace(prm, default=tuple(np.concatenate([arr, np.full(max(n - 4, 0), arr[-1])])[:n]))
     return prm
 
 

@@ -9,7 +9,7 @@ motion-causal flange per joint (an unconnected flange is a free joint).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -216,7 +216,7 @@ class Manipulator(Block):
             return "beyond the URDF's joint limits: " + "; ".join(bad) if bad else None
 
         q0 = next(p for p in block.parameters if p.name == "q0")
-        bounded = Parameter(q0.name, q0.default, q0.unit, q0.description + " (within the URDF's limits)", check=within)
+        bounded = replace(q0, description=q0.description + " (within the URDF's limits)", check=within)
         block.parameters = tuple(bounded if p.name == "q0" else p for p in block.parameters)
         block.set_parameter("q0", block.values["q0"])  # the start itself is checked
         return block
