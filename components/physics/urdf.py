@@ -204,20 +204,18 @@ def parse(path: str | Path, tool_frame: str | None = None, base_link: str | None
     body = Inertial()
     pending: dict[str, Any] = {}
 
-    def attach(link_name: str, R: np.ndarray, p: np.ndarray, skip: str | None) -> Inertial:
+    def attach(link_name: str, R: np.ndarray, p: np.ndarray) -> Inertial:
         """link_name's inertial and every fixed subtree off the way, in the body frame."""
         total = _inertial(links[link_name], f"URDF {path}: link {link_name}").moved(R, p)
         for j in children[link_name]:
-            if j == skip:
-                continue
-            if j in on_way:
+            if j in on_way:  # the chain goes on there
                 continue
             if joints[j].get("type") in MOVABLE or movable_below(child(j)):
                 moving = j if joints[j].get("type") in MOVABLE else movable_below(child(j))[0]
                 raise ModelError(f"URDF {path}: joint {moving} branches off the chain to {tool_frame}; a serial arm "
                                  "cannot hold it (give another tool_frame, or fix that joint in the URDF)")
             Rj, pj = _origin(joints[j].find("origin"), f"URDF {path}: joint {j}")
-            total = total.plus(attach(child(j), R @ Rj, R @ pj + p, None))
+            total = total.plus(attach(child(j), R @ Rj, R @ pj + p))
         return total
 
     started = False
@@ -225,9 +223,9 @@ def parse(path: str | Path, tool_frame: str | None = None, base_link: str | None
         el = joints.get(jname) if jname else None
         parent_link = el.find("parent").get("link") if el is not None else tool_frame  # type: ignore[union-attr]
         if started:
-            body = body.plus(attach(parent_link, R_acc, p_acc, jname))  # the parent link belongs to the current body
+            body = body.plus(attach(parent_link, R_acc, p_acc))  # the parent link belongs to the current body
         else:
-            attach(parent_link, R_acc, p_acc, jname)  # the fixed base: no dynamics, but no branch may move
+            attach(parent_link, R_acc, p_acc)  # the fixed base: no dynamics, but no branch may move
         if el is None:
             break
         Rj, pj = _origin(el.find("origin"), f"URDF {path}: joint {jname}")
@@ -236,10 +234,9 @@ def parse(path: str | Path, tool_frame: str | None = None, base_link: str | None
             continue
         if started:
             chain_joints.append(Joint(**pending, body=body))  # type: ignore[arg-type]
-        axis = _floats((el.find("axis").get("xyz") if el.find("axis") is not None else None), 3, 0.0,
-                       f"URDF {path}: joint {jname} axis")
-        if el.find("axis") is None:
-            axis = np.array([1.0, 0.0, 0.0])  # URDF's default
+        axis_el = el.find("axis")  # none: URDF's default axis, x
+        axis = np.array([1.0, 0.0, 0.0]) if axis_el is None else _floats(axis_el.get("xyz"), 3, 0.0,
+                                                                          f"URDF {path}: joint {jname} axis")
         if np.linalg.norm(axis) == 0:
             raise ModelError(f"URDF {path}: joint {jname} has a zero axis")
         limit, dyn = el.find("limit"), el.find("dynamics")
