@@ -72,7 +72,8 @@ def controller_counts(n: int) -> dict[str, dict[str, int]]:
     links = generic_chain(n)
     q, dq, dqr, ddqr = (ca.SX.sym(s, n) for s in ("q", "dq", "dq_r", "ddq_r"))
     g, F = ca.SX.sym("g", 3), ca.SX.sym("F", 6)
-    vdc = ca.Function("vdc", [q, dq, dqr, ddqr, F, g], [VDCChain(links).required_torque(q, dq, dqr, ddqr, F, g)])
+    chain = VDCChain.from_dh(links)
+    vdc = ca.Function("vdc", [q, dq, dqr, ddqr, F, g], [chain.required_torque(q, dq, dqr, ddqr, F, g)])
     lag = ca.Function("lagrangian", [q, dq, dqr, ddqr, g], [lagrangian_torque(links, q, dq, dqr, ddqr, g)])
     return {"vdc": count(vdc), "lagrangian": count(lag)}
 

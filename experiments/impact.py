@@ -26,7 +26,7 @@ from jointsim.analysis.paper_table import markdown as paper_markdown
 from jointsim.analysis.steady import steady_state
 from jointsim.components import params as param_sets
 from jointsim.components.basic import Demux, Mux, Sum
-from jointsim.components.block import ModelError, suggest
+from jointsim.components.block import Block, ModelError, suggest
 from jointsim.components.control import JointTorquePD
 from jointsim.components.control.impedance import (
     FBCSIC,
@@ -128,48 +128,66 @@ def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "s
     end = x0 - np.array([0.0, 0.0, GAP + penetration, 0.0])
     d.add(VectorRamp("ref", x0, end, t_start=T_MOVE, duration=(GAP + penetration) / SPEED,
                      quantity=TaskPosition, rate_quantity=TaskVelocity))
-    d.add(Mux("tau_meas", 4, Torque))
-    d.add(Mux("dtheta", 4, AngularVelocity))
-    d.add(Mux("theta", 4, Angle))
-    for i in range(4):
-        d.connect(f"joint{i + 1}.tau_meas", f"tau_meas.u{i + 1}")
-        d.connect(f"joint{i + 1}.dtheta", f"dtheta.u{i + 1}")
-        d.connect(f"joint{i + 1}.theta_meas", f"theta.u{i + 1}")
-    d.add(GravityCompensation("gravity", arm))
-    d.connect("enc_q.phi_meas", "gravity.q")
     pos, neg, v_min = coefficients_from_fit(friction_fit) if friction_fit else ideal_identification(params)
-    d.add(FrictionCompensation("fcomp", 4, pos, neg, v_min, enabled=1.0 if friction_comp else 0.0))
-    d.connect("dtheta.y", "fcomp.dtheta")
+    fcomp = FrictionCompensation("fcomp", 4, pos, neg, v_min, enabled=1.0 if friction_comp else 0.0)
     cls = SCHEMES[scheme]
     names = {p.name for p in cls.parameters}
     kw: dict[str, Any] = {"q0": Q0} if "q0" in names else {}
     if "K_joint" in names:
         kw["K_joint"] = tuple(np.atleast_1d(param_sets.load(params)["joint"]["stiffness_Nm_per_rad"]).tolist())
-    d.add(cls("ctrl", arm, **kw))
-    for src, dst in (("enc_q.phi_meas", "q"), ("arm.dq", "dq"), ("tau_meas.y", "tau_meas"), ("gravity.tau_g", "tau_g"),
-                     ("ref.y", "x_ref"), ("ref.dy", "dx_ref"), ("theta.y", "theta"), ("dtheta.y", "dtheta")):
-        d.connect(src, f"ctrl.{dst}")
-    d.add(Demux("fc", 4, Torque))
-    d.connect("fcomp.tau_fc", "fc.u")
-    d.add(Demux("cmd", 4, Torque))
-    d.connect("ctrl.tau", "cmd.u")
-    for i in range(4):
-        d.add(Sum(f"motor{i + 1}", "++", Torque))
-        d.connect(f"fc.y{i + 1}", f"motor{i + 1}.u2")
-        d.connect(f"motor{i + 1}.y", f"joint{i + 1}.tau_m")
-        if scheme == "fb-js-ic":  # joint torque loops at 20 kHz track tau_d = J^T F_d + g
-            d.add(JointTorquePD(f"tq{i + 1}"))
-            d.connect(f"cmd.y{i + 1}", f"tq{i + 1}.tau_d")
-            d.connect(f"joint{i + 1}.tau_meas", f"tq{i + 1}.tau")
-            d.connect(f"tq{i + 1}.tau_m", f"motor{i + 1}.u1")
-        else:
-            d.connect(f"cmd.y{i + 1}", f"motor{i + 1}.u1")
+    control_with_scheme(d, arm, cls("ctrl", arm, **kw), fcomp, torque_loops=scheme == "fb-js-ic")
     for path, value in overrides.items():
         d.set(path, value)
     d.scenario = dict(DEFAULTS)
     d.experiment = {"scheme": scheme, "friction_comp": friction_comp, "penetration": penetration,
                     "surface_k": surface_k, "z_surface": z_surface, "x0": x0.tolist(), "z_ref_end": float(end[2])}
     return d
+
+
+def control_with_scheme(d: Diagram, arm: Any, ctrl: Block, fcomp: FrictionCompensation | None = None,
+                        torque_loops: bool = False, reference: str = "ref") -> None:
+    """Close paper A's loops on a flexible arm ``d`` (systems.arm.flexible_arm, any number of joints):
+    the task controller ``ctrl`` (one of SCHEMES) reads the link encoders, link speeds, joint torque
+    sensors, motor-side angles and speeds, gravity compensation and ``reference``'s y, dy;
+    ``fcomp``'s torque is added to each motor command; ``torque_loops`` puts a joint torque PD per
+    joint (FB-JS-IC, Fig. 2) between the controller's tau_d and the motor."""
+    n = arm.n
+    d.add(Mux("tau_meas", n, Torque))
+    d.add(Mux("dtheta", n, AngularVelocity))
+    d.add(Mux("theta", n, Angle))
+    for i in range(n):
+        d.connect(f"joint{i + 1}.tau_meas", f"tau_meas.u{i + 1}")
+        d.connect(f"joint{i + 1}.dtheta", f"dtheta.u{i + 1}")
+        d.connect(f"joint{i + 1}.theta_meas", f"theta.u{i + 1}")
+    d.add(GravityCompensation("gravity", arm))
+    d.connect("enc_q.phi_meas", "gravity.q")
+    if fcomp is not None:
+        d.add(fcomp)
+        d.connect("dtheta.y", f"{fcomp.name}.dtheta")
+    d.add(ctrl)
+    for src, dst in (("enc_q.phi_meas", "q"), ("arm.dq", "dq"), ("tau_meas.y", "tau_meas"), ("gravity.tau_g", "tau_g"),
+                     (f"{reference}.y", "x_ref"), (f"{reference}.dy", "dx_ref"), ("theta.y", "theta"),
+                     ("dtheta.y", "dtheta")):
+        d.connect(src, f"{ctrl.name}.{dst}")
+    if fcomp is not None:
+        d.add(Demux("fc", n, Torque))
+        d.connect(f"{fcomp.name}.tau_fc", "fc.u")
+    d.add(Demux("cmd", n, Torque))
+    d.connect(f"{ctrl.name}.tau", "cmd.u")
+    for i in range(n):
+        motor = f"joint{i + 1}.tau_m"
+        if fcomp is not None:
+            d.add(Sum(f"motor{i + 1}", "++", Torque))
+            d.connect(f"fc.y{i + 1}", f"motor{i + 1}.u2")
+            d.connect(f"motor{i + 1}.y", motor)
+            motor = f"motor{i + 1}.u1"
+        if torque_loops:  # joint torque loops at 20 kHz track tau_d = J^T F_d + g
+            d.add(JointTorquePD(f"tq{i + 1}"))
+            d.connect(f"cmd.y{i + 1}", f"tq{i + 1}.tau_d")
+            d.connect(f"joint{i + 1}.tau_meas", f"tq{i + 1}.tau")
+            d.connect(f"tq{i + 1}.tau_m", motor)
+        else:
+            d.connect(f"cmd.y{i + 1}", motor)
 
 
 FORCE_BAND_REL, FORCE_BAND_ABS = 0.05, 0.2  # a settled force stays within 5 % (at least 0.2 N) of its level

@@ -8,18 +8,17 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 from jointsim.analysis.energy import audited, energy_balance, markdown_table, virtual_power_flows
-from jointsim.components import params as param_sets
 from jointsim.components.basic import Demux
 from jointsim.components.block import Block, ModelError, suggest
 from jointsim.components.control.cartesian_b import LAWS, CartesianImpedanceB, TaskKinematics
 from jointsim.components.control.flexible_joint import AdaptiveJointController
 from jointsim.components.control.path_generator import PathGenerator
-from jointsim.components.physics.friction import PaperBFriction
+from jointsim.components.physics.friction import FrictionModel, PaperBFriction
 from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.physics.manipulator import Manipulator
 from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Torque
-from jointsim.systems.arm import flexible_arm
+from jointsim.systems.arm import at_joint, drives_of, flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Option
 
@@ -30,21 +29,27 @@ LAW_OPTION = Option("--law", "law", "VDC-based, classical or curtailed classical
 
 def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: Sequence[Block] = (),
                 law: str = "vdc", friction_mode: str = "adaptive", collision_detection: bool = True,
-                params: str = "sooss_4dof", motor: str = "lag", energy: bool = False) -> Diagram:
-    """``reference`` has outputs y, dy, ddy (task x, y, z, Ry and rates); ``energy`` audits the arm."""
+                params: str = "sooss_4dof", motor: str = "lag", energy: bool = False,
+                arm: Manipulator | None = None, friction: FrictionModel | None = None) -> Diagram:
+    """``reference`` has outputs y, dy, ddy (the task coordinates and rates: x, y, z, Ry for paper B's
+    arm, the tool pose for a URDF arm); ``energy`` audits the arm. ``arm``: an arm of one's own
+    (``Manipulator.from_urdf``) with the drives of ``params`` (systems.arm.drives_of); ``friction``
+    replaces every joint's friction (and is the joint controllers' nominal model where it has paper
+    B's form)."""
     if law not in LAWS:
         raise ModelError(f"unknown impedance law '{law}'{suggest(law, list(LAWS))}")
     if friction_mode not in FRICTION_MODES:
         hint = suggest(friction_mode, list(FRICTION_MODES))
         raise ModelError(f"unknown friction compensation '{friction_mode}'{hint}")
-    data = param_sets.load(params)
-    d = flexible_arm(params, motor, name=name, q0=q0, environment=environment, energy=energy)
+    data = drives_of(params, arm)
+    d = flexible_arm(params, motor, name=name, q0=q0, environment=environment, energy=energy, arm=arm,
+                     friction=friction)
     arm = d._leaf_block("arm").arm
     d.add(reference)
     d.add(TaskKinematics("task", arm))
     d.connect("enc_q.phi_meas", "task.q")
     d.connect("arm.dq", "task.dq")
-    d.add(PathGenerator("pg", enabled=1.0 if collision_detection else 0.0))
+    d.add(PathGenerator("pg", size=arm.task_size, enabled=1.0 if collision_detection else 0.0))
     for src, dst in ((f"{reference.name}.y", "x_d"), (f"{reference.name}.dy", "dx_d"),
                      (f"{reference.name}.ddy", "ddx_d"), ("task.x", "x"), ("task.dx", "dx")):
         d.connect(src, f"pg.{dst}")
@@ -59,16 +64,13 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
         d.connect(f"cart.{sig}", f"{sig}_j.u")
     d.connect("enc_q.phi_meas", "q_meas_j.u")
     d.connect("arm.dq", "dq_meas_j.u")
-    ratio = float(data["joint"]["gear_ratio"])
     for i in range(arm.n):
-        nominal = friction_from_params(data["friction"], i, ratio)
-        if not isinstance(nominal, PaperBFriction):
-            raise ModelError(f"paper B joint control needs the paper-B friction model in {params} [friction]")
+        nominal = nominal_friction(data, i, friction)
         vals = [float(p.default) for p in nominal.parameters[:4]]
         jc = AdaptiveJointController(
             f"jc{i + 1}", nominal, external_tau_r=True, mode=FRICTION_MODES[friction_mode],
-            B=float(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"])[i]),
-            K=float(np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"])[i]), K_nominal=tuple(vals))
+            B=at_joint(data["joint"], "motor_side_inertia_kgm2", i),
+            K=at_joint(data["joint"], "stiffness_Nm_per_rad", i), K_nominal=tuple(vals))
         d.add(jc)
         j = f"joint{i + 1}"
         # the joint level realises tau_r around the measured link angle with the required rates
@@ -79,6 +81,20 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
             d.connect(src, f"jc{i + 1}.{dst}")
         d.connect(f"jc{i + 1}.tau_m", f"{j}.tau_m")
     return d
+
+
+def nominal_friction(data: dict[str, Any], joint: int, plant: FrictionModel | None = None) -> PaperBFriction:
+    """Joint ``joint``'s friction model in the joint controller (paper B Eq. 14-16): the plant's own
+    (``plant``, or the drive set's [friction]) where it has paper B's form; otherwise paper B's form
+    with the model's Coulomb and viscous levels (a0, a2; a1 = H = 0: no Stribeck rise, no ripple
+    known), which the adaptation (Eq. 17) then corrects."""
+    ratio = at_joint(data["joint"], "gear_ratio", joint)
+    model = plant or friction_from_params(data.get("friction", {"model": "none"}), joint, ratio)
+    if isinstance(model, PaperBFriction):
+        return model
+    section = data.get("friction", {})
+    return PaperBFriction(a0=at_joint(section, "coulomb_Nm", joint, 0.0), a1=0.0,
+                          a2=at_joint(section, "viscous_Nms_per_rad", joint, 0.0), H=0.0, g1=0.0, ratio=ratio)
 
 
 def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:

@@ -33,7 +33,8 @@ def split(target: str) -> tuple[Path, str | None]:
 def start_pose(arm: Any) -> np.ndarray:
     """Mid-range of each limited joint, 0 for an unlimited one: away from the limits."""
     lo, hi = arm.limits["lower"], arm.limits["upper"]
-    return np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    limited = np.isfinite(lo) & np.isfinite(hi)
+    return np.where(limited, 0.5 * (np.where(limited, lo, 0.0) + np.where(limited, hi, 0.0)), 0.0)
 
 
 def build_for(target: str, **overrides: Any) -> Diagram:

@@ -496,6 +496,90 @@ def _analysis_time() -> dict[str, dict[str, Any]]:
                                     "met": an < 10.0}}
 
 
+def _example_robot(rel: str) -> Path | None:
+    """A URDF of example-robot-data (a test dependency: pip install example-robot-data), if installed."""
+    import site
+
+    for root in site.getsitepackages():
+        path = Path(root) / "cmeel.prefix" / "share" / "example-robot-data" / "robots" / rel
+        if path.exists():
+            return path
+    return None
+
+
+def _forward_dynamics(arm: Any) -> Any:
+    """An arm's forward dynamics ddq(q, dq, tau) as a CasADi Function: M from the RNEA's Jacobian, the
+    RNEA bias, an unrolled LDL^T solve (what each integration stage evaluates)."""
+    import casadi as ca
+
+    q, dq, tau = (ca.SX.sym(s, arm.n) for s in ("q", "dq", "tau"))
+    ddq = arm.forward_dynamics_expr(q, dq, tau, ca.SX.zeros(6), ca.DM(arm.gravity_vector))
+    return ca.Function("fd", [q, dq, tau], [ddq])
+
+
+def _evaluation_costs_us(functions: dict[str, Any], evaluations: int, native_code: bool) -> dict[str, float]:
+    """Microseconds per evaluation of each function, over ``evaluations`` random states in one mapped
+    call (no Python per state); the fastest of nine rounds, the functions taking turns in each round
+    so that the machine's other work disturbs them alike."""
+    from jointsim.systems.codegen import native
+
+    rng = np.random.default_rng(0)
+    calls = {}
+    for label, f in functions.items():
+        mapped = f.map(evaluations, "serial")
+        calls[label] = (native(mapped)[0] if native_code else mapped,
+                        [rng.uniform(-1.0, 1.0, (f.size1_in(i), evaluations)) for i in range(f.n_in())])
+    best = dict.fromkeys(functions, np.inf)
+    for _ in range(9):
+        for label, (call, args) in calls.items():
+            t0 = time.perf_counter()
+            call(*args)
+            best[label] = min(best[label], time.perf_counter() - t0)
+    return {label: t / evaluations * 1e6 for label, t in best.items()}
+
+
+def run_arms(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """Issue 35's speed figure: the compiled forward dynamics of paper B's 4-DOF arm (DH, and the
+    same arm as a URDF) beside real robots' URDFs (UR5: 6 joints, xArm7: 7; from example-robot-data
+    where installed), per evaluation and as instructions, and how the symbolic model grows with n
+    (generic DH chains of 2-8 links: the exponent of a power-law fit)."""
+    from jointsim.analysis.opcount import generic_chain
+    from jointsim.components.params import __file__ as params_init
+    from jointsim.components.physics.manipulator import Manipulator, RigidArm
+    from jointsim.components.physics.urdf import URDFArm, parse
+
+    native_code = not quick
+    evaluations = 200 if quick else 20000
+    how = "compiled C" if native_code else "CasADi VM"
+    arms: dict[str, Any] = {"4dof_dh": Manipulator.from_params("sooss_4dof").arm,
+                            "4dof_urdf": URDFArm(parse(Path(params_init).parent / "sooss_4dof.urdf"))}
+    for label, rel, tool in (("ur5", "ur_description/urdf/ur5_robot.urdf", "tool0"),
+                             ("xarm7", "xarm_description/urdf/xarm7.urdf", None)):
+        path = _example_robot(rel)
+        if path is not None:
+            arms[label] = URDFArm(parse(path, tool))
+    functions = {label: _forward_dynamics(arm) for label, arm in arms.items()}
+    costs = _evaluation_costs_us(functions, evaluations, native_code)
+    figures: dict[str, dict[str, Any]] = {}
+    for label, arm in arms.items():
+        us = costs[label]
+        figures[f"arms.{label}_forward_dynamics_us"] = {
+            "value": us, "unit": f"us per evaluation ({arm.n} joints, {functions[label].n_instructions()} "
+            f"instructions, {how})"}
+        figures[f"arms.{label}_relative_to_4dof_dh"] = {"value": us / costs["4dof_dh"],
+                                                        "unit": "x the 4-DOF DH arm's cost"}
+    if len(arms) == 2:
+        figures["arms.real_robots"] = {"value": 0, "unit": "URDFs measured (pip install example-robot-data for "
+                                       "the UR5 and xArm7)"}
+    sizes = (2, 3, 4, 5, 6, 7, 8)
+    counts = [_forward_dynamics(RigidArm(generic_chain(k))).n_instructions() for k in sizes]
+    slope = float(np.polyfit(np.log(sizes), np.log(counts), 1)[0])
+    figures["arms.instruction_growth_exponent"] = {
+        "value": slope, "unit": f"instructions ~ n^p over n = 2..8 ({counts[0]} at n = 2, {counts[-1]} at n = 8; "
+        "RNEA is O(n), M from its Jacobian O(n^2), the LDL^T solve O(n^3))"}
+    return figures
+
+
 def solve_ivp_baseline(quick: bool = False) -> dict[str, dict[str, Any]]:
     """The joint_torque closed loop (BLDC + FOC + torque PD at 20 kHz around a flexible joint) in the
     compiled engine against benchmarks/joint_torque_solve_ivp.py, both recording every sample."""

@@ -238,8 +238,8 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("bench", help="benchmarks that print their figures")
     sp.add_argument("which", nargs="?", default="all",
-                    choices=["all", "core", "opcount", "flagship", "sweep", "acausal"],
-                    help="all (default): core, flagship, sweep and acausal, every speed target in one report")
+                    choices=["all", "core", "opcount", "flagship", "sweep", "acausal", "arms"],
+                    help="all (default): core, flagship, sweep, acausal and arms, every speed target in one report")
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     sp.set_defaults(func=cmd_bench)
@@ -566,7 +566,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return 0 if vdc < lag else 1
 
     runs = {"core": bench.run_core, "flagship": bench.run_flagship, "sweep": bench.run_sweep_scaling,
-            "acausal": bench.run_acausal}
+            "acausal": bench.run_acausal, "arms": bench.run_arms}
     figures: dict[str, dict[str, Any]] = {}
     for name in runs if args.which == "all" else (args.which,):
         group = runs[name](quick=args.quick)

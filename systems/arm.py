@@ -37,7 +37,8 @@ from .diagram import Diagram
 MOTORS = ("bldc", "lag")
 
 
-def _at(section: dict[str, Any], key: str, joint: int, default: float | None = None) -> float:
+def at_joint(section: dict[str, Any], key: str, joint: int, default: float | None = None) -> float:
+    """``section[key]`` for joint ``joint`` (0-based): a scalar serves every joint, a list one each."""
     if key not in section:
         if default is None:
             raise KeyError(key)
@@ -56,26 +57,27 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
         raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
     jp, cl = data["joint"], data.get("current_loop", {})
     sp, fp = data.get("sensors", {}), data.get("friction", {"model": "none"})
-    ratio = _at(jp, "gear_ratio", joint)
-    stiffness = _at(jp, "stiffness_Nm_per_rad", joint)
+    ratio = at_joint(jp, "gear_ratio", joint)
+    stiffness = at_joint(jp, "stiffness_Nm_per_rad", joint)
     d = Diagram(name)
     d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
     hd = d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
-                             B=_at(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
-    d.add(TorsionalSpring("spring", K=stiffness, D=_at(jp, "spring_damping_Nms_per_rad", joint, 0.0), energy=energy))
-    d.add(TorqueSensor("tsens", noise=_at(sp, "torque_noise_Nm", joint, 0.0),
-                       cutoff=_at(sp, "torque_filter_Hz", joint, 2000.0),
-                       seed=float(int(_at(sp, "seed", joint, 1.0)) * 97 + joint + 1),
-                       sample_period=sensor_period or _at(cl, "sample_period_s", joint, 50e-6)))
-    d.add(Encoder("enc_m", counts=_at(sp, "motor_encoder_counts", joint, 4096.0), ratio=ratio))
-    bandwidth = _at(cl, "bandwidth_Hz", joint, 1000.0)
+                             B=at_joint(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
+    d.add(TorsionalSpring("spring", K=stiffness, D=at_joint(jp, "spring_damping_Nms_per_rad", joint, 0.0),
+                          energy=energy))
+    d.add(TorqueSensor("tsens", noise=at_joint(sp, "torque_noise_Nm", joint, 0.0),
+                       cutoff=at_joint(sp, "torque_filter_Hz", joint, 2000.0),
+                       seed=float(int(at_joint(sp, "seed", joint, 1.0)) * 97 + joint + 1),
+                       sample_period=sensor_period or at_joint(cl, "sample_period_s", joint, 50e-6)))
+    d.add(Encoder("enc_m", counts=at_joint(sp, "motor_encoder_counts", joint, 4096.0), ratio=ratio))
+    bandwidth = at_joint(cl, "bandwidth_Hz", joint, 1000.0)
     if motor == "bldc":
         mp = motor_params(data["motor"], joint)
         d.add(BLDCMotor("motor", **mp))
         d.add(FOCCurrentController("foc", R=mp["R"], L=mp["Lq"], kt=mp["kt"], pole_pairs=mp["pole_pairs"],
-                                   bandwidth=bandwidth, v_dc=_at(data["motor"], "voltage_V", joint),
-                                   i_max=_at(data["motor"], "current_limit_A", joint),
-                                   sample_period=_at(cl, "sample_period_s", joint, 50e-6)))
+                                   bandwidth=bandwidth, v_dc=at_joint(data["motor"], "voltage_V", joint),
+                                   i_max=at_joint(data["motor"], "current_limit_A", joint),
+                                   sample_period=at_joint(cl, "sample_period_s", joint, 50e-6)))
         d.connect("gear.y", "foc.tau_ref")
         d.connect("foc.v_d", "motor.v_d")
         d.connect("foc.v_q", "motor.v_q")
@@ -128,6 +130,14 @@ def drive_data(drives: str | Path, arm: Manipulator) -> dict[str, dict[str, Any]
     return data
 
 
+def drives_of(params: str, arm: Manipulator | None = None) -> dict[str, dict[str, Any]]:
+    """The drive parameters of a flexible arm: the set ``params`` for paper B's arm, drive_data of
+    ``params`` (default: generic_drives) for an arm of one's own."""
+    if arm is None:
+        return param_sets.load(params)
+    return drive_data("generic_drives" if params == "sooss_4dof" else params, arm)
+
+
 def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "arm_system",
                  q0: Any = None, preload: bool = True, environment: Sequence[Block] = (),
                  friction: FrictionModel | None = None, energy: bool = False, arm: Manipulator | None = None
@@ -140,11 +150,10 @@ def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "a
     audits the links, drives and springs (analysis.energy.energy_balance). ``arm``: an arm of one's
     own (``Manipulator.from_urdf``), its drives from the set ``params`` (drive_data; default for such
     an arm: generic_drives)."""
+    data = drives_of(params, arm)
     if arm is None:
-        data = param_sets.load(params)
         arm = Manipulator.from_params(params, name="arm", q0=q0, energy=energy)
     else:
-        data = drive_data("generic_drives" if params == "sooss_4dof" else params, arm)
         if q0 is not None:
             arm.set_parameter("q0", q0)
         q0 = arm.values["q0"]

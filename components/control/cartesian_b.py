@@ -1,10 +1,12 @@
-"""Paper B's Cartesian impedance controllers for the 4-DOF arm in task coordinates
-x = [x, y, z, Ry] (Tab. 3): VDC (Eq. 7-11), classical (Eq. 6, with Lambda and mu) and the
-curtailed classical law of the experiment (without Lambda and mu). Target impedance (Eq. 1)
+"""Paper B's Cartesian impedance controllers in task coordinates, x = [x, y, z, Ry] for the 4-DOF
+arm (Tab. 3) and the tool pose [x, y, z, roll, pitch, yaw] for a URDF arm: VDC (Eq. 7-11),
+classical (Eq. 6, with Lambda and mu) and the curtailed classical law of the experiment (without
+Lambda and mu). Target impedance (Eq. 1)
 with dx = x - x_d: the robot's tip force is F_imp = -D ddx - K dx.
 
 Required motion (Eq. 7, in task space): dx_r = dx_d - lam dx, ddx_r = ddx_d - lam d(dx), mapped
-to joints with the task Jacobian: dq_r = J^-1 dx_r, ddq_r = J^-1 (ddx_r - dJ dq_r). Outputs the
+to joints with the task Jacobian: dq_r = J^-1 dx_r, ddq_r = J^-1 (ddx_r - dJ dq_r) (least-norm
+for a redundant arm). Outputs the
 required joint torque ``tau_r`` and the joint references ``q_d, dq_d, ddq_d`` (q_d by one Newton
 step of inverse kinematics per sample) and the required joint motion ``dq_r, ddq_r``. The joint
 controllers (Eq. 18-19) realise tau_r around the measured link angle: theta_d = q + tau_r / K with
@@ -17,10 +19,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
-from jointsim.components.physics.manipulator import RigidArm
+from jointsim.components.physics.serial_arm import SerialArm
 from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Quantity, Torque
 
-from .impedance import TaskPosition, TaskVelocity, spd_parameter
+from .impedance import TaskPosition, TaskVelocity, sized, solve, spd_parameter
 from .vdc import VDCChain
 
 TaskAcceleration = Quantity("TaskAcceleration", "m/s2|rad/s2", 4)
@@ -34,11 +36,12 @@ LAWS = ("vdc", "classical", "curtailed")
 class CartesianImpedanceB(Block):
     cartesian_period = 200e-6  # 5 kHz (paper B Tab. 4)
 
-    def __init__(self, name: str, arm: RigidArm, law: str = "vdc", **params: Any) -> None:
+    def __init__(self, name: str, arm: SerialArm, law: str = "vdc", **params: Any) -> None:
         if law not in LAWS:
             raise ModelError(f"block {name}: law '{law}' must be one of {', '.join(LAWS)}")
         self.arm, self.law = arm, law
-        self.vdc = VDCChain(arm.links)
+        self.m = arm.task_size
+        self.vdc = VDCChain.of(arm)
         self.parameters = (
             spd_parameter("K", K_PAPER_B, "N/m|N.m/rad", "target stiffness (paper B Tab. 3)"),
             spd_parameter("D", D_PAPER_B, "N.s/m|N.m.s/rad", "target damping (paper B Tab. 3)"),
@@ -48,22 +51,24 @@ class CartesianImpedanceB(Block):
             Parameter("lam", 0.0, "1/s", "required-motion gain lambda (Eq. 7)", lower=0.0),
             Parameter("q0", (0.0, 0.0, 0.0, 0.0), "rad", "start of the inverse-kinematics iteration"),
         )
+        if (self.m, arm.n) != (4, 4):  # another arm: the defaults sized to its task and joints
+            self.parameters = tuple(sized(prm, self.m, arm.n) for prm in self.parameters)
         super().__init__(name, sample_period=self.cartesian_period, **params)
 
     def declare(self) -> None:
-        n = self.arm.n
+        n, m = self.arm.n, self.m
         self.add_input("q", Angle(n))
         self.add_input("dq", AngularVelocity(n))
-        self.add_input("x_d", TaskPosition)
-        self.add_input("dx_d", TaskVelocity, default=0.0)
-        self.add_input("ddx_d", TaskAcceleration, default=0.0)
+        self.add_input("x_d", TaskPosition(m))
+        self.add_input("dx_d", TaskVelocity(m), default=0.0)
+        self.add_input("ddx_d", TaskAcceleration(m), default=0.0)
         self.add_output("tau_r", Torque(n), description="required joint torques")
         self.add_output("q_d", Angle(n))
         self.add_output("dq_d", AngularVelocity(n))
         self.add_output("ddq_d", AngularAcceleration(n))
         self.add_output("dq_r", AngularVelocity(n), description="required joint speeds (Eq. 7)")
         self.add_output("ddq_r", AngularAcceleration(n))
-        self.add_output("f_hat", None, size=4, description="estimated external force D ddx + K dx (Eq. 24)")
+        self.add_output("f_hat", None, size=m, description="estimated external force D ddx + K dx (Eq. 24)")
         self.add_state("q_ik", None, size=n, start="q0", bound=1e3)
 
     def _law(self, x: SymDict, u: SymDict, p: SymDict) -> dict[str, Any]:
@@ -76,37 +81,33 @@ class CartesianImpedanceB(Block):
         F_imp = -ca.mtimes(p["D"], de) - ca.mtimes(p["K"], e)  # the robot's tip force (Eq. 1)
         dx_r = u["dx_d"] - p["lam"] * e
         ddx_r = u["ddx_d"] - p["lam"] * de
-        dq_r = ca.solve(J, dx_r)
-        ddq_r = ca.solve(J, ddx_r - ca.mtimes(dJ, dq_r))
+        dq_r = solve(J, dx_r)
+        ddq_r = solve(J, ddx_r - ca.mtimes(dJ, dq_r))
         g = ca.DM(arm.gravity_vector)
         if self.law == "vdc":
             T = ca.substitute(arm.T_expr, arm.q, q)
             R = T[:3, :3]
-            axis = ca.substitute(self._pitch_axis(), arm.q, q)
-            f6 = ca.vertcat(ca.mtimes(R.T, F_imp[:3]), ca.mtimes(R.T, F_imp[3] * axis))  # tip wrench in B(n)
+            moment = arm.task_moment_expr(q, F_imp[3:])  # the task's rotational forces as a moment
+            f6 = ca.vertcat(ca.mtimes(R.T, F_imp[:3]), ca.mtimes(R.T, moment))  # tip wrench in the tool frame
             tau = self.vdc.required_torque(q, dq, dq_r, ddq_r, f6, g)
         else:
             grav = arm.rnea(q, ca.SX.zeros(arm.n), ca.SX.zeros(arm.n), g)
-            F = ca.solve(J.T, grav) + F_imp
+            F = solve(J.T, grav) + F_imp
             if self.law == "classical":  # Eq. 6: + Lambda ddx_r + mu dx_r
                 M = ca.substitute(arm.M_expr, arm.q, q)
                 C = arm.coriolis_expr(q, dq)
-                Ji = ca.inv(J)
+                Ji = ca.inv(J) if J.shape[0] == J.shape[1] else ca.pinv(J)
                 Lam = ca.mtimes([Ji.T, M, Ji])
                 mu = ca.mtimes([Ji.T, C - ca.mtimes([M, Ji, dJ]), Ji])
                 F = F + ca.mtimes(Lam, ddx_r) + ca.mtimes(mu, dx_r)
             tau = ca.mtimes(J.T, F)
         xq = arm.task_expr(x["q_ik"])
         Jq = ca.jacobian(xq, x["q_ik"])
-        dq_d = ca.solve(Jq, u["dx_d"])
-        ddq_d = ca.solve(Jq, u["ddx_d"] - ca.mtimes(ca.jtimes(Jq, x["q_ik"], dq_d), dq_d))
+        dq_d = solve(Jq, u["dx_d"])
+        ddq_d = solve(Jq, u["ddx_d"] - ca.mtimes(ca.jtimes(Jq, x["q_ik"], dq_d), dq_d))
         f_hat = ca.mtimes(p["D"], de) + ca.mtimes(p["K"], e)  # Eq. 24
         return {"tau": tau, "dq_d": dq_d, "ddq_d": ddq_d, "f_hat": f_hat, "xq": xq, "Jq": Jq,
                 "dq_r": dq_r, "ddq_r": ddq_r}
-
-    def _pitch_axis(self) -> Any:
-        _, frames = self.arm.fk_expr(self.arm.q)
-        return frames[1][:3, 2]  # joint 2's axis (parallel to joints 3, 4) in the base frame
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         law = self._law(x, u, p)
@@ -115,21 +116,23 @@ class CartesianImpedanceB(Block):
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         law = self._law(x, u, p)
-        return {"q_ik": x["q_ik"] + ca.solve(law["Jq"], u["x_d"] - law["xq"])}
+        return {"q_ik": x["q_ik"] + solve(law["Jq"], u["x_d"] - law["xq"])}
 
 
 class TaskKinematics(Block):
-    """x = [tool position; pitch] and dx = J dq from the link angles and speeds (stateless)."""
+    """The task coordinates x (the arm's ``task_expr``) and dx = J dq from the link angles and
+    speeds (stateless)."""
 
-    def __init__(self, name: str, arm: RigidArm) -> None:
+    def __init__(self, name: str, arm: SerialArm) -> None:
         self.arm = arm
         super().__init__(name)
 
     def declare(self) -> None:
+        m = self.arm.task_size
         self.add_input("q", Angle(self.arm.n))
         self.add_input("dq", AngularVelocity(self.arm.n))
-        self.add_output("x", TaskPosition)
-        self.add_output("dx", TaskVelocity)
+        self.add_output("x", TaskPosition(m))
+        self.add_output("dx", TaskVelocity(m))
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         xt = self.arm.task_expr(u["q"])

@@ -67,7 +67,7 @@ class _TaskController(Block):
 
     def __init__(self, name: str, arm: SerialArm, sample_period: float | None = None, **params: Any) -> None:
         self.arm = arm
-        self.m = int(arm._task.size1_out(0))  # task coordinates: 4 for paper B's arm, 6 (pose) for a URDF arm
+        self.m = arm.task_size
         if (self.m, arm.n) != (4, 4):  # another arm: every default sized to its task and joints
             self.parameters = tuple(sized(prm, self.m, arm.n) for prm in type(self).parameters)
         super().__init__(name, sample_period=sample_period or self.cartesian_period, **params)

@@ -26,14 +26,17 @@ import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
 
 from .cartesian_b import D_PAPER_B, K_PAPER_B, TaskAcceleration
-from .impedance import TaskPosition, TaskVelocity
+from .impedance import TaskPosition, TaskVelocity, sized
 
 
 class PathGenerator(Block):
     cartesian_period = 200e-6
 
-    def __init__(self, name: str, window: float = 10e-3, **params: Any) -> None:
+    def __init__(self, name: str, window: float = 10e-3, size: int = 4, **params: Any) -> None:
+        """``size``: the task coordinates (4: paper B's x, y, z, Ry; 6: a URDF arm's pose, every
+        rotation with Ry's defaults)."""
         self.n_window = max(1, int(round(window / self.cartesian_period)))
+        self.m = size
         self.parameters = (
             Parameter("K", np.diag(K_PAPER_B).tolist(), "N/m|N.m/rad", "impedance stiffness per axis", positive=True),
             Parameter("D", np.diag(D_PAPER_B).tolist(), "N.s/m|N.m.s/rad", "impedance damping per axis", lower=0.0),
@@ -46,27 +49,26 @@ class PathGenerator(Block):
                       lower=0.0, upper=1.0),
             Parameter("enabled", 1.0, "1", "1: collision detection on, 0: x_pg = x_d", lower=0.0, upper=1.0),
         )
+        if size != 4:
+            self.parameters = tuple(sized(prm, size, size) for prm in self.parameters)
         super().__init__(name, sample_period=self.cartesian_period, **params)
 
     def declare(self) -> None:
-        self.add_input("x_d", TaskPosition)
-        self.add_input("dx_d", TaskVelocity, default=0.0)
-        self.add_input("ddx_d", TaskAcceleration, default=0.0)
-        self.add_input("x", TaskPosition, description="measured task pose")
-        self.add_input("dx", TaskVelocity, description="measured task velocity")
-        self.add_output("x_pg", TaskPosition)
-        self.add_output("dx_pg", TaskVelocity)
-        self.add_output("ddx_pg", TaskAcceleration)
-        self.add_output("collision", None, size=4, description="collision flag per axis")
-        self.add_output("f_mean", None, size=4, description="windowed mean of f_hat (Eq. 25)")
-        self.add_state("buffer", None, size=4 * self.n_window, recorded=False)  # f_mean is the output
-        self.add_state("flag", None, size=4)
-        self.add_state("c", None, size=4)
-        self.add_state("dc", None, size=4)
-        self.add_state("ddc", None, size=4)
-        self.add_state("x_h", None, size=4)
-        self.add_state("dx_h", None, size=4)
-        self.add_state("x_lock", None, size=4)  # the holding pose latched at detection
+        m = self.m
+        self.add_input("x_d", TaskPosition(m))
+        self.add_input("dx_d", TaskVelocity(m), default=0.0)
+        self.add_input("ddx_d", TaskAcceleration(m), default=0.0)
+        self.add_input("x", TaskPosition(m), description="measured task pose")
+        self.add_input("dx", TaskVelocity(m), description="measured task velocity")
+        self.add_output("x_pg", TaskPosition(m))
+        self.add_output("dx_pg", TaskVelocity(m))
+        self.add_output("ddx_pg", TaskAcceleration(m))
+        self.add_output("collision", None, size=m, description="collision flag per axis")
+        self.add_output("f_mean", None, size=m, description="windowed mean of f_hat (Eq. 25)")
+        self.add_state("buffer", None, size=m * self.n_window, recorded=False)  # f_mean is the output
+        for state in ("flag", "c", "dc", "ddc", "x_h", "dx_h"):
+            self.add_state(state, None, size=m)
+        self.add_state("x_lock", None, size=m)  # the holding pose latched at detection
         self.add_state("started", None)  # the holding target starts at the first measured pose
 
     def _pg(self, x: SymDict, u: SymDict) -> dict[str, Any]:
@@ -78,15 +80,15 @@ class PathGenerator(Block):
         return {"x_pg": x_pg, "dx_pg": dx_pg, "ddx_pg": ddx_pg}
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        mean = ca.sum2(ca.reshape(x["buffer"], 4, self.n_window)) / self.n_window
+        mean = ca.sum2(ca.reshape(x["buffer"], self.m, self.n_window)) / self.n_window
         return {**self._pg(x, u), "collision": x["flag"], "f_mean": mean}
 
     def update(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         ts = self.sample_period
         pg = self._pg(x, u)
         f_hat = p["D"] * (u["dx"] - pg["dx_pg"]) + p["K"] * (u["x"] - pg["x_pg"])  # Eq. 24
-        buf = ca.vertcat(x["buffer"][4:], f_hat) if self.n_window > 1 else f_hat
-        mean = ca.sum2(ca.reshape(buf, 4, self.n_window)) / self.n_window  # Eq. 25
+        buf = ca.vertcat(x["buffer"][self.m:], f_hat) if self.n_window > 1 else f_hat
+        mean = ca.sum2(ca.reshape(buf, self.m, self.n_window)) / self.n_window  # Eq. 25
         hit = ca.fabs(mean) >= p["F_cd"]
         # the plain reference's static pressing force K (x - x_d): its damping term D (dx - dx_d) is
         # instantaneous (not windowed like Eq. 25) and, on the Ry axis (D = 57 N.m.s/rad), a 0.02 rad/s

@@ -18,11 +18,13 @@ M ddq_r + C_vdc(q, dq) dq_r + g with the C_vdc this wrench induces (``matrix_for
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 from jointsim.components.physics.manipulator import Link
+from jointsim.components.physics.urdf import Chain
 
 Z = ca.DM([0, 0, 0, 0, 0, 1])  # joint axis in twist coordinates [v; w]
 
@@ -42,49 +44,107 @@ def cross_force(V: Any) -> Any:
     return ca.vertcat(ca.horzcat(skew(w), ca.DM.zeros(3, 3)), ca.horzcat(skew(v), skew(w)))
 
 
-class VDCChain:
-    """The VDC recursion of one serial chain (standard DH links with masses and inertias)."""
+@dataclass(frozen=True)
+class VDCBody:
+    """One rigid body of the chain in its frame A(i), on joint i's axis after the joint's motion:
+    ``mount`` is the joint frame before the motion in the previous body's frame (as aU_b; None: the
+    base frame itself), ``axis`` the unit joint axis in A(i), ``inertia`` the 6x6 spatial inertia in A(i)."""
 
-    def __init__(self, links: list[Link]) -> None:
-        self.links = links
-        self.n = len(links)
-        self.M_A, self.AU_B = [], []
+    mount: Any
+    axis: tuple[float, float, float]
+    prismatic: bool
+    offset: float
+    inertia: Any
+
+
+def spatial_inertia(mass: float, com: Any, inertia: Any) -> Any:
+    """The 6x6 spatial inertia [[m I, -m S(c)], [m S(c), I_c - m S(c)^2]] of a body in a frame where its
+    centre of mass is ``com`` and ``inertia`` its inertia about that centre."""
+    c = np.asarray(com, float)
+    S = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+    return ca.DM(np.block([[mass * np.eye(3), -mass * S], [mass * S, np.asarray(inertia) - mass * S @ S]]))
+
+
+class VDCChain:
+    """The VDC recursion of one serial chain of rigid bodies (``bodies``, base to tip) with the tool
+    frame at ``tip`` (aU_b of the tool frame in the last body's frame). ``from_dh`` and ``from_urdf``
+    build the chain of either description; ``of(arm)`` picks by the arm."""
+
+    def __init__(self, bodies: list[VDCBody], tip: Any) -> None:
+        self.bodies, self.tip = bodies, tip
+        self.n = len(bodies)
+        self.M_A = [b.inertia for b in bodies]
+        # force transform into body i of the wrench at the next body's joint (the tool for the last)
+        self.outward = [b.mount for b in bodies[1:]] + [tip]
+
+    @classmethod
+    def from_dh(cls, links: list[Link]) -> VDCChain:
+        """Standard DH links: A(i) is DH frame i-1 turned by q_i about z, B(i) = DH frame i."""
+        bodies, mount = [], None
         for L in links:
             ca_, sa = np.cos(L.alpha), np.sin(L.alpha)
             R_AB = np.array([[1, 0, 0], [0, ca_, -sa], [0, sa, ca_]])  # Tz(d) Tx(a) Rx(alpha)
             p_AB = np.array([L.a, 0.0, L.d])
-            self.AU_B.append(force_transform(ca.DM(R_AB), ca.DM(p_AB)))
             c = R_AB @ np.asarray(L.com) + p_AB  # centre of mass in A
             Ic = R_AB @ np.asarray(L.inertia) @ R_AB.T
-            S = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-            self.M_A.append(ca.DM(np.block([[L.mass * np.eye(3), -L.mass * S],
-                                             [L.mass * S, Ic - L.mass * S @ S]])))
+            bodies.append(VDCBody(mount, (0.0, 0.0, 1.0), False, L.offset, spatial_inertia(L.mass, c, Ic)))
+            mount = force_transform(ca.DM(R_AB), ca.DM(p_AB))
+        return cls(bodies, mount)
 
-    def _joint_transform(self, i: int, q: Any) -> tuple[Any, Any]:
-        """B(i-1)U_A(i) (pure rotation about z by q_i + offset) and A(i)R_B(i-1)."""
-        th = q[i] + self.links[i].offset
-        c, s = ca.cos(th), ca.sin(th)
-        R = ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
-        return force_transform(R, ca.DM.zeros(3)), R
+    @classmethod
+    def from_urdf(cls, chain: Chain) -> VDCChain:
+        """A URDF chain: A(i) is joint i's frame (its body frame after merging fixed joints)."""
+        bodies = [VDCBody(force_transform(ca.DM(j.R0), ca.DM(j.p0)), tuple(float(a) for a in j.axis), j.prismatic,
+                          0.0, spatial_inertia(j.body.mass, j.body.com, j.body.inertia)) for j in chain.joints]
+        Rt, pt = chain.tool
+        return cls(bodies, force_transform(ca.DM(Rt), ca.DM(pt)))
+
+    @classmethod
+    def of(cls, arm: Any) -> VDCChain:
+        """The chain of a DH arm (``links``) or a URDF arm (``chain``)."""
+        return cls.from_urdf(arm.chain) if hasattr(arm, "chain") else cls.from_dh(arm.links)
+
+    def _joint_transform(self, i: int, q: Any) -> Any:
+        """B(i-1)U_A(i): the joint's own motion (rotation about, or translation along, its axis)."""
+        b = self.bodies[i]
+        if b.prismatic:
+            return force_transform(ca.DM.eye(3), ca.DM(b.axis) * (q[i] + b.offset))
+        th = q[i] + b.offset
+        if b.axis == (0.0, 0.0, 1.0):  # about z (every DH joint): the rotation written out
+            c, s = ca.cos(th), ca.sin(th)
+            R = ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+        else:
+            K = ca.DM(skew(ca.DM(b.axis)))
+            R = ca.DM.eye(3) + ca.sin(th) * K + (1 - ca.cos(th)) * ca.mtimes(K, K)  # Rodrigues
+        return force_transform(R, ca.DM.zeros(3))
+
+    def _axis_twist(self, i: int) -> Any:
+        b = self.bodies[i]
+        if b.axis == (0.0, 0.0, 1.0) and not b.prismatic:
+            return Z
+        return ca.DM(list(b.axis) + [0.0] * 3) if b.prismatic else ca.DM([0.0] * 3 + list(b.axis))
+
+    def _carry(self, i: int, V_prev: Any) -> Any:
+        """The previous body's twist (or the base's) in joint i's frame before its motion."""
+        mount = self.bodies[i].mount
+        return V_prev if mount is None else ca.mtimes(mount.T, V_prev)
 
     def twists(self, q: Any, dq: Any) -> list[Any]:
         """V_A(i) for i = 1..n (base to tip, Eq. 8)."""
-        out, VB = [], ca.DM.zeros(6)
+        out, VA = [], ca.DM.zeros(6)
         for i in range(self.n):
-            U, _ = self._joint_transform(i, q)
-            VA = ca.mtimes(U.T, VB) + Z * dq[i]
+            U = self._joint_transform(i, q)
+            VA = ca.mtimes(U.T, self._carry(i, VA)) + self._axis_twist(i) * dq[i]
             out.append(VA)
-            VB = ca.mtimes(self.AU_B[i].T, VA)
         return out
 
     def gravity_twists(self, q: Any, g: Any) -> list[Any]:
         """The base's gravity acceleration (as -g, like RNEA) carried into every A(i) frame."""
-        out, GB = [], ca.vertcat(-g, ca.DM.zeros(3))
+        out, GA = [], ca.vertcat(-g, ca.DM.zeros(3))
         for i in range(self.n):
-            U, _ = self._joint_transform(i, q)
-            GA = ca.mtimes(U.T, GB)
+            U = self._joint_transform(i, q)
+            GA = ca.mtimes(U.T, self._carry(i, GA))
             out.append(GA)
-            GB = ca.mtimes(self.AU_B[i].T, GA)
         return out
 
     def required_torque(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
@@ -108,10 +168,9 @@ class VDCChain:
             M = self.M_A[i]
             vr, dvr = Vr[6 * i: 6 * i + 6], dVr[6 * i: 6 * i + 6]
             f_r = ca.mtimes(M, dvr) + ca.mtimes(cross_force(V[i]), ca.mtimes(M, vr)) + ca.mtimes(M, G[i])  # Eq. 10
-            FA = f_r + ca.mtimes(self.AU_B[i], FB)  # Eq. 9
-            tau[i] = ca.dot(Z, FA)  # Eq. 11
-            U, _ = self._joint_transform(i, q)
-            FB = ca.mtimes(U, FA)  # F_B(i-1)
+            FA = f_r + ca.mtimes(self.outward[i], FB)  # Eq. 9
+            tau[i] = ca.dot(self._axis_twist(i), FA)  # Eq. 11
+            FB = ca.mtimes(self._joint_transform(i, q), FA)  # F_B(i-1)
         return ca.vertcat(*tau)
 
     def matrix_form(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
@@ -130,5 +189,5 @@ class VDCChain:
             term += ca.mtimes(cross_force(ca.mtimes(Ji, dq)), ca.mtimes(M, ca.mtimes(Ji, dq_r)))
             tau = tau + ca.mtimes(Ji.T, term + ca.mtimes(M, G[i]))
         # tip wrench in B(n): its body Jacobian is U(A(n)->B(n))^T J_n
-        Jn = ca.substitute(ca.jacobian(ca.mtimes(self.AU_B[-1].T, twists[-1]), vs), qs, q)
+        Jn = ca.substitute(ca.jacobian(ca.mtimes(self.tip.T, twists[-1]), vs), qs, q)
         return tau + ca.mtimes(Jn.T, F_tip)

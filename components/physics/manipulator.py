@@ -162,6 +162,11 @@ class RigidArm(SerialArm):
         pitch = sum(q[i] + self.links[i].offset for i in range(1, self.n))
         return ca.vertcat(T[:3, 3], pitch)
 
+    def task_moment_expr(self, q: Any, F_rot: Any) -> Any:
+        """The pitch force as a moment about joint 2's axis (parallel to joints 3..n)."""
+        _, frames = self.fk_expr(self.q)
+        return F_rot[0] * ca.substitute(frames[1][:3, 2], self.q, q)
+
 
 class Manipulator(Block):
     """The arm as a block: flanges ``j1..jn`` (motion-causal, link side), input ``f_ext`` (tool

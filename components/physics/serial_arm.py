@@ -77,6 +77,7 @@ class SerialArm:
         self._dJ = ca.Function("dJ", [q, dq], [dJ])
         self._energy = ca.Function("energy", [q, dq, g], [self.energy_expr(q, dq, g)])
         xt = self.task_expr(q)
+        self.task_size = int(xt.size1())  # 4 for paper B's arm ([x, y, z, pitch]), 6 for a URDF arm (pose)
         self._task = ca.Function("task", [q], [xt])
         self._task_J = ca.Function("task_J", [q], [ca.jacobian(xt, q)])
 
@@ -99,6 +100,12 @@ class SerialArm:
 
     def task_expr(self, q: Any) -> Any:
         """Task coordinates (the tool's pose as the controllers use it)."""
+        raise NotImplementedError
+
+    def task_moment_expr(self, q: Any, F_rot: Any) -> Any:
+        """The moment [N.m, base frame] at the tool whose power on the tool's angular velocity equals
+        that of the generalized forces ``F_rot`` on the task's rotation coordinates (so that a task
+        force becomes a wrench: J^T [f; m] = J_task^T F)."""
         raise NotImplementedError
 
     # ----- symbolic ----------------------------------------------------------------------

@@ -235,7 +235,7 @@ def parse(path: str | Path, tool_frame: str | None = None, base_link: str | None
         if started:
             chain_joints.append(Joint(**pending, body=body))  # type: ignore[arg-type]
         axis_el = el.find("axis")  # none: URDF's default axis, x
-        axis = np.array([1.0, 0.0, 0.0]) if axis_el is None else _floats(axis_el.get("xyz"), 3, 0.0,
+        axis = np.array([1.0, 0.0, 0.0]) if axis_el is None else _floats(axis_el.get("xyz", "1 0 0"), 3, 0.0,
                                                                           f"URDF {path}: joint {jname} axis")
         if np.linalg.norm(axis) == 0:
             raise ModelError(f"URDF {path}: joint {jname} has a zero axis")
@@ -265,6 +265,33 @@ def _limits(limit: ET.Element, kind: str) -> dict[str, float]:
     if kind != "continuous" and limit.get("lower") is not None and limit.get("upper") is not None:
         out["lower"], out["upper"] = float(limit.get("lower")), float(limit.get("upper"))  # type: ignore[arg-type]
     return out
+
+
+def dh_as_urdf(links: list[Any], name: str = "arm") -> str:
+    """A URDF of a standard-DH arm (manipulator.Link), for tools that read URDF: per joint a
+    continuous joint about z whose origin turns by the DH offset (URDF has no joint offset), then a
+    fixed joint Tz(d) Tx(a) Rx(alpha) to the link carrying the DH frame and its inertial; the tool
+    frame is the last link (DH frame n)."""
+
+    def num(*values: float) -> str:
+        return " ".join(repr(float(v)) for v in values)
+
+    out = ['<?xml version="1.0"?>', f"<!-- written by jointsim (components.physics.urdf.dh_as_urdf) from the "
+           f"standard DH links of {name} -->", f'<robot name="{name}">', '  <link name="base"/>']
+    parent = "base"
+    for i, L in enumerate(links, start=1):
+        I = np.asarray(L.inertia, float)
+        out += [f'  <joint name="joint{i}" type="continuous">', f'    <parent link="{parent}"/>',
+                f'    <child link="turn{i}"/>', f'    <origin xyz="0 0 0" rpy="{num(0, 0, L.offset)}"/>',
+                '    <axis xyz="0 0 1"/>', "  </joint>", f'  <link name="turn{i}"/>',
+                f'  <joint name="dh{i}" type="fixed">', f'    <parent link="turn{i}"/>', f'    <child link="link{i}"/>',
+                f'    <origin xyz="{num(L.a, 0, L.d)}" rpy="{num(L.alpha, 0, 0)}"/>', "  </joint>",
+                f'  <link name="link{i}">', "    <inertial>", f'      <origin xyz="{num(*L.com)}" rpy="0 0 0"/>',
+                f'      <mass value="{num(L.mass)}"/>',
+                f'      <inertia ixx="{num(I[0, 0])}" ixy="{num(I[0, 1])}" ixz="{num(I[0, 2])}" iyy="{num(I[1, 1])}" '
+                f'iyz="{num(I[1, 2])}" izz="{num(I[2, 2])}"/>', "    </inertial>", "  </link>"]
+        parent = f"link{i}"
+    return "\n".join(out + ["</robot>", ""])
 
 
 def _rotation(axis: np.ndarray, angle: Any) -> Any:
@@ -350,6 +377,15 @@ class URDFArm(SerialArm):
         R = T[:3, :3]
         pitch = ca.atan2(-R[2, 0], ca.sqrt(R[0, 0] ** 2 + R[1, 0] ** 2))
         return ca.vertcat(T[:3, 3], ca.atan2(R[2, 1], R[2, 2]), pitch, ca.atan2(R[1, 0], R[0, 0]))
+
+    def task_moment_expr(self, q: Any, F_rot: Any) -> Any:
+        """m = E^-T F_rot, with omega = E [droll, dpitch, dyaw] for R = Rz(yaw) Ry(pitch) Rx(roll);
+        singular where the pitch reaches +-90 deg (the roll-pitch-yaw gimbal lock)."""
+        x = self.task_expr(q)
+        p, y = x[4], x[5]
+        cp, sp, cy, sy = ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
+        E = ca.vertcat(ca.horzcat(cy * cp, -sy, 0), ca.horzcat(sy * cp, cy, 0), ca.horzcat(-sp, 0, 1))
+        return ca.solve(E.T, F_rot)
 
     @property
     def limits(self) -> dict[str, np.ndarray]:

@@ -91,6 +91,19 @@ def test_bench_flagship_reports_every_issue_9_target():
     assert figures["baseline.max_torque_difference_nm"]["value"] < 1e-3  # the baseline integrates the same loop
 
 
+def test_bench_arms_reports_the_urdf_arms_dynamics_beside_the_4_dof():
+    """Issue 35 item 5: the forward dynamics per evaluation of the paper's arm (DH and as a URDF) and of
+    real robots' URDFs (example-robot-data, a test dependency), and the growth of the model with n."""
+    from jointsim import bench
+
+    figures = bench.run_arms(quick=True)
+    assert figures["arms.4dof_dh_relative_to_4dof_dh"]["value"] == 1.0
+    for label in ("4dof_urdf", "ur5", "xarm7"):
+        assert figures[f"arms.{label}_forward_dynamics_us"]["value"] > 0
+    assert "6 joints" in figures["arms.ur5_forward_dynamics_us"]["unit"]
+    assert 1.5 < figures["arms.instruction_growth_exponent"]["value"] < 3.0
+
+
 def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target(monkeypatch, capsys):
     from jointsim import bench
 
@@ -102,9 +115,10 @@ def test_bench_without_a_name_reports_every_group_and_fails_on_any_missed_target
     monkeypatch.setattr(bench, "run_flagship", group("flagship", True))
     monkeypatch.setattr(bench, "run_sweep_scaling", group("sweep", False))
     monkeypatch.setattr(bench, "run_acausal", group("acausal", True))
+    monkeypatch.setattr(bench, "run_arms", group("arms", True))
     assert main(["bench", "--json"]) == 1  # the sweep group missed its target
     figures = json.loads(capsys.readouterr().out)
-    assert {k.split(".")[0] for k in figures} == {"core", "flagship", "sweep", "acausal"}
+    assert {k.split(".")[0] for k in figures} == {"core", "flagship", "sweep", "acausal", "arms"}
     assert main(["bench", "flagship"]) == 0
     out = capsys.readouterr().out
     assert "flagship.figure" in out and "target 2, met: True" in out and "sweep" not in out  # 4 digits, not repr

@@ -4,6 +4,7 @@ an arm of our own with a prismatic joint, tilted axes and merged fixed links."""
 
 from __future__ import annotations
 
+import json
 import site
 from pathlib import Path
 
@@ -105,6 +106,16 @@ def test_bad_urdf_files_name_what_is_wrong(tmp_path):
         parse(bad)
     with pytest.raises(ModelError, match=r"no link 'nowhere' for tool_frame"):
         parse(OWN, tool_frame="nowhere")
+    zero = tmp_path / "zero.urdf"
+    zero.write_text(OWN.read_text().replace('<axis xyz="1 0 0"/>', '<axis xyz="0 0 0"/>'))
+    with pytest.raises(ModelError, match=r"joint \w+ has a zero axis"):
+        parse(zero)
+
+
+def test_an_axis_element_without_xyz_is_urdfs_default_x_axis(tmp_path):
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(OWN.read_text().replace('<axis xyz="1 0 0"/>', '<axis/>'))
+    assert [j.axis.tolist() for j in parse(bare).joints] == [j.axis.tolist() for j in parse(OWN).joints]
 
 
 def test_the_arm_block_of_a_urdf_conserves_energy_in_free_fall():
@@ -210,3 +221,184 @@ def test_paper_a_cartesian_impedance_on_a_6_dof_urdf_arm(scheme: str):
     x_end = arm.arm.task(np.asarray(r["arm.q"])[-1])
     assert abs(x_end[0] - x1[0]) < 1e-3  # the 10 mm move, to within 1 mm (stiffness 5000 N/m)
     assert np.max(np.abs(x_end[1:3] - x1[1:3])) < 2e-3 and np.max(np.abs(x_end[3:] - x1[3:])) < 0.02
+
+
+UR5 = ("ur_description/urdf/ur5_robot.urdf", "tool0")
+UR5_Q0 = [0.0, -1.2, 1.0, -0.5, 0.3, 0.0]
+
+
+def flexible_ur5(**kw):
+    arm = Manipulator.from_urdf(robots() / UR5[0], tool_frame=UR5[1], name="arm", q0=UR5_Q0)
+    return arm, arm.arm.task(np.array(UR5_Q0))
+
+
+def test_the_vdc_chain_of_a_urdf_arm_is_its_inverse_dynamics_and_maps_task_forces_to_wrenches():
+    """VDC (paper B Eq. 8-11) on a URDF chain (joint frames with tilted axes, a prismatic joint):
+    with the required motion equal to the motion it is the inverse dynamics; a task force becomes a
+    tool wrench (task_moment_expr) that does the same work: J^T [f; m] = J_task^T F."""
+    import casadi as ca
+    from jointsim.components.control.vdc import VDCChain
+
+    for path, tool in ((OWN, None), (robots() / UR5[0], UR5[1])):
+        arm = URDFArm(parse(path, tool))
+        chain = VDCChain.of(arm)
+        n = arm.n
+        q, dq, ddq, F = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n), ca.SX.sym("F", 6)
+        g = ca.DM(arm.gravity_vector)
+        T = ca.substitute(arm.T_expr, arm.q, q)
+        R = T[:3, :3]
+        tip = ca.vertcat(ca.mtimes(R.T, F[:3]), ca.mtimes(R.T, arm.task_moment_expr(q, F[3:])))
+        vdc = ca.Function("vdc", [q, dq, ddq, F], [chain.required_torque(q, dq, dq, ddq, tip, g)])
+        rng = np.random.default_rng(3)
+        for _ in range(5):
+            qv, dqv, ddqv = (rng.uniform(-1.0, 1.0, n) for _ in range(3))
+            Fv = rng.uniform(-20, 20, 6)
+            expected = arm.inverse_dynamics(qv, dqv, ddqv) + arm.task_jacobian(qv).T @ Fv
+            assert np.max(np.abs(np.array(vdc(qv, dqv, ddqv, Fv)).ravel() - expected)) < 1e-9 * max(
+                1.0, np.max(np.abs(expected)))
+
+
+def paper_b_on_ur5(points, environment=(), t_end=1.5):
+    from jointsim.components.control.cartesian_b import TaskAcceleration
+    from jointsim.components.control.impedance import TaskPosition, TaskVelocity
+    from jointsim.components.physics.friction import PaperBFriction
+    from jointsim.components.sources_task import Waypoints
+    from jointsim.experiments.paper_b import build_arm_b
+
+    arm, _ = flexible_ur5()
+    ref = Waypoints("ref", [0.0, 0.2, 0.7], points, TaskPosition(6), TaskVelocity(6), TaskAcceleration(6))
+    friction = PaperBFriction(a0=2.0, a1=1.0, a2=4.0, H=0.0, v_s=0.0065, g1=0.0, ratio=100.0)  # our choice
+    d = build_arm_b("ur5_paper_b", UR5_Q0, ref, environment, params="generic_drives", arm=arm, friction=friction)
+    return arm, d.simulate(t_end=t_end, step=50e-6)
+
+
+def test_paper_b_control_moves_a_6_dof_urdf_arm_on_its_flexible_drives():
+    """Issue 35 item 2: paper B's whole controller (VDC Eq. 7-11 in the 6-D pose task, the adaptive
+    flexible-joint controllers of Eq. 12-19 on generic drives with friction, the path generator)
+    moves the UR5's tool 10 mm in x and holds the other five coordinates."""
+    arm, x0 = flexible_ur5()
+    x1 = x0 + np.array([0.01, 0, 0, 0, 0, 0])
+    _, r = paper_b_on_ur5([x0, x0, x1])
+    err = arm.arm.task(np.asarray(r["arm.q"])[-1]) - x1
+    assert np.max(np.abs(err[:3])) < 2e-5 and np.max(np.abs(err[3:])) < 1e-4  # measured 5.4 um, 22 urad
+    assert not np.any(np.asarray(r["pg.collision"]))
+
+
+def test_paper_b_collision_detection_holds_a_6_dof_urdf_arm_on_a_table():
+    """Paper B Eq. 24-29 on the UR5: the reference runs 20 mm down, through a table 5 mm below the
+    tool; the path generator detects the contact on z (only) and holds the force at F_cd = 10 N,
+    where the plain impedance would press with K dz = 1300 N/m x 15 mm = 19.5 N."""
+    from jointsim.components.physics import ContactPlane
+
+    _, x0 = flexible_ur5()
+    table = ContactPlane("table", point=tuple(x0[:3] - [0.0, 0.0, 0.005]), k=2e5, c=200.0)
+    _, r = paper_b_on_ur5([x0, x0, x0 - np.array([0, 0, 0.02, 0, 0, 0])], [table], t_end=3.0)
+    flags = np.asarray(r["pg.collision"])[-1]
+    assert flags[2] == 1 and not np.any(np.delete(flags, 2))
+    late = r.time >= 2.5
+    force = np.asarray(r["table.wrench"])[late, 2]
+    assert abs(np.mean(force) - 10.0) < 1.0, np.mean(force)  # measured 9.5 N (slow ringing, see issue 35 note)
+    tool_z = np.asarray(r["arm.tool_pos"])[late, 2]
+    assert np.all(np.abs(tool_z - (x0[2] - 0.005)) < 2e-4)  # on the table, 10 N / 2e5 N/m = 0.05 mm into it
+
+
+# Gains for the UR5 on generic drives, each chosen as the paper arm's were (a round value whose
+# closed loop the linearisation declares stable), starting from the paper arm's defaults; the
+# translational damping 300 N.s/m destabilises the drives' 35 Hz mode (test below)
+UR5_GAINS = {
+    "FBCSIC": {"ki_f": 0.1},
+    "FBJSIC": {},
+    "PBCSIC": {"Kd": np.diag([30.0] * 3 + [2.0] * 3).tolist()},
+    "PBJSIC": {"M": np.diag([5.0] * 3 + [2.0] * 3).tolist(), "Kq": [2e3] * 3 + [3e2] * 3, "Dq": [40.0] * 3 + [5.0] * 3},
+    "StiffnessControl": {},
+}
+
+
+def paper_a_on_ur5(scheme: str, gains: dict):
+    from jointsim.components.control import impedance
+    from jointsim.components.control.impedance import TaskPosition, TaskVelocity
+    from jointsim.components.sources import VectorRamp
+    from jointsim.experiments.impact import control_with_scheme
+    from jointsim.systems.arm import drives_of, flexible_arm
+
+    arm, x0 = flexible_ur5()
+    d = flexible_arm(params="generic_drives", motor="lag", q0=UR5_Q0, arm=arm)
+    cls = getattr(impedance, scheme)
+    names = {p.name for p in cls.parameters}
+    kw = {"q0": UR5_Q0} if "q0" in names else {}
+    if "K_joint" in names:
+        kw["K_joint"] = [drives_of("generic_drives", arm)["joint"]["stiffness_Nm_per_rad"]] * 6
+    d.add(VectorRamp("ref", list(x0), list(x0 + [0.01, 0, 0, 0, 0, 0]), t_start=0.2, duration=0.3,
+                     quantity=TaskPosition(6), rate_quantity=TaskVelocity(6)))
+    control_with_scheme(d, arm.arm, cls("ctrl", arm.arm, **kw, **gains), torque_loops=scheme == "FBJSIC")
+    return arm, x0, d
+
+
+def slowest_pole(d) -> float:
+    from jointsim.analysis.linearize import linearize
+    return float(np.max(np.linalg.eigvals(linearize(d, kind="continuous", step=50e-6).A).real))
+
+
+@pytest.mark.parametrize("scheme", list(UR5_GAINS))
+def test_paper_a_schemes_on_a_6_dof_urdf_arm_with_flexible_drives(scheme: str):
+    """Issue 35 item 2: paper A's five schemes (Fig. 1-4, Eq. 3-5) on the UR5 through its drives'
+    springs and torque sensors; with gains the linearisation declares stable, each moves the tool
+    10 mm in x and holds the other coordinates."""
+    D = {"D": np.diag([100.0] * 3 + [5.0] * 3).tolist()}
+    arm, x0, d = paper_a_on_ur5(scheme, {**D, **UR5_GAINS[scheme]})
+    assert slowest_pole(d) < 0
+    r = d.simulate(t_end=1.5, step=50e-6)
+    err = arm.arm.task(np.asarray(r["arm.q"])[-1]) - (x0 + [0.01, 0, 0, 0, 0, 0])
+    assert np.max(np.abs(err[:3])) < 1e-3 and np.max(np.abs(err[3:])) < 5e-3, err
+
+
+def test_the_paper_arms_gains_are_unstable_on_the_ur5_and_the_analysis_says_so_before_the_run():
+    """The paper arm's damping (300 N.s/m) through the UR5's springs: the linearisation finds the
+    drives' mode near 35 Hz unstable, and the run diverges as it predicts."""
+    from jointsim.analysis.linearize import linearize
+    from jointsim.systems.errors import SimulationError
+
+    _, _, d = paper_a_on_ur5("StiffnessControl", {})
+    poles = np.linalg.eigvals(linearize(d, kind="continuous", step=50e-6).A)
+    unstable = poles[poles.real > 0]
+    hz = np.abs(unstable.imag) / (2 * np.pi)
+    assert unstable.size and np.all((hz > 25) & (hz < 45)), hz
+    with pytest.raises(SimulationError, match="diverged"):
+        d.simulate(t_end=1.5, step=50e-6)
+
+
+def test_the_papers_4_dof_arm_written_as_a_urdf_gives_the_dh_results():
+    """Issue 35 item 4: paper B's arm (standard DH, components/params/sooss_4dof.toml) written as a
+    URDF (shipped beside it, components/params/sooss_4dof.urdf, and regenerated here) gives the DH
+    arm's M, g, inverse dynamics and tool pose, and pinocchio reads the same file to the same g."""
+    from jointsim.components import params
+    from jointsim.components.physics.urdf import dh_as_urdf
+
+    dh = Manipulator.from_params("sooss_4dof").arm
+    shipped = Path(params.__file__).parent / "sooss_4dof.urdf"
+    assert shipped.read_text() == dh_as_urdf(dh.links, "sooss_4dof")
+    arm = URDFArm(parse(shipped))
+    model = pin.buildModelFromUrdf(str(shipped))
+    data = model.createData()
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        q, dq, ddq = (rng.uniform(-2.0, 2.0, 4) for _ in range(3))
+        for ours, theirs in ((arm.mass_matrix(q), dh.mass_matrix(q)), (arm.gravity(q), dh.gravity(q)),
+                             (arm.inverse_dynamics(q, dq, ddq), dh.inverse_dynamics(q, dq, ddq)),
+                             (arm.forward_kinematics(q), dh.forward_kinematics(q)),
+                             (pin.computeGeneralizedGravity(model, data, pinocchio_q(model, q)), dh.gravity(q))):
+            assert np.max(np.abs(ours - theirs)) < 1e-12 * max(1.0, np.max(np.abs(theirs)))
+
+
+def test_jointsim_run_the_papers_arm_as_a_urdf_says_nothing_it_need_not(tmp_path):
+    """Continuous joints (no limits) start at 0 without a numpy warning on the way."""
+    import warnings
+
+    from jointsim.components import params
+
+    from jointsim.cli import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        assert main(["run", str(Path(params.__file__).parent / "sooss_4dof.urdf"), "--out", str(tmp_path / "o")]) == 0
+    assert json.loads((tmp_path / "o" / "metrics.json").read_text())["joints"] == 4

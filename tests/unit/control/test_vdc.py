@@ -13,7 +13,7 @@ from jointsim.cli import main
 @pytest.fixture(scope="module")
 def functions():
     arm = Manipulator.from_params("sooss_4dof")
-    chain = VDCChain(arm.links)
+    chain = VDCChain.from_dh(arm.links)
     q, dq, dqr, ddqr = (ca.SX.sym(s, 4) for s in ("q", "dq", "dqr", "ddqr"))
     F, g = ca.SX.sym("F", 6), ca.SX.sym("g", 3)
     vdc = ca.Function("vdc", [q, dq, dqr, ddqr, F, g], [chain.required_torque(q, dq, dqr, ddqr, F, g)])
