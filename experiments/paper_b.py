@@ -29,7 +29,7 @@ LAW_OPTION = Option("--law", "law", "VDC-based, classical or curtailed classical
 
 def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: Sequence[Block] = (),
                 law: str = "vdc", friction_mode: str = "adaptive", collision_detection: bool = True,
-                params: str = "sooss_4dof", motor: str = "lag", energy: bool = False,
+                params: str | None = None, motor: str = "lag", energy: bool = False,
                 arm: Manipulator | None = None, friction: FrictionModel | None = None) -> Diagram:
     """``reference`` has outputs y, dy, ddy (the task coordinates and rates: x, y, z, Ry for paper B's
     arm, the tool pose for a URDF arm); ``energy`` audits the arm. ``arm``: an arm of one's own

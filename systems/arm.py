@@ -130,15 +130,15 @@ def drive_data(drives: str | Path, arm: Manipulator) -> dict[str, dict[str, Any]
     return data
 
 
-def drives_of(params: str, arm: Manipulator | None = None) -> dict[str, dict[str, Any]]:
-    """The drive parameters of a flexible arm: the set ``params`` for paper B's arm, drive_data of
-    ``params`` (default: generic_drives) for an arm of one's own."""
+def drives_of(params: str | None, arm: Manipulator | None = None) -> dict[str, dict[str, Any]]:
+    """The drive parameters of a flexible arm: the set ``params`` (default sooss_4dof) for paper B's
+    arm, drive_data of ``params`` (default generic_drives) for an arm of one's own."""
     if arm is None:
-        return param_sets.load(params)
-    return drive_data("generic_drives" if params == "sooss_4dof" else params, arm)
+        return param_sets.load(params or "sooss_4dof")
+    return drive_data(params or "generic_drives", arm)
 
 
-def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "arm_system",
+def flexible_arm(params: str | None = None, motor: str = "bldc", name: str = "arm_system",
                  q0: Any = None, preload: bool = True, environment: Sequence[Block] = (),
                  friction: FrictionModel | None = None, energy: bool = False, arm: Manipulator | None = None
                  ) -> Diagram:
@@ -149,10 +149,10 @@ def flexible_arm(params: str = "sooss_4dof", motor: str = "bldc", name: str = "a
     ``friction`` replaces every joint's friction model (e.g. FrictionModel() for none); ``energy``
     audits the links, drives and springs (analysis.energy.energy_balance). ``arm``: an arm of one's
     own (``Manipulator.from_urdf``), its drives from the set ``params`` (drive_data; default for such
-    an arm: generic_drives)."""
+    an arm: generic_drives; for paper B's arm: sooss_4dof)."""
     data = drives_of(params, arm)
     if arm is None:
-        arm = Manipulator.from_params(params, name="arm", q0=q0, energy=energy)
+        arm = Manipulator.from_params(params or "sooss_4dof", name="arm", q0=q0, energy=energy)
     else:
         if q0 is not None:
             arm.set_parameter("q0", q0)

@@ -87,8 +87,8 @@ class CartesianImpedanceB(Block):
         if self.law == "vdc":
             T = ca.substitute(arm.T_expr, arm.q, q)
             R = T[:3, :3]
-            moment = arm.task_moment_expr(q, F_imp[3:])  # the task's rotational forces as a moment
-            f6 = ca.vertcat(ca.mtimes(R.T, F_imp[:3]), ca.mtimes(R.T, moment))  # tip wrench in the tool frame
+            w = arm.task_wrench_expr(q, F_imp)  # the task forces as a wrench at the tool, base frame
+            f6 = ca.vertcat(ca.mtimes(R.T, w[:3]), ca.mtimes(R.T, w[3:]))  # tip wrench in the tool frame
             tau = self.vdc.required_torque(q, dq, dq_r, ddq_r, f6, g)
         else:
             grav = arm.rnea(q, ca.SX.zeros(arm.n), ca.SX.zeros(arm.n), g)

@@ -162,10 +162,11 @@ class RigidArm(SerialArm):
         pitch = sum(q[i] + self.links[i].offset for i in range(1, self.n))
         return ca.vertcat(T[:3, 3], pitch)
 
-    def task_moment_expr(self, q: Any, F_rot: Any) -> Any:
-        """The pitch force as a moment about joint 2's axis (parallel to joints 3..n)."""
+    def task_wrench_expr(self, q: Any, F: Any) -> Any:
+        """The position forces as a force; the pitch force as a moment about joint 2's axis (parallel
+        to joints 3..n)."""
         _, frames = self.fk_expr(self.q)
-        return F_rot[0] * ca.substitute(frames[1][:3, 2], self.q, q)
+        return ca.vertcat(F[:3], F[3] * ca.substitute(frames[1][:3, 2], self.q, q))
 
 
 class Manipulator(Block):
@@ -205,12 +206,14 @@ class Manipulator(Block):
     @classmethod
     def from_urdf(cls, path: str | Path, tool_frame: str | None = None, base_link: str | None = None,
                   name: str = "arm", **kw: Any) -> Manipulator:
-        """The serial chain of a URDF file (components.physics.urdf) as the arm block; joint limits
-        bound ``q0``; ``arm.arm.limits`` has them with the URDF's drive damping and friction."""
+        """The serial chain of a URDF file (components.physics.urdf) as the arm block (``task``: the
+        pose coordinates its Cartesian controllers use, urdf.URDFArm); joint limits bound ``q0``;
+        ``arm.arm.limits`` has them with the URDF's drive damping and friction."""
         from .urdf import URDFArm, parse
 
         chain = parse(path, tool_frame, base_link)
-        arm = URDFArm(chain, tuple(kw.pop("gravity", (0.0, 0.0, -9.81))))  # type: ignore[arg-type]
+        gravity = tuple(kw.pop("gravity", (0.0, 0.0, -9.81)))
+        arm = URDFArm(chain, gravity, kw.pop("task", None))  # type: ignore[arg-type]
         block = cls(name, gravity=arm.gravity_vector, arm=arm, **kw)
         lower, upper = arm.limits["lower"], arm.limits["upper"]
         names = [j.name for j in chain.joints]

@@ -102,10 +102,9 @@ class SerialArm:
         """Task coordinates (the tool's pose as the controllers use it)."""
         raise NotImplementedError
 
-    def task_moment_expr(self, q: Any, F_rot: Any) -> Any:
-        """The moment [N.m, base frame] at the tool whose power on the tool's angular velocity equals
-        that of the generalized forces ``F_rot`` on the task's rotation coordinates (so that a task
-        force becomes a wrench: J^T [f; m] = J_task^T F)."""
+    def task_wrench_expr(self, q: Any, F: Any) -> Any:
+        """The tool wrench [f; m] (base frame, N and N.m) that does the work of the task forces ``F``
+        on the task coordinates: J^T [f; m] = J_task^T F."""
         raise NotImplementedError
 
     # ----- symbolic ----------------------------------------------------------------------

@@ -11,6 +11,7 @@ matrix, gravity, Coriolis and Jacobians follow in manipulator.SerialArm. Joint l
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from jointsim.components.block import ModelError
 from .serial_arm import SerialArm
 
 MOVABLE = ("revolute", "continuous", "prismatic")
+POSE = ("x", "y", "z", "roll", "pitch", "yaw")  # the tool pose's coordinates, the task's choices
 
 
 def rpy_matrix(rpy: Any) -> np.ndarray:
@@ -127,6 +129,12 @@ def _inertial(link: ET.Element, where: str) -> Inertial:
     if inertia_el is not None:
         g = {k: float(inertia_el.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
         I = np.array([[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]])
+    moments = np.linalg.eigvalsh(I)
+    slack = 1e-9 * max(float(np.max(np.abs(moments))), 1e-12)
+    if moments[0] < -slack or moments[2] > moments[0] + moments[1] + slack:  # a point mass (all 0) is physical
+        raise ModelError(f"{where}: inertia is not a physical one (principal moments "
+                         f"{', '.join(f'{v:.3g}' for v in moments)} kg.m2: each must be >= 0 and at most the sum "
+                         "of the other two)")
     R, p = _origin(el.find("origin"), f"{where} inertial")
     return Inertial(mass, (0.0, 0.0, 0.0), tuple(map(tuple, I))).moved(R, p)
 
@@ -303,9 +311,18 @@ def _rotation(axis: np.ndarray, angle: Any) -> Any:
 class URDFArm(SerialArm):
     """The dynamics of a URDF chain (``parse``): joint i's frame sits at the joint, after its motion."""
 
-    def __init__(self, chain: Chain, gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+    def __init__(self, chain: Chain, gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+                 task: Sequence[str] | None = None) -> None:
+        """``task``: the task coordinates the Cartesian controllers use, a selection of POSE (default
+        all six; ("x", "y", "z", "pitch") is paper B's 4-DOF task: URDF's pitch is Ry there)."""
         self.chain, self.joints = chain, chain.joints
         self.n = len(chain.joints)
+        chosen = tuple(POSE if task is None else task)
+        unknown = [c for c in chosen if c not in POSE]
+        if unknown or len(set(chosen)) != len(chosen) or not chosen:
+            raise ModelError(f"URDF arm {chain.name}: task {list(chosen)} must name distinct coordinates of "
+                             f"{', '.join(POSE)}")
+        self.task_rows = [POSE.index(c) for c in chosen]
         super().__init__(gravity)
 
     def _transform(self, i: int, qi: Any) -> tuple[Any, Any]:
@@ -371,21 +388,31 @@ class URDFArm(SerialArm):
     def centres(self, frames: list[Any]) -> list[tuple[float, Any]]:
         return [(j.body.mass, ca.mtimes(F, ca.vertcat(ca.DM(j.body.com), 1))[:3]) for F, j in zip(frames, self.joints)]
 
-    def task_expr(self, q: Any) -> Any:
-        """Tool position [m] and orientation as URDF roll, pitch, yaw [rad] (a 6-D task)."""
+    def pose_expr(self, q: Any) -> Any:
+        """Tool position [m] and orientation as URDF roll, pitch, yaw [rad]."""
         T = ca.substitute(self.T_expr, self.q, q)
         R = T[:3, :3]
         pitch = ca.atan2(-R[2, 0], ca.sqrt(R[0, 0] ** 2 + R[1, 0] ** 2))
         return ca.vertcat(T[:3, 3], ca.atan2(R[2, 1], R[2, 2]), pitch, ca.atan2(R[1, 0], R[0, 0]))
 
-    def task_moment_expr(self, q: Any, F_rot: Any) -> Any:
-        """m = E^-T F_rot, with omega = E [droll, dpitch, dyaw] for R = Rz(yaw) Ry(pitch) Rx(roll);
-        singular where the pitch reaches +-90 deg (the roll-pitch-yaw gimbal lock)."""
-        x = self.task_expr(q)
-        p, y = x[4], x[5]
+    def task_expr(self, q: Any) -> Any:
+        """The selected coordinates of the tool pose (``task`` at construction)."""
+        pose = self.pose_expr(q)
+        return ca.vertcat(*[pose[k] for k in self.task_rows])
+
+    def task_wrench_expr(self, q: Any, F: Any) -> Any:
+        """[f; m]: the task forces on the position coordinates as a force, on the roll, pitch, yaw
+        rates as the moment m = E^-T F_rot (omega = E [droll, dpitch, dyaw] for R = Rz(yaw) Ry(pitch)
+        Rx(roll)); singular where the pitch reaches +-90 deg (the roll-pitch-yaw gimbal lock)."""
+        full = [ca.SX(0)] * 6
+        for i, k in enumerate(self.task_rows):
+            full[k] = F[i]
+        pose = self.pose_expr(q)
+        p, y = pose[4], pose[5]
         cp, sp, cy, sy = ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
         E = ca.vertcat(ca.horzcat(cy * cp, -sy, 0), ca.horzcat(sy * cp, cy, 0), ca.horzcat(-sp, 0, 1))
-        return ca.solve(E.T, F_rot)
+        moment = ca.solve(E.T, ca.vertcat(*full[3:])) if any(k >= 3 for k in self.task_rows) else ca.SX.zeros(3)
+        return ca.vertcat(*full[:3], moment)
 
     @property
     def limits(self) -> dict[str, np.ndarray]:

@@ -106,6 +106,17 @@ def test_bad_urdf_files_name_what_is_wrong(tmp_path):
         parse(bad)
     with pytest.raises(ModelError, match=r"no link 'nowhere' for tool_frame"):
         parse(OWN, tool_frame="nowhere")
+    for bad_inertia in ('ixx="0.05" ixy="0.001" ixz="-0.002" iyy="0.04" iyz="0.003" izz="-0.02"',
+                        'ixx="0.5" ixy="0.001" ixz="-0.002" iyy="0.04" iyz="0.003" izz="0.02"'):  # < 0; > the sum
+        wrong = tmp_path / "inertia.urdf"
+        wrong.write_text(OWN.read_text().replace('ixx="0.05" ixy="0.001" ixz="-0.002" iyy="0.04" iyz="0.003" '
+                                                 'izz="0.02"', bad_inertia))
+        with pytest.raises(ModelError, match=r"link column: inertia is not a physical one"):
+            parse(wrong)
+    massless = tmp_path / "massless.urdf"
+    massless.write_text(OWN.read_text().replace('<mass value="1.5"/>', '<mass value="0.0"/>'))
+    with pytest.raises(ModelError, match=r"the body moved by joint \w+ has no mass"):
+        parse(massless)
     zero = tmp_path / "zero.urdf"
     zero.write_text(OWN.read_text().replace('<axis xyz="1 0 0"/>', '<axis xyz="0 0 0"/>'))
     with pytest.raises(ModelError, match=r"joint \w+ has a zero axis"):
@@ -247,7 +258,8 @@ def test_the_vdc_chain_of_a_urdf_arm_is_its_inverse_dynamics_and_maps_task_force
         g = ca.DM(arm.gravity_vector)
         T = ca.substitute(arm.T_expr, arm.q, q)
         R = T[:3, :3]
-        tip = ca.vertcat(ca.mtimes(R.T, F[:3]), ca.mtimes(R.T, arm.task_moment_expr(q, F[3:])))
+        w = arm.task_wrench_expr(q, F)
+        tip = ca.vertcat(ca.mtimes(R.T, w[:3]), ca.mtimes(R.T, w[3:]))
         vdc = ca.Function("vdc", [q, dq, ddq, F], [chain.required_torque(q, dq, dq, ddq, tip, g)])
         rng = np.random.default_rng(3)
         for _ in range(5):
@@ -402,3 +414,33 @@ def test_jointsim_run_the_papers_arm_as_a_urdf_says_nothing_it_need_not(tmp_path
         warnings.simplefilter("error", RuntimeWarning)
         assert main(["run", str(Path(params.__file__).parent / "sooss_4dof.urdf"), "--out", str(tmp_path / "o")]) == 0
     assert json.loads((tmp_path / "o" / "metrics.json").read_text())["joints"] == 4
+
+
+def test_paper_bs_4_dof_task_is_a_task_selection_of_the_urdf_pose():
+    """Issue 35 item 2: the URDF of paper B's arm with task ("x", "y", "z", "pitch") has the DH arm's
+    task (URDF's pitch is Ry there), and paper B's whole controller on it moves the arm as on the DH
+    arm: the same link angles to below one link-encoder count (1.2e-5 rad) over a 10 mm move."""
+    from jointsim.components.control.cartesian_b import TaskAcceleration
+    from jointsim.components.control.impedance import TaskPosition, TaskVelocity
+    from jointsim.components.params import __file__ as params_init
+    from jointsim.components.sources_task import Waypoints
+    from jointsim.experiments.paper_b import build_arm_b
+
+    shipped = Path(params_init).parent / "sooss_4dof.urdf"
+    with pytest.raises(ModelError, match=r"task \['x', 'pitch', 'Ry'\] must name distinct coordinates of x, y, z"):
+        Manipulator.from_urdf(shipped, task=("x", "pitch", "Ry"))
+    dh = Manipulator.from_params("sooss_4dof").arm
+    q0 = [0.0, -0.8, 1.6, -0.8]
+    urdf = Manipulator.from_urdf(shipped, name="arm", task=("x", "y", "z", "pitch"))
+    for q in (np.array(q0), np.array([0.3, -0.5, 1.0, 0.2])):
+        assert np.max(np.abs(urdf.arm.task(q) - dh.task(q))) < 1e-12
+        assert np.max(np.abs(urdf.arm.task_jacobian(q) - dh.task_jacobian(q))) < 1e-12
+    x0 = dh.task(np.array(q0))
+    runs = []
+    for arm in (None, urdf):
+        ref = Waypoints("ref", [0.0, 0.2, 0.7], [x0, x0, x0 + [0.01, 0, 0, 0]], TaskPosition, TaskVelocity,
+                        TaskAcceleration)
+        runs.append(np.asarray(build_arm_b("cmp", q0, ref, params="sooss_4dof", arm=arm)
+                               .simulate(t_end=1.0, step=50e-6)["arm.q"]))
+    assert np.max(np.abs(runs[0] - runs[1])) < 1e-5  # measured 6.6e-7 rad
+    assert abs(dh.task(runs[1][-1])[0] - (x0[0] + 0.01)) < 1e-4
