@@ -25,8 +25,9 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 from jointsim.components.block import ModelError, suggest
-from jointsim.systems.layout import RunLayout
+from jointsim.systems.layout import Params, RunLayout
 from jointsim.systems.master import hyperperiod_map
+from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import Stepper
 from jointsim.systems.stepwise import run_stepwise
 
@@ -182,10 +183,11 @@ class _Model:
     src_vals: Any
     dt: float
     k_op: int
+    params: Params | None = None  # the run's parameter values (over the blocks' own)
 
 
 def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence[str], kind: str,
-           t_op: float, selectable: bool = False, method: str = "rk4") -> _Model:
+           t_op: float, selectable: bool = False, method: str = "rk4", params: Params | None = None) -> _Model:
 
     lay = RunLayout(plan)
     opened = [planned(plan, connection(diagram, a)) for a in inputs]
@@ -196,7 +198,7 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
         if leaf not in lay.sig.slices:
             raise ModelError(f"linearize: output '{name}' is not a signal{suggest(leaf, list(lay.sig.slices))}")
         out_slices.append((leaf, lay.sig.slices[leaf]))
-    P = lay.p0()
+    P = lay.p0(params)
     m, h = plan.hyperperiod, plan.step
     k_op = round(t_op / h)
     if k_op % m:
@@ -211,7 +213,7 @@ def _model(diagram: Diagram, plan: Any, inputs: Sequence[str], outputs: Sequence
     src_vals = ca.vertcat(*[sig0[lay.sig.slices[f"{src[0]}.{src[1]}"]] if src is not None
                             else ca.DM(np.asarray(plan.blocks[dst[0]].inputs[dst[1]].default, float))
                             for dst, src, _ in opened]) if opened else ca.DM(0, 1)
-    return _Model(lay, opened, out_slices, X, W, S, Z, F_x, y, src_vals, dt, k_op)
+    return _Model(lay, opened, out_slices, X, W, S, Z, F_x, y, src_vals, dt, k_op, params)
 
 
 def _discrete_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray, selectable: bool,
@@ -286,7 +288,7 @@ def _operating_point(md: _Model, kind: str, x_op: np.ndarray | None, steady: boo
     closed = ca.DM.zeros(md.S.numel())  # selectable models: every connection on its own source
     as_run = [ca.substitute(ca.substitute(e, md.S, closed), md.Z, ca.DM.zeros(1)) for e in (md.F_x, md.y, md.src_vals)]
     f_all = ca.Function("lin", [md.X, md.W], as_run)  # the operating point: the modes as the run has them
-    X0 = md.lay.x0() if x_op is None else np.asarray(x_op, float).copy()
+    X0 = md.lay.x0(md.params) if x_op is None else np.asarray(x_op, float).copy()
     X0[0] = md.k_op
     if steady and x_op is None:
         X0 = _steady_state(f_all, X0, _dynamic_indices(md.lay, kind), md.W.numel(), kind)
@@ -339,34 +341,39 @@ def _symbolic(plan: Any, kind: str) -> bool:
 def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
               kind: str = "discrete", step: float | None = None, t_op: float = 0.0,
               x_op: np.ndarray | None = None, steady: bool = True, op: OperatingPoint | None = None,
-              method: str | None = None, friction: str = "sliding") -> Linearization:
+              method: str | None = None, friction: str = "sliding", params: Params | None = None,
+              config: RunConfig | None = None) -> Linearization:
     """Linear model from opened connections ``inputs`` to signals ``outputs`` at an operating
     point: ``x_op`` (full engine state), or a steady-state solve from the start state (with the
     loops closed), at time ``t_op``; ``op`` gives the three as one OperatingPoint. ``kind``: discrete (exact
     lifted) | continuous. ``step`` and ``method``: the base step and integration method of the
     lifted model (give the run's: an RK4 step over a whole controller period can make a stable
-    loop look unstable); by default the diagram's scenario's, as its runs use. ``friction``: a friction
+    loop look unstable); by default the run's (``config``, else the diagram's ``run``), as its runs
+    use; ``params``: parameter values over the run's, the diagram unchanged. ``friction``: a friction
     element stuck at the operating point is linearised
     'sliding' (its law's slope at zero speed; the default) or 'held' (a rigid lock: no loop gain
     through it); the elements that were stuck are listed in ``operating_point['stuck']``."""
     if op is not None:
         t_op, x_op, steady = op.t, op.x, op.steady
     sliding = _sliding(friction)
-    step, method = run_numerics(diagram, step, method)
+    step, method, params = run_numerics(diagram, step, method, params, config)
     plan = diagram.plan(step)
     if not _symbolic(plan, kind):
-        return _linearize_numerically(diagram, inputs, outputs, step, t_op, method=method)
-    md = _model(diagram, plan, inputs, outputs, kind, t_op, method=method)
+        return _linearize_numerically(diagram, inputs, outputs, step, t_op, method=method, params=params)
+    md = _model(diagram, plan, inputs, outputs, kind, t_op, method=method, params=params)
     X0, w0 = _operating_point(md, kind, x_op, steady)
     ABCD = [np.array(M) for M in _jacobians(md)(X0, w0, np.zeros(0), sliding)]
     return _assemble(md, kind, ABCD, X0, w0, t_op, md.opened, md.out_slices, _numerics(md, kind, method, friction, X0))
 
 
-def run_numerics(diagram: Diagram, step: float | None, method: str | None) -> tuple[float | None, str]:
-    """The base step and method a linearisation of ``diagram`` uses: those given, else the diagram
-    scenario's (what its runs use), else the fastest sample period and RK4."""
-    scenario = getattr(diagram, "scenario", {}) or {}
-    return (scenario.get("step") if step is None else step), (method or scenario.get("method") or "rk4")
+def run_numerics(diagram: Diagram, step: float | None, method: str | None, params: Params | None = None,
+                 config: RunConfig | None = None) -> tuple[float | None, str, Params | None]:
+    """The base step, method and parameter values a linearisation of ``diagram`` uses: those given,
+    else the run's (``config``, else the diagram's ``run``: what its runs use), else the fastest
+    sample period and RK4; ``params`` are added to the run's."""
+    run = config or diagram.run
+    merged = {**run.params, **(params or {})}
+    return (run.step if step is None else step), (method or run.method), (merged or None)
 
 
 def _numerics(md: _Model, kind: str, method: str, friction: str, X0: np.ndarray) -> dict[str, Any]:
@@ -378,20 +385,22 @@ def _numerics(md: _Model, kind: str, method: str, friction: str, X0: np.ndarray)
 def linearize_each(diagram: Diagram, pairs: Sequence[tuple[str, str]], kind: str = "discrete",
                    step: float | None = None, t_op: float = 0.0, x_op: np.ndarray | None = None,
                    steady: bool = True, op: OperatingPoint | None = None, method: str | None = None,
-                   friction: str = "sliding") -> list[Linearization]:
+                   friction: str = "sliding", params: Params | None = None,
+                   config: RunConfig | None = None) -> list[Linearization]:
     """One model per (input, output) pair with only that input opened, the other connections closed:
     the same as ``linearize(diagram, [input], [output])`` for each pair, from one symbolic build and
     one differentiation (each opened connection is switched by a 0/1 selector)."""
     if op is not None:
         t_op, x_op, steady = op.t, op.x, op.steady
     sliding = _sliding(friction)
-    step, method = run_numerics(diagram, step, method)
+    step, method, params = run_numerics(diagram, step, method, params, config)
     inputs = [i for i, _ in pairs]
     plan = diagram.plan(step) if len(set(inputs)) == len(inputs) > 1 and kind == "discrete" else None
     if plan is None or not _symbolic(plan, kind):  # one loop, a repeated input, continuous, FMUs: one by one
-        return [linearize(diagram, [i], [o], kind, step, t_op, x_op, steady, method=method, friction=friction)
-                for i, o in pairs]
-    md = _model(diagram, plan, inputs, [o for _, o in pairs], kind, t_op, selectable=True, method=method)
+        return [linearize(diagram, [i], [o], kind, step, t_op, x_op, steady, method=method, friction=friction,
+                          params=params) for i, o in pairs]
+    md = _model(diagram, plan, inputs, [o for _, o in pairs], kind, t_op, selectable=True, method=method,
+                params=params)
     X0, w0 = _operating_point(md, kind, x_op, steady)
     jac = _jacobians(md)
     numerics = _numerics(md, kind, method, friction, X0)
@@ -434,7 +443,8 @@ def _steady_state(f_all: ca.Function, X0: np.ndarray, idx: list[int], nw: int, k
 
 
 def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Sequence[str],
-                           step: float | None, t_op: float, horizon: int = 400, method: str = "rk4") -> Linearization:
+                           step: float | None, t_op: float, horizon: int = 400, method: str = "rk4",
+                           params: Params | None = None) -> Linearization:
     """Finite-difference linearisation of a diagram with FMU blocks (their states are hidden):
     the response of the lifted map to an impulse on the opened input, held for one hyperperiod at
     t_op, from two deterministic stepwise runs (with and without it), realised as a state-space
@@ -457,7 +467,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
     n_steps = k_op + horizon * m
     out_slices = [lay.sig.slices[plan.networks.leaf(diagram.resolve(o))] for o in outputs]
     # the operating trajectory: the closed loop up to t_op, then the opened input held at its value
-    _, S0, _, stop = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False)
+    _, S0, _, stop = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False, params=params)
     if stop:
         raise ModelError(f"finite-difference linearisation: the closed loop stopped: {stop}")
     if src is None:
@@ -471,7 +481,7 @@ def _linearize_numerically(diagram: Diagram, inputs: Sequence[str], outputs: Seq
         def w(k: int) -> float:
             return w_base[min(k, n_steps)] + (pulse if k_op <= k < k_op + m else 0.0)
 
-        _, S, _, halted = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False, inject={dst: w})
+        _, S, _, halted = run_stepwise(lay, method, "gauss-seidel", 1, n_steps, False, inject={dst: w}, params=params)
         if halted:
             raise ModelError(f"finite-difference linearisation: a perturbed run stopped: {halted}")
         return np.column_stack([S[k_op::m, sl] for sl in out_slices])

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from jointsim.components.block import ModelError
 from jointsim.systems.drawing import svg
+from jointsim.systems.layout import Params
 from jointsim.systems.results import atomic_write
 
 from .linearize import OperatingPoint, run_numerics
@@ -23,6 +24,7 @@ from .margins import LoopMargins, PassivityResult, loop_margins_each, passivity
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
     from jointsim.systems.experiment import Experiment
+    from jointsim.systems.run_config import RunConfig
 
 
 LOOP_KEYS = {"at": "the connection to open (block.input)", "kind": "a label (joint position, current, ...)",
@@ -50,14 +52,16 @@ def check_specs(experiment: Experiment) -> None:
 
 
 def analyse(experiment: Experiment, diagram: Diagram, native: bool = False, step: float | None = None,
-            method: str | None = None, t_op: float | None = None, friction: str | None = None) -> dict[str, Any]:
+            method: str | None = None, t_op: float | None = None, friction: str | None = None,
+            params: Params | None = None, config: RunConfig | None = None) -> dict[str, Any]:
     """Margins of the experiment's loops and passivity of its ports on ``diagram``; a spec's
     ``t_op`` linearises on the run's trajectory at that time (e.g. drives sliding, or in contact),
     all found by one run to the latest of them, in generated C when ``native``. ``step`` and
-    ``method`` (default: the diagram scenario's) are the run's and the linearisation's numerics;
+    ``method`` (default: the run's, ``config`` or the diagram's ``run``) are the run's and the
+    linearisation's numerics, ``params`` parameter values over the run's (the diagram unchanged);
     ``t_op`` and ``friction`` given here apply to every spec instead of its own."""
     check_specs(experiment)
-    step, method = run_numerics(diagram, step, method)
+    step, method, params = run_numerics(diagram, step, method, params, config)
 
     def spec_of(s: dict[str, Any]) -> dict[str, Any]:
         return {**s, **({"t_op": t_op} if t_op is not None else {}), **({"friction": friction} if friction else {})}
@@ -66,12 +70,12 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False, step
     ports_spec = {n: spec_of(s) for n, s in experiment.passivity.items()}
     times = sorted({s["t_op"] for s in [*specs.values(), *ports_spec.values()] if s.get("t_op")})
     operating: dict[float | None, dict[str, Any]] = {None: {}}
-    for t, x in _states_at(diagram, times, native, step, method).items():
+    for t, x in _states_at(diagram, times, native, step, method, params).items():
         operating[t] = {"op": OperatingPoint(t, x, steady=False)}
 
     def at(spec: dict[str, Any]) -> dict[str, Any]:
         return {**operating[spec.get("t_op") or None], "step": step, "method": method,
-                "friction": spec.get("friction", "sliding")}
+                "friction": spec.get("friction", "sliding"), "params": params}
 
     groups: dict[tuple[Any, str, str], list[str]] = {}  # loops at one operating point are linearised together
     for name, spec in specs.items():
@@ -91,14 +95,14 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False, step
 
 
 def _states_at(diagram: Diagram, times: list[float], native: bool, step: float | None = None,
-               method: str | None = None) -> dict[float, Any]:
+               method: str | None = None, params: Params | None = None) -> dict[float, Any]:
     """The engine's complete state at each of ``times`` on the diagram's trajectory: from one compiled
-    run to the latest of them, or for FMU diagrams (which run stepwise) from a run each; ``step`` and
-    ``method`` default to the diagram scenario's."""
+    run to the latest of them, or for FMU diagrams (which run stepwise) from a run each; ``step``,
+    ``method`` and ``params`` default to the diagram's run."""
     if not times:
         return {}
-    step, method = run_numerics(diagram, step, method)
-    numerics = {"step": step, "method": method} if step is not None else {"method": method}
+    step, method, params = run_numerics(diagram, step, method, params)
+    numerics = {"method": method, "params": params, **({"step": step} if step is not None else {})}
     if diagram.plan(step).symbolic:
         return dict(diagram.simulate(t_end=times[-1], native=native, snapshot_times=times, **numerics).snapshots)
     return {t: diagram.simulate(t_end=t, native=native, **numerics).final_state for t in times}

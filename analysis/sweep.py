@@ -144,7 +144,7 @@ def check_parameters(spec: SweepSpec) -> None:
     d = _diagram(experiment, spec.system)
     first = points(spec)[:1]
     for pt in first:
-        RunLayout(d.plan(d.scenario.get("step"))).values(_run_params(d, pt))  # unknown names, bad values raise
+        RunLayout(d.plan(d.run.step)).values(_run_params(d, pt))  # unknown names, bad values raise
     for signal, reference in {**experiment.tracking, **spec.tracking}.items():
         for name in (signal, reference):
             d.resolve(name)  # a signal that is not an output of the diagram raises, naming the block

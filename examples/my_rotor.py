@@ -14,6 +14,7 @@ from jointsim.components.ports import Angle
 from jointsim.components.sources import Step
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 
 def build() -> Diagram:
@@ -26,7 +27,7 @@ def build() -> Diagram:
     d.connect("plant.w", "pd.w")
     d.connect("pd.tau", "plant.tau")
     d.connect("ref.y", "pd.ref")
-    d.scenario = {"t_end": 2.0, "step": 1e-4}
+    d.run = RunConfig(t_end=2.0, step=1e-4)
     return d
 
 

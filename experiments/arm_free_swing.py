@@ -11,6 +11,7 @@ from jointsim.components.sources import Constant
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 DEFAULTS = {"t_end": 2.0, "step": 50e-6, "output_step": 1e-3}
 MAIN_SIGNALS = ["arm.q", "arm.tool_pos", "joint2.tau", "joint2/hd.dtheta"]
@@ -25,7 +26,7 @@ def build(params: str = "sooss_4dof", motor: str = "lag", **overrides: Any) -> D
         d.connect(f"off{i + 1}.y", f"joint{i + 1}.tau_m")
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS)
+    d.run = RunConfig(**DEFAULTS)
     return d
 
 

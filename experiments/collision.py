@@ -24,6 +24,7 @@ from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
 from jointsim.systems.results import over, save_panels, write_experiment
+from jointsim.systems.run_config import RunConfig
 
 REPORT = "collision.md"
 DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3}
@@ -87,7 +88,7 @@ def build(law: str = "vdc", collision_detection: bool = True, friction_mode: str
                     energy)
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS, **({"t_end": t_end} if t_end else {}))
+    d.run = RunConfig(**DEFAULTS).updated(t_end=t_end or None)
     d.experiment = {"x0": x0.tolist(), "z_table": z_table, "collision_detection": collision_detection,
                     "law": law, "friction_mode": friction_mode, "times": times}
     return d

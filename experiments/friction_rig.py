@@ -23,6 +23,7 @@ from jointsim.components.physics import Inertia, Manipulator
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment, Option
+from jointsim.systems.run_config import RunConfig
 
 T_RAMP, SETTLE = 0.3, 0.4  # s: the reference ramps up, then the speed settles (as friction_id.run_point)
 MAIN_SIGNALS = ["pd.theta_ref", "link.w", "pd.tau", "joint.tau_meas"]
@@ -110,7 +111,7 @@ def build(joint: int = 1, velocity_deg: float = 10.0, params: str = "sooss_4dof"
     d = rig.diagram
     d.set("pd.v_ref", v)
     window = min(max(1.0, 2 * rig.ripple_period_rad / abs(v)), 6.0)  # whole ripple periods
-    d.scenario = {"t_end": round((T_RAMP + SETTLE + window) / 1e-3) * 1e-3, "step": 1e-4, "output_step": 1e-3}
+    d.run = RunConfig(t_end=round((T_RAMP + SETTLE + window) / 1e-3) * 1e-3, step=1e-4, output_step=1e-3)
     return d
 
 

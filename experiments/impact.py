@@ -48,6 +48,7 @@ from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment, Option
 from jointsim.systems.results import atomic_write, save_png, write_experiment, write_json
+from jointsim.systems.run_config import RunConfig
 
 REPORT = "impact.md"
 SCHEMES = {"fb-cs-ic": FBCSIC, "fb-js-ic": FBJSIC, "pb-cs-ic": PBCSIC, "pb-js-ic": PBJSIC,
@@ -138,7 +139,7 @@ def build(scheme: str = "fb-js-ic", friction_comp: bool = True, params: str = "s
     control_with_scheme(d, arm, cls("ctrl", arm, **kw), fcomp, torque_loops=scheme == "fb-js-ic")
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS)
+    d.run = RunConfig(**DEFAULTS)
     d.experiment = {"scheme": scheme, "friction_comp": friction_comp, "penetration": penetration,
                     "surface_k": surface_k, "z_surface": z_surface, "x0": x0.tolist(), "z_ref_end": float(end[2])}
     return d

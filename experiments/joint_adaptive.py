@@ -26,6 +26,7 @@ from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment, Option
 from jointsim.systems.results import over, save_panels, write_experiment
+from jointsim.systems.run_config import RunConfig
 
 MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
@@ -65,7 +66,7 @@ def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag"
     d.connect("joint.link", "link.flange")
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS)
+    d.run = RunConfig(**DEFAULTS)
     d.experiment = {"mode": mode, "true_K": (true.parameters[0].default, true.parameters[1].default,
                                             true.parameters[2].default, true.parameters[3].default)}
     return d

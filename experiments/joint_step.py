@@ -12,6 +12,7 @@ from jointsim.components.sources import Step
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 DEFAULTS = {"t_end": 0.3, "step": 50e-6, "output_step": 50e-6}
 MAIN_SIGNALS = ["cmd.y", "joint/motor.i_q", "joint.tau", "joint.tau_meas", "link.flange.w"]
@@ -28,7 +29,7 @@ def build(params: str = "sooss_4dof", joint: int = 1, motor: str = "bldc", **ove
     d.connect("joint.link", "link.flange")
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS)
+    d.run = RunConfig(**DEFAULTS)
     return d
 
 

@@ -11,6 +11,7 @@ from jointsim.components.ports import Angle
 from jointsim.components.sources import Step
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 DEFAULTS = {"t_end": 2.0, "step": 1e-4}
 MAIN_SIGNALS = ["ref.y", "plant.phi", "pd.tau"]
@@ -29,7 +30,7 @@ def build(**overrides: Any) -> Diagram:
     d.connect("ref.y", "pd.ref")
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS)
+    d.run = RunConfig(**DEFAULTS)
     return d
 
 

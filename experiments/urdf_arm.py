@@ -19,6 +19,7 @@ from jointsim.components.ports import Angle, Torque
 from jointsim.components.sources import Table
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 STEP_RAD, STEP_M = 0.1, 0.02  # the step of a revolute and of a prismatic joint
 HOLD_S, EACH_S, RISE_S = 0.5, 1.0, 0.01  # hold before the first step; each joint's step: half of EACH_S
@@ -69,7 +70,7 @@ def build_for(target: str, **overrides: Any) -> Diagram:
         d.connect(f"tau.y{i + 1}", f"arm.j{i + 1}.tau")
     for key, value in overrides.items():
         d.set(key, value)
-    d.scenario = {"t_end": t_end, "step": 2e-4}
+    d.run = RunConfig(t_end=t_end, step=2e-4)
     return d
 
 

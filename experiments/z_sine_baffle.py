@@ -26,6 +26,7 @@ from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
 from jointsim.systems.results import over, save_panels, write_experiment
+from jointsim.systems.run_config import RunConfig
 
 REPORT = "z_sine_baffle.md"
 DEFAULTS = {"t_end": 8.0, "step": 50e-6, "output_step": 1e-3}
@@ -52,7 +53,7 @@ def build(law: str = "vdc", friction_mode: str = "adaptive", params: str = "soos
                     energy)
     for path, value in overrides.items():
         d.set(path, value)
-    d.scenario = dict(DEFAULTS)
+    d.run = RunConfig(**DEFAULTS)
     d.experiment = {"law": law, "z_baffle": float(x0[2] - LIMIT), "collision_detection": collision_detection}
     return d
 

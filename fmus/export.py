@@ -1,4 +1,4 @@
-"""Export a symbolic diagram (a closed-loop run with its scenario) as a standalone FMI 2.0
+"""Export a symbolic diagram (a closed-loop run with its RunConfig) as a standalone FMI 2.0
 co-simulation FMU: CasADi generates C for one hyperperiod of the master algorithm and for the
 exported outputs, our wrapper (c/fmi2_export.c) implements the FMI API, gcc builds a
 binary that needs only libc and libm, and the FMU carries its C sources to be rebuilt elsewhere.
@@ -28,9 +28,10 @@ import fmpy
 import numpy as np
 from jointsim.components.block import ModelError
 from jointsim.systems.codegen import c_source
-from jointsim.systems.layout import RunLayout
+from jointsim.systems.layout import Params, RunLayout
 from jointsim.systems.master import hyperperiod_map
 from jointsim.systems.results import atomic_write
+from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import Stepper
 
 from .ssp_common import base_unit
@@ -80,10 +81,11 @@ def _free_inputs(diagram: Diagram) -> list[str]:
 
 def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
                inputs: Sequence[str] | None = None, step: float | None = None,
-               model_name: str | None = None, fmi_version: int = 2) -> Path:
+               model_name: str | None = None, fmi_version: int = 2, params: Params | None = None) -> Path:
     """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
     names (default: every block output); ``inputs``: block inputs to expose (default: the
-    unconnected ones with defaults)."""
+    unconnected ones with defaults); ``step`` (default: the diagram's run's); ``params``: parameter
+    values over the blocks' own (the FMU's start values; the diagram is not changed)."""
 
     path = Path(path)
     if path.suffix != ".fmu":
@@ -92,7 +94,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         raise ModelError(f"export: FMI version {fmi_version} is not supported (2 or 3)")
     in_names = list(_free_inputs(diagram) if inputs is None else inputs)
     opened = {tuple(diagram.resolve(n).split(".", 1)) for n in in_names}
-    plan = diagram.plan(step or diagram.scenario.get("step"), open_inputs=opened)  # type: ignore[arg-type]
+    plan = diagram.plan(step or diagram.run.step, open_inputs=opened)  # type: ignore[arg-type]
     if not plan.symbolic:
         raise ModelError("export: only diagrams of symbolic blocks can be exported (FMU blocks inside)")
     lay = RunLayout(plan)
@@ -139,7 +141,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
             w_vars.append(Variable(f"{name}[{i}]" if spec.size > 1 else name, "input", spec.unit or "", 0.0))
     for v, s0 in zip(w_vars, w0):
         v.start = s0
-    p_vars, p0 = [], lay.p0()
+    p_vars, p0, x0 = [], lay.p0(params), lay.x0(params)
     for pth, sl in lay.p.items():
         blk = plan.blocks[pth]
         for prm in blk.parameters:
@@ -164,16 +166,16 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     name = model_name or diagram.name
     ident = c_identifier(name)
     code = c_source("model", f_step, f_out)
-    scenario = diagram.scenario
+    run = diagram.run
     h_hyper = plan.step * plan.hyperperiod
-    guid = _guid(code, name, fmi_version, lay.x0(), p0, variables, h_hyper)
-    info = _model_info(lay.x0(), p0, np.asarray(w0), len(y_vars), plan.step, h_hyper, guid, p_vars,
+    guid = _guid(code, name, fmi_version, x0, p0, variables, h_hyper)
+    info = _model_info(x0, p0, np.asarray(w0), len(y_vars), plan.step, h_hyper, guid, p_vars,
                        _states_from_parameters(lay))
     if fmi_version == 2:
-        xml = _model_description(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper, init)
+        xml = _model_description(ident, name, guid, variables, feed, len(y_vars), run, h_hyper, init)
         wrapper, stubs, plat = SRC / "fmi2_export.c", SRC / "fmi2_cs_unsupported.c", fmpy.platform
     else:
-        xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), scenario, h_hyper, init)
+        xml = _model_description3(ident, name, guid, variables, feed, len(y_vars), run, h_hyper, init)
         wrapper, stubs, plat = SRC / "fmi3_export.c", SRC / "fmi3_unsupported.c", fmpy.platform_tuple
     extra = {"sources/buildDescription.xml": _build_description(ident, ["model.c", wrapper.name, stubs.name])} \
         if fmi_version == 3 else {}
@@ -348,10 +350,10 @@ def _unit_definitions(units: list[str]) -> str:
     return f"  <UnitDefinitions>\n{rows}  </UnitDefinitions>\n"
 
 
-def _cs_default_experiment(scenario: dict[str, Any], h_hyper: float) -> str:
-    """The scenario's stop time, and its output step rounded to whole hyperperiods (co-simulation)."""
-    n = max(1, round((scenario.get("output_step") or h_hyper) / h_hyper))
-    stop = float(scenario.get("t_end", 1.0))
+def _cs_default_experiment(run: RunConfig, h_hyper: float) -> str:
+    """The run's stop time, and its output step rounded to whole hyperperiods (co-simulation)."""
+    n = max(1, round((run.output_step or h_hyper) / h_hyper))
+    stop = float(run.t_end or 1.0)
     return f'  <DefaultExperiment startTime="0" stopTime="{stop!r}" stepSize="{n * h_hyper!r}"/>'
 
 
@@ -390,7 +392,7 @@ def _source_files() -> str:
 
 
 def _model_description(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
-                       ny: int, scenario: dict[str, Any], h_hyper: float, init: dict[int, list[int]]) -> str:
+                       ny: int, run: RunConfig, h_hyper: float, init: dict[int, list[int]]) -> str:
     units = _fmi_units(v.unit for v in variables)
     rows = _variable_rows(variables, units, 2)
     first_input = ny + 1
@@ -407,7 +409,7 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
 {_source_files()}
     </SourceFiles>
   </CoSimulation>
-{_unit_definitions(units)}{_cs_default_experiment(scenario, h_hyper)}
+{_unit_definitions(units)}{_cs_default_experiment(run, h_hyper)}
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -424,7 +426,7 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
 
 
 def _model_description3(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
-                        ny: int, scenario: dict[str, Any], h_hyper: float, init: dict[int, list[int]]) -> str:
+                        ny: int, run: RunConfig, h_hyper: float, init: dict[int, list[int]]) -> str:
     units = _fmi_units(v.unit for v in variables)
     rows = [f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
             'variability="continuous"/>', *_variable_rows(variables, units, 3)]
@@ -438,7 +440,7 @@ def _model_description3(ident: str, name: str, guid: str, variables: list[Variab
   <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="false"
     fixedInternalStepSize="{h_hyper!r}" canGetAndSetFMUState="true" canSerializeFMUState="true"
     canBeInstantiatedOnlyOncePerProcess="false" providesIntermediateUpdate="false" hasEventMode="false"/>
-{_unit_definitions(units)}{_cs_default_experiment(scenario, h_hyper)}
+{_unit_definitions(units)}{_cs_default_experiment(run, h_hyper)}
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -451,9 +453,11 @@ def _model_description3(ident: str, name: str, guid: str, variables: list[Variab
 
 
 def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
-                          inputs: Sequence[str] | None = None, model_name: str | None = None) -> Path:
+                          inputs: Sequence[str] | None = None, model_name: str | None = None,
+                          params: Params | None = None) -> Path:
     """FMI 2.0 model exchange for a purely continuous symbolic diagram: the importer integrates
-    the continuous states; our generated C gives the derivatives and the outputs."""
+    the continuous states; our generated C gives the derivatives and the outputs. ``params``: parameter
+    values over the blocks' own."""
 
     path = Path(path)
     in_names = list(_free_inputs(diagram) if inputs is None else inputs)
@@ -481,7 +485,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     f_der = ca.Function("js_der", [t, xc, P, W], [der]).expand()
     f_out = ca.Function("js_out", [t, xc, P, W], [y]).expand()
     code = c_source("model", f_der, f_out)
-    x0 = lay.x0()[1: 1 + xc.numel()]
+    x0 = lay.x0(params)[1: 1 + xc.numel()]
     w0 = np.concatenate([np.asarray(plan.blocks[p].inputs[port].default or [0.0] * plan.blocks[p].inputs[port].size,
                                     float) for p, port in opened]) if opened else np.zeros(0)
     guid = "{" + str(uuid.UUID(hashlib.sha256((code + repr(x0.tolist())).encode()).hexdigest()[:32])) + "}"
@@ -499,7 +503,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
             rows.append(Variable(f"{p}.{port}" + (f"[{i}]" if n_in > 1 else ""), "input",
                                  plan.blocks[p].inputs[port].unit or "", float(w0[k_in])))
             k_in += 1
-    p0 = lay.p0()
+    p0 = lay.p0(params)
     for pth, sl in lay.p.items():
         blk = plan.blocks[pth]
         for prm in blk.parameters:
@@ -524,7 +528,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
     ders_xml = "\n".join(f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx))
     init_xml = "\n".join([f'      <Unknown index="{i + 1}"/>' for i in range(ny)]
                          + [f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx)])
-    stop = float(diagram.scenario.get("t_end", 1.0))
+    stop = float(diagram.run.t_end or 1.0)
     xml = f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
   numberOfEventIndicators="0" variableNamingConvention="flat">

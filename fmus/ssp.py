@@ -16,6 +16,7 @@ from xml.sax.saxutils import escape, quoteattr
 from fmpy.model_description import read_model_description
 from jointsim.components.block import ModelError
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.layout import Params, RunLayout
 from jointsim.systems.results import atomic_write
 
 from .export import export_fmu
@@ -57,15 +58,20 @@ def component_name(path: str) -> str:
     return path.replace("/", "__")
 
 
-def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Path:
+def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None, params: Params | None = None) -> Path:
     """Write ``path`` (.ssp): every leaf block exported as its own FMI 2.0 co-simulation FMU,
     all its inputs and outputs as connectors (with units), the diagram's connections between them,
-    each component's communication step and parameter values."""
+    each component's communication step and parameter values (``params`` over the blocks' own,
+    "block.param" as for a run; the diagram is not changed)."""
     path = Path(path)
     if path.suffix != ".ssp":
         raise ModelError(f"to_ssp: {path} must end in .ssp")
-    plan = diagram.plan(step or diagram.scenario.get("step"))
+    plan = diagram.plan(step or diagram.run.step)
+    RunLayout(plan).values(params)  # every name and value checked before anything is built
     flat = diagram.flatten()
+    unused = [k for k in params or {} if not any(k.startswith(f"{q}.") for q in flat.blocks)]
+    if unused:
+        raise ModelError(f"to_ssp: parameter {unused[0]} is no component's (components: {', '.join(flat.blocks)})")
     elements, connections = [], []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -75,8 +81,10 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
             single = Diagram(component_name(p).replace("__", "_") or "block")
             single.add(blk)
             name = component_name(p)
+            own = {f"{blk.name}.{k[len(p) + 1:]}": v for k, v in (params or {}).items() if k.startswith(f"{p}.")}
             fmu = export_fmu(single, work / f"{name}.fmu", outputs=[f"{blk.name}.{o}" for o in blk.outputs_spec],
-                             inputs=[f"{blk.name}.{i}" for i in blk.inputs], step=plan.step, model_name=name)
+                             inputs=[f"{blk.name}.{i}" for i in blk.inputs], step=plan.step, model_name=name,
+                             params=own or None)
             fmu_files[name] = fmu
             conns = []
             defaults = {f"{blk.name}.{port}" + (f"[{i}]" if spec.size > 1 else ""): float(spec.default[i])
@@ -110,7 +118,7 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None) -> Pat
                     f'startConnector={quoteattr(f"{sblk.name}.{c.src_port}{sfx}")} '
                     f'endElement={quoteattr(component_name(c.dst))} '
                     f'endConnector={quoteattr(f"{dblk.name}.{c.dst_port}{sfx}")}/>')
-        stop = float(diagram.scenario.get("t_end", 1.0))
+        stop = float(diagram.run.t_end or 1.0)
         ssd = f"""<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssc="{NS['ssc']}" xmlns:ssd="{NS['ssd']}" xmlns:ssv="{NS['ssv']}"
   xmlns:osp="{NS['osp']}" version="1.0" name={quoteattr(diagram.name)} generationTool="jointsim">

@@ -249,14 +249,14 @@ def from_ssp(path: str | Path, name: str | None = None, **fmu_options: Any) -> D
         except ModelError as exc:
             raise ModelError(f"{at}: {exc}") from None
         if comm_step is not None:
-            d.scenario["step"] = min(comm_step, d.scenario.get("step", comm_step))
+            d.run = d.run.updated(step=min(comm_step, d.run.step or comm_step))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # unit checks happen inside each FMU's description
         for i, con in enumerate(system.findall("ssd:Connections/ssd:Connection", NSR)):
             _connect(d, con, i, units, connector_units, where)
     exp = root.find("ssd:DefaultExperiment", NSR)
     if exp is not None and exp.get("stopTime"):
-        d.scenario["t_end"] = float(exp.get("stopTime", "")) - float(exp.get("startTime", 0.0) or 0.0)
+        d.run = d.run.updated(t_end=float(exp.get("stopTime", "")) - float(exp.get("startTime", 0.0) or 0.0))
     return d
 
 

@@ -348,7 +348,7 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     figures["collision_rk4.realtime_factor"] = {"value": rk4_rate,
                                                 "unit": "x real time (the same run in RK4, the experiment's default)"}
     t_acc = max(t_sim, ACCURACY_T_MIN)  # quick runs: the accuracy needs the table contact
-    step = d.scenario["step"]
+    step = d.run.step
     if t_sim < ACCURACY_T_MIN:
         default_run = d.simulate(native=True, t_end=t_acc)
     default = collision.metrics(default_run, d)
@@ -450,7 +450,7 @@ def hyperperiod_instructions(d: Any, method: str, inline: bool = False) -> tuple
     from jointsim.systems.layout import RunLayout
     from jointsim.systems.master import cached_engine
 
-    lay = RunLayout(d.plan(d.scenario.get("step")))
+    lay = RunLayout(d.plan(d.run.step))
     eng = cached_engine(lay, method, 1, False, inline_parameters=inline)
     hyper = eng.hyper
     ops = hyper.n_instructions() if hyper.is_a("SXFunction") else hyper.expand().n_instructions()

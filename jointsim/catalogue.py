@@ -210,7 +210,7 @@ def describe(diagram: Any) -> str:
     lines += ["", diagram.connection_table()]
     if flat.acausal:  # how the framework reduced each network (systems.network)
         try:
-            plan = diagram.plan(diagram.scenario.get("step") or 1e-3)
+            plan = diagram.plan(diagram.run.step or 1e-3)
         except ModelError as exc:
             lines += ["", f"acausal network: {exc}"]
         else:

@@ -28,8 +28,9 @@ from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
 from jointsim.systems.outputs import MARKER, output_folder, records_folder, reserve, save_partial, target
-from jointsim.systems.overrides import apply_sets, parse_params
+from jointsim.systems.overrides import parse_params
 from jointsim.systems.results import Result
+from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import METHODS
 from jointsim.systems.user_file import canonical, is_user_file
 
@@ -154,14 +155,15 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--t-end", type=float, help="end time [s]")
     sp.add_argument("--step", type=float, help="base step [s]")
     sp.add_argument("--output-step", type=float, help="recording interval [s]")
-    sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"], default="auto")
+    sp.add_argument("--engine", choices=["auto", "compiled", "stepwise"],
+                    help="auto (default: compiled when every block is symbolic), compiled or stepwise")
     sp.add_argument("--isolate", action="store_true",
                     help="run an .fmu/.ssp file's FMUs in child processes: a crash or hang becomes an error")
     sp.add_argument("--fmu-timeout", type=float, metavar="S",
                     help=f"with --isolate: seconds one FMU call may take (default {DEFAULT_TIMEOUT:g})")
     sp.add_argument("--fmi-type", choices=["CoSimulation", "ModelExchange"],
                     help="an .fmu file that offers both interfaces: which one to run (default CoSimulation)")
-    sp.add_argument("--method", choices=list(METHODS), default="rk4")
+    sp.add_argument("--method", choices=list(METHODS), help="integration method (default: the system's run, rk4)")
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
                     help="compiled engine in generated C (gcc; cached by content hash); default: on for the "
                          "systems with long runs (collision, z_sine_baffle) when gcc is present")
@@ -306,7 +308,7 @@ def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_
         d = Diagram("fmu")
         block = d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout,
                                fmi_type=fmi_type))
-        d.scenario = {k: v for k, v in (("t_end", block.default_t_end), ("step", block.default_step)) if v}
+        d.run = RunConfig(t_end=block.default_t_end or None, step=block.default_step or None)
         return d
 
     return Experiment(path, build, f"the file {path}")
@@ -317,11 +319,11 @@ def _file_timing(args: argparse.Namespace, diagram: Diagram) -> None:
     an SSP's step-size hints) say, printed; one line naming what is still missing."""
     kind = "SSP" if args.system.endswith(".ssp") else "FMU"
     missing = [flag for flag, key in (("--t-end", "t_end"), ("--step", "step"))
-               if getattr(args, key) is None and diagram.scenario.get(key) is None]
+               if getattr(args, key) is None and getattr(diagram.run, key) is None]
     if missing:
         raise ModelError(f"running {args.system} needs {' and '.join(missing)}: its {kind} declares no "
                          + " nor ".join({"--t-end": "stopTime", "--step": "stepSize"}[m] for m in missing))
-    taken = [f"{key} {diagram.scenario[key]:g} s" for key in ("t_end", "step") if getattr(args, key) is None]
+    taken = [f"{key} {getattr(diagram.run, key):g} s" for key in ("t_end", "step") if getattr(args, key) is None]
     if taken:
         print(f"{args.system}: {', '.join(taken)} from the {kind}'s DefaultExperiment", file=sys.stderr)
 
@@ -352,18 +354,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     diagram = experiment.build(**options)
     if args.system.endswith((".fmu", ".ssp")):
         _file_timing(args, diagram)
-    params = parse_params(diagram, args.set)  # run-time parameters: the built diagram is not changed
-    timing = {k: v for k, v in dict(t_end=args.t_end, step=args.step, output_step=args.output_step)
-              .items() if v is not None}
+    # the run: the experiment's, with the flags and --set over it (the built diagram is not changed)
+    run = diagram.run.updated(t_end=args.t_end, step=args.step, output_step=args.output_step, engine=args.engine,
+                              method=args.method, native=experiment.uses_native(args.native),
+                              inline_parameters=args.inline_parameters or None,
+                              params=parse_params(diagram, args.set))
     # the compiled engine streams its records to disk beside --out (flat memory on long runs);
     # result.npz is written from them, then they go
     symbolic = all(b.is_symbolic for b in diagram.flatten().blocks.values())
     with records_folder(args.out) as scratch, warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = diagram.simulate(engine=args.engine, method=args.method, native=experiment.uses_native(args.native),
-                                  inline_parameters=args.inline_parameters, progress=True if args.progress else None,
-                                  params=params, stream_to=scratch if symbolic and args.engine != "stepwise" else None,
-                                  **timing)
+        result = diagram.simulate(config=run, progress=True if args.progress else None,
+                                  stream_to=scratch if symbolic and run.engine != "stepwise" else None)
         return _finish_run(args, experiment, diagram, options, result)
 
 
@@ -372,8 +374,8 @@ def _finish_run(args: argparse.Namespace, experiment: Experiment, diagram: Diagr
     """Write a finished run's files into --out (replaced whole) and say what was written."""
     rerun = {"command": ["jointsim", *args.argv], "sets": list(args.set),
              "t_end": float(result.time[-1]) if len(result.time) else None,
-             "t_end_asked": args.t_end if args.t_end is not None else diagram.scenario.get("t_end"),
-             "step": result.info.get("step"), "output_step": args.output_step, "method": args.method,
+             "t_end_asked": args.t_end if args.t_end is not None else diagram.run.t_end,
+             "step": result.info.get("step"), "output_step": args.output_step, "method": result.info.get("method"),
              "engine": result.info.get("engine"), "native": result.info.get("native"), "options": options}
     with output_folder(args.out) as stage:
         written = write_run(stage, args.system, result, experiment, diagram, rerun, args.csv)
@@ -406,12 +408,12 @@ def cmd_analyse(args: argparse.Namespace) -> int:
                 "'kind': 'joint position'}}), as examples/my_rotor.py does)") if is_user_file(args.system) else ""
         raise ModelError(f"system '{args.system}' declares no loops to analyse{hint}")
     diagram = experiment.build()
-    apply_sets(diagram, args.set)
+    run = diagram.run.updated(step=args.step, method=args.method, params=parse_params(diagram, args.set))
     started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        results = report.analyse(experiment, diagram, native=experiment.uses_native(), step=args.step,
-                                 method=args.method, t_op=args.t_op, friction=args.friction)
+        results = report.analyse(experiment, diagram, native=experiment.uses_native(), config=run, t_op=args.t_op,
+                                 friction=args.friction)
     with output_folder(args.out) as stage:
         written = [Path(args.out) / p.relative_to(stage) for p in report.write(args.system, results, stage, diagram)]
     for name, m in results["loops"].items():
@@ -437,15 +439,15 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     experiment = registry.load(args.system)
     diagram = experiment.build(**_system_options(experiment, args))
-    apply_sets(diagram, args.set)
+    params = parse_params(diagram, args.set)  # the FMU's parameter start values; the diagram is not changed
     if args.ssp:
         if args.fmi != "2":
             raise ModelError("--ssp writes FMI 2.0 components (fmpy's SSP simulator runs FMI 2)")
-        path = to_ssp(diagram, args.ssp)
+        path = to_ssp(diagram, args.ssp, params=params)
         print(f"wrote {path} (SSP 1.0, {len(diagram.flatten().blocks)} FMI 2.0 components)")
         return 0
     outputs = [s for s in experiment.main_signals if _is_signal(diagram, s)] or None  # states are not outputs
-    path = export_fmu(diagram, args.out, outputs=outputs, fmi_version=int(args.fmi))
+    path = export_fmu(diagram, args.out, outputs=outputs, fmi_version=int(args.fmi), params=params)
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation; outputs: {', '.join(outputs or ['all signals'])})")
     return 0
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 from jointsim.components.block import Block, ModelError, check_name, suggest
@@ -17,6 +18,7 @@ from jointsim.components.ports import FlangeSpec, PortRef, PortSpec, units_compa
 
 from .drawing import draw as draw_picture
 from .drawing import svg as svg_picture
+from .run_config import RunConfig
 from .schedule import Plan
 from .simulate import simulate, simulate_many
 from .structure import Connection, Flat, PhysicalConnection, UnitWarning, is_multiple  # noqa: F401
@@ -39,7 +41,7 @@ class Diagram:
         self.bonds: list[tuple[tuple[str, str, str, str], tuple[str, str]]] = []  # causal flange -> network flange
         self.exports: dict[str, tuple[str, str]] = {}  # exported port -> (leaf path, port)
         self.export_flanges: dict[str, tuple[str, str, FlangeSpec]] = {}
-        self.scenario: dict[str, Any] = {}  # default simulate() arguments of an experiment
+        self.run = RunConfig()  # the run an experiment gives its diagram (simulate's defaults)
         self.experiment: dict[str, Any] = {}  # what an experiment module needs to measure its runs
 
     # ----- building ----------------------------------------------------------------------
@@ -298,19 +300,28 @@ class Diagram:
                          for (c, fl, causality, kind), (a, pin) in flat.bonds)
         return "\n".join(lines)
 
+    @property
+    def scenario(self) -> dict[str, Any]:
+        """Deprecated: the run's settings, read-only (``Diagram.run`` is the RunConfig)."""
+        return MappingProxyType({k: v for k, v in self.run.as_json().items() if v is not None and v != {}})
+
+    @scenario.setter
+    def scenario(self, settings: Mapping[str, Any]) -> None:
+        warnings.warn("Diagram.scenario is Diagram.run now: d.run = RunConfig(t_end=..., step=...) "
+                      "(jointsim.systems.run_config); this dict was taken as one", DeprecationWarning, stacklevel=2)
+        self.run = RunConfig().updated(**dict(settings))
+
     # ----- running -----------------------------------------------------------------------
     def simulate(self, t_end: float | None = None, step: float | None = None,
-                 output_step: float | None = None, **options: Any) -> Result:
-        """Run the diagram from t = 0 to t_end; see ``systems.simulate.simulate`` for options."""
-        args = {**self.scenario, **{k: v for k, v in
-                                     dict(t_end=t_end, step=step, output_step=output_step).items()
-                                     if v is not None}, **options}
-        return simulate(self, **args)
+                 output_step: float | None = None, config: RunConfig | None = None, **options: Any) -> Result:
+        """Run the diagram from t = 0 to t_end: ``config`` (default: this diagram's ``run``) with the
+        arguments given here over it; see ``systems.simulate.simulate`` for the options."""
+        return simulate(self, t_end=t_end, step=step, output_step=output_step, config=config or self.run, **options)
 
     def simulate_many(self, params: Sequence[Mapping[str, Any] | None], t_end: float | None = None,
-                      step: float | None = None, output_step: float | None = None, **options: Any) -> list[Result]:
+                      step: float | None = None, output_step: float | None = None,
+                      config: RunConfig | None = None, **options: Any) -> list[Result]:
         """One run per parameter set, four at a time in one native loop, each bit for bit
         ``simulate(params=p, native=True)``; see ``systems.simulate.simulate_many``."""
-        given = {k: v for k, v in dict(t_end=t_end, step=step, output_step=output_step).items() if v is not None}
-        args = {k: v for k, v in {**self.scenario, **given}.items() if k in ("t_end", "step", "output_step", "method")}
-        return simulate_many(self, [dict(p) if p else None for p in params], **args, **options)
+        return simulate_many(self, [dict(p) if p else None for p in params], t_end=t_end, step=step,
+                             output_step=output_step, config=config or self.run, **options)

@@ -134,7 +134,7 @@ def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> li
     """The nodes in the schedule's order (sources and states first, feedthrough after what feeds
     it), or as added when the diagram cannot be planned (an unconnected input: still drawable)."""
     try:
-        order = diagram.plan(diagram.scenario.get("step")).order
+        order = diagram.plan(diagram.run.step).order
     except Exception:
         return fallback
     seen: list[str] = []

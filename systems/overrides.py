@@ -137,9 +137,3 @@ def parse_params(diagram: object, sets: list[str]) -> dict[str, float | list]:
             value = to_si(value, unit, resolved_unit(blk, spec.unit), f"--set {path}")
         params[path] = value
     return params
-
-
-def apply_sets(diagram: object, sets: list[str]) -> None:
-    """Apply CLI overrides to a built diagram (``parse_params``, then ``Diagram.set``)."""
-    for path, value in parse_params(diagram, sets).items():
-        diagram.set(path, value)  # type: ignore[attr-defined]

@@ -5,13 +5,14 @@ sweeps and the CLI all take one, and none of them changes the diagram to run it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from jointsim.components.block import ModelError
 
-from .integrators import METHODS
+from .integrators import INTEGRATORS
 
 ENGINES = ("auto", "compiled", "stepwise")
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -38,18 +39,19 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         for name, value in (("t_end", self.t_end), ("step", self.step), ("output_step", self.output_step)):
-            if value is not None and not (isinstance(value, (int, float)) and value > 0):
-                raise ModelError(f"run: {name} must be a positive number of seconds, got {value!r}")
-        for name, value, allowed in (("method", self.method, tuple(METHODS)), ("engine", self.engine, ENGINES),
-                                     ("coupling", self.coupling, COUPLINGS)):
+            if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ModelError(f"{name} must be a positive number of seconds, got {value!r}")
+        for name, value, allowed in (("integration method", self.method, tuple(INTEGRATORS)),
+                                     ("engine", self.engine, ENGINES), ("coupling", self.coupling, COUPLINGS)):
             if value not in allowed:
-                raise ModelError(f"run: unknown {name} '{value}'; expected {', '.join(allowed)}")
+                raise ModelError(f"unknown {name} '{value}'; expected {', '.join(allowed)}")
 
     def updated(self, **changes: Any) -> RunConfig:
         """A copy with every change that is not None; ``params`` are added to (and override) this run's."""
         unknown = sorted(set(changes) - {f.name for f in fields(self)})
         if unknown:
-            raise ModelError(f"run: unknown setting(s) {', '.join(unknown)}")
+            raise ModelError(f"unknown run setting(s) {', '.join(unknown)}; a RunConfig has "
+                             f"{', '.join(f.name for f in fields(self))}")
         given = {k: v for k, v in changes.items() if v is not None}
         if "params" in given:
             given["params"] = {**self.params, **given["params"]}

@@ -21,6 +21,7 @@ from .layout import Params, RunLayout, record_interval
 from .ledger import flange_signals
 from .master import cached_engine, run_compiled
 from .results import LedgerEntry, Result
+from .run_config import RunConfig
 from .stepwise import run_stepwise
 from .structure import is_multiple
 
@@ -28,12 +29,14 @@ if TYPE_CHECKING:
     from .diagram import Diagram
 
 
-def simulate(diagram: Diagram, t_end: float, step: float | None = None,
-             output_step: float | None = None, engine: str = "auto", method: str = "rk4",
-             coupling: str = "gauss-seidel", progress: bool | None = None,
-             native: bool = False, inline_parameters: bool = False, params: Params | None = None,
-             stream_to: str | Path | None = None, snapshot_times: Sequence[float] = ()) -> Result:
-    """Run ``diagram`` from t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
+def simulate(diagram: Diagram, t_end: float | None = None, step: float | None = None,
+             output_step: float | None = None, engine: str | None = None, method: str | None = None,
+             coupling: str | None = None, progress: bool | None = None,
+             native: bool | None = None, inline_parameters: bool | None = None, params: Params | None = None,
+             stream_to: str | Path | None = None, snapshot_times: Sequence[float] = (),
+             config: RunConfig | None = None) -> Result:
+    """Run ``diagram`` as ``config`` describes (systems.run_config.RunConfig; default: a plain one),
+    each argument given here over it. From t = 0 to ``t_end`` [s] with base step ``step`` [s] (default: the
     fastest sample period), recording every ``output_step`` [s] (default: every hyperperiod,
     at most 200 000 records). ``engine``: auto | compiled | stepwise; ``native``: the compiled
     engine runs generated C (built by gcc once, cached by content hash); ``inline_parameters``:
@@ -46,11 +49,14 @@ def simulate(diagram: Diagram, t_end: float, step: float | None = None,
     signals.npy), so memory stays flat however long the run; the result's signals map those files.
     ``snapshot_times``: times [s] at which the compiled engine keeps its complete state, in
     ``result.snapshots`` (operating points for linearisation from one run instead of one run each)."""
+    run = (config or RunConfig()).updated(t_end=t_end, step=step, output_step=output_step, engine=engine,
+                                          method=method, coupling=coupling, native=native,
+                                          inline_parameters=inline_parameters, params=params)
+    opts = run.simulate_options()
+    t_end, step, output_step, engine, method = (opts[k] for k in ("t_end", "step", "output_step", "engine", "method"))
+    coupling, native, inline_parameters, params = (opts[k] for k in ("coupling", "native", "inline_parameters",
+                                                                    "params"))
     _check_t_end(t_end)
-    if engine not in ("auto", "compiled", "stepwise"):
-        raise ModelError(f"unknown engine '{engine}'; expected auto, compiled or stepwise")
-    if coupling not in ("gauss-seidel", "jacobi"):
-        raise ModelError(f"unknown coupling '{coupling}'; expected gauss-seidel or jacobi")
     plan = diagram.plan(step)
     if engine == "auto":
         engine = "compiled" if plan.symbolic else "stepwise"
@@ -137,13 +143,18 @@ def _step_counts(plan: Any, t_end: float, output_step: float | None) -> tuple[in
     return n_steps, record_interval(output_step, h, m, n_steps)
 
 
-def simulate_many(diagram: Diagram, params: Sequence[Params | None], t_end: float, step: float | None = None,
-                  output_step: float | None = None, method: str = "rk4") -> list[Result]:
+def simulate_many(diagram: Diagram, params: Sequence[Params | None], t_end: float | None = None,
+                  step: float | None = None, output_step: float | None = None, method: str | None = None,
+                  config: RunConfig | None = None) -> list[Result]:
     """One run per parameter set in generated C, four at a time in one native loop (systems.batch:
     the instances side by side in each vector register): each Result is bit for bit what
     ``simulate(params=p, native=True)`` gives, a diverged run partial with its reason in
     ``info["stopped"]`` (not raised: the other runs are results too). ~1.9x the throughput per core
-    of single runs on the collision flagship (benchmarks/batched_kernel.py)."""
+    of single runs on the collision flagship (benchmarks/batched_kernel.py). The run's other settings
+    come from ``config`` (its params are the base each set adds to)."""
+    run = (config or RunConfig()).updated(t_end=t_end, step=step, output_step=output_step, method=method)
+    t_end, step, output_step, method = run.t_end, run.step, run.output_step, run.method
+    params = [{**run.params, **(p or {})} or None for p in params]
     _check_t_end(t_end)
     if method == "implicit":
         raise ModelError("simulate_many: the implicit method runs in CasADi's VM; batched runs need another")

@@ -7,6 +7,7 @@ from jointsim.components.rotational import Damper, Fixed, IdealGear, Inertia, Sp
 from jointsim.components.sources import Sine
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 
 def build() -> Diagram:
@@ -23,7 +24,7 @@ def build() -> Diagram:
     d.connect("spring.flange_b", "inertia3.flange_a")
     d.connect("inertia2.flange_b", "damper.flange_a")
     d.connect("damper.flange_b", "fixed.flange")
-    d.scenario = {"t_end": 1.0, "step": 1e-4}
+    d.run = RunConfig(t_end=1.0, step=1e-4)
     return d
 
 

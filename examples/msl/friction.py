@@ -9,6 +9,7 @@ from jointsim.components.rotational import Brake, Clutch, Inertia, SpringDamper,
 from jointsim.components.sources import Constant, Sine, Step
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 
 def build() -> Diagram:
@@ -32,7 +33,7 @@ def build() -> Diagram:
     d.connect("spring.flange_b", "brake.flange_a")
     d.connect("brake_on.y", "brake.f_normalized")
     d.connect("brake.flange_b", "inertia1.flange_a")
-    d.scenario = {"t_end": 3.0, "step": 1e-4}
+    d.run = RunConfig(t_end=3.0, step=1e-4)
     return d
 
 

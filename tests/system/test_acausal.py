@@ -291,11 +291,12 @@ def test_cli_refuses_a_singular_network_with_code_2_and_writes_nothing(tmp_path)
     model = tmp_path / "bad_net.py"
     model.write_text("from jointsim.components import rotational as rot\n"
                      "from jointsim.systems.diagram import Diagram\n"
+                     "from jointsim.systems.run_config import RunConfig\n"
                      "def build():\n"
                      "    d = Diagram('bad')\n"
                      "    d.add(rot.Fixed('f1')); d.add(rot.IdealGear('gear', ratio=2.0)); d.add(rot.Fixed('f2'))\n"
                      "    d.connect('f1.flange', 'gear.flange_a'); d.connect('gear.flange_b', 'f2.flange')\n"
-                     "    d.scenario = {'t_end': 0.1, 'step': 1e-3}\n"
+                     "    d.run = RunConfig(t_end=0.1, step=1e-3)\n"
                      "    return d\n")
     out = tmp_path / "out"
     assert main(["run", str(model), "--out", str(out)]) == 2

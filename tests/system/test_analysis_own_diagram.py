@@ -19,6 +19,7 @@ from jointsim.components.sources import Step
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
+from jointsim.systems.run_config import RunConfig
 
 KP, KD = 1000.0, 40.0  # link-side PD gains [N.m/rad, N.m.s/rad]; not tuned for the library's joints
 
@@ -35,7 +36,7 @@ def bldc_joint(friction: FrictionModel) -> Diagram:
     d.connect("link.flange.w", "pd.w")
     d.connect("pd.tau", "joint.tau_m")
     d.connect("ref.y", "pd.ref")
-    d.scenario = {"t_end": 3.0, "step": 50e-6}
+    d.run = RunConfig(t_end=3.0, step=50e-6)
     return d
 
 
@@ -92,7 +93,7 @@ def lag_joint() -> Diagram:
     d.connect("link.flange.w", "pd.w")
     d.connect("pd.tau", "motor.tau_ref")
     d.connect("ref.y", "pd.ref")
-    d.scenario = {"t_end": 1.0, "step": 1e-4}
+    d.run = RunConfig(t_end=1.0, step=1e-4)
     return d
 
 

@@ -12,6 +12,7 @@ from jointsim.fmus import FMUBlock, FMUError
 from jointsim.fmus.reference_fmus import build_reference_fmu
 from jointsim.systems import Diagram, DivergenceError, SimulationError
 from jointsim.systems.diagram import UnitWarning
+from jointsim.systems.run_config import RunConfig
 from scipy.integrate import solve_ivp
 
 J, C, K, KP, KD = 0.01, 0.02, 1.0, 2.0, 0.1
@@ -289,7 +290,7 @@ def test_operating_points_of_an_fmu_loop_come_from_a_stepwise_run_each(fmu_dir):
     from jointsim.analysis.report import _states_at
 
     d = loop(fmu_dir)  # black boxes: no compiled engine, so no snapshots of one run
-    d.scenario = {"step": 1e-3}
+    d.run = RunConfig(step=1e-3)
     states = _states_at(d, [0.05, 0.1], native=False)
     for t in (0.05, 0.1):
         assert states[t] is not None and np.array_equal(states[t], d.simulate(t_end=t).final_state), t

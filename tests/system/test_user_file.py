@@ -16,6 +16,7 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "my_rotor.py"
 PLAIN = '''
 from jointsim.components.basic import PDController, Rotor
 from jointsim.systems.diagram import Diagram
+from jointsim.systems.run_config import RunConfig
 
 
 def build():
@@ -26,7 +27,7 @@ def build():
     d.connect("plant.phi", "pd.phi")
     d.connect("plant.w", "pd.w")
     d.connect("pd.tau", "plant.tau")
-    d.scenario = {"t_end": 0.5, "step": 1e-4}
+    d.run = RunConfig(t_end=0.5, step=1e-4)
     return d
 
 
