@@ -5,12 +5,24 @@ poles and their crowded part. One figure for report.html, ``LoopMargins.figure()
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .margins import LoopMargins
+
+class LoopMargins(Protocol):
+    """What a figure reads of margins.LoopMargins (named here, not imported: margins imports this
+    module for its figure)."""
+
+    loop: Any  # the open loop's linear.Linearization
+    crossings: list[Any]  # margins.Crossover, each with hz and margin_deg
+    gain_margin: float
+    gain_margin_db: float
+    phase_crossover_rad_s: float
+    closed_loop_poles: np.ndarray
+    verdict: str
+
+    def response(self, omega: np.ndarray) -> np.ndarray: ...
 
 
 def png_data_uri(fig: Any, dpi: int = 100) -> str:

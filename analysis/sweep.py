@@ -7,6 +7,7 @@ installed) is written atomically after the last run, so an interrupted sweep lea
 
 from __future__ import annotations
 
+import functools
 import importlib
 import itertools
 import math
@@ -16,6 +17,7 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +30,6 @@ from jointsim.systems.experiment import Experiment
 from jointsim.systems.layout import RunLayout
 from jointsim.systems.overrides import parse_params, parse_set
 from jointsim.systems.results import atomic_write, save_png
-from jointsim.systems.user_file import is_user_file, load_file
 
 from .step_response import METRICS as STEP_METRICS
 from .step_response import step_response
@@ -36,9 +37,15 @@ from .step_response import step_response
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2}
 
 
+System = Callable[[], Experiment]  # what a sweep runs (see SweepSpec.system)
+
+
 @dataclass
 class SweepSpec:
-    system: str  # a registered system's name, a user's file, or a module's dotted path (see experiment_of)
+    # what the sweep runs: a callable giving the Experiment, picklable for the workers (a module-level
+    # function or a functools.partial of one, as the CLI passes partial(experiments.registry.load, NAME));
+    # the sweep does not look systems up by name (the experiments sit above this floor)
+    system: System
     grid: dict[str, list[Any]] = field(default_factory=dict)
     vary: dict[str, tuple[str, tuple[float, ...]]] = field(default_factory=dict)
     samples: int = 0
@@ -107,29 +114,20 @@ _DIAGRAMS: dict[str, Any] = {}
 _MAX_DIAGRAMS = 4
 
 
-def experiment_of(system: str) -> Experiment:
-    """The experiment a sweep runs: a user's file (``my_model.py[:build]``, see systems.user_file), a
-    registered system's name (jointsim.experiments.<name>: the experiments sit above this floor, so
-    they are looked up by name, not imported here), or the dotted path of a module with EXPERIMENT."""
-    import importlib
-
-    if is_user_file(system):
-        return load_file(system)
-    path = system if "." in system else f"jointsim.experiments.{system}"
-    try:
-        return importlib.import_module(path).EXPERIMENT
-    except ModuleNotFoundError as exc:
-        if exc.name not in (path, path.rpartition(".")[0]):
-            raise
-        raise ModelError(f"sweep: no system '{system}' (module {path} not found; see `jointsim list`)") from None
+def name_of(system: System) -> str:
+    """The name a sweep's tasks and messages give ``system``: a partial's arguments, else the callable's."""
+    if isinstance(system, functools.partial):
+        return ":".join(str(a) for a in system.args) or getattr(system.func, "__qualname__", "system")
+    return getattr(system, "__qualname__", repr(system))
 
 
-def _diagram(experiment: Any, system: str) -> Any:
-    if system not in _DIAGRAMS:
+def _diagram(experiment: Any, system: System) -> Any:
+    key = name_of(system)
+    if key not in _DIAGRAMS:
         if len(_DIAGRAMS) >= _MAX_DIAGRAMS:
             _DIAGRAMS.pop(next(iter(_DIAGRAMS)))
-        _DIAGRAMS[system] = experiment.build()
-    return _DIAGRAMS[system]
+        _DIAGRAMS[key] = experiment.build()
+    return _DIAGRAMS[key]
 
 
 def error_text(exc: BaseException, prefix: str = "") -> str:
@@ -140,7 +138,7 @@ def error_text(exc: BaseException, prefix: str = "") -> str:
 def check_parameters(spec: SweepSpec) -> None:
     """Before any worker starts: every swept name is a parameter of the system and its first value
     passes the parameter's checks (a misspelled --grid pd.kpp=1,2 ran every point into an error)."""
-    experiment = experiment_of(spec.system)
+    experiment = spec.system()
     d = _diagram(experiment, spec.system)
     first = points(spec)[:1]
     for pt in first:
@@ -153,7 +151,7 @@ def check_parameters(spec: SweepSpec) -> None:
 def metric_columns(spec: SweepSpec) -> tuple[list[str], bool]:
     """The table columns a sweep will have besides its parameters (patterns for vector signals),
     and whether that list is complete (an experiment's own metrics are known only after a run)."""
-    experiment = experiment_of(spec.system)
+    experiment = spec.system()
     cols = [f"{name}{sfx}" for name in experiment.main_signals for sfx in (".final", ".max_abs")]
     cols += [f"{signal}.{m}" for signal in {**experiment.tracking, **spec.tracking} for m in STEP_METRICS]
     return cols, experiment.metrics is None
@@ -195,13 +193,13 @@ def measure(experiment: Experiment, d: Any, r: Any, tracking: dict[str, str] | N
     return row
 
 
-def run_one(system: str, params: dict[str, Any], options: dict[str, Any],
+def run_one(system: System, params: dict[str, Any], options: dict[str, Any],
             tracking: dict[str, str] | None = None) -> dict[str, Any]:
     """One run on a worker: build (or reuse), override, simulate with ``options``, measure (the
     step-response metrics of every tracked signal too); never raises."""
     started = time.perf_counter()
     try:
-        experiment = experiment_of(system)
+        experiment = system()
         d = _diagram(experiment, system)
         run_params = _run_params(d, params)
         with warnings.catch_warnings():
@@ -214,7 +212,7 @@ def run_one(system: str, params: dict[str, Any], options: dict[str, Any],
     return row
 
 
-def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any],
+def run_batch(system: System, batch: list[dict[str, Any]], options: dict[str, Any],
               tracking: dict[str, str] | None = None, batched: bool = False) -> list[dict[str, Any]]:
     """Several runs in one task on one worker (see ``batches``): one after the other, or with
     ``batched`` four at a time in one native call (Diagram.simulate_many: the same results bit for
@@ -222,7 +220,7 @@ def run_batch(system: str, batch: list[dict[str, Any]], options: dict[str, Any],
     if not batched or len(batch) < 2:
         return [run_one(system, params, options, tracking) for params in batch]
     started = time.perf_counter()
-    experiment = experiment_of(system)
+    experiment = system()
     d = _diagram(experiment, system)
     rows: list[dict[str, Any] | None] = [None] * len(batch)
     valid: list[tuple[int, dict[str, Any]]] = []
@@ -368,7 +366,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     submission to last result) and 'batched' (1.0 when four runs went per native call)."""
     from distributed import Client, as_completed
 
-    experiment_of(spec.system)  # fail early on an unknown system
+    spec.system()  # fail early on an unknown system
     check_size(spec)
     pts = points(spec)
     if progress is None:
@@ -398,7 +396,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         options = spec.simulate_options()
         stamp = time.time_ns()
         futures = [client.submit(run_batch, spec.system, [pts[i] for i in g], options, spec.tracking, batched,
-                                 key=f"runs-{spec.system}-{spec.seed}-{g.start}-{stamp}") for g in groups]
+                                 key=f"runs-{name_of(spec.system)}-{spec.seed}-{g.start}-{stamp}") for g in groups]
         group_of = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(pts)
         done = 0
@@ -422,7 +420,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
         for i in lost:  # one at a time, so a run that kills its worker takes no other run with it
             try:
                 rows[i] = client.submit(run_batch, spec.system, [pts[i]], options, spec.tracking,
-                                        key=f"retry-{spec.system}-{spec.seed}-{i}-{stamp}").result()[0]
+                                        key=f"retry-{name_of(spec.system)}-{spec.seed}-{i}-{stamp}").result()[0]
             except Exception as exc:
                 rows[i] = {"error": error_text(exc, "worker lost: ")}
         if progress:
@@ -441,7 +439,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     columns = sorted({k for row in table for k in row})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a build's unit warnings were shown by the runs
-        units = column_units(experiment_of(spec.system).build(), columns, params)
+        units = column_units(spec.system().build(), columns, params)
     write_table(table, Path(out), params, metric, units)
     return table
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import re
 import signal
@@ -520,7 +521,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ModelError(f"--workers must be >= 1, got {args.workers}")
     native = registry.load(args.system).uses_native(args.native)
     system = canonical(args.system) if is_user_file(args.system) else args.system
-    spec = sw.SweepSpec(system, grid, vary, args.samples, args.seed, args.t_end, args.method, native,
+    spec = sw.SweepSpec(functools.partial(registry.load, system), grid, vary, args.samples, args.seed, args.t_end,
+                        args.method, native,
                         dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track), args.batched)
     sw.check_size(spec)
     sw.check_parameters(spec)

@@ -10,17 +10,16 @@ from __future__ import annotations
 
 from collections.abc import Collection, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from .diagram import Diagram
+from .structure import DiagramLike
 
 Collapse = bool | Collection[str]  # every subsystem, or the named ones
 OPENED = "#c0392b"
 FOLD_ABOVE = 20  # leaf blocks: a larger diagram is drawn with its subsystems folded, one box each
 
 
-def folding(diagram: Diagram, collapse: Collapse | None, expand: Collection[str] = ()) -> Collapse:
+def folding(diagram: DiagramLike, collapse: Collapse | None, expand: Collection[str] = ()) -> Collapse:
     """What to fold: ``collapse`` as given, or (None) every subsystem when the diagram has more than
     FOLD_ABOVE blocks; the subsystems named in ``expand`` are drawn open either way."""
     subsystems = {name for name, item in diagram.items.items() if hasattr(item, "items")}
@@ -45,7 +44,7 @@ def _node(path: str, collapse: Collapse) -> str:
     return path
 
 
-def layout(diagram: Diagram, collapse: Collapse = False, opened: Mapping[str, str] | None = None) -> dict[str, Any]:
+def layout(diagram: DiagramLike, collapse: Collapse = False, opened: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Nodes (with their ports and type), edges (src, dst, label, kind), a column per node, and the
     opened loops: ``marks`` {(src, dst) or (node,): loop label} (a node when the loop is inside it)."""
     flat = diagram.flatten()
@@ -130,7 +129,7 @@ def order_rows(nodes: list[str], column: dict[str, int], edges: list[tuple[str, 
     return row
 
 
-def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> list[str]:
+def _flow_order(diagram: DiagramLike, collapse: Collapse, fallback: list[str]) -> list[str]:
     """The nodes in the schedule's order (sources and states first, feedthrough after what feeds
     it), or as added when the diagram cannot be planned (an unconnected input: still drawable)."""
     try:
@@ -145,7 +144,7 @@ def _flow_order(diagram: Diagram, collapse: Collapse, fallback: list[str]) -> li
     return seen + [n for n in fallback if n not in seen]
 
 
-def draw(diagram: Diagram, path: str | Path | None = None, collapse: Collapse | None = None,
+def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collapse | None = None,
          opened: Mapping[str, str] | None = None, expand: Collection[str] = ()) -> Any:
     """Draw ``diagram``; write ``path`` (.svg, .png or .pdf) when given; returns the figure. A large
     diagram folds its subsystems unless ``collapse`` says otherwise; ``expand`` opens named ones."""
@@ -249,8 +248,8 @@ def svg_text(fig: Any) -> str:
     return text
 
 
-def svg(diagram: Diagram, collapse: Collapse = True, opened: Mapping[str, str] | None = None) -> str:
-    """The picture as SVG text (a Diagram's _repr_svg_ in Jupyter, the analysis report)."""
+def svg(diagram: DiagramLike, collapse: Collapse = True, opened: Mapping[str, str] | None = None) -> str:
+    """The picture as SVG text (a DiagramLike's _repr_svg_ in Jupyter, the analysis report)."""
 
     import matplotlib.pyplot as plt
 

@@ -4,12 +4,22 @@ side of every symbolic continuous block together, with discrete and FMU outputs 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import casadi as ca
 
-if TYPE_CHECKING:
-    from .stepper import Stepper
+
+class Stepper(Protocol):
+    """What a method's step reads of systems.stepper.Stepper (named here, not imported: the stepper
+    imports this module)."""
+
+    h: float
+    kinematic_pairs: list[tuple[int, int]]
+
+    def continuous_rhs(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any],
+                       frozen: dict[str, Any] | None = None, modes: dict[str, Any] | None = None) -> Any: ...
+
+    def xc_of(self, X: Any) -> Any: ...
 
 
 class Integrator:

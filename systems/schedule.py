@@ -5,16 +5,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from jointsim.components.block import Block, ModelError
 
 from .network import absorb
-from .structure import Flat, is_multiple
-
-if TYPE_CHECKING:
-    from .diagram import Diagram
+from .structure import DiagramLike, Flat, is_multiple
 
 MAX_HYPERPERIOD_STEPS = 4096
 
@@ -33,7 +29,7 @@ class Rate:
 class Plan:
     """Flattened + validated diagram: schedule order, input sources, rates, base step."""
 
-    def __init__(self, diagram: Diagram, flat: Flat, step: float | None,
+    def __init__(self, diagram: DiagramLike, flat: Flat, step: float | None,
                  open_inputs: set[tuple[str, str]] | None = None) -> None:
         self.diagram = diagram
         self.blocks: dict[str, Block] = flat.blocks

@@ -10,7 +10,7 @@ import time as _time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from jointsim.components.block import ModelError
@@ -23,13 +23,10 @@ from .master import cached_engine, run_compiled
 from .results import LedgerEntry, Result
 from .run_config import RunConfig
 from .stepwise import run_stepwise
-from .structure import is_multiple
-
-if TYPE_CHECKING:
-    from .diagram import Diagram
+from .structure import DiagramLike, is_multiple
 
 
-def simulate(diagram: Diagram, t_end: float | None = None, step: float | None = None,
+def simulate(diagram: DiagramLike, t_end: float | None = None, step: float | None = None,
              output_step: float | None = None, engine: str | None = None, method: str | None = None,
              coupling: str | None = None, progress: bool | None = None,
              native: bool | None = None, inline_parameters: bool | None = None, params: Params | None = None,
@@ -143,7 +140,7 @@ def _step_counts(plan: Any, t_end: float, output_step: float | None) -> tuple[in
     return n_steps, record_interval(output_step, h, m, n_steps)
 
 
-def simulate_many(diagram: Diagram, params: Sequence[Params | None], t_end: float | None = None,
+def simulate_many(diagram: DiagramLike, params: Sequence[Params | None], t_end: float | None = None,
                   step: float | None = None, output_step: float | None = None, method: str | None = None,
                   config: RunConfig | None = None) -> list[Result]:
     """One run per parameter set in generated C, four at a time in one native loop (systems.batch:
@@ -224,7 +221,7 @@ def preflight_memory(lay: RunLayout, n_rec: int, dt_rec: float) -> None:
         _refuse_records(lay, n_rec, dt_rec, MEMORY_SHARE * have, f"half of the {have / 1024**3:.3g} GiB available")
 
 
-def _make_result(diagram: Diagram, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
+def _make_result(diagram: DiagramLike, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
                  dt_rec: float, X_final: np.ndarray | None) -> Result:
     """A Result from the histories (``X_hist``: the recorded entries of X); ``X_final`` is the
     complete state at the last record."""

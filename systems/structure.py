@@ -5,8 +5,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 from jointsim.components.block import Block
+
+
+class DiagramLike(Protocol):
+    """A diagram as the modules below systems.diagram read it (schedule, simulate, drawing):
+    systems.diagram.Diagram is the one implementation; naming it here keeps those modules from
+    importing the diagram that imports them (an import circle, even for types only)."""
+
+    name: str
+    items: dict[str, Any]
+    run: Any  # systems.run_config.RunConfig
+
+    def flatten(self) -> Flat: ...
+
+    def plan(self, step: float | None = None, open_inputs: set[tuple[str, str]] | None = None) -> Any: ...
+
+    def resolve(self, name: str) -> str: ...
+
+    def aliases(self, prefix: str = "") -> dict[str, str]: ...
 
 
 class UnitWarning(UserWarning):

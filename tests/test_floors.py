@@ -1,5 +1,8 @@
-"""The floors of DESIGN.md hold: each package imports only from its own floor or below, and no
-modules import each other in a circle (every import that runs counts, also one inside a function)."""
+"""The floors of DESIGN.md hold: each package imports only from its own floor or below, no modules
+import each other in a circle, and the modules of ``systems/`` keep their order (SYSTEMS_ORDER).
+Every import counts: at module level, inside a function, under ``if TYPE_CHECKING:`` (a type-level
+import ties two modules as much as a running one) and ``importlib.import_module("jointsim...")``
+or ``__import__`` with a literal name. The last tests plant each kind and see it caught."""
 
 from __future__ import annotations
 
@@ -10,6 +13,11 @@ ROOT = Path(__file__).resolve().parents[1]
 FLOORS = {"components": 1, "systems": 2, "analysis": 3, "fmus": 3, "experiments": 4, "jointsim": 5,
           "benchmarks": 5}
 FOLDERS = {name: ROOT / name for name in FLOORS}
+# systems/ from the bottom up: each module imports only modules before it (README, Layout)
+SYSTEMS_ORDER = ("buffered", "codegen", "outputs", "overrides", "recording", "vectorized", "results", "errors",
+                 "integrators", "run_config", "structure", "network", "schedule", "layout", "progress", "ledger",
+                 "stepper", "master", "batch", "stepwise", "simulate", "drawing", "diagram", "experiment",
+                 "user_file", "arm", "__init__")
 
 
 def module_name(path: Path) -> str:
@@ -32,17 +40,21 @@ def package_of(module: str) -> str:
     return parts[1] if len(parts) > 1 and parts[1] in FLOORS else "jointsim"
 
 
-def imports(path: Path, module: str, known: set[str]) -> set[str]:
-    """The jointsim modules ``module`` imports anywhere in its file (relative ones resolved), but for
-    annotations only (``if TYPE_CHECKING:``), which never run."""
-    tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
-            node.body = []
-    is_pkg = path.name == "__init__.py"
+def _dynamic_name(node: ast.Call) -> str | None:
+    """The literal module name of ``importlib.import_module("...")`` or ``__import__("...")``."""
+    f = node.func
+    called = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+    if called in ("import_module", "__import__") and node.args and isinstance(node.args[0], ast.Constant) \
+            and isinstance(node.args[0].value, str):
+        return node.args[0].value
+    return None
+
+
+def imports(source: str, module: str, known: set[str], is_pkg: bool = False) -> set[str]:
+    """The jointsim modules ``module`` (source text ``source``) imports, of every kind (module docstring)."""
     base = module.split(".") if is_pkg else module.split(".")[:-1]
     out = set()
-    for node in ast.walk(tree):
+    for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -52,6 +64,8 @@ def imports(path: Path, module: str, known: set[str]) -> set[str]:
             else:
                 prefix = node.module or ""
             names = [prefix] + [f"{prefix}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Call) and _dynamic_name(node):
+            names = [_dynamic_name(node)]  # type: ignore[list-item]
         else:
             continue
         for name in names:
@@ -65,27 +79,24 @@ def imports(path: Path, module: str, known: set[str]) -> set[str]:
 def graph() -> dict[str, set[str]]:
     mods = modules()
     known = set(mods)
-    return {m: imports(p, m, known) for m, p in mods.items()}
+    return {m: imports(p.read_text(), m, known, p.name == "__init__.py") for m, p in mods.items()}
 
 
-def test_no_package_imports_from_a_higher_floor():
-    upward = sorted(f"{m} -> {d}" for m, deps in graph().items() for d in deps
-                    if FLOORS[package_of(d)] > FLOORS[package_of(m)])
-    assert not upward, "imports from a higher floor:\n" + "\n".join(upward)
+def upward(g: dict[str, set[str]]) -> list[str]:
+    return sorted(f"{m} -> {d}" for m, deps in g.items() for d in deps if FLOORS[package_of(d)] > FLOORS[package_of(m)])
 
 
-def test_no_modules_import_each_other_in_a_circle():
-    g = graph()
-    cycles, state = [], {}
+def circles(g: dict[str, set[str]]) -> list[str]:
+    found, state = [], {}
 
     def visit(node: str, stack: list[str]) -> None:
         state[node] = 1
         stack.append(node)
         for dep in sorted(g.get(node, ())):
-            if dep.endswith("__init__") or dep not in g:
+            if dep not in g:
                 continue
             if state.get(dep) == 1:
-                cycles.append(" -> ".join(stack[stack.index(dep):] + [dep]))
+                found.append(" -> ".join(stack[stack.index(dep):] + [dep]))
             elif dep not in state:
                 visit(dep, stack)
         stack.pop()
@@ -94,4 +105,54 @@ def test_no_modules_import_each_other_in_a_circle():
     for node in sorted(g):
         if node not in state:
             visit(node, [])
-    assert not cycles, "import circles:\n" + "\n".join(cycles)
+    return found
+
+
+def out_of_order(g: dict[str, set[str]]) -> list[str]:
+    """systems/ imports that do not go down SYSTEMS_ORDER (a module it does not list is named too)."""
+    rank = {f"jointsim.systems.{m}": i for i, m in enumerate(SYSTEMS_ORDER)}
+    rank["jointsim.systems"] = rank["jointsim.systems.__init__"]
+    bad = [f"{m} is not in SYSTEMS_ORDER" for m in g if package_of(m) == "systems" and m not in rank]
+    bad += sorted(f"{m} -> {d}" for m, deps in g.items() if m in rank for d in deps
+                  if d in rank and rank[d] >= rank[m] and m != "jointsim.systems")
+    return bad
+
+
+def test_no_package_imports_from_a_higher_floor():
+    found = upward(graph())
+    assert not found, "imports from a higher floor:\n" + "\n".join(found)
+
+
+def test_no_modules_import_each_other_in_a_circle():
+    found = circles(graph())
+    assert not found, "import circles:\n" + "\n".join(found)
+
+
+def test_the_modules_of_systems_import_only_those_below_them():
+    found = out_of_order(graph())
+    assert not found, "systems/ out of its order:\n" + "\n".join(found)
+
+
+KNOWN = {"jointsim.analysis.sweep", "jointsim.experiments.collision", "jointsim.systems.diagram",
+         "jointsim.systems.simulate"}
+
+
+def test_a_planted_upward_type_level_or_importlib_import_is_caught():
+    plants = {
+        "upward": "def f():\n    from jointsim.experiments import collision\n",
+        "type-level": "from typing import TYPE_CHECKING\n"
+                      "if TYPE_CHECKING:\n    from jointsim.experiments.collision import X\n",
+        "importlib": "import importlib\n"
+                     "def f():\n    return importlib.import_module('jointsim.experiments.collision')\n",
+        "__import__": "m = __import__('jointsim.experiments.collision')\n",
+    }
+    for kind, source in plants.items():
+        g = {"jointsim.analysis.sweep": imports(source, "jointsim.analysis.sweep", KNOWN)}
+        assert upward(g) == ["jointsim.analysis.sweep -> jointsim.experiments.collision"], kind
+
+
+def test_a_planted_type_level_circle_and_a_systems_import_upward_in_its_order_are_caught():
+    type_only = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .diagram import Diagram\n"
+    g = {"jointsim.systems.simulate": imports(type_only, "jointsim.systems.simulate", KNOWN),
+         "jointsim.systems.diagram": {"jointsim.systems.simulate"}}
+    assert circles(g) and out_of_order(g) == ["jointsim.systems.simulate -> jointsim.systems.diagram"]

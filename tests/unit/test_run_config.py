@@ -75,9 +75,10 @@ def test_export_and_analyse_take_set_values_as_run_parameters_not_as_changes_to_
 
     import fmpy
     from jointsim.analysis import report
-    from jointsim.cli import main
     from jointsim.experiments import rotor_pd
     from jointsim.fmus.export import export_fmu
+
+    from jointsim.cli import main
 
     d = rotor()
     fmu = export_fmu(d, tmp_path / "kp5.fmu", params={"pd.kp": 5.0})
