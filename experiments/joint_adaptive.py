@@ -3,7 +3,14 @@ effect, load dependence and position ripple) tracks a variable-frequency sine in
 the controller of Eq. 12-19 with adaptive, fixed-parameter and no friction compensation. The true
 friction differs from the controller's nominal model (Coulomb x1.5, viscous x1.3), as on a real
 drive. Paper: tracking error 0.03 (adaptive), 0.05 (fixed), 0.20 rad (none); no stick-slip when
-adaptive."""
+adaptive.
+
+The controller is Eq. 19 as printed (no torque integral; the arm experiments add one). The paper
+prints no gains; ours (GAINS) are chosen so that the uncompensated error is the paper's order: the
+error of a drive held by friction is about breakaway / loop stiffness, and 0.20 rad for this drive's
+12 N.m of Coulomb + Stribeck friction implies ~60 N.m/rad, so round gains give the link side
+k_link lam = 60 N.m/rad and the motor side k lam_m = 90 N.m/rad (the paper's adaptive and fixed
+figures were not used to choose them)."""
 
 from __future__ import annotations
 
@@ -35,6 +42,7 @@ DEFAULTS = {"t_end": 20.0, "step": 50e-6, "output_step": 1e-3}
 MAIN_SIGNALS = ["ref.y", "link.flange.phi", "ctrl.F_hat", "ctrl.K_hat"]
 JOINT = 1  # joint 2
 TRUE_SCALE = {"a0": 1.5, "a2": 1.3}
+GAINS = {"lam": 6.0, "k_link": 10.0, "lam_m": 6.0, "k": 15.0}  # 1/s, N.m.s/rad: see the module docstring
 
 
 def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag", energy: bool = False,
@@ -57,7 +65,7 @@ def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag"
     d.add(ChirpTrajectory("ref", quantity=Angle, rate=AngularVelocity, accel=AngularAcceleration,
                           amplitude=0.5, f0=0.05, f1=0.5, duration=DEFAULTS["t_end"]))
     d.add(AdaptiveJointController("ctrl", nominal, J_link=2.0, B=B, K=K, mode=MODES[mode],
-                                  K_nominal=(nom["a0"], nom["a1"], nom["a2"], nom["H"])))
+                                  K_nominal=(nom["a0"], nom["a1"], nom["a2"], nom["H"]), **GAINS))
     for src, dst in (("link.flange.phi", "q"), ("link.flange.w", "dq"), ("joint.theta_meas", "theta"),
                      ("joint.dtheta", "dtheta"), ("joint.tau_meas", "tau"), ("ref.y", "q_d"), ("ref.dy", "dq_d"),
                      ("ref.ddy", "ddq_d")):
@@ -101,16 +109,23 @@ def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
 
     by = {m["mode"]: m for m in rows}
     ctrl = diagram._leaf_block("ctrl").values
-    stiffness = float(ctrl["k"]) * float(ctrl["lam_m"])  # N.m/rad: Eq. 19's static motor-angle stiffness
+    # N.m/rad: the static stiffness against friction of Eq. 19 (motor side) and of the VDC link side
+    stiffness = float(ctrl["k"]) * float(ctrl["lam_m"]) + float(ctrl["k_link"]) * float(ctrl["lam"])
     static = float(sum(by["none"]["K_true"][:2]))  # a0 + a1: the drive's breakaway at zero load
+    true, found = np.asarray(by["adaptive"]["K_true"]), np.asarray(by["adaptive"]["K_hat_final"])
+    identified = (f"the adaptation identifies the simulated drive's friction (final a0 {found[0]:.3g} vs {true[0]:.3g} "
+                  f"N.m, a2 {found[2]:.3g} vs {true[2]:.3g} N.m.s/rad, at most "
+                  f"{np.max(np.abs(found - true)[:3] / np.abs(true[:3])):.0%} off): it has exactly the form of Eq. "
+                  "14-16, so little is left to track; the paper's real drive leaves friction its model does not "
+                  "capture, which a simulation of the model's own friction has not")
     out = []
     for mode in MODES:
         paper = PAPER_ERROR_RAD[mode]
-        implied = static / paper
-        why = (f"error ~ friction / loop stiffness: Eq. 19 with k lam_m = {stiffness:.3g} N.m/rad (plus the torque "
-               f"integral) holds {static:.3g} N.m of breakaway to about {static / stiffness * 1e3:.2g} mrad; the "
-               f"paper's {paper} rad implies about {implied:.3g} N.m/rad for that friction, far softer joint gains "
-               "(not printed)") if mode == "none" else "scales with the uncompensated case (row 'none'; ratios below)"
+        why = {"none": f"error ~ friction / loop stiffness: {stiffness:.3g} N.m/rad holds {static:.3g} N.m of "
+                       f"breakaway to about {static / stiffness:.2g} rad against the paper's {paper} rad",
+               "fixed": "the Coulomb and viscous levels the fixed parameters miss (x1.5, x1.3), over the loop "
+                        "stiffness",
+               "adaptive": identified}[mode]
         out.append(compare(f"max tracking error, {mode} [rad]", paper, by[mode]["tracking_error_max_rad"],
                            "within 2x of the paper", lambda p, o: 0.5 * p <= o <= 2 * p, "{:.3g}", reason=why))
     for a, b in (("fixed", "adaptive"), ("none", "adaptive")):
@@ -118,7 +133,7 @@ def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
         ours = by[a]["tracking_error_max_rad"] / by[b]["tracking_error_max_rad"]
         out.append(compare(f"error ratio {a} / {b}", paper, ours, "within 2x of the paper's ratio",
                            lambda p, o: 0.5 * p <= o <= 2 * p, "{:.3g}",
-                           reason="the friction left over by each compensation, relative to the loop's stiffness"))
+                           reason=f"the adaptive run's error is the small one: {identified}"))
     order = all(by[x]["tracking_error_max_rad"] < by[y]["tracking_error_max_rad"]
                 for x, y in (("adaptive", "fixed"), ("fixed", "none")))
     out.append(PaperRow("ordering adaptive < fixed < none", "yes", "yes" if order else "no", "same order", order))
@@ -129,7 +144,7 @@ def paper_rows(rows: list[dict[str, Any]], diagram: Diagram) -> list[Any]:
     others = [m for m in ("fixed", "none") if by[m]["stick_slip"]]
     out.append(compare("stick-slip without adaptation (implied by the paper)", 1.0, float(bool(others)),
                        "present in fixed or none", within(0.0), "{:.0f}",
-                       reason=("no mode sticks here: the stiff joint loop keeps the drive sliding through the "
+                       reason=("no mode sticks here: the joint loop keeps the drive sliding through the "
                                "sine's reversals, so the phenomenon the adaptive law removes in the paper does "
                                "not occur in this simulation")))
     return out

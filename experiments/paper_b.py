@@ -23,6 +23,9 @@ from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Option
 
 FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
+# the joint controllers' torque integral (not in Eq. 19; components.control.flexible_joint): without it
+# stiction holds each drive off its required torque, and a static contact force off F_cd by several N
+TORQUE_INTEGRAL = 5000.0  # 1/s2
 LAW_OPTION = Option("--law", "law", "VDC-based, classical or curtailed classical impedance (paper B Eq. 6-11)",
                     tuple(LAWS))
 
@@ -68,7 +71,7 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
         nominal = nominal_friction(data, i, friction)
         vals = [float(p.default) for p in nominal.parameters[:4]]
         jc = AdaptiveJointController(
-            f"jc{i + 1}", nominal, external_tau_r=True, mode=FRICTION_MODES[friction_mode],
+            f"jc{i + 1}", nominal, external_tau_r=True, mode=FRICTION_MODES[friction_mode], lam_i=TORQUE_INTEGRAL,
             B=at_joint(data["joint"], "motor_side_inertia_kgm2", i),
             K=at_joint(data["joint"], "stiffness_Nm_per_rad", i), K_nominal=tuple(vals))
         d.add(jc)

@@ -11,15 +11,16 @@ components.physics.PaperBFriction); adaptation (Eq. 17) K_hat' = Gamma Y^T (dthe
 projected onto [K_min, K_max] (clamped after each update). ``mode``: 2 adaptive, 1 fixed
 (K_hat stays at K_nominal), 0 no compensation.
 
-Three choices where the paper is silent, each switchable, all needed to hold a static contact
-force within 1 N (paper B Tab. 4) against harmonic-drive stiction:
+Eq. 19 as printed is the default. Choices where the paper is silent, each switchable; the arm
+experiments (experiments.paper_b) switch on all of them, which together hold a static contact force
+within 1 N (paper B Tab. 4) against harmonic-drive stiction:
 - the regressor is evaluated at the required speed dtheta_r (as VDC evaluates every required term
   at required velocities): a drive at rest with a torque error is compensated in the direction it
   must move, up to its breakaway level, instead of sgn(0) = 0;
 - the motor angle in the motor-side error is q + tau/K from the joint torque sensor, not the motor
   encoder (one encoder count is ~0.7 N.m of spring torque at K = 72 kN.m/rad);
-- an integral of that error (lam_i) removes the torque error left where stiction catches the drive
-  (clamped: its torque k lam_i e_int stays within tau_i_max);
+- an integral of that error (lam_i; 0 by default: Eq. 19 has none) removes the torque error left
+  where stiction catches the drive (clamped: its torque k lam_i e_int stays within tau_i_max);
 - adaptation runs only while the drive slides (|dtheta| > v_adapt): at rest Y^T s would only
   wind the friction levels up.
 """
@@ -53,7 +54,8 @@ class AdaptiveJointController(Block):
             Parameter("lam", 20.0, "1/s", "link-side lambda (Eq. 7)", positive=True),
             Parameter("k_link", 40.0, "N.m.s/rad", "link-side velocity gain", lower=0.0),
             Parameter("lam_m", 60.0, "1/s", "motor-side lambda", positive=True),
-            Parameter("lam_i", 5000.0, "1/s2", "integral of the motor-angle error (torque error / K)", lower=0.0),
+            Parameter("lam_i", 0.0, "1/s2", "integral of the motor-angle error (torque error / K); not in Eq. 19",
+                      lower=0.0),
             Parameter("tau_i_max", 20.0, "N.m", "anti-windup: the integral's torque k lam_i e_int is clamped to this",
                       positive=True),
             Parameter("k", 150.0, "N.m.s/rad", "motor velocity gain (Eq. 19)", lower=0.0),

@@ -21,9 +21,16 @@ def runs():
 
 def test_adaptive_beats_fixed_beats_none_when_the_true_friction_differs(runs):
     rms = {m: runs[m][0]["tracking_error_rms_rad"] for m in ja.MODES}
-    # clearly lower, not just lower (the joint controller's torque integral also helps the fixed
-    # parameters, so the margin is ~0.5x here rather than the paper's 0.6x)
-    assert rms["adaptive"] < 0.7 * rms["fixed"] and rms["fixed"] < rms["none"]
+    assert rms["adaptive"] < 0.7 * rms["fixed"] and rms["fixed"] < rms["none"]  # clearly lower, not just lower
+
+
+def test_eq_19_as_printed_sticks_and_slips_without_adaptation(runs):
+    """Issue 31 item 3: the joint controller of 6.2 is Eq. 19 as printed (no torque integral) with gains
+    chosen for the paper's uncompensated error (module docstring); then the drive sticks at the
+    sine's reversals unless the adaptation compensates, as the paper describes."""
+    assert ja.build("none")._leaf_block("ctrl").values["lam_i"] == 0.0
+    assert runs["none"][0]["stick_slip"] and runs["fixed"][0]["stick_slip"] and not runs["adaptive"][0]["stick_slip"]
+    assert 0.1 < runs["none"][0]["tracking_error_max_rad"] < 0.4  # the paper's 0.20 rad, within 2x
 
 
 def test_estimate_stays_within_bounds_and_moves_towards_the_truth(runs):

@@ -20,8 +20,8 @@ def step_stuck_drive(seconds: float, **params) -> float:
 def test_integral_pushes_a_stuck_drive_until_its_clamp():
     K, k, lam_m = 72154.0, 150.0, 60.0
     proportional = 5.0 + k * lam_m * 5.0 / K  # Eq. 19 with theta = q + tau / K
-    assert abs(step_stuck_drive(1.0, lam_i=0.0) - proportional) < 1e-9  # no integral: the error stays
-    early = step_stuck_drive(0.1) - proportional  # k lam_i (5 / K) t = 5.2 N.m at 0.1 s
+    assert abs(step_stuck_drive(1.0) - proportional) < 1e-9  # Eq. 19 as printed (no integral): the error stays
+    early = step_stuck_drive(0.1, lam_i=5000.0) - proportional  # k lam_i (5 / K) t = 5.2 N.m at 0.1 s
     assert abs(early - k * 5000.0 * 5.0 / K * 0.1) < 0.01
-    assert abs(step_stuck_drive(1.0) - proportional - 20.0) < 1e-9  # clamped at tau_i_max = 20 N.m
-    assert abs(step_stuck_drive(1.0, tau_i_max=8.0) - proportional - 8.0) < 1e-9
+    assert abs(step_stuck_drive(1.0, lam_i=5000.0) - proportional - 20.0) < 1e-9  # clamped at tau_i_max = 20 N.m
+    assert abs(step_stuck_drive(1.0, lam_i=5000.0, tau_i_max=8.0) - proportional - 8.0) < 1e-9
