@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -464,6 +464,23 @@ def _visible_modes(L: Linearization, eigs: np.ndarray, rel_tol: float = 1e-8) ->
 
 
 @dataclass
+class TermTest:
+    """The port's passivity with one term of the diagram switched off (run parameters ``params``): which
+    term is behind a non-passive band."""
+
+    term: str
+    params: dict[str, Any]
+    min_eig: float
+    worst_hz: float
+    relative_min_eig: float
+    passive: bool
+
+    def as_json(self) -> dict[str, Any]:
+        return {"term": self.term, "switched_off_by": self.params, "min_eig": self.min_eig,
+                "worst_hz": self.worst_hz, "relative_min_eig": self.relative_min_eig, "passive": self.passive}
+
+
+@dataclass
 class PassivityResult:
     """Passivity of the map from ``input`` (a force-like port) to ``output`` (its velocity)."""
 
@@ -477,6 +494,18 @@ class PassivityResult:
     model: Linearization
     scale: float = 1.0  # max over the grid of |G(jw)| (2-norm): min_eig / scale says how far from passive
     lmi_note: str = ""  # how the LMI verdict came about, or why there is none
+    terms: list[TermTest] = field(default_factory=list)  # each declared term switched off (passivity_terms)
+
+    def behind(self) -> str:
+        """In words, which switched-off terms make the port passive ('' when none were tried)."""
+        if not self.terms:
+            return ""
+        gone = [t.term for t in self.terms if t.passive]
+        left = [f"{t.term} ({t.relative_min_eig:.2g} at {t.worst_hz:.4g} Hz)" for t in self.terms if not t.passive]
+        text = (f"passive with {' or '.join(gone)} switched off" if gone else
+                "no single term switched off makes it passive")
+        return text + (f"; still not passive without {', '.join(left)}" if left and gone else
+                       (f": {', '.join(left)}" if left else ""))
 
     @property
     def stuck(self) -> list[str]:
@@ -493,7 +522,8 @@ class PassivityResult:
                 "passive_frequency_test": self.passive_frequency_test, "passive_lmi": self.passive_lmi,
                 "lmi_note": self.lmi_note, "stuck_friction": self.stuck, "friction": self.model.operating_point.get(
                     "friction", "sliding"),
-                "input_feedforward_index": self.input_index}
+                "input_feedforward_index": self.input_index, "terms": [t.as_json() for t in self.terms],
+                "passive_without": [t.term for t in self.terms if t.passive]}
 
 
 def passivity(diagram: Diagram, input: str, output: str, channels: Sequence[tuple[int, int]] | None = None,
@@ -511,6 +541,20 @@ def passivity(diagram: Diagram, input: str, output: str, channels: Sequence[tupl
         raise ModelError(f"passivity of {input} -> {output}: the port map is {G.C.shape[0]}x{G.B.shape[1]}; "
                          "choose channels that make it square")
     return passivity_of(G, input, output, omega, lmi)
+
+
+def passivity_terms(diagram: Diagram, input: str, output: str, terms: Mapping[str, Mapping[str, Any]],
+                    channels: Sequence[tuple[int, int]] | None = None, kind: str = "continuous",
+                    **kw: Any) -> list[TermTest]:
+    """The port's frequency test with each of ``terms`` switched off in turn ({label: {"block.param":
+    value}}, run parameters over the run's own; the diagram is not changed), at the same operating
+    point: which term is behind a non-passive band (issue 31 item 6)."""
+    base = dict(kw.pop("params", None) or {})
+    out = []
+    for label, switch in terms.items():
+        p = passivity(diagram, input, output, channels, kind=kind, lmi=False, params={**base, **switch}, **kw)
+        out.append(TermTest(label, dict(switch), p.min_eig, p.worst_hz, p.relative_min_eig, p.passive_frequency_test))
+    return out
 
 
 def passivity_of(G: Linearization, input: str = "u", output: str = "y", omega: np.ndarray | None = None,

@@ -19,7 +19,7 @@ from jointsim.systems.results import atomic_write
 
 from .linearize import OperatingPoint, run_numerics
 from .loop_plots import png_data_uri
-from .margins import LoopMargins, PassivityResult, loop_margins_each, passivity
+from .margins import LoopMargins, PassivityResult, loop_margins_each, passivity, passivity_terms
 
 if TYPE_CHECKING:
     from jointsim.systems.diagram import Diagram
@@ -32,7 +32,9 @@ LOOP_KEYS = {"at": "the connection to open (block.input)", "kind": "a label (joi
              "model": "discrete (default) or continuous", "friction": "sliding (default) or held"}
 PORT_KEYS = {"input": "the force-like input (block.port)", "output": "its velocity (block.port)",
              "channels": "[(input element, output element), ...]", "lmi": "run the LMI test (default true)",
-             "t_op": LOOP_KEYS["t_op"], "friction": LOOP_KEYS["friction"]}
+             "t_op": LOOP_KEYS["t_op"], "friction": LOOP_KEYS["friction"],
+             "terms": "{term: {block.param: value that switches it off}}: a port found not passive is tested "
+                      "again with each term off (one linearisation each), naming the term behind the band"}
 
 
 def check_specs(experiment: Experiment) -> None:
@@ -91,6 +93,9 @@ def analyse(experiment: Experiment, diagram: Diagram, native: bool = False, step
     for name, spec in ports_spec.items():
         ports[name] = passivity(diagram, spec["input"], spec["output"], spec.get("channels"),
                                 lmi=spec.get("lmi", True), **at(spec))
+        if spec.get("terms") and not ports[name].passive_frequency_test:
+            ports[name].terms = passivity_terms(diagram, spec["input"], spec["output"], spec["terms"],
+                                                spec.get("channels"), **at(spec))
     return {"loops": loops, "passivity": ports, "numerics": {"step": diagram.plan(step).step, "method": method}}
 
 
@@ -256,6 +261,8 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
                 ("LMI test", lmi_text(p)),
                 ("input feedforward index", "n/a" if p.input_index is None else f"{p.input_index:.4g}"),
                 ("stuck friction", p.model.friction_note() or "none")]
+        if p.terms:
+            rows.append(("terms switched off", p.behind()))
         parts += [f"<tr><th>{k}</th><td>{html.escape(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
     parts.append("</body></html>")

@@ -19,7 +19,7 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import ContactPlane, ForcePulse, InclinedObject
 from jointsim.components.sources_task import Waypoints
-from jointsim.experiments.paper_b import LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
+from jointsim.experiments.paper_b import JOINT_TERMS, LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
@@ -40,11 +40,12 @@ LOOPS = {f"joint {i} torque": {"at": f"joint{i}.tau_m", "kind": "joint torque", 
 # the tool port as the environment sees it (contact wrench in, tool velocity out; continuous model,
 # frequency test: python-control's LMI takes minutes at 300 states): free space, on the table, at the box
 PASSIVITY = {"tool z, free space (1 s)": {"input": "arm.f_ext", "output": "arm.tool_vel", "channels": [(2, 2)],
-                                          "t_op": 1.0, "lmi": False},
+                                          "t_op": 1.0, "lmi": False, "terms": JOINT_TERMS},
              "tool z, on the table (10 s)": {"input": "arm.f_ext", "output": "arm.tool_vel", "channels": [(2, 2)],
-                                             "t_op": 10.0, "lmi": False},
+                                             "t_op": 10.0, "lmi": False, "terms": JOINT_TERMS},
              "tool x, pushing the box (22 s)": {"input": "arm.f_ext", "output": "arm.tool_vel",
-                                                "channels": [(0, 0)], "t_op": 22.0, "lmi": False}}
+                                                "channels": [(0, 0)], "t_op": 22.0, "lmi": False,
+                                                "terms": JOINT_TERMS}}
 
 
 NEAR = 0.5e-3  # m: the approach ends this far above the table; the final descent then touches slowly

@@ -26,6 +26,13 @@ FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 # the joint controllers' torque integral (not in Eq. 19; components.control.flexible_joint): without it
 # stiction holds each drive off its required torque, and a static contact force off F_cd by several N
 TORQUE_INTEGRAL = 5000.0  # 1/s2
+# the joint controllers' terms beyond Eq. 19 as printed (and its friction compensation), each as the run
+# parameters that switch it off in all four joints: `analyse` tests a non-passive port again without each
+JOINT_TERMS = {label: {f"jc{i}.{param}": value for i in range(1, 5)} for label, param, value in (
+    ("the friction compensation (Eq. 14-17)", "mode", 0.0),
+    ("the regressor at the required speed", "Y_required", 0.0),
+    ("the torque integral (lam_i)", "lam_i", 0.0),
+    ("the motor angle from the torque sensor", "theta_from_tau", 0.0))}
 LAW_OPTION = Option("--law", "law", "VDC-based, classical or curtailed classical impedance (paper B Eq. 6-11)",
                     tuple(LAWS))
 

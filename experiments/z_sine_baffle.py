@@ -21,7 +21,7 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import Baffle
 from jointsim.components.sources_task import VectorSine
-from jointsim.experiments.paper_b import LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
+from jointsim.experiments.paper_b import JOINT_TERMS, LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
@@ -37,7 +37,7 @@ AMPLITUDE, LIMIT, FREQUENCY = 0.070, 0.052, 0.5
 # the tool port as the environment sees it (contact wrench in, tool velocity out; frequency test):
 # pressed on the baffle at the first trough, and free at the next crest
 PASSIVITY = {f"tool z, {where} ({t:g} s)": {"input": "arm.f_ext", "output": "arm.tool_vel", "channels": [(2, 2)],
-                                           "t_op": t, "lmi": False}
+                                           "t_op": t, "lmi": False, "terms": JOINT_TERMS}
              for where, t in (("on the baffle", 1.5), ("free", 2.5))}
 BIAS_CLAIM = "the curtailed classical law leaves the plane with a larger bias than VDC"
 

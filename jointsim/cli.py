@@ -429,6 +429,8 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test); LMI: {lmi}; "
               f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz ({p.relative_min_eig:.2g} of the largest gain "
               f"{p.scale:.3g}){stuck}")
+        if p.terms:
+            print(f"{'':20s} behind it: {p.behind()}")
     print(f"analysed in {time.perf_counter() - started:.2f} s")
     for path in written:
         print(f"  wrote {path}")

@@ -444,3 +444,16 @@ def test_paper_bs_4_dof_task_is_a_task_selection_of_the_urdf_pose():
                                .simulate(t_end=1.0, step=50e-6)["arm.q"]))
     assert np.max(np.abs(runs[0] - runs[1])) < 1e-5  # measured 6.6e-7 rad
     assert abs(dh.task(runs[1][-1])[0] - (x0[0] + 0.01)) < 1e-4
+
+
+def test_a_bad_urdf_on_the_command_line_is_one_line_and_exit_code_2(tmp_path, capsys):
+    from jointsim.cli import main
+
+    wrong = tmp_path / "wrong.urdf"
+    wrong.write_text(OWN.read_text().replace('ixx="0.05" ixy="0.001" ixz="-0.002" iyy="0.04" iyz="0.003" izz="0.02"',
+                                             'ixx="0.05" ixy="0.001" ixz="-0.002" iyy="0.04" iyz="0.003" izz="-0.02"'))
+    out = tmp_path / "out"
+    assert main(["run", str(wrong), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "link column: inertia is not a physical one" in err and len(err.splitlines()) == 1
+    assert not out.exists()

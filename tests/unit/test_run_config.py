@@ -94,3 +94,37 @@ def test_export_and_analyse_take_set_values_as_run_parameters_not_as_changes_to_
     starts = {v.name: v.start for v in fmpy.read_model_description(str(tmp_path / "cli.fmu")).modelVariables}
     assert float(starts["pd.kp"]) == 5.0
     capsys.readouterr()
+
+
+def test_a_non_passive_band_is_traced_to_the_term_behind_it():
+    """Issue 31 item 6, on a diagram the feature was not tuned for: a rotor whose speed is damped
+    through two lags (kd w / (T s + 1)^2, a phase lag beyond 90 deg) is not passive above the lags'
+    corner; switched off in
+    turn as run parameters, the lagged damping is the term behind it, the spring is not, and the
+    diagram keeps its values."""
+    from jointsim.analysis.margins import passivity, passivity_terms
+    from jointsim.components.basic import FirstOrderLag, Gain, Rotor, Sum
+    from jointsim.components.ports import AngularVelocity, Torque
+    from jointsim.components.sources import Constant
+    from jointsim.systems.diagram import Diagram
+
+    d = Diagram("lagged_damping")
+    d.add(Rotor("plant", J=0.01, c=0.01, k=1.0))
+    d.add(FirstOrderLag("lag", quantity=AngularVelocity, T=0.05))
+    d.add(FirstOrderLag("lag2", quantity=AngularVelocity, T=0.05))
+    d.add(Gain("kd", k=-2.0, quantity=AngularVelocity, out_quantity=Torque))
+    d.add(Sum("sum", "++", Torque))
+    d.add(Constant("push", 0.0, quantity=Torque))
+    for a, b in (("plant.w", "lag.u"), ("lag.y", "lag2.u"), ("lag2.y", "kd.u"), ("kd.y", "sum.u2"),
+                 ("push.y", "sum.u1"), ("sum.y", "plant.tau")):
+        d.connect(a, b)
+    d.run = RunConfig(step=1e-3)
+    port = passivity(d, "sum.u1", "plant.w", lmi=False)
+    assert not port.passive_frequency_test
+    terms = passivity_terms(d, "sum.u1", "plant.w", {"the lagged damping": {"kd.k": 0.0},
+                                                     "the spring": {"plant.k": 0.0}})
+    assert [t.passive for t in terms] == [True, False]
+    port.terms = terms
+    assert port.behind().startswith("passive with the lagged damping switched off; still not passive without "
+                                    "the spring")
+    assert d._leaf_block("kd").values["k"] == -2.0
