@@ -35,6 +35,7 @@ from .cycle import bind as bind_cycle_call
 from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
 EXACT_INTEGER = 2**53  # the largest integer every smaller one of which a float64 holds exactly
+BITS64 = ("Int64", "UInt64")  # FMI 3 types whose values travel exactly beside the float64 signals
 MAX_NAME = 1024  # characters of an FMU variable name that becomes a port (and a column of every result file)
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
@@ -176,14 +177,35 @@ class FMUBlock(Block):
         return pairs
 
     def instantiate(self, step: float, t_end: float, values: dict[str, Any] | None = None,
-                    inputs: np.ndarray | None = None, unzipped: str | Path | None = None) -> Any:
+                    inputs: np.ndarray | None = None, unzipped: str | Path | None = None,
+                    exact_inputs: dict[int, int] | None = None) -> Any:
         """A live instance for one run; ``values``: this run's parameter values (default the block's),
         ``inputs``: the inputs at the start, set in initialisation mode (so the FMU initialises with them),
-        ``unzipped``: a folder the FMU is already extracted into (the isolation's child)."""
+        ``unzipped``: a folder the FMU is already extracted into (the isolation's child);
+        ``exact_inputs``: input element -> the exact 64-bit integer a source FMU gave it."""
         if self.isolate:
             return IsolatedRuntime(self, step, t_end, values, inputs, self.fmu_timeout)
         runtime = (MODEL_EXCHANGE if self.interface == "model exchange" else RUNTIMES)[self.version]
-        return runtime(self, step, t_end, values, inputs, unzipped)
+        return runtime(self, step, t_end, values, inputs, unzipped, exact_inputs)
+
+    def exact_outputs(self) -> list[tuple[str, int, int]]:
+        """(port, offset in the block's output vector, elements) of each 64-bit integer output."""
+        out, at = [], 0
+        for v in self._out:
+            if v.type in BITS64:
+                out.append((self._ports[v.name], at, size_of(v)))
+            at += size_of(v)
+        return out
+
+    def exact_input_elements(self) -> set[int]:
+        """The elements of the block's input vector that are 64-bit integers (they take an exact value
+        from a 64-bit output)."""
+        out, at = set(), 0
+        for v in self._in:
+            if v.type in BITS64:
+                out.update(range(at, at + size_of(v)))
+            at += size_of(v)
+        return out
 
 
 def _declared_version(path: Path) -> str:
@@ -260,6 +282,17 @@ def _bound(v: Any, which: str) -> float | None:
         return None if value is None else float(value)
     except (TypeError, ValueError):
         raise FMUError(f"variable {v.name}: {which}={value!r} is not a number") from None
+
+
+def exact_starts(v: Any) -> list[int]:
+    """A 64-bit integer variable's start values exactly (float would round those beyond 2^53)."""
+    words = str(v.start).split()
+    n = size_of(v)
+    try:
+        ints = [int(w) for w in words]
+    except ValueError:
+        raise FMUError(f"variable {v.name}: start value {v.start!r} is not a whole number") from None
+    return ints * n if len(ints) == 1 and n > 1 else ints
 
 
 def _parameter_default(v: Any) -> float | tuple[float, ...]:
@@ -340,6 +373,22 @@ class TypedGroup:
     names: tuple[str, ...]
     index: np.ndarray
     n: int
+    element_names: tuple[str, ...] = ()  # per element: the variable's name, name[i] in an array
+
+    def __post_init__(self) -> None:
+        if not self.element_names:
+            object.__setattr__(self, "element_names", self.names)
+
+
+def _exact_parameters(pvars: list[Any]) -> dict[int, int]:
+    """Element -> exact start of the 64-bit integer parameters (the concatenated parameter vector's
+    positions): a parameter left at the FMU's own start is set to it exactly, not to its float64."""
+    exact, at = {}, 0
+    for v in pvars:
+        if v.type in BITS64 and v.start is not None:
+            exact.update({at + e: start for e, start in enumerate(exact_starts(v))})
+        at += size_of(v)
+    return exact
 
 
 def typed_groups(variables: list[Any], fmi3: bool) -> list[TypedGroup]:
@@ -357,7 +406,9 @@ def typed_groups(variables: list[Any], fmi3: bool) -> list[TypedGroup]:
     return [TypedGroup(call, members[0][1], tuple(v.valueReference for v, _, _ in members),
                        tuple(v.name for v, _, _ in members),
                        np.array([i for _, _, idx in members for i in idx], dtype=int),
-                       sum(len(idx) for _, _, idx in members))
+                       sum(len(idx) for _, _, idx in members),
+                       tuple(v.name + (f"[{e}]" if len(idx) > 1 else "") for v, _, idx in members
+                             for e in range(len(idx))))
             for call, members in groups.items()]
 
 
@@ -374,9 +425,14 @@ class FMURuntime:
     cycle_call: Callable[[float, float], int] | None = None  # set + doStep + get in one C call (fmus.cycle)
     cycle_args: Any = None  # its CycleArgs: the statuses and FMI 3's flags of the last cycle
 
+    exact_ints = True  # 64-bit integers travel exactly beside the float64 signals (see get_typed)
+
     def __init__(self, block: FMUBlock, step: float, t_end: float, values: dict[str, Any] | None = None,
-                 inputs: np.ndarray | None = None, unzipped: str | Path | None = None) -> None:
+                 inputs: np.ndarray | None = None, unzipped: str | Path | None = None,
+                 exact_inputs: dict[int, int] | None = None) -> None:
         values = block.values if values is None else values
+        self.exact_in: dict[int, int] = dict(exact_inputs or {})  # input element -> exact 64-bit value (master)
+        self.last_exact: dict[int, int] = {}  # output element -> exact 64-bit value of the last get
         self.block, self.fatal, self.fmu, self.initialized = block, False, None, False
         self.errored = False  # after Error only freeInstance (or reset) is legal, not terminate
         self.t0 = block.start_time  # the FMU's clock at diagram time 0
@@ -397,9 +453,10 @@ class FMURuntime:
             pvars = [block._vars[p.name] for p in block.parameters]
             if pvars:
                 pvals = np.concatenate([np.ravel(np.asarray(values[p.name], float)) for p in block.parameters])
-                self.set_typed(typed_groups(pvars, self.fmi3), pvals, "set parameters")
+                self.set_typed(typed_groups(pvars, self.fmi3), pvals, "set parameters", _exact_parameters(pvars))
             if inputs is not None and len(block._in):
-                self.set_typed(typed_groups(block._in, self.fmi3), np.asarray(inputs, float), "set inputs")
+                self.set_typed(typed_groups(block._in, self.fmi3), np.asarray(inputs, float), "set inputs",
+                               self.exact_in)
             self.fmu.exitInitializationMode()
             self.initialized = True
             self.after_initialization()
@@ -424,9 +481,12 @@ class FMURuntime:
 
     fmi3 = False
 
-    def set_typed(self, groups: list[TypedGroup], values: np.ndarray, call: str) -> None:
+    def set_typed(self, groups: list[TypedGroup], values: np.ndarray, call: str,
+                  exact: dict[int, int] | None = None) -> None:
         """Set each group's elements of ``values`` with its typed FMI call; integers must be whole
-        numbers, booleans are value != 0."""
+        numbers, booleans are value != 0. ``exact``: element -> its exact 64-bit integer (from a source
+        FMU's 64-bit output, or the FMU's own start), taken where it is what the float64 value rounds;
+        a 64-bit integer beyond 2^53 that came only as a float64 is an error, not a rounded value."""
         for g in groups:
             vals = values[g.index]
             if g.kind == "integer":
@@ -434,24 +494,43 @@ class FMURuntime:
                     raise SimulationError(f"{self.where}: {call}: {', '.join(g.names)} take whole numbers, got "
                                           f"{vals.tolist()}")
                 out: list[Any] = [int(round(x)) for x in vals]
+                if g.call in BITS64:
+                    out = [self._exact64(g, k, j, x, exact or {}, call) for k, (j, x) in enumerate(zip(g.index, vals))]
             elif g.kind == "boolean":
                 out = [bool(x != 0) for x in vals]
             else:
                 out = [float(x) for x in vals]
             self._typed_call(f"set{g.call}", call, list(g.vrs), out)
 
+    def _exact64(self, g: TypedGroup, k: int, j: int, x: float, exact: dict[int, int], call: str) -> int:
+        """Element ``j`` (the ``k``-th of group ``g``) of a 64-bit integer set: its exact value where one
+        came with it, else the float64 value, refused beyond 2^53."""
+        if j in exact and float(exact[j]) == x:
+            return exact[j]
+        if abs(x) > EXACT_INTEGER:
+            raise SimulationError(f"{self.where}: {call}: {g.call} {g.element_names[k]} = {x:.17g} is beyond 2^53 "
+                                  "and came as a float64 (a Real signal or a parameter value), which cannot give "
+                                  "it exactly: connect it from a 64-bit integer output, or keep the FMU's start")
+        return int(round(x))
+
     def get_typed(self, groups: list[TypedGroup], n: int, call: str) -> np.ndarray:
-        """Each group's values by its typed call, as the diagram's float64 signals; a 64-bit integer
-        beyond 2^53, which a float64 cannot hold exactly, is an error naming it, not a rounded value."""
+        """Each group's values by its typed call, as the diagram's float64 signals; 64-bit integers
+        also exactly in ``last_exact`` (element -> value), which the stepwise engine carries to the
+        64-bit inputs they feed and into the records. Where they cannot travel so (``exact_ints``
+        False: an isolated FMU's values cross a float64 pipe), beyond 2^53 is an error naming it."""
         out = np.empty(n)
+        self.last_exact = {}
         for g in groups:
             args = (list(g.vrs), g.n) if self.fmi3 else (list(g.vrs),)
             raw = self._typed_call(f"get{g.call}", call, *args)
-            if g.call in ("Int64", "UInt64"):
-                big = [(name, int(v)) for name, v in zip(g.names, raw) if abs(int(v)) > EXACT_INTEGER]
-                if big:
+            if g.call in BITS64:
+                ints = [int(v) for v in raw]
+                big = [(name, v) for name, v in zip(g.element_names, ints) if abs(v) > EXACT_INTEGER]
+                if big and not self.exact_ints:
                     raise SimulationError(f"{self.where}: {g.call} {big[0][0]} = {big[0][1]} is beyond 2^53: a "
-                                          "diagram signal (float64) cannot carry it exactly")
+                                          "diagram signal (float64) cannot carry it exactly here (an isolated FMU's "
+                                          "values cross a float64 pipe; run it in process)")
+                self.last_exact.update(zip(g.index.tolist(), ints))
             out[g.index] = np.asarray(raw, float)
         return out
 
@@ -512,7 +591,7 @@ class FMURuntime:
         if not self.n_in:
             return
         if not self.raw:
-            self.set_typed(self.in_groups, np.asarray(u, float), "set inputs")
+            self.set_typed(self.in_groups, np.asarray(u, float), "set inputs", self.exact_in)
             return
         self.in_view[:] = u
         status = self.raw_set()

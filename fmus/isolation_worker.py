@@ -35,6 +35,7 @@ def serve(conn: Any, spec: dict[str, Any]) -> None:
                          input_defaults=spec["input_defaults"], isolate=False, fmi_type=spec["fmi_type"],
                          **spec["params"])
         rt = block.instantiate(spec["step"], spec["t_end"], spec["values"], spec["inputs"], unzipped=spec["dir"])
+        rt.exact_ints = False  # the values cross the pipe as float64: beyond 2^53 is refused, not rounded
         reply(conn, "ok", None)
         while True:
             frame = conn.recv_bytes()

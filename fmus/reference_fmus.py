@@ -26,7 +26,7 @@ class Var:
     causality: str  # input | output | parameter | local
     unit: str
     start: float | tuple[float, ...]
-    type: str = "Float64"  # Float64 | Int32 | Boolean (FMI 2: Real | Integer | Boolean)
+    type: str = "Float64"  # Float64 | Int32 | Boolean (FMI 2: Real | Integer | Boolean) | Int64 | UInt64 (FMI 3)
     shape: tuple[int, ...] = ()  # FMI 3 arrays: the <Dimension>s
 
     @property
@@ -40,11 +40,12 @@ class Var:
         values = self.start if isinstance(self.start, tuple) else (self.start,) * self.size
         if self.type == "Boolean":
             return " ".join("true" if v else "false" for v in values)
-        if self.type == "Int32":
+        if self.type in ("Int32", "Int64", "UInt64"):
             return " ".join(str(int(v)) for v in values)
         return " ".join(repr(float(v)) for v in values)
 
 
+BITS64 = ("Int64", "UInt64")  # kept as exact bits in the model's double slots (reference_models.h)
 FAULTS = (Var("fail_at_step", "parameter", "", -1.0), Var("fatal_at_step", "parameter", "", -1.0),
           Var("nan_after", "parameter", "s", -1.0), Var("terminate_at", "parameter", "s", -1.0),
           Var("crash_at_step", "parameter", "", -1.0), Var("hang_at_step", "parameter", "", -1.0),
@@ -79,6 +80,13 @@ MODELS: dict[str, tuple[str, tuple[Var, ...], bool]] = {
         Var("enable", "input", "", 0.0, "Boolean"), Var("increment", "input", "", 1.0, "Int32"),
         Var("count", "output", "", 0.0, "Int32"), Var("saturated", "output", "", 0.0, "Boolean"),
         Var("limit", "parameter", "", 10.0, "Int32")) + FAULTS, False),
+    # FMI 3 64-bit integers beyond 2^53 (a float64 holds every integer only up to 2^53): a nanosecond
+    # count from ns0 = 2^63 + 5, one per step, and a relay y = u + 1; both exact in their 64 bits
+    "clock64": ("MODEL_CLOCK64", (
+        Var("ns", "output", "", 2**63 + 5, "UInt64"), Var("ns0", "parameter", "", 2**63 + 5, "UInt64")) + FAULTS,
+        False),
+    "relay64": ("MODEL_RELAY64", (Var("u", "input", "", 0, "UInt64"), Var("y", "output", "", 1, "UInt64")) + FAULTS,
+                True),
     # FMI 3 arrays: dx/dt = A x + B u, y = C x with matrix parameters (2 states, 2 inputs, 2 outputs)
     "statespace": ("MODEL_STATESPACE", (
         Var("u", "input", "", (0.0, 0.0), shape=(2,)), Var("y", "output", "", (0.0, 0.0), shape=(2,)),
@@ -99,6 +107,8 @@ def build_reference_fmu(model: str, out_dir: str | Path, fmi_version: int = 2, u
     (to provoke a GUID mismatch); ``binary=False`` leaves the platform binary out; ``start_time``
     is the DefaultExperiment startTime [s]."""
     macro, variables, feedthrough = MODELS[model]
+    if fmi_version == 2 and any(v.type in BITS64 for v in variables):
+        raise ValueError(f"reference FMU {model}: 64-bit integer variables are FMI 3 only")
     ident = name or f"{model}_fmi{fmi_version}{'' if units else '_nounits'}"
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"jointsim/{ident}")) + "}"
     out_dir = Path(out_dir)
@@ -155,8 +165,14 @@ def _header(variables: tuple[Var, ...], guid: str) -> str:
     lines += [f"#define V_{v.name} {o}" for v, o in zip(variables, offsets)]
     lines.append("static const int VR_OFFSET[] = {" + ", ".join(map(str, offsets)) + "};")
     lines.append("static const int VR_SIZE[] = {" + ", ".join(str(v.size) for v in variables) + "};")
-    starts = [float(x) for v in variables for x in (v.start if isinstance(v.start, tuple) else (v.start,) * v.size)]
+    starts = [float(x) if v.type not in BITS64 else 0.0
+              for v in variables for x in (v.start if isinstance(v.start, tuple) else (v.start,) * v.size)]
     lines.append("#define DEFAULTS {" + ", ".join(map(repr, starts)) + "}")
+    bits = [f"{{ long long b = {int(v.start)}LL; put_bits(&s->r[V_{v.name}], (unsigned long long)b); }}"
+            if v.type == "Int64" else f"put_bits(&s->r[V_{v.name}], {int(v.start)}ULL);"
+            for v in variables if v.type in BITS64]
+    if bits:
+        lines.append("#define BIT_STARTS " + " ".join(bits))
     return "\n".join(lines) + "\n"
 
 

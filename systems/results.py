@@ -118,12 +118,17 @@ class Result:
         fields = io.StringIO()  # quoted where a name or unit holds a comma or a quote (RFC 4180)
         csv.writer(fields, lineterminator="").writerow(["time[s]"] + [f"{n}[{u}]" if u else n for n, u, _ in cols])
         header = fields.getvalue()
-        data = np.column_stack([self.time] + [c for _, _, c in cols])
         buf = io.StringIO()
         if self.partial:
             buf.write("# PARTIAL RESULT: the run stopped early; see info\n")
-        np.savetxt(buf, data, delimiter=",", header=header, comments="",
-                   fmt=["%.12g"] + ["%.17g"] * (data.shape[1] - 1))
+        if any(np.issubdtype(c.dtype, np.integer) for _, _, c in cols):  # exact 64-bit integers: as written digits
+            texts = [np.char.mod("%.12g", self.time)] + [c.astype(str) if np.issubdtype(c.dtype, np.integer)
+                                                         else np.char.mod("%.17g", c) for _, _, c in cols]
+            buf.write(header + "\n" + "".join(",".join(row) + "\n" for row in zip(*texts)))
+        else:
+            data = np.column_stack([self.time] + [c for _, _, c in cols])
+            np.savetxt(buf, data, delimiter=",", header=header, comments="",
+                       fmt=["%.12g"] + ["%.17g"] * (data.shape[1] - 1))
         with atomic_write(path, "w") as f:
             f.write(buf.getvalue())
         return Path(path)

@@ -90,6 +90,7 @@ def simulate(diagram: DiagramLike, t_end: float | None = None, step: float | Non
         X_hist, sig_hist, X_final, stopped = run_stepwise(lay, method, coupling, rec, n_rec, progress, params=params,
                                                           info=ended)
     result = _make_result(diagram, lay, X_hist, sig_hist, rec * h, X_final)
+    result.signals.update(ended.pop("exact", {}))  # 64-bit integers of FMUs, exactly (systems.exact_integers)
     if "final_time_s" in ended and len(result.time):  # a block ended the run between two records
         result.time[-1] = ended.pop("final_time_s")
     result.snapshots = {t: kept[u] for t, u in snapshots.items() if kept[u] is not None}  # a stopped run: up to it

@@ -22,6 +22,7 @@ from jointsim.components.block import ModelError
 
 from .buffered import FastCall
 from .errors import SimulationEnded, SimulationError
+from .exact_integers import ExactIntegers
 from .layout import Params, RunLayout
 from .ledger import ledger_update_numeric
 from .progress import Guard, Progress, all_finite, describe_bad, first_bad
@@ -92,6 +93,7 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
               path in lay.xd, plan.rates[path]) for path in plan.order]
     ending: SimulationEnded | None = None  # a box ended the run after completing a step: record its end
     end_step = n_steps
+    exact = ExactIntegers(lay, n_rec)  # 64-bit integers of FMUs, exactly (systems.exact_integers)
     try:
         for k in range(n_steps + 1):
             t = k * h
@@ -107,14 +109,17 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                         hits.append(path)
                 elif k == 0:  # started with its inputs at t = 0 set in initialisation mode
                     runtimes[path] = _start(plan.blocks[path], rate.period * h, n_steps * h,
-                                            run_values.get(path), _gather(lay, path, sig, inject, k))
+                                            run_values.get(path), _gather(lay, path, sig, inject, k),
+                                            exact.inputs_of(path))
                     fresh[path] = runtimes[path].get_outputs()
+                    exact.took(path, runtimes[path])
                     sig[bs] = fresh[path]
                 elif rate.hit(k):
                     sig[bs] = fresh[path]
             finishing = ending is not None and k >= end_step  # a box ended the run at this step's start
             if k % steps_per_rec == 0 or finishing:
                 X_hist[rec], sig_hist[rec] = X_start[lay.recorded], sig
+                exact.record(rec, sig)
                 if not guard.ok(X_hist[rec], sig):
                     bad = first_bad(X_hist[rec:rec + 1], sig[None, :], bounds)
                     return X_hist[:rec], sig_hist[:rec], last_full, _stop_message(lay, bad, t, h)
@@ -147,9 +152,9 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 continue
             try:
                 if coupling == "jacobi":
-                    _step_jacobi(lay, runtimes, fresh, sig, k, t, inject)
+                    _step_jacobi(lay, runtimes, fresh, sig, k, t, inject, exact)
                 else:
-                    _step_gauss_seidel(lay, fns, gs_phase, runtimes, fresh, sig, X, P, k, t, inject)
+                    _step_gauss_seidel(lay, fns, gs_phase, runtimes, fresh, sig, X, P, k, t, inject, exact)
             except SimulationEnded as end:
                 if end.outputs is not None:  # completed up to its end: the others complete the step, recorded there
                     ending, end_step = end, max(k + 1, math.ceil(end.until / h - 1e-9))
@@ -167,6 +172,8 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
         info["fault"] = str(fault)
         return X_hist[:rec], sig_hist[:rec], last_full, str(fault)
     finally:
+        if info is not None and exact.active:
+            info["exact"] = exact.histories(rec)
         for rt in runtimes.values():
             rt.free()
 
@@ -221,8 +228,11 @@ def _feeding_black_boxes(lay: RunLayout) -> list[str]:
     return [p for p in plan.order if p in found]
 
 
-def _start(block: Any, step: float, t_end: float, values: dict[str, Any] | None, inputs: np.ndarray) -> Any:
+def _start(block: Any, step: float, t_end: float, values: dict[str, Any] | None, inputs: np.ndarray,
+           exact_inputs: dict[int, int]) -> Any:
     try:
+        if exact_inputs:
+            return block.instantiate(step, t_end, values, inputs, exact_inputs=exact_inputs)
         return block.instantiate(step, t_end, values, inputs)
     except SimulationError as exc:
         raise SimulationError(f"{exc} at t = 0 s") from exc
@@ -245,14 +255,17 @@ def _step_box(rt: Any, u: np.ndarray, t: float, h: float) -> tuple[np.ndarray, S
 
 
 def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.ndarray], sig: np.ndarray,
-                 k: int, t: float, inject: Inject | None) -> None:
+                 k: int, t: float, inject: Inject | None, exact: ExactIntegers) -> None:
     """Every box due at step ``k`` steps from the signals at t_k (outputs of t_k for all)."""
     plan = lay.plan
     due = [p for p in lay.black if plan.rates[p].hit(k)]
     inputs = {p: _gather(lay, p, sig, inject, k) for p in due}
+    exact_in = {p: exact.inputs_of(p) for p in due}
     ended: SimulationEnded | None = None
     for path in due:
+        runtimes[path].exact_in = exact_in[path]
         fresh[path], end = _step_box(runtimes[path], inputs[path], t, plan.rates[path].period * plan.step)
+        exact.took(path, runtimes[path])
         ended = end or ended
     if ended is not None:
         raise ended
@@ -260,7 +273,7 @@ def _step_jacobi(lay: RunLayout, runtimes: dict[str, Any], fresh: dict[str, np.n
 
 def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[Any, ...]], runtimes: dict[str, Any],
                        fresh: dict[str, np.ndarray], sig: np.ndarray, X: np.ndarray, P: np.ndarray, k: int,
-                       t: float, inject: Inject | None) -> None:
+                       t: float, inject: Inject | None, exact: ExactIntegers) -> None:
     """The boxes whose communication step ends at t_k+1 step now, in schedule order; each sees the
     values at t_k+1 of what ran before it: the symbolic blocks (already advanced) and the boxes already
     stepped. A box slower than the base step is stepped last, when the faster parts have reached its
@@ -278,8 +291,10 @@ def _step_gauss_seidel(lay: RunLayout, fns: dict[str, Any], phase: list[tuple[An
             continue
         start = k + 1 - rate.period
         if start >= 0 and rate.hit(k + 1):
+            runtimes[path].exact_in = exact.inputs_of(path)
             fresh[path], end = _step_box(runtimes[path], _gather(lay, path, seen, inject, k), start * h,
                                          rate.period * h)
+            exact.took(path, runtimes[path])
             ended = end or ended
             seen[bs] = fresh[path]
     if ended is not None:

@@ -16,8 +16,8 @@ FOLDERS = {name: ROOT / name for name in FLOORS}
 # systems/ from the bottom up: each module imports only modules before it (README, Layout)
 SYSTEMS_ORDER = ("buffered", "codegen", "outputs", "overrides", "recording", "vectorized", "results", "errors",
                  "integrators", "run_config", "structure", "network", "schedule", "layout", "progress", "ledger",
-                 "stepper", "master", "batch", "stepwise", "simulate", "drawing", "diagram", "experiment",
-                 "user_file", "arm", "__init__")
+                 "stepper", "master", "batch", "exact_integers", "stepwise", "simulate", "drawing", "diagram",
+                 "experiment", "user_file", "arm", "__init__")
 
 
 def module_name(path: Path) -> str:

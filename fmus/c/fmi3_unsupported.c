@@ -12,7 +12,7 @@ UNSUPPORTED(fmi3SerializedFMUStateSize) UNSUPPORTED(fmi3SerializeFMUState) UNSUP
 #define MODEL_EXCHANGE(name) UNSUPPORTED(name)
 #define MODEL_EXCHANGE_NOTHING(name) NOTHING(name)
 #endif
-#ifdef JS_TYPED_IO  /* the reference FMUs implement Int32 and Boolean variables */
+#ifdef JS_TYPED_IO  /* the reference FMUs implement Int32, Int64, UInt64 and Boolean variables */
 #define TYPED_IO(name)
 #else
 #define TYPED_IO(name) UNSUPPORTED(name)
@@ -21,12 +21,12 @@ MODEL_EXCHANGE_NOTHING(fmi3InstantiateModelExchange) NOTHING(fmi3InstantiateSche
 MODEL_EXCHANGE(fmi3EnterEventMode)
 UNSUPPORTED(fmi3GetFloat32) UNSUPPORTED(fmi3GetInt8) UNSUPPORTED(fmi3GetUInt8)
 UNSUPPORTED(fmi3GetInt16) UNSUPPORTED(fmi3GetUInt16) TYPED_IO(fmi3GetInt32)
-UNSUPPORTED(fmi3GetUInt32) UNSUPPORTED(fmi3GetInt64) UNSUPPORTED(fmi3GetUInt64)
+UNSUPPORTED(fmi3GetUInt32) TYPED_IO(fmi3GetInt64) TYPED_IO(fmi3GetUInt64)
 TYPED_IO(fmi3GetBoolean) UNSUPPORTED(fmi3GetString) UNSUPPORTED(fmi3GetBinary)
 UNSUPPORTED(fmi3GetClock) UNSUPPORTED(fmi3SetFloat32) UNSUPPORTED(fmi3SetInt8)
 UNSUPPORTED(fmi3SetUInt8) UNSUPPORTED(fmi3SetInt16) UNSUPPORTED(fmi3SetUInt16)
-TYPED_IO(fmi3SetInt32) UNSUPPORTED(fmi3SetUInt32) UNSUPPORTED(fmi3SetInt64)
-UNSUPPORTED(fmi3SetUInt64) TYPED_IO(fmi3SetBoolean) UNSUPPORTED(fmi3SetString)
+TYPED_IO(fmi3SetInt32) UNSUPPORTED(fmi3SetUInt32) TYPED_IO(fmi3SetInt64)
+TYPED_IO(fmi3SetUInt64) TYPED_IO(fmi3SetBoolean) UNSUPPORTED(fmi3SetString)
 UNSUPPORTED(fmi3SetBinary) UNSUPPORTED(fmi3SetClock)
 UNSUPPORTED(fmi3GetNumberOfVariableDependencies) UNSUPPORTED(fmi3GetVariableDependencies)
 UNSUPPORTED(fmi3GetDirectionalDerivative)

@@ -64,6 +64,31 @@ fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
 fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
     Inst* i = (Inst*)c; COPY_VALUES(fmi3Int32, 0, AS_DOUBLE)
 }
+/* 64-bit integers: their exact bits live in the double slots (reference_models.h) */
+#define COPY_BITS(TYPE, FROM_R)                                                                 \
+    size_t at = 0;                                                                               \
+    for (size_t k = 0; k < n; k++) {                                                             \
+        if (vr[k] == NVR && FROM_R) { if (at >= nv) return fmi3Error; ((TYPE*)v)[at++] = (TYPE)i->s.time; continue; } \
+        if (vr[k] >= NVR) return fmi3Error;                                                      \
+        for (int e = 0; e < VR_SIZE[vr[k]]; e++) {                                               \
+            if (at >= nv) return fmi3Error;                                                      \
+            double* slot = &i->s.r[VR_OFFSET[vr[k]] + e];                                        \
+            if (FROM_R) memcpy(&((TYPE*)v)[at++], slot, 8); else memcpy(slot, &((const TYPE*)v)[at++], 8); \
+        }                                                                                        \
+    }                                                                                            \
+    return at == nv ? fmi3OK : fmi3Error;
+fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int64 v[], size_t nv) {
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_BITS(fmi3Int64, 1)
+}
+fmi3Status fmi3SetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int64 v[], size_t nv) {
+    Inst* i = (Inst*)c; COPY_BITS(fmi3Int64, 0)
+}
+fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 v[], size_t nv) {
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_BITS(fmi3UInt64, 1)
+}
+fmi3Status fmi3SetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 v[], size_t nv) {
+    Inst* i = (Inst*)c; COPY_BITS(fmi3UInt64, 0)
+}
 fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Boolean v[], size_t nv) {
     Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Boolean, 1, AS_FLAG)
 }

@@ -9,8 +9,13 @@
  * terminateSimulation and lastSuccessfulTime = the step's end); crash_at_step calls abort()
  * and hang_at_step never returns from doStep at that step index (the isolation tests). */
 #include <stdlib.h>
+#include <string.h>
 #include <math.h>
 #include "model_vars.h"
+
+/* 64-bit integer variables (FMI 3 Int64 / UInt64) keep their exact bits in their double slot */
+static unsigned long long slot_bits(const double* slot) { unsigned long long b; memcpy(&b, slot, 8); return b; }
+static void put_bits(double* slot, unsigned long long b) { memcpy(slot, &b, 8); }
 
 typedef struct {
     double r[NV];
@@ -22,6 +27,9 @@ typedef struct {
 static void model_init(ModelState* s) {
     const double d[NV] = DEFAULTS;
     for (int i = 0; i < NV; i++) s->r[i] = d[i];
+#ifdef BIT_STARTS
+    BIT_STARTS  /* the start values of the 64-bit integer variables, exactly */
+#endif
     s->time = 0.0;
     s->steps = 0.0;
     s->terminated = 0;
@@ -153,8 +161,18 @@ static void model_step(ModelState* s, double h) {
 static void model_outputs(ModelState* s) {
     for (int i = 0; i < 2; i++) s->r[V_y + i] = s->r[V_C + 2 * i] * s->r[V_x] + s->r[V_C + 2 * i + 1] * s->r[V_x + 1];
 }
+#elif defined(MODEL_CLOCK64)
+/* A nanosecond count beyond 2^53 (FMI 3 UInt64, exact): ns = ns0 at the start, + 1 per step. */
+static void model_start(ModelState* s) { put_bits(&s->r[V_ns], slot_bits(&s->r[V_ns0])); }
+static void model_step(ModelState* s, double h) { (void)h; put_bits(&s->r[V_ns], slot_bits(&s->r[V_ns]) + 1ULL); }
+static void model_outputs(ModelState* s) { (void)s; }
+#elif defined(MODEL_RELAY64)
+/* y = u + 1 in exact 64-bit unsigned arithmetic (direct feedthrough). */
+static void model_start(ModelState* s) { (void)s; }
+static void model_step(ModelState* s, double h) { (void)s; (void)h; }
+static void model_outputs(ModelState* s) { put_bits(&s->r[V_y], slot_bits(&s->r[V_u]) + 1ULL); }
 #else
-#error "define MODEL_ROTOR, MODEL_PD, MODEL_PI_LIMITED, MODEL_DRIVETRAIN, MODEL_COUNTER or MODEL_STATESPACE"
+#error "define MODEL_ROTOR, MODEL_PD, MODEL_PI_LIMITED, MODEL_DRIVETRAIN, MODEL_COUNTER, MODEL_STATESPACE, MODEL_CLOCK64 or MODEL_RELAY64"
 #endif
 
 /* 0 ok, 1 error, 2 fatal, 3 the FMU ends the simulation (the step is not taken), 4 the step is taken

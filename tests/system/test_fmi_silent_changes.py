@@ -342,24 +342,75 @@ def test_exported_outputs_follow_what_is_set_in_initialisation_mode(tmp_path, ve
     assert during == after == 0.5  # read 0.0 until exitInitializationMode before
 
 
-def test_a_64_bit_integer_beyond_2_53_is_an_error_not_a_rounded_value():
-    from jointsim.fmus.fmu_block import FMI3Runtime, TypedGroup
+BIG = 2**63 + 5  # beyond 2^53, a float64 rounds it to 2^63
+
+
+@pytest.fixture(scope="module")
+def u64(tmp_path_factory):
+    """Reference FMI 3 FMUs with UInt64 variables (fmus/c): a nanosecond clock from ns0 = 2^63 + 5 and
+    a relay y = u + 1, both exact in their 64 bits."""
+    out = tmp_path_factory.mktemp("u64")
+    return {m: build_reference_fmu(m, out, fmi_version=3) for m in ("clock64", "relay64")}
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_64_bit_integers_travel_exactly_between_fmus_and_into_the_results(u64, coupling, tmp_path):
+    """Issue 29 item 7: UInt64 2^63 + 5 came back as 2^63. Between two FMUs, in the records, in
+    result.npz and result.csv the values are exact, and the FMU's own UInt64 start (ns0) is kept."""
+    d = Diagram("u64")
+    d.add(FMUBlock("clock", u64["clock64"]))
+    d.add(FMUBlock("relay", u64["relay64"]))
+    d.connect("clock.ns", "relay.u")
+    r = d.simulate(t_end=0.005, step=0.001, coupling=coupling)
+    ns = r["clock.ns"]
+    assert ns.dtype == np.uint64 and [int(v) for v in ns] == [BIG + k for k in range(6)]
+    lag = 1 if coupling == "jacobi" else 0  # Jacobi: the relay steps with the clock's value at t_k
+    assert [int(v) for v in r["relay.y"][1:]] == [BIG + k + 1 - lag for k in range(1, 6)]
+    saved = np.load(r.write(tmp_path / "r.npz"))
+    assert [int(v) for v in saved["clock.ns"].ravel()] == [BIG + k for k in range(6)]
+    rows = r.write(tmp_path / "r.csv").read_text().splitlines()
+    column = rows[0].split(",").index("clock.ns[1]")
+    assert [int(row.split(",")[column]) for row in rows[1:]] == [BIG + k for k in range(6)]
+
+
+def test_a_64_bit_integer_beyond_2_53_into_a_float64_input_is_an_error_not_a_rounded_value(u64):
+    from jointsim.components.basic import Gain
+    from jointsim.components.ports import Integer
+    from jointsim.components.sources import Constant
     from jointsim.systems.errors import SimulationError
 
-    class Fake:
-        def getUInt64(self, vrs, n):  # noqa: N802 - fmpy's name
-            return [2**63 + 5, 7][: len(vrs)]
+    d = Diagram("lossy")
+    d.add(FMUBlock("clock", u64["clock64"]))
+    d.add(Gain("twice", k=2.0, quantity=Integer))
+    d.connect("clock.ns", "twice.u")
+    with pytest.raises(SimulationError, match=r"clock.ns = 9223372036854775813 is beyond 2\^53 and feeds twice"):
+        d.simulate(t_end=0.003, step=0.001)
+    d = Diagram("from_a_float")
+    d.add(Constant("src", 1e17, quantity=Integer))
+    d.add(FMUBlock("relay", u64["relay64"]))
+    d.connect("src.y", "relay.u")
+    with pytest.raises(SimulationError, match=r"UInt64 u = 1.*e\+17 is beyond 2\^53 and came as a float64"):
+        d.simulate(t_end=0.003, step=0.001)
 
-        def getInt64(self, vrs, n):  # noqa: N802
-            return [-(2**53), 3][: len(vrs)]
 
-    rt = FMI3Runtime.__new__(FMI3Runtime)  # the typed-get logic alone, on a stand-in for fmpy's instance
-    rt.fmu, rt.where = Fake(), "FMU big (big.fmu)"
-    ok = TypedGroup("Int64", "integer", (0, 1), ("a", "b"), np.array([0, 1]), 2)
-    assert rt.get_typed([ok], 2, "get outputs").tolist() == [-(2**53), 3.0]  # exact: within 2^53
-    big = TypedGroup("UInt64", "integer", (0, 1), ("count", "other"), np.array([0, 1]), 2)
-    with pytest.raises(SimulationError, match=r"UInt64 count = 9223372036854775813 is beyond 2\^53"):
-        rt.get_typed([big], 2, "get outputs")  # came back as 2^63, silently, before
+def test_a_64_bit_parameter_keeps_the_fmus_exact_start_and_takes_an_override_within_2_53(u64):
+    from jointsim.systems.errors import SimulationError
+
+    d = Diagram("clock")
+    d.add(FMUBlock("clock", u64["clock64"]))
+    assert int(d.simulate(t_end=0.002, step=0.001)["clock.ns"][0]) == BIG  # the start, not its float64
+    assert [int(v) for v in d.simulate(t_end=0.002, step=0.001, params={"clock.ns0": 40.0})["clock.ns"]] == [40, 41, 42]
+    with pytest.raises(SimulationError, match=r"UInt64 ns0 = 2e\+18 is beyond 2\^53 and came as a float64"):
+        d.simulate(t_end=0.002, step=0.001, params={"clock.ns0": 2e18})
+
+
+def test_an_isolated_fmu_refuses_a_64_bit_integer_it_cannot_carry_exactly(u64):
+    from jointsim.systems.errors import SimulationError
+
+    d = Diagram("isolated")
+    d.add(FMUBlock("clock", u64["clock64"], isolate=True))
+    with pytest.raises(SimulationError, match=r"UInt64 ns = 9223372036854775813 is beyond 2\^53.*float64 pipe"):
+        d.simulate(t_end=0.002, step=0.001)
 
 
 # ---- model exchange with discrete inputs ----------------------------------------------------------
