@@ -267,3 +267,23 @@ def _html(system: str, loops: dict[str, LoopMargins], ports: dict[str, Passivity
         parts.append("</table>")
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+def console_lines(results: dict[str, Any]) -> list[str]:
+    """What ``jointsim analyse`` prints: per loop its margins, how it was linearised and the verdict
+    explained; per port its passivity and, where it is not passive, the term behind it."""
+    lines = []
+    for name, m in results["loops"].items():
+        lines.append(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
+                     f"{m.crossover_hz:8.4g} Hz ({len(m.crossings)} crossover(s))  delay margin "
+                     f"{m.delay_margin_s * 1e3:8.3g} ms  {m.verdict}")
+        lines.append(f"{'':20s} {m.how()}")
+        lines.append(f"{'':20s} {m.explanation()}")
+    for name, p in results["passivity"].items():
+        stuck = f"; {p.model.friction_note()}" if p.stuck else ""
+        lines.append(f"{name:20s} passive: {p.passive_frequency_test} (frequency test); LMI: {lmi_text(p)}; "
+                     f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz ({p.relative_min_eig:.2g} of the largest gain "
+                     f"{p.scale:.3g}){stuck}")
+        if p.terms:
+            lines.append(f"{'':20s} behind it: {p.behind()}")
+    return lines

@@ -637,3 +637,47 @@ def _lines(ax: Any, ok: list[dict[str, Any]], params: list[str], y: str, most: i
     ax.legend(fontsize=6, title=None if len(combos) <= most else f"first {most} of {len(combos)}")
     ax.set_xlabel(x)
     ax.set_ylabel(y)
+
+
+def _pair(text: str, flag: str, form: str) -> tuple[str, str]:
+    """``A=B`` of a command-line option, refused with the expected form otherwise."""
+    a, eq, b = text.partition("=")
+    if not eq or not a.strip() or not b.strip():
+        raise ModelError(f"{flag} '{text}': expected {form}")
+    return a.strip(), b.strip()
+
+
+def spec_of_command(system: System, grid: list[str], vary: list[str], samples: int, seed: int,
+                    t_end: float | None, method: str, native: bool, track: list[str], batched: bool | None,
+                    workers: int | None, metric: str | None) -> SweepSpec:
+    """``jointsim sweep``'s options as a checked SweepSpec (--grid, --vary, --track texts): refused in
+    one line before any worker starts, as check_size, check_parameters and check_metric say."""
+    if not grid and not samples:
+        raise ModelError("sweep: give --grid block.param=v1,v2,... and/or --samples N with --vary")
+    if samples and not vary:
+        raise ModelError("sweep: --samples needs at least one --vary block.param=dist(...)")
+    if samples < 0:
+        raise ModelError(f"--samples must be >= 0, got {samples}")
+    if workers is not None and workers < 1:
+        raise ModelError(f"--workers must be >= 1, got {workers}")
+    spec = SweepSpec(system, dict(parse_grid(g) for g in grid), dict(parse_vary(v) for v in vary), samples, seed,
+                     t_end, method, native, dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in track), batched)
+    check_size(spec)
+    check_parameters(spec)
+    if metric:
+        check_metric(spec, metric)
+    return spec
+
+
+def summary(table: list[dict[str, Any]], metric: str | None, seconds: float, timings: dict[str, float],
+            written: Path) -> str:
+    """The line a finished sweep prints; an error where every run failed or --metric is no column."""
+    failed = [r for r in table if r.get("error")]
+    if table and len(failed) == len(table):
+        raise ModelError(f"every run of the sweep failed; the first: {failed[0]['error']}")
+    columns = {k for r in table for k in r}
+    if metric and metric not in columns:
+        raise ModelError(f"--metric {metric} is not a column of the sweep; it has: "
+                         f"{', '.join(sorted(c for c in columns if c not in ('error', 'wall_s')))}")
+    how = ", four per native call" if timings.get("batched") else ""
+    return f"{len(table)} runs ({len(failed)} failed) in {seconds:.1f} s{how}; wrote {written}"

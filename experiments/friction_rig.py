@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -148,3 +149,51 @@ EXPERIMENT = Experiment(
     "friction_rig", build, __doc__ or "", tuple(MAIN_SIGNALS), metrics=metrics,
     options=(Option("--joint", "joint", "joint on the rig, 1..4 (default 1)", convert=int),
              Option("--velocity-deg", "velocity_deg", "rig speed [deg/s], signed (default 10)", convert=float)))
+
+
+def identify(out: Path, data: str | None = None, simulate: bool = False, params: str = "sooss_4dof",
+             joints: str = "1,2,3,4", trials: int = 3) -> int:
+    """``jointsim identify``: paper A's fits of measured data (``data``, a CSV) or of this rig's
+    simulated experiment (``simulate``: ``trials`` per velocity and direction on ``joints``, 1-based,
+    of parameter set ``params``), written into the folder ``out`` and summarised on stdout."""
+    import time
+
+    from jointsim.analysis import friction_id as fid
+    from jointsim.systems.outputs import output_folder
+
+    if bool(data) == bool(simulate):
+        raise ModelError("identify: give either a DATA.csv file or --simulate")
+    if simulate:
+        try:
+            chosen = [int(j) - 1 for j in joints.split(",")]
+        except ValueError:
+            raise ModelError(f"--joints '{joints}': expected numbers like 1,2,3,4") from None
+        if trials < 1:
+            raise ModelError(f"--trials must be >= 1, got {trials}")
+        points = simulate_experiment(params, chosen, trials, progress=sys.stderr.isatty())
+        source = f"simulated experiment on {params}"
+    else:
+        started = time.perf_counter()
+        points = fid.read_csv(data)  # type: ignore[arg-type]
+        source = str(data)
+        print(f"read {len(points):,} measurements from {source} in {time.perf_counter() - started:.1f} s; "
+              "fitting the friction models", file=sys.stderr, flush=True)  # a large file takes seconds
+    with output_folder(out) as stage:
+        doc, fits = fid.identify(points, stage, source)
+        written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
+        if simulate:
+            fid.write_csv(points, stage / "measurements.csv")
+            written.append("measurements.csv")
+        if simulate and sorted(doc["joints"]) == ["1", "2", "3", "4"]:
+            try:
+                fid.write_stribeck_parameter_set(fits, params, stage / "friction_params.toml")
+                written.append("friction_params.toml")
+            except ModelError as exc:
+                print(f"jointsim: {exc}", file=sys.stderr)
+        table = (stage / "friction_table.md").read_text()
+    print(table)
+    for line in fid.summary_lines(fits):
+        print(line)
+    for name in written:
+        print(f"  wrote {out / name}")
+    return 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+from typing import Any
 
 from jointsim.components.block import ModelError, suggest
 from jointsim.systems.experiment import Experiment, Option
@@ -56,3 +57,41 @@ def options() -> dict[str, tuple[Option, list[str]]]:
             found.setdefault(opt.flag, (opt, []))[1].append(name)
     return found
 
+
+def file_target(path: str, isolate: bool = False, fmu_timeout: float | None = None,
+                fmi_type: str | None = None) -> Experiment:
+    """A run target from a file: an SSP (its FMUs and connections) or a single FMU, with the run its
+    DefaultExperiment gives (``isolate``: each FMU in a child process, ``fmu_timeout`` s per call)."""
+    from jointsim.fmus import FMUBlock
+    from jointsim.fmus.isolation import DEFAULT_TIMEOUT
+    from jointsim.fmus.ssp import from_ssp
+    from jointsim.systems.diagram import Diagram
+    from jointsim.systems.run_config import RunConfig
+
+    timeout = DEFAULT_TIMEOUT if fmu_timeout is None else fmu_timeout
+
+    def build() -> Diagram:
+        if path.endswith(".ssp"):
+            return from_ssp(path, isolate=isolate, fmu_timeout=timeout)
+        d = Diagram("fmu")
+        block = d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=timeout,
+                               fmi_type=fmi_type))
+        d.run = RunConfig(t_end=block.default_t_end or None, step=block.default_step or None)
+        return d
+
+    return Experiment(path, build, f"the file {path}")
+
+
+def file_timing(path: str, diagram: Any, t_end: float | None, step: float | None) -> str:
+    """An FMU's or SSP's run length and step: those given, else what the file's DefaultExperiment (and
+    an SSP's step-size hints) say; the line saying what was taken ('' when both were given); one line
+    naming what is still missing."""
+    kind = "SSP" if path.endswith(".ssp") else "FMU"
+    given = {"t_end": t_end, "step": step}
+    missing = [flag for flag, key in (("--t-end", "t_end"), ("--step", "step"))
+               if given[key] is None and getattr(diagram.run, key) is None]
+    if missing:
+        raise ModelError(f"running {path} needs {' and '.join(missing)}: its {kind} declares no "
+                         + " nor ".join({"--t-end": "stopTime", "--step": "stepSize"}[m] for m in missing))
+    taken = [f"{key} {getattr(diagram.run, key):g} s" for key in ("t_end", "step") if given[key] is None]
+    return f"{path}: {', '.join(taken)} from the {kind}'s DefaultExperiment" if taken else ""

@@ -5,6 +5,7 @@ calls. Ratios are taken in one process on one machine, so they do not depend on 
 from __future__ import annotations
 
 import functools
+import json
 import subprocess
 import sys
 import tempfile
@@ -685,3 +686,40 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
                 "value": slowdown, "unit": "x (each run's own wall time with both cores busy over one core busy: "
                                            "what the cluster's other processes and the machine take, which "
                                            f"bounds the scaling at {2 / slowdown:.2f}x)"}}
+
+
+def report(which: str = "all", as_json: bool = False, quick: bool = False) -> int:
+    """``jointsim bench [WHICH]``: print the figures of one group (or all, each group as it finishes:
+    the whole report takes minutes) or the operation counts; 1 while a target is missed."""
+    if which == "opcount":
+        from jointsim.analysis import opcount
+
+        t = opcount.table()
+        if as_json:
+            print(json.dumps({"n": t["n"], "exponents": t["exponents"],
+                              "ours": {str(n): v for n, v in t["ours"].items()}}, indent=2))
+        else:
+            print("Computation load (paper B Tab. 1): CasADi SX instructions of each controller, generic chain")
+            print(opcount.markdown(t))
+        vdc, lag = t["exponents"]["vdc"]["ours_total"], t["exponents"]["lagrangian"]["ours_total"]
+        return 0 if vdc < lag else 1
+    module = sys.modules[__name__]  # looked up when called: tests replace a group with a stand-in
+    runs = {name: getattr(module, fn) for name, fn in GROUPS.items()}
+    figures: dict[str, dict[str, Any]] = {}
+    for name in runs if which == "all" else (which,):
+        group = runs[name](quick=quick)
+        figures.update(group)
+        if not as_json:
+            for fig_name, f in group.items():
+                target = "" if f.get("target") is None else f"  (target {f['target']:.4g}, met: {f['met']})"
+                print(f"{fig_name:40s} {f['value']:14.6g} {f['unit']}{target}", flush=True)
+    missed = [k for k, f in figures.items() if not f.get("met", True)]
+    if as_json:
+        print(json.dumps(figures, indent=2))
+    elif missed:
+        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
+    return 1 if missed else 0
+
+
+GROUPS = {"core": "run_core", "flagship": "run_flagship", "sweep": "run_sweep_scaling", "acausal": "run_acausal",
+          "arms": "run_arms"}  # `jointsim bench all` runs them in this order

@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
-import json
 import re
 import signal
 import sys
@@ -16,7 +15,6 @@ import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from jointsim.analysis.run_files import CSV_AUTO_BYTES, write_run
 from jointsim.analysis.sweep import BATCHED_FROM
@@ -24,14 +22,13 @@ from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus import crash_report
 from jointsim.fmus.isolation import DEFAULT_TIMEOUT
-from jointsim.fmus.ssp import from_ssp, to_ssp
+from jointsim.fmus.ssp import to_ssp
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.errors import SimulationError
 from jointsim.systems.experiment import Experiment
 from jointsim.systems.outputs import MARKER, output_folder, records_folder, reserve, save_partial, target
 from jointsim.systems.overrides import parse_params
 from jointsim.systems.results import Result
-from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import METHODS
 from jointsim.systems.user_file import canonical, is_user_file
 
@@ -298,37 +295,6 @@ def _system_options(experiment: Experiment, args: argparse.Namespace) -> dict[st
     return options
 
 
-def _file_system(path: str, isolate: bool = False, fmu_timeout: float = DEFAULT_TIMEOUT,
-                 fmi_type: str | None = None) -> Experiment:
-    """A run target from a file: an SSP (its FMUs and connections) or a single FMU."""
-    from jointsim.fmus import FMUBlock
-
-    def build() -> Diagram:
-        if path.endswith(".ssp"):
-            return from_ssp(path, isolate=isolate, fmu_timeout=fmu_timeout)
-        d = Diagram("fmu")
-        block = d.add(FMUBlock("fmu", path, input_defaults=True, isolate=isolate, fmu_timeout=fmu_timeout,
-                               fmi_type=fmi_type))
-        d.run = RunConfig(t_end=block.default_t_end or None, step=block.default_step or None)
-        return d
-
-    return Experiment(path, build, f"the file {path}")
-
-
-def _file_timing(args: argparse.Namespace, diagram: Diagram) -> None:
-    """An FMU's or SSP's run length and step: the flags, else what the file's DefaultExperiment (and
-    an SSP's step-size hints) say, printed; one line naming what is still missing."""
-    kind = "SSP" if args.system.endswith(".ssp") else "FMU"
-    missing = [flag for flag, key in (("--t-end", "t_end"), ("--step", "step"))
-               if getattr(args, key) is None and getattr(diagram.run, key) is None]
-    if missing:
-        raise ModelError(f"running {args.system} needs {' and '.join(missing)}: its {kind} declares no "
-                         + " nor ".join({"--t-end": "stopTime", "--step": "stepSize"}[m] for m in missing))
-    taken = [f"{key} {getattr(diagram.run, key):g} s" for key in ("t_end", "step") if getattr(args, key) is None]
-    if taken:
-        print(f"{args.system}: {', '.join(taken)} from the {kind}'s DefaultExperiment", file=sys.stderr)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     if args.fmu_timeout is not None and not args.isolate:
         raise ModelError("--fmu-timeout needs --isolate: an FMU call in this process cannot be stopped; "
@@ -336,8 +302,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.fmi_type and not args.system.endswith(".fmu"):
         raise ModelError("--fmi-type chooses the interface of an .fmu file")
     if args.system.endswith((".fmu", ".ssp")):
-        experiment = _file_system(args.system, args.isolate,
-                                  DEFAULT_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout, args.fmi_type)
+        experiment = registry.file_target(args.system, args.isolate,
+                                          DEFAULT_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout,
+                                          args.fmi_type)
     else:
         experiment = registry.load(args.system)
     options = _system_options(experiment, args)
@@ -354,7 +321,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     diagram = experiment.build(**options)
     if args.system.endswith((".fmu", ".ssp")):
-        _file_timing(args, diagram)
+        said = registry.file_timing(args.system, diagram, args.t_end, args.step)
+        if said:
+            print(said, file=sys.stderr)
     # the run: the experiment's, with the flags and --set over it (the built diagram is not changed)
     run = diagram.run.updated(t_end=args.t_end, step=args.step, output_step=args.output_step, engine=args.engine,
                               method=args.method, native=experiment.uses_native(args.native),
@@ -417,20 +386,8 @@ def cmd_analyse(args: argparse.Namespace) -> int:
                                  friction=args.friction)
     with output_folder(args.out) as stage:
         written = [Path(args.out) / p.relative_to(stage) for p in report.write(args.system, results, stage, diagram)]
-    for name, m in results["loops"].items():
-        print(f"{name:20s} GM {m.gain_margin_db:8.3g} dB  worst PM {m.phase_margin_deg:7.3g} deg at "
-              f"{m.crossover_hz:8.4g} Hz ({len(m.crossings)} crossover(s))  delay margin "
-              f"{m.delay_margin_s * 1e3:8.3g} ms  {m.verdict}")
-        print(f"{'':20s} {m.how()}")
-        print(f"{'':20s} {m.explanation()}")
-    for name, p in results["passivity"].items():
-        lmi = report.lmi_text(p)
-        stuck = f"; {p.model.friction_note()}" if p.stuck else ""
-        print(f"{name:20s} passive: {p.passive_frequency_test} (frequency test); LMI: {lmi}; "
-              f"min eig {p.min_eig:.3g} at {p.worst_hz:.3g} Hz ({p.relative_min_eig:.2g} of the largest gain "
-              f"{p.scale:.3g}){stuck}")
-        if p.terms:
-            print(f"{'':20s} behind it: {p.behind()}")
+    for line in report.console_lines(results):
+        print(line)
     print(f"analysed in {time.perf_counter() - started:.2f} s")
     for path in written:
         print(f"  wrote {path}")
@@ -466,124 +423,28 @@ def _is_signal(diagram: Diagram, name: str) -> bool:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from jointsim.analysis import friction_id as fid
+    from jointsim.experiments.friction_rig import identify
 
-    if bool(args.data) == bool(args.simulate):
-        raise ModelError("identify: give either a DATA.csv file or --simulate")
-    out = Path(args.out)
-    if args.simulate:
-        try:
-            joints = [int(j) - 1 for j in args.joints.split(",")]
-        except ValueError:
-            raise ModelError(f"--joints '{args.joints}': expected numbers like 1,2,3,4") from None
-        if args.trials < 1:
-            raise ModelError(f"--trials must be >= 1, got {args.trials}")
-        from jointsim.experiments.friction_rig import simulate_experiment
-
-        points = simulate_experiment(args.params, joints, args.trials, progress=sys.stderr.isatty())
-        source = f"simulated experiment on {args.params}"
-    else:
-        started = time.perf_counter()
-        points = fid.read_csv(args.data)
-        source = str(args.data)
-        print(f"read {len(points):,} measurements from {source} in {time.perf_counter() - started:.1f} s; "
-              "fitting the friction models", file=sys.stderr, flush=True)  # a large file takes seconds
-    with output_folder(out) as stage:
-        doc, fits = fid.identify(points, stage, source)
-        written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
-        if args.simulate:
-            fid.write_csv(points, stage / "measurements.csv")
-            written.append("measurements.csv")
-        if args.simulate and sorted(doc["joints"]) == ["1", "2", "3", "4"]:
-            try:
-                fid.write_stribeck_parameter_set(fits, args.params, stage / "friction_params.toml")
-                written.append("friction_params.toml")
-            except ModelError as exc:
-                print(f"jointsim: {exc}", file=sys.stderr)
-        table = (stage / "friction_table.md").read_text()
-    print(table)
-    for line in fid.summary_lines(fits):
-        print(line)
-    for name in written:
-        print(f"  wrote {out / name}")
-    return 0
+    return identify(Path(args.out), args.data, args.simulate, args.params, args.joints, args.trials)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from jointsim.analysis import sweep as sw
 
-    if not args.grid and not args.samples:
-        raise ModelError("sweep: give --grid block.param=v1,v2,... and/or --samples N with --vary")
-    if args.samples and not args.vary:
-        raise ModelError("sweep: --samples needs at least one --vary block.param=dist(...)")
-    if args.samples < 0:
-        raise ModelError(f"--samples must be >= 0, got {args.samples}")
-    grid, vary = dict(sw.parse_grid(g) for g in args.grid), dict(sw.parse_vary(v) for v in args.vary)
-    if args.workers is not None and args.workers < 1:
-        raise ModelError(f"--workers must be >= 1, got {args.workers}")
     native = registry.load(args.system).uses_native(args.native)
     system = canonical(args.system) if is_user_file(args.system) else args.system
-    spec = sw.SweepSpec(functools.partial(registry.load, system), grid, vary, args.samples, args.seed, args.t_end,
-                        args.method, native,
-                        dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in args.track), args.batched)
-    sw.check_size(spec)
-    sw.check_parameters(spec)
-    if args.metric:
-        sw.check_metric(spec, args.metric)
+    spec = sw.spec_of_command(functools.partial(registry.load, system), args.grid, args.vary, args.samples,
+                              args.seed, args.t_end, args.method, native, args.track, args.batched, args.workers,
+                              args.metric)
     started = time.perf_counter()
     with output_folder(args.out) as stage:  # replaced whole; a second sweep on the folder is refused
         timings: dict[str, float] = {}
         table = sw.sweep(spec, stage, args.scheduler, args.workers, metric=args.metric, timings=timings)
-    failed = [r for r in table if r.get("error")]
-    how = ", four per native call" if timings.get("batched") else ""
-    print(f"{len(table)} runs ({len(failed)} failed) in {time.perf_counter() - started:.1f} s{how}; "
-          f"wrote {Path(args.out) / 'sweep.csv'}")
-    if table and len(failed) == len(table):
-        raise ModelError(f"every run of the sweep failed; the first: {failed[0]['error']}")
-    columns = {k for r in table for k in r}
-    if args.metric and args.metric not in columns:
-        raise ModelError(f"--metric {args.metric} is not a column of the sweep; it has: "
-                         f"{', '.join(sorted(c for c in columns if c not in ('error', 'wall_s')))}")
+    print(sw.summary(table, args.metric, time.perf_counter() - started, timings, Path(args.out) / "sweep.csv"))
     return 0
-
-
-def _pair(text: str, flag: str, form: str) -> tuple[str, str]:
-    """``A=B`` of a command-line option, refused with the expected form otherwise."""
-    a, eq, b = text.partition("=")
-    if not eq or not a.strip() or not b.strip():
-        raise ModelError(f"{flag} '{text}': expected {form}")
-    return a.strip(), b.strip()
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
-    if args.which == "opcount":
-        from jointsim.analysis import opcount
-
-        t = opcount.table()
-        if args.json:
-            print(json.dumps({"n": t["n"], "exponents": t["exponents"],
-                              "ours": {str(n): v for n, v in t["ours"].items()}}, indent=2))
-        else:
-            print("Computation load (paper B Tab. 1): CasADi SX instructions of each controller, generic chain")
-            print(opcount.markdown(t))
-        vdc, lag = t["exponents"]["vdc"]["ours_total"], t["exponents"]["lagrangian"]["ours_total"]
-        return 0 if vdc < lag else 1
-
-    runs = {"core": bench.run_core, "flagship": bench.run_flagship, "sweep": bench.run_sweep_scaling,
-            "acausal": bench.run_acausal, "arms": bench.run_arms}
-    figures: dict[str, dict[str, Any]] = {}
-    for name in runs if args.which == "all" else (args.which,):
-        group = runs[name](quick=args.quick)
-        figures.update(group)
-        if not args.json:  # each group as it finishes: the whole report takes about a minute
-            for fig_name, f in group.items():
-                target = "" if f.get("target") is None else f"  (target {f['target']:.4g}, met: {f['met']})"
-                print(f"{fig_name:40s} {f['value']:14.6g} {f['unit']}{target}", flush=True)
-    missed = [k for k, f in figures.items() if not f.get("met", True)]
-    if args.json:
-        print(json.dumps(figures, indent=2))
-    elif missed:
-        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
-    return 1 if missed else 0
+    return bench.report(args.which, as_json=args.json, quick=args.quick)
