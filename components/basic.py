@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
 
-from .block import Block, Parameter, SymDict
+from .block import Block, ModelError, Parameter, SymDict
 from .physics.mechanics import SecondOrder
 from .ports import Angle, AngularVelocity, Dimensionless, Force, Position, Quantity, Torque, Velocity
 
@@ -245,33 +246,49 @@ class FirstOrderLag(Block):
         return {"y": (u["u"] - x["y"]) / p["T"]}
 
 
-class Mux(Block):
-    """n scalar inputs u1..un -> one vector y (size n)."""
+def _elements(n: int, quantity: Quantity | None, parts: Sequence[Quantity] | None,
+              vector: Quantity | None) -> tuple[list[Quantity | None], Quantity | None]:
+    """The scalar quantity of each element and the vector's: one ``quantity`` for all, or ``parts``
+    (one each, e.g. a revolute and a prismatic joint) with the ``vector`` quantity that carries them."""
+    if parts is None:
+        return [quantity(1) if quantity else None] * n, quantity(n) if quantity else None
+    if len(parts) != n or vector is None:
+        raise ModelError(f"Mux/Demux of {n}: parts needs {n} quantities and the vector quantity")
+    return [q(1) for q in parts], vector
 
-    def __init__(self, name: str, n: int, quantity: Quantity | None = Dimensionless) -> None:
-        self.n, self.quantity = n, quantity
+
+class Mux(Block):
+    """n scalar inputs u1..un -> one vector y (size n); ``parts`` and ``vector``: each input its own
+    quantity (e.g. an angle and a position), carried by the ``vector`` quantity."""
+
+    def __init__(self, name: str, n: int, quantity: Quantity | None = Dimensionless,
+                 parts: Sequence[Quantity] | None = None, vector: Quantity | None = None) -> None:
+        self.n = n
+        self.element_quantities, self.vector_quantity = _elements(n, quantity, parts, vector)
         super().__init__(name)
 
     def declare(self) -> None:
         for i in range(self.n):
-            self.add_input(f"u{i + 1}", self.quantity(1) if self.quantity else None, size=1)
-        self.add_output("y", self.quantity(self.n) if self.quantity else None, size=self.n)
+            self.add_input(f"u{i + 1}", self.element_quantities[i], size=1)
+        self.add_output("y", self.vector_quantity, size=self.n)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {"y": ca.vertcat(*[u[f"u{i + 1}"] for i in range(self.n)])}
 
 
 class Demux(Block):
-    """One vector u (size n) -> n scalar outputs y1..yn."""
+    """One vector u (size n) -> n scalar outputs y1..yn (``parts`` and ``vector`` as for Mux)."""
 
-    def __init__(self, name: str, n: int, quantity: Quantity | None = Dimensionless) -> None:
-        self.n, self.quantity = n, quantity
+    def __init__(self, name: str, n: int, quantity: Quantity | None = Dimensionless,
+                 parts: Sequence[Quantity] | None = None, vector: Quantity | None = None) -> None:
+        self.n = n
+        self.element_quantities, self.vector_quantity = _elements(n, quantity, parts, vector)
         super().__init__(name)
 
     def declare(self) -> None:
-        self.add_input("u", self.quantity(self.n) if self.quantity else None, size=self.n)
+        self.add_input("u", self.vector_quantity, size=self.n)
         for i in range(self.n):
-            self.add_output(f"y{i + 1}", self.quantity(1) if self.quantity else None, size=1)
+            self.add_output(f"y{i + 1}", self.element_quantities[i], size=1)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return {f"y{i + 1}": u["u"][i] for i in range(self.n)}

@@ -15,7 +15,8 @@ from jointsim.components.basic import Demux, Mux
 from jointsim.components.block import ModelError
 from jointsim.components.control import GravityCompensatedPD
 from jointsim.components.physics.manipulator import Manipulator
-from jointsim.components.ports import Angle, Torque
+from jointsim.components.physics.urdf import parse
+from jointsim.components.ports import Angle, Force, Position, Torque
 from jointsim.components.sources import Table
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
@@ -56,18 +57,20 @@ def build_for(target: str, **overrides: Any) -> Diagram:
         t_on = HOLD_S + EACH_S * i
         half = t_on + EACH_S / 2
         d.add(Table(f"ref{i + 1}", [0.0, t_on, t_on + RISE_S, half, half + RISE_S, t_end],
-                    [q0[i], q0[i], q0[i] + size, q0[i] + size, q0[i], q0[i]], quantity=Angle))
+                    [q0[i], q0[i], q0[i] + size, q0[i] + size, q0[i], q0[i]],
+                    quantity=Position if prismatic[i] else Angle))
         refs.append(f"ref{i + 1}.y")
-    d.add(Mux("ref", n, quantity=Angle))
+    d.add(Mux("ref", n, parts=[Position if s else Angle for s in prismatic],
+              vector=arm.arm.joint_quantity("position")))
     for i, r in enumerate(refs):
         d.connect(r, f"ref.u{i + 1}")
-    d.add(Demux("tau", n, quantity=Torque))
+    d.add(Demux("tau", n, parts=[Force if s else Torque for s in prismatic], vector=arm.arm.joint_quantity("effort")))
     d.connect("arm.q", "pd.q")
     d.connect("arm.dq", "pd.dq")
     d.connect("ref.y", "pd.q_ref")
     d.connect("pd.tau", "tau.u")
     for i in range(n):
-        d.connect(f"tau.y{i + 1}", f"arm.j{i + 1}.tau")
+        d.connect(f"tau.y{i + 1}", f"arm.j{i + 1}.{'f' if prismatic[i] else 'tau'}")
     for key, value in overrides.items():
         d.set(key, value)
     d.run = RunConfig(t_end=t_end, step=2e-4)
@@ -79,8 +82,9 @@ def experiment(target: str) -> Experiment:
     path, _tool = split(target)
     if not path.exists():
         raise ModelError(f"URDF {path}: no such file")
+    effort = "f" if parse(path, _tool).joints[0].prismatic else "tau"  # a prismatic joint's flange is translational
     return Experiment(target, lambda **o: build_for(target, **o), __doc__ or "", ("ref.y", "arm.q", "pd.tau"),
-                      metrics=metrics, loops={"joint 1 position": {"at": "arm.j1.tau", "kind": "joint position"}})
+                      metrics=metrics, loops={"joint 1 position": {"at": f"arm.j1.{effort}", "kind": "joint position"}})
 
 
 def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:

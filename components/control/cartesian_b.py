@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
 from jointsim.components.physics.serial_arm import SerialArm
-from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity, Quantity, Torque
+from jointsim.components.ports import Quantity
 
 from .impedance import TaskPosition, TaskVelocity, sized, solve, spd_parameter
 from .vdc import VDCChain
@@ -57,17 +57,19 @@ class CartesianImpedanceB(Block):
 
     def declare(self) -> None:
         n, m = self.arm.n, self.m
-        self.add_input("q", Angle(n))
-        self.add_input("dq", AngularVelocity(n))
+        position, speed, acceleration, effort = (self.arm.joint_quantity(k) for k in
+                                                 ("position", "speed", "acceleration", "effort"))
+        self.add_input("q", position)
+        self.add_input("dq", speed)
         self.add_input("x_d", TaskPosition(m))
         self.add_input("dx_d", TaskVelocity(m), default=0.0)
         self.add_input("ddx_d", TaskAcceleration(m), default=0.0)
-        self.add_output("tau_r", Torque(n), description="required joint torques")
-        self.add_output("q_d", Angle(n))
-        self.add_output("dq_d", AngularVelocity(n))
-        self.add_output("ddq_d", AngularAcceleration(n))
-        self.add_output("dq_r", AngularVelocity(n), description="required joint speeds (Eq. 7)")
-        self.add_output("ddq_r", AngularAcceleration(n))
+        self.add_output("tau_r", effort, description="required joint torques")
+        self.add_output("q_d", position)
+        self.add_output("dq_d", speed)
+        self.add_output("ddq_d", acceleration)
+        self.add_output("dq_r", speed, description="required joint speeds (Eq. 7)")
+        self.add_output("ddq_r", acceleration)
         self.add_output("f_hat", None, size=m, description="estimated external force D ddx + K dx (Eq. 24)")
         self.add_state("q_ik", None, size=n, start="q0", bound=1e3)
 
@@ -129,8 +131,8 @@ class TaskKinematics(Block):
 
     def declare(self) -> None:
         m = self.arm.task_size
-        self.add_input("q", Angle(self.arm.n))
-        self.add_input("dq", AngularVelocity(self.arm.n))
+        self.add_input("q", self.arm.joint_quantity("position"))
+        self.add_input("dq", self.arm.joint_quantity("speed"))
         self.add_output("x", TaskPosition(m))
         self.add_output("dx", TaskVelocity(m))
 

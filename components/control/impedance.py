@@ -21,7 +21,7 @@ from jointsim.components.block import Block, Parameter, SymDict, symmetric_posit
 from jointsim.components.discrete import lowpass
 from jointsim.components.physics.friction import stribeck_curve
 from jointsim.components.physics.serial_arm import SerialArm
-from jointsim.components.ports import Angle, AngularVelocity, Quantity, Torque
+from jointsim.components.ports import AngularVelocity, Quantity, Torque
 
 TaskPosition = Quantity("TaskPosition", "m|rad", 4)  # [x, y, z, pitch]
 TaskVelocity = Quantity("TaskVelocity", "m/s|rad/s", 4)
@@ -73,16 +73,16 @@ class _TaskController(Block):
         super().__init__(name, sample_period=sample_period or self.cartesian_period, **params)
 
     def declare(self) -> None:
-        n = self.arm.n
-        self.add_input("q", Angle(n), description="link angles (encoders)")
-        self.add_input("dq", AngularVelocity(n), description="link speeds")
-        self.add_input("tau_meas", Torque(n), default=0.0, description="measured joint torques")
-        self.add_input("tau_g", Torque(n), default=0.0, description="gravity compensation g(q)")
-        self.add_input("theta", Angle(n), default=0.0, description="motor-side angles (link side)")
-        self.add_input("dtheta", AngularVelocity(n), default=0.0, description="motor-side speeds")
+        position, speed, effort = (self.arm.joint_quantity(k) for k in ("position", "speed", "effort"))
+        self.add_input("q", position, description="link angles (encoders)")
+        self.add_input("dq", speed, description="link speeds")
+        self.add_input("tau_meas", effort, default=0.0, description="measured joint torques")
+        self.add_input("tau_g", effort, default=0.0, description="gravity compensation g(q)")
+        self.add_input("theta", position, default=0.0, description="motor-side angles (link side)")
+        self.add_input("dtheta", speed, default=0.0, description="motor-side speeds")
         self.add_input("x_ref", TaskPosition(self.m))
         self.add_input("dx_ref", TaskVelocity(self.m), default=0.0)
-        self.add_output("tau", Torque(n), description="motor torque command (link side)")
+        self.add_output("tau", effort, description="motor torque command (link side)")
         self.declare_states()
 
     def declare_states(self) -> None:
@@ -260,8 +260,8 @@ class GravityCompensation(Block):
         super().__init__(name)
 
     def declare(self) -> None:
-        self.add_input("q", Angle(self.arm.n))
-        self.add_output("tau_g", Torque(self.arm.n))
+        self.add_input("q", self.arm.joint_quantity("position"))
+        self.add_output("tau_g", self.arm.joint_quantity("effort"))
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         arm = self.arm

@@ -10,7 +10,6 @@ import casadi as ca
 import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
 from jointsim.components.physics.serial_arm import SerialArm
-from jointsim.components.ports import Angle, AngularVelocity, Torque
 
 
 class GravityCompensatedPD(Block):
@@ -39,11 +38,11 @@ class GravityCompensatedPD(Block):
         return cls(name, arm, kp=m * w * w, kd=2 * damping * w * m, **params)
 
     def declare(self) -> None:
-        n = self.arm.n
-        self.add_input("q", Angle(n), description="joint angles")
-        self.add_input("dq", AngularVelocity(n), description="joint speeds")
-        self.add_input("q_ref", Angle(n), description="joint angle reference")
-        self.add_output("tau", Torque(n), description="joint torques")
+        position, speed = self.arm.joint_quantity("position"), self.arm.joint_quantity("speed")
+        self.add_input("q", position, description="joint positions")
+        self.add_input("dq", speed, description="joint speeds")
+        self.add_input("q_ref", position, description="joint position reference")
+        self.add_output("tau", self.arm.joint_quantity("effort"), description="joint torques (forces)")
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         gravity = self.arm.gravity_expr(u["q"], p["gravity"])  # the arm's own RNEA at rest [N.m]

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 from jointsim.components import params as param_sets
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
-from jointsim.components.ports import Angle, AngularVelocity, Position, Velocity, Wrench
+from jointsim.components.ports import Position, Velocity, Wrench
 
 from .serial_arm import SerialArm, solve_spd  # noqa: F401  (solve_spd: part of this module's API)
 
@@ -188,9 +188,10 @@ class Manipulator(Block):
         n = self.arm.n
         self.parameters = (
             Parameter("gravity", tuple(float(v) for v in gravity), "m/s2", "gravity acceleration, base frame"),
-            Parameter("q0", tuple(np.zeros(n) if q0 is None else np.asarray(q0, float)), "rad", "initial angles"),
-            Parameter("dq0", tuple(np.zeros(n) if dq0 is None else np.asarray(dq0, float)), "rad/s",
-                      "initial speeds"),
+            Parameter("q0", tuple(np.zeros(n) if q0 is None else np.asarray(q0, float)),
+                      self.arm.joint_quantity("position").unit, "initial joint positions (angles)"),
+            Parameter("dq0", tuple(np.zeros(n) if dq0 is None else np.asarray(dq0, float)),
+                      self.arm.joint_quantity("speed").unit, "initial joint speeds"),
         )
         super().__init__(name, energy=energy)
 
@@ -230,16 +231,16 @@ class Manipulator(Block):
         return block
 
     def declare(self) -> None:
-        n = self.arm.n
-        for i in range(n):
-            self.add_flange(f"j{i + 1}", "rotational", "motion")
+        arm = self.arm
+        for i, slides in enumerate(arm.prismatic):  # a prismatic joint's flange is translational (s, v, f)
+            self.add_flange(f"j{i + 1}", "translational" if slides else "rotational", "motion")
         self.add_input("f_ext", Wrench, default=0.0, description="wrench on the tool, base frame")
-        self.add_output("q", Angle(n), description="link angles")
-        self.add_output("dq", AngularVelocity(n), description="link speeds")
+        self.add_output("q", arm.joint_quantity("position"), description="joint positions (link angles)")
+        self.add_output("dq", arm.joint_quantity("speed"), description="joint speeds")
         self.add_output("tool_pos", Position(3))
         self.add_output("tool_vel", Velocity(3))
-        self.add_state("q", None, size=n, start="q0", bound=1e4)
-        self.add_state("dq", None, size=n, start="dq0", bound=1e3)
+        self.add_state("q", None, size=arm.n, start="q0", bound=1e4)
+        self.add_state("dq", None, size=arm.n, start="dq0", bound=1e3)
 
     def __getattr__(self, name: str) -> Any:
         arm = self.__dict__.get("arm")
@@ -254,8 +255,9 @@ class Manipulator(Block):
         n = self.arm.n
         T = ca.substitute(self.arm.T_expr, self.arm.q, q)
         J = ca.substitute(self.arm.J_expr, self.arm.q, q)
-        out = {f"j{i + 1}.phi": q[i] for i in range(n)}
-        out.update({f"j{i + 1}.w": dq[i] for i in range(n)})
+        names = [self.flanges[f"j{i + 1}"].signal_names() for i in range(n)]  # (position, speed, effort)
+        out = {names[i][0]: q[i] for i in range(n)}
+        out.update({names[i][1]: dq[i] for i in range(n)})
         out["q"] = q
         out["dq"] = dq
         out["tool_pos"] = T[:3, 3]
@@ -266,7 +268,7 @@ class Manipulator(Block):
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         n = self.arm.n
-        tau = ca.vertcat(*[u[f"j{i + 1}.tau"] for i in range(n)])
+        tau = ca.vertcat(*[u[self.flanges[f"j{i + 1}"].signal_names()[2]] for i in range(n)])
         ddq = self.arm.forward_dynamics_expr(x["q"], x["dq"], tau, u["f_ext"], p["gravity"])
         if not self.energy_audit:
             return {"q": x["dq"], "dq": ddq}

@@ -9,6 +9,21 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from jointsim.components.ports import (
+    Acceleration,
+    Angle,
+    AngularAcceleration,
+    AngularVelocity,
+    Force,
+    Position,
+    Quantity,
+    Torque,
+    Velocity,
+)
+
+# joint vector kind -> (revolute quantity, prismatic quantity)
+JOINT_QUANTITIES = {"position": (Angle, Position), "speed": (AngularVelocity, Velocity),
+                    "acceleration": (AngularAcceleration, Acceleration), "effort": (Torque, Force)}
 
 
 def solve_spd(A: Any, b: Any) -> Any:
@@ -106,6 +121,22 @@ class SerialArm:
         """The tool wrench [f; m] (base frame, N and N.m) that does the work of the task forces ``F``
         on the task coordinates: J^T [f; m] = J_task^T F."""
         raise NotImplementedError
+
+    @property
+    def prismatic(self) -> list[bool]:
+        """Per joint: whether it slides (a prismatic joint: metres and newtons, not radians and N.m)."""
+        return [False] * self.n
+
+    def joint_quantity(self, kind: str) -> Quantity:
+        """The quantity of the arm's joint vectors, ``kind`` position | speed | acceleration | effort:
+        Angle(n) and the like for an arm of revolute joints; with a prismatic joint each element
+        carries its own unit ("rad, m, rad"), so a prismatic joint's metres are not labelled radians."""
+        revolute, prismatic = JOINT_QUANTITIES[kind]
+        slides = self.prismatic
+        if not any(slides):
+            return revolute(self.n)
+        units = ", ".join(prismatic.unit if s else revolute.unit for s in slides)
+        return Quantity(f"Joint{kind.capitalize()}", units, self.n)
 
     # ----- symbolic ----------------------------------------------------------------------
     def jacobian_expr(self, q: Any) -> Any:

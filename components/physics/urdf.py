@@ -415,6 +415,10 @@ class URDFArm(SerialArm):
         return ca.vertcat(*full[:3], moment)
 
     @property
+    def prismatic(self) -> list[bool]:
+        return [j.prismatic for j in self.joints]
+
+    @property
     def limits(self) -> dict[str, np.ndarray]:
         """Per joint: lower, upper [rad or m], effort [N.m or N], velocity, and the URDF's drive damping
         and friction (the defaults of a joint drive's viscous and Coulomb friction)."""

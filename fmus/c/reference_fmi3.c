@@ -36,8 +36,9 @@ fmi3Status fmi3EnterStepMode(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance c) { model_init(&((Inst*)c)->s); return fmi3OK; }
 /* Copy the values of value references vr[] between r[] and v[] (nv values in all); 0 on a bad
- * reference or count. FROM_R: into v (a get), else from v (a set). */
-#define COPY_VALUES(TYPE, FROM_R, TO_R)                                                         \
+ * reference or count. FROM_R: into v (a get), else from v (a set). BITS: a 64-bit integer, whose
+ * exact bits live in its double slot (reference_models.h), else a value converted (TO_R on a set). */
+#define COPY_VALUES(TYPE, FROM_R, TO_R, BITS)                                                   \
     size_t at = 0;                                                                               \
     for (size_t k = 0; k < n; k++) {                                                             \
         if (vr[k] == NVR && FROM_R) { if (at >= nv) return fmi3Error; ((TYPE*)v)[at++] = (TYPE)i->s.time; continue; } \
@@ -45,7 +46,11 @@ fmi3Status fmi3Reset(fmi3Instance c) { model_init(&((Inst*)c)->s); return fmi3OK
         for (int e = 0; e < VR_SIZE[vr[k]]; e++) {                                               \
             if (at >= nv) return fmi3Error;                                                      \
             double* slot = &i->s.r[VR_OFFSET[vr[k]] + e];                                        \
-            if (FROM_R) ((TYPE*)v)[at++] = (TYPE)(*slot); else *slot = TO_R(((const TYPE*)v)[at++]); \
+            if (BITS && FROM_R) memcpy(&((TYPE*)v)[at], slot, 8);                                \
+            else if (BITS) memcpy(slot, &((const TYPE*)v)[at], 8);                               \
+            else if (FROM_R) ((TYPE*)v)[at] = (TYPE)(*slot);                                     \
+            else *slot = TO_R(((const TYPE*)v)[at]);                                             \
+            at++;                                                                                \
         }                                                                                        \
     }                                                                                            \
     return at == nv ? fmi3OK : fmi3Error;
@@ -53,47 +58,34 @@ fmi3Status fmi3Reset(fmi3Instance c) { model_init(&((Inst*)c)->s); return fmi3OK
 #define AS_FLAG(x) ((x) ? 1.0 : 0.0)
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
-    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Float64, 1, AS_DOUBLE)
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Float64, 1, AS_DOUBLE, 0)
 }
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
-    Inst* i = (Inst*)c; COPY_VALUES(fmi3Float64, 0, AS_DOUBLE)
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Float64, 0, AS_DOUBLE, 0)
 }
 fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int32 v[], size_t nv) {
-    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Int32, 1, AS_DOUBLE)
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Int32, 1, AS_DOUBLE, 0)
 }
 fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
-    Inst* i = (Inst*)c; COPY_VALUES(fmi3Int32, 0, AS_DOUBLE)
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Int32, 0, AS_DOUBLE, 0)
 }
-/* 64-bit integers: their exact bits live in the double slots (reference_models.h) */
-#define COPY_BITS(TYPE, FROM_R)                                                                 \
-    size_t at = 0;                                                                               \
-    for (size_t k = 0; k < n; k++) {                                                             \
-        if (vr[k] == NVR && FROM_R) { if (at >= nv) return fmi3Error; ((TYPE*)v)[at++] = (TYPE)i->s.time; continue; } \
-        if (vr[k] >= NVR) return fmi3Error;                                                      \
-        for (int e = 0; e < VR_SIZE[vr[k]]; e++) {                                               \
-            if (at >= nv) return fmi3Error;                                                      \
-            double* slot = &i->s.r[VR_OFFSET[vr[k]] + e];                                        \
-            if (FROM_R) memcpy(&((TYPE*)v)[at++], slot, 8); else memcpy(slot, &((const TYPE*)v)[at++], 8); \
-        }                                                                                        \
-    }                                                                                            \
-    return at == nv ? fmi3OK : fmi3Error;
 fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int64 v[], size_t nv) {
-    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_BITS(fmi3Int64, 1)
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Int64, 1, AS_DOUBLE, 1)
 }
 fmi3Status fmi3SetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int64 v[], size_t nv) {
-    Inst* i = (Inst*)c; COPY_BITS(fmi3Int64, 0)
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Int64, 0, AS_DOUBLE, 1)
 }
 fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 v[], size_t nv) {
-    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_BITS(fmi3UInt64, 1)
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3UInt64, 1, AS_DOUBLE, 1)
 }
 fmi3Status fmi3SetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 v[], size_t nv) {
-    Inst* i = (Inst*)c; COPY_BITS(fmi3UInt64, 0)
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3UInt64, 0, AS_DOUBLE, 1)
 }
 fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Boolean v[], size_t nv) {
-    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Boolean, 1, AS_FLAG)
+    Inst* i = (Inst*)c; model_outputs(&i->s); COPY_VALUES(fmi3Boolean, 1, AS_FLAG, 0)
 }
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Boolean v[], size_t nv) {
-    Inst* i = (Inst*)c; COPY_VALUES(fmi3Boolean, 0, AS_FLAG)
+    Inst* i = (Inst*)c; COPY_VALUES(fmi3Boolean, 0, AS_FLAG, 0)
 }
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet,
         fmi3Boolean* eventNeeded, fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {
