@@ -142,7 +142,8 @@ def run_core(quick: bool = False) -> dict[str, dict[str, Any]]:
         over_raw = cost["ours_us"] / cost["raw_ctypes_us"]
         figures["fmu_step.ours_over_raw_ctypes"] = {
             "value": over_raw, "target": 3.0 / 2.2, "met": over_raw <= 3.0 / 2.2,
-            "unit": "x (ours over the bare ctypes calls on the same FMU; 3 us against their 2.2 us)"}
+            "unit": f"x (ours, {cost['ours_us']:.3g} us, over the bare ctypes calls, {cost['raw_ctypes_us']:.3g} us, "
+                    "on the same FMU; the target allows 3 us per 2.2 us)"}
         figures["fmu_step.fmpy_convenience_us"] = {"value": cost["fmpy_us"], "unit": "us/step"}
         figures["fmu_step.speedup"] = {"value": cost["fmpy_us"] / cost["ours_us"], "unit": "x"}
         figures["fmu_step.isolated_us"] = {"value": cost["isolated_us"], "unit": "us/step (child process)"}
