@@ -63,6 +63,7 @@ def test_bench_core_prints_json_figures():
     assert (proc.returncode == 1) == bool(missed)
 
 
+@pytest.mark.slow  # a minute of collision runs: `pytest -m slow` (the gate's logic: tests/unit/test_bench_figures.py)
 def test_bench_flagship_reports_every_issue_9_target():
     proc = subprocess.run([sys.executable, "-m", "jointsim", "bench", "flagship", "--quick", "--json"],
                           capture_output=True, text=True, timeout=600)
