@@ -107,7 +107,7 @@ def _states_at(diagram: Diagram, times: list[float], native: bool, step: float |
     if not times:
         return {}
     step, method, params = run_numerics(diagram, step, method, params)
-    numerics = {"method": method, "params": params, **({"step": step} if step is not None else {})}
+    numerics = {"step": step, "method": method, "params": params}  # None: the diagram's run's
     if diagram.plan(step).symbolic:
         return dict(diagram.simulate(t_end=times[-1], native=native, snapshot_times=times, **numerics).snapshots)
     return {t: diagram.simulate(t_end=t, native=native, **numerics).final_state for t in times}

@@ -439,7 +439,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     columns = sorted({k for row in table for k in row})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a build's unit warnings were shown by the runs
-        units = column_units(spec.system().build(), columns, params)
+        units = column_units(_diagram(spec.system(), spec.system), columns, params)
     write_table(table, Path(out), params, metric, units)
     return table
 

@@ -96,7 +96,7 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
 def nominal_friction(data: dict[str, Any], joint: int, plant: FrictionModel | None = None) -> PaperBFriction:
     """Joint ``joint``'s friction model in the joint controller (paper B Eq. 14-16): the plant's own
     (``plant``, or the drive set's [friction]) where it has paper B's form; otherwise paper B's form
-    with the model's Coulomb and viscous levels (a0, a2; a1 = H = 0: no Stribeck rise, no ripple
+    with the drive set's Coulomb and viscous levels (a0, a2; a1 = H = 0: no Stribeck rise, no ripple
     known), which the adaptation (Eq. 17) then corrects."""
     ratio = at_joint(data["joint"], "gear_ratio", joint)
     model = plant or friction_from_params(data.get("friction", {"model": "none"}), joint, ratio)

@@ -36,7 +36,9 @@ def start_pose(arm: Any) -> np.ndarray:
     """Mid-range of each limited joint, 0 for an unlimited one: away from the limits."""
     lo, hi = arm.limits["lower"], arm.limits["upper"]
     limited = np.isfinite(lo) & np.isfinite(hi)
-    return np.where(limited, 0.5 * (np.where(limited, lo, 0.0) + np.where(limited, hi, 0.0)), 0.0)
+    mid = np.zeros(len(lo))
+    mid[limited] = 0.5 * (lo[limited] + hi[limited])
+    return mid
 
 
 def build_for(target: str, **overrides: Any) -> Diagram:

@@ -28,13 +28,13 @@ from fmpy.model_description import read_model_description
 from jointsim.components.block import Block, ModelError, Parameter
 from jointsim.components.ports import Boolean, Integer, PortSpec, quantity_for_unit
 from jointsim.systems.errors import SimulationEnded, SimulationError
+from jointsim.systems.exact_integers import EXACT_INTEGER
 
 from .archive import ArchiveError, check_archive, extract_private
 from .crash_report import watch as watch_for_crashes
 from .cycle import bind as bind_cycle_call
 from .isolation import DEFAULT_TIMEOUT, IsolatedRuntime
 
-EXACT_INTEGER = 2**53  # the largest integer every smaller one of which a float64 holds exactly
 BITS64 = ("Int64", "UInt64")  # FMI 3 types whose values travel exactly beside the float64 signals
 MAX_NAME = 1024  # characters of an FMU variable name that becomes a port (and a column of every result file)
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
@@ -190,22 +190,12 @@ class FMUBlock(Block):
 
     def exact_outputs(self) -> list[tuple[str, int, int]]:
         """(port, offset in the block's output vector, elements) of each 64-bit integer output."""
-        out, at = [], 0
-        for v in self._out:
-            if v.type in BITS64:
-                out.append((self._ports[v.name], at, size_of(v)))
-            at += size_of(v)
-        return out
+        return [(self._ports[v.name], at, n) for v, at, n in bits64(self._out)]
 
     def exact_input_elements(self) -> set[int]:
         """The elements of the block's input vector that are 64-bit integers (they take an exact value
         from a 64-bit output)."""
-        out, at = set(), 0
-        for v in self._in:
-            if v.type in BITS64:
-                out.update(range(at, at + size_of(v)))
-            at += size_of(v)
-        return out
+        return {at + e for _, at, n in bits64(self._in) for e in range(n)}
 
 
 def _declared_version(path: Path) -> str:
@@ -380,15 +370,21 @@ class TypedGroup:
             object.__setattr__(self, "element_names", self.names)
 
 
+def bits64(variables: list[Any]) -> list[tuple[Any, int, int]]:
+    """(variable, offset in the concatenated vector of ``variables``, elements) of each 64-bit integer."""
+    out, at = [], 0
+    for v in variables:
+        if v.type in BITS64:
+            out.append((v, at, size_of(v)))
+        at += size_of(v)
+    return out
+
+
 def _exact_parameters(pvars: list[Any]) -> dict[int, int]:
     """Element -> exact start of the 64-bit integer parameters (the concatenated parameter vector's
     positions): a parameter left at the FMU's own start is set to it exactly, not to its float64."""
-    exact, at = {}, 0
-    for v in pvars:
-        if v.type in BITS64 and v.start is not None:
-            exact.update({at + e: start for e, start in enumerate(exact_starts(v))})
-        at += size_of(v)
-    return exact
+    return {at + e: start for v, at, _ in bits64(pvars) if v.start is not None
+            for e, start in enumerate(exact_starts(v))}
 
 
 def typed_groups(variables: list[Any], fmi3: bool) -> list[TypedGroup]:

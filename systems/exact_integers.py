@@ -14,7 +14,10 @@ import numpy as np
 
 from .errors import SimulationError
 
-EXACT_INTEGER = 2**53
+EXACT_INTEGER = 2**53  # the largest integer every smaller one of which a float64 holds exactly
+
+
+NONE: dict[int, int] = {}  # a box without exact inputs (never written)
 
 
 class ExactIntegers:
@@ -39,11 +42,10 @@ class ExactIntegers:
         for dst in lay.plan.order if self.labels else ():
             if dst not in lay.inputs:
                 continue
-            idx, template, pos = lay.gather_plan(dst)
-            where = range(len(template)) if len(pos) == len(template) else pos
+            idx, _, pos = lay.gather_plan(dst)  # signal slots and the input elements they fill
             exact_in = getattr(plan.blocks[dst], "exact_input_elements", lambda: set())() if dst in lay.black \
                 else set()
-            for j, slot in zip(where, idx):
+            for j, slot in zip(pos, idx):
                 if slot not in self.labels:
                     continue
                 if j in exact_in:
@@ -56,13 +58,17 @@ class ExactIntegers:
 
     def inputs_of(self, path: str) -> dict[int, int]:
         """Input element -> exact value for box ``path``'s 64-bit inputs (from the current values)."""
-        return {j: self.values[s] for j, s in self.feeds.get(path, ()) if s in self.values}
+        feeds = self.feeds.get(path)
+        return {j: self.values[s] for j, s in feeds if s in self.values} if feeds else NONE
 
     def took(self, path: str, runtime: Any) -> None:
         """Keep the exact values box ``path`` read in its last get; refuse one beyond 2^53 that a
         float64 input takes."""
+        outputs = self.outputs.get(path)
+        if not outputs:
+            return
         got = getattr(runtime, "last_exact", {})
-        for e, slot in self.outputs.get(path, ()):
+        for e, slot in outputs:
             if e not in got:
                 continue
             v = self.values[slot] = int(got[e])

@@ -231,9 +231,7 @@ def _feeding_black_boxes(lay: RunLayout) -> list[str]:
 def _start(block: Any, step: float, t_end: float, values: dict[str, Any] | None, inputs: np.ndarray,
            exact_inputs: dict[int, int]) -> Any:
     try:
-        if exact_inputs:
-            return block.instantiate(step, t_end, values, inputs, exact_inputs=exact_inputs)
-        return block.instantiate(step, t_end, values, inputs)
+        return block.instantiate(step, t_end, values, inputs, exact_inputs=exact_inputs)
     except SimulationError as exc:
         raise SimulationError(f"{exc} at t = 0 s") from exc
 

@@ -22,7 +22,7 @@ from jointsim.components.block import Block, ModelError, Parameter, SymDict
 from jointsim.components.physics.serial_arm import SerialArm
 from jointsim.components.ports import Quantity
 
-from .impedance import TaskPosition, TaskVelocity, sized, solve, spd_parameter
+from .impedance import TaskPosition, TaskVelocity, sized_parameters, solve, spd_parameter
 from .vdc import VDCChain
 
 TaskAcceleration = Quantity("TaskAcceleration", "m/s2|rad/s2", 4)
@@ -51,8 +51,7 @@ class CartesianImpedanceB(Block):
             Parameter("lam", 0.0, "1/s", "required-motion gain lambda (Eq. 7)", lower=0.0),
             Parameter("q0", (0.0, 0.0, 0.0, 0.0), "rad", "start of the inverse-kinematics iteration"),
         )
-        if (self.m, arm.n) != (4, 4):  # another arm: the defaults sized to its task and joints
-            self.parameters = tuple(sized(prm, self.m, arm.n) for prm in self.parameters)
+        self.parameters = sized_parameters(self.parameters, self.m, arm.n)  # another arm: sized to it
         super().__init__(name, sample_period=self.cartesian_period, **params)
 
     def declare(self) -> None:

@@ -51,6 +51,12 @@ def sized(prm: Parameter, m: int, n: int) -> Parameter:
     return prm
 
 
+def sized_parameters(parameters: tuple[Parameter, ...], m: int, n: int) -> tuple[Parameter, ...]:
+    """``parameters`` with every paper default (``sized``) for ``m`` task coordinates and ``n`` joints;
+    paper B's arm (4, 4) keeps them as they are."""
+    return parameters if (m, n) == (4, 4) else tuple(sized(prm, m, n) for prm in parameters)
+
+
 def spd_parameter(name: str, default: Any, unit: str, text: str) -> Parameter:
     """A matrix parameter that must be symmetric positive definite (stiffness, damping, inertia)."""
     return Parameter(name, default, unit, text, check=symmetric_positive_definite)
@@ -68,8 +74,7 @@ class _TaskController(Block):
     def __init__(self, name: str, arm: SerialArm, sample_period: float | None = None, **params: Any) -> None:
         self.arm = arm
         self.m = arm.task_size
-        if (self.m, arm.n) != (4, 4):  # another arm: every default sized to its task and joints
-            self.parameters = tuple(sized(prm, self.m, arm.n) for prm in type(self).parameters)
+        self.parameters = sized_parameters(type(self).parameters, self.m, arm.n)  # another arm: sized to it
         super().__init__(name, sample_period=sample_period or self.cartesian_period, **params)
 
     def declare(self) -> None:

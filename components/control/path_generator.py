@@ -26,7 +26,7 @@ import numpy as np
 from jointsim.components.block import Block, Parameter, SymDict
 
 from .cartesian_b import D_PAPER_B, K_PAPER_B, TaskAcceleration
-from .impedance import TaskPosition, TaskVelocity, sized
+from .impedance import TaskPosition, TaskVelocity, sized_parameters
 
 
 class PathGenerator(Block):
@@ -49,8 +49,7 @@ class PathGenerator(Block):
                       lower=0.0, upper=1.0),
             Parameter("enabled", 1.0, "1", "1: collision detection on, 0: x_pg = x_d", lower=0.0, upper=1.0),
         )
-        if size != 4:
-            self.parameters = tuple(sized(prm, size, size) for prm in self.parameters)
+        self.parameters = sized_parameters(self.parameters, size, size)
         super().__init__(name, sample_period=self.cartesian_period, **params)
 
     def declare(self) -> None:
@@ -66,9 +65,8 @@ class PathGenerator(Block):
         self.add_output("collision", None, size=m, description="collision flag per axis")
         self.add_output("f_mean", None, size=m, description="windowed mean of f_hat (Eq. 25)")
         self.add_state("buffer", None, size=m * self.n_window, recorded=False)  # f_mean is the output
-        for state in ("flag", "c", "dc", "ddc", "x_h", "dx_h"):
+        for state in ("flag", "c", "dc", "ddc", "x_h", "dx_h", "x_lock"):  # x_lock: the pose latched at detection
             self.add_state(state, None, size=m)
-        self.add_state("x_lock", None, size=m)  # the holding pose latched at detection
         self.add_state("started", None)  # the holding target starts at the first measured pose
 
     def _pg(self, x: SymDict, u: SymDict) -> dict[str, Any]:

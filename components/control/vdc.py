@@ -24,7 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from jointsim.components.physics.manipulator import Link
-from jointsim.components.physics.urdf import Chain
+from jointsim.components.physics.urdf import Chain, axis_rotation
 
 Z = ca.DM([0, 0, 0, 0, 0, 1])  # joint axis in twist coordinates [v; w]
 
@@ -114,8 +114,7 @@ class VDCChain:
             c, s = ca.cos(th), ca.sin(th)
             R = ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
         else:
-            K = ca.DM(skew(ca.DM(b.axis)))
-            R = ca.DM.eye(3) + ca.sin(th) * K + (1 - ca.cos(th)) * ca.mtimes(K, K)  # Rodrigues
+            R = axis_rotation(b.axis, th)
         return force_transform(R, ca.DM.zeros(3))
 
     def _axis_twist(self, i: int) -> Any:

@@ -198,7 +198,7 @@ class SerialArm:
         return float(self._energy(q, dq, self.gravity_vector))
 
     def task(self, q: Any) -> np.ndarray:
-        """[x, y, z, pitch] of the tool."""
+        """The task coordinates of the tool (``task_expr``)."""
         return np.array(self._task(q)).ravel()
 
     def task_jacobian(self, q: Any) -> np.ndarray:

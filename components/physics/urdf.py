@@ -302,7 +302,7 @@ def dh_as_urdf(links: list[Any], name: str = "arm") -> str:
     return "\n".join(out + ["</robot>", ""])
 
 
-def _rotation(axis: np.ndarray, angle: Any) -> Any:
+def axis_rotation(axis: Any, angle: Any) -> Any:
     """Rotation about the unit ``axis`` by ``angle`` (Rodrigues), symbolic."""
     K = ca.DM([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * ca.mtimes(K, K)
@@ -331,7 +331,7 @@ class URDFArm(SerialArm):
         R0, p0 = ca.DM(j.R0), ca.DM(j.p0)
         if j.prismatic:
             return R0, p0 + ca.mtimes(R0, ca.DM(j.axis) * qi)
-        return ca.mtimes(R0, _rotation(j.axis, qi)), p0
+        return ca.mtimes(R0, axis_rotation(j.axis, qi)), p0
 
     def rnea(self, q: Any, dq: Any, ddq: Any, g: Any) -> Any:
         n = self.n
