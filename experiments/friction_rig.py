@@ -41,6 +41,7 @@ class Rig:
     diagram: Any
     link_inertia: float
     ripple_period_rad: float = field(default=0.0)
+    trial_spread_nm: float = 0.0  # std of the kinetic level from one measurement to the next
 
 
 def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
@@ -57,7 +58,20 @@ def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
     d.connect("joint.link", "link.flange")
     ratio = float(data["joint"]["gear_ratio"])
     periods = float(data.get("friction", {}).get("ripple_periods_per_rev", 2.0))
-    return Rig(joint, d, J, 2 * np.pi / (periods * ratio))
+    spread = data.get("friction", {}).get("trial_spread_Nm", 0.0)  # one value or one per joint
+    spread = float(np.atleast_1d(spread)[joint] if np.ndim(spread) else spread)
+    return Rig(joint, d, J, 2 * np.pi / (periods * ratio), spread)
+
+
+def level_variation(rig: Rig, seed_value: float) -> dict[str, Any]:
+    """This measurement's kinetic level (the drive's trial-to-trial spread, drawn from the run's seed):
+    run-time values of the drive's friction law, {} without a spread."""
+    if not rig.trial_spread_nm:
+        return {}
+    law = rig.diagram._leaf_block("joint/hd").friction
+    values = {prm.name: prm.default for prm in law.parameters}
+    delta = float(np.random.default_rng(int(seed_value)).normal(0.0, rig.trial_spread_nm))
+    return {f"joint/hd.{k}": v for k, v in law.level_shift(values, delta).items()}
 
 
 def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
@@ -70,7 +84,8 @@ def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
     seed_value = float(1 + (seed * 7919 + rig.joint * 1009 + trial * 101 + (velocity > 0) * 13
                             + int(abs(velocity) * 1e5)) % 2147483645)
     params = {"pd.v_ref": velocity, "pd.theta0": theta0, "joint/hd.theta0": theta0, "link.phi0": theta0,
-              "joint/tsens.seed": seed_value}  # run-time values: the rig is built once and never changed
+              "joint/tsens.seed": seed_value} | level_variation(rig, seed_value)  # run-time values: the rig
+    # is built once and never changed
     t_end = round((t_ramp + settle + window) / 1e-3) * 1e-3
     r = d.simulate(t_end=t_end, step=1e-4, output_step=1e-3, params=params)
     steady = r.time >= t_ramp + settle
@@ -151,7 +166,28 @@ EXPERIMENT = Experiment(
              Option("--velocity-deg", "velocity_deg", "rig speed [deg/s], signed (default 10)", convert=float)))
 
 
-def identify(out: Path, data: str | None = None, simulate: bool = False, params: str = "sooss_4dof",
+def known_law(params: str, joints: Sequence[int]) -> Any:
+    """The law the rig's drives follow (analysis.friction_id.KnownLaw): paper A Eq. 6's coefficients
+    per joint (1-based keys) and direction when the set's friction is of that form."""
+    from jointsim.analysis.friction_id import KnownLaw
+    from jointsim.components.physics.friction import Stribeck, from_params
+
+    data = param_sets.load(params)
+    section = data.get("friction", {})
+    ratio = float(data["joint"]["gear_ratio"])
+    laws = {j: from_params(section, j, ratio) for j in joints}
+    if not all(isinstance(law, Stribeck) for law in laws.values()):
+        model = section.get("model", "none")
+        return KnownLaw(f"the '{model}' friction of parameter set {params}")
+    given = {}
+    for j, law in laws.items():
+        values = {prm.name: prm.default for prm in law.parameters}
+        given[str(j + 1)] = {"positive": tuple(values["fr_pos"]), "negative": tuple(values["fr_neg"])}
+    return KnownLaw(f"paper A Eq. 6 as parameter set {params} gives it", given,
+                    float(section.get("stribeck_torque_unit_Nm", 1.0)))
+
+
+def identify(out: Path, data: str | None = None, simulate: bool = False, params: str = "paper_a_drives",
              joints: str = "1,2,3,4", trials: int = 3) -> int:
     """``jointsim identify``: paper A's fits of measured data (``data``, a CSV) or of this rig's
     simulated experiment (``simulate``: ``trials`` per velocity and direction on ``joints``, 1-based,
@@ -179,7 +215,7 @@ def identify(out: Path, data: str | None = None, simulate: bool = False, params:
         print(f"read {len(points):,} measurements from {source} in {time.perf_counter() - started:.1f} s; "
               "fitting the friction models", file=sys.stderr, flush=True)  # a large file takes seconds
     with output_folder(out) as stage:
-        doc, fits = fid.identify(points, stage, source)
+        doc, fits = fid.identify(points, stage, source, known_law(params, chosen) if simulate else None)
         written = ["friction_fit.json", "friction_table.md", "friction_fit.png"]
         if simulate:
             fid.write_csv(points, stage / "measurements.csv")

@@ -206,7 +206,8 @@ def _parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("identify", help="fit friction models (paper A) to measured or simulated data")
     sp.add_argument("data", nargs="?", help="CSV with velocity[rad/s], torque[N.m], optional joint, direction")
     sp.add_argument("--simulate", action="store_true", help="run the paper's identification experiment first")
-    sp.add_argument("--params", default="sooss_4dof", help="parameter set of the simulated arm")
+    sp.add_argument("--params", default="paper_a_drives",
+                    help="parameter set of the simulated arm (default: paper A Tab. 2's drive friction)")
     sp.add_argument("--joints", default="1,2,3,4", help="joints to identify in simulation (1-based)")
     sp.add_argument("--trials", type=int, default=3, help="trials per velocity and direction")
     sp.add_argument("--out", default="out", help="output folder (default ./out)")

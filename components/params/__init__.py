@@ -3,6 +3,9 @@
 Keys carry their unit as a suffix (``a_mm``, ``alpha_deg``, ``mass_kg``); the loader converts
 degrees and millimetres to SI once, here at the edge, and refuses unknown keys with the file,
 section and a suggestion. A set is found by name in this folder or given as a path.
+``[meta] base = "other_set"`` derives a set from another: every section the file gives replaces the
+base's section whole (a [friction] of another model leaves none of the base's friction keys behind);
+the others are the base's.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ SUFFIX_TO_SI = {
 
 # section -> allowed keys (with unit suffix); values are numbers, lists or strings
 SCHEMA: dict[str, set[str]] = {
-    "meta": {"name", "description", "source"},
+    "meta": {"name", "description", "source", "base"},
     "arm": {"a_mm", "alpha_deg", "d_mm", "offset_deg", "mass_kg", "gravity_m_per_s2",
             "inertia_model", "link_radius_m", "link1_length_m", "com_m", "inertia_kgm2"},
     "joint": {"gear_ratio", "motor_side_inertia_kgm2", "stiffness_Nm_per_rad", "stiffness_kNm_per_rad",
@@ -34,21 +37,22 @@ SCHEMA: dict[str, set[str]] = {
     "current_loop": {"sample_period_us", "bandwidth_Hz"},
     "friction": {"model", "coulomb_Nm", "static_Nm", "viscous_Nms_per_rad", "stribeck_velocity_rad_per_s",
                  "ripple_Nm", "ripple_periods_per_rev", "load_factor", "sigma0_Nm_per_rad",
-                 "sigma1_Nms_per_rad", "stribeck_pos", "stribeck_neg"},
+                 "sigma1_Nms_per_rad", "stribeck_pos", "stribeck_neg", "stribeck_torque_unit_Nm",
+                 "trial_spread_Nm"},
     "sensors": {"torque_noise_Nm", "torque_filter_Hz", "motor_encoder_counts", "link_encoder_counts",
                 "seed"},
 }
 
 
-TEXT_KEYS = {"name", "description", "source", "inertia_model", "catalogue", "model"}
+TEXT_KEYS = {"name", "description", "source", "base", "inertia_model", "catalogue", "model"}
 # keys whose every value must be > 0 or >= 0 (SI key names, after si_key)
 POSITIVE = {"mass_kg", "gear_ratio", "motor_side_inertia_kgm2", "stiffness_Nm_per_rad", "link_radius_m",
             "link1_length_m", "torque_limit_Nm", "resistance_ohm", "inductance_H", "torque_constant_Nm_per_A",
             "pole_pairs", "rotor_inertia_kgm2", "voltage_V", "current_limit_A", "sample_period_s", "bandwidth_Hz",
             "torque_filter_Hz", "motor_encoder_counts", "link_encoder_counts", "v_s_rad_per_s",
-            "stribeck_velocity_rad_per_s", "sigma0_Nm_per_rad", "ripple_periods_per_rev"}
+            "stribeck_velocity_rad_per_s", "sigma0_Nm_per_rad", "ripple_periods_per_rev", "stribeck_torque_unit_Nm"}
 NON_NEGATIVE = {"spring_damping_Nms_per_rad", "viscous_Nms_per_rad", "coulomb_Nm", "static_Nm", "ripple_Nm",
-                "load_factor", "sigma1_Nms_per_rad", "torque_noise_Nm", "inertia_kgm2"}
+                "load_factor", "sigma1_Nms_per_rad", "torque_noise_Nm", "inertia_kgm2", "trial_spread_Nm"}
 # [arm] lists with one entry per joint, and the one 3-vector
 PER_JOINT = {"a_m", "alpha_rad", "d_m", "offset_rad", "mass_kg"}
 VECTOR3 = {"gravity_m_per_s2"}
@@ -136,9 +140,12 @@ def resolve(name_or_path: str | Path) -> Path:
     return path
 
 
-def load(name_or_path: str | Path) -> dict[str, dict[str, Any]]:
+def load(name_or_path: str | Path, _derived: tuple[Path, ...] = ()) -> dict[str, dict[str, Any]]:
     """Read a parameter set: {section: {si_key: value}}; errors name the file and the key."""
     path = resolve(name_or_path)
+    if path.resolve() in _derived:
+        chain = " -> ".join(str(p) for p in (*_derived, path.resolve()))
+        raise ModelError(f"parameter file {path}: [meta] base forms a cycle ({chain})")
     try:
         raw = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -162,6 +169,11 @@ def load(name_or_path: str | Path) -> dict[str, dict[str, Any]]:
             seen[si_key(key)] = key
             _check(path, section, key, si_key(key), body[key])
         out[section] = {si_key(k): to_si(k, v) for k, v in body.items()}
+    base = out.get("meta", {}).get("base")
+    if base:  # a derived set: its sections replace the base's whole
+        folder_set = path.parent / f"{base}.toml"
+        inherited = load(folder_set if folder_set.is_file() else base, (*_derived, path.resolve()))
+        out = inherited | out
     _check_lengths(path, out.get("arm", {}))
     out.setdefault("meta", {}).setdefault("file", str(path))
     return out

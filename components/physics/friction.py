@@ -54,6 +54,10 @@ class FrictionModel:
     def state_derivatives(self, v: Any, x: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
         return {}
 
+    def level_shift(self, values: dict[str, Any], delta: float) -> dict[str, Any]:
+        """Run-time values with the kinetic level raised by ``delta`` [N.m]: none without friction."""
+        return {}
+
     def torque_with_state(self, v: Any, x: dict[str, Any], p: dict[str, Any], ctx: Ctx) -> Any:
         raise NotImplementedError
 
@@ -72,7 +76,8 @@ def stribeck_curve(v: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
     """Paper A Eq. 6, T(v) = a exp(-b v) + c v + d: the one definition that the plant model, the
     identification's fits and the friction compensation evaluate (on numbers and numpy arrays, or
     on CasADi expressions)."""
-    exp = np.exp if isinstance(v, (int, float, np.ndarray, np.floating)) else ca.exp
+    symbolic = any(isinstance(x, (ca.SX, ca.MX, ca.DM)) for x in (v, b))  # a number v with a symbolic b too
+    exp = ca.exp if symbolic else np.exp
     return a * exp(-b * v) + c * v + d
 
 
@@ -110,14 +115,37 @@ class CurveFriction(FrictionModel):
         self.parameters = (Parameter("fr_pos", tuple(pos), self.units, f"{names} for v > 0"),
                            Parameter("fr_neg", tuple(neg), self.units, f"{names} for v < 0"))
 
+    ripple_periods = 0.0  # position ripple per wave-generator turn (with_ripple)
+    ratio = 0.0
+    level = ""  # the coefficient that is the curve's constant kinetic level (level_shift)
+
+    def with_ripple(self, H: float, ratio: float, periods: float = 2.0) -> CurveFriction:
+        """Add the harmonic drive's position ripple H sin(n N theta) in the direction of motion (paper B
+        Eq. 16's H(theta); n periods per wave-generator turn, N the gear ratio); H = 0 adds nothing."""
+        if H > 0:
+            self.ratio, self.ripple_periods = float(ratio), float(periods)
+            self.parameters += (Parameter("fr_H", float(H), "N.m", "position ripple amplitude", lower=0.0),)
+        return self
+
     def coefficient_values(self, p: dict[str, Any], sign: int) -> list[Any]:
         """The coefficients for motion in direction ``sign`` (+1 / -1), in ``coefficients`` order."""
         k = p["fr_pos"] if sign > 0 else p["fr_neg"]
         return [k[i] for i in range(len(self.coefficients))]
 
     def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
-        return _directional(v, self.curve(v, *self.coefficient_values(p, +1)),
-                            self.curve(v, *self.coefficient_values(p, -1)))
+        curve = _directional(v, self.curve(v, *self.coefficient_values(p, +1)),
+                             self.curve(v, *self.coefficient_values(p, -1)))
+        if not self.ripple_periods:
+            return curve
+        return curve + ca.sign(v) * p["fr_H"] * fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])
+
+    def level_shift(self, values: dict[str, Any], delta: float) -> dict[str, Any]:
+        """Run-time values with the kinetic level raised by ``delta`` [N.m] in both directions (a
+        trial-to-trial variation): ``values`` are the law's current ones by parameter name."""
+        i = self.coefficients.index(self.level)
+        pos, neg = list(values["fr_pos"]), list(values["fr_neg"])
+        pos[i], neg[i] = pos[i] + delta, neg[i] - delta
+        return {"fr_pos": tuple(pos), "fr_neg": tuple(neg)}
 
 
 class ViscousCoulomb(CurveFriction):
@@ -140,6 +168,9 @@ class ViscousCoulomb(CurveFriction):
         side = "pos" if sign > 0 else "neg"  # named, bounded parameters: a negative slope is refused
         return [p[f"fr_c_{side}"], p[f"fr_d_{side}"]]
 
+    def level_shift(self, values: dict[str, Any], delta: float) -> dict[str, Any]:
+        return {"fr_d_pos": values["fr_d_pos"] + delta, "fr_d_neg": values["fr_d_neg"] - delta}
+
 
 class Cubic(CurveFriction):
     """Paper A model 2 (Tuttle's cubic, 4 parameters per direction): T = k0 + k1 v + k2 v^2 + k3 v^3."""
@@ -147,6 +178,7 @@ class Cubic(CurveFriction):
     name = "cubic"
     coefficients = ("k0", "k1", "k2", "k3")
     units = "N.m, N.m.s/rad, ..."
+    level = "k0"
     linear = True
     curve = staticmethod(cubic_curve)
 
@@ -161,6 +193,7 @@ class Stribeck(CurveFriction):
     name = "stribeck"
     coefficients = ("a", "b", "c", "d")
     units = "N.m, s/rad, N.m.s/rad, N.m"
+    level = "d"
     curve = staticmethod(stribeck_curve)
 
     def __init__(self, pos: tuple[float, float, float, float] = (4.0, 50.0, 10.0, 5.0),
@@ -186,6 +219,9 @@ class LuGre(FrictionModel):
             Parameter("fr_sigma1", sigma1, "N.m.s/rad", "bristle damping", lower=0.0),
             Parameter("fr_sigma2", sigma2, "N.m.s/rad", "viscous coefficient", lower=0.0),
         )
+
+    def level_shift(self, values: dict[str, Any], delta: float) -> dict[str, Any]:
+        return {"fr_Fc": values["fr_Fc"] + delta, "fr_Fs": values["fr_Fs"] + delta}
 
     def _g(self, v: Any, p: dict[str, Any]) -> Any:
         return p["fr_Fc"] + (p["fr_Fs"] - p["fr_Fc"]) * gaussian_stribeck(v, p["fr_vs"])
@@ -235,6 +271,9 @@ class PaperBFriction(FrictionModel):
     def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
         return ca.mtimes(self.regressor(v, p, ctx), self.coefficients(p))
 
+    def level_shift(self, values: dict[str, Any], delta: float) -> dict[str, Any]:
+        return {"fr_a0": values["fr_a0"] + delta}
+
     def breakaway(self, sign: int, p: dict[str, Any], ctx: Ctx) -> Any:
         load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
         ripple = p["fr_H"] * fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])
@@ -267,7 +306,10 @@ def from_params(section: dict[str, Any], joint: int, ratio: float) -> FrictionMo
         except (KeyError, IndexError):
             raise ModelError(f"[friction] model 'stribeck' needs stribeck_pos and stribeck_neg with an "
                              f"[a, b, c, d] for joint {joint + 1}") from None
-        return Stribeck(tuple(pos), tuple(neg))
+        unit = float(section.get("stribeck_torque_unit_Nm", 1.0))  # a table printed in other torque units
+        pos, neg = ([k * unit if i != 1 else k for i, k in enumerate(row)] for row in (pos, neg))  # b: s/rad
+        return Stribeck(tuple(pos), tuple(neg)).with_ripple(pick("ripple_Nm", 0.0), ratio,
+                                                           pick("ripple_periods_per_rev", 2.0))
     if model == "viscous":
         c, d = pick("viscous_Nms_per_rad", 10.0), pick("coulomb_Nm", 5.0)
         return ViscousCoulomb(c, d, c, -d)

@@ -32,3 +32,28 @@ def test_sse_pattern_and_extrapolation(points):
         (_, _, v, T), = [g for g in fid.grouped(points) if g[1] == direction]
         ext = fid.extrapolation(v, T, direction)
         assert ext["cubic"]["max_divergence_nm"] > 5 * ext["stribeck"]["max_divergence_nm"]
+
+
+def test_paper_a_drives_are_identified_and_their_tab_2_coefficients_recovered(tmp_path, capsys):
+    """`jointsim identify --simulate` on paper A's drives (Tab. 2 friction, ripple, trial spread), joint 3
+    only: the paper's three trials per point, the fit's 95 % region holds the coefficients given."""
+    import json
+
+    from jointsim.experiments.friction_rig import identify
+
+    assert identify(tmp_path, simulate=True, params="paper_a_drives", joints="3", trials=3) == 0
+    doc = json.loads((tmp_path / "friction_fit.json").read_text())
+    recovered = doc["known_law"]["recovered"]["3"]
+    assert set(recovered) == {"positive", "negative"} and all(r["consistent"] for r in recovered.values())
+    assert recovered["positive"]["given"] == pytest.approx({"a": -8.01 * 0.02, "b": 14.58, "c": 235.5 * 0.02,
+                                                           "d": 12.39 * 0.02})  # paper A Tab. 2, joint 3 +
+    for direction, fit in doc["joints"]["3"].items():
+        s = fit["stribeck"]
+        assert fit["viscous"]["sse"] > max(fit["cubic"]["sse"], s["sse"])  # Tab. 1: viscous worst
+        lo, hi = s["interval95"]["b"]
+        assert lo <= recovered[direction]["given"]["b"] <= hi
+    table = (tmp_path / "friction_table.md").read_text()
+    assert "| Stribeck fit recovers the drives' coefficients (Tab. 2) |" in table
+    assert "inside the 95 % confidence region in 2 of 2" in table
+    assert "| + | 3 | -8.01, 14.58, 235.5, 12.39 |" in table  # given, in Tab. 2's units
+    capsys.readouterr()

@@ -220,3 +220,27 @@ def test_a_csv_with_a_byte_order_mark_reads_and_huge_values_name_the_joint(tmp_p
     huge.write_text("joint,velocity[rad/s],torque[N.m]\n" + body)
     with pytest.raises(ModelError, match="joint 1, (positive|negative) direction: the .* fit failed|must be finite"):
         fid.fit_all(fid.read_csv(huge))
+
+
+def test_stribeck_intervals_hold_where_the_decay_spans_the_whole_range():
+    """Paper A Tab. 2 joint 1 (b = 1.88 s/rad: exp(-b v) falls only to 0.37 over the 16 speeds): a, c and
+    d trade against each other, so the Jacobian's standard errors understate them; the profiled 95 %
+    intervals hold the drive's own coefficients in about 19 of 20 draws of the paper's scatter."""
+    true = (-41.97, 1.88, 941.3, 62.72)
+    held, jacobian = np.zeros(4), np.zeros(4)
+    for seed in range(12):
+        T = friction.stribeck_curve(V, *true) + np.random.default_rng(seed).normal(0.0, 0.5, V.size)
+        f = fid.fit(V, T, "stribeck", "positive")
+        for i, k in enumerate("abcd"):
+            lo, hi = f.interval95[k]
+            held[i] += lo <= true[i] <= hi
+            jacobian[i] += abs(f.params[k] - true[i]) <= 2.179 * f.stderr[k]  # t(0.975, 12)
+    assert np.all(held >= 11), held
+    assert jacobian.min() < held.min(), (jacobian, held)  # what the profile adds
+
+
+def test_a_fit_that_admits_no_decay_says_so_and_leaves_a_and_d_unbounded():
+    T = 0.4 + 19.0 * V + np.random.default_rng(3).normal(0.0, 0.01, V.size)  # a straight line: no Stribeck term
+    f = fid.fit(V, T, "stribeck", "positive")
+    assert "b" in f.unidentifiable and f.interval95["b"][0] == 0.0  # no decay at all is admitted
+    assert f.interval95["a"] == (-np.inf, np.inf) and "a" in f.unidentifiable

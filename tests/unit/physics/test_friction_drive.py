@@ -150,3 +150,42 @@ def test_three_segment_spring_curve():
     assert tau(-d2) == pytest.approx(-40.0)
     with pytest.raises(ModelError, match="T2 must be larger than T1"):
         TorsionalSpring("s", curve="three_segment", T1=50.0, T2=40.0)
+
+
+def _kinetic(law, v, theta=0.0, values=None):
+    import casadi as ca
+    p = {prm.name: ca.DM(np.asarray(prm.default, float)) for prm in law.parameters}
+    p |= {k: ca.DM(np.asarray(x, float)) for k, x in (values or {}).items()}
+    return float(law.kinetic(ca.DM(v), p, {"tau": ca.DM(0.0), "theta": ca.DM(theta)}))
+
+
+def test_curve_laws_take_the_drives_position_ripple_in_the_direction_of_motion():
+    law = Stribeck((3.0, 40.0, 12.0, 6.0), (-3.5, -35.0, 11.0, -5.0)).with_ripple(0.5, RATIO, 2.0)
+    quarter = np.pi / 2 / (2.0 * RATIO)  # sin(n N theta) = 1
+    assert _kinetic(law, 0.1, quarter) == pytest.approx(expected("stribeck", 0.1) + 0.5)
+    assert _kinetic(law, -0.1, quarter) == pytest.approx(expected("stribeck", -0.1) - 0.5)
+    assert "fr_H" not in {p.name for p in Stribeck().with_ripple(0.0, RATIO).parameters}  # H = 0 adds nothing
+
+
+@pytest.mark.parametrize("name", ["viscous", "cubic", "stribeck", "lugre", "paper_b"])
+def test_a_level_shift_raises_the_kinetic_friction_in_both_directions(name):
+    law = MODELS[name]()
+    values = {prm.name: prm.default for prm in law.parameters}
+    shifted = law.level_shift(values, 0.25)
+    for v in (0.3, -0.3):
+        assert _kinetic(law, v, values=shifted) - _kinetic(law, v) == pytest.approx(0.25 * np.sign(v), abs=1e-9)
+
+
+def test_paper_a_drives_are_tab_2_as_printed_in_the_units_the_set_states():
+    from jointsim.components import params
+    from jointsim.components.physics.friction import from_params
+    data = params.load("paper_a_drives")
+    law = from_params(data["friction"], 0, data["joint"]["gear_ratio"])
+    values = {prm.name: prm.default for prm in law.parameters}
+    assert values["fr_pos"] == pytest.approx((-41.97 * 0.02, 1.88, 941.3 * 0.02, 62.72 * 0.02))  # paper A Tab. 2
+    assert values["fr_neg"] == pytest.approx((10.87 * 0.02, -5.65, 961.7 * 0.02, -31.78 * 0.02))
+    assert values["fr_H"] == pytest.approx(0.063)
+    # Tab. 2's shape: friction rises from a + d at rest and the curve is concave (a < 0 for v > 0)
+    speeds = np.linspace(0.01, 0.5, 50)
+    T = np.array([_kinetic(law, v) for v in speeds])  # at theta = 0: no ripple
+    assert np.all(np.diff(T) > 0) and np.all(np.diff(T, 2) < 1e-12)
