@@ -77,10 +77,10 @@ def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy 
         lines.append(f"| {label} | {e['actuators_j']:.5g} | {e['dissipated_j']:.5g} | {e['environment_j']:.4g} | "
                      f"{e['stored_end_j'] - e['stored_start_j']:.4g} | {e['created_at_couplings_j']:.3g} | "
                      f"{e['residual_j']:.3g} | {'yes' if e['closes'] else '**no**'} |")
-    lines += ["", f"closes: |residual| < {CLOSES:g} of the largest term. Where it does not, the residual is the "
-              "integrator's own energy error (it shrinks when the step is halved, e.g. `--step 25e-6`): friction "
-              "that switches between stick and slip inside a step, contact onsets; no held coupling creates energy "
-              "in these runs."]
+    lines += ["", f"closes: |residual| < {CLOSES:g} of the largest term. The residual is the integrator's own "
+              "energy error (it shrinks when the step is halved, e.g. `--step 25e-6`), largest at contact onsets "
+              "inside a step; static friction that would stop within a step sticks in it (Karnopp with the run's "
+              "step), so friction adds none of its own; no held coupling creates energy in these runs."]
     return "\n".join(lines) + "\n"
 
 

@@ -70,6 +70,7 @@ class Parameter:
     positive: bool = False
     check: Callable[[np.ndarray], str | None] | None = None
     source: str = ""
+    from_run: str = ""  # "step": left at its default, the run puts its integration step here (RunLayout.p0)
 
     @property
     def shape(self) -> tuple[int, ...]:

@@ -53,7 +53,7 @@ from jointsim.systems.run_config import RunConfig
 REPORT = "impact.md"
 SCHEMES = {"fb-cs-ic": FBCSIC, "fb-js-ic": FBJSIC, "pb-cs-ic": PBCSIC, "pb-js-ic": PBJSIC,
            "stiffness": StiffnessControl}
-DEFAULTS = {"t_end": 2.5, "step": 50e-6, "output_step": 1e-3}
+DEFAULTS = {"t_end": 3.0, "step": 50e-6, "output_step": 1e-3}  # 3 s: a scheme stuck at 2 s is judged settled
 MAIN_SIGNALS = ["arm.tool_pos", "surface.force_n", "ref.y"]
 Q0 = (0.0, -0.8, 1.6, -0.8)  # tool about 0.86 m out, 5 cm above the base plane
 GAP = 0.03  # m, tool above the surface at the start

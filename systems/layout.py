@@ -158,7 +158,10 @@ class RunLayout:
         values = self.values(params)
         for path, sl in self.p.items():
             blk = self.plan.blocks[path]
-            pv[sl] = blk.parameter_vector_of(values[path]) if path in values else blk.parameter_vector
+            own = values.get(path, blk.values)
+            run = {prm.name: np.asarray(self.plan.step, float) for prm in blk.parameters
+                   if prm.from_run == "step" and np.all(np.asarray(own[prm.name]) == np.asarray(prm.default))}
+            pv[sl] = blk.parameter_vector_of({**own, **run}) if path in values or run else blk.parameter_vector
         return pv
 
     def bounds(self) -> np.ndarray:

@@ -62,6 +62,8 @@ class InclinedObject(Block):
         Parameter("g", 9.81, "m/s2", "gravity", lower=0.0),
         Parameter("v_eps", 1e-4, "m/s", "stick band", positive=True),
         Parameter("t_stick", 1e-3, "s", "time to damp the speed to zero while stuck", positive=True),
+        Parameter("h", 0.0, "s", "the run's integration step, for the stick test (set by the run)", lower=0.0,
+                  from_run="step"),
     )
 
     def declare(self) -> None:
@@ -90,7 +92,7 @@ class InclinedObject(Block):
         # held by static friction, the box stays held under small forces: linearised as found (a stuck
         # box is part of the rigid environment the tool port is judged against), unlike the drives
         friction = karnopp(self, x["v"], applied, coulomb, coulomb, m, p["v_eps"], p["t_stick"],
-                           ca.sign(x["v"]) * coulomb, linearise_sliding=False)
+                           ca.sign(x["v"]) * coulomb, linearise_sliding=False, h=p["h"])
         return {"s": x["v"], "v": (applied - friction) / m}
 
 

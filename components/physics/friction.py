@@ -20,16 +20,21 @@ Ctx = dict[str, Any]
 
 
 def karnopp(block: Block, v: Any, applied: Any, up: Any, down: Any, inertia: Any, v_eps: Any, t_stick: Any,
-            kinetic: Any, linearise_sliding: bool = True) -> Any:
+            kinetic: Any, linearise_sliding: bool = True, h: Any = 0.0) -> Any:
     """Karnopp stick-slip (Karnopp 1985), the one helper for every static friction in the library:
     inside the stick band |v| < v_eps, friction cancels the applied force up to its breakaway
     levels (``up`` for motion in +, ``down`` in -, both >= 0) and damps v to zero within t_stick;
     outside it, or beyond breakaway, it is ``kinetic`` / the breakaway level. Stick or slip is a
-    mode of ``block`` (Block.mode): decided at each step's start and kept through the stages. With
+    mode of ``block`` (Block.mode): decided at each step's start and kept through the stages. A speed
+    that sliding friction would take through zero within the step ``h`` counts as in the band (the
+    acausal networks' rule): a band narrower than one step's speed change would otherwise be jumped,
+    friction would flip sign inside the step, and the joint would chatter at the step rate. With
     ``linearise_sliding`` (a drive) a linearisation takes it as sliding (the kinetic law's local slope;
     a Coulomb level adds none): a drive stuck at rest would otherwise be a rigid lock and its loop
     would show no gain at all; without it (an object held in the environment) as found."""
-    slow = block.mode("stick_band", ca.fabs(v) < v_eps, small_signal=False if linearise_sliding else None)
+    stops = v * (v + h * (applied - kinetic) / inertia) <= 0  # sliding would reach v = 0 within the step
+    slow = block.mode("stick_band", ca.logic_or(ca.fabs(v) < v_eps, stops),
+                      small_signal=False if linearise_sliding else None)
     holds = block.mode("holds", ca.logic_and(applied <= up, applied >= -down))
     stick = applied + inertia * v / t_stick
     breaking = ca.if_else(applied > 0, up, -down)

@@ -32,6 +32,8 @@ class HarmonicDrive(Block):
                       positive=True),
             Parameter("v_eps", 1e-5, "rad/s", "stick band of static friction models", positive=True),
             Parameter("t_stick", 1e-3, "s", "time to damp the speed to zero while stuck", positive=True),
+            Parameter("h", 0.0, "s", "the run's integration step, for the stick test (set by the run)", lower=0.0,
+                      from_run="step"),
             Parameter("theta0", 0.0, "rad", "initial angle (link side)"),
         ) + self.friction.parameters
         super().__init__(name, **params)
@@ -64,7 +66,7 @@ class HarmonicDrive(Block):
         if not fr.parameters:
             return 0 * v, {}
         return karnopp(self, v, applied, fr.breakaway(+1, p, ctx), fr.breakaway(-1, p, ctx), p["B"], p["v_eps"],
-                       p["t_stick"], fr.kinetic(v, p, ctx)), {}
+                       p["t_stick"], fr.kinetic(v, p, ctx), h=p["h"]), {}
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         F, dfr = self.friction_torque(x, u, p)

@@ -129,7 +129,7 @@ def test_exported_impact_run_reproduces_jointsim(tmp_path, capsys):
     out = tmp_path / "impact.fmu"
     assert main(["export", "impact", "--scheme", "fb-js-ic", "--out", str(out)]) == 0
     r = impact.build("fb-js-ic", True).simulate()
-    res = fmpy.simulate_fmu(str(out), stop_time=2.5, step_size=1e-3, output_interval=1e-3,
+    res = fmpy.simulate_fmu(str(out), stop_time=float(r.time[-1]), step_size=1e-3, output_interval=1e-3,
                             output=["arm.tool_pos[2]", "surface.force_n"])
     assert np.max(np.abs(res["arm.tool_pos[2]"] - r["arm.tool_pos"][:, 2])) <= 1e-8
     assert np.max(np.abs(res["surface.force_n"] - r["surface.force_n"])) <= 1e-8

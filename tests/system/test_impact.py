@@ -104,10 +104,11 @@ def test_analysis_table_is_strict_json_with_null_for_an_infinite_margin(tmp_path
 
 def test_fb_js_ic_with_compensation_settles_at_the_commanded_force_also_twice_as_long():
     """Issue 15: with the extrapolated Stribeck excess the force climbed past 20 N; now it settles
-    within 10 % of K_z d / (1 + K_z / k_env) and stays there over 5 s."""
+    within the drives' stiction band around K_z d / (1 + K_z / k_env) (the joints stick: where in the
+    band depends on the approach) and stays there over 5 s."""
     on, r, _ = impact.run("fb-js-ic", True, t_end=5.0)
     assert on["force_settled"] and on["stable"], on["force"]["reason"]
-    assert on["steady_force_n"] == pytest.approx(on["expected_force_n"], rel=0.10)
+    assert on["within_stiction_band"] and on["steady_force_n"] < 1.5 * on["expected_force_n"]
     assert abs(on["force_drift_n_per_s"]) < 0.05
     F = r["surface.force_n"]
     assert np.ptp(F[r.time > 2.0]) < 0.1 * on["expected_force_n"]  # the trace behind it: no late slip

@@ -128,3 +128,17 @@ def test_a_non_passive_band_is_traced_to_the_term_behind_it():
     assert port.behind().startswith("passive with the lagged damping switched off; still not passive without "
                                     "the spring")
     assert d._leaf_block("kd").values["k"] == -2.0
+
+
+def test_a_parameter_taken_from_the_run_gets_its_step_unless_set():
+    """Parameter(from_run="step"): the drive's stick test h is the run's integration step."""
+    from jointsim.components.physics import HarmonicDrive, ViscousCoulomb
+    from jointsim.systems import Diagram
+    from jointsim.systems.layout import RunLayout
+
+    d = Diagram("h")
+    d.add(HarmonicDrive("hd", friction=ViscousCoulomb()))
+    layout = RunLayout(d.plan(2.5e-5))
+    h = layout.p["hd"].start + d._leaf_block("hd").model.p_layout.slices["h"].start
+    assert layout.p0()[h] == 2.5e-5
+    assert layout.p0({"hd.h": 1e-3})[h] == 1e-3  # a value the user gives wins

@@ -189,3 +189,31 @@ def test_paper_a_drives_are_tab_2_as_printed_in_the_units_the_set_states():
     speeds = np.linspace(0.01, 0.5, 50)
     T = np.array([_kinetic(law, v) for v in speeds])  # at theta = 0: no ripple
     assert np.all(np.diff(T) > 0) and np.all(np.diff(T, 2) < 1e-12)
+
+
+def reversing_drive(step):
+    """The drive with Coulomb friction (6 N.m) and a free output under a 1 Hz torque of 8 N.m: it comes to
+    rest twice a period. One step of sliding friction changes its speed by 6 / B h = 3.2e-4 rad/s at 0.1 ms,
+    30 times the stick band v_eps = 1e-5 rad/s."""
+    from jointsim.components.sources import Sine
+
+    d = Diagram("reversing")
+    d.add(HarmonicDrive("hd", friction=ViscousCoulomb(0.0, 6.0, 0.0, -6.0), ratio=RATIO, B=B, energy=True))
+    d.add(Sine("u", amplitude=8.0 / RATIO, frequency=1.0, quantity=Torque))
+    d.connect("u.y", "hd.tau_motor")
+    return d.simulate(2.0, step=step, output_step=step)
+
+
+def test_a_drive_coming_to_rest_sticks_instead_of_chattering_at_the_step_rate():
+    """Karnopp with the band alone: the speed jumps the band and friction flips sign inside the step, an
+    energy error of ~1e-6 of the work here (under a controller's noise the collision run's joints 3-4
+    chattered through zero at ~1.2 kHz). A speed that sliding would take through zero within the step
+    sticks (the run's step reaches the drive as its parameter h): it rests and the energy closes."""
+    r = reversing_drive(1e-4)
+    v = r["hd.dtheta"]
+    flips = int(np.sum(np.sign(v[1:]) * np.sign(v[:-1]) < 0))
+    assert flips <= 8, flips  # two rests per period, two periods: no chatter
+    assert np.mean(np.abs(v) < 1e-8) > 0.2  # at rest about 0.28 of the time (from each stop until 8 sin > 6 N.m)
+    W = {k: r[f"hd.work_{k}"][-1] for k in ("actuator", "friction")}
+    stored = r["hd.energy_stored"]
+    assert abs(stored[-1] - stored[0] - W["actuator"] + W["friction"]) < 1e-9 * W["actuator"]  # was 2e-6
