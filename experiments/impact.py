@@ -245,7 +245,8 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     peak = float(np.max(F)) if finite else float("nan")
     tail = t >= t[-1] - SETTLE_WINDOW
     contact_kept = bool(contact[tail].all())
-    verdict, why = run_verdict(finite, contact_kept, force, int(np.sum(contact[tail][:-1] & ~contact[tail][1:])))
+    slip = slip_after_hold(result, diagram, float(t[-1]) - SETTLE_WINDOW) if finite and first is not None else None
+    verdict, why = run_verdict(finite, contact_kept, force, int(np.sum(contact[tail][:-1] & ~contact[tail][1:])), slip)
     stable = verdict == "stable"
     z_ref = result["ref.y"][:, 2]
     approach = (t > T_MOVE) & (t < (t[first] if first is not None else t[-1]))
@@ -270,15 +271,48 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
             **_energy(result, diagram)}
 
 
-def run_verdict(finite: bool, contact_kept: bool, force: Any, losses: int) -> tuple[str, str]:
-    """One run's verdict, three-valued, with what says so: 'unstable' (diverged, or a sustained
-    oscillation: contact lost at the end, or a ripple above RIPPLE_FRACTION of the force), 'not
-    settled' (bounded and in contact, but still drifting when the run ends: a longer run decides),
-    'stable' (settled, small ripple)."""
+HELD = 0.2  # s: the drives all stuck this long before one breaks away is a stick-slip slip
+STUCK_SPEED = 1e-9  # rad/s: a drive this slow is stuck (Karnopp holds it at zero to round-off)
+
+
+def slip_after_hold(result: Any, diagram: Diagram, after: float) -> dict[str, float] | None:
+    """The last time after ``after`` that every drive had been stuck for HELD s or more and one broke
+    away, with the force before and after it and when the drives all stuck again (NaN: not yet); None
+    when there is none. What a force integrator hunting against stiction does."""
+    t = result.time
+    joints = [p.split("/")[0] for p in diagram.flatten().blocks if p.endswith("/hd")]
+    if not joints:
+        return None
+    stuck = np.all([np.abs(result[f"{j}/hd.dtheta"]) < STUCK_SPEED for j in joints], axis=0)
+    breaks = np.flatnonzero(stuck[:-1] & ~stuck[1:]) + 1
+    held = [i for i in breaks if t[i] > after and t[i] - t[max(np.flatnonzero(~stuck[:i]), default=0)] >= HELD]
+    if not held:
+        return None
+    i = held[-1]
+    again = np.flatnonzero(stuck[i:])
+    F = result["surface.force_n"]
+    end = i + int(again[0]) if again.size else len(t) - 1
+    return {"t_break_s": float(t[i]), "t_stuck_again_s": float(t[end]) if again.size else float("nan"),
+            "force_before_n": float(F[i - 1]), "force_after_n": float(F[end]), "stuck_at_end": bool(stuck[-1])}
+
+
+def run_verdict(finite: bool, contact_kept: bool, force: Any, losses: int,
+                slip: dict[str, float] | None = None) -> tuple[str, str]:
+    """One run's verdict, with what says so: 'unstable' (diverged, or a sustained oscillation: contact
+    lost at the end, or a ripple above RIPPLE_FRACTION of the force), 'stick-slip' (that ripple comes
+    from a drive breaking away after the drives were all held, and they hold again at the end: the
+    force hunts against stiction, a longer run shows the next slip), 'not settled' (bounded and in
+    contact, but still drifting when the run ends: a longer run decides), 'stable' (settled, small ripple)."""
     if not finite:
         return "unstable", "diverged (NaN or unbounded)"
     level = abs(force.value) if force.settled else abs(force.last)
-    if not contact_kept or force.ripple > RIPPLE_FRACTION * max(level, FORCE_BAND_ABS):
+    rippled = not contact_kept or force.ripple > RIPPLE_FRACTION * max(level, FORCE_BAND_ABS)
+    if slip and slip["stuck_at_end"] and (rippled or not force.settled):
+        return "stick-slip", (f"the drives held, one broke away at t = {slip['t_break_s']:.3g} s and they held again "
+                              f"at {slip['t_stuck_again_s']:.3g} s, the force going {slip['force_before_n']:.3g} -> "
+                              f"{slip['force_after_n']:.3g} N (ripple {force.ripple:.3g} N as it rang down): the force "
+                              "hunts against stiction, each slip after the integrator has wound up")
+    if rippled:
         return "unstable", (f"sustained oscillation: force ripple {force.ripple:.3g} N over the last {SETTLE_WINDOW} s"
                             + (f", contact lost {losses} time(s) there" if losses else "")
                             + ("" if contact_kept else ", not in contact at the end"))
@@ -420,8 +454,17 @@ def paper_rows(table: list[dict[str, Any]]) -> list[Any]:
              "3.": "PB track better with FC; both unstable in contact with FC; PB-JS-IC unstable without",
              "4.": "FC improves tracking in >= 3 schemes, removes stability in >= 1, adds it in none"}
     return [PaperRow(claim.split(". ", 1)[1], "holds (Sec. 3, Fig. 7-8)", numbers, rules[claim[:2]], agrees,
-                     "" if agrees else early_divergence(table, claim[:2]) + WHY.get(claim[:2], ""))
+                     "" if agrees else early_divergence(table, claim[:2]) + (hunting(table, claim[:2])
+                                                                            or WHY.get(claim[:2], "")))
             for claim, agrees, numbers in conclusions(table)]
+
+
+def hunting(table: list[dict[str, Any]], claim: str) -> str:
+    """The runs of a claim's schemes whose force hunts against stiction (verdict stick-slip), as the reason."""
+    schemes = {"1.": ("fb-cs-ic",), "2.": ("fb-js-ic",), "3.": ("pb-cs-ic", "pb-js-ic")}.get(claim, ())
+    runs = [m for m in table if m["scheme"] in schemes and m["verdict"] == "stick-slip"]
+    return " ".join(f"{m['scheme']} {'with' if m['friction_comp'] else 'without'} FC is neither settled nor "
+                    f"oscillating: {m['verdict_reason']}." for m in runs)
 
 
 def early_divergence(table: list[dict[str, Any]], claim: str) -> str:
@@ -443,7 +486,9 @@ def markdown(table: list[dict[str, Any]]) -> str:
              f"A steady force is reported only once it stays within +-{FORCE_BAND_REL:.0%} (at least "
              f"{FORCE_BAND_ABS} N) of its level for the last {SETTLE_WINDOW} s with no trend. Verdict: stable = "
              f"bounded, in contact, settled, sustained ripple < {RIPPLE_FRACTION:.0%} of the force; unstable = "
-             "diverged, or a sustained oscillation (that ripple exceeded, or contact lost at the end); not settled = "
+             "diverged, or a sustained oscillation (that ripple exceeded, or contact lost at the end); stick-slip = "
+             "that ripple or drift comes from a drive breaking away after the drives were all held, and they hold "
+             "again at the end (the force hunts against stiction); not settled = "
              "bounded and in contact but still drifting when the run ends (a longer run decides). The stiction band "
              "is the z-force error the stuck drives can hold at the final pose (breakaway over the loop's torque gain, "
              "mapped by J^-T).", "",
@@ -490,7 +535,7 @@ def plot(runs: list[dict[str, Any]], path: Path) -> None:
             m = run_["metrics"]
             if m["friction_comp"] != fc:
                 continue
-            label = m["scheme"] + ("" if m["stable"] else " (unstable)")
+            label = m["scheme"] + ("" if m["stable"] else f" ({m.get('verdict', 'unstable')})")
             axes[0, col].plot(run_["time"], run_["z"] * 1e3, lw=1, label=label)
             axes[1, col].plot(run_["time"], np.clip(run_["force"], 0, force_top), lw=1, label=label)
             if lo is not None and (np.nanmin(run_["z"] * 1e3) < lo - 2 or np.nanmax(run_["z"] * 1e3) > hi + 2):
@@ -545,7 +590,7 @@ def analyse_run(metrics_: dict[str, Any], result: Any, diagram: Diagram, lmi: bo
             "simulated_reason": metrics_["verdict_reason"], "analysis_stable": stable,
             "analysis_stable_held": stable_held, "stuck_drives": stuck,
             "held_by_stiction": bool(stuck) and stable_held and not stable,
-            "agree": None if metrics_["verdict"] == "not settled" else as_run == metrics_["stable"],
+            "agree": None if metrics_["verdict"] in ("not settled", "stick-slip") else as_run == metrics_["stable"],
             "spectral_radius": rho, "spectral_radius_held": rho_held,
             "dominant_hz": float(abs(np.angle(ev[i])) / (2 * np.pi * lin.dt)),
             "growing_oscillation_hz": float("nan") if fastest is None else float(abs(np.angle(fastest))

@@ -256,12 +256,13 @@ class Diagram:
         return out
 
     def draw(self, path: str | Path | None = None, collapse: bool | Collection[str] | None = None,
-             opened: Mapping[str, str] | None = None, expand: Collection[str] = ()) -> Any:
+             opened: Mapping[str, str] | None = None, expand: Collection[str] = (), layout_by: str = "auto") -> Any:
         """A picture of the diagram (systems.drawing): boxes, arrows labelled with quantities, flanges
         as thick lines; ``collapse`` every subsystem (True) or the named ones to one box (default: all
         of them in a diagram of more than 20 blocks), ``expand`` the named ones open; ``opened``
-        {input port: loop name} in red; written to ``path`` (.svg/.png/.pdf) when given; returns the figure."""
-        return draw_picture(self, path, collapse, opened, expand)
+        {input port: loop name} in red; laid out by graphviz dot where installed (``layout_by``: auto,
+        dot or layers); written to ``path`` (.svg/.png/.pdf) when given; returns the figure."""
+        return draw_picture(self, path, collapse, opened, expand, layout_by)
 
     def _repr_svg_(self) -> str:  # Jupyter shows a diagram as its picture (subsystems collapsed)
         return svg_picture(self)

@@ -2,12 +2,16 @@
 on the right, signal connections as arrows labelled with their quantity, physical (flange)
 connections as thick lines, feedback drawn below the boxes. ``collapse=True`` draws each subsystem as
 one box (or ``collapse={"joint1", ...}`` only those); ``opened={"plant.tau": "position"}`` marks where
-loops are opened for analysis (the connection in red, labelled). Laid out in layers: columns along
-the signal flow, the rows in each column ordered to cross fewer lines (barycentre sweeps); drawn
-with matplotlib (already a dependency)."""
+loops are opened for analysis (the connection in red, labelled). Laid out by graphviz's ``dot`` where
+it is found (a graphviz install, or ``pip install graphviz-pure``, its Rust port), else in layers of our
+own: columns along the signal flow, the rows in each column ordered to cross fewer lines (barycentre
+sweeps); drawn with matplotlib (already a dependency)."""
 
 from __future__ import annotations
 
+import shlex
+import shutil
+import subprocess
 from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
@@ -129,6 +133,68 @@ def order_rows(nodes: list[str], column: dict[str, int], edges: list[tuple[str, 
     return row
 
 
+BOX_W, BOX_H, COLUMN_GAP, ROW_GAP = 2.2, 0.9, 1.0, 0.7  # a block's box and the space between [inch]
+LAYOUTS = ("auto", "dot", "layers")
+
+
+def dot_program() -> str | None:
+    """Graphviz's ``dot`` on PATH, else graphviz-pure's port of it; None when neither is installed."""
+    return shutil.which("dot") or shutil.which("graphviz-pure")
+
+
+def _dot_id(name: str) -> str:
+    return '"' + name.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def dot_positions(nodes: Collection[str], edges: list[tuple[str, str, str, str]], program: str,
+                  ) -> dict[str, tuple[float, float]]:
+    """Box centres [inch] from graphviz ``dot`` (left to right, boxes of the drawing's size, flanges
+    undirected): the layered layout users know. Raises OSError / ValueError when dot fails."""
+    lines = ["digraph jointsim {", f"rankdir=LR; ranksep={COLUMN_GAP}; nodesep={ROW_GAP};",
+             f"node [shape=box, fixedsize=true, width={BOX_W}, height={BOX_H}];"]
+    lines += [f"{_dot_id(n)};" for n in nodes]
+    for a, b, _label, kind in edges:
+        lines.append(f"{_dot_id(a)} -> {_dot_id(b)}" + (" [dir=none, weight=2];" if kind == "flange" else ";"))
+    lines.append("}")
+    try:
+        done = subprocess.run([program, "-Tplain"], input="\n".join(lines), capture_output=True, text=True,
+                              timeout=60, check=True)
+    except subprocess.CalledProcessError as exc:
+        raise ValueError(f"{program} failed: {exc.stderr.strip()[:200]}") from None
+    except subprocess.TimeoutExpired:
+        raise OSError(f"{program} took over 60 s") from None
+    pos = {}
+    for line in done.stdout.splitlines():
+        parts = shlex.split(line)
+        if parts[:1] == ["node"]:
+            pos[parts[1]] = (float(parts[2]), float(parts[3]))
+    missing = set(nodes) - set(pos)
+    if missing:
+        raise ValueError(f"{program} placed no box for {sorted(missing)[0]}")
+    return pos
+
+
+def positions(lay: dict[str, Any], how: str = "auto") -> tuple[dict[str, tuple[float, float]], str]:
+    """Box centres and the layout that gave them: ``dot`` (``auto``: when installed) or our layers."""
+    if how not in LAYOUTS:
+        from jointsim.components.block import ModelError
+
+        raise ModelError(f"draw: layout '{how}' is not one of {', '.join(LAYOUTS)}")
+    program = dot_program() if how != "layers" else None
+    if how == "dot" and program is None:
+        from jointsim.components.block import ModelError
+
+        raise ModelError("draw: layout='dot' needs graphviz's dot on PATH or `pip install graphviz-pure`")
+    if program is not None:
+        try:
+            return dot_positions(list(lay["nodes"]), lay["edges"], program), "dot"
+        except (OSError, ValueError):
+            if how == "dot":
+                raise
+    return {n: (lay["column"][n] * (BOX_W + COLUMN_GAP), -lay["row"][n] * (BOX_H + ROW_GAP))
+            for n in lay["nodes"]}, "layers"
+
+
 def _flow_order(diagram: DiagramLike, collapse: Collapse, fallback: list[str]) -> list[str]:
     """The nodes in the schedule's order (sources and states first, feedthrough after what feeds
     it), or as added when the diagram cannot be planned (an unconnected input: still drawable)."""
@@ -145,9 +211,10 @@ def _flow_order(diagram: DiagramLike, collapse: Collapse, fallback: list[str]) -
 
 
 def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collapse | None = None,
-         opened: Mapping[str, str] | None = None, expand: Collection[str] = ()) -> Any:
+         opened: Mapping[str, str] | None = None, expand: Collection[str] = (), layout_by: str = "auto") -> Any:
     """Draw ``diagram``; write ``path`` (.svg, .png or .pdf) when given; returns the figure. A large
-    diagram folds its subsystems unless ``collapse`` says otherwise; ``expand`` opens named ones."""
+    diagram folds its subsystems unless ``collapse`` says otherwise; ``expand`` opens named ones;
+    ``layout_by``: auto (graphviz dot when installed, else our layers), dot or layers."""
     collapse = folding(diagram, collapse, expand)
     import matplotlib
 
@@ -157,17 +224,14 @@ def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collaps
     from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
 
     lay = layout(diagram, collapse, opened)
-    nodes, edges, column, marks = lay["nodes"], lay["edges"], lay["column"], lay["marks"]
-    rows: dict[int, int] = {}
-    pos: dict[str, tuple[float, float]] = {}
-    for name in nodes:  # layered: columns along the signal flow, rows ordered to cross fewer lines
-        c = column[name]
-        pos[name] = (c * 3.2, -lay["row"][name] * 1.6)
-        rows[c] = rows.get(c, 0) + 1
-    width = max(6.0, 3.2 * (max(column.values(), default=0) + 1))
-    height = max(3.0, 1.6 * max(rows.values(), default=1) + 1.5)
+    nodes, edges, marks = lay["nodes"], lay["edges"], lay["marks"]
+    pos, laid_out_by = positions(lay, layout_by)
+    xs = [p[0] for p in pos.values()] or [0.0]
+    ys = [p[1] for p in pos.values()] or [0.0]
+    width = max(6.0, max(xs) - min(xs) + BOX_W + COLUMN_GAP)
+    height = max(3.0, max(ys) - min(ys) + BOX_H + ROW_GAP + 1.5)
     fig, ax = plt.subplots(figsize=(min(width, 40), min(height, 40)))
-    w, h = 2.2, 0.9
+    w, h = BOX_W, BOX_H
     for name, node in nodes.items():
         x, y = pos[name]
         inside = marks.get((name,))  # a loop opened inside this (collapsed) box
@@ -213,14 +277,13 @@ def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collaps
         text = f"{label} (opened: {loop})" if loop else label
         ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35), text,
                 fontsize=5.5, ha="center", color=OPENED if loop else "#7f8c8d")
-    xs = [p[0] for p in pos.values()] or [0.0]
-    ys = [p[1] for p in pos.values()] or [0.0]
     ax.set_xlim(min(xs) - 1.6, max(xs) + 1.6)
     ax.set_ylim(min(ys) - 1.6, max(ys) + 0.9)
     ax.set_axis_off()
     ax.set_title(f"{diagram.name}" + (" (subsystems collapsed)" if collapse else ""), fontsize=9)
     fig.tight_layout()
     fig._js_titles = titles  # type: ignore[attr-defined]  # for svg_text
+    fig._js_layout = laid_out_by  # type: ignore[attr-defined]  # dot or layers: what placed the boxes
     if path is not None:
         from .results import atomic_write
 

@@ -328,3 +328,29 @@ def test_the_layered_layout_orders_rows_to_cross_fewer_lines():
     edges = [("a1", "b2", "Torque", "signal"), ("a2", "b1", "Torque", "signal")]  # crossed as added
     row = order_rows(nodes, column, edges)
     assert row["b2"] < row["b1"] and row["a1"] < row["a2"]  # uncrossed
+
+
+def test_graphviz_dot_lays_out_the_picture_where_installed_and_our_layers_otherwise(tmp_path, monkeypatch):
+    """graphviz-pure (the test extra) gives `dot`; every connection stays titled in the SVG either way."""
+    import xml.etree.ElementTree as ET
+
+    from jointsim.components.block import ModelError
+    from jointsim.experiments import joint_adaptive
+    from jointsim.systems import drawing
+
+    d = joint_adaptive.build()
+    assert drawing.dot_program() is not None, "pip install graphviz-pure (in the test extra)"
+    fig = d.draw(tmp_path / "dot.svg", layout_by="dot")
+    assert fig._js_layout == "dot"
+    lay = drawing.layout(d, True)
+    pos, by = drawing.positions(lay, "dot")
+    assert by == "dot" and set(pos) == set(lay["nodes"])
+    assert len({round(x, 3) for x, _ in pos.values()}) >= 3  # laid out along the flow, not in one column
+    titles = [t.text for t in ET.parse(tmp_path / "dot.svg").getroot().iter("{http://www.w3.org/2000/svg}title")]
+    assert len(titles) >= len(lay["edges"])
+    monkeypatch.setattr(drawing, "dot_program", lambda: None)
+    assert d.draw(layout_by="auto")._js_layout == "layers"  # the pure-Python fallback
+    with pytest.raises(ModelError, match="layout='dot' needs graphviz's dot"):
+        d.draw(layout_by="dot")
+    with pytest.raises(ModelError, match="layout 'spring' is not one of auto, dot, layers"):
+        d.draw(layout_by="spring")

@@ -134,3 +134,15 @@ def test_energy_audit_closes_and_does_not_change_the_run():
     assert abs(e["relative_residual"]) < 1e-3 and e["dissipated_j"] > 0 and e["created_at_couplings_j"] == 0.0
     assert e["environment_j"] < 0  # pressing into the damped surface: energy leaves the arm
     assert "energy_balance" not in plain
+
+
+def test_a_force_hunting_against_stiction_is_called_stick_slip_not_stable_or_unstable():
+    """FB-CS-IC without FC held its drives from 1.7 s, settled-looking, until one broke away at 2.6 s (a
+    2.5 s run called it stable); the slip rings the contact for 0.3 s and the drives hold again."""
+    m, r, d = impact.run("fb-cs-ic", False)
+    assert m["verdict"] == "stick-slip" and not m["stable"], m["verdict_reason"]
+    slip = impact.slip_after_hold(r, d, 2.0)
+    assert 2.5 < slip["t_break_s"] < slip["t_stuck_again_s"] < r.time[-1] and slip["stuck_at_end"]
+    assert abs(slip["force_after_n"] - slip["force_before_n"]) > 1.0  # the force jumped with the slip
+    assert "fb-cs-ic without FC is neither settled nor oscillating" in impact.hunting([m], "1.")  # claim 1's reason
+    assert impact.hunting([m], "2.") == ""  # FB-JS-IC's claim: not this run
