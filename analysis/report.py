@@ -37,6 +37,16 @@ PORT_KEYS = {"input": "the force-like input (block.port)", "output": "its veloci
                       "again with each term off (one linearisation each), naming the term behind the band"}
 
 
+def require_loops(experiment: Experiment, system: str) -> None:
+    """Refuse a system with no loops and no ports to analyse; for a file of one's own, say how to declare them."""
+    from jointsim.systems.user_file import is_user_file
+
+    if not experiment.loops and not experiment.passivity:
+        hint = (" (in the file: EXPERIMENT = Experiment(name, build, loops={'position': {'at': 'plant.tau', "
+                "'kind': 'joint position'}}), as examples/my_rotor.py does)") if is_user_file(system) else ""
+        raise ModelError(f"system '{system}' declares no loops to analyse{hint}")
+
+
 def check_specs(experiment: Experiment) -> None:
     """Refuse a loop or port spec with a key ``analyse`` does not read, or without its required
     ones, in one line naming the spec and the keys it may have."""

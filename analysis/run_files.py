@@ -41,6 +41,26 @@ def csv_bytes(result: Result) -> float:
     return 22.0 * len(result.time) * (1 + sum(a.shape[1] for a in result.signals.values()))
 
 
+def write_matrix(run_all: Any, out: str | Path, report: str) -> tuple[int, str]:
+    """An experiment's whole matrix (``run_all(folder)``, e.g. ``--all`` or analyse's) written into
+    ``out``, replaced whole only once it is complete: (how many runs, the report's text)."""
+    from jointsim.systems.outputs import output_folder
+
+    with output_folder(out) as stage:
+        rows = run_all(stage)
+        text = (stage / report).read_text()
+    return len(rows), text
+
+
+def rerun_record(argv: list[str], sets: list[str], result: Result, t_end_asked: float | None,
+                 output_step: float | None, options: dict[str, Any]) -> dict[str, Any]:
+    """What run.json keeps to run it again: the command as given, its --set, the run's own settings."""
+    return {"command": ["jointsim", *argv], "sets": list(sets),
+            "t_end": float(result.time[-1]) if len(result.time) else None, "t_end_asked": t_end_asked,
+            "step": result.info.get("step"), "output_step": output_step, "method": result.info.get("method"),
+            "engine": result.info.get("engine"), "native": result.info.get("native"), "options": options}
+
+
 def write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram,
                rerun: dict[str, Any], force_csv: bool = False) -> list[Path]:
     """A run's files: result.npz (and result.csv when small or ``force_csv``), signals.png,

@@ -82,6 +82,20 @@ def file_target(path: str, isolate: bool = False, fmu_timeout: float | None = No
     return Experiment(path, build, f"the file {path}")
 
 
+def target(system: str, isolate: bool = False, fmu_timeout: float | None = None,
+           fmi_type: str | None = None) -> Experiment:
+    """What ``jointsim run SYSTEM`` runs: a registered system or diagram file by name, or an .fmu / .ssp
+    file (``isolate``, ``fmu_timeout`` and ``fmi_type`` apply to files only, and are refused otherwise)."""
+    if fmu_timeout is not None and not isolate:
+        raise ModelError("--fmu-timeout needs --isolate: an FMU call in this process cannot be stopped; "
+                         "with --isolate each FMU runs in a child process that can")
+    if fmi_type and not system.endswith(".fmu"):
+        raise ModelError("--fmi-type chooses the interface of an .fmu file")
+    if system.endswith((".fmu", ".ssp")):
+        return file_target(system, isolate, fmu_timeout, fmi_type)
+    return load(system)
+
+
 def file_timing(path: str, diagram: Any, t_end: float | None, step: float | None) -> str:
     """An FMU's or SSP's run length and step: those given, else what the file's DefaultExperiment (and
     an SSP's step-size hints) say; the line saying what was taken ('' when both were given); one line

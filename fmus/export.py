@@ -79,6 +79,19 @@ def _free_inputs(diagram: Diagram) -> list[str]:
             if (p, n) not in driven and s.default is not None]
 
 
+def signal_outputs(diagram: Diagram, names: Sequence[str]) -> list[str] | None:
+    """Those of ``names`` that are ports' signals of ``diagram`` (an experiment's main signal may be a
+    recorded state, which no FMU output carries); None when none is: every block output then."""
+    def is_signal(name: str) -> bool:
+        try:
+            path, port = diagram.resolve(name).split(".", 1)
+            return port in diagram.flatten().blocks[path].outputs_spec
+        except (ModelError, KeyError, ValueError):
+            return False
+
+    return [n for n in names if is_signal(n)] or None
+
+
 def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
                inputs: Sequence[str] | None = None, step: float | None = None,
                model_name: str | None = None, fmi_version: int = 2, params: Params | None = None) -> Path:

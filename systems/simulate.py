@@ -55,8 +55,7 @@ def simulate(diagram: DiagramLike, t_end: float | None = None, step: float | Non
                                                                     "params"))
     _check_t_end(t_end)
     plan = diagram.plan(step)
-    if engine == "auto":
-        engine = "compiled" if plan.symbolic else "stepwise"
+    engine = chosen_engine(engine, plan.symbolic)
     if inline_parameters and engine != "compiled":
         raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
     if stream_to is not None and engine != "compiled":
@@ -259,3 +258,15 @@ def _make_result(diagram: DiagramLike, lay: RunLayout, X_hist: np.ndarray, sig_h
         power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
     aliases = {**diagram.aliases(), **by_element}
     return Result(time, signals, units, ledger, power, aliases, final_state=X_final)
+
+
+def chosen_engine(engine: str, symbolic: bool) -> str:
+    """The engine a run uses: as asked, or (auto) compiled when every block is symbolic."""
+    return ("compiled" if symbolic else "stepwise") if engine == "auto" else engine
+
+
+def streams_records(diagram: Any, config: RunConfig) -> bool:
+    """Whether a run of ``diagram`` by ``config`` goes through the compiled engine, which can write
+    its records to disk as it runs (``simulate(stream_to=...)``; the stepwise engine keeps them in memory)."""
+    symbolic = all(b.is_symbolic for b in diagram.flatten().blocks.values())
+    return chosen_engine(config.simulate_options()["engine"], symbolic) == "compiled"
