@@ -149,7 +149,7 @@ def test_guid_mismatch_is_reported_at_instantiation(tmp_path):
 
 
 def test_fault_injection_error_stops_the_run_and_frees_every_fmu(fmu_dir, monkeypatch):
-    import jointsim.fmus.fmu_block as fb
+    import jointsim.fmus.fmu_runtime as fb
     freed = []
     original = fb.FMURuntime.free
 
