@@ -13,6 +13,8 @@ from typing import Any
 
 from jointsim.systems.codegen import NativeBuildError, compiler, shared_library
 
+from .fmi_versions import VERSIONS
+
 SOURCE = Path(__file__).with_name("c") / "js_cycle.c"
 FLAGS = ("-O2",)  # the shim only forwards pointers: nothing to tune
 
@@ -48,8 +50,6 @@ def address(obj: Any) -> int:
     return ctypes.cast(obj, ctypes.c_void_p).value or 0
 
 
-CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"), 3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
-
 
 def bind(version: int, functions: dict[str, Any], instance: int, in_vr: Any, n_in: int, inputs: Any,
          out_vr: Any, n_out: int, outputs: Any) -> tuple[functools.partial[int], CycleArgs] | None:
@@ -59,7 +59,7 @@ def bind(version: int, functions: dict[str, Any], instance: int, in_vr: Any, n_i
     lib = library()
     if lib is None:
         return None
-    set_, step, get = (address(functions[n]) for n in CALLS[version])
+    set_, step, get = (address(functions[n]) for n in VERSIONS[version].step_calls)
     args = CycleArgs(set_, step, get, instance, address(in_vr), n_in, address(inputs), address(out_vr), n_out,
                      address(outputs))
     fn = lib.js_fmi2_cycle if version == 2 else lib.js_fmi3_cycle

@@ -34,6 +34,7 @@ from jointsim.systems.results import atomic_write
 from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import Stepper
 
+from .fmi_versions import FMI2, FMI3, VERSIONS
 from .ssp_common import base_unit
 
 if TYPE_CHECKING:
@@ -103,7 +104,7 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
     path = Path(path)
     if path.suffix != ".fmu":
         raise ModelError(f"export: {path} must end in .fmu")
-    if fmi_version not in (2, 3):
+    if fmi_version not in (FMI2.number, FMI3.number):
         raise ModelError(f"export: FMI version {fmi_version} is not supported (2 or 3)")
     in_names = list(_free_inputs(diagram) if inputs is None else inputs)
     opened = {tuple(diagram.resolve(n).split(".", 1)) for n in in_names}
@@ -391,8 +392,9 @@ def _variable_rows(variables: list[Variable], units: list[str], fmi_version: int
             start += (f' min="{v.min!r}"' if math.isfinite(v.min) else "") + \
                 (f' max="{v.max!r}"' if math.isfinite(v.max) else "")
         head = f'name="{escape(v.name)}" valueReference="{vr}" {attrs}'
-        rows.append(f"    <ScalarVariable {head}><Real{unit}{start}/></ScalarVariable>" if fmi_version == 2
-                    else f"    <Float64 {head}{unit}{start}/>")
+        real = VERSIONS[fmi_version].real
+        rows.append(f"    <ScalarVariable {head}><{real}{unit}{start}/></ScalarVariable>" if fmi_version == 2
+                    else f"    <{real} {head}{unit}{start}/>")
     return rows
 
 
@@ -414,7 +416,7 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
     inits = "\n".join(f'      <Unknown index="{i + 1}" dependencies="' + " ".join(str(1 + v) for v in init[i]) + '"/>'
                       for i in range(ny))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
+<fmiModelDescription fmiVersion="{FMI2.name}" modelName="{escape(name)}" {FMI2.token}="{guid}" generationTool="jointsim"
   numberOfEventIndicators="0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="false"
     canGetAndSetFMUstate="true" canSerializeFMUstate="true" canBeInstantiatedOnlyOncePerProcess="false">
@@ -441,14 +443,14 @@ def _model_description(ident: str, name: str, guid: str, variables: list[Variabl
 def _model_description3(ident: str, name: str, guid: str, variables: list[Variable], feed: dict[int, list[int]],
                         ny: int, run: RunConfig, h_hyper: float, init: dict[int, list[int]]) -> str:
     units = _fmi_units(v.unit for v in variables)
-    rows = [f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
+    rows = [f'    <{FMI3.real} name="time" valueReference="{len(variables)}" causality="independent" '
             'variability="continuous"/>', *_variable_rows(variables, units, 3)]
     deps = {i: " ".join(str(ny + c) for c in sorted(feed[i])) for i in range(ny)}
     outs = "\n".join(f'    <Output valueReference="{i}" dependencies="{deps[i]}"/>' for i in range(ny))
     inits = "\n".join(f'    <InitialUnknown valueReference="{i}" dependencies="{" ".join(map(str, init[i]))}"/>'
                       for i in range(ny))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="{escape(name)}" instantiationToken="{guid}"
+<fmiModelDescription fmiVersion="{FMI3.name}" modelName="{escape(name)}" {FMI3.token}="{guid}"
   generationTool="jointsim" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="false"
     fixedInternalStepSize="{h_hyper!r}" canGetAndSetFMUState="true" canSerializeFMUState="true"
@@ -543,7 +545,7 @@ def export_model_exchange(diagram: Diagram, path: str | Path, outputs: Sequence[
                          + [f'      <Unknown index="{s0 + nx + i + 1}"/>' for i in range(nx)])
     stop = float(diagram.run.t_end or 1.0)
     xml = f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{escape(name)}" guid="{guid}" generationTool="jointsim"
+<fmiModelDescription fmiVersion="{FMI2.name}" modelName="{escape(name)}" {FMI2.token}="{guid}" generationTool="jointsim"
   numberOfEventIndicators="0" variableNamingConvention="flat">
   <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
     completedIntegratorStepNotNeeded="true"/>

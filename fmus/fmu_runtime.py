@@ -20,9 +20,9 @@ from jointsim.systems.exact_integers import EXACT_INTEGER
 from .archive import extract_private
 from .crash_report import watch as watch_for_crashes
 from .cycle import bind as bind_cycle_call
+from .fmi_versions import FMI2, FMI3, FMIVersion
 from .fmu_variables import BITS64, TypedGroup, _exact_parameters, typed_groups
 
-STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
 
@@ -31,6 +31,7 @@ class FMURuntime:
     (FMI2Runtime, FMI3Runtime): this class holds what both versions share, the lifecycle and the
     status checks, so no method asks which version it runs."""
 
+    fmi: FMIVersion = FMI2  # what the version's subclass knows of its standard (fmus.fmi_versions)
     slave_class: Any = None  # the fmpy slave class of the version
     flags_end = True  # whether an OK doStep may still carry a request to end the simulation
     platform = ""  # its binaries/ folder name for this machine
@@ -93,7 +94,10 @@ class FMURuntime:
     def after_initialization(self) -> None:
         """What the interface needs after ExitInitializationMode (model exchange: the event iteration)."""
 
-    fmi3 = False
+    @property
+    def fmi3(self) -> bool:
+        """FMI 3.0: typed calls carry their value counts, more types (fmus.fmi_versions)."""
+        return self.fmi.number == 3
 
     def set_typed(self, groups: list[TypedGroup], values: np.ndarray, call: str,
                   exact: dict[int, int] | None = None) -> None:
@@ -181,7 +185,7 @@ class FMURuntime:
         self.n_in_values = sum(g.n for g in self.in_groups)
         self.n_out_values = sum(g.n for g in self.out_groups)
         # every port a scalar of the real type the raw calls move: one C call per step each
-        self.raw = all(g.call in ("Real", "Float64") for g in self.in_groups + self.out_groups) and \
+        self.raw = all(g.call == self.fmi.real for g in self.in_groups + self.out_groups) and \
             self.n_in_values == n_in and self.n_out_values == n_out
         self.bind(self.fmu._functions)
 
@@ -191,7 +195,7 @@ class FMURuntime:
                 self.fatal = True
             elif status == 3:
                 self.errored = True
-            raise SimulationError(f"{self.where}: {call} returned {STATUS.get(status, status)}")
+            raise SimulationError(f"{self.where}: {call} returned {self.fmi.status_name(status)}")
 
     def ended_itself(self, status: int) -> bool:
         """Whether the FMU asked to end the simulation in the step that returned ``status``."""
@@ -294,12 +298,13 @@ class FMURuntime:
 class FMI2Runtime(FMURuntime):
     """The FMI 2.0 calls: fmi2SetReal / fmi2GetReal / fmi2DoStep."""
 
+    fmi = FMI2
     slave_class = fmpy.fmi2.FMU2Slave
     platform = fmpy.platform  # binaries/<platform>/
     flags_end = False  # an FMI 2 FMU that ends the simulation returns Discard
 
     def token(self, md: Any) -> str:
-        return md.guid
+        return getattr(md, self.fmi.token)
 
     def enter_initialization(self, t_end: float) -> None:
         self.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + t_end)
@@ -308,15 +313,15 @@ class FMI2Runtime(FMURuntime):
     def bind_io(self, functions: dict[str, Any]) -> None:
         """The raw set and get calls, bound to this instance's buffers (both interfaces have them)."""
         c = self.fmu.component
-        self.raw_set = partial(functions["fmi2SetReal"], c, self.in_vr, self.n_in, self.in_ptr)
-        self.raw_get = partial(functions["fmi2GetReal"], c, self.out_vr, self.n_out, self.out_ptr)
+        self.raw_set = partial(functions[self.fmi.set_real], c, self.in_vr, self.n_in, self.in_ptr)
+        self.raw_get = partial(functions[self.fmi.get_real], c, self.out_vr, self.n_out, self.out_ptr)
 
     def bind(self, functions: dict[str, Any]) -> None:
         self.bind_io(functions)
-        self._step = functions["fmi2DoStep"]
+        self._step = functions[self.fmi.do_step]
         self._boolean_status = functions["fmi2GetBooleanStatus"]
         self._real_status = functions.get("fmi2GetRealStatus")
-        self.bind_cycle(2, functions)
+        self.bind_cycle(self.fmi.number, functions)
 
     def raw_step(self, t: float, h: float) -> int:
         return self._step(self.fmu.component, t, h, 1)
@@ -340,30 +345,30 @@ class FMI2Runtime(FMURuntime):
 class FMI3Runtime(FMURuntime):
     """The FMI 3.0 calls: fmi3SetFloat64 / fmi3GetFloat64 / fmi3DoStep with its output flags."""
 
+    fmi = FMI3
     slave_class = fmpy.fmi3.FMU3Slave
     platform = fmpy.platform_tuple
     flags_end = True  # FMI 3 says so in doStep's terminateSimulation flag, also with status OK
 
     def token(self, md: Any) -> str:
-        return md.instantiationToken
+        return getattr(md, self.fmi.token)
 
     def enter_initialization(self, t_end: float) -> None:
         self.fmu.enterInitializationMode(startTime=self.t0, stopTime=self.t0 + t_end)
 
-    fmi3 = True
 
     def bind_io(self, functions: dict[str, Any]) -> None:
         """The raw set and get calls, bound to this instance's buffers (both interfaces have them)."""
         c = self.fmu.component
-        self.raw_set = partial(functions["fmi3SetFloat64"], c, self.in_vr, self.n_in, self.in_ptr, self.n_in)
-        self.raw_get = partial(functions["fmi3GetFloat64"], c, self.out_vr, self.n_out, self.out_ptr, self.n_out)
+        self.raw_set = partial(functions[self.fmi.set_real], c, self.in_vr, self.n_in, self.in_ptr, self.n_in)
+        self.raw_get = partial(functions[self.fmi.get_real], c, self.out_vr, self.n_out, self.out_ptr, self.n_out)
 
     def bind(self, functions: dict[str, Any]) -> None:
         self.bind_io(functions)
-        self._step = functions["fmi3DoStep"]
+        self._step = functions[self.fmi.do_step]
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last = ctypes.c_double()
-        self.bind_cycle(3, functions)
+        self.bind_cycle(self.fmi.number, functions)
 
     def raw_step(self, t: float, h: float) -> int:
         e, term, early = self._flags

@@ -14,6 +14,8 @@ import numpy as np
 from jointsim.components.block import ModelError
 from jointsim.components.ports import Boolean, Integer, quantity_for_unit
 
+from .fmi_versions import FMI2, FMI3
+
 BITS64 = ("Int64", "UInt64")  # FMI 3 types whose values travel exactly beside the float64 signals
 MAX_NAME = 1024  # characters of an FMU variable name that becomes a port (and a column of every result file)
 
@@ -38,7 +40,7 @@ def _declared_version(path: Path) -> str:
     return root.get("fmiVersion", "unknown")
 
 
-REAL_TYPES = ("Real", "Float64", "Float32")
+REAL_TYPES = (FMI2.real, FMI3.real, "Float32")
 INTEGER_TYPES = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
 
 
@@ -221,7 +223,7 @@ def typed_groups(variables: list[Any], fmi3: bool) -> list[TypedGroup]:
         if fmi3:
             call = "Int64" if v.type == "Enumeration" else v.type
         else:
-            call = {"real": "Real", "integer": "Integer", "boolean": "Boolean"}[kind or "real"]
+            call = {"real": FMI2.real, "integer": FMI2.integer, "boolean": "Boolean"}[kind or "real"]
         groups.setdefault(call, []).append((v, kind, list(range(offset, offset + n))))
         offset += n
     return [TypedGroup(call, members[0][1], tuple(v.valueReference for v, _, _ in members),
