@@ -30,6 +30,7 @@ from jointsim.systems.experiment import Experiment
 from jointsim.systems.layout import RunLayout
 from jointsim.systems.overrides import parse_params, parse_set
 from jointsim.systems.results import atomic_write, save_png
+from jointsim.systems.run_config import RunConfig
 
 from .step_response import METRICS as STEP_METRICS
 from .step_response import step_response
@@ -50,15 +51,17 @@ class SweepSpec:
     vary: dict[str, tuple[str, tuple[float, ...]]] = field(default_factory=dict)
     samples: int = 0
     seed: int = 0
-    t_end: float | None = None
-    method: str = "rk4"
-    native: bool = False  # generated C: compiled once per worker (cached on disk by content hash)
+    # every run's settings over the experiment's own run (systems.run_config): t_end, step, output_step
+    # where given, the method, native (generated C, compiled once per worker, cached by content hash)
+    run: RunConfig = field(default_factory=RunConfig)
     tracking: dict[str, str] = field(default_factory=dict)  # signal -> reference, besides the experiment's
     batched: bool | None = None  # four runs per native call (simulate_many); None: when it pays (see sweep)
 
     def simulate_options(self) -> dict[str, Any]:
         """The keyword arguments every run passes to ``Diagram.simulate``."""
-        return {"method": self.method, "native": self.native, **({"t_end": self.t_end} if self.t_end else {})}
+        r = self.run
+        given = {"t_end": r.t_end, "step": r.step, "output_step": r.output_step}
+        return {"method": r.method, "native": bool(r.native), **{k: v for k, v in given.items() if v is not None}}
 
 
 def parse_grid(text: str) -> tuple[str, list[Any]]:
@@ -391,7 +394,7 @@ def sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None, worker
     try:
         n_workers = sum(client.nthreads().values()) or 1
         batched = spec.batched if spec.batched is not None else \
-            spec.native and spec.method != "implicit" and len(pts) >= BATCHED_FROM * n_workers
+            bool(spec.run.native) and spec.run.method != "implicit" and len(pts) >= BATCHED_FROM * n_workers
         groups = batches(len(pts), n_workers, multiple=LANES if batched else 1)
         options = spec.simulate_options()
         stamp = time.time_ns()
@@ -661,7 +664,8 @@ def spec_of_command(system: System, grid: list[str], vary: list[str], samples: i
     if workers is not None and workers < 1:
         raise ModelError(f"--workers must be >= 1, got {workers}")
     spec = SweepSpec(system, dict(parse_grid(g) for g in grid), dict(parse_vary(v) for v in vary), samples, seed,
-                     t_end, method, native, dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in track), batched)
+                     RunConfig(t_end=t_end, method=method, native=native),
+                     dict(_pair(t, "--track", "SIGNAL=REFERENCE") for t in track), batched)
     check_size(spec)
     check_parameters(spec)
     if metric:

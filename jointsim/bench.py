@@ -655,18 +655,21 @@ def run_sweep_scaling(quick: bool = False) -> dict[str, dict[str, Any]]:
     start-up (imports, first build, ~0.3 s) then dominates."""
     from jointsim.analysis import sweep as sw
     from jointsim.experiments import registry
+    from jointsim.systems.run_config import RunConfig
 
     n = 16 if quick else 64
     values = ",".join(f"{v:.1f}" for v in np.linspace(4e4, 9e4, n))
     joint_step = functools.partial(registry.load, "joint_step")
-    spec = sw.SweepSpec(joint_step, grid=dict([sw.parse_grid(f"joint/spring.K={values}")]), t_end=1.0)
+    spec = sw.SweepSpec(joint_step, grid=dict([sw.parse_grid(f"joint/spring.K={values}")]),
+                        run=RunConfig(t_end=1.0))
     runs = {1: 0.0, 2: 0.0}
     whole = {1: 0.0, 2: 0.0}
     busy = {1: float("inf"), 2: float("inf")}  # the runs' own wall times, summed
     with tempfile.TemporaryDirectory() as tmp:
         # untimed: the first cluster's worker processes read the modules from disk, which would count
         # against the first timed sweep alone (measured as 2.2x, more than 2 workers can give)
-        warm = sw.SweepSpec(joint_step, grid=dict([sw.parse_grid("joint/spring.K=5e4,6e4")]), t_end=0.2)
+        warm = sw.SweepSpec(joint_step, grid=dict([sw.parse_grid("joint/spring.K=5e4,6e4")]),
+                            run=RunConfig(t_end=0.2))
         sw.sweep(warm, Path(tmp) / "warm-up", workers=1, progress=False)
         for attempt, workers in enumerate((1, 2) if quick else (1, 2) * 3):
             timings: dict[str, float] = {}

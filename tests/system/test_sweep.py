@@ -13,6 +13,7 @@ import pytest
 from jointsim.analysis import sweep as sw
 from jointsim.components.block import ModelError
 from jointsim.experiments import registry
+from jointsim.systems.run_config import RunConfig
 
 from jointsim.cli import main
 
@@ -43,7 +44,7 @@ def test_grid_sweep_table_and_figure(tmp_path, capsys):
 
 def test_monte_carlo_is_reproducible_and_failures_are_rows(tmp_path):
     spec = sw.SweepSpec(ROTOR_PD, vary=dict([sw.parse_vary("plant.J=uniform(0.005,0.05)")]), samples=6, seed=7,
-                        t_end=0.5)
+                        run=RunConfig(t_end=0.5))
     timings: dict[str, float] = {}
     a = sw.sweep(spec, tmp_path / "a", workers=2, timings=timings)
     b = sw.sweep(spec, tmp_path / "b", workers=1)
@@ -52,7 +53,7 @@ def test_monte_carlo_is_reproducible_and_failures_are_rows(tmp_path):
     assert [r["plant.phi.final"] for r in a] == [r["plant.phi.final"] for r in b]
     assert (tmp_path / "a" / "sweep.csv").read_text().splitlines()[1].split(",")[:2] == \
         (tmp_path / "b" / "sweep.csv").read_text().splitlines()[1].split(",")[:2]
-    bad = sw.sweep(sw.SweepSpec(ROTOR_PD, grid=dict([sw.parse_grid("plant.J=0.01,-1")]), t_end=0.5),
+    bad = sw.sweep(sw.SweepSpec(ROTOR_PD, grid=dict([sw.parse_grid("plant.J=0.01,-1")]), run=RunConfig(t_end=0.5)),
                    tmp_path / "bad", workers=1)
     assert bad[0]["error"] == "" and "must be > 0" in bad[1]["error"]
 
@@ -121,7 +122,7 @@ def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
 
         with Client(f"tcp://127.0.0.1:{port}", timeout=30) as probe:  # the worker has joined
             probe.wait_for_workers(1, timeout=60)
-        spec = sw.SweepSpec(ROTOR_PD, grid=dict([sw.parse_grid("pd.kp=1")]), t_end=0.5)
+        spec = sw.SweepSpec(ROTOR_PD, grid=dict([sw.parse_grid("pd.kp=1")]), run=RunConfig(t_end=0.5))
         with pytest.raises(ModelError, match="cannot import jointsim.analysis.sweep.*install jointsim"):
             sw.sweep(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
         assert not (tmp_path / "out").exists()  # nothing half-written
@@ -131,7 +132,7 @@ def test_a_cluster_whose_workers_lack_jointsim_is_refused_by_name(tmp_path):
 
 def test_a_worker_reuses_its_diagram_and_gets_what_a_fresh_build_gets(monkeypatch):
     monkeypatch.setattr(sw, "_DIAGRAMS", {})
-    options = sw.SweepSpec(ROTOR_PD, t_end=0.5).simulate_options()
+    options = sw.SweepSpec(ROTOR_PD, run=RunConfig(t_end=0.5)).simulate_options()
     first = sw.run_one(ROTOR_PD, {"pd.kp": (4.0, None), "plant.J": (0.02, None)}, options)
     reused = sw.run_one(ROTOR_PD, {"pd.kp": (1.0, None), "plant.J": (0.01, None)}, options)
     assert len(sw._DIAGRAMS) == 1  # one build served both runs
@@ -154,9 +155,9 @@ def test_native_sweep_runs_in_generated_c(tmp_path, monkeypatch):
     real_native = codegen.native
     monkeypatch.setattr(codegen, "native", lambda f, *a: built.append(f.name()) or real_native(f, *a))
     params = {"pd.kp": (2.0, None)}
-    vm = sw.run_one(ROTOR_PD, params, sw.SweepSpec(ROTOR_PD, t_end=0.5).simulate_options())
+    vm = sw.run_one(ROTOR_PD, params, sw.SweepSpec(ROTOR_PD, run=RunConfig(t_end=0.5)).simulate_options())
     assert built == []
-    c = sw.run_one(ROTOR_PD, params, sw.SweepSpec(ROTOR_PD, t_end=0.5, native=True).simulate_options())
+    c = sw.run_one(ROTOR_PD, params, sw.SweepSpec(ROTOR_PD, run=RunConfig(t_end=0.5, native=True)).simulate_options())
     assert vm["error"] == c["error"] == ""
     assert built and abs(vm["plant.phi.final"] - c["plant.phi.final"]) < 1e-12
     assert main(["sweep", "rotor_pd", "--grid", "pd.kp=1,2", "--t-end", "0.5", "--native", "--method", "symplectic",
@@ -189,7 +190,7 @@ def test_a_run_that_kills_its_worker_is_a_row_not_a_lost_sweep(tmp_path, monkeyp
         return real(system, batch, options, tracking, batched)
 
     monkeypatch.setattr(sw, "run_batch", crashing)
-    spec = sw.SweepSpec(ROTOR_PD, grid=dict([sw.parse_grid("pd.kp=1,2,4")]), t_end=0.2)
+    spec = sw.SweepSpec(ROTOR_PD, grid=dict([sw.parse_grid("pd.kp=1,2,4")]), run=RunConfig(t_end=0.2))
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # no retries by dask: quicker
         table = sw.sweep(spec, tmp_path, workers=1)
     assert [r["error"] == "" for r in table] == [True, False, True]  # the runs that died with it were retried
@@ -233,7 +234,7 @@ def test_a_batched_task_runs_four_per_native_call_and_holds_one_calls_results(mo
     monkeypatch.setattr(Diagram, "simulate_many", lambda self, params, **kw: calls.append(len(params)) or
                         real(self, params, **kw))
     points = [{"pd.kp": (v, None)} for v in (1.0, 2.0, 4.0, 8.0, 0.5, 3.0)]
-    options = sw.SweepSpec(ROTOR_PD, t_end=0.5, native=True).simulate_options()
+    options = sw.SweepSpec(ROTOR_PD, run=RunConfig(t_end=0.5, native=True)).simulate_options()
     rows = sw.run_batch(ROTOR_PD, points, options, batched=True)
     assert calls == [4, 2] and all(r["error"] == "" for r in rows)  # a task's runs never all in memory at once
     alone = [sw.run_one(ROTOR_PD, p, options) for p in points]
@@ -247,7 +248,7 @@ def test_a_batched_sweep_gives_the_single_runs_table(tmp_path):
     grid = dict([sw.parse_grid("pd.kp=1,2,4,8,16,-1")])
     tables = {}
     for batched in (False, True):
-        spec = sw.SweepSpec(ROTOR_PD, grid=grid, t_end=0.5, native=True, tracking={"plant.phi": "ref.y"},
+        spec = sw.SweepSpec(ROTOR_PD, grid=grid, run=RunConfig(t_end=0.5, native=True), tracking={"plant.phi": "ref.y"},
                             batched=batched)
         tables[batched] = sw.sweep(spec, tmp_path / str(batched), workers=1, progress=False)
     def same(a, b):
