@@ -181,6 +181,18 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     flags = np.asarray(result["pg.collision"])[:, 0] if "pg.collision" in result else None
     out["hold_share"] = float(np.mean(flags[pushing] > 0.5)) if flags is not None and pushing.any() \
         else float("nan")
+    # Tab. 4's moment error: the estimated pitch moment (f_hat's Ry, Eq. 24) against the one the
+    # environment applies, on the table (from the touch, as the force) and against the box at rest (25-30 s)
+    moment_error = result["cart.f_hat"][:, 3] - result["env_sum.y"][:, 4]
+    windows = ((touch_t if np.isfinite(touch_t) else 12.0, 12.0), (push_end, 30.0))
+    held = [steady_state(t, moment_error, a, b, rel_band=1.0, abs_band=0.1, min_window=1.0)  # a fifth of Tab. 4's
+            for a, b in windows]
+    worst = next((h for h in held if not h.settled), max(held, key=lambda h: abs(h.value)))
+    checks["steady_moment_error"] = {**worst.as_json(), "windows_s": [list(map(float, w)) for w in windows],
+                                     "each": [h.as_json() for h in held]}
+    out["steady_moment_error_nm"] = abs(float(worst.value))
+    out["moment_settled"] = all(h.settled for h in held)
+    out["moment_applied_nm"] = float(np.max(np.abs(result["env_sum.y"][:, 4])))
     box = result.block_values(diagram, "box")
     out["box_resistance_n"] = float(box["mass"] * box["g"] * (box["mu"] * np.cos(box["beta"]) + np.sin(box["beta"])))
     out["box_mu"] = float(box["mu"])
@@ -274,8 +286,12 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                             "assumed, the paper gives none), below F_cd, so the x hold never engages; the paper's "
                             "object resisted more")),
             _hold_row(m)]
-    rows.append(PaperRow("steady-state moment error Ry [N m]", "0.5", "not measured", "-", None,
-                         "our scenario has no moment contact (the table and the box are pressed by forces)"))
+    no_moment = m["moment_applied_nm"] < 1e-9
+    rows.append(compare("steady-state moment error Ry [N m]", 0.5, m["steady_moment_error_nm"], "<= paper",
+                        at_most(), "{:.3g}", settled=m["moment_settled"],
+                        doubt=_unsettled(m, "steady_moment_error", "the moment estimate did not settle"),
+                        marginal=("no moment reaches the tool (the table and the box press through the tool "
+                                  "point): the figure is the estimate's error about a true 0") if no_moment else ""))
     return rows
 
 

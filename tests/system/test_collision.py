@@ -78,7 +78,11 @@ def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
     assert float(force.ours) == pytest.approx(abs(m["steady_force_n"] - 10.0), abs=1e-3)
     over = rows["force overshoot [%]"]
     assert over.agrees == (m["force_overshoot"] <= 0.30) and (over.agrees or "impact" in over.reason)
-    assert rows["steady-state moment error Ry [N m]"].agrees is None
+    moment = rows["steady-state moment error Ry [N m]"]  # the pitch estimate about the true (zero) moment
+    if m["moment_settled"]:
+        assert moment.agrees == (m["steady_moment_error_nm"] <= 0.5) and "no moment reaches the tool" in moment.reason
+    else:
+        assert moment.agrees is False and "did not settle" in moment.reason and "drifting" in moment.reason
     md = collision.markdown([m])
     assert "| force overshoot [%] | 20 |" in md and "comparable figures agree" in md
 
