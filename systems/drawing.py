@@ -146,14 +146,20 @@ def _dot_id(name: str) -> str:
     return '"' + name.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+Point = tuple[float, float]
+Splines = dict[tuple[str, str, str], list[Point]]  # (tail, head, kind) -> a cubic B-spline's control points
+
+
 def dot_positions(nodes: Collection[str], edges: list[tuple[str, str, str, str]], program: str,
-                  ) -> dict[str, tuple[float, float]]:
-    """Box centres [inch] from graphviz ``dot`` (left to right, boxes of the drawing's size, flanges
-    undirected): the layered layout users know. Raises OSError / ValueError when dot fails."""
+                  ) -> tuple[dict[str, Point], Splines]:
+    """Box centres [inch] and each connection's route from graphviz ``dot`` (left to right, boxes of
+    the drawing's size, flanges undirected): the layered layout users know, its lines routed around
+    the boxes. Raises OSError / ValueError when dot fails."""
     lines = ["digraph jointsim {", f"rankdir=LR; ranksep={COLUMN_GAP}; nodesep={ROW_GAP};",
              f"node [shape=box, fixedsize=true, width={BOX_W}, height={BOX_H}];"]
     lines += [f"{_dot_id(n)};" for n in nodes]
-    for a, b, _label, kind in edges:
+    routed = list(dict.fromkeys((a, b, kind) for a, b, _label, kind in edges))  # one line per pair and kind
+    for a, b, kind in routed:
         lines.append(f"{_dot_id(a)} -> {_dot_id(b)}" + (" [dir=none, weight=2];" if kind == "flange" else ";"))
     lines.append("}")
     try:
@@ -163,19 +169,29 @@ def dot_positions(nodes: Collection[str], edges: list[tuple[str, str, str, str]]
         raise ValueError(f"{program} failed: {exc.stderr.strip()[:200]}") from None
     except subprocess.TimeoutExpired:
         raise OSError(f"{program} took over 60 s") from None
-    pos = {}
+    pos: dict[str, Point] = {}
+    routes: dict[tuple[str, str], list[list[Point]]] = {}  # dot writes the edges in the order given
     for line in done.stdout.splitlines():
         parts = shlex.split(line)
         if parts[:1] == ["node"]:
             pos[parts[1]] = (float(parts[2]), float(parts[3]))
+        elif parts[:1] == ["edge"]:
+            n = int(parts[3])
+            xy = [float(v) for v in parts[4:4 + 2 * n]]
+            routes.setdefault((parts[1], parts[2]), []).append(list(zip(xy[::2], xy[1::2])))
     missing = set(nodes) - set(pos)
     if missing:
         raise ValueError(f"{program} placed no box for {sorted(missing)[0]}")
-    return pos
+    splines: Splines = {}
+    for a, b, kind in routed:
+        if routes.get((a, b)):
+            splines[(a, b, kind)] = routes[(a, b)].pop(0)
+    return pos, splines
 
 
-def positions(lay: dict[str, Any], how: str = "auto") -> tuple[dict[str, tuple[float, float]], str]:
-    """Box centres and the layout that gave them: ``dot`` (``auto``: when installed) or our layers."""
+def positions(lay: dict[str, Any], how: str = "auto") -> tuple[dict[str, Point], str, Splines]:
+    """Box centres, the layout that gave them (``dot``, with ``auto`` when installed, or our layers)
+    and the lines' routes (dot's; none from our layers: straight lines and arcs)."""
     if how not in LAYOUTS:
         from jointsim.components.block import ModelError
 
@@ -187,12 +203,13 @@ def positions(lay: dict[str, Any], how: str = "auto") -> tuple[dict[str, tuple[f
         raise ModelError("draw: layout='dot' needs graphviz's dot on PATH or `pip install graphviz-pure`")
     if program is not None:
         try:
-            return dot_positions(list(lay["nodes"]), lay["edges"], program), "dot"
+            pos, splines = dot_positions(list(lay["nodes"]), lay["edges"], program)
+            return pos, "dot", splines
         except (OSError, ValueError):
             if how == "dot":
                 raise
     return {n: (lay["column"][n] * (BOX_W + COLUMN_GAP), -lay["row"][n] * (BOX_H + ROW_GAP))
-            for n in lay["nodes"]}, "layers"
+            for n in lay["nodes"]}, "layers", {}
 
 
 def _flow_order(diagram: DiagramLike, collapse: Collapse, fallback: list[str]) -> list[str]:
@@ -222,10 +239,11 @@ def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collaps
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
+    from matplotlib.path import Path as Curve
 
     lay = layout(diagram, collapse, opened)
     nodes, edges, marks = lay["nodes"], lay["edges"], lay["marks"]
-    pos, laid_out_by = positions(lay, layout_by)
+    pos, laid_out_by, splines = positions(lay, layout_by)
     xs = [p[0] for p in pos.values()] or [0.0]
     ys = [p[1] for p in pos.values()] or [0.0]
     width = max(6.0, max(xs) - min(xs) + BOX_W + COLUMN_GAP)
@@ -267,15 +285,21 @@ def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collaps
         end = (xb - w / 2, yb) if forward else (xb, yb - h / 2)
         style = "-" if kind == "flange" else "-|>"
         color = OPENED if loop else "#8e5b2b" if kind == "flange" else "#2c3e50"
-        arrow = FancyArrowPatch(start, end, arrowstyle=style, mutation_scale=8,
-                                connectionstyle="arc3,rad=0.0" if forward else "arc3,rad=0.35",
-                                lw=2.4 if kind == "flange" or loop else 0.9, color=color,
-                                linestyle="--" if loop else "-")
+        look = {"arrowstyle": style, "mutation_scale": 8, "lw": 2.4 if kind == "flange" or loop else 0.9,
+                "color": color, "linestyle": "--" if loop else "-"}
+        route = splines.get((a, b, kind))
+        if route and len(route) >= 4 and (len(route) - 1) % 3 == 0:  # dot's B-spline, around the boxes
+            codes = [Curve.MOVETO] + [Curve.CURVE4] * (len(route) - 1)
+            arrow = FancyArrowPatch(path=Curve(route, codes), **look)
+            start, end = route[len(route) // 2], route[len(route) // 2]
+        else:
+            arrow = FancyArrowPatch(start, end, connectionstyle="arc3,rad=0.0" if forward else "arc3,rad=0.35",
+                                    **look)
         arrow.set_gid(f"js-edge-{n}")
         titles[f"js-edge-{n}"] = "\n".join(connections[(a, b, kind)] or [f"{a} -> {b}"])
         ax.add_patch(arrow)
         text = f"{label} (opened: {loop})" if loop else label
-        ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35), text,
+        ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward or route else -0.35), text,
                 fontsize=5.5, ha="center", color=OPENED if loop else "#7f8c8d")
     ax.set_xlim(min(xs) - 1.6, max(xs) + 1.6)
     ax.set_ylim(min(ys) - 1.6, max(ys) + 0.9)

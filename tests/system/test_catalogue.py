@@ -343,8 +343,9 @@ def test_graphviz_dot_lays_out_the_picture_where_installed_and_our_layers_otherw
     fig = d.draw(tmp_path / "dot.svg", layout_by="dot")
     assert fig._js_layout == "dot"
     lay = drawing.layout(d, True)
-    pos, by = drawing.positions(lay, "dot")
+    pos, by, routes = drawing.positions(lay, "dot")
     assert by == "dot" and set(pos) == set(lay["nodes"])
+    assert set(routes) == {(a, b, kind) for a, b, _label, kind in lay["edges"]}  # every line routed by dot
     assert len({round(x, 3) for x, _ in pos.values()}) >= 3  # laid out along the flow, not in one column
     titles = [t.text for t in ET.parse(tmp_path / "dot.svg").getroot().iter("{http://www.w3.org/2000/svg}title")]
     assert len(titles) >= len(lay["edges"])
