@@ -208,11 +208,40 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 def _marginal(m: dict[str, Any]) -> str:
     """Why the response time is not to be read to its digits ('' when it is robust)."""
-    if not m.get("response_time_marginal"):
+    texts = [_seed_doubt(m, "response_time_s", "{:.3g} s")]
+    if m.get("response_time_marginal"):
+        probes = ", ".join(f"{band}: {v:.3g} s" for band, v in m["checks"]["response_time"]["probes"].items())
+        texts.insert(0, f"an isolated spike near the band's edge sets it: a band of {probes} (the integration "
+                        "step moves it as much)")
+    return "; ".join(t for t in texts if t)
+
+
+SEED_FIGURES = ("steady_position_error_m", "steady_force_n", "response_time_s", "position_overshoot",
+                "force_overshoot", "push_force_n", "hold_share")  # the Tab. 4 figures rerun with other seeds
+SEED_SPREAD = 0.2  # a figure that moves more than this (relative) under another noise seed is doubtful
+
+
+def other_seeds(d: Diagram, others: int = 2) -> list[dict[str, float]]:
+    """Run parameters giving every torque sensor of ``d`` another noise seed (``others`` sets)."""
+    seeds = {f"{path}.seed": float(d._leaf_block(path).values_with({})["seed"]) for path in d.plan(None).blocks
+             if path.endswith("/tsens")}
+    return [{name: seed + 97 * k for name, seed in seeds.items()} for k in range(1, others + 1)]
+
+
+def _seed_doubt(m: dict[str, Any], key: str, fmt: str) -> str:
+    """'' when the figure holds under the other sensor-noise seeds run (or none were), else what they gave."""
+    values = m.get("other_seeds", {}).get(key)
+    if not values:
         return ""
-    probes = ", ".join(f"{band}: {v:.3g} s" for band, v in m["checks"]["response_time"]["probes"].items())
-    return (f"an isolated spike near the band's edge sets it: a band of {probes} (the integration step moves "
-            "it as much)")
+    own = m[key]
+    moved = [v for v in values if not (np.isfinite(v) and np.isfinite(own)
+                                       and abs(v - own) <= SEED_SPREAD * max(abs(own), 1e-12))]
+    if not moved:
+        return ""
+    if not any(np.isfinite(v) for v in values):
+        return f"under the other {len(values)} sensor-noise seeds it does not settle: the noise decides this figure"
+    shown = ", ".join("not settled" if not np.isfinite(v) else fmt.format(v) for v in values)
+    return f"under other sensor-noise seeds it is {shown}: the noise decides this figure"
 
 
 HELD_MOST = 0.5  # the paper's push is held at F_cd: x held for most of the push
@@ -251,11 +280,13 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
             compare("steady-state position error, free space [mm]", tab["steady_position_error_m"] * 1e3,
                     m["steady_position_error_m"] * 1e3, "<= paper", at_most(), "{:.3g}",
                     settled=m["position_settled"], doubt=_unsettled(m, "steady_position_error",
-                                                                    "the error did not settle in 2-4 s")),
+                                                                    "the error did not settle in 2-4 s"),
+                    marginal=_seed_doubt(m, "steady_position_error_m", "{:.3g} m")),
             compare("steady-state force error on the table [N]", tab["force_tolerance_n"],
                     abs(m["steady_force_n"] - tab["steady_force_n"]), "<= 1 N around F_cd = 10 N", at_most(),
                     "{:.3g}", settled=m["force_settled"], doubt=_unsettled(m, "steady_force",
-                                                                             "the table force did not settle")),
+                                                                             "the table force did not settle"),
+                    marginal=_seed_doubt(m, "steady_force_n", "{:.3g} N")),
             compare("response time, from the detection [s]", tab["response_time_s"], m["response_time_s"],
                     "<= 1.5 x paper",
                     at_most(1.5), "{:.3g}", settled=m["force_settled"],
@@ -266,10 +297,11 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                             "integral of the joint controller (lam_i) winds them free over about a second; the "
                             "paper gives no drive friction magnitudes to compare")),
             compare("position overshoot [%]", tab["position_overshoot"] * 100, m["position_overshoot"] * 100,
-                    "<= 3 x paper (stick-slip spread over noise seeds 0-1.2 %)", at_most(3.0), "{:.3g}"),
+                    "<= 3 x paper (stick-slip spread over noise seeds 0-1.2 %)", at_most(3.0), "{:.3g}",
+                    marginal=_seed_doubt(m, "position_overshoot", "{:.1%}")),
             compare("force overshoot [%]", tab["force_overshoot"] * 100, m["force_overshoot"] * 100,
                     "<= 1.5 x paper", at_most(1.5), "{:.3g}", settled=m["force_settled"],
-                    doubt="the table force did not settle",
+                    doubt="the table force did not settle", marginal=_seed_doubt(m, "force_overshoot", "{:.1%}"),
                     reason=(f"the peak is the elastic impact at first touch ({m['peak_force_n']:.3g} N within "
                             f"{m['force_rise_time_s'] * 1e3:.2g} ms of touching at "
                             f"{abs(m['approach_speed_m_per_s']) * 1e3:.3g} mm/s: about v sqrt(k m_eff) for the "
@@ -280,7 +312,7 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                             "isolated). The paper gives neither its approach speed nor the object's stiffness")),
             compare("push force on the box [N]", tab["steady_force_n"], m["push_force_n"], "within 1 N of F_cd",
                     within(tab["force_tolerance_n"]), "{:.3g}", settled=m["push_settled"],
-                    doubt="the push force did not settle",
+                    doubt="the push force did not settle", marginal=_seed_doubt(m, "push_force_n", "{:.3g} N"),
                     reason=(f"the box slides at its own resistance m g (mu cos b + sin b) = "
                             f"{m['box_resistance_n']:.3g} N (2 kg, mu {m.get('box_mu', float('nan')):.2g}, 0.1 rad: "
                             "assumed, the paper gives none), below F_cd, so the x hold never engages; the paper's "
@@ -304,6 +336,9 @@ def run_all(out: Path) -> list[dict[str, Any]]:
         r = d.simulate(native=EXPERIMENT.uses_native())  # generated C: ~20x faster than the VM
         rows.append(metrics(r, d))
         runs.append((f"{law}, collision detection {'on' if cd else 'off'}", r))
+        if law == "vdc" and cd:  # Tab. 4's run: its figures again under two other sensor-noise seeds
+            again = [metrics(d.simulate(native=EXPERIMENT.uses_native(), params=p), d) for p in other_seeds(d)]
+            rows[-1]["other_seeds"] = {k: [float(a[k]) for a in again] for k in SEED_FIGURES}
     write_experiment(out, rows, REPORT, markdown(rows))
     _plot(runs, out / "collision.png")
     return rows
@@ -335,6 +370,10 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     off = next((r for r in rows if not r["collision_detection"]), None)
     if on:
         lines.append(paper_markdown(paper_rows(on), "Tab. 4 against this run (VDC, collision detection on)"))
+        if on.get("other_seeds"):
+            lines.append(f"This run was repeated with two other torque-sensor noise seeds; a figure that moves by "
+                         f"more than {SEED_SPREAD:.0%} there (or does not settle) is marked marginal with their "
+                         "values.\n")
     if on and off:
         # the force without detection follows the reference down to the end of the descent, so it is not
         # held steady: judged by the largest force it reached against the held one

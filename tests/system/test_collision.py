@@ -152,3 +152,18 @@ def test_each_figure_has_one_value_and_one_convention(runs):
     row = next(line for line in md.splitlines() if line.startswith("| force overshoot (from the impact peak) [%]"))
     assert row.split("|")[2].strip() == f"{m['force_overshoot'] * 100:.4g}"
     assert f"| force overshoot [%] | 20 | {m['force_overshoot'] * 100:.3g}" in md
+
+
+def test_a_tab4_figure_that_moves_under_other_noise_seeds_is_marked_marginal():
+    """run_all repeats Tab. 4's run with two other torque-sensor seeds (other_seeds); a figure that moves
+    by more than 20 % there, or does not settle, says so in its row."""
+    nan = float("nan")
+    unsettled = {"push_force_n": 9.93, "other_seeds": {"push_force_n": [nan, nan]}}
+    assert "does not settle" in collision._seed_doubt(unsettled, "push_force_n", "{:.3g} N")
+    moved = collision._seed_doubt({"x": 1.0, "other_seeds": {"x": [1.05, 1.6]}}, "x", "{:.3g}")
+    assert "1.05, 1.6" in moved
+    assert collision._seed_doubt({"x": 1.0, "other_seeds": {"x": [1.05, 0.9]}}, "x", "{:.3g}") == ""
+    assert collision._seed_doubt({"x": 1.0}, "x", "{:.3g}") == ""  # no reruns: nothing to say
+    d = collision.build(t_end=0.01)
+    seeds = collision.other_seeds(d)
+    assert len(seeds) == 2 and all(k.endswith("/tsens.seed") for k in seeds[0]) and len(seeds[0]) == 4
