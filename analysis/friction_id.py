@@ -69,7 +69,7 @@ class ModelSpec:
 def _spec(law: type[friction.CurveFriction]) -> ModelSpec:
     """The fit's view of a plant friction law: the same curve, evaluated on numpy arrays."""
     model = law()
-    values = {prm.name: prm.default for prm in model.parameters}
+    values = model.default_values()
     start = {d: tuple(float(k) for k in model.coefficient_values(values, s)) for d, s in (("positive", 1),
                                                                                       ("negative", -1))}
     return ModelSpec(law.name, law.coefficients, law.curve, law.linear, start)
@@ -202,12 +202,10 @@ def _stribeck_intervals(v: np.ndarray, T: np.ndarray, x: np.ndarray, direction: 
         if r @ r > bound:
             continue
         admitted.append(b)
-        try:
+        if np.linalg.cond(A) > 1e12:  # b = 0: exp(-b v) is the constant column, a and d not separable
+            half = np.full(3, np.inf)
+        else:
             half = t * np.sqrt(s2 * np.abs(np.diag(np.linalg.inv(A.T @ A))))
-        except np.linalg.LinAlgError:  # b = 0: exp(-b v) is the constant column, a and d not separable
-            half = np.full(3, np.inf)
-        if not np.all(np.isfinite(half)) or np.linalg.cond(A) > 1e12:
-            half = np.full(3, np.inf)
         lo, hi = np.minimum(lo, k - half), np.maximum(hi, k + half)
     b_lo, b_hi = (min(admitted), max(admitted)) if admitted else (x[1], x[1])
     out = {"a": (lo[0], hi[0]), "b": (b_lo, b_hi), "c": (lo[1], hi[1]), "d": (lo[2], hi[2])}
@@ -421,11 +419,11 @@ def recovery(v: np.ndarray, T: np.ndarray, best: Fit, given: Sequence[float]) ->
     the SSE at ``given`` against the minimum (exact for a linear law, the standard test for a nonlinear
     one, where per-coefficient intervals can miss a correlated truth); ``best`` is the data's Stribeck fit."""
     direction = "positive" if float(np.mean(v)) > 0 else "negative"
-    r = friction.stribeck_curve(np.asarray(v, float), *given) - T
+    exact = friction.stribeck_curve(np.asarray(v, float), *given)  # the drive's own curve, without scatter
+    r = exact - T
     n, p = len(v), 4
     F = ((float(r @ r) - best.sse) / p) / (best.sse / (n - p))
     bound = float(f_dist.ppf(0.95, p, n - p))
-    exact = friction.stribeck_curve(np.asarray(v, float), *given)  # the drive's own curve, without scatter
     return {"given": dict(zip("abcd", map(float, given))), "F": float(F), "F_bound_95": bound,
             "consistent": bool(F <= bound), "cubic_sse_on_the_law": fit(v, exact, "cubic", direction).sse}
 

@@ -69,9 +69,8 @@ def level_variation(rig: Rig, seed_value: float) -> dict[str, Any]:
     if not rig.trial_spread_nm:
         return {}
     law = rig.diagram._leaf_block("joint/hd").friction
-    values = {prm.name: prm.default for prm in law.parameters}
     delta = float(np.random.default_rng(int(seed_value)).normal(0.0, rig.trial_spread_nm))
-    return {f"joint/hd.{k}": v for k, v in law.level_shift(values, delta).items()}
+    return {f"joint/hd.{k}": v for k, v in law.level_shift(law.default_values(), delta).items()}
 
 
 def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
@@ -138,7 +137,7 @@ def law_at(diagram: Diagram, velocity: float, values: dict[str, Any]) -> float:
     theta = ca.SX.sym("theta")
     p = {k: ca.DM(np.asarray(v, float)) for k, v in values.items()}
     f = ca.Function("kinetic", [theta], [friction.kinetic(ca.DM(velocity), p, {"tau": 0.0, "theta": theta})])
-    per_turn = getattr(friction, "ripple_periods", 0.0) * getattr(friction, "ratio", 0.0)  # paper B Eq. 16
+    per_turn = friction.ripple_periods * friction.ratio  # paper B Eq. 16
     grid = np.linspace(0.0, 2 * np.pi / per_turn, 64, endpoint=False) if per_turn else np.zeros(1)
     return float(np.mean(np.asarray(f.map(grid.size)(grid)).ravel()))
 
@@ -181,7 +180,7 @@ def known_law(params: str, joints: Sequence[int]) -> Any:
         return KnownLaw(f"the '{model}' friction of parameter set {params}")
     given = {}
     for j, law in laws.items():
-        values = {prm.name: prm.default for prm in law.parameters}
+        values = law.default_values()
         given[str(j + 1)] = {"positive": tuple(values["fr_pos"]), "negative": tuple(values["fr_neg"])}
     return KnownLaw(f"paper A Eq. 6 as parameter set {params} gives it", given,
                     float(section.get("stribeck_torque_unit_Nm", 1.0)))

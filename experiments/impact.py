@@ -459,9 +459,12 @@ def paper_rows(table: list[dict[str, Any]]) -> list[Any]:
             for claim, agrees, numbers in conclusions(table)]
 
 
+CLAIM_SCHEMES = {"1.": ("fb-cs-ic",), "2.": ("fb-js-ic",), "3.": ("pb-cs-ic", "pb-js-ic")}  # the schemes each names
+
+
 def hunting(table: list[dict[str, Any]], claim: str) -> str:
     """The runs of a claim's schemes whose force hunts against stiction (verdict stick-slip), as the reason."""
-    schemes = {"1.": ("fb-cs-ic",), "2.": ("fb-js-ic",), "3.": ("pb-cs-ic", "pb-js-ic")}.get(claim, ())
+    schemes = CLAIM_SCHEMES.get(claim, ())
     runs = [m for m in table if m["scheme"] in schemes and m["verdict"] == "stick-slip"]
     return " ".join(f"{m['scheme']} {'with' if m['friction_comp'] else 'without'} FC is neither settled nor "
                     f"oscillating: {m['verdict_reason']}." for m in runs)
@@ -470,7 +473,7 @@ def hunting(table: list[dict[str, Any]], claim: str) -> str:
 def early_divergence(table: list[dict[str, Any]], claim: str) -> str:
     """Which runs of the schemes a claim names went unstable before the reference reached the
     surface (so in free space, not through the contact)."""
-    schemes = {"1.": ("fb-cs-ic",), "2.": ("fb-js-ic",), "3.": ("pb-cs-ic", "pb-js-ic")}.get(claim, ())
+    schemes = CLAIM_SCHEMES.get(claim, ())
     early = [m for m in table if m["scheme"] in schemes and m["diverged"]
              and m.get("first_contact_s", math.inf) < m["reference_at_surface_s"] - 0.01]
     return "".join(f"{m['scheme']} {'with' if m['friction_comp'] else 'without'} FC diverges in free space (it "

@@ -50,7 +50,6 @@ def address(obj: Any) -> int:
     return ctypes.cast(obj, ctypes.c_void_p).value or 0
 
 
-
 def bind(version: int, functions: dict[str, Any], instance: int, in_vr: Any, n_in: int, inputs: Any,
          out_vr: Any, n_out: int, outputs: Any) -> tuple[functools.partial[int], CycleArgs] | None:
     """(``cycle(t, h)`` -> the index of the call the cycle stopped after, 3 when all ran; its

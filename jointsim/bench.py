@@ -306,13 +306,6 @@ def _label(options: dict[str, Any]) -> str:
     return options["method"] + (" + inlined parameters" if options.get("inline_parameters") else "")
 
 
-def _reseeded(d: Any, others: int = 2) -> list[dict[str, float]]:
-    """Run parameters giving every torque sensor of ``d`` another noise seed (``others`` sets)."""
-    seeds = {f"{path}.seed": float(d._leaf_block(path).values_with({})["seed"]) for path in d.plan(None).blocks
-             if path.endswith("/tsens")}
-    return [{name: seed + 97 * k for name, seed in seeds.items()} for k in range(1, others + 1)]
-
-
 def _realtime_candidates(d: Any, t_sim: float, t_acc: float, own: list[dict[str, Any]], fine: dict[str, Any],
                          figures: dict[str, dict[str, Any]]) -> list[tuple[float, dict[str, Any], dict[str, Any]]]:
     """(rate, options, accuracy gate) of each REALTIME_CANDIDATES configuration; each one's figures
@@ -360,7 +353,7 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     figures["collision_rk4.step_error"] = {
         "value": step_error, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at "
                                      f"half the step ({t_acc:g} s runs), on {step_worst or 'none'}"}
-    reseeded = [collision.metrics(d.simulate(native=True, t_end=t_acc, params=p), d) for p in _reseeded(d)]
+    reseeded = [collision.metrics(d.simulate(native=True, t_end=t_acc, params=p), d) for p in collision.other_seeds(d)]
     seed_error, seed_worst = max((tab4_deviation(r, default) for r in reseeded),
                                  key=lambda dev: dev[0] if np.isfinite(dev[0]) else -1.0)
     figures["collision_rk4.seed_spread"] = {

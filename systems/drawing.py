@@ -192,14 +192,12 @@ def dot_positions(nodes: Collection[str], edges: list[tuple[str, str, str, str]]
 def positions(lay: dict[str, Any], how: str = "auto") -> tuple[dict[str, Point], str, Splines]:
     """Box centres, the layout that gave them (``dot``, with ``auto`` when installed, or our layers)
     and the lines' routes (dot's; none from our layers: straight lines and arcs)."""
-    if how not in LAYOUTS:
-        from jointsim.components.block import ModelError
+    from jointsim.components.block import ModelError
 
+    if how not in LAYOUTS:
         raise ModelError(f"draw: layout '{how}' is not one of {', '.join(LAYOUTS)}")
     program = dot_program() if how != "layers" else None
     if how == "dot" and program is None:
-        from jointsim.components.block import ModelError
-
         raise ModelError("draw: layout='dot' needs graphviz's dot on PATH or `pip install graphviz-pure`")
     if program is not None:
         try:
@@ -287,20 +285,21 @@ def draw(diagram: DiagramLike, path: str | Path | None = None, collapse: Collaps
         color = OPENED if loop else "#8e5b2b" if kind == "flange" else "#2c3e50"
         look = {"arrowstyle": style, "mutation_scale": 8, "lw": 2.4 if kind == "flange" or loop else 0.9,
                 "color": color, "linestyle": "--" if loop else "-"}
-        route = splines.get((a, b, kind))
-        if route and len(route) >= 4 and (len(route) - 1) % 3 == 0:  # dot's B-spline, around the boxes
+        route = splines.get((a, b, kind), [])
+        if len(route) >= 4 and (len(route) - 1) % 3 == 0:  # dot's B-spline, around the boxes
             codes = [Curve.MOVETO] + [Curve.CURVE4] * (len(route) - 1)
             arrow = FancyArrowPatch(path=Curve(route, codes), **look)
-            start, end = route[len(route) // 2], route[len(route) // 2]
+            mid_x, mid_y = route[len(route) // 2]
+            label_at = (mid_x, mid_y + 0.08)
         else:
             arrow = FancyArrowPatch(start, end, connectionstyle="arc3,rad=0.0" if forward else "arc3,rad=0.35",
                                     **look)
+            label_at = ((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward else -0.35))
         arrow.set_gid(f"js-edge-{n}")
         titles[f"js-edge-{n}"] = "\n".join(connections[(a, b, kind)] or [f"{a} -> {b}"])
         ax.add_patch(arrow)
         text = f"{label} (opened: {loop})" if loop else label
-        ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + (0.08 if forward or route else -0.35), text,
-                fontsize=5.5, ha="center", color=OPENED if loop else "#7f8c8d")
+        ax.text(*label_at, text, fontsize=5.5, ha="center", color=OPENED if loop else "#7f8c8d")
     ax.set_xlim(min(xs) - 1.6, max(xs) + 1.6)
     ax.set_ylim(min(ys) - 1.6, max(ys) + 0.9)
     ax.set_axis_off()

@@ -48,6 +48,16 @@ class FrictionModel:
     parameters: tuple[Parameter, ...] = ()
     states: tuple[str, ...] = ()
     sticks = True  # static model: the harmonic drive applies the Karnopp stick logic
+    ripple_periods = 0.0  # position ripple periods per wave-generator turn (0: none)
+    ratio = 0.0  # the gear ratio the ripple turns with
+
+    def default_values(self) -> dict[str, Any]:
+        """The law's parameter values as built, by name."""
+        return {prm.name: prm.default for prm in self.parameters}
+
+    def ripple_wave(self, theta: Any) -> Any:
+        """sin(n N theta): the harmonic drive's position ripple (paper B Eq. 16's H(theta) per unit H)."""
+        return fastmath.sin(self.ripple_periods * self.ratio * theta)  # polynomial: evaluated per stage
 
     def kinetic(self, v: Any, p: dict[str, Any], ctx: Ctx) -> Any:
         return 0 * v
@@ -120,8 +130,6 @@ class CurveFriction(FrictionModel):
         self.parameters = (Parameter("fr_pos", tuple(pos), self.units, f"{names} for v > 0"),
                            Parameter("fr_neg", tuple(neg), self.units, f"{names} for v < 0"))
 
-    ripple_periods = 0.0  # position ripple per wave-generator turn (with_ripple)
-    ratio = 0.0
     level = ""  # the coefficient that is the curve's constant kinetic level (level_shift)
 
     def with_ripple(self, H: float, ratio: float, periods: float = 2.0) -> CurveFriction:
@@ -142,7 +150,7 @@ class CurveFriction(FrictionModel):
                              self.curve(v, *self.coefficient_values(p, -1)))
         if not self.ripple_periods:
             return curve
-        return curve + ca.sign(v) * p["fr_H"] * fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])
+        return curve + ca.sign(v) * p["fr_H"] * self.ripple_wave(ctx["theta"])
 
     def level_shift(self, values: dict[str, Any], delta: float) -> dict[str, Any]:
         """Run-time values with the kinetic level raised by ``delta`` [N.m] in both directions (a
@@ -267,7 +275,7 @@ class PaperBFriction(FrictionModel):
         """Y(v, tau, theta) as a 1 x 4 row (the adaptive compensator uses the same Y)."""
         sgn = ca.sign(v)
         load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
-        ripple = fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])  # polynomial: evaluated per stage
+        ripple = self.ripple_wave(ctx["theta"])
         return ca.horzcat(sgn, load * gaussian_stribeck(v, p["fr_vs"]) * sgn, v, ripple)
 
     def coefficients(self, p: dict[str, Any]) -> Any:
@@ -281,7 +289,7 @@ class PaperBFriction(FrictionModel):
 
     def breakaway(self, sign: int, p: dict[str, Any], ctx: Ctx) -> Any:
         load = 1 + p["fr_g1"] * ca.fabs(ctx["tau"])
-        ripple = p["fr_H"] * fastmath.sin(self.ripple_periods * self.ratio * ctx["theta"])
+        ripple = p["fr_H"] * self.ripple_wave(ctx["theta"])
         return ca.fmax(p["fr_a0"] + p["fr_a1"] * load + sign * ripple, 0)
 
 
