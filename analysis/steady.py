@@ -73,9 +73,29 @@ def steady_state(t: np.ndarray, y: np.ndarray, start: float, end: float | None =
                       f"outside +-{band:.3g} of {level:.4g} until t = {when:.4g} s (needs {min_window:g} s inside "
                       f"before {end:g} s); drift {drift:+.3g}/s")
     if abs(drift) * span > 0.5 * band:
+        later = _flat_from(tw, yw, first, min_window, 0.25 * band / span)
+        if later is not None:  # an approach inside the band, then flat: settled from there on
+            first, since = later, float(tw[later])
+            judged, drift = slice(first, None), _slope(tw[later:], yw[later:])
+    if abs(drift) * span > 0.5 * band:
         return Steady(nan, False, since, band, ripple, drift, level,
                       f"drifting {drift:+.3g}/s ({abs(drift) * span:.3g} over {span:.3g} s, band +-{band:.3g})")
     return Steady(float(np.mean(yw[judged])), True, since, band, ripple, drift, level, "")
+
+
+def _flat_from(t: np.ndarray, y: np.ndarray, first: int, min_window: float, rate: float) -> int | None:
+    """The earliest index after ``first`` from which the fitted slope to the end is below ``rate``
+    (the rate that would leave a quarter of the band over the whole in-band span, so a slow creep
+    stays a creep however short its tail), at least ``min_window`` before the end; None if none is."""
+    n = len(t)
+    # suffix sums of 1, t, y, t^2, t y give every tail's least-squares slope at once
+    sums = [np.cumsum(a[::-1])[::-1] for a in (np.ones(n), t, y, t * t, t * y)]
+    k, st, sy, stt, sty = (s[first:] for s in sums)
+    var = stt - st * st / k
+    slope = np.where(var > 0, (sty - st * sy / k) / np.where(var > 0, var, 1.0), 0.0)
+    long_enough = t[-1] - t[first:] >= min_window
+    ok = np.flatnonzero(long_enough & (np.abs(slope) <= rate))
+    return int(first + ok[0]) if ok.size else None
 
 
 def _slope(t: np.ndarray, y: np.ndarray) -> float:

@@ -19,7 +19,14 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import ContactPlane, ForcePulse, InclinedObject
 from jointsim.components.sources_task import Waypoints
-from jointsim.experiments.paper_b import JOINT_TERMS, LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
+from jointsim.experiments.paper_b import (
+    JOINT_TERMS,
+    LAW_OPTION,
+    build_arm_b,
+    energy_sections,
+    paper_b_energy,
+    stability_row,
+)
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
@@ -270,6 +277,16 @@ def _unsettled(m: dict[str, Any], check: str, what: str) -> str:
     return f"{what} ({detail})" if detail else what
 
 
+def _push_reason(m: dict[str, Any]) -> str:
+    """Why the push force is off F_cd: a box that slides below F_cd, or the drives holding the hold off it."""
+    if m["box_resistance_n"] < PAPER_TAB4["steady_force_n"]:
+        return (f"the box slides at its own resistance m g (mu cos b + sin b) = {m['box_resistance_n']:.3g} N "
+                f"(2 kg, mu {m.get('box_mu', float('nan')):.2g}, 0.1 rad: assumed, the paper gives none), below "
+                "F_cd, so the x hold never engages; the paper's object resisted more")
+    return ("the box is held (it resists with more than F_cd); the drives stick short of the held force and the "
+            "joint controllers' torque integrals (lam_i) wind them free, as on the table")
+
+
 def paper_rows(m: dict[str, Any]) -> list[Any]:
     """Tab. 4 figure by figure (one run: VDC with collision detection), verdicts computed."""
 
@@ -312,11 +329,8 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                             "isolated). The paper gives neither its approach speed nor the object's stiffness")),
             compare("push force on the box [N]", tab["steady_force_n"], m["push_force_n"], "within 1 N of F_cd",
                     within(tab["force_tolerance_n"]), "{:.3g}", settled=m["push_settled"],
-                    doubt="the push force did not settle", marginal=_seed_doubt(m, "push_force_n", "{:.3g} N"),
-                    reason=(f"the box slides at its own resistance m g (mu cos b + sin b) = "
-                            f"{m['box_resistance_n']:.3g} N (2 kg, mu {m.get('box_mu', float('nan')):.2g}, 0.1 rad: "
-                            "assumed, the paper gives none), below F_cd, so the x hold never engages; the paper's "
-                            "object resisted more")),
+                    doubt=_unsettled(m, "push_force", "the push force did not settle"),
+                    marginal=_seed_doubt(m, "push_force_n", "{:.3g} N"), reason=_push_reason(m)),
             _hold_row(m)]
     no_moment = m["moment_applied_nm"] < 1e-9
     rows.append(compare("steady-state moment error Ry [N m]", 0.5, m["steady_moment_error_nm"], "<= paper",
@@ -324,6 +338,7 @@ def paper_rows(m: dict[str, Any]) -> list[Any]:
                         doubt=_unsettled(m, "steady_moment_error", "the moment estimate did not settle"),
                         marginal=("no moment reaches the tool (the table and the box press through the tool "
                                   "point): the figure is the estimate's error about a true 0") if no_moment else ""))
+    rows.append(stability_row(m))
     return rows
 
 

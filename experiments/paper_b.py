@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from jointsim.analysis.energy import audited, energy_balance, markdown_table, virtual_power_flows
+from jointsim.analysis.paper_table import PaperRow
+from jointsim.analysis.vdc_stability import virtual_power_stability
 from jointsim.components.basic import Demux
 from jointsim.components.block import Block, ModelError, suggest
 from jointsim.components.control.cartesian_b import LAWS, CartesianImpedanceB, TaskKinematics
@@ -111,6 +113,9 @@ def paper_b_energy(result: Any, diagram: Diagram) -> dict[str, Any]:
     """The energy balance of an audited run and paper B's virtual power flows at the joint cuts."""
 
     out: dict[str, Any] = {"virtual_power": virtual_power_flows(result)}
+    vdc = diagram._leaf_block("cart").law == "vdc"
+    out["virtual_power_stability"] = virtual_power_stability(result, diagram) if vdc else {
+        "holds": None, "scope": "not a VDC run: Eq. 20-23 are VDC's argument"}
     if audited(diagram):
         out["energy_balance"] = energy_balance(result, diagram).as_json()
     return out
@@ -131,4 +136,33 @@ def energy_sections(rows: list[dict[str, Any]], label: Any) -> str:
         if vp:
             text += (f"| {label(r)} | " + " | ".join(f"{e:.4g}" for e in vp["joint_virtual_energy_j"])
                      + f" | {max(vp['peak_virtual_power_w']):.3g} |\n")
+    checked = [(label(r), r["virtual_power_stability"]) for r in rows
+               if r.get("virtual_power_stability", {}).get("holds") is not None]
+    if checked:
+        text += ("\n## The links' part of V (paper B Eq. 20-23)\n\n"
+                 "V_L = 1/2 e^T M(q) e + 1/2 dx~^T K dx~ (e = dq_r - dq, dx~ = x - x_pg); its rate against "
+                 "sum p_i - dx~^T D dx~ + P_env over 10 ms windows, within a tolerance from the record step, the "
+                 "5 kHz hold and the encoders (analysis.vdc_stability). W_A, W_B: the virtual power flows into "
+                 "each link at its joint frame and out at its end frame, integrated. The joints' part of V "
+                 "(motor, spring and controller energies) is not checked.\n\n"
+                 "| run | holds | worst excess [W] | tolerance there [W] | at [s] | W_A [J] | W_B [J] |"
+                 " impedance dissipation [J] | environment [J] |\n" + "|---" * 9 + "|\n")
+        for name, v in checked:
+            flows = [" / ".join(f"{w:.3g}" for w in v[k]) for k in ("W_A_j", "W_B_j")]
+            text += (f"| {name} | {'yes' if v['holds'] else '**no**'} | {v['worst_excess_w']:.3g} | "
+                     f"{v['tolerance_w']:.3g} | {v['at_s']:.4g} | {flows[0]} | {flows[1]} | "
+                     f"{v['impedance_dissipation_j']:.4g} | {v['environment_j']:.4g} |\n")
     return text
+
+
+def stability_row(m: dict[str, Any]) -> PaperRow:
+    """Paper B's stability claim (Eq. 23) against the links' part of V along this run."""
+    v = m.get("virtual_power_stability", {})
+    figure = "links' V (Eq. 20-23): dV/dt <= -dx~^T D dx~ + environment power [worst excess, W]"
+    if v.get("holds") is None:
+        return PaperRow(figure, "holds", "not measured", "within the tolerance", None, v.get("scope", ""))
+    ours = f"{v['worst_excess_w']:.3g} (tolerance {v['tolerance_w']:.3g} at {v['at_s']:.4g} s)"
+    why = "" if v["holds"] else (f"the links' V rises faster than its bound at {v['at_s']:.4g} s: a required "
+                                 "acceleration that is not the rate of the required speed, or a term of ours")
+    return PaperRow(figure, "holds (asymptotically stable)", ours, "within the tolerance", bool(v["holds"]),
+                    why + ("" if not v["holds"] else "the joints' part of V is not checked"))

@@ -21,7 +21,14 @@ from jointsim.components.control.cartesian_b import TaskAcceleration
 from jointsim.components.control.impedance import TaskPosition, TaskVelocity
 from jointsim.components.physics import Baffle
 from jointsim.components.sources_task import VectorSine
-from jointsim.experiments.paper_b import JOINT_TERMS, LAW_OPTION, build_arm_b, energy_sections, paper_b_energy
+from jointsim.experiments.paper_b import (
+    JOINT_TERMS,
+    LAW_OPTION,
+    build_arm_b,
+    energy_sections,
+    paper_b_energy,
+    stability_row,
+)
 from jointsim.systems.arm import flexible_arm
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
@@ -135,7 +142,8 @@ def paper_rows(v: dict[str, Any], c: dict[str, Any]) -> list[Any]:
                     "within 2 mm", within(2.0), "{:.3g}",
                     reason="the tool presses into the 2e5 N/m baffle and the arm's compliance adds to it"),
             larger("leaving_bias_m", "bias when leaving the plane [mm]"),
-            larger("dither_rms_m", "dithering at high acceleration (rms above 5 Hz) [mm]")]
+            larger("dither_rms_m", "dithering at high acceleration (rms above 5 Hz) [mm]"),
+            stability_row(v)]
 
 
 def _claim(v: dict[str, Any], c: dict[str, Any], key: str, text: str) -> str:

@@ -14,7 +14,9 @@ Per task axis (x, y, z, Ry), at the Cartesian rate:
   (Eq. 26 at rest), latched at detection (``latch`` = 1; re-solving it every cycle from the
   measured pose lets the hold chase an axis that yields, e.g. the tool pushed away in free space,
   without end) and low-pass filtered; c follows the collision flag through a third-order filter,
-  so x_pg, dx_pg and ddx_pg stay continuous and bounded. Without collision c = 0: x_pg = x_d.
+  so x_pg, dx_pg and ddx_pg stay continuous and bounded, and ddx_pg is the rate of dx_pg (its
+  c ddx_h term included: VDC's feedforward and paper B Eq. 20-23 need it). Without collision
+  c = 0: x_pg = x_d.
 """
 
 from __future__ import annotations
@@ -65,16 +67,17 @@ class PathGenerator(Block):
         self.add_output("collision", None, size=m, description="collision flag per axis")
         self.add_output("f_mean", None, size=m, description="windowed mean of f_hat (Eq. 25)")
         self.add_state("buffer", None, size=m * self.n_window, recorded=False)  # f_mean is the output
-        for state in ("flag", "c", "dc", "ddc", "x_h", "dx_h", "x_lock"):  # x_lock: the pose latched at detection
+        # x_lock: the pose latched at detection; ddx_h: the holding target's acceleration (in ddx_pg)
+        for state in ("flag", "c", "dc", "ddc", "x_h", "dx_h", "ddx_h", "x_lock"):
             self.add_state(state, None, size=m)
         self.add_state("started", None)  # the holding target starts at the first measured pose
 
     def _pg(self, x: SymDict, u: SymDict) -> dict[str, Any]:
         c, dc, ddc = x["c"], x["dc"], x["ddc"]
-        xh, dxh = x["x_h"], x["dx_h"]
+        xh, dxh, ddxh = x["x_h"], x["dx_h"], x["ddx_h"]
         x_pg = (1 - c) * u["x_d"] + c * xh
         dx_pg = (1 - c) * u["dx_d"] + c * dxh + dc * (xh - u["x_d"])
-        ddx_pg = (1 - c) * u["ddx_d"] + 2 * dc * (dxh - u["dx_d"]) + ddc * (xh - u["x_d"])
+        ddx_pg = (1 - c) * u["ddx_d"] + c * ddxh + 2 * dc * (dxh - u["dx_d"]) + ddc * (xh - u["x_d"])
         return {"x_pg": x_pg, "dx_pg": dx_pg, "ddx_pg": ddx_pg}
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
@@ -119,5 +122,5 @@ class PathGenerator(Block):
         ddxh = wh**2 * (target - xh) - 2 * wh * dxh
         dxh1 = dxh + ts * ddxh
         return {"buffer": buf, "flag": flag, "c": c1, "dc": dc1, "ddc": ddc1, "x_h": xh + ts * dxh1,
-                "dx_h": dxh1, "x_lock": lock,
+                "dx_h": dxh1, "ddx_h": ddxh, "x_lock": lock,
                 "started": 1}

@@ -172,6 +172,31 @@ class VDCChain:
             FB = ca.mtimes(self._joint_transform(i, q), FA)  # F_B(i-1)
         return ca.vertcat(*tau)
 
+    def link_flows(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip_r: Any, ddq: Any, F_tip: Any,
+                   g: Any) -> tuple[list[Any], list[Any], Any]:
+        """Paper B Eq. 21-22: the virtual power flows W_A(i) = (V_rA - V_A)^T (F_rA - F_A) into link i
+        at its joint frame and W_B(i) out of it at its end frame, comparing the required motion and
+        wrenches (dq_r, ddq_r, tip F_tip_r) with the actual ones (dq, ddq, the tip wrench F_tip the
+        arm exerts, both in B(n)); and sum_i -dV_i^T (V_i x*) M_i dV_i, the rate of the links' kinetic
+        error energy that our Coriolis form V x* M V_r leaves (Zhu's skew-symmetric one has none)."""
+        V, Vr = self.twists(q, dq), self.twists(q, dq_r)
+        dV = ca.jtimes(ca.vertcat(*V), q, dq) + ca.jtimes(ca.vertcat(*V), dq, ddq)
+        dVr = ca.jtimes(ca.vertcat(*Vr), q, dq) + ca.jtimes(ca.vertcat(*Vr), dq_r, ddq_r)
+        G = self.gravity_twists(q, g)
+        FB, FB_r = F_tip, F_tip_r
+        W_A, W_B, coriolis = [None] * self.n, [None] * self.n, 0
+        for i in reversed(range(self.n)):
+            M, cross, err = self.M_A[i], cross_force(V[i]), Vr[i] - V[i]
+            FA = ca.mtimes(M, dV[6 * i: 6 * i + 6]) + ca.mtimes(cross, ca.mtimes(M, V[i])) + ca.mtimes(M, G[i])
+            FA_r = ca.mtimes(M, dVr[6 * i: 6 * i + 6]) + ca.mtimes(cross, ca.mtimes(M, Vr[i])) + ca.mtimes(M, G[i])
+            FA, FA_r = FA + ca.mtimes(self.outward[i], FB), FA_r + ca.mtimes(self.outward[i], FB_r)
+            W_B[i] = ca.dot(ca.mtimes(self.outward[i].T, err), FB_r - FB)
+            W_A[i] = ca.dot(err, FA_r - FA)
+            coriolis -= ca.dot(err, ca.mtimes(cross, ca.mtimes(M, err)))
+            U = self._joint_transform(i, q)
+            FB, FB_r = ca.mtimes(U, FA), ca.mtimes(U, FA_r)
+        return W_A, W_B, coriolis
+
     def matrix_form(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
         """The same law in joint-space matrices: sum_i J_i^T (M_i (J_i ddq_r + dJ_i dq_r)
         + (J_i dq) x* M_i J_i dq_r + M_i G_i) + J_tip^T F_tip, with J_i the body Jacobian of A(i)."""

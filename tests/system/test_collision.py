@@ -72,7 +72,7 @@ def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
     r, d = runs[True]
     m = collision.metrics(r, d)
     rows = {row.figure: row for row in collision.paper_rows(m)}
-    assert len(rows) == 10 and rows["joint control cycle [us]"].agrees and rows["Cartesian control cycle [us]"].agrees
+    assert len(rows) == 11 and rows["joint control cycle [us]"].agrees and rows["Cartesian control cycle [us]"].agrees
     force = rows["steady-state force error on the table [N]"]
     assert force.agrees == (abs(m["steady_force_n"] - 10.0) <= 1.0)
     assert float(force.ours) == pytest.approx(abs(m["steady_force_n"] - 10.0), abs=1e-3)
@@ -82,7 +82,8 @@ def test_tab4_table_is_computed_and_its_verdicts_follow_from_the_numbers(runs):
     if m["moment_settled"]:
         assert moment.agrees == (m["steady_moment_error_nm"] <= 0.5) and "no moment reaches the tool" in moment.reason
     else:
-        assert moment.agrees is False and "did not settle" in moment.reason and "drifting" in moment.reason
+        judged = m["checks"]["steady_moment_error"]  # the first window that did not settle, with its reason
+        assert moment.agrees is False and "did not settle" in moment.reason and judged["reason"] in moment.reason
     md = collision.markdown([m])
     assert "| force overshoot [%] | 20 |" in md and "comparable figures agree" in md
 

@@ -41,3 +41,15 @@ def test_too_short_and_not_finite_are_said():
     y = np.ones_like(T)
     y[2000:] = np.nan
     assert "not finite" in steady_state(T, y, 0.0).reason
+
+
+def test_a_slow_approach_inside_the_band_settles_where_it_turns_flat():
+    """The held push force of paper B 6.4: 9.5 N rising to 10.1 N inside the +-10 % band over 2 s, then
+    flat for 3 s. Settled from where the rest is flat, at the flat level; a creep at the same rate all
+    the way (no flat end) stays a trend however late one starts."""
+    t = np.arange(20.0, 25.0, 1e-3)
+    y = np.where(t < 22.0, 9.5 + 0.3 * (t - 20.0), 10.1)
+    s = steady_state(t, y, 20.0, rel_band=0.1, min_window=2.0)
+    assert s.settled and 20.5 < s.since_s <= 22.0 and s.value == pytest.approx(10.1, abs=0.1)
+    creep = steady_state(t, 9.5 + 0.12 * (t - 20.0), 20.0, rel_band=0.1, min_window=2.0)
+    assert not creep.settled and "drifting" in creep.reason

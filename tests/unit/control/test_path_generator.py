@@ -69,3 +69,28 @@ def test_re_solving_eq26_each_cycle_chases_a_yielding_pose():
     s.run(x, 1.0)
     y = s.run(x + np.array([0, 0, 0.01, 0]), 1.0)
     assert y["collision"][2] == 1 and abs(K_Z * (x[2] + 0.01 - y["x_pg"][2]) - F_CD) < 1e-3
+
+
+def test_the_generated_acceleration_is_the_rate_of_the_generated_speed_through_a_hold_and_release():
+    """VDC's feedforward M ddq_r is only the rate of M dq_r when ddx_pg is the rate of dx_pg (paper B
+    Eq. 20-23 need it). At release the holding target jumps to the pose, so x_h accelerates at
+    w_hold^2 x F_cd/K (about 7 m/s2) while the blend c is still near 1: omitting c ddx_h left that out
+    of ddx_pg and put 1.7 W into V at the table's release in the collision run."""
+    pg = PathGenerator("pg", size=1, window=1e-3)
+    model, p, x, h = pg.model, pg.parameter_vector, pg.state_start(), pg.sample_period
+    sl = model.y_layout.slices
+    w = np.pi / 1.5  # the reference presses 15 mm into a wall at 5 mm and comes back out
+    rows = []
+    for k in range(int(1.5 / h)):
+        t = k * h
+        xd, dxd, ddxd = 0.02 * np.sin(w * t) ** 2, 0.02 * w * np.sin(2 * w * t), 0.04 * w * w * np.cos(2 * w * t)
+        xm, dxm = (xd, dxd) if xd < 0.005 else (0.005, 0.0)
+        u = np.array([xd, dxd, ddxd, xm, dxm])
+        y = np.asarray(model.out(t, x, u, p)).ravel()
+        rows.append((y[sl["dx_pg"]][0], y[sl["ddx_pg"]][0], y[sl["collision"]][0]))
+        x = np.asarray(model.dyn(t, x, u, p)).ravel()
+    dx_pg, ddx_pg, flag = np.array(rows).T
+    assert flag.max() == 1 and flag[-1] == 0  # held, then released
+    rate = np.diff(dx_pg) / h
+    assert np.max(np.abs(ddx_pg)) > 5.0  # the release's acceleration is there
+    assert np.max(np.abs(rate - ddx_pg[1:])) < 0.01  # and it is the speed's rate, step by step
