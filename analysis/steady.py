@@ -84,7 +84,7 @@ def steady_state(t: np.ndarray, y: np.ndarray, start: float, end: float | None =
 
 
 def _flat_from(t: np.ndarray, y: np.ndarray, first: int, min_window: float, rate: float) -> int | None:
-    """The earliest index after ``first`` from which the fitted slope to the end is below ``rate``
+    """The earliest index after ``first`` from which the fitted slope of every tail is below ``rate``
     (the rate that would leave a quarter of the band over the whole in-band span, so a slow creep
     stays a creep however short its tail), at least ``min_window`` before the end; None if none is."""
     n = len(t)
@@ -94,8 +94,9 @@ def _flat_from(t: np.ndarray, y: np.ndarray, first: int, min_window: float, rate
     var = stt - st * st / k
     slope = np.where(var > 0, (sty - st * sy / k) / np.where(var > 0, var, 1.0), 0.0)
     long_enough = t[-1] - t[first:] >= min_window
-    ok = np.flatnonzero(long_enough & (np.abs(slope) <= rate))
-    return int(first + ok[0]) if ok.size else None
+    steep = np.flatnonzero(long_enough & (np.abs(slope) > rate))
+    start = steep[-1] + 1 if steep.size else 0  # every later tail flat too: a ringing signal's lucky phase is not
+    return int(first + start) if start < len(long_enough) and long_enough[start] else None
 
 
 def _slope(t: np.ndarray, y: np.ndarray) -> float:

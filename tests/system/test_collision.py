@@ -168,3 +168,22 @@ def test_a_tab4_figure_that_moves_under_other_noise_seeds_is_marked_marginal():
     d = collision.build(t_end=0.01)
     seeds = collision.other_seeds(d)
     assert len(seeds) == 2 and all(k.endswith("/tsens.seed") for k in seeds[0]) and len(seeds[0]) == 4
+
+
+def test_the_links_part_of_v_stays_within_its_bound_through_touch_hold_and_release():
+    """Paper B Eq. 20-23 along the VDC run through the table's touch, hold and release (12.55 s): the
+    links' V rises no faster than the joints' virtual power - dx~^T D dx~ + the environment's power,
+    within the tolerance. Before ddx_pg carried c ddx_h it broke that bound by 1.6 W at the release.
+    The virtual power flows telescope (Eq. 22): W_A(1) + sum (W_A(i) - W_B(i-1)) is the joints' virtual
+    power, and what leaves at the tip (W_B(4)) nearly matches it (the links' kinetic error energy stored
+    at 13 s, a few %, is the difference)."""
+    d = collision.build(t_end=13.0)
+    m = collision.metrics(d.simulate(native=True), d)
+    v = m["virtual_power_stability"]
+    assert v["holds"] and v["worst_excess_w"] <= v["tolerance_w"] < 0.05
+    W_A, W_B = v["W_A_j"], v["W_B_j"]
+    telescoped = W_A[0] + sum(W_A[i] - W_B[i - 1] for i in range(1, 4))
+    assert telescoped == pytest.approx(v["joint_virtual_power_j"], rel=0.01)
+    assert W_B[-1] == pytest.approx(v["joint_virtual_power_j"], rel=0.1) and abs(W_B[-1]) > 1e-3
+    row = next(r for r in collision.paper_rows(m) if r.figure.startswith("links' V"))
+    assert row.agrees and "joints' part of V is not checked" in row.reason
