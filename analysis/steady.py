@@ -74,12 +74,11 @@ def steady_state(t: np.ndarray, y: np.ndarray, start: float, end: float | None =
                       f"before {end:g} s); drift {drift:+.3g}/s")
     if abs(drift) * span > 0.5 * band:
         later = _flat_from(tw, yw, first, min_window, 0.25 * band / span)
-        if later is not None:  # an approach inside the band, then flat: settled from there on
-            first, since = later, float(tw[later])
-            judged, drift = slice(first, None), _slope(tw[later:], yw[later:])
-    if abs(drift) * span > 0.5 * band:
-        return Steady(nan, False, since, band, ripple, drift, level,
-                      f"drifting {drift:+.3g}/s ({abs(drift) * span:.3g} over {span:.3g} s, band +-{band:.3g})")
+        if later is None:
+            return Steady(nan, False, since, band, ripple, drift, level,
+                          f"drifting {drift:+.3g}/s ({abs(drift) * span:.3g} over {span:.3g} s, band +-{band:.3g})")
+        # an approach inside the band, then flat: settled from there on
+        since, judged, drift = float(tw[later]), slice(later, None), _slope(tw[later:], yw[later:])
     return Steady(float(np.mean(yw[judged])), True, since, band, ripple, drift, level, "")
 
 

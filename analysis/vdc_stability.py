@@ -16,7 +16,7 @@ The joints' part of Eq. 20 (motor kinetic, spring and controller energies) is no
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import casadi as ca
@@ -38,8 +38,7 @@ class Bound:
     at_s: float
 
     def as_json(self) -> dict[str, Any]:
-        return {"holds": self.holds, "worst_excess_w": self.worst_excess_w, "tolerance_w": self.tolerance_w,
-                "at_s": self.at_s}
+        return asdict(self)
 
 
 def judge(t: np.ndarray, V: np.ndarray, bound_w: np.ndarray, hold_j: np.ndarray, window: float = WINDOW_S) -> Bound:
@@ -104,7 +103,7 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
     q, dq, dq_r, ddq_r, tau_r = (result[s] for s in ("arm.q", "arm.dq", "cart.dq_r", "cart.ddq_r", "cart.tau_r"))
     tau = np.column_stack([result[f"joint{i + 1}/spring.tau"] for i in range(n)])
     wrench = result["env_sum.y"] if "env_sum.y" in result else np.zeros((len(t), 6))
-    jump = np.vstack([np.zeros((1, n)), np.diff(dq_r, axis=0)])
+    jump = np.diff(dq_r, axis=0, prepend=dq_r[:1])  # since the previous record
     encoder = result.block_values(diagram, "enc_q")
     resolution = 2 * np.pi / float(np.ravel(encoder["counts"])[0]) / float(np.ravel(encoder["ratio"])[0])
     fn = _link_terms(arm, K, D, resolution).map(len(t))
@@ -114,7 +113,7 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
         np.ravel(a) for a in (V, cut, damping, env, coriolis, stored, quantised))
     record_step = float(np.median(np.diff(t)))
     cart_period = diagram._leaf_block("cart").sample_period
-    held_torque = np.abs(np.sum((dq_r - dq) * np.vstack([np.zeros((1, n)), np.diff(tau_r, axis=0)]), axis=1))
+    held_torque = np.abs(np.sum((dq_r - dq) * np.diff(tau_r, axis=0, prepend=tau_r[:1]), axis=1))
     # per record interval: the change of dq_r spread over its samples, the held torque, the encoders
     hold = stored * (cart_period / record_step) + 0.5 * cart_period * held_torque + quantised * record_step
     verdict = judge(t, V, cut + damping + env, hold)

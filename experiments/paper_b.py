@@ -162,7 +162,7 @@ def stability_row(m: dict[str, Any]) -> PaperRow:
     if v.get("holds") is None:
         return PaperRow(figure, "holds", "not measured", "within the tolerance", None, v.get("scope", ""))
     ours = f"{v['worst_excess_w']:.3g} (tolerance {v['tolerance_w']:.3g} at {v['at_s']:.4g} s)"
-    why = "" if v["holds"] else (f"the links' V rises faster than its bound at {v['at_s']:.4g} s: a required "
-                                 "acceleration that is not the rate of the required speed, or a term of ours")
-    return PaperRow(figure, "holds (asymptotically stable)", ours, "within the tolerance", bool(v["holds"]),
-                    why + ("" if not v["holds"] else "the joints' part of V is not checked"))
+    why = "the joints' part of V is not checked" if v["holds"] else (
+        f"the links' V rises faster than its bound at {v['at_s']:.4g} s: a required acceleration that is not the "
+        "rate of the required speed, or a term of ours")
+    return PaperRow(figure, "holds (asymptotically stable)", ours, "within the tolerance", bool(v["holds"]), why)

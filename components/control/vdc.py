@@ -156,18 +156,28 @@ class VDCChain:
             self._fn = ca.Function("vdc_tau", args, [self._recursion(*args)])
         return self._fn(q, dq, dq_r, ddq_r, F_tip, g)
 
+    def _twists_and_rates(self, q: Any, dq: Any, s: Any, ds: Any) -> tuple[Any, Any]:
+        """The stacked twists for joint speeds ``s`` and their exact time derivative, q moving with dq
+        and s with ds."""
+        V = ca.vertcat(*self.twists(q, s))
+        return V, ca.jtimes(V, q, dq) + ca.jtimes(V, s, ds)
+
+    def _joint_wrench(self, i: int, V_i: Any, v: Any, dv: Any, G_i: Any, FB: Any) -> Any:
+        """F_A(i) = M_i dv + V_i x* M_i v + M_i G_i + U F_B(i) (Eq. 9-10) for body twist ``v`` and its
+        rate ``dv`` (the required ones: VDC; the actual ones: the wrench the link really carries)."""
+        M = self.M_A[i]
+        f = ca.mtimes(M, dv) + ca.mtimes(cross_force(V_i), ca.mtimes(M, v)) + ca.mtimes(M, G_i)  # Eq. 10
+        return f + ca.mtimes(self.outward[i], FB)  # Eq. 9
+
     def _recursion(self, q: Any, dq: Any, dq_r: Any, ddq_r: Any, F_tip: Any, g: Any) -> Any:
         V = self.twists(q, dq)
-        Vr = ca.vertcat(*self.twists(q, dq_r))
-        dVr = ca.jtimes(Vr, q, dq) + ca.jtimes(Vr, dq_r, ddq_r)  # exact time derivative of V_r
+        Vr, dVr = self._twists_and_rates(q, dq, dq_r, ddq_r)  # exact time derivative of V_r
         G = self.gravity_twists(q, g)
         FB = F_tip
         tau = [None] * self.n
         for i in reversed(range(self.n)):
-            M = self.M_A[i]
-            vr, dvr = Vr[6 * i: 6 * i + 6], dVr[6 * i: 6 * i + 6]
-            f_r = ca.mtimes(M, dvr) + ca.mtimes(cross_force(V[i]), ca.mtimes(M, vr)) + ca.mtimes(M, G[i])  # Eq. 10
-            FA = f_r + ca.mtimes(self.outward[i], FB)  # Eq. 9
+            part = slice(6 * i, 6 * i + 6)
+            FA = self._joint_wrench(i, V[i], Vr[part], dVr[part], G[i], FB)
             tau[i] = ca.dot(self._axis_twist(i), FA)  # Eq. 11
             FB = ca.mtimes(self._joint_transform(i, q), FA)  # F_B(i-1)
         return ca.vertcat(*tau)
@@ -179,20 +189,19 @@ class VDCChain:
         wrenches (dq_r, ddq_r, tip F_tip_r) with the actual ones (dq, ddq, the tip wrench F_tip the
         arm exerts, both in B(n)); and sum_i -dV_i^T (V_i x*) M_i dV_i, the rate of the links' kinetic
         error energy that our Coriolis form V x* M V_r leaves (Zhu's skew-symmetric one has none)."""
-        V, Vr = self.twists(q, dq), self.twists(q, dq_r)
-        dV = ca.jtimes(ca.vertcat(*V), q, dq) + ca.jtimes(ca.vertcat(*V), dq, ddq)
-        dVr = ca.jtimes(ca.vertcat(*Vr), q, dq) + ca.jtimes(ca.vertcat(*Vr), dq_r, ddq_r)
+        V, dV = self._twists_and_rates(q, dq, dq, ddq)
+        Vr, dVr = self._twists_and_rates(q, dq, dq_r, ddq_r)
         G = self.gravity_twists(q, g)
         FB, FB_r = F_tip, F_tip_r
         W_A, W_B, coriolis = [None] * self.n, [None] * self.n, 0
         for i in reversed(range(self.n)):
-            M, cross, err = self.M_A[i], cross_force(V[i]), Vr[i] - V[i]
-            FA = ca.mtimes(M, dV[6 * i: 6 * i + 6]) + ca.mtimes(cross, ca.mtimes(M, V[i])) + ca.mtimes(M, G[i])
-            FA_r = ca.mtimes(M, dVr[6 * i: 6 * i + 6]) + ca.mtimes(cross, ca.mtimes(M, Vr[i])) + ca.mtimes(M, G[i])
-            FA, FA_r = FA + ca.mtimes(self.outward[i], FB), FA_r + ca.mtimes(self.outward[i], FB_r)
+            part = slice(6 * i, 6 * i + 6)
+            v, err = V[part], Vr[part] - V[part]
+            FA = self._joint_wrench(i, v, v, dV[part], G[i], FB)
+            FA_r = self._joint_wrench(i, v, Vr[part], dVr[part], G[i], FB_r)
             W_B[i] = ca.dot(ca.mtimes(self.outward[i].T, err), FB_r - FB)
             W_A[i] = ca.dot(err, FA_r - FA)
-            coriolis -= ca.dot(err, ca.mtimes(cross, ca.mtimes(M, err)))
+            coriolis -= ca.dot(err, ca.mtimes(cross_force(v), ca.mtimes(self.M_A[i], err)))
             U = self._joint_transform(i, q)
             FB, FB_r = ca.mtimes(U, FA), ca.mtimes(U, FA_r)
         return W_A, W_B, coriolis

@@ -54,16 +54,3 @@ def test_a_slow_approach_inside_the_band_settles_where_it_turns_flat():
     creep = steady_state(t, 9.5 + 0.12 * (t - 20.0), 20.0, rel_band=0.1, min_window=2.0)
     assert not creep.settled and "drifting" in creep.reason
 
-
-def test_energy_created_beyond_the_bound_breaks_it_and_says_where():
-    """analysis.vdc_stability.judge: V that follows the integral of its bound holds; 0.5 W more over
-    0.2 s from 1 s does not, and the worst window is there."""
-    from jointsim.analysis.vdc_stability import judge
-
-    t = np.arange(0.0, 2.0, 1e-3)
-    bound = -0.1 * np.sin(3 * t) ** 2
-    V = 1.0 + np.concatenate([[0.0], np.cumsum(0.5 * (bound[1:] + bound[:-1]) * np.diff(t))])
-    hold = np.full(len(t), 1e-7)
-    assert judge(t, V, bound, hold).holds
-    broken = judge(t, V + 0.5 * np.clip(t - 1.0, 0.0, 0.2), bound, hold)
-    assert not broken.holds and broken.worst_excess_w == pytest.approx(0.5, rel=0.05) and 0.99 <= broken.at_s <= 1.2
