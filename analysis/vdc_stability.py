@@ -91,6 +91,13 @@ def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, resolution: float) -> ca
     return ca.Function("vdc_link_terms", [q, dq, dq_r, ddq_r, tau_r, tau, f, x_pg, dx_pg, jump], outs)
 
 
+def _tool_wrench(result: Any, diagram: Any) -> np.ndarray:
+    """The wrench on the tool as the arm received it: the signal driving ``arm.f_ext`` (one environment
+    block's, or their sum), zero when nothing drives it."""
+    source = next((c for c in diagram.flatten().connections if (c.dst, c.dst_port) == ("arm", "f_ext")), None)
+    return result[f"{source.src}.{source.src_port}"] if source else np.zeros((len(result.time), 6))
+
+
 def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
     """Eq. 20-23 for the links along a VDC run: whether dV_L/dt <= sum p_i - dx~^T D dx~ + P_env holds
     within the tolerance, the worst window's excess and tolerance, the W_A / W_B flows per link
@@ -102,7 +109,7 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
     t = result.time
     q, dq, dq_r, ddq_r, tau_r = (result[s] for s in ("arm.q", "arm.dq", "cart.dq_r", "cart.ddq_r", "cart.tau_r"))
     tau = np.column_stack([result[f"joint{i + 1}/spring.tau"] for i in range(n)])
-    wrench = result["env_sum.y"] if "env_sum.y" in result else np.zeros((len(t), 6))
+    wrench = _tool_wrench(result, diagram)
     jump = np.diff(dq_r, axis=0, prepend=dq_r[:1])  # since the previous record
     encoder = result.block_values(diagram, "enc_q")
     resolution = 2 * np.pi / float(np.ravel(encoder["counts"])[0]) / float(np.ravel(encoder["ratio"])[0])

@@ -30,3 +30,14 @@ def test_with_the_path_generator_vdc_follows_better_and_dithers_less(runs):
     assert v["collision_detection"] and c["collision_detection"]
     assert v["free_tracking_rms_m"] < 0.5 * c["free_tracking_rms_m"] and v["free_tracking_rms_m"] < 3e-3
     assert v["dither_rms_m"] < c["dither_rms_m"]
+
+
+def test_the_links_part_of_v_holds_through_the_baffle_impacts(runs):
+    """Paper B Eq. 20-23 on a diagram with one environment block (the baffle drives arm.f_ext itself, no
+    sum): its power must enter the bound, or every impact breaks it (by 16 W at 7.26 s). The curtailed
+    law is not VDC: no verdict, and its row says so."""
+    v = runs["vdc"][0]["virtual_power_stability"]
+    assert v["holds"] and v["worst_excess_w"] <= v["tolerance_w"]
+    assert v["environment_j"] != 0.0
+    curtailed = runs["curtailed"][0]["virtual_power_stability"]
+    assert curtailed["holds"] is None and "not a VDC run" in curtailed["scope"]
