@@ -315,8 +315,15 @@ def frequency_response(L: Linearization, omega: np.ndarray) -> np.ndarray:
 
 
 def _grid(L: Linearization) -> np.ndarray:
+    """A log grid from 1e-3 rad/s, or lower: two decades below the slowest pole that the Nyquist count
+    takes as at the origin without being exactly there (within 1e-5 of z = 1), so that the low end sees
+    it as an integrator, its phase whole."""
     top = math.pi / L.dt * (1 - 1e-6) if L.dt else 1e6
-    return np.logspace(-3, math.log10(top), 4000)
+    poles = np.diag(L.schur[0]) if L.A.size else np.zeros(0)  # the eigenvalues, from the Schur form
+    s = np.abs(np.log(poles[np.abs(poles - 1) <= 1e-5]) / L.dt) if L.dt else np.abs(poles[np.abs(poles) <= 1e-5])
+    slow = s[s > 1e-9]
+    low = min(1e-3, 0.01 * float(slow.min())) if slow.size else 1e-3
+    return np.logspace(math.log10(low), math.log10(top), 4000)
 
 
 def response_grid(L: Linearization, max_step_deg: float = 20.0, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:

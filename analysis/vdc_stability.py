@@ -1,17 +1,28 @@
-"""Paper B's stability argument (Eq. 20-23) checked along a run of the VDC arm, for the links.
+"""Paper B's stability argument (Eq. 20-23) checked along a run of the VDC arm: the links and the joints.
 
-The links' part of the non-negative function of Eq. 20:
-V_L = sum_i 1/2 (V_rA(i) - V_A(i))^T M_i (V_rA(i) - V_A(i)) + 1/2 dx~^T K dx~, i.e. 1/2 e^T M(q) e with
-e = dq_r - dq, plus the impedance's spring (dx~ = x - x_pg, the generated path). Eq. 21-23 bound its
-rate: dV_L/dt <= sum_i p_i - dx~^T D dx~ + P_env, with the joints' virtual power
-p_i = e_i (tau_ri - tau_i) (= W_A(i) - W_B(i-1), Eq. 22; the joint subsystems take it back) and the
-environment's power on the tool P_env = tau_env^T (dq - dq_r). Checked on the records over 10 ms
-windows: the excess (dV_L - integral of the bound) / window against a tolerance made of the errors
-the run's steps can make, each to first order, times SAFETY: the trapezoid's error at the record step
-(power monotone between records), the 5 kHz hold of the Cartesian law (each sample's jump delta of
-dq_r stores 1/2 delta^T M delta; a torque held for T_c departs from the continuous law by T_c/2 x its
-rate) and half a count of the link encoders in the impedance force.
-The joints' part of Eq. 20 (motor kinetic, spring and controller energies) is not checked here.
+The non-negative function of Eq. 20, V = V_L + sum_i V_J(i):
+- the links: V_L = sum_i 1/2 (V_rA(i) - V_A(i))^T M_i (V_rA(i) - V_A(i)) + 1/2 dx~^T K dx~, i.e.
+  1/2 e^T M(q) e with e = dq_r - dq, plus the impedance's spring (dx~ = x - x_pg, the generated path);
+- each joint (Eq. 18-19 around the flexible joint): V_J = 1/2 B s^2 + 1/2 (tau_r - K d)^2 / K
+  + 1/2 lam_i K e_int^2, with s = dtheta_r - dtheta the motor's speed error, d = theta - q the spring's
+  deflection and e_int the controller's torque integral (its storage; Eq. 19 has no integral).
+Eq. 21-23 bound its rate: dV/dt <= -dx~^T D dx~ + P_env, the environment's power on the tool
+P_env = tau_env^T (dq - dq_r); the joints' virtual power p_i = e_i (tau_ri - tau_i) (= W_A(i) - W_B(i-1),
+Eq. 22) leaves V_L and enters V_J, and the joints dissipate k s^2 + lam_m (tau_r - tau)^2 / K + D dd^2.
+Two inputs the paper's argument assumes away are added to the bound, each reported: the friction
+compensation's error s (F - F_hat) (Eq. 17 makes it vanish with an exact regressor; ours is evaluated at
+the required speed, and a stuck drive's friction is not Y K), and the required torque's changes, which
+store (tau_r - K d) dtau_r / K (Eq. 18 differentiated: the joint controller takes dtheta_d = dq_d, and
+a step of tau_r has no rate to feed forward). Everything else our controllers do beyond the paper (the
+torque sensor's angle, the actuator's lag, ddtheta_r without the integral's rate) must be absorbed by
+the joints' dissipation, or the check fails.
+Checked on the records over 10 ms windows: the excess (dV - integral of the bound) / window against a
+tolerance made of the errors the run's steps can make, each to first order, times SAFETY: the
+trapezoid's error at the record step (power monotone between records), the holds of the Cartesian law
+(5 kHz) and of the joint controllers (20 kHz) (each sample's jump delta of a required speed stores
+1/2 delta^T M delta; a torque or acceleration held for T departs from the continuous law by T/2 x
+its rate) and half a
+count of the link encoders in the impedance force.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from jointsim.analysis.vdc_joint_storage import NotAPaperJoint, joint_storage
 from jointsim.components.control.vdc import VDCChain
 
 WINDOW_S = 10e-3  # the excess is judged over windows of this length (50 Cartesian periods)
@@ -41,34 +53,44 @@ class Bound:
         return asdict(self)
 
 
-def judge(t: np.ndarray, V: np.ndarray, bound_w: np.ndarray, hold_j: np.ndarray, window: float = WINDOW_S) -> Bound:
-    """Windows of ``window`` seconds: excess = (V_end - V_start - integral of ``bound_w``) / window,
-    tolerance = SAFETY x (trapezoid error bound + ``hold_j``, the hold's and the encoders' energy per
-    record interval) / window."""
+def judge(t: np.ndarray, V: np.ndarray, bound_w: np.ndarray, hold_j: np.ndarray, window: float = WINDOW_S,
+          input_j: np.ndarray | None = None, edge_j: np.ndarray | None = None) -> Bound:
+    """Windows of ``window`` seconds: excess = (V_end - V_start - integral of ``bound_w`` - ``input_j``)
+    / window, tolerance = SAFETY x (trapezoid error bound + ``hold_j``, the hold's and the encoders'
+    energy per record interval, + ``edge_j`` at both ends) / window. ``input_j``: energy entering per
+    record interval [J]; ``edge_j``: per record, what a window ending there may cut off (a sample's
+    jump of a held reference, whose feedforward comes after it) [J]."""
     dt = np.diff(t)
     step = float(np.median(dt))
     w = max(1, int(round(window / step)))
     if len(t) <= w:
         return Bound(False, float("nan"), float("nan"), float("nan"))
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (bound_w[1:] + bound_w[:-1]) * dt)])
+    entering = 0.5 * (bound_w[1:] + bound_w[:-1]) * dt + (0.0 if input_j is None else input_j[1:])
+    cum = np.concatenate([[0.0], np.cumsum(entering)])
     quad = np.concatenate([[0.0], np.cumsum(0.5 * dt * np.abs(np.diff(bound_w)) + hold_j[1:])])
     span = t[w:] - t[:-w]
     excess = (V[w:] - V[:-w] - (cum[w:] - cum[:-w])) / span
-    tolerance = SAFETY * (quad[w:] - quad[:-w]) / span
+    edges = 0.0 if edge_j is None else edge_j[w:] + edge_j[:-w]
+    tolerance = SAFETY * (quad[w:] - quad[:-w] + edges) / span
     holds = bool(np.all(excess <= tolerance))
     k = int(np.argmax(excess if holds else excess - tolerance))  # the largest excess, or the worst break
     return Bound(holds, float(excess[k]), float(tolerance[k]), float(t[k]))
 
 
-def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, resolution: float) -> ca.Function:
-    """Per record: V_L, the joints' virtual power, the impedance's dissipation, the environment's
-    power, W_A and W_B per link (Eq. 21), the Coriolis residual and the energy 1/2 jump^T M jump a
-    change ``jump`` of dq_r stores, and the most power the link encoders' ``resolution`` [rad] (half a
-    count on each joint) can shift in the impedance force, as one CasADi function."""
+def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, k_v: np.ndarray, resolution: float) -> ca.Function:
+    """Per record: V_L, the joints' virtual power, the impedance's dissipation, VDC's velocity
+    feedback's (``k_v``), the environment's
+    power, W_A and W_B per link (Eq. 21), the Coriolis residual, the energy 1/2 jump^T M jump a
+    change ``jump`` of dq_r stores, the first-order part of a jump of dq_r and of x_pg (``jump_x``)
+    |e^T M jump| + |dx~^T K jump_x|, |e^T M jump_dd| for a change ``jump_dd`` of ddq_r, and the most power
+    the link encoders' ``resolution`` [rad] (half a count on each joint) can shift in the impedance
+    force, as one CasADi function."""
     n, m = arm.n, arm.task_size
     q, dq, dq_r, ddq_r, tau_r, tau = (ca.SX.sym(s, n) for s in ("q", "dq", "dq_r", "ddq_r", "tau_r", "tau"))
     f, x_pg, dx_pg = ca.SX.sym("f", 6), ca.SX.sym("x_pg", m), ca.SX.sym("dx_pg", m)
     jump = ca.SX.sym("jump", n)  # the change of dq_r since the previous record
+    jump_dd = ca.SX.sym("jump_dd", n)  # and of ddq_r
+    jump_x = ca.SX.sym("jump_x", m)  # and of x_pg
     M, J6 = ca.substitute(arm.M_expr, arm.q, q), ca.substitute(arm.J_expr, arm.q, q)
     xt = arm.task_expr(q)
     Jt = ca.jacobian(xt, q)
@@ -85,10 +107,14 @@ def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, resolution: float) -> ca
     ddq = arm.forward_dynamics_expr(q, dq, tau, f, g)
     W_A, W_B, coriolis = VDCChain.of(arm).link_flows(q, dq, dq_r, ddq_r, ca.mtimes(to_tool, w_r), ddq,
                                                      -ca.mtimes(to_tool, f), g)
-    outs = [V, ca.dot(e, tau_r - tau), -ca.mtimes([derr.T, Dd, derr]), ca.dot(tau_env, dq - dq_r),
+    outs = [V, ca.dot(e, tau_r - tau), -ca.mtimes([derr.T, Dd, derr]), -ca.dot(e, ca.DM(k_v) * e),
+            ca.dot(tau_env, dq - dq_r),
             ca.vertcat(*W_A), ca.vertcat(*W_B), coriolis, 0.5 * ca.mtimes([jump.T, M, jump]),
+            ca.fabs(ca.mtimes([e.T, M, jump_dd])),
+            ca.fabs(ca.mtimes([e.T, M, jump])) + ca.fabs(ca.mtimes([err.T, Kd, jump_x])),
             ca.dot(ca.fabs(derr), ca.mtimes(ca.fabs(Kd), ca.mtimes(ca.fabs(Jt), ca.DM.ones(n, 1)))) * resolution / 2]
-    return ca.Function("vdc_link_terms", [q, dq, dq_r, ddq_r, tau_r, tau, f, x_pg, dx_pg, jump], outs)
+    return ca.Function("vdc_link_terms", [q, dq, dq_r, ddq_r, tau_r, tau, f, x_pg, dx_pg, jump, jump_dd, jump_x],
+                       outs)
 
 
 def _tool_wrench(result: Any, diagram: Any) -> np.ndarray:
@@ -99,9 +125,10 @@ def _tool_wrench(result: Any, diagram: Any) -> np.ndarray:
 
 
 def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
-    """Eq. 20-23 for the links along a VDC run: whether dV_L/dt <= sum p_i - dx~^T D dx~ + P_env holds
-    within the tolerance, the worst window's excess and tolerance, the W_A / W_B flows per link
-    (integrated) and every term of the balance integrated over the run [J]."""
+    """Eq. 20-23 along a VDC run: whether dV/dt <= -dx~^T D dx~ + P_env (+ the two inputs of the module
+    docstring) holds within the tolerance for the whole V, and for the links' part alone (with the
+    joints' virtual power as its input); the worst window's excess and tolerance, the W_A / W_B flows
+    per link and every term of the balance integrated over the run [J]."""
     arm = diagram._leaf_block("arm").arm
     n = arm.n
     pg = result.block_values(diagram, "pg")
@@ -111,23 +138,52 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
     tau = np.column_stack([result[f"joint{i + 1}/spring.tau"] for i in range(n)])
     wrench = _tool_wrench(result, diagram)
     jump = np.diff(dq_r, axis=0, prepend=dq_r[:1])  # since the previous record
+    jump_dd = np.diff(ddq_r, axis=0, prepend=ddq_r[:1])
+    x_pg = result["pg.x_pg"]
+    jump_x = np.diff(x_pg, axis=0, prepend=x_pg[:1])
     encoder = result.block_values(diagram, "enc_q")
     resolution = 2 * np.pi / float(np.ravel(encoder["counts"])[0]) / float(np.ravel(encoder["ratio"])[0])
-    fn = _link_terms(arm, K, D, resolution).map(len(t))
-    args = (q, dq, dq_r, ddq_r, tau_r, tau, wrench, result["pg.x_pg"], result["pg.dx_pg"], jump)
-    V, cut, damping, env, W_A, W_B, coriolis, stored, quantised = (np.asarray(v).T for v in fn(*[a.T for a in args]))
-    V, cut, damping, env, coriolis, stored, quantised = (
-        np.ravel(a) for a in (V, cut, damping, env, coriolis, stored, quantised))
+    k_v = np.ravel(result.block_values(diagram, "cart")["k_v"]) if diagram._leaf_block("cart").law == "vdc" else 0.0
+    fn = _link_terms(arm, K, D, np.broadcast_to(k_v, (n,)), resolution).map(len(t))
+    args = (q, dq, dq_r, ddq_r, tau_r, tau, wrench, x_pg, result["pg.dx_pg"], jump, jump_dd, jump_x)
+    V, cut, damping, feedback, env, W_A, W_B, coriolis, stored, held_rate, first_order, quantised = (
+        np.asarray(v).T for v in fn(*[a.T for a in args]))
+    V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised = (
+        np.ravel(a) for a in (V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised))
+    damping = damping + feedback  # the links dissipate both
     record_step = float(np.median(np.diff(t)))
     cart_period = diagram._leaf_block("cart").sample_period
     held_torque = np.abs(np.sum((dq_r - dq) * np.diff(tau_r, axis=0, prepend=tau_r[:1]), axis=1))
-    # per record interval: the change of dq_r spread over its samples, the held torque, the encoders
-    hold = stored * (cart_period / record_step) + 0.5 * cart_period * held_torque + quantised * record_step
-    verdict = judge(t, V, cut + damping + env, hold)
+    # per record interval: the change of dq_r spread over its samples, the held torque and ddq_r, the encoders
+    hold = (stored * (cart_period / record_step) + 0.5 * cart_period * (held_torque + held_rate)
+            + quantised * record_step)
+    edge = first_order * min(1.0, cart_period / record_step)  # one sample's jumps of dq_r and x_pg, first order
+    links = judge(t, V, cut + damping + env, hold, edge_j=edge)
     integral = lambda p: float(np.trapezoid(p, t))  # noqa: E731
-    return {**verdict.as_json(), "scope": "links (Eq. 21-23; the joints' virtual power as their input)",
-            "window_s": WINDOW_S, "record_step_s": record_step, "safety": SAFETY, "V_max_j": float(np.max(V)),
-            "W_A_j": [integral(W_A[:, i]) for i in range(n)], "W_B_j": [integral(W_B[:, i]) for i in range(n)],
-            "W_peak_w": float(np.max(np.abs(np.concatenate([W_A, W_B], axis=1)))),
-            "joint_virtual_power_j": integral(cut), "impedance_dissipation_j": integral(damping),
-            "environment_j": integral(env), "coriolis_residual_j": integral(coriolis)}
+    out = {"window_s": WINDOW_S, "record_step_s": record_step, "safety": SAFETY,
+           "links": {**links.as_json(), "V_max_j": float(np.max(V))},
+           "W_A_j": [integral(W_A[:, i]) for i in range(n)], "W_B_j": [integral(W_B[:, i]) for i in range(n)],
+           "W_peak_w": float(np.max(np.abs(np.concatenate([W_A, W_B], axis=1)))),
+           "joint_virtual_power_j": integral(cut), "impedance_dissipation_j": integral(damping - feedback),
+           "velocity_feedback_j": integral(feedback),
+           "environment_j": integral(env), "coriolis_residual_j": integral(coriolis)}
+    try:
+        joints = [joint_storage(result, diagram, i, diagram.run.step or cart_period) for i in range(n)]
+    except NotAPaperJoint as why:
+        return {**links.as_json(), **out, "scope": f"links only (Eq. 21-23): {why}", "joints": None}
+    V_all = V + sum(j.V for j in joints)
+    steps = sum(j.torque_steps_j for j in joints)
+    drives = sum(j.drive_error_j(t) for j in joints)
+    tolerance = (hold + sum(j.hold_j for j in joints), edge + sum(j.edge_j for j in joints))
+    whole = judge(t, V_all, damping + env, tolerance[0], input_j=steps + drives, edge_j=tolerance[1])
+    as_printed = judge(t, V_all, damping + env, tolerance[0], edge_j=tolerance[1])  # Eq. 23 with no inputs
+    per_joint = lambda f: [f(j) for j in joints]  # noqa: E731
+    out["joints"] = {"dissipation_j": per_joint(lambda j: integral(j.dissipation_w)),
+                     "friction_error_j": per_joint(lambda j: integral(j.friction_error_w)),
+                     "drive_error_j": per_joint(lambda j: float(np.sum(j.drive_error_j(t)))),
+                     "torque_steps_j": per_joint(lambda j: float(np.sum(j.torque_steps_j))),
+                     "torque_steps_peak_w": float(np.max(steps) / record_step),
+                     "V_max_j": per_joint(lambda j: float(np.max(j.V))), "as_printed": as_printed.as_json()}
+    scope = ("V of the links and the joints (Eq. 20-23), with the friction compensation's error and the required "
+             "torque's changes as inputs")
+    return {**whole.as_json(), **out, "scope": scope, "V_max_j": float(np.max(V_all))}

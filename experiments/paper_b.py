@@ -28,6 +28,17 @@ FRICTION_MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 # the joint controllers' torque integral (not in Eq. 19; components.control.flexible_joint): without it
 # stiction holds each drive off its required torque, and a static contact force off F_cd by several N
 TORQUE_INTEGRAL = 5000.0  # 1/s2
+JOINT_LAM_M = 60.0  # 1/s, the joint controllers' motor-side lambda
+# VDC's velocity feedback k_v (dq_r - dq) in tau_r (components.control.cartesian_b), per joint a share of
+# B lam_m: the damping the joint controllers' ddtheta_r carried as lam_m (dq_r - dq) while it was not
+# dtheta_r's rate (which broke paper B's V, Eq. 20, by 0.04 W in the collision's push); as k_v it is the
+# links' own dissipation -e^T k_v e in V. Chosen on the collision run (`jointsim run collision --all`):
+# with none (Eq. 10 as printed, lambda = 0) the free-space motion rings (position overshoot 4 %, its error
+# does not settle); more of it holds the arm against the table's push-back (force overshoot / response
+# time 18 % / 0.19 s at 0.5 B lam_m, 24 % / 0.13 s at 0.75, 28 % / 0.30 s at 1, 56 % / 1.4 s at 2).
+# Tab. 4's rows agree 10, 11, 10 of 11 at 0.5, 0.75, 1: the rows that fail there (the moment error not
+# settled, the response time 0.304 s against 0.3) are ones the sensor noise decides
+LINK_DAMPING_SHARE = 0.75
 # the joint controllers' terms beyond Eq. 19 as printed (and its friction compensation), each as the run
 # parameters that switch it off in all four joints: `analyse` tests a non-passive port again without each
 JOINT_TERMS = {label: {f"jc{i}.{param}": value for i in range(1, 5)} for label, param, value in (
@@ -65,7 +76,9 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
     for src, dst in ((f"{reference.name}.y", "x_d"), (f"{reference.name}.dy", "dx_d"),
                      (f"{reference.name}.ddy", "ddx_d"), ("task.x", "x"), ("task.dx", "dx")):
         d.connect(src, f"pg.{dst}")
-    d.add(CartesianImpedanceB("cart", arm, law=law, q0=tuple(q0)))
+    motor_inertia = [at_joint(data["joint"], "motor_side_inertia_kgm2", i) for i in range(arm.n)]
+    k_v = tuple(LINK_DAMPING_SHARE * b * JOINT_LAM_M for b in motor_inertia) if law == "vdc" else (0.0,) * arm.n
+    d.add(CartesianImpedanceB("cart", arm, law=law, q0=tuple(q0), k_v=k_v))
     for src, dst in (("enc_q.phi_meas", "q"), ("arm.dq", "dq"), ("pg.x_pg", "x_d"), ("pg.dx_pg", "dx_d"),
                      ("pg.ddx_pg", "ddx_d")):
         d.connect(src, f"cart.{dst}")
@@ -81,7 +94,8 @@ def build_arm_b(name: str, q0: Sequence[float], reference: Block, environment: S
         vals = [float(p.default) for p in nominal.parameters[:4]]
         jc = AdaptiveJointController(
             f"jc{i + 1}", nominal, external_tau_r=True, mode=FRICTION_MODES[friction_mode], lam_i=TORQUE_INTEGRAL,
-            B=at_joint(data["joint"], "motor_side_inertia_kgm2", i),
+            q_d_measured=1.0,
+            B=motor_inertia[i], lam_m=JOINT_LAM_M,
             K=at_joint(data["joint"], "stiffness_Nm_per_rad", i), K_nominal=tuple(vals))
         d.add(jc)
         j = f"joint{i + 1}"
@@ -139,30 +153,50 @@ def energy_sections(rows: list[dict[str, Any]], label: Any) -> str:
     checked = [(label(r), r["virtual_power_stability"]) for r in rows
                if r.get("virtual_power_stability", {}).get("holds") is not None]
     if checked:
-        text += ("\n## The links' part of V (paper B Eq. 20-23)\n\n"
-                 "V_L = 1/2 e^T M(q) e + 1/2 dx~^T K dx~ (e = dq_r - dq, dx~ = x - x_pg); its rate against "
-                 "sum p_i - dx~^T D dx~ + P_env over 10 ms windows, within a tolerance from the record step, the "
-                 "5 kHz hold and the encoders (analysis.vdc_stability). W_A, W_B: the virtual power flows into "
-                 "each link at its joint frame and out at its end frame, integrated. The joints' part of V "
-                 "(motor, spring and controller energies) is not checked.\n\n"
-                 "| run | holds | worst excess [W] | tolerance there [W] | at [s] | W_A [J] | W_B [J] |"
-                 " impedance dissipation [J] | environment [J] |\n" + "|---" * 9 + "|\n")
+        text += ("\n## Paper B's V along the runs (Eq. 20-23)\n\n"
+                 "V = 1/2 e^T M(q) e + 1/2 dx~^T K dx~ (the links: e = dq_r - dq, dx~ = x - x_pg) + sum over the "
+                 "joints of 1/2 B s^2 + 1/2 (tau_r - K d)^2 / K + 1/2 lam_i K e_int^2 (s = dtheta_r - dtheta, d the "
+                 "spring's deflection, e_int the torque integral); its rate against -dx~^T D dx~ + P_env over 10 ms "
+                 "windows, with the two inputs the paper's argument assumes away (the drives' departure from the "
+                 "controllers' model of them: friction not F_hat, actuator torque not tau_m; and the energy the "
+                 "required torque's changes store, as the joint controllers take dtheta_d = dq_d), within a tolerance "
+                 "from the record step, the 5 kHz and 20 kHz holds, the encoders and the torque sensors' noise "
+                 "(analysis.vdc_stability). The joints' dissipation k s^2 + lam_m (tau_r - tau)^2 / K + D dd^2 is "
+                 "the margin that absorbs what else our controllers do beyond the paper. 'links alone': V_L against "
+                 "the joints' virtual power as its input. W_A, W_B: the virtual power flows into each link at its "
+                 "joint frame and out at its end frame, integrated.\n\n"
+                 "| run | holds | worst excess [W] | tolerance there [W] | at [s] | links alone | drives' departure "
+                 "[J] | torque steps [J] | joints' dissipation [J] | W_A [J] | W_B [J] | impedance dissipation [J] | "
+                 "environment [J] |\n" + "|---" * 13 + "|\n")
         for name, v in checked:
             flows = [" / ".join(f"{w:.3g}" for w in v[k]) for k in ("W_A_j", "W_B_j")]
+            joints = v.get("joints") or {}
+            summed = [f"{sum(joints[k]):.4g}" if k in joints else "not checked"
+                      for k in ("drive_error_j", "torque_steps_j", "dissipation_j")]
             text += (f"| {name} | {'yes' if v['holds'] else '**no**'} | {v['worst_excess_w']:.3g} | "
-                     f"{v['tolerance_w']:.3g} | {v['at_s']:.4g} | {flows[0]} | {flows[1]} | "
+                     f"{v['tolerance_w']:.3g} | {v['at_s']:.4g} | {'holds' if v['links']['holds'] else '**breaks**'} | "
+                     f"{' | '.join(summed)} | {flows[0]} | {flows[1]} | "
                      f"{v['impedance_dissipation_j']:.4g} | {v['environment_j']:.4g} |\n")
     return text
 
 
 def stability_row(m: dict[str, Any]) -> PaperRow:
-    """Paper B's stability claim (Eq. 23) against the links' part of V along this run."""
+    """Paper B's stability claim (Eq. 23) against V (the links and the joints) along this run."""
     v = m.get("virtual_power_stability", {})
-    figure = "links' V (Eq. 20-23): dV/dt <= -dx~^T D dx~ + environment power [worst excess, W]"
+    figure = "V (Eq. 20-23): dV/dt <= -dx~^T D dx~ + environment power [worst excess, W]"
     if v.get("holds") is None:
         return PaperRow(figure, "holds", "not measured", "within the tolerance", None, v.get("scope", ""))
     ours = f"{v['worst_excess_w']:.3g} (tolerance {v['tolerance_w']:.3g} at {v['at_s']:.4g} s)"
-    why = "the joints' part of V is not checked" if v["holds"] else (
-        f"the links' V rises faster than its bound at {v['at_s']:.4g} s: a required acceleration that is not the "
-        "rate of the required speed, or a term of ours")
+    joints = v.get("joints")
+    if joints is None:
+        why = f"only the links' part: {v.get('scope', '')}"
+    elif v["holds"]:
+        why = (f"with two inputs the paper assumes away: the drives' departure from the controllers' model "
+               f"({sum(joints['drive_error_j']):.3g} J; the friction compensation's error "
+               f"{sum(joints['friction_error_j']):.3g} J of it) and the required torque's changes "
+               f"({sum(joints['torque_steps_j']):.3g} J); the joints dissipate {sum(joints['dissipation_j']):.3g} J, "
+               "which absorbs the rest of what our controllers do beyond the paper")
+    else:
+        why = (f"V rises faster than its bound at {v['at_s']:.4g} s: energy the joints' dissipation does not absorb "
+               "(a term of ours beyond the paper, or an input not accounted)")
     return PaperRow(figure, "holds (asymptotically stable)", ours, "within the tolerance", bool(v["holds"]), why)

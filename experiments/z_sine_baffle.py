@@ -80,7 +80,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     contact = late & (F > 0.1)
     return {"law": diagram.experiment["law"], "collision_detection": diagram.experiment["collision_detection"],
             "free_tracking_rms_m": float(np.sqrt(over(free, (z - zr) ** 2))),
-            "leaving_bias_m": over(leaving, np.abs(z - zr)),
+            "leaving_bias_m": over(leaving, np.abs(z - zr)), "leaving_offset_m": over(leaving, z - zr),
             "dither_rms_m": float(np.sqrt(over(late, dither**2))),
             "contact_fraction": over(late, (F > 0.1).astype(float)),
             "peak_force_n": over(late, F, np.max), "mean_contact_force_n":
@@ -134,14 +134,21 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 def paper_rows(v: dict[str, Any], c: dict[str, Any]) -> list[Any]:
     """Paper B 6.3's statements, each computed from the VDC (v) and curtailed (c) runs."""
 
-    def larger(key: str, figure: str) -> Any:
+    def larger(key: str, figure: str, why_not: str = "VDC's figure is the larger here") -> Any:
         return PaperRow(figure, "curtailed > VDC", f"{c[key] * 1e3:.3g} vs {v[key] * 1e3:.3g} mm", "curtailed larger",
-                        bool(c[key] > v[key]), "" if c[key] > v[key] else "VDC's figure is the larger here")
+                        bool(c[key] > v[key]), "" if c[key] > v[key] else why_not)
+
+    lead = [m.get("leaving_offset_m", float("nan")) * 1e3 for m in (c, v)]
+    # the sign says which way each tool is off: the paper's classical-law bias is a lag (inertia not fed forward)
+    departure = (f"the curtailed law's tool lags the reference by {-lead[0]:.3g} mm on leaving (signed mean "
+                 f"{lead[0]:+.3g} mm), as the paper's classical law does; VDC's leads it by {lead[1]:+.3g} mm: while "
+                 "the plane holds the tool, VDC's feedforward of the required upward acceleration (Eq. 10, M dV_r) "
+                 "already pushes the arm up, which the plane does not resist, so it lifts off ahead of the reference")
 
     return [compare("baffle limits the downward swing [mm]", LIMIT * 1e3, v["lowest_excursion_m"] * 1e3,
                     "within 2 mm", within(2.0), "{:.3g}",
                     reason="the tool presses into the 2e5 N/m baffle and the arm's compliance adds to it"),
-            larger("leaving_bias_m", "bias when leaving the plane [mm]"),
+            larger("leaving_bias_m", "bias when leaving the plane [mm]", departure),
             larger("dither_rms_m", "dithering at high acceleration (rms above 5 Hz) [mm]"),
             stability_row(v)]
 

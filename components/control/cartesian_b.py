@@ -49,6 +49,10 @@ class CartesianImpedanceB(Block):
             # lambda > 0, x - x_d in a static contact keeps demanding motion, which the joint
             # velocity loop turns into extra contact force beyond K dx
             Parameter("lam", 0.0, "1/s", "required-motion gain lambda (Eq. 7)", lower=0.0),
+            # VDC's velocity feedback (Zhu's VDC: f* = f_r + K_D (V_r - V)), in joint space; 0: Eq. 10 as
+            # printed. It damps e = dq_r - dq inside paper B's V (Eq. 20: -e^T k_v e in the links' part)
+            Parameter("k_v", (0.0, 0.0, 0.0, 0.0), "N.m.s/rad", "velocity feedback k_v (dq_r - dq) in tau_r (VDC only)",
+                      lower=0.0),
             Parameter("q0", (0.0, 0.0, 0.0, 0.0), "rad", "start of the inverse-kinematics iteration"),
         )
         self.parameters = sized_parameters(self.parameters, self.m, arm.n)  # another arm: sized to it
@@ -90,7 +94,7 @@ class CartesianImpedanceB(Block):
             R = T[:3, :3]
             w = arm.task_wrench_expr(q, F_imp)  # the task forces as a wrench at the tool, base frame
             f6 = ca.vertcat(ca.mtimes(R.T, w[:3]), ca.mtimes(R.T, w[3:]))  # tip wrench in the tool frame
-            tau = self.vdc.required_torque(q, dq, dq_r, ddq_r, f6, g)
+            tau = self.vdc.required_torque(q, dq, dq_r, ddq_r, f6, g) + p["k_v"] * (dq_r - dq)
         else:
             grav = arm.rnea(q, ca.SX.zeros(arm.n), ca.SX.zeros(arm.n), g)
             F = solve(J.T, grav) + F_imp

@@ -3,8 +3,9 @@
 Link side (VDC for one rigid link of inertia J_l): dq_r = dq_d + lambda (q_d - q),
 ddq_r = ddq_d + lambda (dq_d - dq), required joint torque tau_r = J_l ddq_r + k_l (dq_r - dq).
 Motor side: theta_d = q_d + tau_r / K (Eq. 18), dtheta_r = dq_d + lambda_m (theta_d - theta)
-(dtheta_d taken as dq_d: the spring's own rate dtau_r/K is neglected), ddtheta_r = ddq_d +
-lambda_m (dq_d - dtheta), and the control torque (Eq. 19)
+(dtheta_d taken as dq_d: the spring's own rate dtau_r/K is neglected), ddtheta_r its rate, ddq_d +
+lambda_m (rate of q_d - dtheta) (the rate of q_d is dq_d for a reference, dq where q_d is the
+measured link angle: ``q_d_measured``), and the control torque (Eq. 19)
 tau_m = B ddtheta_r + F_hat + tau_r + k (dtheta_r - dtheta).
 Friction estimate F_hat = Y(dtheta_r, tau) K_hat with paper B's regressor (Eq. 14-16, the same Y as
 components.physics.PaperBFriction); adaptation (Eq. 17) K_hat' = Gamma Y^T (dtheta_r - dtheta),
@@ -20,7 +21,9 @@ within 1 N (paper B Tab. 4) against harmonic-drive stiction:
 - the motor angle in the motor-side error is q + tau/K from the joint torque sensor, not the motor
   encoder (one encoder count is ~0.7 N.m of spring torque at K = 72 kN.m/rad);
 - an integral of that error (lam_i; 0 by default: Eq. 19 has none) removes the torque error left
-  where stiction catches the drive (clamped: its torque k lam_i e_int stays within tau_i_max);
+  where stiction catches the drive (clamped: its torque k lam_i e_int stays within tau_i_max); its
+  rate lam_i (theta_d - theta) (0 while clamped) is part of ddtheta_r, so that ddtheta_r stays
+  dtheta_r's rate (paper B's V, Eq. 20, holds only then: analysis.vdc_stability);
 - adaptation runs only while the drive slides (|dtheta| > v_adapt): at rest Y^T s would only
   wind the friction levels up.
 """
@@ -69,6 +72,8 @@ class AdaptiveJointController(Block):
             Parameter("v_adapt", 0.01, "rad/s", "adapt only while the drive slides faster than this", lower=0.0),
             Parameter("Y_required", 1.0, "1", "1: regressor at the required speed dtheta_r, 0: at the measured",
                       lower=0.0, upper=1.0),
+            Parameter("q_d_measured", 0.0, "1", "1: q_d is the measured link angle (theta_d moves with dq, not dq_d)",
+                      lower=0.0, upper=1.0),
         ) + friction.parameters
         super().__init__(name, **params)
 
@@ -95,13 +100,24 @@ class AdaptiveJointController(Block):
         theta_d = u["q_d"] + tau_r / p["K"]  # Eq. 18
         theta = p["theta_from_tau"] * (u["q"] + u["tau"] / p["K"]) + (1 - p["theta_from_tau"]) * u["theta"]
         dth_r = u["dq_d"] + p["lam_m"] * (theta_d - theta) + p["lam_i"] * x["e_int"]
-        ddth_r = u["ddq_d"] + p["lam_m"] * (u["dq_d"] - u["dtheta"])
+        q_d_rate = p["q_d_measured"] * u["dq"] + (1 - p["q_d_measured"]) * u["dq_d"]
+        e_max = self._integral_limit(p)
+        clamped = ca.logic_or(ca.logic_and(x["e_int"] >= e_max, theta_d > theta),
+                              ca.logic_and(x["e_int"] <= -e_max, theta_d < theta))
+        integral_rate = ca.if_else(clamped, 0.0, p["lam_i"] * (theta_d - theta))
+        ddth_r = u["ddq_d"] + p["lam_m"] * (q_d_rate - u["dtheta"]) + integral_rate  # dth_r's rate
         v_Y = p["Y_required"] * dth_r + (1 - p["Y_required"]) * u["dtheta"]
         Y = self.friction.regressor(v_Y, p, {"tau": u["tau"], "theta": u["theta"]})
         use = ca.fmin(p["mode"], 1)  # 0: no compensation
         F_hat = use * ca.mtimes(Y, x["K_hat"])
         tau_m = p["B"] * ddth_r + F_hat + tau_r + p["k"] * (dth_r - u["dtheta"])  # Eq. 19
-        return {"tau_m": tau_m, "F_hat": F_hat, "Y": Y, "s": dth_r - u["dtheta"], "e": theta_d - theta}
+        return {"tau_m": tau_m, "F_hat": F_hat, "Y": Y, "s": dth_r - u["dtheta"], "e": theta_d - theta,
+                "ddth_r": ddth_r}
+
+    @staticmethod
+    def _integral_limit(p: SymDict) -> Any:
+        """The anti-windup clamp of e_int [rad s]: its torque k lam_i e_int stays within tau_i_max."""
+        return p["tau_i_max"] / ca.fmax(p["k"] * p["lam_i"], 1e-12)
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         law = self._law(x, u, p)
@@ -112,6 +128,6 @@ class AdaptiveJointController(Block):
         sliding = ca.fabs(u["dtheta"]) > p["v_adapt"]  # friction is identifiable only while sliding
         adapt = ca.fmax(p["mode"] - 1, 0) * sliding  # only in mode 2
         step = adapt * self.sample_period * p["gamma"] * law["Y"].T * law["s"]
-        e_max = p["tau_i_max"] / ca.fmax(p["k"] * p["lam_i"], 1e-12)
+        e_max = self._integral_limit(p)
         e_int = ca.fmin(ca.fmax(x["e_int"] + self.sample_period * law["e"], -e_max), e_max)
         return {"K_hat": ca.fmin(ca.fmax(x["K_hat"] + step, p["K_min"]), p["K_max"]), "e_int": e_int}  # projection

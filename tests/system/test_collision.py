@@ -170,20 +170,33 @@ def test_a_tab4_figure_that_moves_under_other_noise_seeds_is_marked_marginal():
     assert len(seeds) == 2 and all(k.endswith("/tsens.seed") for k in seeds[0]) and len(seeds[0]) == 4
 
 
-def test_the_links_part_of_v_stays_within_its_bound_through_touch_hold_and_release():
-    """Paper B Eq. 20-23 along the VDC run through the table's touch, hold and release (12.55 s): the
-    links' V rises no faster than the joints' virtual power - dx~^T D dx~ + the environment's power,
-    within the tolerance. Before ddx_pg carried c ddx_h it broke that bound by 1.6 W at the release.
-    The virtual power flows telescope (Eq. 22): W_A(1) + sum (W_A(i) - W_B(i-1)) is the joints' virtual
-    power, and what leaves at the tip (W_B(4)) nearly matches it (the links' kinetic error energy stored
-    at 13 s, a few %, is the difference)."""
+def test_paper_b_v_stays_within_its_bound_through_touch_hold_and_release():
+    """Paper B Eq. 20-23 along the VDC run through the table's touch, hold and release (12.55 s): V (the
+    links' 1/2 e^T M e + 1/2 dx~^T K dx~ and each joint's motor, spring and integral energies) rises no
+    faster than -dx~^T D dx~ + the environment's power + the two inputs the paper assumes away, within
+    the tolerance; the links' part alone holds against the joints' virtual power. Before ddx_pg carried
+    c ddx_h the links broke their bound by 1.6 W at the release. The bound as printed (no inputs) breaks
+    there: the release's acceleration step puts a step into tau_r, which the joint controllers'
+    dtheta_d = dq_d does not feed forward (Eq. 18 differentiated), and the drives' friction is not
+    F_hat (the compensation's error is most of what the joints dissipate). The virtual power flows
+    telescope (Eq. 22): W_A(1) + sum (W_A(i) - W_B(i-1)) is the joints' virtual power less what VDC's
+    velocity feedback dissipates, and what leaves at the tip (W_B(4)) nearly matches the flows."""
     d = collision.build(t_end=13.0)
     m = collision.metrics(d.simulate(native=True), d)
     v = m["virtual_power_stability"]
-    assert v["holds"] and v["worst_excess_w"] <= v["tolerance_w"] < 0.05
+    assert v["holds"] and v["worst_excess_w"] <= v["tolerance_w"] < 0.01
+    assert v["links"]["holds"] and "joints" in v["scope"]
+    joints = v["joints"]
+    assert not joints["as_printed"]["holds"] and 12.52 <= joints["as_printed"]["at_s"] <= 12.55
+    assert joints["torque_steps_j"][1] > 0.01 and joints["torque_steps_peak_w"] > 10.0  # joint 2 at the release
+    drives, friction = sum(joints["drive_error_j"]), sum(joints["friction_error_j"])
+    assert 0.8 * drives < friction < 1.2 * drives  # the actuators' lag is the small rest
+    assert 0.3 * sum(joints["dissipation_j"]) < drives < sum(joints["dissipation_j"])
     W_A, W_B = v["W_A_j"], v["W_B_j"]
     telescoped = W_A[0] + sum(W_A[i] - W_B[i - 1] for i in range(1, 4))
-    assert telescoped == pytest.approx(v["joint_virtual_power_j"], rel=0.01)
-    assert W_B[-1] == pytest.approx(v["joint_virtual_power_j"], rel=0.1) and abs(W_B[-1]) > 1e-3
-    row = next(r for r in collision.paper_rows(m) if r.figure.startswith("links' V"))
-    assert row.agrees and "joints' part of V is not checked" in row.reason
+    # VDC's velocity feedback k_v (dq_r - dq) is joint-level: the links dissipate it beside the flows
+    assert telescoped - v["velocity_feedback_j"] == pytest.approx(v["joint_virtual_power_j"], rel=0.01)
+    assert v["velocity_feedback_j"] < 0
+    assert W_B[-1] == pytest.approx(telescoped, rel=0.1) and abs(W_B[-1]) > 1e-3
+    row = next(r for r in collision.paper_rows(m) if r.figure.startswith("V (Eq. 20-23)"))
+    assert row.agrees and "two inputs the paper assumes away" in row.reason
