@@ -16,6 +16,7 @@ import numpy as np
 from jointsim.components.control.flexible_joint import AdaptiveJointController
 from jointsim.components.physics.harmonic_drive import HarmonicDrive, TorsionalSpring
 from jointsim.components.physics.sensors import TorqueSensor
+from jointsim.systems import codegen
 
 
 @dataclass(frozen=True)
@@ -47,19 +48,17 @@ class NotAPaperJoint(Exception):
     harmonic drive and a linear spring): its V_J is not defined here."""
 
 
-def _numeric(values: dict[str, Any]) -> dict[str, Any]:
-    return {k: ca.DM(np.ravel(v)) if np.size(v) > 1 else float(np.ravel(v)[0]) for k, v in values.items()}
-
-
-def _evaluate(build: Any, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``build(symbols) -> {name: expression}`` evaluated on every record of ``arrays`` (name ->
-    records x size)."""
+def _evaluate(name: str, build: Any, arrays: dict[str, np.ndarray], constants: dict[str, Any]) -> dict[str, np.ndarray]:
+    """``build(symbols, constant symbols) -> {name: expression}`` evaluated on every record of ``arrays``
+    (name -> records x size), ``constants`` (a block's parameter values) the same for all, as generated
+    C where a compiler is found: one function per block structure, whatever the values."""
     syms = {k: ca.SX.sym(k, a.shape[1]) for k, a in arrays.items()}
-    out = build(syms)
-    fn = ca.Function("joint_terms", list(syms.values()), list(out.values())).map(len(next(iter(arrays.values()))))
-    res = fn(*[a.T for a in arrays.values()])
-    res = res if isinstance(res, (list, tuple)) else [res]
-    return {k: np.ravel(np.asarray(v)) for k, v in zip(out, res)}
+    consts = {k: ca.SX.sym(f"p_{k}", int(np.size(v))) for k, v in constants.items()}
+    out = build(syms, consts)
+    fn = ca.Function(name, [*syms.values(), *consts.values()], list(out.values()))
+    res = codegen.over_records(fn, [a.T for a in arrays.values()],
+                               [np.ravel(np.asarray(v, float)) for v in constants.values()])
+    return {k: np.ravel(v) for k, v in zip(out, res)}
 
 
 def _records(result: Any, name: str) -> np.ndarray:
@@ -100,11 +99,11 @@ def _controller_law(result: Any, flat: Any, jc: AdaptiveJointController, path: s
     u = _inputs(result, flat.connections, jc, path)
     x = {name: _records(result, f"{path}.{name}") for name in jc.states}
 
-    def law(s: dict[str, Any]) -> dict[str, Any]:
-        out = jc._law({k: s[k] for k in x}, {k: s[f"u_{k}"] for k in u}, _numeric(values))
+    def law(s: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
+        out = jc._law({k: s[k] for k in x}, {k: s[f"u_{k}"] for k in u}, p)
         return {k: out[k] for k in ("tau_m", "F_hat", "s")}
 
-    return u, x, _evaluate(law, {**x, **{f"u_{k}": v for k, v in u.items()}})
+    return u, x, _evaluate("vdc_joint_law", law, {**x, **{f"u_{k}": v for k, v in u.items()}}, values)
 
 
 def _drive_friction(result: Any, flat: Any, hd: HarmonicDrive, path: str, values: dict[str, Any],
@@ -115,11 +114,11 @@ def _drive_friction(result: Any, flat: Any, hd: HarmonicDrive, path: str, values
         values = {**values, "h": np.asarray(step)}
     tau_motor = _inputs(result, flat.connections, hd, path)["tau_motor"]
 
-    def friction(s: dict[str, Any]) -> dict[str, Any]:
+    def friction(s: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
         inputs = {"tau_motor": s["tau_motor"], "out.tau": -s["tau_s"]}  # the spring acts -tau on the drive
-        return {"F": hd.friction_torque({k: s[k] for k in x}, inputs, _numeric(values))[0]}
+        return {"F": hd.friction_torque({k: s[k] for k in x}, inputs, p)[0]}
 
-    return _evaluate(friction, {**x, "tau_motor": tau_motor, "tau_s": tau_s})["F"]
+    return _evaluate("vdc_drive_friction", friction, {**x, "tau_motor": tau_motor, "tau_s": tau_s}, values)["F"]
 
 
 def joint_storage(result: Any, diagram: Any, joint: int, step: float) -> JointStorage:

@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 from jointsim.analysis.vdc_joint_storage import NotAPaperJoint, joint_storage
 from jointsim.components.control.vdc import VDCChain
+from jointsim.systems import codegen
 
 WINDOW_S = 10e-3  # the excess is judged over windows of this length (50 Cartesian periods)
 SAFETY = 2.0  # the tolerance's bounds are first-order estimates: the largest seen in the collision run was 1.5
@@ -77,15 +78,16 @@ def judge(t: np.ndarray, V: np.ndarray, bound_w: np.ndarray, hold_j: np.ndarray,
     return Bound(holds, float(excess[k]), float(tolerance[k]), float(t[k]))
 
 
-def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, k_v: np.ndarray, resolution: float) -> ca.Function:
-    """Per record: V_L, the joints' virtual power, the impedance's dissipation, VDC's velocity
-    feedback's (``k_v``), the environment's
-    power, W_A and W_B per link (Eq. 21), the Coriolis residual, the energy 1/2 jump^T M jump a
-    change ``jump`` of dq_r stores, the first-order part of a jump of dq_r and of x_pg (``jump_x``)
-    |e^T M jump| + |dx~^T K jump_x|, |e^T M jump_dd| for a change ``jump_dd`` of ddq_r, and the most power
-    the link encoders' ``resolution`` [rad] (half a count on each joint) can shift in the impedance
-    force, as one CasADi function."""
+def _link_terms(arm: Any) -> ca.Function:
+    """Per record: V_L, the joints' virtual power, the impedance's dissipation (stiffness ``K``, damping
+    ``D``), VDC's velocity feedback's (``k_v``), the environment's power, W_A and W_B per link (Eq. 21),
+    the Coriolis residual, the energy 1/2 jump^T M jump a change ``jump`` of dq_r stores, the first-order
+    part of a jump of dq_r and of x_pg (``jump_x``) |e^T M jump| + |dx~^T K jump_x|, |e^T M jump_dd| for
+    a change ``jump_dd`` of ddq_r, and the most power the link encoders' ``resolution`` [rad] (half a
+    count on each joint) can shift in the impedance force, as one CasADi function (the gains and the
+    resolution its last inputs)."""
     n, m = arm.n, arm.task_size
+    Kd, Dd, k_v, resolution = ca.SX.sym("K", m, m), ca.SX.sym("D", m, m), ca.SX.sym("k_v", n), ca.SX.sym("res")
     q, dq, dq_r, ddq_r, tau_r, tau = (ca.SX.sym(s, n) for s in ("q", "dq", "dq_r", "ddq_r", "tau_r", "tau"))
     f, x_pg, dx_pg = ca.SX.sym("f", 6), ca.SX.sym("x_pg", m), ca.SX.sym("dx_pg", m)
     jump = ca.SX.sym("jump", n)  # the change of dq_r since the previous record
@@ -95,7 +97,6 @@ def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, k_v: np.ndarray, resolut
     xt = arm.task_expr(q)
     Jt = ca.jacobian(xt, q)
     e, err, derr = dq_r - dq, xt - x_pg, ca.mtimes(Jt, dq) - dx_pg
-    Kd, Dd = ca.DM(K), ca.DM(D)
     V = 0.5 * ca.mtimes([e.T, M, e]) + 0.5 * ca.mtimes([err.T, Kd, err])
     tau_env = ca.mtimes(J6.T, f)
     F_imp = -ca.mtimes(Dd, derr) - ca.mtimes(Kd, err)  # the robot's tip force (Eq. 1)
@@ -107,14 +108,14 @@ def _link_terms(arm: Any, K: np.ndarray, D: np.ndarray, k_v: np.ndarray, resolut
     ddq = arm.forward_dynamics_expr(q, dq, tau, f, g)
     W_A, W_B, coriolis = VDCChain.of(arm).link_flows(q, dq, dq_r, ddq_r, ca.mtimes(to_tool, w_r), ddq,
                                                      -ca.mtimes(to_tool, f), g)
-    outs = [V, ca.dot(e, tau_r - tau), -ca.mtimes([derr.T, Dd, derr]), -ca.dot(e, ca.DM(k_v) * e),
+    outs = [V, ca.dot(e, tau_r - tau), -ca.mtimes([derr.T, Dd, derr]), -ca.dot(e, k_v * e),
             ca.dot(tau_env, dq - dq_r),
             ca.vertcat(*W_A), ca.vertcat(*W_B), coriolis, 0.5 * ca.mtimes([jump.T, M, jump]),
             ca.fabs(ca.mtimes([e.T, M, jump_dd])),
             ca.fabs(ca.mtimes([e.T, M, jump])) + ca.fabs(ca.mtimes([err.T, Kd, jump_x])),
             ca.dot(ca.fabs(derr), ca.mtimes(ca.fabs(Kd), ca.mtimes(ca.fabs(Jt), ca.DM.ones(n, 1)))) * resolution / 2]
-    return ca.Function("vdc_link_terms", [q, dq, dq_r, ddq_r, tau_r, tau, f, x_pg, dx_pg, jump, jump_dd, jump_x],
-                       outs)
+    return ca.Function("vdc_link_terms", [q, dq, dq_r, ddq_r, tau_r, tau, f, x_pg, dx_pg, jump, jump_dd, jump_x,
+                                          Kd, Dd, k_v, resolution], outs)
 
 
 def _tool_wrench(result: Any, diagram: Any) -> np.ndarray:
@@ -144,10 +145,10 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
     encoder = result.block_values(diagram, "enc_q")
     resolution = 2 * np.pi / float(np.ravel(encoder["counts"])[0]) / float(np.ravel(encoder["ratio"])[0])
     k_v = np.ravel(result.block_values(diagram, "cart")["k_v"]) if diagram._leaf_block("cart").law == "vdc" else 0.0
-    fn = _link_terms(arm, K, D, np.broadcast_to(k_v, (n,)), resolution).map(len(t))
     args = (q, dq, dq_r, ddq_r, tau_r, tau, wrench, x_pg, result["pg.dx_pg"], jump, jump_dd, jump_x)
+    gains = [K, D, np.broadcast_to(k_v, (n,)).astype(float), np.asarray(resolution, float)]
     V, cut, damping, feedback, env, W_A, W_B, coriolis, stored, held_rate, first_order, quantised = (
-        np.asarray(v).T for v in fn(*[a.T for a in args]))
+        v.T for v in codegen.over_records(_link_terms(arm), [np.asarray(a, float).T for a in args], gains))
     V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised = (
         np.ravel(a) for a in (V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised))
     damping = damping + feedback  # the links dissipate both

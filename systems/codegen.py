@@ -16,7 +16,10 @@ import time
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 from jointsim.components.block import ModelError
+
+from .buffered import BufferedCall
 
 
 class NativeBuildError(ModelError):
@@ -192,3 +195,30 @@ def native(f: ca.Function, flags: tuple[str, ...] | None = None) -> tuple[ca.Fun
     started = time.perf_counter()
     so, cached = shared_library(c_source(f"{f.name()}_gen", f), f.name(), flags)
     return ca.external(f.name(), str(so)), {"cached": cached, "compile_s": time.perf_counter() - started}
+
+
+
+RECORD_CHUNK = 8192  # records per call of a mapped analysis function (one compiled size for every run length)
+
+
+def over_records(f: ca.Function, per_record: list[np.ndarray], constants: list[np.ndarray]) -> list[np.ndarray]:
+    """``f`` evaluated on every column of ``per_record`` (one array per input, size x records), the
+    ``constants`` inputs the same for all: through f mapped over RECORD_CHUNK records and compiled to C
+    where a compiler is found (once per function, cached by content; CasADi's VM otherwise), chunk by
+    chunk, the last padded with its final record. For analyses that evaluate one function on each
+    record of a run (C is ~10x the VM there). Returns one array per output, size x records."""
+    n = per_record[0].shape[1]
+    mapped = f.map(RECORD_CHUNK)
+    try:
+        mapped = native(mapped)[0]
+    except NativeBuildError:
+        pass
+    call = BufferedCall(mapped)
+    outs = [np.empty((f.size1_out(i) * f.size2_out(i), n)) for i in range(f.n_out())]
+    for a in range(0, n, RECORD_CHUNK):
+        b = min(a + RECORD_CHUNK, n)
+        cols = [np.pad(np.asarray(x[:, a:b], float), ((0, 0), (0, RECORD_CHUNK - (b - a))), mode="edge")
+                for x in per_record]
+        for out, r in zip(outs, call(*cols, *constants)):
+            out[:, a:b] = np.asarray(r).reshape(out.shape[0], RECORD_CHUNK, order="F")[:, : b - a]
+    return outs

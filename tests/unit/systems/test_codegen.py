@@ -69,3 +69,22 @@ def test_fmax_and_fmin_are_inline_and_keep_c99_semantics(tmp_path, monkeypatch):
             got = [float(v) for v in fast(x, y)]
             want = [float(np.fmax(x, y)), float(np.fmin(x, y))]  # C99: a NaN operand yields the other
             assert np.array_equal(got, want, equal_nan=True), (x, y, got, want)
+
+
+def test_a_function_over_every_record_is_the_function_on_each_record():
+    """codegen.over_records: chunked through one compiled map (the last chunk padded), constant inputs
+    broadcast; each record's outputs bit for bit one call of the function on that record."""
+    import casadi as ca
+    import numpy as np
+    from jointsim.systems import codegen
+
+    x, k = ca.SX.sym("x", 2), ca.SX.sym("k", 2, 2)
+    f = ca.Function("over_records_test", [x, k], [ca.sin(x) * x[1], ca.mtimes([x.T, k, x])])
+    n = codegen.RECORD_CHUNK + 37  # two chunks, the second padded
+    xs = np.vstack([np.linspace(-2, 2, n), np.linspace(0.5, 3, n)])
+    K = np.array([[2.0, 0.5], [0.5, 1.0]])
+    first, second = codegen.over_records(f, [xs], [K])
+    assert first.shape == (2, n) and second.shape == (1, n)
+    for j in (0, 5, codegen.RECORD_CHUNK - 1, codegen.RECORD_CHUNK, n - 1):
+        one = f(xs[:, j], K)
+        assert np.array_equal(first[:, j], np.ravel(one[0])) and second[0, j] == float(one[1])
