@@ -35,6 +35,7 @@ import numpy as np
 from jointsim.analysis.vdc_joint_storage import NotAPaperJoint, joint_storage
 from jointsim.components.control.vdc import VDCChain
 from jointsim.systems import codegen
+from jointsim.systems.results import release_pages
 
 WINDOW_S = 10e-3  # the excess is judged over windows of this length (50 Cartesian periods)
 SAFETY = 2.0  # the tolerance's bounds are first-order estimates: the largest seen in the collision run was 1.5
@@ -125,66 +126,125 @@ def _tool_wrench(result: Any, diagram: Any) -> np.ndarray:
     return result[f"{source.src}.{source.src_port}"] if source else np.zeros((len(result.time), 6))
 
 
-def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
-    """Eq. 20-23 along a VDC run: whether dV/dt <= -dx~^T D dx~ + P_env (+ the two inputs of the module
-    docstring) holds within the tolerance for the whole V, and for the links' part alone (with the
-    joints' virtual power as its input); the worst window's excess and tolerance, the W_A / W_B flows
-    per link and every term of the balance integrated over the run [J]."""
-    arm = diagram._leaf_block("arm").arm
+CHUNK_RECORDS = 65536  # records per pass over the run: the check's memory stays flat in the run's length
+
+
+class _Window:
+    """Records a0 .. b-1 of a result, read like the result itself (signals, time, block values)."""
+
+    def __init__(self, result: Any, a0: int, b: int) -> None:
+        self.result, self.a0, self.b = result, a0, b
+        self.time = np.asarray(result.time[a0:b])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A copy of the window's records; a streamed run's mapped pages are released again after it."""
+        records = self.result[name]
+        window = np.array(records[self.a0: self.b], float)
+        release_pages(records)
+        return window
+
+    def block_values(self, diagram: Any, path: str) -> dict[str, np.ndarray]:
+        return self.result.block_values(diagram, path)
+
+
+def _links_part(win: _Window, diagram: Any, arm: Any, gains: list[np.ndarray], record_step: float) -> dict[str, Any]:
+    """The links' terms over one window: per record V_L, the bound with the joints' virtual power and
+    without it, the tolerance's energy per record interval and at an edge; and the window's integrals."""
     n = arm.n
-    pg = result.block_values(diagram, "pg")
-    K, D = np.diag(np.ravel(pg["K"])), np.diag(np.ravel(pg["D"]))
-    t = result.time
-    q, dq, dq_r, ddq_r, tau_r = (result[s] for s in ("arm.q", "arm.dq", "cart.dq_r", "cart.ddq_r", "cart.tau_r"))
-    tau = np.column_stack([result[f"joint{i + 1}/spring.tau"] for i in range(n)])
-    wrench = _tool_wrench(result, diagram)
-    jump = np.diff(dq_r, axis=0, prepend=dq_r[:1])  # since the previous record
-    jump_dd = np.diff(ddq_r, axis=0, prepend=ddq_r[:1])
-    x_pg = result["pg.x_pg"]
-    jump_x = np.diff(x_pg, axis=0, prepend=x_pg[:1])
-    encoder = result.block_values(diagram, "enc_q")
-    resolution = 2 * np.pi / float(np.ravel(encoder["counts"])[0]) / float(np.ravel(encoder["ratio"])[0])
-    k_v = np.ravel(result.block_values(diagram, "cart")["k_v"]) if diagram._leaf_block("cart").law == "vdc" else 0.0
-    args = (q, dq, dq_r, ddq_r, tau_r, tau, wrench, x_pg, result["pg.dx_pg"], jump, jump_dd, jump_x)
-    gains = [K, D, np.broadcast_to(k_v, (n,)).astype(float), np.asarray(resolution, float)]
+    q, dq, dq_r, ddq_r, tau_r = (win[s] for s in ("arm.q", "arm.dq", "cart.dq_r", "cart.ddq_r", "cart.tau_r"))
+    tau = np.column_stack([win[f"joint{i + 1}/spring.tau"] for i in range(n)])
+    change = lambda a: np.diff(a, axis=0, prepend=a[:1])  # noqa: E731  since the previous record
+    x_pg = win["pg.x_pg"]
+    args = (q, dq, dq_r, ddq_r, tau_r, tau, _tool_wrench(win, diagram), x_pg, win["pg.dx_pg"], change(dq_r),
+            change(ddq_r), change(x_pg))
     V, cut, damping, feedback, env, W_A, W_B, coriolis, stored, held_rate, first_order, quantised = (
         v.T for v in codegen.over_records(_link_terms(arm), [np.asarray(a, float).T for a in args], gains))
     V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised = (
         np.ravel(a) for a in (V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised))
-    damping = damping + feedback  # the links dissipate both
-    record_step = float(np.median(np.diff(t)))
     cart_period = diagram._leaf_block("cart").sample_period
-    held_torque = np.abs(np.sum((dq_r - dq) * np.diff(tau_r, axis=0, prepend=tau_r[:1]), axis=1))
+    held_torque = np.abs(np.sum((dq_r - dq) * change(tau_r), axis=1))
     # per record interval: the change of dq_r spread over its samples, the held torque and ddq_r, the encoders
     hold = (stored * (cart_period / record_step) + 0.5 * cart_period * (held_torque + held_rate)
             + quantised * record_step)
-    edge = first_order * min(1.0, cart_period / record_step)  # one sample's jumps of dq_r and x_pg, first order
-    links = judge(t, V, cut + damping + env, hold, edge_j=edge)
-    integral = lambda p: float(np.trapezoid(p, t))  # noqa: E731
+    integral = lambda p: float(np.trapezoid(p, win.time, axis=0))  # noqa: E731
+    return {"V": V, "bound": cut + damping + feedback + env, "dissipated": damping + feedback + env, "hold": hold,
+            "edge": first_order * min(1.0, cart_period / record_step),  # a sample's jumps of dq_r and x_pg
+            "W_A_j": np.trapezoid(W_A, win.time, axis=0), "W_B_j": np.trapezoid(W_B, win.time, axis=0),
+            "W_peak_w": float(np.max(np.abs(np.concatenate([W_A, W_B], axis=1)))),
+            "joint_virtual_power_j": integral(cut), "impedance_dissipation_j": integral(damping),
+            "velocity_feedback_j": integral(feedback), "environment_j": integral(env),
+            "coriolis_residual_j": integral(coriolis)}
+
+
+def _joints_part(win: _Window, diagram: Any, n: int, step: float) -> dict[str, Any]:
+    """Every joint's terms over one window (analysis.vdc_joint_storage): per record V_J summed, the
+    inputs and the tolerance's energies; per joint the window's integrals and sums."""
+    joints = [joint_storage(win, diagram, i, step) for i in range(n)]
+    t = win.time
+    return {"V": sum(j.V for j in joints), "input": sum(j.torque_steps_j + j.drive_error_j(t) for j in joints),
+            "hold": sum(j.hold_j for j in joints), "edge": sum(j.edge_j for j in joints),
+            "steps": sum(j.torque_steps_j for j in joints),
+            "dissipation_j": np.array([np.trapezoid(j.dissipation_w, t) for j in joints]),
+            "friction_error_j": np.array([np.trapezoid(j.friction_error_w, t) for j in joints]),
+            "drive_error_j": np.array([np.sum(j.drive_error_j(t)) for j in joints]),
+            "torque_steps_j": np.array([np.sum(j.torque_steps_j) for j in joints]),
+            "V_max_j": np.array([np.max(j.V) for j in joints])}
+
+
+def _passes(result: Any, part: Any) -> dict[str, Any]:
+    """``part(window)`` over the run in windows of CHUNK_RECORDS (each led in by the record before it,
+    for the changes since the previous record): per-record arrays joined without the lead-ins, the
+    integrals (the windows' intervals are disjoint) and sums added, maxima taken."""
+    n, pieces = len(result.time), []
+    for a in range(0, n, CHUNK_RECORDS):
+        a0 = max(a - 1, 0)
+        pieces.append((a - a0, part(_Window(result, a0, min(a + CHUNK_RECORDS, n)))))
+    joined: dict[str, Any] = {}
+    for key in pieces[0][1]:
+        values = [piece[key] for _, piece in pieces]
+        if key.endswith("_max_j") or key.endswith("_peak_w") or key == "W_peak_w":
+            joined[key] = np.max(values, axis=0)
+        elif key.endswith("_j"):
+            joined[key] = np.sum(values, axis=0)
+        else:  # per record
+            joined[key] = np.concatenate([piece[key][lead:] for lead, piece in pieces])
+    return joined
+
+
+def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
+    """Eq. 20-23 along a VDC run: whether dV/dt <= -dx~^T D dx~ + P_env (+ the two inputs of the module
+    docstring) holds within the tolerance for the whole V, and for the links' part alone (with the
+    joints' virtual power as its input); the worst window's excess and tolerance, the W_A / W_B flows
+    per link and every term of the balance integrated over the run [J]. Read in windows of
+    CHUNK_RECORDS records: a streamed run's records are not all held in memory at once."""
+    arm = diagram._leaf_block("arm").arm
+    n = arm.n
+    pg = result.block_values(diagram, "pg")
+    encoder = result.block_values(diagram, "enc_q")
+    resolution = 2 * np.pi / float(np.ravel(encoder["counts"])[0]) / float(np.ravel(encoder["ratio"])[0])
+    k_v = np.ravel(result.block_values(diagram, "cart")["k_v"]) if diagram._leaf_block("cart").law == "vdc" else 0.0
+    gains = [np.diag(np.ravel(pg["K"])), np.diag(np.ravel(pg["D"])), np.broadcast_to(k_v, (n,)).astype(float),
+             np.asarray(resolution, float)]
+    t = np.asarray(result.time)
+    record_step = float(np.median(np.diff(t)))
+    L = _passes(result, lambda win: _links_part(win, diagram, arm, gains, record_step))
+    links = judge(t, L["V"], L["bound"], L["hold"], edge_j=L["edge"])
     out = {"window_s": WINDOW_S, "record_step_s": record_step, "safety": SAFETY,
-           "links": {**links.as_json(), "V_max_j": float(np.max(V))},
-           "W_A_j": [integral(W_A[:, i]) for i in range(n)], "W_B_j": [integral(W_B[:, i]) for i in range(n)],
-           "W_peak_w": float(np.max(np.abs(np.concatenate([W_A, W_B], axis=1)))),
-           "joint_virtual_power_j": integral(cut), "impedance_dissipation_j": integral(damping - feedback),
-           "velocity_feedback_j": integral(feedback),
-           "environment_j": integral(env), "coriolis_residual_j": integral(coriolis)}
+           "links": {**links.as_json(), "V_max_j": float(np.max(L["V"]))},
+           **{k: [float(w) for w in L[k]] for k in ("W_A_j", "W_B_j")}, "W_peak_w": float(L["W_peak_w"]),
+           **{k: float(L[k]) for k in ("joint_virtual_power_j", "impedance_dissipation_j", "velocity_feedback_j",
+                                       "environment_j", "coriolis_residual_j")}}
+    step = diagram.run.step or diagram._leaf_block("cart").sample_period
     try:
-        joints = [joint_storage(result, diagram, i, diagram.run.step or cart_period) for i in range(n)]
+        J = _passes(result, lambda win: _joints_part(win, diagram, n, step))
     except NotAPaperJoint as why:
         return {**links.as_json(), **out, "scope": f"links only (Eq. 21-23): {why}", "joints": None}
-    V_all = V + sum(j.V for j in joints)
-    steps = sum(j.torque_steps_j for j in joints)
-    drives = sum(j.drive_error_j(t) for j in joints)
-    tolerance = (hold + sum(j.hold_j for j in joints), edge + sum(j.edge_j for j in joints))
-    whole = judge(t, V_all, damping + env, tolerance[0], input_j=steps + drives, edge_j=tolerance[1])
-    as_printed = judge(t, V_all, damping + env, tolerance[0], edge_j=tolerance[1])  # Eq. 23 with no inputs
-    per_joint = lambda f: [f(j) for j in joints]  # noqa: E731
-    out["joints"] = {"dissipation_j": per_joint(lambda j: integral(j.dissipation_w)),
-                     "friction_error_j": per_joint(lambda j: integral(j.friction_error_w)),
-                     "drive_error_j": per_joint(lambda j: float(np.sum(j.drive_error_j(t)))),
-                     "torque_steps_j": per_joint(lambda j: float(np.sum(j.torque_steps_j))),
-                     "torque_steps_peak_w": float(np.max(steps) / record_step),
-                     "V_max_j": per_joint(lambda j: float(np.max(j.V))), "as_printed": as_printed.as_json()}
+    V_all, hold, edge = L["V"] + J["V"], L["hold"] + J["hold"], L["edge"] + J["edge"]
+    whole = judge(t, V_all, L["dissipated"], hold, input_j=J["input"], edge_j=edge)
+    as_printed = judge(t, V_all, L["dissipated"], hold, edge_j=edge)  # Eq. 23 with no inputs
+    out["joints"] = {**{k: [float(v) for v in J[k]] for k in ("dissipation_j", "friction_error_j", "drive_error_j",
+                                                              "torque_steps_j", "V_max_j")},
+                     "torque_steps_peak_w": float(np.max(J["steps"]) / record_step), "as_printed": as_printed.as_json()}
     scope = ("V of the links and the joints (Eq. 20-23), with the friction compensation's error and the required "
              "torque's changes as inputs")
     return {**whole.as_json(), **out, "scope": scope, "V_max_j": float(np.max(V_all))}

@@ -200,3 +200,22 @@ def test_paper_b_v_stays_within_its_bound_through_touch_hold_and_release():
     assert W_B[-1] == pytest.approx(telescoped, rel=0.1) and abs(W_B[-1]) > 1e-3
     row = next(r for r in collision.paper_rows(m) if r.figure.startswith("V (Eq. 20-23)"))
     assert row.agrees and "two inputs the paper assumes away" in row.reason
+
+
+def test_the_v_check_reads_a_run_in_windows_and_gets_the_one_pass_figures(monkeypatch):
+    """analysis.vdc_stability passes over a run in windows of CHUNK_RECORDS records (a streamed 400 s run's
+    memory stays flat: the bench's memory.growth_10x_longer); each window is led in by the record before
+    it, so three windows give the one-pass verdict, flows and sums (to rounding)."""
+    from jointsim.analysis import vdc_stability
+
+    d = collision.build(t_end=2.0)
+    r = d.simulate(native=True)
+    whole = vdc_stability.virtual_power_stability(r, d)
+    monkeypatch.setattr(vdc_stability, "CHUNK_RECORDS", 700)  # 2001 records: three windows
+    windows = vdc_stability.virtual_power_stability(r, d)
+    assert windows["holds"] == whole["holds"] and windows["at_s"] == whole["at_s"]
+    for key in ("worst_excess_w", "tolerance_w", "environment_j", "joint_virtual_power_j"):
+        assert windows[key] == pytest.approx(whole[key], rel=1e-9, abs=1e-15), key
+    assert windows["W_A_j"] == pytest.approx(whole["W_A_j"], rel=1e-9, abs=1e-15)
+    assert windows["joints"]["drive_error_j"] == pytest.approx(whole["joints"]["drive_error_j"], rel=1e-9, abs=1e-15)
+    assert windows["joints"]["V_max_j"] == whole["joints"]["V_max_j"]
