@@ -39,6 +39,7 @@ from jointsim.systems.results import release_pages
 
 WINDOW_S = 10e-3  # the excess is judged over windows of this length (50 Cartesian periods)
 SAFETY = 2.0  # the tolerance's bounds are first-order estimates: the largest seen in the collision run was 1.5
+RESOLUTION = 1e-9  # of V's largest value: below it a window's energy is the integration's and the records' rounding
 
 
 @dataclass(frozen=True)
@@ -59,9 +60,9 @@ def judge(t: np.ndarray, V: np.ndarray, bound_w: np.ndarray, hold_j: np.ndarray,
           input_j: np.ndarray | None = None, edge_j: np.ndarray | None = None) -> Bound:
     """Windows of ``window`` seconds: excess = (V_end - V_start - integral of ``bound_w`` - ``input_j``)
     / window, tolerance = SAFETY x (trapezoid error bound + ``hold_j``, the hold's and the encoders'
-    energy per record interval, + ``edge_j`` at both ends) / window. ``input_j``: energy entering per
-    record interval [J]; ``edge_j``: per record, what a window ending there may cut off (a sample's
-    jump of a held reference, whose feedforward comes after it) [J]."""
+    energy per record interval, + ``edge_j`` at both ends, + RESOLUTION x V's largest value) / window.
+    ``input_j``: energy entering per record interval [J]; ``edge_j``: per record, what a window ending
+    there may cut off (a sample's jump of a held reference, whose feedforward comes after it) [J]."""
     dt = np.diff(t)
     step = float(np.median(dt))
     w = max(1, int(round(window / step)))
@@ -73,7 +74,8 @@ def judge(t: np.ndarray, V: np.ndarray, bound_w: np.ndarray, hold_j: np.ndarray,
     span = t[w:] - t[:-w]
     excess = (V[w:] - V[:-w] - (cum[w:] - cum[:-w])) / span
     edges = 0.0 if edge_j is None else edge_j[w:] + edge_j[:-w]
-    tolerance = SAFETY * (quad[w:] - quad[:-w] + edges) / span
+    floor = RESOLUTION * float(np.max(np.abs(V)))  # a run at rest: every other term is zero there
+    tolerance = SAFETY * (quad[w:] - quad[:-w] + edges + floor) / span
     holds = bool(np.all(excess <= tolerance))
     k = int(np.argmax(excess if holds else excess - tolerance))  # the largest excess, or the worst break
     return Bound(holds, float(excess[k]), float(tolerance[k]), float(t[k]))

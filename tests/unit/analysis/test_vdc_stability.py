@@ -33,3 +33,18 @@ def test_energy_entering_as_a_stated_input_is_credited_and_a_sample_jump_at_a_wi
     V = np.cumsum(saw)
     assert not judge(t, V, bound, hold).holds
     assert judge(t, V, bound, hold, edge_j=np.full(len(t), 1e-6)).holds
+
+
+def test_a_run_at_rest_is_judged_above_the_rounding_of_its_records(monkeypatch):
+    """judge: where every power and hold term is zero (collision with no friction compensation, at rest
+    on the table at 12 s) V still moves by ~1e-13 J, its integration and rounding; RESOLUTION (1e-9 of
+    V's largest value) is the floor below which a window's energy is not a verdict."""
+    import jointsim.analysis.vdc_stability as vs
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    zeros = np.zeros(len(t))
+    V = 0.044 + 1e-13 * np.sin(40 * t)
+    assert judge(t, V, zeros, zeros).holds
+    assert not judge(t, V + 1e-7 * t, zeros, zeros).holds  # 0.1 uW created: above the floor (8.8 nW here)
+    monkeypatch.setattr(vs, "RESOLUTION", 0.0)
+    assert not judge(t, V, zeros, zeros).holds
