@@ -23,24 +23,20 @@ from jointsim.systems import codegen
 class JointStorage:
     """Per record (arrays over the run): V_J [J], the joint's dissipation k s^2 + lam_m (tau_r -
     tau)^2 / K + D dd^2 [W], the friction compensation's error power s (F - F_hat) [W]; per record
-    interval [J]: the energy the required torque's changes store, (tau_r - K d) dtau_r / K in the spring
-and B s lam_m dtau_r / K in the motor's speed error (theta_d and dtheta_r move with tau_r), and the
-    first-order energy of the 20 kHz hold and of the torque sensor's noise in dtheta_r (tolerance); per
-    record, a sample's first-order jump B s delta of dtheta_r (a window's edge may cut it, tolerance)."""
+    interval [J]: the energy s ((tau_m - F_hat) - (tau_act - F)) the drive puts in beyond the
+    controller's model of it (its friction not F_hat, its actuator's torque not tau_m), the energy the
+    required torque's changes store, (tau_r - K d) dtau_r / K in the spring and B s lam_m dtau_r / K in
+    the motor's speed error (theta_d and dtheta_r move with tau_r), and the first-order energy of the
+    20 kHz hold and of the torque sensor's noise in dtheta_r (tolerance); per record, a sample's
+    first-order jump B s delta of dtheta_r (a window's edge may cut it, tolerance)."""
 
     V: np.ndarray
     dissipation_w: np.ndarray
     friction_error_w: np.ndarray
-    model_w: np.ndarray
-    delivered_j: np.ndarray
+    drive_error_j: np.ndarray
     torque_steps_j: np.ndarray
     hold_j: np.ndarray
     edge_j: np.ndarray
-
-    def drive_error_j(self, t: np.ndarray) -> np.ndarray:
-        """Per record interval: the energy s ((tau_m - F_hat) - (tau_act - F)) the drive puts in beyond
-        the controller's model of it (its friction not F_hat, its actuator's torque not tau_m)."""
-        return np.concatenate([[0.0], 0.5 * (self.model_w[1:] + self.model_w[:-1]) * np.diff(t)]) - self.delivered_j
 
 
 class NotAPaperJoint(Exception):
@@ -160,7 +156,7 @@ def joint_storage(result: Any, diagram: Any, joint: int, step: float) -> JointSt
     # the drive's departure from the controller's model of it (B ddtheta = tau_m - F_hat - tau): what it
     # delivers net of friction, tau_act - F, is B ddtheta + tau, integrated from the drive's speed
     # (exact over the interval) rather than from the actuator's and the friction's fast ripple
-    model = s * (law["tau_m"] - law["F_hat"] - tau_s)
-    delivered = B * mean(s) * change(dtheta)
+    modelled = mean(s * (law["tau_m"] - law["F_hat"] - tau_s)) * change(result.time)
+    drive_error = modelled - B * mean(s) * change(dtheta)
     edge = B * np.abs(s * change(dth_r)) * min(1.0, period / interval)  # one sample's jump of dtheta_r
-    return JointStorage(V, dissipation, s * (F - law["F_hat"]), model, delivered, steps, hold, edge)
+    return JointStorage(V, dissipation, s * (F - law["F_hat"]), drive_error, steps, hold, edge)

@@ -9,20 +9,22 @@ The non-negative function of Eq. 20, V = V_L + sum_i V_J(i):
 Eq. 21-23 bound its rate: dV/dt <= -dx~^T D dx~ + P_env, the environment's power on the tool
 P_env = tau_env^T (dq - dq_r); the joints' virtual power p_i = e_i (tau_ri - tau_i) (= W_A(i) - W_B(i-1),
 Eq. 22) leaves V_L and enters V_J, and the joints dissipate k s^2 + lam_m (tau_r - tau)^2 / K + D dd^2.
-Two inputs the paper's argument assumes away are added to the bound, each reported: the friction
-compensation's error s (F - F_hat) (Eq. 17 makes it vanish with an exact regressor; ours is evaluated at
-the required speed, and a stuck drive's friction is not Y K), and the required torque's changes, which
-store (tau_r - K d) dtau_r / K (Eq. 18 differentiated: the joint controller takes dtheta_d = dq_d, and
-a step of tau_r has no rate to feed forward). Everything else our controllers do beyond the paper (the
-torque sensor's angle, the actuator's lag, ddtheta_r without the integral's rate) must be absorbed by
-the joints' dissipation, or the check fails.
+Two inputs the paper's argument assumes away are added to the bound, each reported: the drives'
+departure from the controllers' model of them, s ((tau_m - F_hat) - (tau_act - F)) (Eq. 17 makes the
+friction part vanish with an exact regressor; ours is evaluated at the required speed, a stuck drive's
+friction is not Y K, and the actuator lags tau_m), and the required torque's changes, which store
+(tau_r - K d) dtau_r / K + B s lam_m dtau_r / K (Eq. 18 differentiated: the joint controller takes
+dtheta_d = dq_d, and a step of tau_r has no rate to feed forward). Everything else our controllers do
+beyond the paper (the torque sensor's angle, its noise, the torque integral's clamp) must be absorbed
+by the joints' dissipation, or the check fails.
 Checked on the records over 10 ms windows: the excess (dV - integral of the bound) / window against a
 tolerance made of the errors the run's steps can make, each to first order, times SAFETY: the
 trapezoid's error at the record step (power monotone between records), the holds of the Cartesian law
 (5 kHz) and of the joint controllers (20 kHz) (each sample's jump delta of a required speed stores
-1/2 delta^T M delta; a torque or acceleration held for T departs from the continuous law by T/2 x
-its rate) and half a
-count of the link encoders in the impedance force.
+1/2 delta^T M delta; a torque or acceleration held for T departs from the continuous law by T/2 x its
+rate), a sample's jump that a window's edge cuts off from its feedforward, the torque sensors' noise
+in dtheta_r, half a count of the link encoders in the impedance force, and RESOLUTION of V's largest
+value.
 """
 
 from __future__ import annotations
@@ -149,10 +151,11 @@ class _Window:
         return self.result.block_values(diagram, path)
 
 
-def _links_part(win: _Window, diagram: Any, arm: Any, gains: list[np.ndarray], record_step: float) -> dict[str, Any]:
-    """The links' terms over one window: per record V_L, the bound with the joints' virtual power and
-    without it, the tolerance's energy per record interval and at an edge; and the window's integrals."""
-    n = arm.n
+def _links_part(win: _Window, diagram: Any, terms: ca.Function, n: int, gains: list[np.ndarray],
+                record_step: float) -> dict[str, Any]:
+    """The links' terms (``terms``: _link_terms of the arm of ``n`` joints) over one window: per record
+    V_L, the bound with the joints' virtual power and without it, the tolerance's energy per record
+    interval and at an edge; and the window's integrals."""
     q, dq, dq_r, ddq_r, tau_r = (win[s] for s in ("arm.q", "arm.dq", "cart.dq_r", "cart.ddq_r", "cart.tau_r"))
     tau = np.column_stack([win[f"joint{i + 1}/spring.tau"] for i in range(n)])
     change = lambda a: np.diff(a, axis=0, prepend=a[:1])  # noqa: E731  since the previous record
@@ -160,7 +163,7 @@ def _links_part(win: _Window, diagram: Any, arm: Any, gains: list[np.ndarray], r
     args = (q, dq, dq_r, ddq_r, tau_r, tau, _tool_wrench(win, diagram), x_pg, win["pg.dx_pg"], change(dq_r),
             change(ddq_r), change(x_pg))
     V, cut, damping, feedback, env, W_A, W_B, coriolis, stored, held_rate, first_order, quantised = (
-        v.T for v in codegen.over_records(_link_terms(arm), [np.asarray(a, float).T for a in args], gains))
+        v.T for v in codegen.over_records(terms, [np.asarray(a, float).T for a in args], gains))
     V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised = (
         np.ravel(a) for a in (V, cut, damping, feedback, env, coriolis, stored, held_rate, first_order, quantised))
     cart_period = diagram._leaf_block("cart").sample_period
@@ -183,12 +186,12 @@ def _joints_part(win: _Window, diagram: Any, n: int, step: float) -> dict[str, A
     inputs and the tolerance's energies; per joint the window's integrals and sums."""
     joints = [joint_storage(win, diagram, i, step) for i in range(n)]
     t = win.time
-    return {"V": sum(j.V for j in joints), "input": sum(j.torque_steps_j + j.drive_error_j(t) for j in joints),
+    return {"V": sum(j.V for j in joints), "input": sum(j.torque_steps_j + j.drive_error_j for j in joints),
             "hold": sum(j.hold_j for j in joints), "edge": sum(j.edge_j for j in joints),
             "steps": sum(j.torque_steps_j for j in joints),
             "dissipation_j": np.array([np.trapezoid(j.dissipation_w, t) for j in joints]),
             "friction_error_j": np.array([np.trapezoid(j.friction_error_w, t) for j in joints]),
-            "drive_error_j": np.array([np.sum(j.drive_error_j(t)) for j in joints]),
+            "drive_error_j": np.array([np.sum(j.drive_error_j) for j in joints]),
             "torque_steps_j": np.array([np.sum(j.torque_steps_j) for j in joints]),
             "V_max_j": np.array([np.max(j.V) for j in joints])}
 
@@ -204,7 +207,7 @@ def _passes(result: Any, part: Any) -> dict[str, Any]:
     joined: dict[str, Any] = {}
     for key in pieces[0][1]:
         values = [piece[key] for _, piece in pieces]
-        if key.endswith("_max_j") or key.endswith("_peak_w") or key == "W_peak_w":
+        if key.endswith("_max_j") or key.endswith("_peak_w"):
             joined[key] = np.max(values, axis=0)
         elif key.endswith("_j"):
             joined[key] = np.sum(values, axis=0)
@@ -229,7 +232,8 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
              np.asarray(resolution, float)]
     t = np.asarray(result.time)
     record_step = float(np.median(np.diff(t)))
-    L = _passes(result, lambda win: _links_part(win, diagram, arm, gains, record_step))
+    terms = _link_terms(arm)  # built once, evaluated window by window
+    L = _passes(result, lambda win: _links_part(win, diagram, terms, n, gains, record_step))
     links = judge(t, L["V"], L["bound"], L["hold"], edge_j=L["edge"])
     out = {"window_s": WINDOW_S, "record_step_s": record_step, "safety": SAFETY,
            "links": {**links.as_json(), "V_max_j": float(np.max(L["V"]))},
@@ -247,6 +251,6 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
     out["joints"] = {**{k: [float(v) for v in J[k]] for k in ("dissipation_j", "friction_error_j", "drive_error_j",
                                                               "torque_steps_j", "V_max_j")},
                      "torque_steps_peak_w": float(np.max(J["steps"]) / record_step), "as_printed": as_printed.as_json()}
-    scope = ("V of the links and the joints (Eq. 20-23), with the friction compensation's error and the required "
-             "torque's changes as inputs")
+    scope = ("V of the links and the joints (Eq. 20-23), with the drives' departure from the controllers' model "
+             "and the required torque's changes as inputs")
     return {**whole.as_json(), **out, "scope": scope, "V_max_j": float(np.max(V_all))}
