@@ -260,6 +260,11 @@ class Block:
         """Time derivatives of the continuous states (continuous blocks)."""
         return {}
 
+    def exact_step(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict, h: ca.SX) -> SymDict | None:
+        """The continuous states ``h`` seconds on with the inputs held, where the block knows the exact
+        solution (linear dynamics); the integration method "exact" uses it. None: it has none."""
+        return None
+
     def mode(self, name: str, condition: Any, small_signal: bool | None = None) -> Any:
         """Use in ``derivatives`` for a switching condition (stick or slip, contact or not): the
         integrator decides it once per step, at the step's start, and keeps it through its stages
@@ -436,6 +441,12 @@ class SymbolicModel:
         self.out_small_signal = ca.Function(f"{block.name}_out_lin", [t, x, u, p], [y_lin],
                                             ["t", "x", "u", "p"], ["y"])
         self.dyn = ca.Function(f"{block.name}_dyn", [t, x, u, p], [dyn], ["t", "x", "u", "p"], ["dx"])
+        self.exact: ca.Function | None = None  # (t, x, u, p, h) -> x after h, inputs held (Block.exact_step)
+        h = ca.SX.sym("h")
+        stepped = None if block.is_discrete else block.exact_step(t, xd, ud, pd, h)
+        if stepped is not None:
+            x1 = self._collect("exact step", stepped, self.x_layout, block.states)
+            self.exact = ca.Function(f"{block.name}_exact", [t, x, u, p, h], [x1], ["t", "x", "u", "p", "h"], ["x1"])
         self._y_expr, self._u_sym, self._dyn_expr, self._x_sym = y, u, dyn, x
 
     @cached_property

@@ -30,6 +30,7 @@ from jointsim.components.block import ModelError
 from jointsim.systems.codegen import c_source
 from jointsim.systems.layout import Params, RunLayout
 from jointsim.systems.master import hyperperiod_map
+from jointsim.systems.rate_groups import expandable
 from jointsim.systems.results import atomic_write
 from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import Stepper
@@ -95,8 +96,10 @@ def signal_outputs(diagram: Diagram, names: Sequence[str]) -> list[str] | None:
 
 def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None = None,
                inputs: Sequence[str] | None = None, step: float | None = None,
-               model_name: str | None = None, fmi_version: int = 2, params: Params | None = None) -> Path:
-    """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation). ``outputs``: signal
+               model_name: str | None = None, fmi_version: int = 2, params: Params | None = None,
+               method: str | None = None) -> Path:
+    """Build ``path`` (.fmu, FMI ``fmi_version`` 2 or 3 co-simulation), integrating as a run by
+    ``method`` does (default: the diagram's run's; a multirate spec too). ``outputs``: signal
     names (default: every block output); ``inputs``: block inputs to expose (default: the
     unconnected ones with defaults); ``step`` (default: the diagram's run's); ``params``: parameter
     values over the blocks' own (the FMU's start values; the diagram is not changed)."""
@@ -132,7 +135,11 @@ def export_fmu(diagram: Diagram, path: str | Path, outputs: Sequence[str] | None
         if leaf not in lay.sig.slices:
             raise ModelError(f"export: output '{name}' is not a signal of the diagram")
         out_slices.append((name, leaf, lay.sig.slices[leaf]))
-    hyper_w, eng = hyperperiod_map(lay, opened=inject)
+    method = method or diagram.run.method
+    if not expandable(method):
+        raise ModelError(f"export: method '{method}' solves an implicit step by Newton's method, which the "
+                         "FMU's generated C does not hold; export with an explicit method (method='rk4')")
+    hyper_w, eng = hyperperiod_map(lay, opened=inject, method=method)
     X = ca.MX.sym("X", lay.X.size)
     P = ca.MX.sym("P", lay.P.size)
     Xn, sig0 = hyper_w(X, P, eng.W)

@@ -233,8 +233,14 @@ def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
 # The flagship's real-time configuration: fewer plant evaluations per 50 us step than RK4's four, on
 # equations with the parameter values folded in. A candidate is accepted only with the accuracy gate
 # below; the bench reports the fastest accepted one (none accepted: the fastest, marked as failing).
+# Issue 33's multirate candidates (systems.rate_groups): the mechanics (arm, drives, box) by RK4 at the
+# Cartesian period, 200 us, seeing the dq currents extrapolated along their rates; the currents every 50 us
+# by RK4, or exactly (the R-L circuit's matrix exponential at the held speed and voltages)
+MECHANICS_SLOW = "arm, joint*/hd, box: rk4@200e-6"
 REALTIME_CANDIDATES = ({"method": "symplectic", "inline_parameters": True},  # one evaluation per step
-                       {"method": "heun", "inline_parameters": True})  # two
+                       {"method": "heun", "inline_parameters": True},  # two
+                       {"method": f"{MECHANICS_SLOW}; rk4", "inline_parameters": True},
+                       {"method": f"{MECHANICS_SLOW}; joint*/motor: exact; rk4", "inline_parameters": True})
 # the figures of the collision report that measure the contact, the push and the pulse; the free-space
 # position overshoot and error (micrometres, set by sensor noise and encoder counts: a second noise
 # seed changes them 3-20x) say nothing about the integration, nor does the force held against the box
@@ -248,6 +254,8 @@ ACCURACY_FIGURES = ("steady_force_n", "peak_force_n", "force_overshoot", "respon
 # default run's response time from the detection is 42 % from the fine run's, one band exit on the
 # step grid; another seed's push force does not settle
 ACCURACY_TOLERANCE = 0.05
+# the gate's reference runs: RK4 at every state, whatever the experiment's default
+RK4 = {"method": "rk4", "inline_parameters": False}
 ACCURACY_T_MIN = 12.0  # s: the table contact (4 .. 12 s) is the shortest run that has force figures
 
 
@@ -318,42 +326,64 @@ def _realtime_candidates(d: Any, t_sim: float, t_acc: float, own: list[dict[str,
         if t_sim < t_acc:
             fast = d.simulate(native=True, t_end=t_acc, **options)
         gate = accuracy_gate(collision.metrics(fast, d), own, fine)
-        name = options["method"]
+        name = candidate_name(options["method"])
         figures[f"collision_{name}.realtime_factor"] = {"value": rate, "unit": f"x real time ({_label(options)})"}
         figures[f"collision_{name}.accuracy_passed"] = {
             "value": float(gate["passed"]),
             "unit": f"1 = passes the accuracy gate; worst {gate['figure']}: {gate['deviation']:.3g} from fine RK4, "
                     f"{gate['allowed']:.3g} allowed"}
+        figures[f"collision_{name}.gate_margin"] = {
+            "value": gate["allowed"] / gate["deviation"] if gate["deviation"] > 0 else float("inf"),
+            "unit": "x (allowed / deviation on the worst figure; < 1 fails)"}
         candidates.append((rate, options, gate))
     return candidates
+
+
+def candidate_name(method: str) -> str:
+    """A figure's name for a method: the name itself, or 'multirate' / 'multirate_exact' for the specs."""
+    if ":" not in method:
+        return method
+    return "multirate_exact" if "exact" in method else "multirate"
+
+
+def method_table(candidates: list[tuple[float, dict[str, Any], dict[str, Any]]], rk4_rate: float) -> str:
+    """Method x speed x gate margin, the fastest first: what issue 33 asks the bench to show."""
+    lines = [f"{'x real time':>12}  {'gate':>6}  {'margin':>7}  worst figure          method"]
+    lines.append(f"{rk4_rate:12.1f}  {'ref':>6}  {'':>7}  {'':21s} rk4 (the reference's own method)")
+    for rate, options, gate in sorted(candidates, key=lambda c: -c[0]):
+        margin = gate["allowed"] / gate["deviation"] if gate["deviation"] > 0 else float("inf")
+        lines.append(f"{rate:12.1f}  {'passes' if gate['passed'] else 'FAILS':>6}  {margin:7.2f}  "
+                     f"{gate['figure']:21s} {_label(options)}")
+    return "\n".join(lines)
 
 
 def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     from jointsim.experiments import collision
 
     figures: dict[str, dict[str, Any]] = {}
-    lag = collision.build(t_end=t_sim)  # the default: the current loops as a first-order lag
-    figures["collision_lag_motor.realtime_factor"] = {"value": _warm_rate(lag, t_sim)[0],
+    lag = collision.build(t_end=t_sim, motor="lag")  # the current loops as a first-order lag
+    figures["collision_lag_motor.realtime_factor"] = {"value": _warm_rate(lag, t_sim, **RK4)[0],
                                                       "unit": "x real time (current loops as a lag, RK4)"}
     d = collision.build(t_end=t_sim, motor="bldc")  # the flagship: BLDC dq models with 20 kHz FOC
     first = REALTIME_CANDIDATES[0]
     t0 = time.perf_counter()
     r = d.simulate(native=True, **first)
     cold = time.perf_counter() - t0
-    rk4_rate, default_run = _warm_rate(d, t_sim)
+    rk4_rate, default_run = _warm_rate(d, t_sim, **RK4)
     figures["collision_rk4.realtime_factor"] = {"value": rk4_rate,
-                                                "unit": "x real time (the same run in RK4, the experiment's default)"}
+                                                "unit": "x real time (the same run in RK4 at every state)"}
     t_acc = max(t_sim, ACCURACY_T_MIN)  # quick runs: the accuracy needs the table contact
     step = d.run.step
     if t_sim < ACCURACY_T_MIN:
-        default_run = d.simulate(native=True, t_end=t_acc)
+        default_run = d.simulate(native=True, t_end=t_acc, **RK4)
     default = collision.metrics(default_run, d)
-    fine = collision.metrics(d.simulate(native=True, t_end=t_acc, step=step / 2), d)
+    fine = collision.metrics(d.simulate(native=True, t_end=t_acc, step=step / 2, **RK4), d)
     step_error, step_worst = tab4_deviation(default, fine)
     figures["collision_rk4.step_error"] = {
         "value": step_error, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at "
                                      f"half the step ({t_acc:g} s runs), on {step_worst or 'none'}"}
-    reseeded = [collision.metrics(d.simulate(native=True, t_end=t_acc, params=p), d) for p in collision.other_seeds(d)]
+    reseeded = [collision.metrics(d.simulate(native=True, t_end=t_acc, params=p, **RK4), d)
+                for p in collision.other_seeds(d)]
     seed_error, seed_worst = max((tab4_deviation(r, default) for r in reseeded),
                                  key=lambda dev: dev[0] if np.isfinite(dev[0]) else -1.0)
     figures["collision_rk4.seed_spread"] = {
@@ -363,6 +393,13 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     accepted = [c for c in candidates if c[2]["passed"]]
     rate, options, gate = max(accepted or candidates, key=lambda c: c[0])
     verdict = "" if accepted else "; no candidate passes the accuracy gate"
+    print(method_table(candidates, rk4_rate), file=sys.stderr, flush=True)
+    default = _label({"method": d.run.method, "inline_parameters": d.run.inline_parameters})
+    fastest = max(accepted, key=lambda c: c[0]) if accepted else None
+    figures["collision.default_is_fastest_passing"] = {
+        "value": float(fastest is not None and _label(fastest[1]) == default),
+        "unit": f"1 = `jointsim run collision`'s method ({default}) is the fastest that passes the gate"
+                + (f" ({_label(fastest[1])})" if fastest else "")}
     figures["collision.realtime_factor"] = {
         "value": rate, "target": 100.0, "met": bool(accepted) and rate >= 100.0,
         "unit": f"x real time (BLDC + FOC joints; {_label(options)}: the fastest configuration that passes the "
@@ -376,7 +413,7 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     for name, method, factor in (("rk4", "rk4", rk4_rate), ("realtime", options["method"], rate)):
         ops, period = hyperperiod_instructions(d, method, inline=name == "realtime")
         figures[f"collision_{name}.instructions_per_hyperperiod"] = {
-            "value": ops, "unit": f"SX instructions per {period * 1e6:g} us hyperperiod ({method})"}
+            "value": ops, "unit": f"SX instructions per {period * 1e6:g} us hyperperiod ({candidate_name(method)})"}
         figures[f"collision_{name}.ns_per_instruction"] = {
             "value": period / factor / ops * 1e9, "unit": "ns (wall time per hyperperiod / its instructions; gcc "
                                                           "merges some, see benchmarks/flagship_elimination.py)"}
@@ -386,7 +423,7 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
                                          "met": cold < 30.0}
     steps = 200
     t0 = time.perf_counter()
-    d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6)
+    d.simulate(t_end=steps * 50e-6, engine="stepwise", output_step=steps * 50e-6, method="rk4")
     stepwise_rate = steps / (time.perf_counter() - t0)
     ratio = rk4_rate / 50e-6 / stepwise_rate  # compiled over stepwise steps per second, both in RK4
     figures["collision.compiled_over_stepwise"] = {"value": ratio, "target": 100.0, "unit": "x (both RK4)",

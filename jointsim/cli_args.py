@@ -9,9 +9,14 @@ from collections.abc import Sequence
 
 from jointsim.analysis.run_files import CSV_AUTO_BYTES
 from jointsim.analysis.sweep import BATCHED_FROM
+from jointsim.components.block import ModelError
 from jointsim.experiments import registry
 from jointsim.fmus.isolation import DEFAULT_TIMEOUT
+from jointsim.systems.rate_groups import parse_method
 from jointsim.systems.stepper import METHODS
+
+METHOD_HELP = (f"{', '.join(METHODS)}, or a multirate spec such as 'arm, joint*/hd: rk4@200e-6; joint*/motor: exact; "
+               "rk4' (README, Multirate integration)")
 
 VALUE_FLAGS = ("--step", "--t-end", "--output-step")  # numbers that may be negative (then refused with a reason)
 _NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
@@ -73,7 +78,8 @@ def parser(description: str) -> argparse.ArgumentParser:
                     help=f"with --isolate: seconds one FMU call may take (default {DEFAULT_TIMEOUT:g})")
     sp.add_argument("--fmi-type", choices=["CoSimulation", "ModelExchange"],
                     help="an .fmu file that offers both interfaces: which one to run (default CoSimulation)")
-    sp.add_argument("--method", choices=list(METHODS), help="integration method (default: the system's run, rk4)")
+    sp.add_argument("--method", type=method_arg, metavar="METHOD",
+                    help=f"integration method of every state (default: the system's run): {METHOD_HELP}")
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
                     help="compiled engine in generated C (gcc; cached by content hash); default: on for the "
                          "systems with long runs (collision, z_sine_baffle) when gcc is present")
@@ -93,8 +99,9 @@ def parser(description: str) -> argparse.ArgumentParser:
     _system_arguments(sp)
     sp.add_argument("--step", type=float, help="base step [s] of the run and of the linearised model "
                                                "(default: the system's, as `run` uses)")
-    sp.add_argument("--method", choices=list(METHODS), help="integration method of the linearised model "
-                                                            "(default: the system's, as `run` uses)")
+    sp.add_argument("--method", type=method_arg, metavar="METHOD",
+                    help=f"integration method of the linearised model (default: the system's, as `run` uses): "
+                         f"{METHOD_HELP}")
     sp.add_argument("--t-op", type=float, metavar="T",
                     help="linearise every loop and port at time T [s] of the run (default: each spec's own t_op, "
                          "else the start, solved for a steady state)")
@@ -129,7 +136,8 @@ def parser(description: str) -> argparse.ArgumentParser:
     sp.add_argument("--vary", action="append", default=[], metavar="BLOCK.PARAM=uniform(A,B)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--t-end", type=float, help="end time of every run [s]")
-    sp.add_argument("--method", choices=list(METHODS), default="rk4", help="integration method of every run")
+    sp.add_argument("--method", type=method_arg, default="rk4", metavar="METHOD",
+                    help=f"integration method of every run: {METHOD_HELP}")
     sp.add_argument("--native", action=argparse.BooleanOptionalAction, default=None,
                     help="runs in generated C (built once per worker; ~20x faster on the arm systems); "
                          "default as for `jointsim run`")
@@ -152,3 +160,12 @@ def parser(description: str) -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     sp.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
     return p
+
+
+def method_arg(text: str) -> str:
+    """--method's value: a method name or a multirate spec (systems.rate_groups), checked here."""
+    try:
+        parse_method(text)
+    except ModelError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text

@@ -21,6 +21,8 @@ class Stepper(Protocol):
 
     def xc_of(self, X: Any) -> Any: ...
 
+    def exact_step(self, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any: ...
+
 
 class Integrator:
     """x_c(t + h) from x_c(t); ``expand``: the step may be expanded to CasADi SX (faster), which an
@@ -33,6 +35,22 @@ class Integrator:
 
     def step(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
         raise NotImplementedError
+
+    def macro(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        """What ``dense`` needs of one step over a multirate group's period (systems.rate_groups):
+        here the step's start and end."""
+        return ca.vertcat(xc, self.step(s, t, xc, X, P, held))
+
+    def carries(self, n: int) -> int:
+        """The size of ``macro``'s data for ``n`` states."""
+        return 2 * n
+
+    def dense(self, s: Stepper, data: Any, theta: float) -> Any:
+        """The states at the fraction ``theta`` (0 < theta <= 1) of the step ``macro`` took: here
+        linear between its ends (the end itself at 1)."""
+        n = data.numel() // 2
+        x0, x1 = data[:n], data[n:]
+        return x1 if theta == 1 else x0 + theta * (x1 - x0)
 
 
 INTEGRATORS: dict[str, Integrator] = {}
@@ -50,13 +68,36 @@ class RK4(Integrator):
     name = "rk4"
 
     def step(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        k1, k2, k3, k4 = self._stages(s, t, xc, X, P, held)
+        return xc + s.h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def macro(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        return ca.vertcat(xc, *self._stages(s, t, xc, X, P, held))
+
+    def carries(self, n: int) -> int:
+        return 5 * n
+
+    def dense(self, s: Stepper, data: Any, theta: float) -> Any:
+        """RK4's continuous extension (third order; Hairer, Norsett & Wanner, Solving ODE I, II.6):
+        x0 + h (b1 k1 + b2 (k2 + k3) + b4 k4), the step itself at theta = 1."""
+        n = data.numel() // 5
+        x0, k1, k2, k3, k4 = (data[i * n:(i + 1) * n] for i in range(5))
+        if theta == 1:
+            return x0 + s.h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        b1 = theta - 1.5 * theta ** 2 + 2 / 3 * theta ** 3
+        b2 = theta ** 2 - 2 / 3 * theta ** 3
+        b4 = -0.5 * theta ** 2 + 2 / 3 * theta ** 3
+        return x0 + s.h * (b1 * k1 + b2 * (k2 + k3) + b4 * k4)
+
+    @staticmethod
+    def _stages(s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
         h = s.h
         start: dict[str, Any] = {}
         k1 = s.continuous_rhs(t, xc, X, P, held, modes=start)
         k2 = s.continuous_rhs(t + h / 2, xc + h / 2 * k1, X, P, held, start)
         k3 = s.continuous_rhs(t + h / 2, xc + h / 2 * k2, X, P, held, start)
         k4 = s.continuous_rhs(t + h, xc + h * k3, X, P, held, start)
-        return xc + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return k1, k2, k3, k4
 
 
 @register
@@ -115,6 +156,18 @@ class SemiImplicitEuler(Integrator):
         for i, j in s.kinematic_pairs:
             parts[i] = xc[i] + s.h * x1[j]
         return ca.vertcat(*parts)
+
+
+@register
+class Exact(Integrator):
+    """Each block's own discretisation over the step (Block.exact_step), its inputs held at the
+    step's start: exact for linear dynamics under held inputs (a motor's R-L circuit at the speed of
+    the step's start, driven by a sampled voltage), the discrete motor models of drive control."""
+
+    name = "exact"
+
+    def step(self, s: Stepper, t: Any, xc: Any, X: Any, P: Any, held: dict[str, Any]) -> Any:
+        return s.exact_step(t, xc, X, P, held)
 
 
 @register

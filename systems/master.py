@@ -81,6 +81,7 @@ class HyperperiodModel:
         lay, plan, h = self.lay, self.plan, self.plan.step
         k0 = X[0]
         sigs, xs = [], []
+        carried = None  # what multirate groups carry between the base steps of their period
         for j in range(plan.hyperperiod):
             t = (k0 + j) * h
             Xj = ca.vertcat(k0 + j, rows(X, 1))
@@ -95,7 +96,7 @@ class HyperperiodModel:
                 pieces[Entry("discrete", p)] = blk.model.dyn(t, X[lay.xd[p]], u, P[lay.p[p]])
                 pieces[Entry("held", p)] = outs[p]
             held = {p: outs[p] for p in plan.order if p not in lay.cont}
-            xc1 = self.st.integrate(t, X, P, held)
+            xc1, carried = self.st.integrate(t, X, P, held, j, carried)
             off = 0
             for p in lay.cont:
                 n = lay.xc[p].stop - lay.xc[p].start

@@ -12,7 +12,7 @@ from typing import Any
 
 from jointsim.components.block import ModelError
 
-from .integrators import INTEGRATORS
+from .rate_groups import parse_method
 
 ENGINES = ("auto", "compiled", "stepwise")
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -21,7 +21,8 @@ COUPLINGS = ("gauss-seidel", "jacobi")
 @dataclass(frozen=True)
 class RunConfig:
     """``t_end`` [s]; ``step`` [s] the base step (None: the fastest sample period); ``output_step`` [s]
-    between records (None: every hyperperiod); ``method`` the integrator of the continuous states;
+    between records (None: every hyperperiod); ``method`` the integrator of the continuous states (a name, or a
+    multirate spec: systems.rate_groups);
     ``engine`` auto | compiled | stepwise; ``native`` generated C (None: the experiment decides, see
     ``Experiment.uses_native``; a plain run takes it as False); ``inline_parameters`` the values baked
     into the generated equations; ``coupling`` of black boxes (FMUs); ``params`` this run's parameter
@@ -41,8 +42,8 @@ class RunConfig:
         for name, value in (("t_end", self.t_end), ("step", self.step), ("output_step", self.output_step)):
             if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ModelError(f"{name} must be a positive number of seconds, got {value!r}")
-        for name, value, allowed in (("integration method", self.method, tuple(INTEGRATORS)),
-                                     ("engine", self.engine, ENGINES), ("coupling", self.coupling, COUPLINGS)):
+        parse_method(self.method)  # a method name or a multirate spec (systems.rate_groups)
+        for name, value, allowed in (("engine", self.engine, ENGINES), ("coupling", self.coupling, COUPLINGS)):
             if value not in allowed:
                 raise ModelError(f"unknown {name} '{value}'; expected {', '.join(allowed)}")
 

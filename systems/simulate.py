@@ -46,6 +46,7 @@ def simulate(diagram: DiagramLike, t_end: float | None = None, step: float | Non
     signals.npy), so memory stays flat however long the run; the result's signals map those files.
     ``snapshot_times``: times [s] at which the compiled engine keeps its complete state, in
     ``result.snapshots`` (operating points for linearisation from one run instead of one run each)."""
+    inline_parameters_given = bool(inline_parameters)
     run = (config or RunConfig()).updated(t_end=t_end, step=step, output_step=output_step, engine=engine,
                                           method=method, coupling=coupling, native=native,
                                           inline_parameters=inline_parameters, params=params)
@@ -57,7 +58,10 @@ def simulate(diagram: DiagramLike, t_end: float | None = None, step: float | Non
     plan = diagram.plan(step)
     engine = chosen_engine(engine, plan.symbolic)
     if inline_parameters and engine != "compiled":
-        raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated equations)")
+        if inline_parameters_given:  # asked for here; a run's default (an experiment's) applies where it can
+            raise ModelError("inline_parameters needs the compiled engine (it bakes the values into generated "
+                             "equations)")
+        inline_parameters = False
     if stream_to is not None and engine != "compiled":
         raise ModelError("stream_to needs the compiled engine (the stepwise engine keeps its records in memory)")
     if snapshot_times and engine != "compiled":

@@ -72,7 +72,10 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
     X, P, bounds = lay.x0(params), lay.p0(params), lay.bounds()[lay.recorded]
     xc_sl = (slice(lay.xc[lay.cont[0]].start, lay.xc[lay.cont[-1]].stop) if lay.cont else slice(0, 0))
     # the continuous group's step (none when it has no states, e.g. only sources)
-    cont_step = FastCall(Stepper(lay, method).continuous_step_function()) if xc_sl.stop > xc_sl.start else None
+    # (multirate: one per base step of the groups' period, carrying C between them)
+    stepper = Stepper(lay, method)
+    cont_steps = [FastCall(f) for f in stepper.continuous_step_functions()] if xc_sl.stop > xc_sl.start else []
+    n_xc, carried = xc_sl.stop - xc_sl.start, np.zeros(stepper.carried_size)
     sig = np.zeros(lay.sig.size)
     X_hist = np.empty((n_rec + 1, lay.recorded.size))
     sig_hist = np.empty((n_rec + 1, lay.sig.size))
@@ -146,8 +149,9 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                 u = _gather(lay, path, sig, inject, k)
                 X[lay.hold[path]] = sig[lay.block_sig[path]]
                 X[lay.xd[path]] = np.asarray(fns[path][1](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
-            if cont_step is not None:  # 4. continuous group, then black boxes
-                X[xc_sl] = np.asarray(cont_step(t, X, P, sig)).ravel()
+            if cont_steps:  # 4. continuous group, then black boxes
+                stepped = cont_steps[k % len(cont_steps)](t, X, P, sig, carried)
+                X[xc_sl], carried = stepped[:n_xc], stepped[n_xc:].copy()
             if not lay.black:
                 continue
             try:

@@ -59,6 +59,34 @@ class BLDCMotor(Block):
         return {"i_d": (u["v_d"] - p["R"] * i_d + we * p["Lq"] * i_q) / p["Ld"],
                 "i_q": (u["v_q"] - p["R"] * i_q - we * (p["Ld"] * i_d + psi)) / p["Lq"]}
 
+    def exact_step(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict, h: ca.SX) -> SymDict:
+        """The dq currents after h at the held speed and voltages: i(h) = i_eq + e^{A h} (i(0) - i_eq),
+        e^{A h} of the 2x2 R-L matrix in closed form (A - s I squares to q I, s = tr A / 2)."""
+        (a, b), (c, d), (f_d, f_q) = self._rl_model(u, p)
+        det = a * d - b * c  # R^2 / (Ld Lq) + we^2 > 0
+        eq_d, eq_q = -(d * f_d - b * f_q) / det, -(a * f_q - c * f_d) / det
+        s, half = (a + d) / 2, (a - d) / 2
+        q = half ** 2 + b * c
+        w = ca.sqrt(ca.fabs(q))
+        small = w * h < 1e-4  # near w = 0: the series to rounding (cos, cosh = 1 - q h^2 / 2, ...)
+        w_safe = ca.if_else(small, 1.0, w)
+        oscillating = q < 0
+        cos_wh = ca.if_else(small, 1 - q * h ** 2 / 2, ca.if_else(oscillating, ca.cos(w * h), ca.cosh(w * h)))
+        sin_w = ca.if_else(small, h * (1 - q * h ** 2 / 6),
+                           ca.if_else(oscillating, ca.sin(w * h), ca.sinh(w * h)) / w_safe)
+        decay = ca.exp(s * h)
+        e_d, e_q = x["i_d"] - eq_d, x["i_q"] - eq_q
+        return {"i_d": eq_d + decay * ((cos_wh + sin_w * half) * e_d + sin_w * b * e_q),
+                "i_q": eq_q + decay * (sin_w * c * e_d + (cos_wh - sin_w * half) * e_q)}
+
+    @staticmethod
+    def _rl_model(u: SymDict, p: SymDict) -> tuple[tuple[Any, Any], tuple[Any, Any], tuple[Any, Any]]:
+        """The dq voltage equations as di/dt = A i + f at the rotor speed: (A's rows, f)."""
+        psi = p["kt"] / (1.5 * p["pole_pairs"])
+        we = p["pole_pairs"] * u["w_m"]
+        return ((-p["R"] / p["Ld"], we * p["Lq"] / p["Ld"]), (-we * p["Ld"] / p["Lq"], -p["R"] / p["Lq"]),
+                (u["v_d"] / p["Ld"], (u["v_q"] - we * psi) / p["Lq"]))
+
 
 class TorqueLagMotor(Block):
     """Shaft torque follows the command through a first-order lag of the current-loop bandwidth:
@@ -80,6 +108,11 @@ class TorqueLagMotor(Block):
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         ref = ca.fmin(ca.fmax(u["tau_ref"], -p["tau_max"]), p["tau_max"])
         return {"tau": 2 * np.pi * p["bandwidth"] * (ref - x["tau"])}
+
+    def exact_step(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict, h: ca.SX) -> SymDict:
+        """The lag's torque after h at the held command: ref + (tau - ref) e^{-2 pi f h}."""
+        ref = ca.fmin(ca.fmax(u["tau_ref"], -p["tau_max"]), p["tau_max"])
+        return {"tau": ref + (x["tau"] - ref) * ca.exp(-2 * np.pi * p["bandwidth"] * h)}
 
 
 def motor_params(section: dict[str, Any], joint: int) -> dict[str, float]:

@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from jointsim import bench
 from jointsim.cli import main
 
 
@@ -85,7 +86,7 @@ def test_bench_flagship_reports_every_issue_9_target():
     gate = figures["collision.realtime_tab4_deviation"]
     assert gate["value"] >= 0 and gate["target"] >= 0.05
     passed = {k for k, f in figures.items() if k.endswith(".accuracy_passed") and f["value"] == 1.0}
-    assert len([k for k in figures if k.endswith(".accuracy_passed")]) == 2
+    assert len([k for k in figures if k.endswith(".accuracy_passed")]) == len(bench.REALTIME_CANDIDATES)
     assert gate["met"] == bool(passed)
     assert figures["collision_rk4.realtime_factor"]["value"] > 0
     assert proc.returncode == (0 if all(f["met"] for f in targets.values()) else 1)  # exits 1 while one is missed
