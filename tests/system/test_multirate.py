@@ -79,9 +79,9 @@ def test_the_motors_exact_step_is_the_matrix_exponential():
         model, p, h = motor.model, motor.parameter_vector, 50e-6
         for w in (0.0, 2.0, 400.0):
             u, x = np.array([2.0, 5.0, 0.3, w]), np.array([0.4, -1.2])
-            rhs = lambda xx: np.ravel(model.dyn(0.0, xx, u, p))  # noqa: E731 - one use
-            A = np.column_stack([rhs(e) - rhs(np.zeros(2)) for e in np.eye(2)])
-            M = scipy.linalg.expm(np.block([[A, rhs(np.zeros(2))[:, None]], [np.zeros((1, 3))]]) * h)
+            f0 = np.ravel(model.dyn(0.0, np.zeros(2), u, p))
+            A = np.column_stack([np.ravel(model.dyn(0.0, e, u, p)) - f0 for e in np.eye(2)])
+            M = scipy.linalg.expm(np.block([[A, f0[:, None]], [np.zeros((1, 3))]]) * h)
             assert np.allclose(np.ravel(model.exact(0.0, x, u, p, h)), M[:2, :2] @ x + M[:2, 2], rtol=0, atol=1e-14)
 
 
