@@ -63,6 +63,8 @@ class Stepper:
                     raise ModelError(f"method '{spec}': group '{rate}' period {rate.period:g} s must be a multiple "
                                      f"of the base step {self.h:g} s that divides the hyperperiod "
                                      f"({self.plan.hyperperiod * self.h:g} s, the sample periods' common multiple)")
+            if every > 1:
+                _check_modes_take_the_step(spec, rate, [self.plan.blocks[b] for b in blocks])
             groups.append(Group(self, blocks, INTEGRATORS[spec.default if rate is None else rate.method], every,
                                 whole=len(groups) == 0 and not spec.groups))
         return groups
@@ -268,6 +270,16 @@ class Group:
             return self.st.xc_of(X)
         parts = [X[self.st.lay.xc[p]] for p in self.blocks if self.st.lay.xc[p].stop > self.st.lay.xc[p].start]
         return ca.vertcat(*parts) if parts else ca.MX(0, 1)
+
+
+def _check_modes_take_the_step(spec: MethodSpec, rate: Any, blocks: list[Any]) -> None:
+    """A block with modes (a stick test) in a longer-period group must read its step from the run
+    (``from_run="step"``): one that has the base step built in (an acausal network's friction) would
+    test sticking over the wrong interval."""
+    for blk in blocks:
+        if blk.model is not None and blk.model.modes is not None and not _run_step_entries(blk):
+            raise ModelError(f"method '{spec}': block {blk.name} in group '{rate}' switches modes with the base "
+                             "step built in (no from_run=\"step\" parameter); integrate it at the base step")
 
 
 def _run_step_entries(block: Any) -> list[int]:

@@ -118,3 +118,16 @@ def test_an_exported_fmu_integrates_as_the_run_does(tmp_path):
     n = len(res["rotor.phi"])
     assert np.max(np.abs(res["rotor.phi"] - np.ravel(r["rotor.phi"])[:n])) < 1e-12
     assert np.max(np.abs(res["rotor.phi"] - np.ravel(single["rotor.phi"])[:n])) > 1e-9
+
+
+def test_an_acausal_network_with_friction_is_kept_at_the_base_step():
+    """A network's friction tests sticking over the base step built into its equations: a longer-period
+    group holding it is refused, naming it (MSL's friction example beside a 2 ms sampled block)."""
+    from jointsim.examples.msl import friction
+
+    d = friction.build()
+    d.add(DiscretePI("pi", sample_period=2e-3))
+    d.add(Constant("c", value=0.0))
+    d.connect("c.y", "pi.meas")
+    with pytest.raises(ModelError, match=r"switches modes with the base step built in"):
+        d.simulate(t_end=0.01, step=1e-3, method="*: rk4@2e-3; rk4")
