@@ -37,7 +37,8 @@ REPORT = "collision.md"
 # the method: the mechanics by RK4 at the Cartesian period, the dq currents exactly every 50 us (issue 33;
 # README, Multirate integration; `jointsim bench flagship` measures it against the other candidates)
 METHOD = "arm, joint*/hd, box: rk4@200e-6; joint*/motor: exact; rk4"
-DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3, "method": METHOD, "inline_parameters": True}
+DEFAULTS = {"t_end": 40.0, "step": 50e-6, "output_step": 1e-3, "method": METHOD}  # parameters not inlined: one
+# build serves every value (sweeps, the other seeds, simulate_many's bits); --inline-parameters is ~10 % faster
 NATIVE = True  # a 40 s run at 20 kHz: generated C unless --no-native
 MAIN_SIGNALS = ["arm.tool_pos", "table.force_n", "box.position", "pg.collision"]
 Q0 = (0.0, -0.8, 1.6, -0.8)

@@ -311,7 +311,8 @@ def accuracy_gate(fast: dict[str, Any], own: Sequence[dict[str, Any]], fine: dic
 
 
 def _label(options: dict[str, Any]) -> str:
-    return options["method"] + (" + inlined parameters" if options.get("inline_parameters") else "")
+    return (options["method"] + (" + inlined parameters" if options.get("inline_parameters") else "")
+            + (" (the default)" if options.get("default") else ""))
 
 
 def _realtime_candidates(d: Any, t_sim: float, t_acc: float, own: list[dict[str, Any]], fine: dict[str, Any],
@@ -393,15 +394,25 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     accepted = [c for c in candidates if c[2]["passed"]]
     rate, options, gate = max(accepted or candidates, key=lambda c: c[0])
     verdict = "" if accepted else "; no candidate passes the accuracy gate"
-    print(method_table(candidates, rk4_rate), file=sys.stderr, flush=True)
-    default = _label({"method": d.run.method, "inline_parameters": d.run.inline_parameters})
+    own = {"method": d.run.method, "inline_parameters": d.run.inline_parameters}  # `jointsim run collision`'s
+    own_rate, own_run = _warm_rate(d, t_sim, **own)
+    if t_sim < t_acc:
+        own_run = d.simulate(native=True, t_end=t_acc, **own)
+    own_gate = accuracy_gate(collision.metrics(own_run, d), [default, *reseeded], fine)
+    print(method_table([*candidates, (own_rate, {**own, "default": True}, own_gate)], rk4_rate), file=sys.stderr,
+          flush=True)
+    figures["collision_default.realtime_factor"] = {"value": own_rate, "unit": f"x real time ({_label(own)}: "
+                                                                               "`jointsim run collision`'s own run)"}
+    figures["collision_default.gate_margin"] = {
+        "value": own_gate["allowed"] / own_gate["deviation"] if own_gate["deviation"] > 0 else float("inf"),
+        "unit": f"x (allowed / deviation on {own_gate['figure']}; < 1 fails)"}
     fastest = max(accepted, key=lambda c: c[0]) if accepted else None
     figures["collision.default_is_fastest_passing"] = {
-        "value": float(fastest is not None and _label(fastest[1]) == default),
-        "unit": f"1 = `jointsim run collision`'s method ({default}) is the fastest that passes the gate"
-                + (f" ({_label(fastest[1])})" if fastest else "")}
-    figures["collision.realtime_factor"] = {
-        "value": rate, "target": 100.0, "met": bool(accepted) and rate >= 100.0,
+        "value": float(fastest is not None and fastest[1]["method"] == d.run.method),
+        "unit": f"1 = `jointsim run collision`'s method ({d.run.method}) is the method of the fastest candidate "
+                "that passes the gate" + (f" ({_label(fastest[1])})" if fastest else "")}
+    figures["collision.realtime_factor"] = {  # its 100x target withdrawn by issue 33 (the controllers' floor ~50x)
+        "value": rate,
         "unit": f"x real time (BLDC + FOC joints; {_label(options)}: the fastest configuration that passes the "
                 f"accuracy gate{verdict})"}
     figures["collision.realtime_tab4_deviation"] = {
@@ -669,7 +680,8 @@ def batched_throughput(quick: bool = False) -> dict[str, dict[str, Any]]:
             same = same and all(np.array_equal(s.signals[k], r.signals[k], equal_nan=True)
                                 for s, r in zip(singles, many) for k in s.signals)
     ratio = single / batched
-    return {"batched.throughput_over_single": {"value": ratio, "target": 3.0, "met": ratio >= 3.0,
+    # issue 33: batched runs keep the single runs' bits (no libm of our own); 1.8-2.0x is the accepted figure
+    return {"batched.throughput_over_single": {"value": ratio, "target": 1.8, "met": ratio >= 1.8,
                                                "unit": f"x runs per core ({n} collision runs of {t_end:g} s)"},
             "batched.same_bits": {"value": float(same), "target": 1.0, "met": same, "unit": "1 = every record equal"},
             "batched.first_build_s": {"value": build, "unit": "s (kernel build, or found in the cache, + 4 runs)"}}

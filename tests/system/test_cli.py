@@ -70,7 +70,8 @@ def test_bench_flagship_reports_every_issue_9_target():
                           capture_output=True, text=True, timeout=600)
     figures = json.loads(proc.stdout)
     targets = {k: v for k, v in figures.items() if "target" in v}
-    assert set(targets) >= {"collision.realtime_factor", "collision.realtime_tab4_deviation",
+    assert "target" not in figures["collision.realtime_factor"]  # withdrawn (issue 33); the figure is still reported
+    assert set(targets) >= {"collision.realtime_tab4_deviation",
                             "collision.cold_start_s", "collision.compiled_over_stepwise", "analyse.collision_s",
                             "baseline.compiled_over_solve_ivp"}
     lower_is_better = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm",
