@@ -124,11 +124,7 @@ class Stepper:
         (an integrator's first stage)."""
         lay = self.lay
         blocks = lay.cont if group is None else group.blocks
-        Xs = self.with_states(X, xc, group)
-        if group is not None and group.coupled is not None:  # other groups' states extrapolated over the period
-            t0, others = group.coupled
-            for other, x0, dx in others:
-                Xs = self.with_states(Xs, x0 + (t - t0) * dx, other)
+        Xs = self.seen_by(group, t, X, xc)
         outs, ins = self.eval_symbolic(t, Xs, P, held, lay.cont)
         parts = []
         for p in blocks:
@@ -146,7 +142,7 @@ class Stepper:
         """The states of ``group`` after its step by each block's own discretisation (Block.exact_step),
         the inputs held at their values at ``t``."""
         lay = self.lay
-        Xs = self.with_states(X, xc, group)
+        Xs = self.seen_by(group, t, X, xc)
         outs, ins = self.eval_symbolic(t, Xs, P, held, lay.cont)
         parts = []
         for p in group.blocks:
@@ -158,6 +154,16 @@ class Stepper:
                                  "discretisation (Block.exact_step); integrate it by another method")
             parts.append(model.exact(t, Xs[lay.xc[p]], ins[p], self.params_of(p, P), group.h))
         return ca.vertcat(*parts) if parts else ca.MX(0, 1)
+
+    def seen_by(self, group: Group | None, t: Any, X: Any, xc: Any) -> Any:
+        """X as ``group`` sees it at ``t``: its own states ``xc``; during its long-period step, the
+        base-step groups' states extrapolated along their rates at the step's start."""
+        Xs = self.with_states(X, xc, group)
+        if group is not None and group.coupled is not None:
+            t0, others = group.coupled
+            for other, x0, dx in others:
+                Xs = self.with_states(Xs, x0 + (t - t0) * dx, other)
+        return Xs
 
     def modes_of(self, model: Any, args: tuple[Any, ...]) -> Any:
         """A block's modes at ``args``: as its conditions decide, or blended by ``sliding`` with those
