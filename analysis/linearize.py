@@ -27,6 +27,7 @@ import numpy as np
 from jointsim.components.block import ModelError, suggest
 from jointsim.systems.layout import Params, RunLayout
 from jointsim.systems.master import hyperperiod_map
+from jointsim.systems.rate_groups import parse_method
 from jointsim.systems.run_config import RunConfig
 from jointsim.systems.stepper import Stepper
 from jointsim.systems.stepwise import run_stepwise
@@ -369,11 +370,20 @@ def linearize(diagram: Diagram, inputs: Sequence[str] = (), outputs: Sequence[st
 def run_numerics(diagram: Diagram, step: float | None, method: str | None, params: Params | None = None,
                  config: RunConfig | None = None) -> tuple[float | None, str, Params | None]:
     """The base step, method and parameter values a linearisation of ``diagram`` uses: those given,
-    else the run's (``config``, else the diagram's ``run``: what its runs use), else the fastest
-    sample period and RK4; ``params`` are added to the run's."""
+    else the run's (``config``, else the diagram's ``run``: what its runs use; see
+    ``linearisation_method``), else the fastest sample period and RK4; ``params`` are added to the run's."""
     run = config or diagram.run
     merged = {**run.params, **(params or {})}
-    return (run.step if step is None else step), (method or run.method), (merged or None)
+    return (run.step if step is None else step), (method or linearisation_method(run.method)), (merged or None)
+
+
+def linearisation_method(method: str) -> str:
+    """The method a linearisation takes from a run: the run's own, except that a multirate spec gives
+    its base-step method. Its long steps' coupling shifts the loops' high-frequency response: on the
+    collision flagship the gain margins came out 6.5 dB above those by RK4 at 50 us and at 25 us (which
+    agree), a margin no design review should get. A spec asked for by name is linearised as given."""
+    spec = parse_method(method)
+    return spec.default if spec.groups else method
 
 
 def _numerics(md: _Model, kind: str, method: str, friction: str, X0: np.ndarray) -> dict[str, Any]:

@@ -106,6 +106,20 @@ def test_linearisation_uses_the_runs_multirate_method():
     assert not np.allclose(poles[MULTIRATE], poles["rk4"], rtol=0, atol=1e-12)
 
 
+def test_a_multirate_run_is_linearised_by_its_base_step_method_unless_asked():
+    """Analysis of a diagram whose run is multirate takes RK4 at the base step (the long steps shift the
+    loops' high-frequency response; the collision's gain margins by 6.5 dB), and says so."""
+    from jointsim.systems.run_config import RunConfig
+
+    d = motor_on_rotor()
+    kw = {"inputs": ["pd.ref"], "outputs": ["rotor.phi"], "step": 50e-6}
+    rk4 = linearize(d, method="rk4", **kw)
+    d.run = RunConfig(method=MULTIRATE)
+    inherited = linearize(d, **kw)
+    assert inherited.operating_point["method"] == "rk4" and np.array_equal(inherited.A, rk4.A)
+    assert linearize(d, method=MULTIRATE, **kw).operating_point["method"] == MULTIRATE
+
+
 def test_an_exported_fmu_integrates_as_the_run_does(tmp_path):
     fmpy = pytest.importorskip("fmpy")
     from jointsim.fmus.export import export_fmu
