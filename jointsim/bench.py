@@ -340,6 +340,20 @@ def _realtime_candidates(d: Any, t_sim: float, t_acc: float, own: list[dict[str,
     return candidates
 
 
+def gain_margin_shifts(d: Any, methods: Sequence[str]) -> dict[str, float]:
+    """Joint 1's torque-loop gain margin [dB] linearised by each method, less RK4's, at the collision's
+    operating point of `jointsim analyse collision` (1 s, from an RK4 run): the gate checks time-domain
+    figures only, and a method can pass it while its loop differs where the gain margin is read
+    (~1.2 kHz)."""
+    from jointsim.analysis.linearize import OperatingPoint
+    from jointsim.analysis.margins import loop_margins
+
+    x = dict(d.simulate(t_end=1.0, native=True, snapshot_times=[1.0], **RK4).snapshots)[1.0]
+    op = OperatingPoint(1.0, x, steady=False)
+    gm = {m: loop_margins(d, "joint1.tau_m", op=op, method=m).gain_margin_db for m in dict.fromkeys(["rk4", *methods])}
+    return {m: gm[m] - gm["rk4"] for m in methods}
+
+
 def candidate_name(method: str) -> str:
     """A figure's name for a method: the name itself, or 'multirate' / 'multirate_exact' for the specs."""
     if ":" not in method:
@@ -347,14 +361,18 @@ def candidate_name(method: str) -> str:
     return "multirate_exact" if "exact" in method else "multirate"
 
 
-def method_table(candidates: list[tuple[float, dict[str, Any], dict[str, Any]]], rk4_rate: float) -> str:
-    """Method x speed x gate margin, the fastest first: what issue 33 asks the bench to show."""
-    lines = [f"{'x real time':>12}  {'gate':>6}  {'margin':>7}  worst figure          method"]
-    lines.append(f"{rk4_rate:12.1f}  {'ref':>6}  {'':>7}  {'':21s} rk4 (the reference's own method)")
+def method_table(candidates: list[tuple[float, dict[str, Any], dict[str, Any]]], rk4_rate: float,
+                 gm_shift: dict[str, float] | None = None) -> str:
+    """Method x speed x gate margin (and the gain margin's shift from RK4's), the fastest first: what
+    issue 33 asks the bench to show."""
+    gm_shift = gm_shift or {}
+    lines = [f"{'x real time':>12}  {'gate':>6}  {'margin':>7}  {'GM - RK4':>9}  worst figure          method"]
+    lines.append(f"{rk4_rate:12.1f}  {'ref':>6}  {'':>7}  {'':>9}  {'':21s} rk4 (the reference's own method)")
     for rate, options, gate in sorted(candidates, key=lambda c: -c[0]):
         margin = gate["allowed"] / gate["deviation"] if gate["deviation"] > 0 else float("inf")
+        shift = gm_shift.get(options["method"])
         lines.append(f"{rate:12.1f}  {'passes' if gate['passed'] else 'FAILS':>6}  {margin:7.2f}  "
-                     f"{gate['figure']:21s} {_label(options)}")
+                     f"{'' if shift is None else f'{shift:+.1f} dB':>9}  {gate['figure']:21s} {_label(options)}")
     return "\n".join(lines)
 
 
@@ -399,8 +417,14 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     if t_sim < t_acc:
         own_run = d.simulate(native=True, t_end=t_acc, **own)
     own_gate = accuracy_gate(collision.metrics(own_run, d), [default, *reseeded], fine)
-    print(method_table([*candidates, (own_rate, {**own, "default": True}, own_gate)], rk4_rate), file=sys.stderr,
-          flush=True)
+    shifts = gain_margin_shifts(d, [c[1]["method"] for c in candidates])
+    for c in candidates:
+        figures[f"collision_{candidate_name(c[1]['method'])}.gain_margin_shift_db"] = {
+            "value": shifts[c[1]["method"]],
+            "unit": "dB (joint 1's torque-loop gain margin by this method less RK4's; analysis takes RK4 from a "
+                    "multirate run)"}
+    print(method_table([*candidates, (own_rate, {**own, "default": True}, own_gate)], rk4_rate, shifts),
+          file=sys.stderr, flush=True)
     figures["collision_default.realtime_factor"] = {"value": own_rate, "unit": f"x real time ({_label(own)}: "
                                                                                "`jointsim run collision`'s own run)"}
     figures["collision_default.gate_margin"] = {

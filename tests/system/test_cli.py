@@ -88,6 +88,8 @@ def test_bench_flagship_reports_every_issue_9_target():
     assert gate["value"] >= 0 and gate["target"] >= 0.05
     passed = {k for k, f in figures.items() if k.endswith(".accuracy_passed") and f["value"] == 1.0}
     assert len([k for k in figures if k.endswith(".accuracy_passed")]) == len(bench.REALTIME_CANDIDATES)
+    shifts = {k: f["value"] for k, f in figures.items() if k.endswith(".gain_margin_shift_db")}
+    assert len(shifts) == len(bench.REALTIME_CANDIDATES) and abs(shifts["collision_heun.gain_margin_shift_db"]) < 1.0
     assert gate["met"] == bool(passed)
     assert figures["collision_rk4.realtime_factor"]["value"] > 0
     assert proc.returncode == (0 if all(f["met"] for f in targets.values()) else 1)  # exits 1 while one is missed
