@@ -119,7 +119,7 @@ def _drive_friction(result: Any, flat: Any, hd: HarmonicDrive, path: str, values
 
 def joint_storage(result: Any, diagram: Any, joint: int, step: float) -> JointStorage:
     """Joint ``joint`` (0-based) of paper B's arm (controller ``jc{joint+1}``, drive and spring in
-    ``joint{joint+1}``); ``step`` [s] the run's integration step (the drive's stick test)."""
+    ``joint{joint+1}``); ``step`` [s] the step the drive was integrated over (its stick test's h)."""
     flat = diagram.flatten()
     paths = {"jc": f"jc{joint + 1}", "hd": f"joint{joint + 1}/hd", "spring": f"joint{joint + 1}/spring"}
     blocks = {k: flat.blocks.get(p) for k, p in paths.items()}

@@ -97,19 +97,30 @@ def _seconds(text: str, spec: str) -> float:
     return float(m.group(1)) / _PER_SECOND[m.group(2) or "s"]
 
 
+def group_of(spec: MethodSpec, block: str) -> int | None:
+    """The index of the first group of ``spec`` whose pattern matches ``block``; None: the default."""
+    return next((i for i, g in enumerate(spec.groups) if any(fnmatch.fnmatchcase(block, p) for p in g.patterns)),
+                None)
+
+
+def integration_step(method: str, block: str, base_step: float) -> float:
+    """The step [s] ``block`` is integrated over by ``method``: its group's period, else the base step
+    (what a ``from_run="step"`` parameter receives; a check that re-evaluates the block needs it too)."""
+    spec = parse_method(method)
+    i = group_of(spec, block)
+    return base_step if i is None or spec.groups[i].period is None else spec.groups[i].period
+
+
 def assign(spec: MethodSpec, blocks: list[str], stateful: set[str]) -> list[tuple[RateGroup | None, list[str]]]:
     """The continuous ``blocks`` (in order) by group: (group, its blocks) for each group of ``spec``
     and (None, the rest) last; a pattern that matches no block with states is refused."""
-    taken: dict[str, int] = {}
-    for i, g in enumerate(spec.groups):
+    for g in spec.groups:
         for pat in g.patterns:
-            hits = [b for b in blocks if fnmatch.fnmatchcase(b, pat) and b in stateful]
-            if not hits:
+            if not any(fnmatch.fnmatchcase(b, pat) and b in stateful for b in blocks):
                 raise ModelError(f"method '{spec}': pattern '{pat}' matches no continuous block with states; "
                                  f"those are {', '.join(b for b in blocks if b in stateful) or 'none'}")
-            for b in hits:
-                taken.setdefault(b, i)
-    out: list[tuple[RateGroup | None, list[str]]] = [(g, [b for b in blocks if taken.get(b) == i])
+    taken = {b: group_of(spec, b) for b in blocks if b in stateful}
+    out: list[tuple[RateGroup | None, list[str]]] = [(g, [b for b in blocks if b in taken and taken[b] == i])
                                                      for i, g in enumerate(spec.groups)]
-    out.append((None, [b for b in blocks if b not in taken]))
+    out.append((None, [b for b in blocks if taken.get(b) is None]))
     return out

@@ -13,7 +13,7 @@ from jointsim.components.physics.motor import BLDCMotor
 from jointsim.components.ports import Angle, Torque, Voltage
 from jointsim.components.sources import Constant, Step
 from jointsim.systems import Diagram
-from jointsim.systems.rate_groups import parse_method
+from jointsim.systems.rate_groups import integration_step, parse_method
 
 MULTIRATE = "rotor: rk4@200e-6; motor: rk4; rk4"
 EXACT = "rotor: rk4@200e-6; motor: exact; rk4"
@@ -48,6 +48,9 @@ def test_a_method_spec_reads_back_as_written_and_bad_ones_name_their_part():
                                                                              ("joint*/motor",)]
     assert spec.groups[0].period == pytest.approx(200e-6) and spec.groups[1].period is None
     assert parse_method(str(spec)) == spec
+    # the step a block is integrated over (what a check re-evaluating its stick test needs): its first group's
+    assert integration_step(str(spec), "joint2/hd", 50e-6) == pytest.approx(200e-6)
+    assert integration_step(str(spec), "joint2/motor", 50e-6) == integration_step("rk4", "arm", 50e-6) == 50e-6
     for bad, named in (("rk5", "unknown integration method 'rk5'"), ("a: rk4@-1", "period '-1'"),
                        ("rk4; heun", "two methods"), (": rk4", "names no blocks")):
         with pytest.raises(ModelError, match=named):
