@@ -16,6 +16,7 @@ import argparse
 import subprocess
 import sys
 import time
+from typing import Any
 
 EVALUATIONS = {"rk4": 4, "symplectic": 1}  # plant evaluations per step
 PARTS = ("base", "noise", "friction_exp", "arm", "encoder", "curtailed")
@@ -52,25 +53,30 @@ def hyperperiod_us(part: str, method: str, inline: bool = False, n: int = 5000, 
     """Microseconds per hyperperiod (4 base steps) of the collision diagram, native, folded n times;
     the best of ``repeats`` (this machine's timing noise is +-10 %). ``inline``: parameters as constants."""
     from jointsim.experiments import collision
-    from jointsim.systems import codegen
-    from jointsim.systems.buffered import BufferedCall
     from jointsim.systems.layout import RunLayout
-    from jointsim.systems.master import CompiledEngine
 
     law = _patch(part)
-    d = collision.build(law=law, motor="bldc", t_end=0.01)
-    lay = RunLayout(d.plan(None))
-    eng = CompiledEngine(lay, method, 20, inline_parameters=inline)
-    fn, _ = codegen.native(eng.hyper.fold(n))
-    call = BufferedCall(fn)
-    X, P = lay.x0(), lay.p0()
-    call(X, P)
+    lay = RunLayout(collision.build(law=law, motor="bldc", t_end=0.01).plan(None))
+    call, X, P = folded_hyperperiod(lay, method, inline, n)
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
         call(X, P)
         best = min(best, (time.perf_counter() - t0) / n)
     return best * 1e6
+
+
+def folded_hyperperiod(lay: Any, method: str, inline: bool, n: int) -> tuple[Any, Any, Any]:
+    """(a native call running ``n`` hyperperiods of ``lay``'s diagram by ``method``, its start state and
+    parameters), called once (built, warm)."""
+    from jointsim.systems import codegen
+    from jointsim.systems.buffered import BufferedCall
+    from jointsim.systems.master import CompiledEngine
+
+    fn, _ = codegen.native(CompiledEngine(lay, method, 20, inline_parameters=inline).hyper.fold(n))
+    call, X, P = BufferedCall(fn), lay.x0(), lay.p0()
+    call(X, P)
+    return call, X, P
 
 
 def block_instructions(method: str = "rk4") -> list[tuple[str, int, int, bool]]:

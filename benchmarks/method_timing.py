@@ -25,24 +25,17 @@ CONFIGURATIONS = (("rk4", True), ("symplectic", True), ("heun", True), (f"{MULTI
 def hyperperiod_times(rounds: int = 9, folds: int = 5000) -> list[tuple[str, bool, float]]:
     """(method, inlined, best microseconds per hyperperiod) for each of CONFIGURATIONS."""
     from jointsim.experiments import collision
-    from jointsim.systems import codegen
-    from jointsim.systems.buffered import BufferedCall
     from jointsim.systems.layout import RunLayout
-    from jointsim.systems.master import CompiledEngine
+
+    from .flagship_elimination import folded_hyperperiod
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         lay = RunLayout(collision.build(t_end=0.01).plan(None))
-        X, P = lay.x0(), lay.p0()
-        calls = []
-        for method, inline in CONFIGURATIONS:
-            fn, _ = codegen.native(CompiledEngine(lay, method, 20, inline_parameters=inline).hyper.fold(folds))
-            call = BufferedCall(fn)
-            call(X, P)
-            calls.append(call)
+        calls = [folded_hyperperiod(lay, method, inline, folds) for method, inline in CONFIGURATIONS]
     best = [float("inf")] * len(calls)
     for _ in range(rounds):
-        for i, call in enumerate(calls):
+        for i, (call, X, P) in enumerate(calls):
             t0 = time.perf_counter()
             call(X, P)
             best[i] = min(best[i], (time.perf_counter() - t0) / folds * 1e6)

@@ -388,27 +388,27 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     t0 = time.perf_counter()
     r = d.simulate(native=True, **first)
     cold = time.perf_counter() - t0
-    rk4_rate, default_run = _warm_rate(d, t_sim, **RK4)
+    rk4_rate, rk4_run = _warm_rate(d, t_sim, **RK4)
     figures["collision_rk4.realtime_factor"] = {"value": rk4_rate,
                                                 "unit": "x real time (the same run in RK4 at every state)"}
     t_acc = max(t_sim, ACCURACY_T_MIN)  # quick runs: the accuracy needs the table contact
     step = d.run.step
     if t_sim < ACCURACY_T_MIN:
-        default_run = d.simulate(native=True, t_end=t_acc, **RK4)
-    default = collision.metrics(default_run, d)
+        rk4_run = d.simulate(native=True, t_end=t_acc, **RK4)
+    rk4_figures = collision.metrics(rk4_run, d)
     fine = collision.metrics(d.simulate(native=True, t_end=t_acc, step=step / 2, **RK4), d)
-    step_error, step_worst = tab4_deviation(default, fine)
+    step_error, step_worst = tab4_deviation(rk4_figures, fine)
     figures["collision_rk4.step_error"] = {
         "value": step_error, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures from RK4 at "
                                      f"half the step ({t_acc:g} s runs), on {step_worst or 'none'}"}
     reseeded = [collision.metrics(d.simulate(native=True, t_end=t_acc, params=p, **RK4), d)
                 for p in collision.other_seeds(d)]
-    seed_error, seed_worst = max((tab4_deviation(r, default) for r in reseeded),
+    seed_error, seed_worst = max((tab4_deviation(r, rk4_figures) for r in reseeded),
                                  key=lambda dev: dev[0] if np.isfinite(dev[0]) else -1.0)
     figures["collision_rk4.seed_spread"] = {
         "value": seed_error, "unit": f"largest relative difference of the RK4 run's Tab. 4 figures under "
                                      f"{len(reseeded)} other sensor-noise seeds, on {seed_worst or 'none'}"}
-    candidates = _realtime_candidates(d, t_sim, t_acc, [default, *reseeded], fine, figures)
+    candidates = _realtime_candidates(d, t_sim, t_acc, [rk4_figures, *reseeded], fine, figures)
     accepted = [c for c in candidates if c[2]["passed"]]
     rate, options, gate = max(accepted or candidates, key=lambda c: c[0])
     verdict = "" if accepted else "; no candidate passes the accuracy gate"
@@ -416,7 +416,7 @@ def _flagship_speed(t_sim: float) -> dict[str, dict[str, Any]]:
     own_rate, own_run = _warm_rate(d, t_sim, **own)
     if t_sim < t_acc:
         own_run = d.simulate(native=True, t_end=t_acc, **own)
-    own_gate = accuracy_gate(collision.metrics(own_run, d), [default, *reseeded], fine)
+    own_gate = accuracy_gate(collision.metrics(own_run, d), [rk4_figures, *reseeded], fine)
     shifts = gain_margin_shifts(d, [c[1]["method"] for c in candidates])
     for c in candidates:
         figures[f"collision_{candidate_name(c[1]['method'])}.gain_margin_shift_db"] = {

@@ -106,13 +106,17 @@ class TorqueLagMotor(Block):
         return {"tau": x["tau"]}
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        ref = ca.fmin(ca.fmax(u["tau_ref"], -p["tau_max"]), p["tau_max"])
-        return {"tau": 2 * np.pi * p["bandwidth"] * (ref - x["tau"])}
+        return {"tau": 2 * np.pi * p["bandwidth"] * (self._command(u, p) - x["tau"])}
 
     def exact_step(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict, h: ca.SX) -> SymDict:
         """The lag's torque after h at the held command: ref + (tau - ref) e^{-2 pi f h}."""
-        ref = ca.fmin(ca.fmax(u["tau_ref"], -p["tau_max"]), p["tau_max"])
+        ref = self._command(u, p)
         return {"tau": ref + (x["tau"] - ref) * ca.exp(-2 * np.pi * p["bandwidth"] * h)}
+
+    @staticmethod
+    def _command(u: SymDict, p: SymDict) -> Any:
+        """The torque command within the limit."""
+        return ca.fmin(ca.fmax(u["tau_ref"], -p["tau_max"]), p["tau_max"])
 
 
 def motor_params(section: dict[str, Any], joint: int) -> dict[str, float]:
