@@ -280,7 +280,8 @@ def stuck_elements(lay: RunLayout, X0: np.ndarray) -> list[str]:
         actual = np.asarray(ca.Function("m", [X], [model.modes(t, X[lay.xc[path]], ins[path], P[lay.p[path]])])(X0))
         for name, (sl, value) in model.mode_overrides.items():
             if np.any(actual.ravel()[sl] != value):
-                found.append(f"{path} ({name})")
+                block = lay.plan.blocks[path]  # a network's mode by the element it belongs to
+                found.append(block.mode_label(name) if hasattr(block, "mode_label") else f"{path} ({name})")
     return found
 
 

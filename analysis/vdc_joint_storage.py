@@ -2,9 +2,10 @@
 error, the spring's torque error and the torque integral as stored energy, the dissipation Eq. 19
 adds, and the two inputs the paper's argument assumes away (see analysis.vdc_stability).
 
-The joint controller's law (components.control.flexible_joint) and the drive's friction are evaluated
-again on the recorded inputs and states: the records are at sample instants, where the controller
-ran on exactly these values and the drive decided its stick mode from exactly these states."""
+The joint controller's law (components.control.flexible_joint) is evaluated again on the recorded
+inputs and states: the records are at sample instants, where the controller ran on exactly these
+values; the drive's friction torque is recorded (its network decided the stick mode from exactly
+these states)."""
 
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from jointsim.components import rotational
 from jointsim.components.control.flexible_joint import AdaptiveJointController
-from jointsim.components.physics.harmonic_drive import HarmonicDrive, TorsionalSpring
+from jointsim.components.physics.harmonic_drive import DriveFriction, JointSpring
 from jointsim.components.physics.sensors import TorqueSensor
 from jointsim.systems import codegen
 
@@ -102,43 +104,32 @@ def _controller_law(result: Any, flat: Any, jc: AdaptiveJointController, path: s
     return u, x, _evaluate("vdc_joint_law", law, {**x, **{f"u_{k}": v for k, v in u.items()}}, values)
 
 
-def _drive_friction(result: Any, flat: Any, hd: HarmonicDrive, path: str, values: dict[str, Any],
-                    x: dict[str, np.ndarray], tau_s: np.ndarray, step: float) -> np.ndarray:
-    """The drive's friction torque at each record, its stick mode decided from the recorded state as
-    the run decided it at that step's start; ``step`` fills the stick test's h where the run did."""
-    if float(values["h"]) == 0.0:  # left at its default: the run put its step there (RunLayout.p0)
-        values = {**values, "h": np.asarray(step)}
-    tau_motor = _inputs(result, flat.connections, hd, path)["tau_motor"]
-
-    def friction(s: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
-        inputs = {"tau_motor": s["tau_motor"], "out.tau": -s["tau_s"]}  # the spring acts -tau on the drive
-        return {"F": hd.friction_torque({k: s[k] for k in x}, inputs, p)[0]}
-
-    return _evaluate("vdc_drive_friction", friction, {**x, "tau_motor": tau_motor, "tau_s": tau_s}, values)["F"]
-
-
-def joint_storage(result: Any, diagram: Any, joint: int, step: float) -> JointStorage:
-    """Joint ``joint`` (0-based) of paper B's arm (controller ``jc{joint+1}``, drive and spring in
-    ``joint{joint+1}``); ``step`` [s] the step the drive was integrated over (its stick test's h)."""
+def joint_storage(result: Any, diagram: Any, joint: int) -> JointStorage:
+    """Joint ``joint`` (0-based) of paper B's arm (controller ``jc{joint+1}``, drive elements rotor,
+    friction and spring in ``joint{joint+1}``). The drive's friction torque is its record: at a record
+    the network decided its stick mode from exactly that state, as the step starting there did."""
     flat = diagram.flatten()
-    paths = {"jc": f"jc{joint + 1}", "hd": f"joint{joint + 1}/hd", "spring": f"joint{joint + 1}/spring"}
+    paths = {"jc": f"jc{joint + 1}", "rotor": f"joint{joint + 1}/rotor", "hd": f"joint{joint + 1}/hd",
+             "friction": f"joint{joint + 1}/friction", "spring": f"joint{joint + 1}/spring"}
     blocks = {k: flat.blocks.get(p) for k, p in paths.items()}
     if not (isinstance(blocks["jc"], AdaptiveJointController) and blocks["jc"].external_tau_r
-            and isinstance(blocks["hd"], HarmonicDrive) and isinstance(blocks["spring"], TorsionalSpring)
+            and isinstance(blocks["rotor"], rotational.Inertia) and isinstance(blocks["hd"], rotational.IdealGear)
+            and isinstance(blocks["friction"], DriveFriction) and isinstance(blocks["spring"], JointSpring)
             and blocks["spring"].curve == "linear"):
-        raise NotAPaperJoint(f"joint {joint + 1}: no Cartesian-driven AdaptiveJointController around a harmonic "
-                             "drive and a linear spring")
-    jc, hd = blocks["jc"], blocks["hd"]
-    pc, ph, ps = (result.block_values(diagram, p) for p in paths.values())
+        raise NotAPaperJoint(f"joint {joint + 1}: no Cartesian-driven AdaptiveJointController around a rotor, a "
+                             "gear with its friction and a linear spring")
+    jc = blocks["jc"]
+    pc, ps = result.block_values(diagram, paths["jc"]), result.block_values(diagram, paths["spring"])
+    ratio = float(np.ravel(result.block_values(diagram, paths["hd"])["ratio"])[0])
     u, xc, law = _controller_law(result, flat, jc, paths["jc"], pc)
     tau_s = _records(result, f"{paths['spring']}.tau")
-    xh = {name: _records(result, f"{paths['hd']}.{name}") for name in hd.states}
-    F = _drive_friction(result, flat, hd, paths["hd"], ph, xh, tau_s, step)
-    theta, dtheta = np.ravel(xh["theta"]), np.ravel(xh["dtheta"])
+    F = np.ravel(_records(result, f"{paths['friction']}.tau"))
+    theta, dtheta = (np.ravel(_records(result, f"{paths['friction']}.{v}")) for v in ("phi", "w"))
     q, dq = result["arm.q"][:, joint], result["arm.dq"][:, joint]
     tau_r, tau_s = np.ravel(u["tau_r"]), np.ravel(tau_s)
     s = law["s"] + np.ravel(u["dtheta"]) - dtheta  # dtheta_r - dtheta, the drive's own speed
-    B, K_s, D = (float(np.ravel(v)[0]) for v in (ph["B"], ps["K"], ps["D"]))
+    K_s, D = (float(np.ravel(v)[0]) for v in (ps["K"], ps["D"]))
+    B = float(np.ravel(result.block_values(diagram, paths["rotor"])["J"])[0]) * ratio**2  # link-side units
     K_c, k, lam_m, lam_i = (float(pc[name]) for name in ("K", "k", "lam_m", "lam_i"))
     spring_error = tau_r - K_s * (theta - q)  # tau_r - K d, d the deflection
     e_int = np.ravel(xc["e_int"])

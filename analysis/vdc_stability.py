@@ -37,7 +37,6 @@ import numpy as np
 from jointsim.analysis.vdc_joint_storage import NotAPaperJoint, joint_storage
 from jointsim.components.control.vdc import VDCChain
 from jointsim.systems import codegen
-from jointsim.systems.rate_groups import integration_step
 from jointsim.systems.results import release_pages
 
 WINDOW_S = 10e-3  # the excess is judged over windows of this length (50 Cartesian periods)
@@ -182,11 +181,10 @@ def _links_part(win: _Window, diagram: Any, terms: ca.Function, n: int, gains: l
             "coriolis_residual_j": integral(coriolis)}
 
 
-def _joints_part(win: _Window, diagram: Any, drive_steps: list[float]) -> dict[str, Any]:
-    """Every joint's terms over one window (analysis.vdc_joint_storage; ``drive_steps`` [s] the step each
-    drive was integrated over): per record V_J summed, the inputs and the tolerance's energies; per joint
-    the window's integrals and sums."""
-    joints = [joint_storage(win, diagram, i, h) for i, h in enumerate(drive_steps)]
+def _joints_part(win: _Window, diagram: Any, n: int) -> dict[str, Any]:
+    """Every joint's terms over one window (analysis.vdc_joint_storage): per record V_J summed, the
+    inputs and the tolerance's energies; per joint the window's integrals and sums."""
+    joints = [joint_storage(win, diagram, i) for i in range(n)]
     t = win.time
     return {"V": sum(j.V for j in joints), "input": sum(j.torque_steps_j + j.drive_error_j for j in joints),
             "hold": sum(j.hold_j for j in joints), "edge": sum(j.edge_j for j in joints),
@@ -242,11 +240,8 @@ def virtual_power_stability(result: Any, diagram: Any) -> dict[str, Any]:
            **{k: [float(w) for w in L[k]] for k in ("W_A_j", "W_B_j")}, "W_peak_w": float(L["W_peak_w"]),
            **{k: float(L[k]) for k in ("joint_virtual_power_j", "impedance_dissipation_j", "velocity_feedback_j",
                                        "environment_j", "coriolis_residual_j")}}
-    step = result.info.get("step") or diagram.run.step or diagram._leaf_block("cart").sample_period
-    method = result.info.get("method") or diagram.run.method
-    drive_steps = [integration_step(method, f"joint{i + 1}/hd", step) for i in range(n)]  # a multirate group's
     try:
-        J = _passes(result, lambda win: _joints_part(win, diagram, drive_steps))
+        J = _passes(result, lambda win: _joints_part(win, diagram, n))
     except NotAPaperJoint as why:
         return {**links.as_json(), **out, "scope": f"links only (Eq. 21-23): {why}", "joints": None}
     V_all, hold, edge = L["V"] + J["V"], L["hold"] + J["hold"], L["edge"] + J["edge"]

@@ -23,6 +23,7 @@ from .ports import (
     AngularAcceleration,
     AngularVelocity,
     Dimensionless,
+    Energy,
     Force,
     Position,
     Quantity,
@@ -87,6 +88,9 @@ class Element(Block):
     def __init__(self, name: str, **params: Any) -> None:
         self.variables: dict[str, Quantity] = {}
         super().__init__(name, **params)
+        if self.energy_audit:  # readable as element.energy_stored and element.work_<flow> (analysis.energy)
+            self.variables["energy_stored"] = Energy
+            self.variables.update({f"work_{flow}": Energy for flow, _kind in self.energy_flows})
 
     # ----- declaration -------------------------------------------------------------------
     def add_pin(self, name: str) -> None:
@@ -112,17 +116,26 @@ class Element(Block):
         """(flange, inertia) pairs: inertia that moves with that flange."""
         return []
 
-    def loads(self, k: dict[str, Kinematics], x: Values, u: Values, p: Values) -> Values:
-        """The effort this element exerts on the node at each flange (minus its flange's flow)."""
+    def loads(self, k: dict[str, Kinematics], x: Values, u: Values, p: Values, ctx: Values) -> Values:
+        """The effort this element exerts on the node at each flange (minus its flange's flow);
+        ``ctx`` as for ``sliding_flow``."""
         return {}
 
     def driver(self, x: dict[str, Any], u: dict[str, Any], p: dict[str, Any]) -> tuple[str, Kinematics] | None:
         """(flange, its motion) for a motion source; None for every other element."""
         return None
 
-    def state_derivatives(self, x: dict[str, Any], u: dict[str, Any], p: dict[str, Any]) -> dict[str, Any]:
-        """Derivatives of the element's own states (a source's reference filter)."""
+    def state_derivatives(self, x: Values, u: Values, p: Values, k: dict[str, Kinematics], ctx: Values) -> Values:
+        """Derivatives of the element's own states (a source's reference filter, a bristle
+        deflection) at its flanges' motion ``k``."""
         return {}
+
+    def energy(self, k: dict[str, Kinematics], x: Values, u: Values, p: Values, flow: Any) -> tuple[Any, Values]:
+        """(energy stored [J], power of each of ``energy_flows`` [W]) for the energy audit
+        (``energy=True``, analysis.energy); ``flow``: its cut's solved flow."""
+        return 0.0, {}
+
+    load_element: str | None = None  # a friction cut's load: the element whose flow ``ctx["tau"]`` is
 
     def engaged(self, u: dict[str, Any], p: dict[str, Any]) -> Any:
         """Friction cut: whether a normal force acts (mode 2, free, when not)."""
@@ -135,6 +148,17 @@ class Element(Block):
     def breakaway(self, u: dict[str, Any], p: dict[str, Any]) -> Any:
         """Friction cut: the largest flow the stuck cut holds."""
         return 0.0
+
+    def sliding_flow(self, w: Any, direction: Any, u: Values, p: Values, ctx: Values) -> Any:
+        """Friction cut: the signed flow while sliding at relative speed ``w`` in ``direction``
+        (+1 / -1; 0: none). ``ctx``: the cut's relative position ``phi`` and, with
+        ``load_element``, that element's flow ``tau``. Default: a law symmetric in the speed."""
+        return direction * self.sliding(ca.fabs(w), u, p)
+
+    def breakaway_levels(self, u: Values, p: Values, ctx: Values) -> tuple[Any, Any]:
+        """Friction cut: the largest flows (>= 0) the stuck cut holds against motion in + and in -."""
+        b = self.breakaway(u, p)
+        return b, b
 
     def values_of(self, k: dict[str, Kinematics], x: dict[str, Any], u: dict[str, Any], p: dict[str, Any],
                   flow: Any, mode: Any) -> dict[str, Any]:
@@ -199,6 +223,8 @@ class FixedBase(Element):
 class InertiaBase(Element):
     """A rigid body between two flanges: J dw/dt = flange_a.tau + flange_b.tau (MSL Inertia / Mass)."""
 
+    stores_energy = True
+
     def __init__(self, name: str, **params: Any) -> None:
         d = self.domain
         self.parameters = (
@@ -236,9 +262,15 @@ class InertiaBase(Element):
         a = k["flange_a"]
         return {self.domain.pos: a.pos + self.length(p) / 2, self.domain.vel: a.vel, "a": a.acc}
 
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        return 0.5 * p[self.domain.inertia] * k["flange_a"].vel ** 2, {}
+
 
 class CompliantBase(Element):
-    """A massless element between two flanges whose flow is a law of their relative motion."""
+    """A massless element between two flanges whose flow is a law of their relative motion; its
+    energy: what its spring part stores (``stored``), what its damper part dissipates."""
+
+    energy_flows = (("damping", "dissipated"),)
 
     def declare(self) -> None:
         d = self.domain
@@ -251,13 +283,22 @@ class CompliantBase(Element):
     def law(self, rel: Kinematics, p: dict[str, Any]) -> Any:
         raise NotImplementedError
 
-    def loads(self, k, x, u, p):  # type: ignore[no-untyped-def]
+    def loads(self, k, x, u, p, ctx):  # type: ignore[no-untyped-def]
         flow = self.law(_relative(k, "flange_a", "flange_b"), p)  # flange_b.tau = flow, flange_a.tau = -flow
         return {"flange_a": flow, "flange_b": -flow}
 
     def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
         d, rel = self.domain, _relative(k, "flange_a", "flange_b")
         return {d.rel_pos: rel.pos, d.rel_vel: rel.vel, d.flow: self.law(rel, p)}
+
+    def stored(self, rel: Kinematics, p: Values) -> Any:
+        """Energy its spring part stores at the relative motion ``rel``."""
+        return 0.0
+
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        rel = _relative(k, "flange_a", "flange_b")
+        stored = self.stored(rel, p)
+        return stored, {"damping": (self.law(rel, p) - self.law(rel._replace(vel=0.0), p)) * rel.vel}
 
 
 def _stiffness(d: Domain) -> Parameter:
@@ -282,6 +323,9 @@ class SpringBase(CompliantBase):
     def law(self, rel: Kinematics, p: dict[str, Any]) -> Any:
         return p["c"] * (rel.pos - p[f"{self.domain.rel_pos}0"])
 
+    def stored(self, rel: Kinematics, p: Values) -> Any:
+        return 0.5 * p["c"] * (rel.pos - p[f"{self.domain.rel_pos}0"]) ** 2
+
 
 class DamperBase(CompliantBase):
     """Linear damper: tau = d w_rel."""
@@ -305,6 +349,9 @@ class SpringDamperBase(CompliantBase):
     def law(self, rel: Kinematics, p: dict[str, Any]) -> Any:
         return p["c"] * (rel.pos - p[f"{self.domain.rel_pos}0"]) + p["d"] * rel.vel
 
+    def stored(self, rel: Kinematics, p: Values) -> Any:
+        return 0.5 * p["c"] * (rel.pos - p[f"{self.domain.rel_pos}0"]) ** 2
+
 
 class WithSupport(Element):
     """An element with MSL's ``use_support``: a ``support`` flange (its housing), else fixed."""
@@ -322,14 +369,19 @@ class EffortSourceBase(WithSupport):
     """An effort from a signal between ``flange`` and the support (MSL Torque / Force):
     flange.tau = -tau, support.tau = tau."""
 
+    energy_flows = (("actuator", "actuator"),)
+
     def declare(self) -> None:
         d = self.domain
         self.add_pin("flange")
         self.declare_support()
         self.add_input(d.flow, d.flow_q, description=f"{d.flow_q.name.lower()} driving the flange")
 
-    def loads(self, k, x, u, p):  # type: ignore[no-untyped-def]
+    def loads(self, k, x, u, p, ctx):  # type: ignore[no-untyped-def]
         return {"flange": u[self.domain.flow], "support": -u[self.domain.flow]}
+
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        return 0.0, {"actuator": u[self.domain.flow] * (k["flange"].vel - k[GROUND].vel)}
 
 
 class MotionSourceBase(Element):
@@ -366,7 +418,7 @@ class MotionSourceBase(Element):
         d = self.domain
         return "flange", Kinematics(x[d.pos], x[d.vel], self.acceleration(x, u, p))
 
-    def state_derivatives(self, x, u, p):  # type: ignore[no-untyped-def]
+    def state_derivatives(self, x, u, p, k, ctx):  # type: ignore[no-untyped-def]
         d = self.domain
         return {d.pos: x[d.vel], d.vel: self.acceleration(x, u, p)}
 
@@ -396,6 +448,12 @@ class PositionSourceBase(MotionSourceBase):
 class FrictionBase(Element):
     """Coulomb friction with an exact stuck phase (MSL PartialFriction): mode -1 / 0 / 1 / 2
     (backward, stuck, forward, free). While stuck the cut is rigid and its flow is solved."""
+
+    energy_flows = (("friction", "dissipated"),)
+
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        a, b = self.cut or ("", "")  # the flow acts -flow on the positive flange: flow * w_rel is heat
+        return 0.0, {"friction": flow * (k[a].vel - k[b].vel)}
 
     def declare_friction_variables(self, pos: str, vel: str) -> None:
         d = self.domain
@@ -587,7 +645,7 @@ class ForceBond(BondBase):
         self.add_variable(d.pos, d.pos_q)
         self.add_variable(d.vel, d.vel_q)
 
-    def loads(self, k, x, u, p):  # type: ignore[no-untyped-def]
+    def loads(self, k, x, u, p, ctx):  # type: ignore[no-untyped-def]
         return {"flange": u[self.domain.flow]}
 
     def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]

@@ -14,7 +14,7 @@ from jointsim.systems.experiment import Experiment
 from jointsim.systems.run_config import RunConfig
 
 DEFAULTS = {"t_end": 2.0, "step": 50e-6, "output_step": 1e-3}
-MAIN_SIGNALS = ["arm.q", "arm.tool_pos", "joint2.tau", "joint2/hd.dtheta"]
+MAIN_SIGNALS = ["arm.q", "arm.tool_pos", "joint2.tau", "joint2/friction.w"]
 Q0 = (0.0, -0.6, 0.9, 0.3)
 
 

@@ -18,9 +18,10 @@ import numpy as np
 from jointsim.analysis.friction_id import PAPER_VELOCITIES_DEG, Measurement
 from jointsim.analysis.steady import steady_state
 from jointsim.components import params as param_sets
+from jointsim.components import rotational
 from jointsim.components.block import ModelError
 from jointsim.components.control import RampTrackingPD
-from jointsim.components.physics import Inertia, Manipulator
+from jointsim.components.physics import Manipulator
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment, Option
@@ -42,6 +43,7 @@ class Rig:
     link_inertia: float
     ripple_period_rad: float = field(default=0.0)
     trial_spread_nm: float = 0.0  # std of the kinetic level from one measurement to the next
+    ratio: float = 1.0  # the gear ratio (the rotor turns ratio times the link side)
 
 
 def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
@@ -50,17 +52,17 @@ def build_rig(params: str, joint: int, motor: str = "lag") -> Rig:
     J = float(arm.mass_matrix(np.zeros(arm.n))[joint, joint])
     d = Diagram(f"friction_rig_j{joint + 1}")
     d.add(flexible_joint("joint", data, joint, motor, sensor_period=1e-4))
-    d.add(Inertia("link", J=J))
+    d.add(rotational.Inertia("link", J=J))  # the link: one network with the joint's elements
     B = float(np.atleast_1d(data["joint"]["motor_side_inertia_kgm2"])[joint])
     d.add(RampTrackingPD("pd", kd=100.0 * B, kp=2000.0 * B))
     d.connect("joint.theta_meas", "pd.theta")
     d.connect("pd.tau", "joint.tau_m")
-    d.connect("joint.link", "link.flange")
+    d.connect("joint.link", "link.flange_a")
     ratio = float(data["joint"]["gear_ratio"])
     periods = float(data.get("friction", {}).get("ripple_periods_per_rev", 2.0))
     spread = data.get("friction", {}).get("trial_spread_Nm", 0.0)  # one value or one per joint
     spread = float(np.atleast_1d(spread)[joint] if np.ndim(spread) else spread)
-    return Rig(joint, d, J, 2 * np.pi / (periods * ratio), spread)
+    return Rig(joint, d, J, 2 * np.pi / (periods * ratio), spread, ratio)
 
 
 def level_variation(rig: Rig, seed_value: float) -> dict[str, Any]:
@@ -68,9 +70,9 @@ def level_variation(rig: Rig, seed_value: float) -> dict[str, Any]:
     run-time values of the drive's friction law, {} without a spread."""
     if not rig.trial_spread_nm:
         return {}
-    law = rig.diagram._leaf_block("joint/hd").friction
+    law = rig.diagram._leaf_block("joint/friction").friction
     delta = float(np.random.default_rng(int(seed_value)).normal(0.0, rig.trial_spread_nm))
-    return {f"joint/hd.{k}": v for k, v in law.level_shift(law.default_values(), delta).items()}
+    return {f"joint/friction.{k}": v for k, v in law.level_shift(law.default_values(), delta).items()}
 
 
 def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
@@ -82,7 +84,8 @@ def run_point(rig: Rig, velocity: float, trial: int, seed: int = 1) -> float:
     theta0 = 0.01 * trial  # each trial starts elsewhere on the ripple
     seed_value = float(1 + (seed * 7919 + rig.joint * 1009 + trial * 101 + (velocity > 0) * 13
                             + int(abs(velocity) * 1e5)) % 2147483645)
-    params = {"pd.v_ref": velocity, "pd.theta0": theta0, "joint/hd.theta0": theta0, "link.phi0": theta0,
+    params = {"pd.v_ref": velocity, "pd.theta0": theta0, "joint/rotor.phi_start": rig.ratio * theta0,
+              "link.phi_start": theta0,
               "joint/tsens.seed": seed_value} | level_variation(rig, seed_value)  # run-time values: the rig
     # is built once and never changed
     t_end = round((t_ramp + settle + window) / 1e-3) * 1e-3
@@ -133,7 +136,7 @@ def build(joint: int = 1, velocity_deg: float = 10.0, params: str = "sooss_4dof"
 def law_at(diagram: Diagram, velocity: float, values: dict[str, Any]) -> float:
     """The drive's kinetic friction [N.m] at ``velocity`` [rad/s], zero load, averaged over one period
     of its position ripple: what the rig's measurement should find."""
-    friction = diagram._leaf_block("joint/hd").friction
+    friction = diagram._leaf_block("joint/friction").friction
     theta = ca.SX.sym("theta")
     p = {k: ca.DM(np.asarray(v, float)) for k, v in values.items()}
     f = ca.Function("kinetic", [theta], [friction.kinetic(ca.DM(velocity), p, {"tau": 0.0, "theta": theta})])
@@ -149,7 +152,7 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     speed = steady_state(result.time, result["link.w"], start, rel_band=0.05, min_window=0.5)
     window = result.time >= start
     measured = float(np.mean(result["pd.tau"][window]) - np.mean(result["joint.tau_meas"][window]))
-    law = law_at(diagram, v, result.block_values(diagram, "joint/hd"))
+    law = law_at(diagram, v, result.block_values(diagram, "joint/friction"))
     out = {"velocity_rad_per_s": v, "speed_settled": speed.settled, "speed_reason": speed.reason,
            "law_friction_nm": law}
     if speed.settled:

@@ -208,12 +208,13 @@ def stiction_band_n(result: Any, diagram: Diagram) -> float:
     Jinv_T = np.linalg.inv(arm.task_jacobian(q)).T
     bands = []
     for i in range(arm.n):
-        hd = diagram._leaf_block(f"joint{i + 1}/hd")
-        values = result.block_values(diagram, f"joint{i + 1}/hd")
+        law = diagram._leaf_block(f"joint{i + 1}/friction").friction
+        values = result.block_values(diagram, f"joint{i + 1}/friction")
         p = {k: ca.DM(v) for k, v in values.items()}
         tau = float(result["tau_meas.y"][-1, i])
-        period = 2 * np.pi / float(values["ratio"]) / 2  # the ripple's shortest period (two per turn)
-        breakaway = max(float(hd.friction.breakaway(sgn, p, {"tau": ca.DM(tau), "theta": ca.DM(th)}))
+        ratio = float(result.block_values(diagram, f"joint{i + 1}/hd")["ratio"])
+        period = 2 * np.pi / ratio / 2  # the ripple's shortest period (two per turn)
+        breakaway = max(float(law.breakaway(sgn, p, {"tau": ca.DM(tau), "theta": ca.DM(th)}))
                         for sgn in (1, -1) for th in np.linspace(0, period, 16))
         gain = 1.0
         if f"tq{i + 1}" in diagram.items:
@@ -272,7 +273,6 @@ def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
 
 
 HELD = 0.2  # s: the drives all stuck this long before one breaks away is a stick-slip slip
-STUCK_SPEED = 1e-9  # rad/s: a drive this slow is stuck (Karnopp holds it at zero to round-off)
 
 
 def slip_after_hold(result: Any, diagram: Diagram, after: float) -> dict[str, float] | None:
@@ -280,10 +280,10 @@ def slip_after_hold(result: Any, diagram: Diagram, after: float) -> dict[str, fl
     away, with the force before and after it and when the drives all stuck again (NaN: not yet); None
     when there is none. What a force integrator hunting against stiction does."""
     t = result.time
-    joints = [p.split("/")[0] for p in diagram.flatten().blocks if p.endswith("/hd")]
+    joints = [p.split("/")[0] for p in diagram.flatten().blocks if p.endswith("/friction")]
     if not joints:
         return None
-    stuck = np.all([np.abs(result[f"{j}/hd.dtheta"]) < STUCK_SPEED for j in joints], axis=0)
+    stuck = np.all([result[f"{j}/friction.mode"] == 0 for j in joints], axis=0)
     breaks = np.flatnonzero(stuck[:-1] & ~stuck[1:]) + 1
     held = [i for i in breaks if t[i] > after and t[i] - t[max(np.flatnonzero(~stuck[:i]), default=0)] >= HELD]
     if not held:

@@ -76,7 +76,7 @@ def _signals(lay: RunLayout) -> list[str]:
 
 def _free_inputs(diagram: Diagram) -> list[str]:
     flat = diagram.flatten()
-    driven = {(c.dst, c.dst_port) for c in flat.connections}
+    driven = flat.driven()
     return [f"{p}.{n}" for p, b in flat.blocks.items() for n, s in b.inputs.items()
             if (p, n) not in driven and s.default is not None]
 

@@ -17,6 +17,7 @@ from fmpy.model_description import read_model_description
 from jointsim.components.block import ModelError
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.layout import Params, RunLayout
+from jointsim.systems.network import Absorbed, absorb
 from jointsim.systems.results import atomic_write
 
 from .export import export_fmu
@@ -58,6 +59,15 @@ def component_name(path: str) -> str:
     return path.replace("/", "__")
 
 
+def _component_parameter(name: str, networks: Absorbed) -> str:
+    """A run parameter 'block.param' as its component names it: an element's is its network's."""
+    path, _, param = name.rpartition(".")
+    if path in networks.members:
+        hub, rel = networks.members[path]
+        return f"{hub}.{rel}.{param}"
+    return name
+
+
 def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None, params: Params | None = None) -> Path:
     """Write ``path`` (.ssp): every leaf block exported as its own FMI 2.0 co-simulation FMU,
     all its inputs and outputs as connectors (with units), the diagram's connections between them,
@@ -68,8 +78,10 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None, params
         raise ModelError(f"to_ssp: {path} must end in .ssp")
     plan = diagram.plan(step or diagram.run.step)
     RunLayout(plan).values(params)  # every name and value checked before anything is built
-    flat = diagram.flatten()
-    unused = [k for k in params or {} if not any(k.startswith(f"{q}.") for q in flat.blocks)]
+    # an acausal network is two components, as in a run: its states (no feedthrough) and its readout
+    flat, networks = absorb(diagram.flatten())
+    params = {_component_parameter(k, networks): v for k, v in (params or {}).items()}
+    unused = [k for k in params if not any(k.startswith(f"{q}.") for q in flat.blocks)]
     if unused:
         raise ModelError(f"to_ssp: parameter {unused[0]} is no component's (components: {', '.join(flat.blocks)})")
     elements, connections = [], []
@@ -81,7 +93,7 @@ def to_ssp(diagram: Diagram, path: str | Path, step: float | None = None, params
             single = Diagram(component_name(p).replace("__", "_") or "block")
             single.add(blk)
             name = component_name(p)
-            own = {f"{blk.name}.{k[len(p) + 1:]}": v for k, v in (params or {}).items() if k.startswith(f"{p}.")}
+            own = {f"{blk.name}.{k[len(p) + 1:]}": v for k, v in params.items() if k.startswith(f"{p}.")}
             fmu = export_fmu(single, work / f"{name}.fmu", outputs=[f"{blk.name}.{o}" for o in blk.outputs_spec],
                              inputs=[f"{blk.name}.{i}" for i in blk.inputs], step=plan.step, model_name=name,
                              params=own or None)

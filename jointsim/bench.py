@@ -217,12 +217,28 @@ def run_acausal(quick: bool = False) -> dict[str, dict[str, Any]]:
     return figures
 
 
+def joint_elements_cost(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """Issue 34 item 9: the collision flagship's time per hyperperiod with its joints built from
+    acausal elements against the causal joints they replaced (benchmarks.causal_joint), both under
+    the default method, timed in turn in this process."""
+    from jointsim.benchmarks.causal_joint import hyperperiod_times
+
+    best = hyperperiod_times(rounds=3 if quick else 7, folds=500 if quick else 3000)
+    ratio = best["elements"] / best["causal"]
+    return {"collision.joints_elements_us_per_hyperperiod": {"value": best["elements"], "unit": "us (default method)"},
+            "collision.joints_causal_us_per_hyperperiod": {"value": best["causal"], "unit": "us (the pre-issue-34 "
+                                                           "HarmonicDrive + TorsionalSpring joints)"},
+            "collision.joints_elements_over_causal": {"value": ratio, "target": 1.1, "met": ratio <= 1.1,
+                                                      "unit": "x time per hyperperiod (best of the rounds)"}}
+
+
 def run_flagship(quick: bool = False) -> dict[str, dict[str, Any]]:
     """Issue 9's targets on paper B's collision run (4 flexible joints, 20 kHz joint control,
     5 kHz Cartesian control): real-time factors in generated C (compilation excluded and reported),
     compiled over stepwise, instructions of the arm's dynamics (recursive vs Lagrangian), the time of
     `jointsim analyse collision`, and the compiled engine against a hand-written solve_ivp loop."""
     figures = _flagship_speed(4.0 if quick else 40.0)
+    figures.update(joint_elements_cost(quick))
     figures.update(command_rate(quick))
     figures.update(_arm_instructions())
     figures.update(_analysis_time())

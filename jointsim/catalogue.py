@@ -112,7 +112,7 @@ def entries() -> list[Entry]:
 
 
 def friction_laws() -> list[Entry]:
-    """The friction laws ``HarmonicDrive(friction=...)`` takes (components.physics.friction), each with
+    """The friction laws ``DriveFriction(friction=...)`` takes (components.physics.friction), each with
     its parameters as built by default: pluggable parts, not blocks."""
     from jointsim.components.physics import friction
 
@@ -157,7 +157,7 @@ def markdown(entries: list[Entry], laws: list[Entry] | None = None) -> str:
     laws = friction_laws() if laws is None else laws
     for e in entries + ([Entry("Friction laws", "", "")] if laws else []) + laws:
         if not e.module:  # the heading of the laws
-            lines += ["# Friction laws", "", "What `HarmonicDrive(friction=...)` and `flexible_joint(..., "
+            lines += ["# Friction laws", "", "What `DriveFriction(friction=...)` and `flexible_joint(..., "
                       "friction=...)` take (`jointsim.components.physics.friction`); parameters as the law is "
                       "built by default.", ""]
             continue

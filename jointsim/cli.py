@@ -118,7 +118,7 @@ def cmd_blocks(args: argparse.Namespace) -> int:
     else:
         for e in catalogue.entries():
             print(f"{e.name:26s} {e.summary}")
-        print("\nfriction laws (HarmonicDrive(friction=...)):")
+        print("\nfriction laws (DriveFriction(friction=...)):")
         for e in catalogue.friction_laws():
             print(f"{e.name:26s} {e.summary}")
     return 0

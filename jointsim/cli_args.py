@@ -59,7 +59,7 @@ def parser(description: str) -> argparse.ArgumentParser:
     sp = sub.add_parser("list", help="list the runnable systems")
 
     sp = sub.add_parser("blocks", help="the block catalogue: ports, states and parameters with units")
-    sp.add_argument("name", nargs="?", help="one block (class name), e.g. HarmonicDrive")
+    sp.add_argument("name", nargs="?", help="one block (class name), e.g. DriveFriction")
     sp.add_argument("--markdown", action="store_true", help="the whole catalogue as Markdown (docs/blocks.md)")
 
     sp = sub.add_parser("describe", help="a system's blocks, its parameters as --set names, and its wiring")

@@ -2,7 +2,8 @@
 4-DOF arm (4 joints + rigid-body links), both built from a parameter set.
 
 Joint (paper B Eq. 12-13): torque command tau_m [N.m, link side] -> 1/N -> FOC current loop ->
-BLDC motor -> harmonic drive (B, friction) -> torsional spring (K, D) -> flange ``link``.
+BLDC motor -> rotor inertia -> ideal gear N (harmonic drive, with its friction) -> spring (K, D) ->
+flange ``link``, the mechanics as acausal elements (components.rotational).
 Exports: input ``tau_m``; flange ``link``; outputs ``tau`` (true spring torque), ``tau_meas``
 (torque sensor), ``theta_meas`` (motor encoder, link side), ``theta``, ``dtheta``.
 """
@@ -15,20 +16,20 @@ from typing import Any
 
 import numpy as np
 from jointsim.components import params as param_sets
+from jointsim.components import rotational
 from jointsim.components.basic import Gain, Sum
 from jointsim.components.block import Block, ModelError
 from jointsim.components.control import FOCCurrentController
 from jointsim.components.physics import (
     BLDCMotor,
     Encoder,
-    HarmonicDrive,
     Manipulator,
     TorqueLagMotor,
     TorqueSensor,
-    TorsionalSpring,
 )
 from jointsim.components.physics.friction import FrictionModel
 from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.physics.harmonic_drive import DriveFriction, JointSpring
 from jointsim.components.physics.motor import motor_params
 from jointsim.components.ports import Torque, Wrench
 
@@ -52,7 +53,9 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
                    sensor_period: float | None = None, energy: bool = False) -> Diagram:
     """Joint ``joint`` (0-based) of parameter set ``data`` as a subsystem; ``sensor_period``
     overrides the torque sensor's sampling (default: the current loop's); ``energy`` audits the
-    drive and the spring (analysis.energy)."""
+    drive's elements (analysis.energy). The mechanics are acausal elements (paper B Eq. 12-13): the
+    motor's torque on the rotor inertia B / N^2, the gear N, the drive's friction on its link side
+    (exact stuck phase, load: the spring's torque) and the compliance to flange ``link``."""
     if motor not in MOTORS:
         raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
     jp, cl = data["joint"], data.get("current_loop", {})
@@ -61,10 +64,18 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     stiffness = at_joint(jp, "stiffness_Nm_per_rad", joint)
     d = Diagram(name)
     d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
-    hd = d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
-                             B=at_joint(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
-    d.add(TorsionalSpring("spring", K=stiffness, D=at_joint(jp, "spring_damping_Nms_per_rad", joint, 0.0),
-                          energy=energy))
+    d.add(rotational.Torque("drive", energy=energy))  # the motor's shaft torque on its rotor
+    d.add(rotational.Inertia("rotor", J=at_joint(jp, "motor_side_inertia_kgm2", joint) / ratio**2,
+                             phi_start=ratio * theta0, energy=energy))  # B is the rotor's inertia times N^2
+    d.add(rotational.IdealGear("hd", ratio=ratio))
+    d.add(DriveFriction("friction", friction=friction or friction_from_params(fp, joint, ratio), load="spring",
+                        energy=energy))
+    d.add(JointSpring("spring", K=stiffness, D=at_joint(jp, "spring_damping_Nms_per_rad", joint, 0.0),
+                      energy=energy))
+    d.connect("drive.flange", "rotor.flange_a")
+    d.connect("rotor.flange_b", "hd.flange_a")
+    d.connect("hd.flange_b", "friction.flange_a")
+    d.connect("friction.flange_b", "spring.flange_b")
     d.add(TorqueSensor("tsens", noise=at_joint(sp, "torque_noise_Nm", joint, 0.0),
                        cutoff=at_joint(sp, "torque_filter_Hz", joint, 2000.0),
                        seed=float(int(at_joint(sp, "seed", joint, 1.0)) * 97 + joint + 1),
@@ -83,24 +94,22 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
         d.connect("foc.v_q", "motor.v_q")
         d.connect("motor.i_d", "foc.i_d")
         d.connect("motor.i_q", "foc.i_q")
-        d.connect("hd.motor_speed", "foc.w_m")
-        d.connect("hd.motor_speed", "motor.w_m")
-        d.connect("hd.motor_angle", "motor.theta_m")
+        d.connect("rotor.w", "foc.w_m")
+        d.connect("rotor.w", "motor.w_m")
+        d.connect("rotor.phi", "motor.theta_m")
     else:
         d.add(TorqueLagMotor("motor", bandwidth=bandwidth))
         d.connect("gear.y", "motor.tau_ref")
-    d.connect("motor.tau", "hd.tau_motor")
-    d.connect("hd.out", "spring.a")
+    d.connect("motor.tau", "drive.tau")
     d.connect("spring.tau", "tsens.tau")
-    d.connect("hd.motor_angle", "enc_m.phi")
+    d.connect("rotor.phi", "enc_m.phi")
     d.export("tau_m", "gear.u")
-    d.export("link", "spring.b")
+    d.export("link", "spring.flange_a")
     d.export("tau", "spring.tau")
     d.export("tau_meas", "tsens.tau_meas")
     d.export("theta_meas", "enc_m.phi_meas")
-    d.export("theta", "hd.out.phi")
-    d.export("dtheta", "hd.out.w")
-    _ = hd
+    d.export("theta", "friction.phi")
+    d.export("dtheta", "friction.w")
     return d
 
 
@@ -191,8 +200,8 @@ def mechanical_energy(result: Any, diagram: Diagram, prefix: str = "") -> np.nda
     q, dq = result[f"{prefix}arm.q"], result[f"{prefix}arm.dq"]
     E = np.array([arm.arm.energy(q[k], dq[k]) for k in range(len(result.time))])
     for i in range(arm.arm.n):
-        hd = diagram._leaf_block(f"{prefix}joint{i + 1}/hd")
-        sp = diagram._leaf_block(f"{prefix}joint{i + 1}/spring")
-        th, dth = result[f"{prefix}joint{i + 1}/hd.theta"], result[f"{prefix}joint{i + 1}/hd.dtheta"]
-        E = E + 0.5 * float(hd.values["B"]) * dth**2 + 0.5 * float(sp.values["K"]) * (th - q[:, i]) ** 2
+        joint = f"{prefix}joint{i + 1}"
+        rotor, sp = diagram._leaf_block(f"{joint}/rotor"), diagram._leaf_block(f"{joint}/spring")
+        E = E + 0.5 * float(rotor.values["J"]) * result[f"{joint}/rotor.w"] ** 2 + 0.5 * float(sp.values["K"]) * (
+            result[f"{joint}/spring.phi_rel"]) ** 2
     return E

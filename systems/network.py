@@ -29,13 +29,14 @@ from jointsim.components.acausal import (
     GROUND,
     ROTATIONAL,
     TRANSLATIONAL,
+    CompliantBase,
     Element,
     ForceBond,
     InertiaBase,
     Kinematics,
     MotionBond,
 )
-from jointsim.components.block import Block, ModelError, SymDict
+from jointsim.components.block import Block, ModelError, Parameter, SymDict, suggest
 from jointsim.components.ports import FlangeSpec, PortSpec
 
 from .structure import Connection, Flat, PhysicalConnection
@@ -164,9 +165,16 @@ def eliminate(top: Topology, relations: list[Relation], pivots: list[int] | None
 class Equations:
     """The network's equations over one element's symbols each, shared by its two blocks."""
 
-    def __init__(self, top: Topology, step: float) -> None:
-        self.top, self.h = top, step
+    def __init__(self, top: Topology) -> None:
+        self.top = top
         self.members = top.members
+        self.load_of = {rel: _sibling(rel, el.load_element) for rel, el in self.members.items()
+                        if el.load_element is not None}  # a friction cut's load, named beside it
+        for rel, name in self.load_of.items():
+            if not isinstance(self.members.get(name), CompliantBase):
+                raise ModelError(f"element {rel}: its load '{self.members[rel].load_element}' is not a spring or "
+                                 f"damper of its network ({', '.join(self.members)}); name the compliant element "
+                                 "whose torque loads it")
         self.cuts = [rel for rel, el in self.members.items() if el.cut is not None]
         self.pivots: list[int] | None = None
         self.free: list[int] = []
@@ -192,10 +200,12 @@ class Equations:
             self.pivots, self.free = red.pivots, red.free
         return red
 
-    def solve(self, t: Any, q: Any, qd: Any, x: dict[str, Any], u: dict[str, Any], p: dict[str, Any],
-              mode: Callable[..., Any]) -> tuple[dict[str, dict[str, Kinematics]], Any, dict[str, Any], dict[str, Any]]:
-        """(kinematics per element and flange, qdd, flow per cut, mode per cut) at one state;
-        ``mode(name, condition, small_signal)`` is the block's Block.mode."""
+    def solve(self, t: Any, q: Any, qd: Any, x: dict[str, Any], u: dict[str, Any], p: dict[str, Any], h: Any,
+              mode: Callable[..., Any]) -> tuple[dict[str, dict[str, Kinematics]], Any, dict[str, Any], dict[str, Any],
+                                                 PerElement]:
+        """(kinematics per element and flange, qdd, flow per cut, mode per cut, context per element)
+        at one state; ``h`` the step the stick test looks over; ``mode(name, condition, small_signal)``
+        is the block's Block.mode."""
         red = self.reduce(x, u, p)
         index = {j: i for i, j in enumerate(self.free)}
         n = len(self.free)
@@ -218,6 +228,7 @@ class Equations:
 
         kin = {rel: {pin: motion(self.top.node(rel, pin)) for pin in el.pins + [GROUND]}
                for rel, el in self.members.items()}
+        ctx = self.contexts(kin, x, u, p)
         M, Q = ca.SX(n, n), ca.SX(n, 1)
         effort_at: dict[int, Any] = {}  # the elements' efforts on each node (for the flow on a causal block)
         for rel, el in self.members.items():
@@ -226,7 +237,7 @@ class Equations:
                 g = gradient(node)
                 M += inertia * (g @ g.T)
                 Q -= inertia * g * red.offset[node].acc
-            for pin, effort in el.loads(kin[rel], x[rel], u[rel], p[rel]).items():
+            for pin, effort in el.loads(kin[rel], x[rel], u[rel], p[rel], ctx[rel]).items():
                 node = self.top.node(rel, pin)
                 Q += effort * gradient(node)
                 effort_at[node] = effort_at.get(node, 0.0) + effort
@@ -252,7 +263,7 @@ class Equations:
             z = ca.solve(A, rhs)
             return z[:n], [z[n + k] for k in range(K)]
 
-        flows, modes = self._friction(accelerations, rel_vel, G, rel_acc, u, p, mode)
+        flows, modes = self._friction(accelerations, rel_vel, G, rel_acc, u, p, ctx, h, mode)
         qdd, flow = accelerations(*flows)
         for rel, pins in kin.items():  # positions and velocities as before; the accelerations now known
             for pin, k in pins.items():
@@ -266,10 +277,27 @@ class Equations:
                 driven = u[rel][el.domain.pos]
                 solved[rel] = sum((e * ca.jacobian(ca.SX(red.offset[node].pos), driven)
                                    for node, e in effort_at.items()), ca.SX(0.0))
-        return kin, qdd, solved, modes
+        return kin, qdd, solved, modes, ctx
+
+    def contexts(self, kin: dict[str, dict[str, Kinematics]], x: PerElement, u: PerElement,
+                 p: PerElement) -> PerElement:
+        """What each element's law may read beside its own flanges: a cut's relative position
+        ``phi`` and, where it names a ``load_element``, that element's flow ``tau`` (a compliant
+        element's: positions and velocities only, so no loop through the accelerations)."""
+        out: PerElement = {}
+        for rel, el in self.members.items():
+            out[rel] = {}
+            if el.cut is not None:
+                a, b = el.cut
+                out[rel]["phi"] = kin[rel][a].pos - kin[rel][b].pos
+            if rel in self.load_of:
+                name = self.load_of[rel]
+                load = self.members[name]
+                out[rel]["tau"] = load.values_of(kin[name], x[name], u[name], p[name], None, 0.0)[load.domain.flow]
+        return out
 
     def _friction(self, accelerations: Callable[..., Any], rel_vel: list[Any], G: list[Any], rel_acc: list[Any],
-                  u: dict[str, Any], p: dict[str, Any], mode: Callable[..., Any],
+                  u: dict[str, Any], p: dict[str, Any], ctx: PerElement, h: Any, mode: Callable[..., Any],
                   ) -> tuple[tuple[list[Any], list[Any], list[Any]], dict[str, Any]]:
         """Stuck or sliding per friction cut, decided from the step's start (Block.mode): a cut
         whose relative speed would reach zero within the step under sliding friction is a
@@ -278,20 +306,22 @@ class Equations:
         step's end (the target -w_rel(step start) / h)."""
         els = [self.members[r] for r in self.cuts]
         rigid = [el.cut_rigid for el in els]
-        speed = [ca.fabs(w) for w in rel_vel]
         engaged = [ca.SX(1.0) if r else ca.if_else(el.engaged(u[c], p[c]), 1.0, 0.0)
                    for r, el, c in zip(rigid, els, self.cuts)]
-        slide = [0.0 if r else el.sliding(s, u[c], p[c]) * e for r, el, c, s, e
-                 in zip(rigid, els, self.cuts, speed, engaged)]
+
+        def sliding_flow(k: int, direction: Any) -> Any:
+            c = self.cuts[k]
+            return 0.0 if rigid[k] else els[k].sliding_flow(rel_vel[k], direction, u[c], p[c], ctx[c]) * engaged[k]
+
         K = len(els)
         one = [1.0 if r else 0.0 for r in rigid]
-        by_sign = [ca.sign(w) * s for w, s in zip(rel_vel, slide)]  # sliding friction as the speeds are
+        by_sign = [sliding_flow(k, ca.sign(rel_vel[k])) for k in range(K)]  # sliding friction as the speeds are
         qdd0, _ = accelerations(one, [0.0] * K, by_sign)
         stuck, direction, target, modes = [], [], [], {}
         candidates = []
         for k in range(K):
             a_rel = ca.dot(G[k], qdd0) + rel_acc[k]
-            candidates.append(ca.logic_and(engaged[k] > 0, rel_vel[k] * (rel_vel[k] + self.h * a_rel) <= 0))
+            candidates.append(ca.logic_and(engaged[k] > 0, rel_vel[k] * (rel_vel[k] + h * a_rel) <= 0))
         _, hold = accelerations([1.0 if r else ca.if_else(cand, 1.0, 0.0) for r, cand in zip(rigid, candidates)],
                                 [0.0] * K, by_sign)
         for k, c in enumerate(self.cuts):
@@ -301,16 +331,22 @@ class Equations:
                 direction.append(0.0)
                 target.append(0.0)
                 continue
-            holds = ca.logic_and(candidates[k], ca.fabs(hold[k]) <= els[k].breakaway(u[c], p[c]))
+            up, down = els[k].breakaway_levels(u[c], p[c], ctx[c])
+            holds = ca.logic_and(candidates[k], ca.logic_and(hold[k] <= up, hold[k] >= -down))
             s = mode(f"stuck_{tag}", holds, False)  # linearised sliding, as a drive at rest (Block.mode)
             d = mode(f"dir_{tag}", ca.if_else(candidates[k], ca.sign(hold[k]), ca.sign(rel_vel[k])) * engaged[k])
             w0 = mode(f"wrel_{tag}", rel_vel[k])
             stuck.append(s)
             direction.append(d)
-            target.append(-w0 / self.h)
+            target.append(-w0 / h)
             modes[c] = ca.if_else(engaged[k] > 0, ca.if_else(s > 0, 0.0, d), 2.0)
-        sliding = [0.0 if rigid[k] else direction[k] * slide[k] for k in range(K)]
+        sliding = [sliding_flow(k, direction[k]) for k in range(K)]
         return (stuck, target, sliding), modes
+
+
+def _sibling(rel: str, name: str) -> str:
+    """The element ``name`` in the same subsystem as element ``rel`` (how an element names another)."""
+    return f"{rel.rpartition('/')[0]}/{name}" if "/" in rel else name
 
 
 def _solve(M: ca.SX, Q: ca.SX) -> ca.SX:
@@ -347,15 +383,19 @@ class _Symbols:
         return q, qd, own
 
 
+STICK_STEP = Parameter("h", 0.0, "s", "the step a friction cut's stick test looks over (set by the run: its "
+                       "integration step, a multirate group's period)", lower=0.0, from_run="step")
+
+
 class NetworkBlock(Block):
     """The states of one acausal network and its variables of positions and velocities alone;
     its parameters are the elements' own, named ``element.parameter``."""
 
-    def __init__(self, name: str, top: Topology, step: float, paths: dict[str, str]) -> None:
+    def __init__(self, name: str, top: Topology, paths: dict[str, str]) -> None:
         self.members, self.paths = top.members, paths
         self.parameters = tuple(replace(prm, name=f"{rel}.{prm.name}", default=el.values[prm.name].tolist())
-                                for rel, el in self.members.items() for prm in el.parameters)
-        self.eq = Equations(top, step)
+                                for rel, el in self.members.items() for prm in el.parameters) + (STICK_STEP,)
+        self.eq = Equations(top)
         numeric = {rel: _numbers(el.values) for rel, el in self.members.items()}
         red = self._numeric_reduction(numeric, None)  # decides the coordinates (errors here are structural)
         self.dof = len(self.eq.free)
@@ -365,6 +405,29 @@ class NetworkBlock(Block):
         super().__init__(name)
         self._check_bonds()
         self._partition()
+
+    def values_with(self, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
+        """As Block.values_with, an error naming the element as the user does ('joint1/hd.ratio')."""
+        specs = {prm.name: prm for prm in self.parameters}
+        values = dict(self.values)
+        for name, value in overrides.items():
+            rel, _, own = name.rpartition(".")
+            if name not in specs:
+                el = self.members.get(rel)
+                known = [prm.name for prm in el.parameters] if el is not None else list(specs)
+                raise ModelError(f"block {self.paths.get(rel, self.name)} ({type(el or self).__name__}) has no "
+                                 f"parameter '{own or name}'{suggest(own or name, known)}")
+            spec = specs[name]
+            values[name] = (replace(spec, name=own).validate(self.paths[rel], value) if rel in self.paths
+                            else spec.validate(self.name, value))
+        return values
+
+    def mode_label(self, name: str) -> str:
+        """A mode of this block as 'element (mode)': its friction cuts' modes are named by cut (c0, c1, ...)."""
+        kind, _, tag = name.rpartition("_")
+        if tag.startswith("c") and tag[1:].isdigit() and int(tag[1:]) < len(self.eq.cuts):
+            return f"{self.paths[self.eq.cuts[int(tag[1:])]]} ({kind})"
+        return f"{self.name} ({name})"
 
     def _numeric_reduction(self, numeric: PerElement, values: dict[str, np.ndarray] | None) -> Reduction:
         """The rigid relations eliminated with numbers: the elements' own values (``values`` None:
@@ -459,9 +522,14 @@ class NetworkBlock(Block):
     def variables(self, t: Any, xs: Any, u: SymDict, p: SymDict, mode: Callable[..., Any]) -> dict[str, dict[str, Any]]:
         q, qd, own = _Symbols.states(self, xs)
         pe, ue = _Symbols.params(self, p), _Symbols.inputs(self, u)
-        kin, _qdd, flow, modes = self.eq.solve(t, q, qd, own, ue, pe, mode)
-        return {rel: el.values_of(kin[rel], own[rel], ue[rel], pe[rel], flow.get(rel), modes.get(rel, 0.0))
-                for rel, el in self.members.items()}
+        kin, _qdd, flow, modes, _ctx = self.eq.solve(t, q, qd, own, ue, pe, p["h"], mode)
+        values = {}
+        for rel, el in self.members.items():
+            values[rel] = el.values_of(kin[rel], own[rel], ue[rel], pe[rel], flow.get(rel), modes.get(rel, 0.0))
+            if el.energy_audit:
+                values[rel]["energy_stored"] = el.energy(kin[rel], own[rel], ue[rel], pe[rel], flow.get(rel))[0]
+                values[rel].update({f"work_{f}": own[rel][f"work_{f}"] for f, _kind in el.energy_flows})
+        return values
 
     def state_vector(self, x: SymDict) -> Any:
         parts = ([x["q"], x["qd"]] if self.dof else []) + [x[f"e{i}_{s}"] for i, el in enumerate(self.members.values())
@@ -481,11 +549,14 @@ class NetworkBlock(Block):
         xs = self.state_vector(x)
         q, qd, own = _Symbols.states(self, xs)
         pe, ue = _Symbols.params(self, p), _Symbols.inputs(self, u)
-        _kin, qdd, _flow, _modes = self.eq.solve(t, q, qd, own, ue, pe, self.mode)
+        kin, qdd, flow, _modes, ctx = self.eq.solve(t, q, qd, own, ue, pe, p["h"], self.mode)
         out: SymDict = {"q": qd, "qd": qdd} if self.dof else {}
         for i, (rel, el) in enumerate(self.members.items()):
-            for sname, value in el.state_derivatives(own[rel], ue[rel], pe[rel]).items():
+            for sname, value in el.state_derivatives(own[rel], ue[rel], pe[rel], kin[rel], ctx[rel]).items():
                 out[f"e{i}_{sname}"] = value
+            if el.energy_audit:
+                powers = el.energy(kin[rel], own[rel], ue[rel], pe[rel], flow.get(rel))[1]
+                out.update({f"e{i}_work_{f}": powers.get(f, 0.0) for f, _kind in el.energy_flows})
         return out
 
     def state_start(self, values: dict[str, np.ndarray] | None = None) -> np.ndarray:
@@ -602,7 +673,7 @@ class Absorbed:
         return ".".join(self.redirect_input(path, port)[0])
 
 
-def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
+def absorb(flat: Flat) -> tuple[Flat, Absorbed]:
     """``flat`` with its acausal elements replaced by one network block (and its readout) per
     connected network; connections to elements' ports go to the network's."""
     done = Absorbed()
@@ -625,7 +696,7 @@ def absorb(flat: Flat, step: float) -> tuple[Flat, Absorbed]:
         members = {rel[p]: elements[p] for p in paths}
         joined = [((rel[a[0]], a[1]), (rel[b[0]], b[1])) for a, b in flat.acausal if a[0] in rel]
         name = _fresh("network", {t.rsplit("/", 1)[-1] for t in taken if t.startswith(prefix)})
-        hub = NetworkBlock(name, topology(members, joined), step, {rel[p]: p for p in paths})
+        hub = NetworkBlock(name, topology(members, joined), {rel[p]: p for p in paths})
         readout = NetworkReadout(f"{name}_out", hub) if hub.readout_vars else None
         taken |= {prefix + name, prefix + f"{name}_out"}
         for p in paths:

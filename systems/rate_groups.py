@@ -97,10 +97,12 @@ def _seconds(text: str, spec: str) -> float:
     return float(m.group(1)) / _PER_SECOND[m.group(2) or "s"]
 
 
-def group_of(spec: MethodSpec, block: str) -> int | None:
-    """The index of the first group of ``spec`` whose pattern matches ``block``; None: the default."""
-    return next((i for i, g in enumerate(spec.groups) if any(fnmatch.fnmatchcase(block, p) for p in g.patterns)),
-                None)
+def group_of(spec: MethodSpec, block: str, aliases: tuple[str, ...] = ()) -> int | None:
+    """The index of the first group of ``spec`` whose pattern matches ``block`` or one of its
+    ``aliases`` (an acausal network answers to its elements' paths); None: the default."""
+    names = (block, *aliases)
+    return next((i for i, g in enumerate(spec.groups)
+                 if any(fnmatch.fnmatchcase(b, p) for p in g.patterns for b in names)), None)
 
 
 def integration_step(method: str, block: str, base_step: float) -> float:
@@ -111,15 +113,18 @@ def integration_step(method: str, block: str, base_step: float) -> float:
     return base_step if i is None or spec.groups[i].period is None else spec.groups[i].period
 
 
-def assign(spec: MethodSpec, blocks: list[str], stateful: set[str]) -> list[tuple[RateGroup | None, list[str]]]:
+def assign(spec: MethodSpec, blocks: list[str], stateful: set[str], aliases: dict[str, tuple[str, ...]] | None = None,
+           ) -> list[tuple[RateGroup | None, list[str]]]:
     """The continuous ``blocks`` (in order) by group: (group, its blocks) for each group of ``spec``
-    and (None, the rest) last; a pattern that matches no block with states is refused."""
+    and (None, the rest) last; a block also answers to its ``aliases`` (an acausal network to the
+    paths of its elements); a pattern that matches no block with states is refused."""
+    aliases = aliases or {}
     for g in spec.groups:
         for pat in g.patterns:
-            if not any(fnmatch.fnmatchcase(b, pat) and b in stateful for b in blocks):
+            if not any(fnmatch.fnmatchcase(n, pat) for b in blocks if b in stateful for n in (b, *aliases.get(b, ()))):
                 raise ModelError(f"method '{spec}': pattern '{pat}' matches no continuous block with states; "
                                  f"those are {', '.join(b for b in blocks if b in stateful) or 'none'}")
-    taken = {b: group_of(spec, b) for b in blocks if b in stateful}
+    taken = {b: group_of(spec, b, aliases.get(b, ())) for b in blocks if b in stateful}
     out: list[tuple[RateGroup | None, list[str]]] = [(g, [b for b in blocks if b in taken and taken[b] == i])
                                                      for i, g in enumerate(spec.groups)]
     out.append((None, [b for b in blocks if taken.get(b) is None]))

@@ -37,9 +37,7 @@ class Plan:
             raise ModelError(f"diagram {diagram.name} has no blocks")
         # every input driven exactly once (twice is refused in connect), or has a default; checked on the
         # blocks as the user wrote them (an acausal element's inputs by its own name)
-        driven = {(c.dst, c.dst_port) for c in flat.connections}
-        for (cp, fl, _causality, _kind), _pin in flat.bonds:  # a causal flange on a network: the network drives it
-            driven |= {(cp, n) for n in self.blocks[cp].inputs if n.startswith(f"{fl}.")}
+        driven = flat.driven()
         exempt = open_inputs or set()  # inputs an exported FMU or an analysis drives from outside
         missing = [f"{p}.{n} [{s.describe()}]" for p, b in self.blocks.items()
                    for n, s in b.inputs.items()
@@ -48,7 +46,7 @@ class Plan:
             raise ModelError(f"diagram {diagram.name}: unconnected input(s): {', '.join(missing)}")
         self.step = self._base_step(step)
         # acausal elements become one network block per network, its causality derived (systems.network)
-        flat, self.networks = absorb(flat, self.step)
+        flat, self.networks = absorb(flat)
         self.blocks, self.physical = flat.blocks, flat.physical
         self.source: dict[tuple[str, str], tuple[str, str]] = {}
         for c in flat.connections:

@@ -225,6 +225,17 @@ def preflight_memory(lay: RunLayout, n_rec: int, dt_rec: float) -> None:
         _refuse_records(lay, n_rec, dt_rec, MEMORY_SHARE * have, f"half of the {have / 1024**3:.3g} GiB available")
 
 
+def _side(lay: RunLayout, path: str, flange: str) -> str:
+    """A ledger side as the diagram names it: a network (or its readout) by one of its elements built
+    with ``energy=True`` (the audited side, analysis.energy), else by the element at that flange."""
+    hub = getattr(lay.plan.blocks[path], "hub", lay.plan.blocks[path])
+    members = getattr(hub, "members", None)
+    if members is None:
+        return path
+    audited = [hub.paths[rel] for rel, el in members.items() if el.energy_audit]
+    return audited[0] if audited else hub.paths.get(flange, path)
+
+
 def _make_result(diagram: DiagramLike, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
                  dt_rec: float, X_final: np.ndarray | None) -> Result:
     """A Result from the histories (``X_hist``: the recorded entries of X); ``X_final`` is the
@@ -257,7 +268,8 @@ def _make_result(diagram: DiagramLike, lay: RunLayout, X_hist: np.ndarray, sig_h
     for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
         col = lay.column[lsl.start]
         e_m, e_f = (float(last[col]), float(last[col + 1])) if last is not None else (0.0, 0.0)
-        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, pc.motion, pc.force))
+        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, _side(lay, pc.motion, pc.motion_flange),
+                                  _side(lay, pc.force, pc.force_flange)))
         tau, w, _ = flange_signals(lay, pc, sig_hist.T)
         power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
     aliases = {**diagram.aliases(), **by_element}

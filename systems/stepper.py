@@ -53,7 +53,10 @@ class Stepper:
         lay = self.lay
         stateful = {p for p in lay.cont if lay.xc[p].stop > lay.xc[p].start}
         groups = []
-        for rate, blocks in assign(spec, lay.cont, stateful):
+        elements: dict[str, tuple[str, ...]] = {}  # a network block answers to its elements' paths
+        for element, (hub, _rel) in self.plan.networks.members.items():
+            elements[hub] = (*elements.get(hub, ()), element)
+        for rate, blocks in assign(spec, lay.cont, stateful, elements):
             if not any(b in stateful for b in blocks):
                 continue
             every = 1

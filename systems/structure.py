@@ -73,6 +73,13 @@ class Flat:
     # a causal block's flange on a network flange: ((path, flange, causality, kind), (element path, flange))
     bonds: list[tuple[tuple[str, str, str, str], tuple[str, str]]] = field(default_factory=list)
 
+    def driven(self) -> set[tuple[str, str]]:
+        """The (block, input) pairs something drives: a connection, or a network through a bond."""
+        out = {(c.dst, c.dst_port) for c in self.connections}
+        for (path, flange, _causality, _kind), _pin in self.bonds:
+            out |= {(path, n) for n in self.blocks[path].inputs if n.startswith(f"{flange}.")}
+        return out
+
 
 def is_multiple(value: float, base: float, rel: float = 1e-9) -> int | None:
     """n when value == n * base (n >= 1 integer, within rel), else None."""

@@ -148,7 +148,7 @@ CASES = [
     Case("negative stiffness", lambda f: ["run", "joint_step", "--set", "joint/spring.K=-5"],
          lambda f: joint_step.build().set("joint/spring.K", -5.0), r"spring\.K \[N\.m/rad\]: must be > 0"),
     Case("zero gear ratio", lambda f: ["run", "joint_step", "--set", "joint/hd.ratio=0"],
-         lambda f: joint_step.build().set("joint/hd.ratio", 0.0), r"hd\.ratio \[1\]: must be > 0"),
+         lambda f: joint_step.build().set("joint/hd.ratio", 0.0), r"hd\.ratio \[1\]: must not be 0"),
     Case("negative mass (parameter file)", lambda f: ["identify", "--simulate", "--params", str(_toml(f, "mass"))],
          lambda f: _manipulator(_toml(f, "mass")), r"mass_kg must be > 0"),
     Case("stiffness given twice (parameter file)",

@@ -1,87 +1,101 @@
-"""Harmonic drive (motor-side inertia with gear ratio and friction) and the joint's torsional
-spring, paper B Eq. 12-13: B ddtheta + tau + F = tau_m, tau = K (theta - q) + D (dtheta - dq),
-with theta the motor angle divided by the gear ratio and B the motor inertia times ratio^2."""
+"""The paper joint's own acausal elements, paper B Eq. 12-13: B ddtheta + tau + F = tau_m,
+tau = K (theta - q) + D (dtheta - dq), theta the motor angle over the gear ratio N and B the rotor's
+inertia times N^2. The rotor (rotational.Inertia) and the gear (rotational.IdealGear) are MSL's; the
+drive's friction law on the gear's link side and the joint's compliance are here (assembled in
+systems.arm.flexible_joint)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import casadi as ca
-from jointsim.components.block import Block, ModelError, Parameter, SymDict
-from jointsim.components.ports import Angle, AngularVelocity, Torque
+from jointsim.components.acausal import CompliantBase, FrictionBase, Kinematics, WithSupport
+from jointsim.components.block import ModelError, Parameter
 
-from .friction import FrictionModel, karnopp
+from .friction import FrictionModel
 
 
-class HarmonicDrive(Block):
-    """Motor-side inertia in link-side units driven by the motor torque through the gear.
+class DriveFriction(FrictionBase, WithSupport):
+    """A drive's friction law (components.physics.friction: papers A, B) between the rigidly joined
+    flange_a / flange_b and the support, with MSL's exact stuck phase (mode -1 / 0 / 1): while stuck
+    the cut is rigid and its torque is solved; it breaks away beyond the law's breakaway levels. The
+    law reads the link-side angle ``theta`` (flange_a - support) and the load torque ``tau``, the flow
+    of the element named ``load`` (the joint's spring, paper B Eq. 16's g(tau)). A law with states
+    (LuGre) sticks through them and is a plain load; no law (FrictionModel()) adds nothing."""
 
-    Input ``tau_motor`` is the motor shaft torque [N.m]; the link-side drive torque is
-    ratio * tau_motor. Flange ``out`` (motion-causal) sends theta, dtheta to the spring and
-    receives its cut torque. Static friction models stick (Karnopp): while |dtheta| < v_eps and
-    the applied torque is below breakaway, friction cancels it and damps dtheta to zero within
-    t_stick; LuGre sticks through its bristle state."""
+    cut: tuple[str, str] | None = ("flange_a", "support")
+    BREAKING_SPEED = 1e-12  # rad/s: the speed a stuck cut's sliding law is read at as it breaks away
 
-    energy_flows = (("actuator", "actuator"), ("friction", "dissipated"))
-
-    def __init__(self, name: str, friction: FrictionModel | None = None, **params: Any) -> None:
+    def __init__(self, name: str, friction: FrictionModel | None = None, load: str | None = None,
+                 use_support: bool = False, **params: Any) -> None:
         self.friction = friction or FrictionModel()
-        self.parameters = (
-            Parameter("ratio", 160.0, "1", "gear ratio (papers A, B: 1:160)", positive=True),
-            Parameter("B", 1.857, "kg.m2", "motor-side inertia in link-side units (paper B Tab. 2)",
-                      positive=True),
-            Parameter("v_eps", 1e-5, "rad/s", "stick band of static friction models", positive=True),
-            Parameter("t_stick", 1e-3, "s", "time to damp the speed to zero while stuck", positive=True),
-            Parameter("h", 0.0, "s", "the run's integration step, for the stick test (set by the run)", lower=0.0,
-                      from_run="step"),
-            Parameter("theta0", 0.0, "rad", "initial angle (link side)"),
-        ) + self.friction.parameters
-        super().__init__(name, **params)
+        self.load_element = load
+        if not (self.friction.sticks and self.friction.parameters):
+            self.cut = None  # no stuck phase of its own: LuGre's bristles, or no friction at all
+        self.parameters = self.friction.parameters
+        super().__init__(name, use_support=use_support, **params)
 
     def declare(self) -> None:
-        self.add_input("tau_motor", Torque, default=0.0, description="motor shaft torque")
-        self.add_flange("out", "rotational", "motion")
-        self.add_output("motor_angle", Angle)
-        self.add_output("motor_speed", AngularVelocity)
-        self.add_state("theta", Angle, start="theta0", bound=1e6)
-        self.add_state("dtheta", AngularVelocity, bound=1e4)
+        self.add_pin("flange_a")
+        self.add_pin("flange_b")
+        self.declare_support()
+        self.declare_friction_variables("phi", "w")
         for s in self.friction.states:
             self.add_state(f"fr_{s}", None)
 
-    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return self.audited({"out.phi": x["theta"], "out.w": x["dtheta"],
-                             "motor_angle": p["ratio"] * x["theta"], "motor_speed": p["ratio"] * x["dtheta"]},
-                            stored=0.5 * p["B"] * x["dtheta"] ** 2)
+    def rigid(self, p: dict[str, Any]) -> list[tuple[dict[str, Any], Any]]:
+        return [({"flange_b": 1.0, "flange_a": -1.0}, 0.0)]
 
-    def friction_torque(self, x: SymDict, u: SymDict, p: SymDict) -> tuple[Any, dict[str, Any]]:
-        """(friction torque opposing motion, friction state derivatives)."""
-        v = x["dtheta"]
-        applied = p["ratio"] * u["tau_motor"] + u["out.tau"]
-        ctx = {"tau": -u["out.tau"], "theta": x["theta"]}
-        fr = self.friction
-        if fr.states:
-            fx = {s: x[f"fr_{s}"] for s in fr.states}
-            return fr.torque_with_state(v, fx, p, ctx), {f"fr_{k}": d for k, d in
-                                                         fr.state_derivatives(v, fx, p).items()}
-        if not fr.parameters:
-            return 0 * v, {}
-        return karnopp(self, v, applied, fr.breakaway(+1, p, ctx), fr.breakaway(-1, p, ctx), p["B"], p["v_eps"],
-                       p["t_stick"], fr.kinetic(v, p, ctx), h=p["h"]), {}
+    def _law_context(self, k: dict[str, Kinematics], ctx: dict[str, Any]) -> dict[str, Any]:
+        return {"tau": ctx.get("tau", 0.0), "theta": k["flange_a"].pos - k["support"].pos}
 
-    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        F, dfr = self.friction_torque(x, u, p)
-        applied = p["ratio"] * u["tau_motor"] + u["out.tau"]
-        return self.audited({"theta": x["dtheta"], "dtheta": (applied - F) / p["B"], **dfr},
-                            actuator=p["ratio"] * u["tau_motor"] * x["dtheta"], friction=F * x["dtheta"])
+    def sliding_flow(self, w, direction, u, p, ctx):  # type: ignore[no-untyped-def]
+        v = ca.if_else(w * direction > 0, w, direction * self.BREAKING_SPEED)  # breaking away: the law's start
+        law = self.friction.kinetic(v, p, {"tau": ctx.get("tau", 0.0), "theta": ctx["phi"]})
+        return ca.if_else(direction == 0, 0.0, law)
+
+    def breakaway_levels(self, u, p, ctx):  # type: ignore[no-untyped-def]
+        law_ctx = {"tau": ctx.get("tau", 0.0), "theta": ctx["phi"]}
+        return self.friction.breakaway(+1, p, law_ctx), self.friction.breakaway(-1, p, law_ctx)
+
+    def _stateful_torque(self, k: dict[str, Kinematics], x: dict[str, Any], p: dict[str, Any],
+                         ctx: dict[str, Any]) -> Any:
+        """The torque of a law that is not a cut: LuGre's from its bristles, none without a law."""
+        if not self.friction.states:
+            return 0.0
+        v = k["flange_a"].vel - k["support"].vel
+        fx = {s: x[f"fr_{s}"] for s in self.friction.states}
+        return self.friction.torque_with_state(v, fx, p, self._law_context(k, ctx))
+
+    def loads(self, k, x, u, p, ctx):  # type: ignore[no-untyped-def]
+        if self.cut is not None:
+            return {}
+        F = self._stateful_torque(k, x, p, ctx)
+        return {"flange_a": -F, "support": F}
+
+    def state_derivatives(self, x, u, p, k, ctx):  # type: ignore[no-untyped-def]
+        v = k["flange_a"].vel - k["support"].vel
+        fx = {s: x[f"fr_{s}"] for s in self.friction.states}
+        return {f"fr_{s}": d for s, d in self.friction.state_derivatives(v, fx, p).items()}
+
+    def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
+        if self.cut is not None:
+            return self.friction_values(k, flow, mode, "phi", "w")
+        v = k["flange_a"].vel - k["support"].vel
+        F = self._stateful_torque(k, x, p, {})  # a stateful law's torque (LuGre's ignores the load)
+        return {"phi": k["flange_a"].pos - k["support"].pos, "w": v, "tau": F,
+                "mode": ca.sign(v) if self.friction.states else 2.0}
+
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        v = k["flange_a"].vel - k["support"].vel
+        return 0.0, {"friction": (flow if self.cut is not None else self._stateful_torque(k, x, p, {})) * v}
 
 
-class TorsionalSpring(Block):
-    """Joint compliance between flange ``a`` (harmonic drive) and flange ``b`` (link), both
-    force-causal: tau = K (phi_a - phi_b) + D (w_a - w_b) (paper B Eq. 13), acting -tau on a and
-    +tau on b. ``curve="three_segment"``: the harmonic drive's piecewise-linear stiffness
-    (K1 up to T1, K2 up to T2, K3 beyond; odd-symmetric)."""
-
-    energy_flows = (("damping", "dissipated"),)
+class JointSpring(CompliantBase):
+    """The joint's compliance (paper B Eq. 13) between flange_a (link side) and flange_b (drive side):
+    tau = K(phi_rel) + D w_rel with phi_rel = flange_b.phi - flange_a.phi (theta - q). ``curve``:
+    "linear" (K) or "three_segment", the harmonic drive's piecewise-linear stiffness (K1 up to T1, K2
+    up to T2, K3 beyond; odd-symmetric)."""
 
     def __init__(self, name: str, curve: str = "linear", **params: Any) -> None:
         if curve not in ("linear", "three_segment"):
@@ -103,38 +117,37 @@ class TorsionalSpring(Block):
         if curve == "three_segment" and self.values["T2"] <= self.values["T1"]:
             raise ModelError(f"block {name}: T2 must be larger than T1")
 
-    def declare(self) -> None:
-        self.add_flange("a", "rotational", "force")
-        self.add_flange("b", "rotational", "force")
-        self.add_output("tau", Torque, description="transmitted joint torque")
+    def law(self, rel: Kinematics, p: dict[str, Any]) -> Any:
+        return elastic_torque(self.curve, rel.pos, p) + p["D"] * rel.vel
 
-    def elastic_torque(self, delta: Any, p: SymDict) -> Any:
-        if self.curve == "linear":
-            return p["K"] * delta
-        d1 = p["T1"] / p["K1"]
-        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
-        mag = ca.fabs(delta)
-        t = ca.if_else(mag <= d1, p["K1"] * mag,
-                       ca.if_else(mag <= d2, p["T1"] + p["K2"] * (mag - d1), p["T2"] + p["K3"] * (mag - d2)))
-        return ca.sign(delta) * t
+    def stored(self, rel: Kinematics, p: dict[str, Any]) -> Any:
+        return elastic_energy(self.curve, rel.pos, p)
 
-    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        tau = self.elastic_torque(u["a.phi"] - u["b.phi"], p) + p["D"] * (u["a.w"] - u["b.w"])
-        return self.audited({"a.tau": -tau, "b.tau": tau, "tau": tau},
-                            stored=self.elastic_energy(u["a.phi"] - u["b.phi"], p))
 
-    def elastic_energy(self, delta: Any, p: SymDict) -> Any:
-        """Energy stored at deflection ``delta``: the integral of the elastic torque (piecewise for the
-        three-segment curve)."""
-        if self.curve == "linear":
-            return 0.5 * p["K"] * delta**2
-        d1 = p["T1"] / p["K1"]
-        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
-        mag = ca.fabs(delta)
-        e1, e2 = 0.5 * p["K1"] * d1**2, 0.5 * (p["T1"] + p["T2"]) * (d2 - d1)
-        return ca.if_else(mag <= d1, 0.5 * p["K1"] * mag**2,
-                          ca.if_else(mag <= d2, e1 + (p["T1"] + 0.5 * p["K2"] * (mag - d1)) * (mag - d1),
-                                     e1 + e2 + (p["T2"] + 0.5 * p["K3"] * (mag - d2)) * (mag - d2)))
+def _breakpoints(p: dict[str, Any]) -> tuple[Any, Any]:
+    """The three-segment curve's deflections at T1 and T2."""
+    d1 = p["T1"] / p["K1"]
+    return d1, d1 + (p["T2"] - p["T1"]) / p["K2"]
 
-    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        return self.audited({}, damping=p["D"] * (u["a.w"] - u["b.w"]) ** 2)
+
+def elastic_torque(curve: str, delta: Any, p: dict[str, Any]) -> Any:
+    """The spring's elastic torque at deflection ``delta`` (linear, or three segments odd-symmetric)."""
+    if curve == "linear":
+        return p["K"] * delta
+    d1, d2 = _breakpoints(p)
+    mag = ca.fabs(delta)
+    t = ca.if_else(mag <= d1, p["K1"] * mag,
+                   ca.if_else(mag <= d2, p["T1"] + p["K2"] * (mag - d1), p["T2"] + p["K3"] * (mag - d2)))
+    return ca.sign(delta) * t
+
+
+def elastic_energy(curve: str, delta: Any, p: dict[str, Any]) -> Any:
+    """Energy stored at deflection ``delta``: the integral of ``elastic_torque``."""
+    if curve == "linear":
+        return 0.5 * p["K"] * delta**2
+    d1, d2 = _breakpoints(p)
+    mag = ca.fabs(delta)
+    e1, e2 = 0.5 * p["K1"] * d1**2, 0.5 * (p["T1"] + p["T2"]) * (d2 - d1)
+    return ca.if_else(mag <= d1, 0.5 * p["K1"] * mag**2,
+                      ca.if_else(mag <= d2, e1 + (p["T1"] + 0.5 * p["K2"] * (mag - d1)) * (mag - d1),
+                                 e1 + e2 + (p["T2"] + 0.5 * p["K3"] * (mag - d2)) * (mag - d2)))

@@ -50,35 +50,36 @@ def test_a_friction_law_with_zero_coefficients_gives_the_frictionless_margins(fr
     assert math.isfinite(frictionless.gain_margin) and frictionless.crossings  # a real loop, not a lock
     assert zero.gain_margin == pytest.approx(frictionless.gain_margin, rel=1e-9)
     assert zero.phase_margin_deg == pytest.approx(frictionless.phase_margin_deg, rel=1e-9)
-    assert zero.stuck == ["joint/hd (stick_band)"]  # at rest, stuck: said, and linearised as sliding
+    assert zero.stuck == []  # a zero breakaway holds no torque: the exact stuck phase never holds it
 
 
 def test_friction_gives_finite_margins_and_the_stuck_drive_is_named(frictionless):
     m = loop_margins(bldc_joint(ViscousCoulomb()), "joint.tau_m")
     assert math.isfinite(m.gain_margin) and math.isfinite(m.phase_margin_deg) and m.stable
     assert m.gain_margin > frictionless.gain_margin  # its viscous slope damps the drive
-    assert "joint/hd (stick_band)" in m.how() and "sliding" in m.how()
+    assert "joint/friction (stuck)" in m.how() and "sliding" in m.how()
     held = loop_margins(bldc_joint(ViscousCoulomb()), "joint.tau_m", friction="held")
     assert not math.isfinite(held.gain_margin) and not held.crossings  # the old false "stable": a lock
     assert "no loop gain passes it" in held.explanation()
 
 
-def _late_swing(d: Diagram, gain: float) -> float:
-    """Peak-to-peak link angle over the last second of a 3 s run with the PD gains scaled by ``gain``."""
+def _swings(d: Diagram, gain: float) -> tuple[float, float]:
+    """Peak-to-peak link angle over the second and the third second of a 3 s run with the PD gains
+    scaled by ``gain``."""
     r = d.simulate(params={"pd.kp": KP * gain, "pd.kd": KD * gain})
     phi = r["link.flange.phi"].ravel()
-    late = phi[r.time > 2.0]
-    return float(late.max() - late.min())
+    return tuple(float(np.ptp(phi[(r.time > a) & (r.time <= a + 1.0)])) for a in (1.0, 2.0))  # type: ignore[return-value]
 
 
 def test_the_gain_margin_with_friction_predicts_the_limit_cycle():
     """A drive that slides (a small Coulomb level): 10 % below the gain margin the step response
-    settles, 10 % above it the joint oscillates without end."""
+    settles, 10 % above it the joint oscillates without end, its swing growing second by second."""
     d = bldc_joint(ViscousCoulomb(10.0, 0.05, 10.0, -0.05))
     m = loop_margins(d, "joint.tau_m")
     assert 1.5 < m.gain_margin < 4.0, m
-    assert _late_swing(d, 0.9 * m.gain_margin) < 1e-5
-    assert _late_swing(d, 1.1 * m.gain_margin) > 1e-3
+    assert _swings(d, 0.9 * m.gain_margin)[1] < 1e-5
+    second, third = _swings(d, 1.1 * m.gain_margin)
+    assert third > second > 1e-4
 
 
 def lag_joint() -> Diagram:
@@ -186,6 +187,6 @@ def test_a_wrong_key_in_a_loop_or_port_spec_is_one_line(tmp_path, capsys):
 
 def test_a_passivity_result_names_the_friction_stuck_at_its_operating_point():
     p = passivity(bldc_joint(ViscousCoulomb()), "link.tau_drive", "link.flange.w", lmi=False)
-    assert p.stuck == ["joint/hd (stick_band)"] and p.as_json()["stuck_friction"] == p.stuck
+    assert p.stuck == ["joint/friction (stuck)"] and p.as_json()["stuck_friction"] == p.stuck
     held = passivity(bldc_joint(ViscousCoulomb()), "link.tau_drive", "link.flange.w", lmi=False, friction="held")
     assert held.as_json()["friction"] == "held" and held.min_eig != p.min_eig  # the models differ

@@ -19,17 +19,14 @@ def test_flexible_arm_with_friction_and_damping_only_loses_energy():
     assert E[-1] < E[0] - 1.0  # it dissipated a joule or more while swinging down
     assert np.max(np.diff(E)) < 1e-6 * np.ptp(E)  # never rises (integration error aside)
     ledger = {e.connection: e for e in r.ledger}
-    assert all(e.created_j == 0.0 for e in ledger.values()) and len(ledger) == 8
+    assert all(e.created_j == 0.0 for e in ledger.values()) and len(ledger) == 4  # each joint's link flange
 
 
 def test_flexible_arm_without_losses_conserves_energy():
-    d = flexible_arm("sooss_4dof", motor="lag", name="lossless", q0=arm_free_swing.Q0)
+    d = flexible_arm("sooss_4dof", motor="lag", name="lossless", q0=arm_free_swing.Q0, friction=FrictionModel())
     for i in range(4):
         d.add(Constant(f"off{i + 1}", 0.0, quantity=Torque))
         d.connect(f"off{i + 1}.y", f"joint{i + 1}.tau_m")
-        hd = d._leaf_block(f"joint{i + 1}/hd")
-        hd.friction = FrictionModel()  # structural: rebuild its equations without friction
-        hd.__dict__.pop("model", None)
         d.set(f"joint{i + 1}/spring.D", 0.0)
     r = d.simulate(t_end=0.5, step=50e-6, output_step=1e-3)
     E = mechanical_energy(r, d)
@@ -37,11 +34,7 @@ def test_flexible_arm_without_losses_conserves_energy():
 
 
 def test_preloaded_start_holds_gravity():
-    d = flexible_arm("sooss_4dof", motor="lag", q0=(0.0, -0.6, 0.9, 0.3))
-    for i in range(4):
-        hd = d._leaf_block(f"joint{i + 1}/hd")
-        hd.friction = FrictionModel()
-        hd.__dict__.pop("model", None)
+    d = flexible_arm("sooss_4dof", motor="lag", q0=(0.0, -0.6, 0.9, 0.3), friction=FrictionModel())
     # hold the motor-side inertias with their own static gravity torque through the motor
     arm = d._leaf_block("arm")
     g = arm.arm.gravity(np.array([0.0, -0.6, 0.9, 0.3]))

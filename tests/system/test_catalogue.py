@@ -57,9 +57,9 @@ def test_a_diagram_draws_itself_expanded_or_collapsed(tmp_path):
     d = joint_torque.build()
     d.draw(tmp_path / "joint.svg")
     text = (tmp_path / "joint.svg").read_text()
-    assert "<svg" in text and "joint/spring" in text and "TorsionalSpring" in text
+    assert "<svg" in text and "joint/spring" in text and "JointSpring" in text
     lay = layout(d)
-    assert ("joint/hd", "joint/spring", "rotational", "flange") in lay["edges"]
+    assert ("joint/hd", "joint/friction", "rotational", "flange") in lay["edges"]  # the joint's acausal chain
     assert lay["column"]["ctrl"] > lay["column"]["ref"]  # drawn along the signal flow
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -314,7 +314,7 @@ def test_a_large_diagram_folds_its_subsystems_and_expand_opens_one():
         d = collision.build()
     assert folding(d, None) is True  # 47 blocks: each joint one box by default
     opened = layout(d, folding(d, None, expand={"joint1"}))
-    assert "joint1/hd" in opened["nodes"] and opened["nodes"]["joint1/hd"]["type"] == "HarmonicDrive"
+    assert "joint1/hd" in opened["nodes"] and opened["nodes"]["joint1/hd"]["type"] == "IdealGear"
     assert "joint2" in opened["nodes"] and opened["nodes"]["joint2"]["type"] == "subsystem"
     with pytest.raises(ModelError, match="expand names no subsystem 'joint9'"):
         d.draw(expand={"joint9"})

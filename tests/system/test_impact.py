@@ -143,6 +143,8 @@ def test_a_force_hunting_against_stiction_is_called_stick_slip_not_stable_or_uns
     assert m["verdict"] == "stick-slip" and not m["stable"], m["verdict_reason"]
     slip = impact.slip_after_hold(r, d, 2.0)
     assert 2.5 < slip["t_break_s"] < slip["t_stuck_again_s"] < r.time[-1] and slip["stuck_at_end"]
-    assert abs(slip["force_after_n"] - slip["force_before_n"]) > 1.0  # the force jumped with the slip
+    # the force moved with the slip: 8.48 -> 7.99 N with the drives' exact stuck phase (more than 1 N with
+    # the Karnopp band they had before)
+    assert abs(slip["force_after_n"] - slip["force_before_n"]) > 0.2
     assert "fb-cs-ic without FC is neither settled nor oscillating" in impact.hunting([m], "1.")  # claim 1's reason
     assert impact.hunting([m], "2.") == ""  # FB-JS-IC's claim: not this run

@@ -137,14 +137,24 @@ def test_an_exported_fmu_integrates_as_the_run_does(tmp_path):
     assert np.max(np.abs(res["rotor.phi"] - np.ravel(single["rotor.phi"])[:n])) > 1e-9
 
 
-def test_an_acausal_network_with_friction_is_kept_at_the_base_step():
-    """A network's friction tests sticking over the base step built into its equations: a longer-period
-    group holding it is refused, naming it (MSL's friction example beside a 2 ms sampled block)."""
+def test_an_acausal_network_with_friction_tests_sticking_over_its_groups_period():
+    """A network's stick test reads its step from the run (from_run="step"): in a 2 ms group at a 1 ms
+    base step it matches single-rate RK4 at 2 ms on the 2 ms grid; with the base step built in its stuck
+    target (-w_rel / h) would be twice as large and the clutch would not hold the same way (MSL's
+    friction example, stuck and sliding phases both)."""
     from jointsim.examples.msl import friction
 
-    d = friction.build()
-    d.add(DiscretePI("pi", sample_period=2e-3))
-    d.add(Constant("c", value=0.0))
-    d.connect("c.y", "pi.meas")
-    with pytest.raises(ModelError, match=r"switches modes with the base step built in"):
-        d.simulate(t_end=0.01, step=1e-3, method="*: rk4@2e-3; rk4")
+    def run(step, method):
+        d = friction.build()
+        d.add(DiscretePI("pi", sample_period=2e-3))  # a 2 ms controller beside it: the hyperperiod
+        d.add(Constant("c", value=0.0))
+        d.connect("c.y", "pi.meas")
+        return d.simulate(t_end=1.0, step=step, method=method)
+
+    fine = run(1e-3, "*: rk4@2e-3; rk4")
+    whole = run(2e-3, "rk4")
+    modes = whole["clutch.mode"]
+    assert {0.0, 1.0} <= set(np.unique(modes)) or {0.0, -1.0} <= set(np.unique(modes))  # stuck and sliding
+    for name in ("inertia1.w", "inertia2.w", "clutch.w_rel"):
+        at = np.searchsorted(fine.time, whole.time)
+        assert np.max(np.abs(fine[name][at] - whole[name])) < 1e-9 * (1 + np.max(np.abs(whole[name]))), name

@@ -39,7 +39,7 @@ def test_the_ssd_validates_and_carries_units_steps_and_parameters(joint_ssp):
     assert steps["joint__tsens"] == pytest.approx(50e-6) and steps["ctrl"] == pytest.approx(50e-6)
     values = {p.get("name"): float(p.find("ssv:Real", NS).get("value"))
               for p in root.iterfind(".//ssv:Parameter", NS)}
-    assert values["spring.K"] == pytest.approx(72154.0)
+    assert values["network.spring.K"] == pytest.approx(72154.0)
 
 
 def test_base_units_of_our_unit_strings():

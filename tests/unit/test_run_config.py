@@ -131,14 +131,17 @@ def test_a_non_passive_band_is_traced_to_the_term_behind_it():
 
 
 def test_a_parameter_taken_from_the_run_gets_its_step_unless_set():
-    """Parameter(from_run="step"): the drive's stick test h is the run's integration step."""
-    from jointsim.components.physics import HarmonicDrive, ViscousCoulomb
+    """Parameter(from_run="step"): a network's stick test h is the run's integration step."""
+    from jointsim.components import rotational
     from jointsim.systems import Diagram
     from jointsim.systems.layout import RunLayout
 
     d = Diagram("h")
-    d.add(HarmonicDrive("hd", friction=ViscousCoulomb()))
+    d.add(rotational.Inertia("rotor", J=0.1))
+    d.add(rotational.BearingFriction("bearing", tau_pos=((0.0, 1.0),)))
+    d.connect("rotor.flange_b", "bearing.flange_a")
     layout = RunLayout(d.plan(2.5e-5))
-    h = layout.p["hd"].start + d._leaf_block("hd").model.p_layout.slices["h"].start
+    network = layout.plan.blocks["network"]
+    h = layout.p["network"].start + network.model.p_layout.slices["h"].start
     assert layout.p0()[h] == 2.5e-5
-    assert layout.p0({"hd.h": 1e-3})[h] == 1e-3  # a value the user gives wins
+    assert layout.p0({"network.h": 1e-3})[h] == 1e-3  # a value the user gives wins

@@ -43,9 +43,10 @@ def test_a_driven_joint_with_stick_slip_friction_closes_and_friction_only_dissip
     d = rig(friction=True, drive=8.0)
     r = d.simulate(t_end=1.0, step=5e-5, output_step=1e-3)
     b = energy_balance(r, d)
-    assert b.by_kind["actuator"] > 1.0 and b.terms["joint/hd.friction"] > 0.9 * b.by_kind["actuator"]
-    # friction gives back at most what the Karnopp stick band allows (applied torque x |v| < 1e-5 rad/s)
-    assert np.min(np.diff(r["joint/hd.work_friction"])) > -1e-7
+    assert b.by_kind["actuator"] > 1.0 and b.terms["joint/friction.friction"] > 0.9 * b.by_kind["actuator"]
+    # friction gives back at most round-off: sliding it opposes the motion; stuck, the drive's speed is
+    # brought to exactly zero within the step
+    assert np.min(np.diff(r["joint/friction.work_friction"])) > -1e-7
     assert abs(b.residual_j) < 1e-4 * b.scale_j  # the stick/slip switches inside steps: RK4's error there
 
 

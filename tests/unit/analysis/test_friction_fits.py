@@ -116,7 +116,7 @@ def test_identified_stribeck_set_is_used_by_the_arm(tmp_path):
     data = param_sets.load(path)
     assert data["friction"]["model"] == "stribeck" and data["arm"]["mass_kg"][0] == pytest.approx(4.229)
     joint = flexible_joint("j", data, 2, motor="lag")
-    hd = joint._leaf_block("hd")
+    hd = joint._leaf_block("friction")
     assert isinstance(hd.friction, Stribeck)
     assert hd.values["fr_pos"][2] == pytest.approx(fits["3"]["positive"]["stribeck"].params["c"])
 

@@ -1,19 +1,14 @@
-"""Friction models in the harmonic drive: stiction, steady-state (Stribeck) curves measured at
-constant velocity, dissipation; the torsional spring's curves."""
+"""Friction laws in the drive's friction element (a rotor on an ideal gear, DriveFriction on its link
+side, all acausal elements): the exact stuck phase, steady-state (Stribeck) curves measured at
+constant velocity, dissipation; the joint spring's curves."""
 
 import numpy as np
 import pytest
 from jointsim.components.basic import DiscretePI
 from jointsim.components.block import ModelError
-from jointsim.components.physics import (
-    Cubic,
-    HarmonicDrive,
-    LuGre,
-    PaperBFriction,
-    Stribeck,
-    TorsionalSpring,
-    ViscousCoulomb,
-)
+from jointsim.components import rotational
+from jointsim.components.physics import Cubic, LuGre, PaperBFriction, Stribeck, ViscousCoulomb
+from jointsim.components.physics.harmonic_drive import DriveFriction, JointSpring, elastic_torque
 from jointsim.components.ports import AngularVelocity, Torque
 from jointsim.components.sources import Constant
 from jointsim.systems import Diagram
@@ -44,16 +39,29 @@ def expected(name, v):
     return (6.0 + 3.0 * np.exp(-((v / 0.02) ** 2))) * np.sign(v) + 12.0 * v  # paper_b, no load/ripple
 
 
+def add_drive(d, friction, energy=False):
+    """A motor torque (input ``t.tau``) on a rotor of inertia B / N^2, the gear N and the drive's
+    friction on its link side (``friction.phi``, ``friction.w``), the output flange free."""
+    d.add(rotational.Torque("t", energy=energy))
+    d.add(rotational.Inertia("rotor", J=B / RATIO**2, energy=energy))
+    d.add(rotational.IdealGear("hd", ratio=RATIO))
+    d.add(DriveFriction("friction", friction=friction, energy=energy))
+    d.connect("t.flange", "rotor.flange_a")
+    d.connect("rotor.flange_b", "hd.flange_a")
+    d.connect("hd.flange_b", "friction.flange_a")
+    return d
+
+
 def velocity_loop(friction, v_ref):
     """The drive under a high-gain PI velocity loop (1 kHz) with its output flange free."""
     d = Diagram("vel_loop")
-    d.add(HarmonicDrive("hd", friction=friction, ratio=RATIO, B=B))
+    add_drive(d, friction)
     d.add(Constant("ref", v_ref, quantity=AngularVelocity))
     d.add(DiscretePI("pi", sample_period=1e-3, in_quantity=AngularVelocity, out_quantity=Torque,
                      kp=0.6, ki=6.0))
     d.connect("ref.y", "pi.ref")
-    d.connect("hd.out.w", "pi.meas")
-    d.connect("pi.y", "hd.tau_motor")
+    d.connect("friction.w", "pi.meas")
+    d.connect("pi.y", "t.tau")
     return d
 
 
@@ -62,7 +70,7 @@ def test_steady_state_friction_curve_at_constant_velocity(name):
     for v in (0.03, 0.2, -0.1, -0.5):
         r = velocity_loop(MODELS[name](), v).simulate(3.0, step=1e-4, output_step=1e-3)
         steady = r.time > 2.0
-        assert np.max(np.abs(r["hd.dtheta"][steady] - v)) < 1e-3 * max(1, abs(v))
+        assert np.max(np.abs(r["friction.w"][steady] - v)) < 1e-3 * max(1, abs(v))
         measured = RATIO * np.mean(r["pi.y"][steady])
         assert measured == pytest.approx(expected(name, v), rel=5e-3, abs=5e-3), (name, v)
 
@@ -73,18 +81,18 @@ def test_stiction_holds_below_breakaway_and_slips_above(name):
     breakaway = 9.0 if name in ("lugre", "paper_b") else abs(expected(name, 1e-9))
     for fraction, moves in ((0.8, False), (1.2, True)):
         d = Diagram("static")
-        d.add(HarmonicDrive("hd", friction=MODELS[name](), ratio=RATIO, B=B))
+        add_drive(d, MODELS[name]())
         d.add(Constant("u", fraction * breakaway / RATIO, quantity=Torque))
-        d.connect("u.y", "hd.tau_motor")
+        d.connect("u.y", "t.tau")
         r = d.simulate(1.0, step=1e-4, output_step=1e-2)
-        travel = np.max(np.abs(r["hd.theta"]))
+        travel = np.max(np.abs(r["friction.phi"]))
         if moves:
             assert travel > 1e-3, name
         elif name == "lugre":
             # pre-sliding only: bristle-scale travel (Fs / sigma0 = 9e-5 rad) that stops; no creep
             assert travel < 10 * breakaway / 1e5
             late = r.time >= 0.5
-            assert np.ptp(r["hd.theta"][late]) < 1e-9
+            assert np.ptp(r["friction.phi"][late]) < 1e-9
         else:
             assert travel < 1e-12, name
     _ = model
@@ -105,14 +113,14 @@ def test_kinetic_friction_dissipates(name):
 
 def test_lugre_dissipates_over_a_cycle():
     d = Diagram("lugre_cycle")
-    d.add(HarmonicDrive("hd", friction=MODELS["lugre"](), ratio=RATIO, B=B))
+    add_drive(d, MODELS["lugre"]())
     from jointsim.components.sources import Sine
 
     d.add(Sine("u", amplitude=20.0 / RATIO, frequency=1.0, quantity=Torque))
-    d.connect("u.y", "hd.tau_motor")
+    d.connect("u.y", "t.tau")
     r = d.simulate(3.0, step=1e-4, output_step=1e-4)
-    work_in = np.sum(RATIO * r["u.y"][:-1] * np.diff(r["hd.theta"]))
-    kinetic = 0.5 * B * r["hd.dtheta"] ** 2
+    work_in = np.sum(RATIO * r["u.y"][:-1] * np.diff(r["friction.phi"]))
+    kinetic = 0.5 * B * r["friction.w"] ** 2
     assert work_in > kinetic[-1] - kinetic[0]  # the rest went into friction: it only dissipates
 
 
@@ -136,11 +144,11 @@ def test_friction_coefficient_count_is_checked():
 def test_three_segment_spring_curve():
     import casadi as ca
 
-    s = TorsionalSpring("s", curve="three_segment", K1=3e4, K2=5e4, K3=6e4, T1=10.0, T2=40.0, D=0.0)
+    s = JointSpring("s", curve="three_segment", K1=3e4, K2=5e4, K3=6e4, T1=10.0, T2=40.0, D=0.0)
     p = {k: ca.DM(v) for k, v in s.values.items()}
 
     def tau(delta):
-        return float(s.elastic_torque(ca.DM(delta), p))
+        return float(elastic_torque(s.curve, ca.DM(delta), p))
 
     d1 = 10.0 / 3e4
     d2 = d1 + 30.0 / 5e4
@@ -149,7 +157,7 @@ def test_three_segment_spring_curve():
     assert (tau(d1 / 2) - tau(0)) / (d1 / 2) == pytest.approx(3e4)
     assert tau(-d2) == pytest.approx(-40.0)
     with pytest.raises(ModelError, match="T2 must be larger than T1"):
-        TorsionalSpring("s", curve="three_segment", T1=50.0, T2=40.0)
+        JointSpring("s", curve="three_segment", T1=50.0, T2=40.0)
 
 
 def _kinetic(law, v, theta=0.0, values=None):
@@ -193,27 +201,26 @@ def test_paper_a_drives_are_tab_2_as_printed_in_the_units_the_set_states():
 
 def reversing_drive(step):
     """The drive with Coulomb friction (6 N.m) and a free output under a 1 Hz torque of 8 N.m: it comes to
-    rest twice a period. One step of sliding friction changes its speed by 6 / B h = 3.2e-4 rad/s at 0.1 ms,
-    30 times the stick band v_eps = 1e-5 rad/s."""
+    rest twice a period. One step of sliding friction changes its speed by 6 / B h = 3.2e-4 rad/s at 0.1 ms."""
     from jointsim.components.sources import Sine
 
     d = Diagram("reversing")
-    d.add(HarmonicDrive("hd", friction=ViscousCoulomb(0.0, 6.0, 0.0, -6.0), ratio=RATIO, B=B, energy=True))
+    add_drive(d, ViscousCoulomb(0.0, 6.0, 0.0, -6.0), energy=True)
     d.add(Sine("u", amplitude=8.0 / RATIO, frequency=1.0, quantity=Torque))
-    d.connect("u.y", "hd.tau_motor")
+    d.connect("u.y", "t.tau")
     return d.simulate(2.0, step=step, output_step=step)
 
 
 def test_a_drive_coming_to_rest_sticks_instead_of_chattering_at_the_step_rate():
-    """Karnopp with the band alone: the speed jumps the band and friction flips sign inside the step, an
-    energy error of ~1e-6 of the work here (under a controller's noise the collision run's joints 3-4
-    chattered through zero at ~1.2 kHz). A speed that sliding would take through zero within the step
-    sticks (the run's step reaches the drive as its parameter h): it rests and the energy closes."""
+    """A speed that sliding friction would take through zero within the step sticks (the run's step
+    reaches the network as its parameter h), and stuck, the drive's speed is exactly zero: it rests
+    instead of flipping friction's sign inside steps (a Karnopp band alone chattered through zero at
+    ~1.2 kHz in the collision run), and the energy closes."""
     r = reversing_drive(1e-4)
-    v = r["hd.dtheta"]
+    v = r["friction.w"]
     flips = int(np.sum(np.sign(v[1:]) * np.sign(v[:-1]) < 0))
     assert flips <= 8, flips  # two rests per period, two periods: no chatter
     assert np.mean(np.abs(v) < 1e-8) > 0.2  # at rest about 0.28 of the time (from each stop until 8 sin > 6 N.m)
-    W = {k: r[f"hd.work_{k}"][-1] for k in ("actuator", "friction")}
-    stored = r["hd.energy_stored"]
+    W = {"actuator": r["t.work_actuator"][-1], "friction": r["friction.work_friction"][-1]}
+    stored = r["rotor.energy_stored"]
     assert abs(stored[-1] - stored[0] - W["actuator"] + W["friction"]) < 1e-9 * W["actuator"]  # was 2e-6

@@ -1,0 +1,266 @@
+"""The collision flagship's joints as they were before issue 34 made them acausal elements: the
+harmonic drive (rotor inertia, gear and Karnopp friction in one block) and the torsional spring,
+joined by a causal flange bond. Kept only as the baseline `jointsim bench flagship` times the
+element-built joints against (issue 34 item 9: at most 1.1x its time per hyperperiod); not part of
+the component library.
+
+    python -m jointsim.benchmarks.causal_joint [--rounds 7] [--folds 3000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+import warnings
+from collections.abc import Iterator
+from typing import Any
+
+import casadi as ca
+from jointsim.components.basic import Gain
+from jointsim.components.block import Block, ModelError, Parameter, SymDict
+from jointsim.components.control import FOCCurrentController
+from jointsim.components.physics import BLDCMotor, Encoder, TorqueLagMotor, TorqueSensor
+from jointsim.components.physics.friction import FrictionModel, karnopp
+from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.physics.motor import motor_params
+from jointsim.components.ports import Angle, AngularVelocity, Torque
+from jointsim.systems.arm import MOTORS, at_joint
+from jointsim.systems.diagram import Diagram
+
+
+class HarmonicDrive(Block):
+    """Motor-side inertia in link-side units driven by the motor torque through the gear.
+
+    Input ``tau_motor`` is the motor shaft torque [N.m]; the link-side drive torque is
+    ratio * tau_motor. Flange ``out`` (motion-causal) sends theta, dtheta to the spring and
+    receives its cut torque. Static friction models stick (Karnopp): while |dtheta| < v_eps and
+    the applied torque is below breakaway, friction cancels it and damps dtheta to zero within
+    t_stick; LuGre sticks through its bristle state."""
+
+    energy_flows = (("actuator", "actuator"), ("friction", "dissipated"))
+
+    def __init__(self, name: str, friction: FrictionModel | None = None, **params: Any) -> None:
+        self.friction = friction or FrictionModel()
+        self.parameters = (
+            Parameter("ratio", 160.0, "1", "gear ratio (papers A, B: 1:160)", positive=True),
+            Parameter("B", 1.857, "kg.m2", "motor-side inertia in link-side units (paper B Tab. 2)",
+                      positive=True),
+            Parameter("v_eps", 1e-5, "rad/s", "stick band of static friction models", positive=True),
+            Parameter("t_stick", 1e-3, "s", "time to damp the speed to zero while stuck", positive=True),
+            Parameter("h", 0.0, "s", "the run's integration step, for the stick test (set by the run)", lower=0.0,
+                      from_run="step"),
+            Parameter("theta0", 0.0, "rad", "initial angle (link side)"),
+        ) + self.friction.parameters
+        super().__init__(name, **params)
+
+    def declare(self) -> None:
+        self.add_input("tau_motor", Torque, default=0.0, description="motor shaft torque")
+        self.add_flange("out", "rotational", "motion")
+        self.add_output("motor_angle", Angle)
+        self.add_output("motor_speed", AngularVelocity)
+        self.add_state("theta", Angle, start="theta0", bound=1e6)
+        self.add_state("dtheta", AngularVelocity, bound=1e4)
+        for s in self.friction.states:
+            self.add_state(f"fr_{s}", None)
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return self.audited({"out.phi": x["theta"], "out.w": x["dtheta"],
+                             "motor_angle": p["ratio"] * x["theta"], "motor_speed": p["ratio"] * x["dtheta"]},
+                            stored=0.5 * p["B"] * x["dtheta"] ** 2)
+
+    def friction_torque(self, x: SymDict, u: SymDict, p: SymDict) -> tuple[Any, dict[str, Any]]:
+        """(friction torque opposing motion, friction state derivatives)."""
+        v = x["dtheta"]
+        applied = p["ratio"] * u["tau_motor"] + u["out.tau"]
+        ctx = {"tau": -u["out.tau"], "theta": x["theta"]}
+        fr = self.friction
+        if fr.states:
+            fx = {s: x[f"fr_{s}"] for s in fr.states}
+            return fr.torque_with_state(v, fx, p, ctx), {f"fr_{k}": d for k, d in
+                                                         fr.state_derivatives(v, fx, p).items()}
+        if not fr.parameters:
+            return 0 * v, {}
+        return karnopp(self, v, applied, fr.breakaway(+1, p, ctx), fr.breakaway(-1, p, ctx), p["B"], p["v_eps"],
+                       p["t_stick"], fr.kinetic(v, p, ctx), h=p["h"]), {}
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        F, dfr = self.friction_torque(x, u, p)
+        applied = p["ratio"] * u["tau_motor"] + u["out.tau"]
+        return self.audited({"theta": x["dtheta"], "dtheta": (applied - F) / p["B"], **dfr},
+                            actuator=p["ratio"] * u["tau_motor"] * x["dtheta"], friction=F * x["dtheta"])
+
+
+class TorsionalSpring(Block):
+    """Joint compliance between flange ``a`` (harmonic drive) and flange ``b`` (link), both
+    force-causal: tau = K (phi_a - phi_b) + D (w_a - w_b) (paper B Eq. 13), acting -tau on a and
+    +tau on b. ``curve="three_segment"``: the harmonic drive's piecewise-linear stiffness
+    (K1 up to T1, K2 up to T2, K3 beyond; odd-symmetric)."""
+
+    energy_flows = (("damping", "dissipated"),)
+
+    def __init__(self, name: str, curve: str = "linear", **params: Any) -> None:
+        if curve not in ("linear", "three_segment"):
+            raise ModelError(f"block {name}: spring curve '{curve}' must be linear or three_segment")
+        self.curve = curve
+        base = (Parameter("D", 20.0, "N.m.s/rad", "damping", lower=0.0),)
+        if curve == "linear":
+            self.parameters = (Parameter("K", 72154.0, "N.m/rad", "stiffness (paper B Tab. 2, read "
+                                         "as kN.m/rad)", positive=True),) + base
+        else:
+            self.parameters = (
+                Parameter("K1", 3.1e4, "N.m/rad", "stiffness below T1", positive=True),
+                Parameter("K2", 5.0e4, "N.m/rad", "stiffness between T1 and T2", positive=True),
+                Parameter("K3", 5.7e4, "N.m/rad", "stiffness above T2", positive=True),
+                Parameter("T1", 14.0, "N.m", "first breakpoint torque", positive=True),
+                Parameter("T2", 48.0, "N.m", "second breakpoint torque", positive=True),
+            ) + base
+        super().__init__(name, **params)
+        if curve == "three_segment" and self.values["T2"] <= self.values["T1"]:
+            raise ModelError(f"block {name}: T2 must be larger than T1")
+
+    def declare(self) -> None:
+        self.add_flange("a", "rotational", "force")
+        self.add_flange("b", "rotational", "force")
+        self.add_output("tau", Torque, description="transmitted joint torque")
+
+    def elastic_torque(self, delta: Any, p: SymDict) -> Any:
+        if self.curve == "linear":
+            return p["K"] * delta
+        d1 = p["T1"] / p["K1"]
+        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
+        mag = ca.fabs(delta)
+        t = ca.if_else(mag <= d1, p["K1"] * mag,
+                       ca.if_else(mag <= d2, p["T1"] + p["K2"] * (mag - d1), p["T2"] + p["K3"] * (mag - d2)))
+        return ca.sign(delta) * t
+
+    def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        tau = self.elastic_torque(u["a.phi"] - u["b.phi"], p) + p["D"] * (u["a.w"] - u["b.w"])
+        return self.audited({"a.tau": -tau, "b.tau": tau, "tau": tau},
+                            stored=self.elastic_energy(u["a.phi"] - u["b.phi"], p))
+
+    def elastic_energy(self, delta: Any, p: SymDict) -> Any:
+        """Energy stored at deflection ``delta``: the integral of the elastic torque (piecewise for the
+        three-segment curve)."""
+        if self.curve == "linear":
+            return 0.5 * p["K"] * delta**2
+        d1 = p["T1"] / p["K1"]
+        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
+        mag = ca.fabs(delta)
+        e1, e2 = 0.5 * p["K1"] * d1**2, 0.5 * (p["T1"] + p["T2"]) * (d2 - d1)
+        return ca.if_else(mag <= d1, 0.5 * p["K1"] * mag**2,
+                          ca.if_else(mag <= d2, e1 + (p["T1"] + 0.5 * p["K2"] * (mag - d1)) * (mag - d1),
+                                     e1 + e2 + (p["T2"] + 0.5 * p["K3"] * (mag - d2)) * (mag - d2)))
+
+    def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
+        return self.audited({}, damping=p["D"] * (u["a.w"] - u["b.w"]) ** 2)
+
+
+def causal_flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor: str = "bldc",
+                   friction: FrictionModel | None = None, theta0: float = 0.0,
+                   sensor_period: float | None = None, energy: bool = False) -> Diagram:
+    """The flexible joint as it was assembled before issue 34: HarmonicDrive and TorsionalSpring
+    joined by a causal bond (systems.arm.flexible_joint's signature)."""
+    if motor not in MOTORS:
+        raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
+    jp, cl = data["joint"], data.get("current_loop", {})
+    sp, fp = data.get("sensors", {}), data.get("friction", {"model": "none"})
+    ratio = at_joint(jp, "gear_ratio", joint)
+    stiffness = at_joint(jp, "stiffness_Nm_per_rad", joint)
+    d = Diagram(name)
+    d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
+    hd = d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
+                             B=at_joint(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
+    d.add(TorsionalSpring("spring", K=stiffness, D=at_joint(jp, "spring_damping_Nms_per_rad", joint, 0.0),
+                          energy=energy))
+    d.add(TorqueSensor("tsens", noise=at_joint(sp, "torque_noise_Nm", joint, 0.0),
+                       cutoff=at_joint(sp, "torque_filter_Hz", joint, 2000.0),
+                       seed=float(int(at_joint(sp, "seed", joint, 1.0)) * 97 + joint + 1),
+                       sample_period=sensor_period or at_joint(cl, "sample_period_s", joint, 50e-6)))
+    d.add(Encoder("enc_m", counts=at_joint(sp, "motor_encoder_counts", joint, 4096.0), ratio=ratio))
+    bandwidth = at_joint(cl, "bandwidth_Hz", joint, 1000.0)
+    if motor == "bldc":
+        mp = motor_params(data["motor"], joint)
+        d.add(BLDCMotor("motor", **mp))
+        d.add(FOCCurrentController("foc", R=mp["R"], L=mp["Lq"], kt=mp["kt"], pole_pairs=mp["pole_pairs"],
+                                   bandwidth=bandwidth, v_dc=at_joint(data["motor"], "voltage_V", joint),
+                                   i_max=at_joint(data["motor"], "current_limit_A", joint),
+                                   sample_period=at_joint(cl, "sample_period_s", joint, 50e-6)))
+        d.connect("gear.y", "foc.tau_ref")
+        d.connect("foc.v_d", "motor.v_d")
+        d.connect("foc.v_q", "motor.v_q")
+        d.connect("motor.i_d", "foc.i_d")
+        d.connect("motor.i_q", "foc.i_q")
+        d.connect("hd.motor_speed", "foc.w_m")
+        d.connect("hd.motor_speed", "motor.w_m")
+        d.connect("hd.motor_angle", "motor.theta_m")
+    else:
+        d.add(TorqueLagMotor("motor", bandwidth=bandwidth))
+        d.connect("gear.y", "motor.tau_ref")
+    d.connect("motor.tau", "hd.tau_motor")
+    d.connect("hd.out", "spring.a")
+    d.connect("spring.tau", "tsens.tau")
+    d.connect("hd.motor_angle", "enc_m.phi")
+    d.export("tau_m", "gear.u")
+    d.export("link", "spring.b")
+    d.export("tau", "spring.tau")
+    d.export("tau_meas", "tsens.tau_meas")
+    d.export("theta_meas", "enc_m.phi_meas")
+    d.export("theta", "hd.out.phi")
+    d.export("dtheta", "hd.out.w")
+    _ = hd
+    return d
+
+
+@contextlib.contextmanager
+def causal_joints() -> Iterator[None]:
+    """Within it, systems.arm builds every flexible joint the causal way (the baseline)."""
+    from jointsim.systems import arm
+
+    built = arm.flexible_joint
+    arm.flexible_joint = causal_flexible_joint  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        arm.flexible_joint = built  # type: ignore[assignment]
+
+
+def hyperperiod_times(rounds: int = 7, folds: int = 3000) -> dict[str, float]:
+    """Best microseconds per hyperperiod of the collision flagship under its default method, with its
+    joints built from elements and the causal way, timed in turn round after round."""
+    from jointsim.experiments import collision
+    from jointsim.systems.layout import RunLayout
+
+    from .flagship_elimination import folded_hyperperiod
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        calls = {"elements": folded_hyperperiod(RunLayout(collision.build(t_end=0.01).plan(None)),
+                                                collision.METHOD, False, folds)}
+        with causal_joints():
+            calls["causal"] = folded_hyperperiod(RunLayout(collision.build(t_end=0.01).plan(None)),
+                                                 collision.METHOD, False, folds)
+    best = dict.fromkeys(calls, float("inf"))
+    for _ in range(rounds):
+        for name, (call, X, P) in calls.items():
+            t0 = time.perf_counter()
+            call(X, P)
+            best[name] = min(best[name], (time.perf_counter() - t0) / folds * 1e6)
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--folds", type=int, default=3000, help="hyperperiods per native call")
+    args = ap.parse_args(argv)
+    best = hyperperiod_times(args.rounds, args.folds)
+    for name, us in best.items():
+        print(f"{us:6.2f} us per hyperperiod  joints {name}")
+    print(f"{best['elements'] / best['causal']:.3f}x  elements over causal (issue 34 target: at most 1.1x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
