@@ -4,9 +4,9 @@ constant velocity, dissipation; the joint spring's curves."""
 
 import numpy as np
 import pytest
+from jointsim.components import rotational
 from jointsim.components.basic import DiscretePI
 from jointsim.components.block import ModelError
-from jointsim.components import rotational
 from jointsim.components.physics import Cubic, LuGre, PaperBFriction, Stribeck, ViscousCoulomb
 from jointsim.components.physics.harmonic_drive import DriveFriction, JointSpring, elastic_torque
 from jointsim.components.ports import AngularVelocity, Torque
