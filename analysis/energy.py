@@ -29,8 +29,8 @@ class EnergyBalance:
     stored_start_j: float
     stored_end_j: float
     by_kind: dict[str, float]
-    created_j: float  # at held couplings between audited blocks (received - delivered, from the ledger)
-    boundary_j: float = 0.0  # into the audited blocks through flanges from blocks that are not audited
+    created_j: float  # at couplings between audited blocks: an adaptor's and its causal model's terms summed
+    boundary_j: float = 0.0  # into the audited blocks through couplings whose other side is not audited
     terms: dict[str, float] = field(default_factory=dict)
     stored_by_block: dict[str, tuple[float, float]] = field(default_factory=dict)
 
@@ -93,6 +93,8 @@ def energy_balance(result: Result, diagram: Diagram) -> EnergyBalance:
     by_kind: dict[str, float] = {}
     terms: dict[str, float] = {}
     stored: dict[str, tuple[float, float]] = {}
+    both = _coupled_both_sides(diagram, audited)
+    created = boundary = 0.0
     for path, blk in audited.items():
         E = np.asarray(result[f"{path}.energy_stored"], float)
         stored[path] = (float(E[0]), float(E[-1]))
@@ -100,17 +102,32 @@ def energy_balance(result: Result, diagram: Diagram) -> EnergyBalance:
         for flow, kind in blk.energy_flows:
             W = np.asarray(result[f"{path}.work_{flow}"], float)
             terms[f"{path}.{flow}"] = float(W[-1] - W[0])
-            by_kind[kind] = by_kind.get(kind, 0.0) + float(W[-1] - W[0])
-    created = boundary = 0.0
-    for e in result.ledger:  # a flange between two audited blocks cancels, but for what the coupling created
-        motion, force = e.motion in audited, e.force in audited
-        if motion and force:
-            created += e.created_j
-        elif motion:
-            boundary += e.energy_motion_j
-        elif force:
-            boundary -= e.energy_force_j
+            if kind != "coupling":
+                by_kind[kind] = by_kind.get(kind, 0.0) + float(W[-1] - W[0])
+            elif path in both:  # both sides book what they received: the sum is what the coupling created
+                created += float(W[-1] - W[0])
+            else:  # its other side is not audited: energy across the audited part's boundary
+                boundary += float(W[-1] - W[0])
     return EnergyBalance(start, end, by_kind, created, boundary, terms, stored)
+
+
+def _coupled_both_sides(diagram: Diagram, audited: dict[str, Any]) -> set[str]:
+    """The audited blocks whose coupling terms have an audited other side: an adaptor
+    (components.acausal) whose causal model is audited, and a causal model whose adaptors all are."""
+    from jointsim.components.acausal import EffortAdaptorBase, MotionAdaptorBase
+
+    flat = diagram.flatten()
+    partner: dict[str, str] = {}  # adaptor -> the causal block feeding it
+    for c in flat.connections:
+        blk = flat.blocks[c.dst]
+        if isinstance(blk, MotionAdaptorBase) and c.dst_port == blk.domain.pos or \
+                isinstance(blk, EffortAdaptorBase) and c.dst_port == blk.domain.flow:
+            partner[c.dst] = c.src
+    both = {a for a, causal in partner.items() if a in audited and causal in audited}
+    for causal in set(partner.values()) & set(audited):
+        if all(a in audited for a, c in partner.items() if c == causal):
+            both.add(causal)
+    return both
 
 
 def virtual_power_flows(result: Result, n: int = 4) -> dict[str, Any]:

@@ -142,7 +142,7 @@ def planned(plan: Any, opened: tuple[tuple[str, str], Any, int]) -> tuple[tuple[
 
 
 def _dynamic_indices(lay: Any, kind: str) -> list[int]:
-    """X entries that are dynamic states (no step counter, no energy ledger; held outputs only
+    """X entries that are dynamic states (no step counter; held outputs only
     in discrete time, where they carry the zero-order holds)."""
     idx = []
     for key, sl in lay.X.slices.items():
@@ -257,8 +257,8 @@ def _continuous_map(lay: Any, inject: dict[tuple[str, str], int], P: np.ndarray)
             parts.append(model.dyn(*args) if model.modes is None else model.dyn_frozen(*args, st.modes_of(model, args)))
         elif key.kind == "discrete":
             parts.append((blk.model.dyn(t, X[sl], ins[path], P[lay.p[path]]) - X[sl]) / blk.sample_period)
-        elif sl.stop > sl.start:  # held outputs follow the block's output; ledger: not dynamic
-            parts.append(outs[path] - X[sl] if key.kind == "held" else ca.MX.zeros(sl.stop - sl.start))
+        elif sl.stop > sl.start:  # held outputs follow the block's output
+            parts.append(outs[path] - X[sl])
     sig0 = ca.vertcat(*[outs[p] for p in plan.order if lay.block_sig[p].stop > lay.block_sig[p].start])
     return X, W, S, Z, ca.vertcat(*parts), sig0
 

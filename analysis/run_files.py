@@ -1,6 +1,6 @@
 """The files a finished run leaves in its output folder (``jointsim run``): result.npz, result.csv
-when it is small enough, signals.png, diagram.svg, run.json (what reruns it, versions, info, the
-energy ledger) and metrics.json (the experiment's figures and step responses)."""
+when it is small enough, signals.png, diagram.svg, run.json (what reruns it, versions, info) and
+metrics.json (the experiment's figures and step responses)."""
 
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ def rerun_record(argv: list[str], sets: list[str], result: Result, t_end_asked: 
 def write_run(out: Path, system: str, result: Result, experiment: Experiment, diagram: Diagram,
                rerun: dict[str, Any], force_csv: bool = False) -> list[Path]:
     """A run's files: result.npz (and result.csv when small or ``force_csv``), signals.png,
-    diagram.svg, run.json (what to rerun it, versions, info and ledger), metrics.json."""
+    diagram.svg, run.json (what to rerun it, versions and info), metrics.json."""
     written = [result.write_npz(out / "result.npz")]
     size = csv_bytes(result)
     if force_csv or size <= CSV_AUTO_BYTES:
@@ -76,9 +76,7 @@ def write_run(out: Path, system: str, result: Result, experiment: Experiment, di
     written.append(plot_result(result, shown, out / "signals.png", title=system))
     diagram.draw(out / "diagram.svg", collapse=True)  # its picture, each subsystem one box
     written.append(out / "diagram.svg")
-    summary = {"system": system, "rerun": rerun, "versions": versions(), "info": result.info,
-               "ledger": [dict(connection=e.connection, received_j=e.energy_motion_j,
-                               delivered_j=e.energy_force_j, created_j=e.created_j) for e in result.ledger]}
+    summary = {"system": system, "rerun": rerun, "versions": versions(), "info": result.info}
     with atomic_write(out / "run.json") as f:
         json.dump(summary, f, indent=2, default=str)
     written.append(out / "run.json")

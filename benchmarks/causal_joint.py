@@ -1,8 +1,8 @@
 """The collision flagship's joints as they were before issue 34 made them acausal elements: the
 harmonic drive (rotor inertia, gear and Karnopp friction in one block) and the torsional spring,
-joined by a causal flange bond. Kept only as the baseline `jointsim bench flagship` times the
-element-built joints against (issue 34 item 9: at most 1.1x its time per hyperperiod); not part of
-the component library.
+joined by the signals of the causal bond they had (motion one way, torque the other). Kept only
+as the baseline `jointsim bench flagship` times the element-built joints against (issue 34 item 9:
+at most 1.1x its time per hyperperiod); not part of the component library.
 
     python -m jointsim.benchmarks.causal_joint [--rounds 7] [--folds 3000]
 """
@@ -57,7 +57,9 @@ class HarmonicDrive(Block):
 
     def declare(self) -> None:
         self.add_input("tau_motor", Torque, default=0.0, description="motor shaft torque")
-        self.add_flange("out", "rotational", "motion")
+        self.add_output("out.phi", Angle)  # the causal bond's signals: motion out, the spring's torque in
+        self.add_output("out.w", AngularVelocity)
+        self.add_input("out.tau", Torque, default=0.0)
         self.add_output("motor_angle", Angle)
         self.add_output("motor_speed", AngularVelocity)
         self.add_state("theta", Angle, start="theta0", bound=1e6)
@@ -121,8 +123,10 @@ class TorsionalSpring(Block):
             raise ModelError(f"block {name}: T2 must be larger than T1")
 
     def declare(self) -> None:
-        self.add_flange("a", "rotational", "force")
-        self.add_flange("b", "rotational", "force")
+        for side in ("a", "b"):  # the causal bond's signals: motion in, torque out
+            self.add_input(f"{side}.phi", Angle)
+            self.add_input(f"{side}.w", AngularVelocity)
+            self.add_output(f"{side}.tau", Torque)
         self.add_output("tau", Torque, description="transmitted joint torque")
 
     def elastic_torque(self, delta: Any, p: SymDict) -> Any:
@@ -199,11 +203,15 @@ def causal_flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int
         d.add(TorqueLagMotor("motor", bandwidth=bandwidth))
         d.connect("gear.y", "motor.tau_ref")
     d.connect("motor.tau", "hd.tau_motor")
-    d.connect("hd.out", "spring.a")
+    for signal in ("phi", "w"):
+        d.connect(f"hd.out.{signal}", f"spring.a.{signal}")
+    d.connect("spring.a.tau", "hd.out.tau")
     d.connect("spring.tau", "tsens.tau")
     d.connect("hd.motor_angle", "enc_m.phi")
     d.export("tau_m", "gear.u")
-    d.export("link", "spring.b")
+    d.export("link_phi", "spring.b.phi")
+    d.export("link_w", "spring.b.w")
+    d.export("link_tau", "spring.b.tau")
     d.export("tau", "spring.tau")
     d.export("tau_meas", "tsens.tau_meas")
     d.export("theta_meas", "enc_m.phi_meas")
@@ -213,17 +221,26 @@ def causal_flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int
     return d
 
 
+def causal_link_joint(d: Diagram, flange: str, arm: str, joint: int, energy: bool = False) -> None:
+    """systems.arm.link_joint for a causal joint: its link signals wired to the arm's joint signals."""
+    pos, spd, eff = d._leaf_block(arm).joint_signals[joint]
+    joint_name = flange.split(".")[0]
+    d.connect(f"{arm}.{pos}", f"{joint_name}.link_phi")
+    d.connect(f"{arm}.{spd}", f"{joint_name}.link_w")
+    d.connect(f"{joint_name}.link_tau", f"{arm}.{eff}")
+
+
 @contextlib.contextmanager
 def causal_joints() -> Iterator[None]:
     """Within it, systems.arm builds every flexible joint the causal way (the baseline)."""
     from jointsim.systems import arm
 
-    built = arm.flexible_joint
-    arm.flexible_joint = causal_flexible_joint  # type: ignore[assignment]
+    built = arm.flexible_joint, arm.link_joint
+    arm.flexible_joint, arm.link_joint = causal_flexible_joint, causal_link_joint  # type: ignore[assignment]
     try:
         yield
     finally:
-        arm.flexible_joint = built  # type: ignore[assignment]
+        arm.flexible_joint, arm.link_joint = built  # type: ignore[assignment]
 
 
 def hyperperiod_times(rounds: int = 7, folds: int = 3000) -> dict[str, float]:

@@ -83,7 +83,7 @@ class Element(Block):
     domain: Domain = ROTATIONAL
     cut: tuple[str, str] | None = None  # (positive, negative) flange of a friction or sensing cut
     cut_rigid = False  # the cut never slips (a torque sensor): its flow is always solved
-    drives_by_signal = False  # a causal block's motion (MotionBond): the network returns the flow on it
+    drives_by_signal = False  # a causal model's motion (a motion adaptor): the network returns the flow on it
 
     def __init__(self, name: str, **params: Any) -> None:
         self.variables: dict[str, Quantity] = {}
@@ -95,7 +95,7 @@ class Element(Block):
     # ----- declaration -------------------------------------------------------------------
     def add_pin(self, name: str) -> None:
         """An acausal flange of this element's domain."""
-        self.add_flange(name, self.domain.kind, "acausal")
+        self.add_flange(name, self.domain.kind)
 
     def add_variable(self, name: str, quantity: Quantity) -> None:
         """A variable a run records as ``element.name`` (also an output a block can read)."""
@@ -104,7 +104,7 @@ class Element(Block):
 
     @property
     def pins(self) -> list[str]:
-        return [n for n, f in self.flanges.items() if f.causality == "acausal"]
+        return list(self.flanges)
 
     # ----- what the network compiler asks ------------------------------------------------
     def rigid(self, p: dict[str, Any]) -> list[tuple[dict[str, Any], Any]]:
@@ -620,28 +620,49 @@ class FlowSensorBase(Element):
         return {self.domain.flow: -flow}  # the cut's flow is flange_b.tau; MSL reads flange_a.tau
 
 
-# ----- where a causal flange meets a network -------------------------------------------------
+# ----- where a causal model meets a network: adaptors (MSL's General...Adaptor) ---------------
 
 
-class BondBase(Element):
-    """Where a causal flange (a signal bond: components.ports.FlangeSpec) joins a network node;
-    systems.network makes one per such connection, in the flange's domain."""
+class MotionAdaptorBase(Element):
+    """A causal model's motion on a network flange (MSL GeneralAngleToTorqueAdaptor without the
+    acceleration input): the signals ``phi``, ``w`` move ``flange``; the output ``tau`` is the torque
+    the network's elements exert on it, the one that drives the causal model (a rigid arm's joint
+    that takes torque and gives its angle and speed). No network inertia may move rigidly with it,
+    since no acceleration comes in; a spring or damper between is fine. Audited (``energy=True``), it
+    books the power the causal side puts into the network as ``coupling``: with the causal side's own
+    ``coupling`` term, their sum is the energy the coupling created (analysis.energy)."""
 
-    internal = True  # made by the framework, not a user's block (not in the catalogue)
-
-    def __init__(self, name: str, domain: Domain, joins: str = "") -> None:
-        self.domain, self.joins = domain, joins or name  # joins: the causal flange, as the user named it
-        super().__init__(name)
-
-
-class ForceBond(BondBase):
-    """A force-causal block (it takes phi, w and returns tau, e.g. a spring) on a network node: the
-    network sends the node's motion, the block's tau acts on the node."""
+    drives_by_signal = True
+    energy_flows = (("coupling", "coupling"),)
 
     def declare(self) -> None:
         d = self.domain
         self.add_pin("flange")
-        self.add_input(d.flow, d.flow_q)
+        self.add_input(d.pos, d.pos_q, description="the causal model's position, moving the flange")
+        self.add_input(d.vel, d.vel_q, description="the causal model's velocity")
+        self.add_variable(d.flow, d.flow_q)
+
+    def driver(self, x, u, p):  # type: ignore[no-untyped-def]
+        return "flange", Kinematics(u[self.domain.pos], u[self.domain.vel], 0.0)
+
+    def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
+        return {self.domain.flow: flow}
+
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        return 0.0, {"coupling": -flow * k["flange"].vel}
+
+
+class EffortAdaptorBase(Element):
+    """A causal model's effort on a network flange (MSL GeneralTorqueToAngleAdaptor): the signal
+    ``tau`` acts on ``flange`` (a spring or a controller computed elsewhere); the outputs ``phi``, ``w``
+    are the flange's motion. Audited, it books the power it puts into the network as ``coupling``."""
+
+    energy_flows = (("coupling", "coupling"),)
+
+    def declare(self) -> None:
+        d = self.domain
+        self.add_pin("flange")
+        self.add_input(d.flow, d.flow_q, description="the causal model's effort on the flange")
         self.add_variable(d.pos, d.pos_q)
         self.add_variable(d.vel, d.vel_q)
 
@@ -651,23 +672,5 @@ class ForceBond(BondBase):
     def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
         return {self.domain.pos: k["flange"].pos, self.domain.vel: k["flange"].vel}
 
-
-class MotionBond(BondBase):
-    """A motion-causal block (it sends phi, w and takes tau, e.g. an inertia or an FMU) on a network
-    node: it moves the node, and the network returns the torque its elements exert there. Its
-    acceleration is not known, so no network inertia may move rigidly with it."""
-
-    drives_by_signal = True
-
-    def declare(self) -> None:
-        d = self.domain
-        self.add_pin("flange")
-        self.add_input(d.pos, d.pos_q)
-        self.add_input(d.vel, d.vel_q)
-        self.add_variable(d.flow, d.flow_q)
-
-    def driver(self, x, u, p):  # type: ignore[no-untyped-def]
-        return "flange", Kinematics(u[self.domain.pos], u[self.domain.vel], 0.0)
-
-    def values_of(self, k, x, u, p, flow, mode):  # type: ignore[no-untyped-def]
-        return {self.domain.flow: flow}
+    def energy(self, k, x, u, p, flow):  # type: ignore[no-untyped-def]
+        return 0.0, {"coupling": u[self.domain.flow] * k["flange"].vel}

@@ -218,16 +218,12 @@ class Block:
         size = size or (quantity.size if quantity else 1)
         self._add_port(PortSpec(name, "out", _sized(quantity, size), size, None, description))
 
-    def add_flange(self, name: str, kind: str = "rotational", causality: str = "motion",
-                   size: int = 1) -> None:
+    def add_flange(self, name: str, kind: str = "rotational", size: int = 1) -> None:
+        """A network flange (acausal elements, components.acausal)."""
         check_name("flange", name)
-        if kind not in ("rotational", "translational") or causality not in ("motion", "force", "acausal"):
-            raise ModelError(f"block {self.name}: flange {name} has kind {kind!r} / causality "
-                             f"{causality!r}; expected rotational|translational and motion|force|acausal")
-        flange = FlangeSpec(name, kind, causality, size)  # type: ignore[arg-type]
-        self.flanges[name] = flange
-        for spec in flange.signal_ports():
-            self._add_port(spec)
+        if kind not in ("rotational", "translational"):
+            raise ModelError(f"block {self.name}: flange {name} has kind {kind!r}; expected rotational|translational")
+        self.flanges[name] = FlangeSpec(name, kind, size)  # type: ignore[arg-type]
 
     def add_state(self, name: str, quantity: Quantity | None, size: int | None = None,
                   start: float | Sequence[float] | str = 0.0, bound: float = np.inf,

@@ -94,9 +94,8 @@ class PortSpec:
 
 
 FlangeKind = Literal["rotational", "translational"]
-Causality = Literal["motion", "force", "acausal"]  # acausal: a network flange (components.acausal)
 
-# (position, speed, effort) signal names and quantities of each connector kind.
+# (position, speed, effort) signal names and quantities of each flange kind (a rigid arm's joint signals).
 FLANGE_SIGNALS: dict[str, tuple[tuple[str, Quantity], tuple[str, Quantity], tuple[str, Quantity]]] = {
     "rotational": (("phi", Angle), ("w", AngularVelocity), ("tau", Torque)),
     "translational": (("s", Position), ("v", Velocity), ("f", Force)),
@@ -105,34 +104,12 @@ FLANGE_SIGNALS: dict[str, tuple[tuple[str, Quantity], tuple[str, Quantity], tupl
 
 @dataclass(frozen=True)
 class FlangeSpec:
-    """A physical connector of a block: motion-causal blocks (inertias) send position and
-    speed and receive effort; force-causal blocks (springs, friction) do the opposite."""
+    """A physical connector of an acausal element (components.acausal): joined to others at a node
+    of its network, which solves for its variables (systems.network)."""
 
     name: str
     kind: FlangeKind
-    causality: Causality
     size: int = 1
-
-    def signal_ports(self) -> list[PortSpec]:
-        """The three signal ports this connector expands into, named ``<flange>.<signal>`` (none for an
-        acausal flange: the network it joins solves for its variables)."""
-        if self.causality == "acausal":
-            return []
-        (pos, qpos), (spd, qspd), (eff, qeff) = FLANGE_SIGNALS[self.kind]
-        motion_dir: Direction = "out" if self.causality == "motion" else "in"
-        effort_dir: Direction = "in" if self.causality == "motion" else "out"
-        return [
-            PortSpec(f"{self.name}.{pos}", motion_dir, qpos(self.size), self.size),
-            PortSpec(f"{self.name}.{spd}", motion_dir, qspd(self.size), self.size),
-            # an unconnected motion flange is free: no torque/force acts on it
-            PortSpec(f"{self.name}.{eff}", effort_dir, qeff(self.size), self.size,
-                     (0.0,) * self.size if self.causality == "motion" else None),
-        ]
-
-    def signal_names(self) -> tuple[str, str, str]:
-        """(position, speed, effort) port names."""
-        pos, spd, eff = (f"{self.name}.{s}" for s, _ in FLANGE_SIGNALS[self.kind])
-        return pos, spd, eff
 
 
 @dataclass(frozen=True)

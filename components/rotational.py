@@ -12,10 +12,12 @@ from .acausal import (
     BrakeBase,
     ClutchBase,
     DamperBase,
+    EffortAdaptorBase,
     EffortSourceBase,
     FixedBase,
     FlowSensorBase,
     InertiaBase,
+    MotionAdaptorBase,
     PositionSourceBase,
     RelativeSensorBase,
     SpeedSourceBase,
@@ -154,3 +156,17 @@ class RelSpeedSensor(RelativeSensorBase):
 
     domain = ROTATIONAL
     what = "vel"
+
+
+class AngleToTorqueAdaptor(MotionAdaptorBase):
+    """A causal model's angle ``phi`` and speed ``w`` move ``flange``; output ``tau``: the torque the
+    network exerts on it (MSL Components.GeneralAngleToTorqueAdaptor, no acceleration input)."""
+
+    domain = ROTATIONAL
+
+
+class TorqueToAngleAdaptor(EffortAdaptorBase):
+    """A causal model's torque ``tau`` acts on ``flange``; outputs its angle ``phi`` and speed ``w``
+    (MSL Components.GeneralTorqueToAngleAdaptor)."""
+
+    domain = ROTATIONAL

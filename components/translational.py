@@ -11,10 +11,12 @@ from .acausal import (
     AbsoluteSensorBase,
     BrakeBase,
     DamperBase,
+    EffortAdaptorBase,
     EffortSourceBase,
     FixedBase,
     FlowSensorBase,
     InertiaBase,
+    MotionAdaptorBase,
     PositionSourceBase,
     RelativeSensorBase,
     SpeedSourceBase,
@@ -130,3 +132,17 @@ class RelSpeedSensor(RelativeSensorBase):
 
     domain = TRANSLATIONAL
     what = "vel"
+
+
+class PositionToForceAdaptor(MotionAdaptorBase):
+    """A causal model's position ``s`` and velocity ``v`` move ``flange``; output ``f``: the force the
+    network exerts on it (MSL Components.GeneralPositionToForceAdaptor, no acceleration input)."""
+
+    domain = TRANSLATIONAL
+
+
+class ForceToPositionAdaptor(EffortAdaptorBase):
+    """A causal model's force ``f`` acts on ``flange``; outputs its position ``s`` and velocity ``v``
+    (MSL Components.GeneralForceToPositionAdaptor)."""
+
+    domain = TRANSLATIONAL

@@ -22,9 +22,9 @@ from jointsim.analysis.energy import audited, energy_balance, markdown_table
 from jointsim.analysis.paper_table import PaperRow, compare, within
 from jointsim.analysis.paper_table import markdown as paper_markdown
 from jointsim.components import params as param_sets
+from jointsim.components import rotational
 from jointsim.components.block import ModelError, suggest
 from jointsim.components.control.flexible_joint import AdaptiveJointController
-from jointsim.components.physics import Inertia
 from jointsim.components.physics.friction import PaperBFriction
 from jointsim.components.physics.friction import from_params as friction_from_params
 from jointsim.components.ports import Angle, AngularAcceleration, AngularVelocity
@@ -39,7 +39,7 @@ MODES = {"adaptive": 2.0, "fixed": 1.0, "none": 0.0}
 REPORT = "joint_adaptive.md"
 PAPER_ERROR_RAD = {"adaptive": 0.03, "fixed": 0.05, "none": 0.20}  # paper B 6.2
 DEFAULTS = {"t_end": 20.0, "step": 50e-6, "output_step": 1e-3}
-MAIN_SIGNALS = ["ref.y", "link.flange.phi", "ctrl.F_hat", "ctrl.K_hat"]
+MAIN_SIGNALS = ["ref.y", "link.phi", "ctrl.F_hat", "ctrl.K_hat"]
 JOINT = 1  # joint 2
 TRUE_SCALE = {"a0": 1.5, "a2": 1.3}
 GAINS = {"lam": 6.0, "k_link": 10.0, "lam_m": 6.0, "k": 15.0}  # 1/s, N.m.s/rad: see the module docstring
@@ -61,17 +61,17 @@ def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag"
     K = float(np.atleast_1d(data["joint"]["stiffness_Nm_per_rad"])[JOINT])
     d = Diagram("joint_adaptive")
     d.add(flexible_joint("joint", data, JOINT, motor, friction=true, energy=energy))
-    d.add(Inertia("link", J=2.0, energy=energy))
+    d.add(rotational.Inertia("link", J=2.0, energy=energy))
     d.add(ChirpTrajectory("ref", quantity=Angle, rate=AngularVelocity, accel=AngularAcceleration,
                           amplitude=0.5, f0=0.05, f1=0.5, duration=DEFAULTS["t_end"]))
     d.add(AdaptiveJointController("ctrl", nominal, J_link=2.0, B=B, K=K, mode=MODES[mode],
                                   K_nominal=(nom["a0"], nom["a1"], nom["a2"], nom["H"]), **GAINS))
-    for src, dst in (("link.flange.phi", "q"), ("link.flange.w", "dq"), ("joint.theta_meas", "theta"),
+    for src, dst in (("link.phi", "q"), ("link.w", "dq"), ("joint.theta_meas", "theta"),
                      ("joint.dtheta", "dtheta"), ("joint.tau_meas", "tau"), ("ref.y", "q_d"), ("ref.dy", "dq_d"),
                      ("ref.ddy", "ddq_d")):
         d.connect(src, f"ctrl.{dst}")
     d.connect("ctrl.tau_m", "joint.tau_m")
-    d.connect("joint.link", "link.flange")
+    d.connect("joint.link", "link.flange_a")
     for path, value in overrides.items():
         d.set(path, value)
     d.run = RunConfig(**DEFAULTS)
@@ -82,8 +82,8 @@ def build(mode: str = "adaptive", params: str = "sooss_4dof", motor: str = "lag"
 
 def metrics(result: Any, diagram: Diagram) -> dict[str, Any]:
     t = result.time
-    q, qd = result["link.flange.phi"], result["ref.y"]
-    dq, dqd = result["link.flange.w"], result["ref.dy"]
+    q, qd = result["link.phi"], result["ref.y"]
+    dq, dqd = result["link.w"], result["ref.dy"]
     late = t >= 2.0  # after the start transient
     err = q - qd
     moving = np.abs(dqd) > 0.05
@@ -159,7 +159,7 @@ def run_all(out: Path) -> list[dict[str, Any]]:
         r = d.simulate()
         m = metrics(r, d)
         rows.append(m)
-        traces.append((mode, r.time, r["link.flange.phi"] - r["ref.y"], r["ctrl.K_hat"]))
+        traces.append((mode, r.time, r["link.phi"] - r["ref.y"], r["ctrl.K_hat"]))
     lines = ["# Paper B 6.2: single joint, variable-frequency sine", "",
              "| mode | max error [rad] | rms [rad] | paper [rad] | stick-slip | final K_hat (a0, a1, a2, H) |",
              "|---|---|---|---|---|---|"]

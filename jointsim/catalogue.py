@@ -91,8 +91,7 @@ def entry(cls: type[Block], name: str | None = None) -> Entry:
             q = spec.quantity
             e.ports.append((direction, pname, q.name if q else "-", spec.unit or "-"))
     for flange_name, fl in getattr(block, "flanges", {}).items():
-        causality = "acausal: joins a node" if fl.causality == "acausal" else f"{fl.causality}-causal"
-        e.ports.append(("flange", flange_name, f"{fl.kind} ({causality})", "-"))
+        e.ports.append(("flange", flange_name, f"{fl.kind} (acausal: joins a node)", "-"))
     e.states = [(s.name, s.quantity.unit if s.quantity else "-") for s in block.states.values()]
     e.parameters = list(block.parameters)
     return e

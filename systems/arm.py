@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 from jointsim.components import params as param_sets
-from jointsim.components import rotational
+from jointsim.components import rotational, translational
 from jointsim.components.basic import Gain, Sum
 from jointsim.components.block import Block, ModelError
 from jointsim.components.control import FOCCurrentController
@@ -147,6 +147,22 @@ def drives_of(params: str | None, arm: Manipulator | None = None) -> dict[str, d
     return drive_data(params or "generic_drives", arm)
 
 
+def link_joint(d: Diagram, flange: str, arm: str, joint: int, energy: bool = False) -> None:
+    """Join network ``flange`` (a drive's link side) to joint ``joint`` (0-based) of the rigid arm
+    block ``arm`` through an adaptor ``link{joint+1}`` (the arm gives angle and speed, takes torque)."""
+    block = d._leaf_block(arm)
+    pos, spd, eff = block.joint_signals[joint]
+    prismatic = not pos.endswith(".phi")
+    name = f"link{joint + 1}"
+    adaptor = translational.PositionToForceAdaptor if prismatic else rotational.AngleToTorqueAdaptor
+    d.add(adaptor(name, energy=energy))
+    p, v, f = ("s", "v", "f") if prismatic else ("phi", "w", "tau")
+    d.connect(f"{arm}.{pos}", f"{name}.{p}")
+    d.connect(f"{arm}.{spd}", f"{name}.{v}")
+    d.connect(f"{name}.{f}", f"{arm}.{eff}")
+    d.connect(flange, f"{name}.flange")
+
+
 def flexible_arm(params: str | None = None, motor: str = "bldc", name: str = "arm_system",
                  q0: Any = None, preload: bool = True, environment: Sequence[Block] = (),
                  friction: FrictionModel | None = None, energy: bool = False, arm: Manipulator | None = None
@@ -175,7 +191,7 @@ def flexible_arm(params: str | None = None, motor: str = "bldc", name: str = "ar
     for i in range(n):
         d.add(flexible_joint(f"joint{i + 1}", data, i, motor, friction=friction, theta0=float(theta0[i]),
                              energy=energy))
-        d.connect(f"joint{i + 1}.link", f"arm.j{i + 1}")
+        link_joint(d, f"joint{i + 1}.link", "arm", i, energy)
     d.add(Encoder("enc_q", size=n, counts=float(data.get("sensors", {}).get("link_encoder_counts", 2**19))))
     d.connect("arm.q", "enc_q.phi")
     for env in environment:

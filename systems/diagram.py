@@ -21,7 +21,7 @@ from .drawing import svg as svg_picture
 from .run_config import RunConfig
 from .schedule import Plan
 from .simulate import simulate, simulate_many
-from .structure import Connection, Flat, PhysicalConnection, UnitWarning, is_multiple  # noqa: F401
+from .structure import Connection, Flat, UnitWarning, is_multiple  # noqa: F401
 
 if TYPE_CHECKING:
     from .results import Result
@@ -36,9 +36,7 @@ class Diagram:
         self.name = check_name("diagram", name, casadi=False)
         self.items: dict[str, Block | Diagram] = {}
         self.connections: list[Connection] = []
-        self.physical: list[PhysicalConnection] = []
         self.acausal: list[tuple[tuple[str, str], tuple[str, str]]] = []  # network flanges joined
-        self.bonds: list[tuple[tuple[str, str, str, str], tuple[str, str]]] = []  # causal flange -> network flange
         self.exports: dict[str, tuple[str, str]] = {}  # exported port -> (leaf path, port)
         self.export_flanges: dict[str, tuple[str, str, FlangeSpec]] = {}
         self.run = RunConfig()  # the run an experiment gives its diagram (simulate's defaults)
@@ -55,8 +53,8 @@ class Diagram:
         return item
 
     def connect(self, a: Endpoint, b: Endpoint) -> None:
-        """Connect an output to an input (either order), a motion flange to a force flange, or
-        network flanges (components.rotational / translational) into one node."""
+        """Connect an output to an input (either order), or flanges (components.rotational /
+        translational) into one node of their network."""
         ra, rb = self._ref(a), self._ref(b)
         fa, fb = self._flange(ra), self._flange(rb)
         if fa or fb:
@@ -99,30 +97,7 @@ class Diagram:
             raise ModelError(f"cannot connect {ra} ({spa.kind}) to {rb} ({spb.kind})")
         if spa.size != spb.size:
             raise ModelError(f"cannot connect {ra} (size {spa.size}) to {rb} (size {spb.size})")
-        if "acausal" in (spa.causality, spb.causality):
-            if spa.causality == spb.causality:
-                self.acausal.append(((pa, spa.name), (pb, spb.name)))
-            else:  # a causal block's flange on a network node: systems.network puts a bond there
-                (cp, cs), (ap, an) = ((pa, spa), (pb, spb.name)) if spb.causality == "acausal" else \
-                    ((pb, spb), (pa, spa.name))
-                self.bonds.append(((cp, cs.name, cs.causality, cs.kind), (ap, an)))
-            return
-        if spa.causality == spb.causality:
-            raise ModelError(f"causality conflict: {ra} and {rb} are both {spa.causality}-causal; "
-                             "connect an inertial (motion) flange to a compliant (force) one")
-        if spa.causality == "force":
-            (ra, pa, spa), (rb, pb, spb) = (rb, pb, spb), (ra, pa, spa)
-        m_pos, m_spd, m_eff = spa.signal_names()
-        f_pos, f_spd, f_eff = spb.signal_names()
-        mblock, fblock = self._leaf_block(pa), self._leaf_block(pb)
-        for (s_path, s_port, s_blk), (d_path, d_port, d_blk) in (
-            ((pa, m_pos, mblock), (pb, f_pos, fblock)),
-            ((pa, m_spd, mblock), (pb, f_spd, fblock)),
-            ((pb, f_eff, fblock), (pa, m_eff, mblock)),
-        ):
-            self._add_signal((s_path, s_port), s_blk.port(s_port), PortRef(s_path, s_port),
-                             (d_path, d_port), d_blk.port(d_port), PortRef(d_path, d_port))
-        self.physical.append(PhysicalConnection(pa, spa.name, pb, spb.name, spa.kind))
+        self.acausal.append(((pa, spa.name), (pb, spb.name)))
 
     def export(self, name: str, inner: Endpoint) -> None:
         """Expose an inner port or flange as a port of this diagram (for use as a subsystem)."""
@@ -197,11 +172,6 @@ class Diagram:
             if ref.port in item.exports:
                 path, port = item.exports[ref.port]
                 return (f"{head}/{path}", port), item._leaf_block(path).port(port)
-            fl_name, _, sig = ref.port.partition(".")
-            if fl_name in item.export_flanges and sig:
-                path, inner_fl, _ = item.export_flanges[fl_name]
-                port = f"{inner_fl}.{sig}"
-                return (f"{head}/{path}", port), item._leaf_block(path).port(port)
             known = list(item.exports) + list(item.export_flanges)
             raise ModelError(f"subsystem {head} exports no port '{ref.port}'{suggest(ref.port, known)}")
         port = getattr(item, "port_aliases", {}).get(ref.port, ref.port)  # an FMU variable by its own name
@@ -223,17 +193,11 @@ class Diagram:
                 for c in sub.connections:
                     flat.connections.append(Connection(f"{name}/{c.src}", c.src_port,
                                                        f"{name}/{c.dst}", c.dst_port, c.unchecked_unit))
-                for pc in sub.physical:
-                    flat.physical.append(PhysicalConnection(f"{name}/{pc.motion}", pc.motion_flange,
-                                                            f"{name}/{pc.force}", pc.force_flange, pc.kind))
                 flat.acausal += [((f"{name}/{a}", fa), (f"{name}/{b}", fb)) for (a, fa), (b, fb) in sub.acausal]
-                flat.bonds += [((f"{name}/{c}", *rest), (f"{name}/{a}", pin)) for (c, *rest), (a, pin) in sub.bonds]
             else:
                 flat.blocks[name] = item
         flat.connections.extend(self.connections)
-        flat.physical.extend(self.physical)
         flat.acausal.extend(self.acausal)
-        flat.bonds.extend(self.bonds)
         return flat
 
     def plan(self, step: float | None = None, open_inputs: set[tuple[str, str]] | None = None) -> Plan:
@@ -288,17 +252,11 @@ class Diagram:
         widths = [max(len(r[i]) for r in rows) for i in range(5)]
         lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
         lines.insert(1, "  ".join("-" * w for w in widths))
-        if flat.physical:
-            lines.append("")
-            lines.append("physical connections (motion <-> force):")
-            lines.extend(f"  {pc.label} ({pc.kind})" for pc in flat.physical)
-        if flat.acausal or flat.bonds:
+        if flat.acausal:
             lines.append("")
             lines.append("network connections (flanges joined at a node; causality derived):")
             lines.extend(f"  {a}.{fa} -- {b}.{fb} ({flat.blocks[a].flanges[fa].kind})"
                          for (a, fa), (b, fb) in flat.acausal)
-            lines.extend(f"  {c}.{fl} ({causality}-causal) -- {a}.{pin} ({kind}, through a bond)"
-                         for (c, fl, causality, kind), (a, pin) in flat.bonds)
         return "\n".join(lines)
 
     @property

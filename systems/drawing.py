@@ -54,8 +54,6 @@ def layout(diagram: DiagramLike, collapse: Collapse = False, opened: Mapping[str
     flat = diagram.flatten()
     at = {tuple(diagram.resolve(port).rsplit(".", 1)): label for port, label in (opened or {}).items()}
     marks: dict[tuple[str, ...], str] = {}
-    flange_ports = {(p, port.name) for p, b in flat.blocks.items() for fl in b.flanges.values()
-                    for port in fl.signal_ports()}  # drawn once, as the flange's thick line
     nodes: dict[str, dict[str, Any]] = {}
     for path, blk in flat.blocks.items():
         node = nodes.setdefault(_node(path, collapse), {"type": type(blk).__name__, "in": [], "out": []})
@@ -68,9 +66,7 @@ def layout(diagram: DiagramLike, collapse: Collapse = False, opened: Mapping[str
         if (c.dst, c.dst_port) in at:
             key = (a, b) if a != b else (a,)
             marks[key] = ", ".join(filter(None, [marks.get(key), at[(c.dst, c.dst_port)]]))
-        # a flange's own signals (flange to flange) are its thick line; one read elsewhere (a measured
-        # angle into a controller) is a signal like any other
-        if ((c.src, c.src_port) in flange_ports and (c.dst, c.dst_port) in flange_ports) or a == b:
+        if a == b:
             continue
         q = flat.blocks[c.src].port(c.src_port).quantity
         label = q.name if q else "?"
@@ -81,11 +77,10 @@ def layout(diagram: DiagramLike, collapse: Collapse = False, opened: Mapping[str
             for side, port in ((nodes[b]["in"], c.dst_port), (nodes[a]["out"], c.src_port)):
                 if port not in side:
                     side.append(port)
-    joined = [(pc.motion, pc.force, pc.kind, f"{pc.motion} <-> {pc.force} ({pc.kind})") for pc in flat.physical]
+    joined = []
     for (pa, fa), (pb, fb) in flat.acausal:  # network flanges joined at a node
         kind = flat.blocks[pa].flanges[fa].kind
         joined.append((pa, pb, kind, f"{pa}.{fa} <-> {pb}.{fb} ({kind})"))
-    joined += [(cp, ap, kind, f"{cp}.{fl} <-> {ap}.{pin} ({kind})") for (cp, fl, _c, kind), (ap, pin) in flat.bonds]
     for src, dst, kind, text in joined:
         a, b = _node(src, collapse), _node(dst, collapse)
         if a != b and (a, b, kind, "flange") not in edges:

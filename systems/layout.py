@@ -18,10 +18,10 @@ Params = dict[str, Any]  # a run's parameter values: "block.param" -> value (SI)
 
 
 class Entry(NamedTuple):
-    """A key of the run's state vector X: its kind and whose it is (a block path, a connection
-    label, nothing for the step counter). Typed, so nothing parses names back."""
+    """A key of the run's state vector X: its kind and whose it is (a block path, nothing for the
+    step counter). Typed, so nothing parses names back."""
 
-    kind: str  # "step" | "continuous" | "discrete" | "held" (a discrete block's held outputs) | "ledger"
+    kind: str  # "step" | "continuous" | "discrete" | "held" (a discrete block's held outputs)
     owner: str = ""
 
 
@@ -32,10 +32,8 @@ STEP = Entry("step")
 class RunLayout:
     """Where everything of a run lives: the signal vector, the state vector X, parameters P.
 
-    X = [k, continuous states, discrete states, held discrete outputs, ledger]; the ledger holds
-    per physical connection [E_motion, E_force, tau_prev, w_prev, phi_prev]. A run's history
-    keeps the entries ``recorded`` of X: k, the recorded block states and the two energies per
-    connection (held outputs are signals already; the rest is bookkeeping of one step).
+    X = [k, continuous states, discrete states, held discrete outputs]. A run's history keeps the
+    entries ``recorded`` of X: k and the recorded block states (held outputs are signals already).
     """
 
     plan: Plan
@@ -54,11 +52,6 @@ class RunLayout:
         self.xc = {p: self.X.add(Entry("continuous", p), plan.blocks[p].model.x_layout.size) for p in self.cont}
         self.xd = {p: self.X.add(Entry("discrete", p), plan.blocks[p].model.x_layout.size) for p in self.disc}
         self.hold = {p: self.X.add(Entry("held", p), plan.blocks[p].model.y_layout.size) for p in self.disc}
-        self.ledger: list[tuple[slice, int, bool]] = []
-        for pc in plan.physical:
-            n = plan.blocks[pc.motion].flanges[pc.motion_flange].size
-            coupled = pc.motion in self.cont and pc.force in self.cont
-            self.ledger.append((self.X.add(Entry("ledger", pc.label), 2 + 3 * n), n, coupled))
         self.P = Layout()
         self.p = {p: self.P.add(p, plan.blocks[p].model.p_layout.size)
                   for p in plan.order if self._sym(p)}
@@ -83,8 +76,6 @@ class RunLayout:
             for sname, ssl in blk.model.x_layout.slices.items():
                 if blk.states[sname].recorded:
                     entries += range(sl.start + ssl.start, sl.start + ssl.stop)
-        for lsl, _n, _coupled in self.ledger:
-            entries += [lsl.start, lsl.start + 1]
         return entries
 
     def _sym(self, path: str) -> bool:
@@ -181,7 +172,7 @@ class RunLayout:
                             return f"{key.owner}.{sname} (state)"
                 if key.kind == "held":
                     return f"{key.owner}.held_output[{off}]"
-                return "step counter" if key == STEP else f"energy ledger of {key.owner}"
+                return "step counter"
         return f"X[{index}]"
 
     def state_unit(self, index: int) -> str:

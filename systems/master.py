@@ -4,9 +4,8 @@ Semantics of one base step h, at t_k = k h (both engines execute exactly this):
 1. Output phase, in schedule order: continuous blocks' outputs from their state (and inputs where
    they feed through); discrete blocks with a sample hit compute outputs from state and inputs,
    others hold (zero-order hold); FMUs with a hit get their inputs set and outputs read.
-2. The energy ledger adds the interval [t_{k-1}, t_k] of every physical connection.
-3. Discrete blocks with a hit update their state (from the inputs of the output phase).
-4. All symbolic continuous blocks are integrated together over [t_k, t_k + h] (RK4 default, each
+2. Discrete blocks with a hit update their state (from the inputs of the output phase).
+3. All symbolic continuous blocks are integrated together over [t_k, t_k + h] (RK4 default, each
    stage re-evaluating their outputs; switching conditions declared as modes (Block.mode) are
    decided at t_k and kept through the stages) with discrete and FMU outputs held; FMUs do their step,
    Jacobi (all from t_k inputs) or Gauss-Seidel (in schedule order, each FMU seeing the new
@@ -30,7 +29,6 @@ import numpy as np
 
 from .buffered import BufferedCall
 from .layout import Entry, Params, RunLayout, assemble
-from .ledger import ledger_update, ledger_update_numeric
 from .progress import Progress, describe_bad, first_bad
 from .recording import Histories, StreamedHistories
 from .schedule import Plan
@@ -89,7 +87,6 @@ class HyperperiodModel:
             if j in self.sub:
                 sigs.append(sig)
                 xs.append(Xj[list(lay.recorded)])
-            X = ledger_update(lay, X, sig, k0 + j, h)
             pieces = {name: X[sl] for name, sl in lay.X.slices.items()}
             for p, u in hit_inputs.items():
                 blk = plan.blocks[p]
@@ -166,22 +163,14 @@ class CompiledEngine:
         return max(1, min(20_000 // (self.rec * self.records_per_unit), 1000))
 
     def close_record(self, X: np.ndarray, P: np.ndarray, x_row: np.ndarray, s_row: np.ndarray) -> None:
-        """The run's last record, at its final state ``X`` (updated: the ledger's final interval):
-        the signals into ``s_row``, the recorded states into ``x_row``."""
-        s_row[:] = self._close_ledger(X, P)
+        """The run's last record, at its final state ``X``: the signals into ``s_row``, the recorded
+        states into ``x_row``."""
+        s_row[:] = np.asarray(self.record(X, P)).ravel()
         x_row[:] = X[self.lay.recorded]
 
     def final_state(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """A copy of ``X`` as a run ending there reports it (its ledger's final interval added)."""
-        X = X.copy()
-        self._close_ledger(X, P)
-        return X
-
-    def _close_ledger(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """Adds the ledger's final interval to ``X`` in place; returns the signals at ``X``."""
-        signals = np.asarray(self.record(X, P)).ravel()
-        ledger_update_numeric(self.lay, X, signals, int(X[0]), self.plan.step)
-        return signals
+        """A copy of ``X``, the complete state a run ending there reports."""
+        return X.copy()
 
     def call_chunk(self, units: int, X: np.ndarray, P: np.ndarray,
                    into: dict[int, np.ndarray] | None = None) -> list[np.ndarray]:

@@ -27,19 +27,15 @@ import casadi as ca
 import numpy as np
 from jointsim.components.acausal import (
     GROUND,
-    ROTATIONAL,
-    TRANSLATIONAL,
     CompliantBase,
     Element,
-    ForceBond,
     InertiaBase,
     Kinematics,
-    MotionBond,
 )
 from jointsim.components.block import Block, ModelError, Parameter, SymDict, suggest
-from jointsim.components.ports import FlangeSpec, PortSpec
+from jointsim.components.ports import PortSpec
 
-from .structure import Connection, Flat, PhysicalConnection
+from .structure import Connection, Flat
 
 Pin = tuple[str, str]  # (element name inside the network, flange)
 PerElement = dict[str, dict[str, Any]]  # element name -> its parameters, inputs or states by name
@@ -403,7 +399,7 @@ class NetworkBlock(Block):
         self.readout_vars: dict[str, list[str]] = {}
         self.state_vars: dict[str, list[str]] = {}
         super().__init__(name)
-        self._check_bonds()
+        self._check_adaptors()
         self._partition()
 
     def values_with(self, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -489,7 +485,7 @@ class NetworkBlock(Block):
              for prm in self.parameters}
         return xs, u, p
 
-    def _check_bonds(self) -> None:
+    def _check_adaptors(self) -> None:
         """A causal block that moves a node gives no acceleration: no network inertia may move with it."""
         xs, u, p = self._symbols()
         _q, _qd, own = _Symbols.states(self, xs)
@@ -502,8 +498,8 @@ class NetworkBlock(Block):
             for other, body in self.members.items():
                 for pin, _inertia in body.masses(pe[other]):
                     if ca.depends_on(ca.SX(red.offset[self.eq.top.node(other, pin)].pos), driven):
-                        raise ModelError(f"acausal network: {getattr(el, 'joins', rel)} moves {other} rigidly, but a "
-                                         f"causal block gives no acceleration to move {other}'s inertia with; join "
+                        raise ModelError(f"acausal network: the adaptor {self.paths[rel]} moves {other} rigidly, but "
+                                         f"a causal model gives no acceleration to move {other}'s inertia with; join "
                                          "them through a Spring or Damper, or build that side from network elements")
 
     def _partition(self) -> None:
@@ -657,8 +653,11 @@ class Absorbed:
     prefixes: dict[str, str] = field(default_factory=dict)  # network block path -> its subsystem prefix
 
     def parameter(self, path: str, name: str) -> str:
-        """'block.parameter' as a user names it: an element's, not its network's."""
-        return f"{self.prefixes[path]}{name}" if path in self.prefixes else f"{path}.{name}"
+        """'block.parameter' as a user names it: an element's ('joint1/spring.K'), not its network's;
+        the network's own (its stick test's step ``h``) by the network ('joint1/network.h')."""
+        if path in self.prefixes and "." in name:
+            return f"{self.prefixes[path]}{name}"
+        return f"{path}.{name}"
 
     def redirect_input(self, path: str, port: str) -> list[tuple[str, str]]:
         """The network ports an element's input became (itself for any other block)."""
@@ -680,13 +679,12 @@ def absorb(flat: Flat) -> tuple[Flat, Absorbed]:
     elements = {p: b for p, b in flat.blocks.items() if isinstance(b, Element)}
     if not elements:
         return flat, done
-    flat = _with_bonds(flat, elements)
     for path, el in elements.items():
         problem = el.network_problem()
         if problem:
             raise ModelError(f"element {path}: {problem}")
     groups = _networks(elements, flat.acausal)
-    new = Flat(connections=[], physical=list(flat.physical), acausal=[])
+    new = Flat(connections=[], acausal=[])
     placed: set[int] = set()
     where: dict[str, tuple[str, str, NetworkBlock, NetworkReadout | None]] = {}
     taken = set(flat.blocks)
@@ -727,15 +725,6 @@ def absorb(flat: Flat) -> tuple[Flat, Absorbed]:
             done.inputs[(path, port)] = targets
             if readout:
                 done.shared[(prefix + readout.name, f"{rel}.{port}")] = targets[0]
-    for (cpath, cflange, causality, kind), (apath, _pin) in flat.bonds:  # the ledger books what crosses a bond
-        prefix, rel, hub, readout = where[_bond_path(apath, cpath, cflange, elements)]
-        if causality == "force":  # the network moves the causal block: its flange is the motion side
-            hub.flanges[rel] = FlangeSpec(rel, kind, "motion")  # type: ignore[arg-type]
-            new.physical.append(PhysicalConnection(prefix + hub.name, rel, cpath, cflange, kind))
-        else:
-            owner = readout if readout is not None and rel in hub.readout_vars else hub
-            owner.flanges[rel] = FlangeSpec(rel, kind, "force")  # type: ignore[arg-type]
-            new.physical.append(PhysicalConnection(cpath, cflange, prefix + owner.name, rel, kind))
     for c in flat.connections:
         src, sport = c.src, c.src_port
         if src in elements:
@@ -743,40 +732,6 @@ def absorb(flat: Flat) -> tuple[Flat, Absorbed]:
         for dst, dport in done.redirect_input(c.dst, c.dst_port):
             new.connections.append(Connection(src, sport, dst, dport, c.unchecked_unit))
     return new, done
-
-
-def _with_bonds(flat: Flat, elements: dict[str, Element]) -> Flat:
-    """``flat`` with a bond element where a causal flange meets a network flange (added to
-    ``elements``), wired to the causal flange's three signals as the causal protocol has them."""
-    if not flat.bonds:
-        return flat
-    out = Flat(dict(flat.blocks), list(flat.connections), list(flat.physical), list(flat.acausal), list(flat.bonds))
-    for (cpath, flange, causality, kind), (apath, pin) in flat.bonds:
-        domain = ROTATIONAL if kind == "rotational" else TRANSLATIONAL
-        path = _bond_path(apath, cpath, flange, out.blocks)
-        if path in out.blocks:
-            raise ModelError(f"{cpath}.{flange} is joined to a network twice; join the network flanges to each other")
-        name = path.rsplit("/", 1)[-1]
-        bond: Element = (ForceBond if causality == "force" else MotionBond)(name, domain, f"{cpath}.{flange}")
-        out.blocks[path] = elements[path] = bond
-        out.acausal.append(((path, "flange"), (apath, pin)))
-        pos, vel, eff = (f"{flange}.{n}" for n in (domain.pos, domain.vel, domain.flow))
-        if causality == "force":  # the block takes the motion, gives the effort
-            out.connections += [Connection(path, domain.pos, cpath, pos), Connection(path, domain.vel, cpath, vel),
-                                Connection(cpath, eff, path, domain.flow)]
-        else:
-            out.connections += [Connection(cpath, pos, path, domain.pos), Connection(cpath, vel, path, domain.vel),
-                                Connection(path, domain.flow, cpath, eff)]
-    return out
-
-
-def _bond_path(element: str, causal: str, flange: str, taken: Any) -> str:
-    """Where the bond between ``causal.flange`` and network ``element`` sits: beside the element."""
-    folder = element.rpartition("/")[0] + ("/" if "/" in element else "")
-    for path in (f"{folder}{causal.replace('/', '_')}_{flange}", f"{folder}{causal.replace('/', '_')}_{flange}_bond"):
-        if path not in taken or isinstance(taken[path], (ForceBond, MotionBond)):
-            return path
-    raise ModelError(f"no name for the bond between {causal}.{flange} and {element}: rename a block")
 
 
 def _networks(elements: dict[str, Element], joined: list[tuple[tuple[str, str], tuple[str, str]]]) -> list[list[str]]:

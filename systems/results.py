@@ -1,4 +1,4 @@
-"""Simulation results: time series with units, the energy ledger, and atomic CSV/NPZ/MAT writers."""
+"""Simulation results: time series with units, and atomic CSV/NPZ/MAT writers."""
 
 from __future__ import annotations
 
@@ -21,35 +21,12 @@ from .outputs import permitted
 
 
 @dataclass
-class LedgerEntry:
-    """Energy bookkeeping of one physical connection over a run (paper B's virtual power flows).
-
-    ``energy_motion_j``: energy received by the motion side; ``energy_force_j``: energy delivered
-    by the force side; ``created_j`` = received - delivered, the energy the coupling created
-    (zero within one integrated symbolic group, non-zero across held co-simulation couplings).
-    """
-
-    connection: str
-    energy_motion_j: float
-    energy_force_j: float
-    coupled: bool
-    motion: str = ""  # block path of the motion side
-    force: str = ""  # block path of the force side
-
-    @property
-    def created_j(self) -> float:
-        return self.energy_motion_j - self.energy_force_j
-
-
-@dataclass
 class Result:
     """Recorded signals of a run: ``r.time`` and ``r["block.port"]`` as numpy arrays."""
 
     time: np.ndarray
     signals: dict[str, np.ndarray]
     units: dict[str, str]
-    ledger: list[LedgerEntry] = field(default_factory=list)
-    power: dict[str, np.ndarray] = field(default_factory=dict)  # connection -> tau*w at records
     aliases: dict[str, str] = field(default_factory=dict)  # exported name -> leaf name
     partial: bool = False  # the run stopped early (divergence); data up to the stop
     info: dict[str, object] = field(default_factory=dict)
@@ -180,12 +157,6 @@ class Result:
                 if k.startswith(prefix) and "." not in k[len(prefix):]}
         return diagram._leaf_block(path).values_with(over)
 
-    def ledger_table(self) -> str:
-        rows = ["connection | received [J] | delivered [J] | created [J] | coupling"]
-        for e in self.ledger:
-            rows.append(f"{e.connection} | {e.energy_motion_j:.6g} | {e.energy_force_j:.6g} | "
-                        f"{e.created_j:.3g} | {'integrated' if e.coupled else 'held'}")
-        return "\n".join(rows)
 
 
 def release_pages(arr: np.ndarray) -> None:

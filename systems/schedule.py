@@ -47,7 +47,7 @@ class Plan:
         self.step = self._base_step(step)
         # acausal elements become one network block per network, its causality derived (systems.network)
         flat, self.networks = absorb(flat)
-        self.blocks, self.physical = flat.blocks, flat.physical
+        self.blocks = flat.blocks
         self.source: dict[tuple[str, str], tuple[str, str]] = {}
         for c in flat.connections:
             self.source[(c.dst, c.dst_port)] = (c.src, c.src_port)

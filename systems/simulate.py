@@ -1,6 +1,6 @@
 """``simulate``: the public entry point of a run. It validates the arguments, plans the diagram,
 runs the compiled engine (systems.master) or the stepwise one (systems.stepwise) and assembles the
-Result with units, the energy ledger and subsystem aliases."""
+Result with units and subsystem aliases."""
 
 from __future__ import annotations
 
@@ -18,9 +18,8 @@ from jointsim.components.block import ModelError
 from .batch import LANES, run_batched
 from .errors import DivergenceError, EndedEarlyWarning, SimulationError
 from .layout import Params, RunLayout, record_interval
-from .ledger import flange_signals
 from .master import cached_engine, run_compiled
-from .results import LedgerEntry, Result
+from .results import Result
 from .run_config import RunConfig
 from .stepwise import run_stepwise
 from .structure import DiagramLike, is_multiple
@@ -225,17 +224,6 @@ def preflight_memory(lay: RunLayout, n_rec: int, dt_rec: float) -> None:
         _refuse_records(lay, n_rec, dt_rec, MEMORY_SHARE * have, f"half of the {have / 1024**3:.3g} GiB available")
 
 
-def _side(lay: RunLayout, path: str, flange: str) -> str:
-    """A ledger side as the diagram names it: a network (or its readout) by one of its elements built
-    with ``energy=True`` (the audited side, analysis.energy), else by the element at that flange."""
-    hub = getattr(lay.plan.blocks[path], "hub", lay.plan.blocks[path])
-    members = getattr(hub, "members", None)
-    if members is None:
-        return path
-    audited = [hub.paths[rel] for rel, el in members.items() if el.energy_audit]
-    return audited[0] if audited else hub.paths.get(flange, path)
-
-
 def _make_result(diagram: DiagramLike, lay: RunLayout, X_hist: np.ndarray, sig_hist: np.ndarray,
                  dt_rec: float, X_final: np.ndarray | None) -> Result:
     """A Result from the histories (``X_hist``: the recorded entries of X); ``X_final`` is the
@@ -263,17 +251,8 @@ def _make_result(diagram: DiagramLike, lay: RunLayout, X_hist: np.ndarray, sig_h
                 signals[key] = X_hist[:n, col: col + ssl.stop - ssl.start]
                 q = blk.states[sname].quantity
                 units[key] = q.unit if q else ""
-    ledger, power = [], {}
-    last = X_hist[min(n, len(X_hist)) - 1] if len(X_hist) else None
-    for pc, (lsl, _n, coupled) in zip(lay.plan.physical, lay.ledger):
-        col = lay.column[lsl.start]
-        e_m, e_f = (float(last[col]), float(last[col + 1])) if last is not None else (0.0, 0.0)
-        ledger.append(LedgerEntry(pc.label, e_m, e_f, coupled, _side(lay, pc.motion, pc.motion_flange),
-                                  _side(lay, pc.force, pc.force_flange)))
-        tau, w, _ = flange_signals(lay, pc, sig_hist.T)
-        power[pc.label] = np.sum(np.atleast_2d(tau) * np.atleast_2d(w), axis=0)
     aliases = {**diagram.aliases(), **by_element}
-    return Result(time, signals, units, ledger, power, aliases, final_state=X_final)
+    return Result(time, signals, units, aliases, final_state=X_final)
 
 
 def chosen_engine(engine: str, symbolic: bool) -> str:

@@ -24,7 +24,6 @@ from .buffered import FastCall
 from .errors import SimulationEnded, SimulationError
 from .exact_integers import ExactIntegers
 from .layout import Params, RunLayout
-from .ledger import ledger_update_numeric
 from .progress import Guard, Progress, all_finite, describe_bad, first_bad
 from .stepper import Stepper
 
@@ -140,16 +139,13 @@ def run_stepwise(lay: RunLayout, method: str, coupling: str, rec: int, n_rec: in
                         info["final_time_s"] = ending.until  # the last record is off the recording grid
                 bar.close()
                 return X_hist[:rec], sig_hist[:rec], last_full, None
-            if lay.ledger:
-                ledger_update_numeric(lay, X, sig, k, h)  # 2.
             if k == n_steps:
-                X_hist[rec - 1, 1:] = X[lay.recorded[1:]]  # the final record carries the complete ledger
                 break
-            for path in hits:  # 3. discrete updates, from the complete inputs at t_k
+            for path in hits:  # 2. discrete updates, from the complete inputs at t_k
                 u = _gather(lay, path, sig, inject, k)
                 X[lay.hold[path]] = sig[lay.block_sig[path]]
                 X[lay.xd[path]] = np.asarray(fns[path][1](t, X[lay.xd[path]], u, P[lay.p[path]])).ravel()
-            if cont_steps:  # 4. continuous group, then black boxes
+            if cont_steps:  # 3. continuous group, then black boxes
                 stepped = cont_steps[k % len(cont_steps)](t, X, P, sig, carried)
                 X[xc_sl], carried = stepped[:n_xc], stepped[n_xc:].copy()
             if not lay.black:

@@ -1,5 +1,5 @@
-"""What a diagram is made of once flattened: connections between leaf blocks, the causal bonds
-of physical flanges, and the rate arithmetic the schedule and the engines share."""
+"""What a diagram is made of once flattened: connections between leaf blocks, the flanges joined
+into network nodes, and the rate arithmetic the schedule and the engines share."""
 
 from __future__ import annotations
 
@@ -46,39 +46,18 @@ class Connection:
         return f"{self.src}.{self.src_port} -> {self.dst}.{self.dst_port}"
 
 
-@dataclass(frozen=True)
-class PhysicalConnection:
-    """A causal bond between a motion-side flange and a force-side flange."""
-
-    motion: str
-    motion_flange: str
-    force: str
-    force_flange: str
-    kind: str
-
-    @property
-    def label(self) -> str:
-        return f"{self.motion}.{self.motion_flange}<->{self.force}.{self.force_flange}"
-
-
 @dataclass
 class Flat:
     """A diagram with subsystems flattened: leaf blocks by path, connections between them."""
 
     blocks: dict[str, Block] = field(default_factory=dict)
     connections: list[Connection] = field(default_factory=list)
-    physical: list[PhysicalConnection] = field(default_factory=list)
     # acausal flanges joined at one node (systems.network): ((leaf path, flange), (leaf path, flange))
     acausal: list[tuple[tuple[str, str], tuple[str, str]]] = field(default_factory=list)
-    # a causal block's flange on a network flange: ((path, flange, causality, kind), (element path, flange))
-    bonds: list[tuple[tuple[str, str, str, str], tuple[str, str]]] = field(default_factory=list)
 
     def driven(self) -> set[tuple[str, str]]:
-        """The (block, input) pairs something drives: a connection, or a network through a bond."""
-        out = {(c.dst, c.dst_port) for c in self.connections}
-        for (path, flange, _causality, _kind), _pin in self.bonds:
-            out |= {(path, n) for n in self.blocks[path].inputs if n.startswith(f"{flange}.")}
-        return out
+        """The (block, input) pairs a connection drives."""
+        return {(c.dst, c.dst_port) for c in self.connections}
 
 
 def is_multiple(value: float, base: float, rel: float = 1e-9) -> int | None:

@@ -16,7 +16,6 @@ FOLDERS = {name: ROOT / name for name in FLOORS}
 # systems/ from the bottom up: each module imports only modules before it (README, Layout)
 SYSTEMS_ORDER = ("buffered", "codegen", "outputs", "overrides", "recording", "vectorized", "results", "errors",
                  "integrators", "rate_groups", "run_config", "structure", "network", "schedule", "layout", "progress",
-                 "ledger",
                  "stepper", "master", "batch", "exact_integers", "stepwise", "simulate", "drawing", "diagram",
                  "experiment", "user_file", "arm", "__init__")
 

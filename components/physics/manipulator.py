@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 from jointsim.components import params as param_sets
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
-from jointsim.components.ports import Position, Velocity, Wrench
+from jointsim.components.ports import FLANGE_SIGNALS, Position, Velocity, Wrench
 
 from .serial_arm import SerialArm, solve_spd  # noqa: F401  (solve_spd: part of this module's API)
 
@@ -170,14 +170,16 @@ class RigidArm(SerialArm):
 
 
 class Manipulator(Block):
-    """The arm as a block: flanges ``j1..jn`` (motion-causal, link side), input ``f_ext`` (tool
-    wrench from the environment, base frame, [N, N.m]); outputs tool position/velocity [m, m/s].
+    """The arm as a block: per joint i the signals ``ji.phi``, ``ji.w`` out and ``ji.tau`` in (``ji.s``,
+    ``ji.v``, ``ji.f`` for a prismatic joint; a drive's network joins them through an
+    AngleToTorqueAdaptor), input ``f_ext`` (tool wrench from the environment, base frame, [N, N.m]);
+    outputs tool position/velocity [m, m/s]. Audited, it books its joints' power as ``coupling``.
 
     ``Manipulator.from_params("sooss_4dof")`` builds it from a parameter set; the numeric API
     (mass_matrix, coriolis, gravity, inverse_dynamics, forward_kinematics, jacobian) is that of
     its ``RigidArm``."""
 
-    energy_flows = (("external", "external"),)
+    energy_flows = (("external", "external"), ("joints", "coupling"))
 
     def __init__(self, name: str, links: list[Link] | None = None, gravity: tuple[float, float, float] = (0, 0, -9.81),
                  q0: Any = None, dq0: Any = None, energy: bool = False, arm: SerialArm | None = None) -> None:
@@ -232,8 +234,14 @@ class Manipulator(Block):
 
     def declare(self) -> None:
         arm = self.arm
-        for i, slides in enumerate(arm.prismatic):  # a prismatic joint's flange is translational (s, v, f)
-            self.add_flange(f"j{i + 1}", "translational" if slides else "rotational", "motion")
+        self.joint_signals: list[tuple[str, str, str]] = []  # (position, speed, effort) port per joint
+        for i, slides in enumerate(arm.prismatic):  # a prismatic joint's are translational (s, v, f)
+            (pos, q_pos), (spd, q_spd), (eff, q_eff) = FLANGE_SIGNALS["translational" if slides else "rotational"]
+            names = (f"j{i + 1}.{pos}", f"j{i + 1}.{spd}", f"j{i + 1}.{eff}")
+            self.add_output(names[0], q_pos, description=f"joint {i + 1}'s position")
+            self.add_output(names[1], q_spd, description=f"joint {i + 1}'s speed")
+            self.add_input(names[2], q_eff, default=0.0, description=f"the drive's effort on joint {i + 1}")
+            self.joint_signals.append(names)
         self.add_input("f_ext", Wrench, default=0.0, description="wrench on the tool, base frame")
         self.add_output("q", arm.joint_quantity("position"), description="joint positions (link angles)")
         self.add_output("dq", arm.joint_quantity("speed"), description="joint speeds")
@@ -255,7 +263,7 @@ class Manipulator(Block):
         n = self.arm.n
         T = ca.substitute(self.arm.T_expr, self.arm.q, q)
         J = ca.substitute(self.arm.J_expr, self.arm.q, q)
-        names = [self.flanges[f"j{i + 1}"].signal_names() for i in range(n)]  # (position, speed, effort)
+        names = self.joint_signals
         out = {names[i][0]: q[i] for i in range(n)}
         out.update({names[i][1]: dq[i] for i in range(n)})
         out["q"] = q
@@ -267,10 +275,10 @@ class Manipulator(Block):
         return self.audited(out, stored=self.arm.energy_expr(q, dq, p["gravity"]))
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        n = self.arm.n
-        tau = ca.vertcat(*[u[self.flanges[f"j{i + 1}"].signal_names()[2]] for i in range(n)])
+        tau = ca.vertcat(*[u[effort] for _pos, _spd, effort in self.joint_signals])
         ddq = self.arm.forward_dynamics_expr(x["q"], x["dq"], tau, u["f_ext"], p["gravity"])
         if not self.energy_audit:
             return {"q": x["dq"], "dq": ddq}
         J = ca.substitute(self.arm.J_expr, self.arm.q, x["q"])  # the tool wrench's power, as it enters ddq
-        return self.audited({"q": x["dq"], "dq": ddq}, external=ca.dot(ca.mtimes(J.T, u["f_ext"]), x["dq"]))
+        return self.audited({"q": x["dq"], "dq": ddq}, external=ca.dot(ca.mtimes(J.T, u["f_ext"]), x["dq"]),
+                            joints=ca.dot(tau, x["dq"]))

@@ -326,39 +326,53 @@ def test_exported_fmu_reproduces_the_run_in_fmpy(tmp_path):
         assert np.array_equal(res[name], np.ravel(r[name])[:len(res[name])]), name
 
 
-# ----- where causal blocks meet a network -------------------------------------------------
+# ----- where causal blocks meet a network: adaptors ----------------------------------------
 
-def test_causal_spring_on_a_network_inertia():
-    """A force-causal library block (it takes phi, w, returns tau) on a network node: the node's
-    motion goes out, its torque comes in; a 50 N.m/rad spring on 0.5 kg.m2 swings at 10 rad/s."""
-    from jointsim.components.physics.mechanics import SpringDamperToGround
-    d = chain(("body.flange_b", "k.flange"), blocks=[rot.Inertia("body", J=0.5, phi_start=0.1),
-                                                    SpringDamperToGround("k", k=50.0, d=0.0)])
+def test_a_causal_spring_on_a_network_inertia_through_an_adaptor():
+    """A causal law that takes phi, w and returns tau (a PD law as a 50 N.m/rad spring) acts on a
+    network through a TorqueToAngleAdaptor: 0.5 kg.m2 swings at 10 rad/s; audited, the adaptor books
+    the spring's work on the network, the energy its potential gave up."""
+    from jointsim.components.basic import PDController
+    d = chain(("body.flange_b", "k_in.flange"), ("k_in.phi", "k.phi"), ("k_in.w", "k.w"), ("k.tau", "k_in.tau"),
+              blocks=[rot.Inertia("body", J=0.5, phi_start=0.1), rot.TorqueToAngleAdaptor("k_in", energy=True),
+                      PDController("k", kp=50.0, kd=0.0)])
     r = d.simulate(t_end=1.0, step=1e-4)
     assert np.max(np.abs(np.ravel(r["body.phi"]) - 0.1 * np.cos(10.0 * r.time))) < 1e-9
-    (entry,) = r.ledger  # the ledger books the work across the bond, and no network-internal connection
-    assert entry.force == "k" and entry.coupled and entry.energy_motion_j == entry.energy_force_j
-    assert entry.energy_force_j == pytest.approx(0.5 * 50.0 * (0.1 ** 2 - last(r, "body.phi") ** 2), abs=1e-6)
+    work = last(r, "k_in.work_coupling")
+    assert work == pytest.approx(0.5 * 50.0 * (0.1 ** 2 - last(r, "body.phi") ** 2), abs=1e-6)
 
 
-def test_causal_inertia_moves_a_network_spring():
-    """A motion-causal block (it sends phi, w, takes tau) moves a node; the network returns the
-    spring's torque: momentum and energy of the two bodies are conserved."""
-    from jointsim.components.physics.mechanics import Inertia as CausalInertia
-    d = chain(("old.flange", "s.flange_a"), ("s.flange_b", "new.flange_a"),
-              blocks=[CausalInertia("old", J=1.0, w0=1.0), rot.Spring("s", c=100.0), rot.Inertia("new", J=1.0)])
+def test_a_causal_inertia_moves_a_network_spring_through_an_adaptor():
+    """A causal body (it gives phi, w and takes tau: basic.Rotor) moves a node through an
+    AngleToTorqueAdaptor; the network returns the spring's torque: momentum and energy of the two
+    bodies are conserved."""
+    from jointsim.components.basic import Rotor
+    d = chain(("old.phi", "old_flange.phi"), ("old.w", "old_flange.w"), ("old_flange.tau", "old.tau"),
+              ("old_flange.flange", "s.flange_a"), ("s.flange_b", "new.flange_a"),
+              blocks=[Rotor("old", J=1.0, c=0.0, k=0.0), rot.AngleToTorqueAdaptor("old_flange"),
+                      rot.Spring("s", c=100.0), rot.Inertia("new", J=1.0, w_start=1.0)])
     r = d.simulate(t_end=1.0, step=1e-4)
     w1, w2 = np.ravel(r["old.w"]), np.ravel(r["new.w"])
     energy = 0.5 * w1 ** 2 + 0.5 * w2 ** 2 + 50.0 * np.ravel(r["s.phi_rel"]) ** 2
     assert np.ptp(w1 + w2) < 1e-12 and np.ptp(energy) < 1e-9
-    assert np.ptp(w2) > 0.9  # the momentum went across
+    assert np.ptp(w1) > 0.9  # the momentum went across
 
 
-def test_causal_motion_block_cannot_move_a_network_inertia_rigidly():
-    from jointsim.components.physics.mechanics import Inertia as CausalInertia
-    d = chain(("old.flange", "new.flange_a"), blocks=[CausalInertia("old"), rot.Inertia("new")])
-    with pytest.raises(ModelError, match=r"old.flange moves new rigidly.*Spring or Damper"):
+def test_an_adaptor_cannot_move_a_network_inertia_rigidly():
+    from jointsim.components.basic import Rotor
+    d = chain(("old.phi", "old_flange.phi"), ("old.w", "old_flange.w"), ("old_flange.tau", "old.tau"),
+              ("old_flange.flange", "new.flange_a"),
+              blocks=[Rotor("old"), rot.AngleToTorqueAdaptor("old_flange"), rot.Inertia("new")])
+    with pytest.raises(ModelError, match=r"the adaptor old_flange moves new rigidly.*Spring or Damper"):
         d.plan(1e-3)
+
+
+def test_a_causal_flange_is_gone_a_flange_joins_only_flanges():
+    """One way to connect physical things: a flange to a signal port is refused, naming both ends."""
+    from jointsim.components.basic import Rotor
+    d = chain(blocks=[Rotor("old"), rot.Inertia("new")])
+    with pytest.raises(ModelError, match=r"cannot connect old.phi to new.flange_a: a flange connects only to a flange"):
+        d.connect("old.phi", "new.flange_a")
 
 
 def test_a_network_across_a_subsystem_boundary():

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from jointsim.analysis.margins import loop_margins, passivity
 from jointsim.components import params as param_sets
+from jointsim.components import rotational
 from jointsim.components.basic import PDController
 from jointsim.components.block import ModelError
-from jointsim.components.physics import Inertia
 from jointsim.components.physics.friction import FrictionModel, ViscousCoulomb
 from jointsim.components.physics.motor import TorqueLagMotor
-from jointsim.components.ports import Angle
-from jointsim.components.sources import Step
+from jointsim.components.ports import Angle, Torque
+from jointsim.components.sources import Constant, Step
 from jointsim.systems.arm import flexible_joint
 from jointsim.systems.diagram import Diagram
 from jointsim.systems.experiment import Experiment
@@ -28,12 +28,16 @@ def bldc_joint(friction: FrictionModel) -> Diagram:
     """BLDC + FOC at 20 kHz, harmonic drive with ``friction``, spring, a 2 kg.m2 link, PD at 1 kHz."""
     d = Diagram("my_bldc")
     d.add(flexible_joint("joint", param_sets.load("sooss_4dof"), 1, "bldc", friction=friction))
-    d.add(Inertia("link", J=2.0))
+    d.add(rotational.Inertia("link", J=2.0))
+    d.add(rotational.Torque("push"))  # a torque on the link from outside: the passivity port's input
+    d.add(Constant("no_push", 0.0, quantity=Torque))
     d.add(PDController("pd", sample_period=1e-3, kp=KP, kd=KD))
     d.add(Step("ref", t_step=0.05, before=0.0, after=0.2, quantity=Angle))
-    d.connect("joint.link", "link.flange")
-    d.connect("link.flange.phi", "pd.phi")
-    d.connect("link.flange.w", "pd.w")
+    d.connect("joint.link", "link.flange_a")
+    d.connect("push.flange", "link.flange_b")
+    d.connect("no_push.y", "push.tau")
+    d.connect("link.phi", "pd.phi")
+    d.connect("link.w", "pd.w")
     d.connect("pd.tau", "joint.tau_m")
     d.connect("ref.y", "pd.ref")
     d.run = RunConfig(t_end=3.0, step=50e-6)
@@ -67,7 +71,7 @@ def _swings(d: Diagram, gain: float) -> tuple[float, float]:
     """Peak-to-peak link angle over the second and the third second of a 3 s run with the PD gains
     scaled by ``gain``."""
     r = d.simulate(params={"pd.kp": KP * gain, "pd.kd": KD * gain})
-    phi = r["link.flange.phi"].ravel()
+    phi = r["link.phi"].ravel()
     return tuple(float(np.ptp(phi[(r.time > a) & (r.time <= a + 1.0)])) for a in (1.0, 2.0))  # type: ignore[return-value]
 
 
@@ -86,12 +90,18 @@ def lag_joint() -> Diagram:
     """A torque-lag motor (1 kHz current loop) on an inertia under a 1 kHz PD, run at 0.1 ms."""
     d = Diagram("my_joint")
     d.add(TorqueLagMotor("motor", bandwidth=1000.0))
-    d.add(Inertia("link", J=0.05, d_ground=0.1))
+    d.add(rotational.Torque("drive"))
+    d.add(rotational.Inertia("link", J=0.05))
+    d.add(rotational.Damper("bearing", d=0.1))
+    d.add(rotational.Fixed("housing"))
     d.add(PDController("pd", sample_period=1e-3, kp=20.0, kd=1.0))
     d.add(Step("ref", t_step=0.01, before=0.0, after=0.1, quantity=Angle))
-    d.connect("motor.tau", "link.tau_drive")
-    d.connect("link.flange.phi", "pd.phi")
-    d.connect("link.flange.w", "pd.w")
+    d.connect("motor.tau", "drive.tau")
+    d.connect("drive.flange", "link.flange_a")
+    d.connect("link.flange_b", "bearing.flange_b")
+    d.connect("bearing.flange_a", "housing.flange")
+    d.connect("link.phi", "pd.phi")
+    d.connect("link.w", "pd.w")
     d.connect("pd.tau", "motor.tau_ref")
     d.connect("ref.y", "pd.ref")
     d.run = RunConfig(t_end=1.0, step=1e-4)
@@ -101,7 +111,7 @@ def lag_joint() -> Diagram:
 def test_the_analysis_integrates_with_the_runs_step():
     d = lag_joint()
     r = d.simulate()
-    assert abs(float(r["link.flange.phi"][-1]) - 0.1) < 0.01  # the run settles
+    assert abs(float(r["link.phi"][-1]) - 0.1) < 0.01  # the run settles
     m = loop_margins(d, "motor.tau_ref")
     assert m.stable and "base step 0.0001 s" in m.how() and "rk4" in m.how()
     coarse = loop_margins(d, "motor.tau_ref", step=1e-3)  # one RK4 step over the 1 ms lag: unstable numerics
@@ -161,7 +171,7 @@ def test_the_open_loop_for_python_control_users(frictionless):
 
 def test_passivity_stays_below_the_nyquist_frequency():
     d = bldc_joint(ViscousCoulomb())
-    p = passivity(d, "link.tau_drive", "link.flange.w")  # the LMI of python-control: ill-conditioned here
+    p = passivity(d, "push.tau", "link.w")  # the LMI of python-control: ill-conditioned here
     assert p.worst_hz <= 0.5 / 50e-6  # the fastest sampling's Nyquist frequency (10 kHz)
 
 
@@ -171,7 +181,7 @@ def test_a_wrong_key_in_a_loop_or_port_spec_is_one_line(tmp_path, capsys):
     wrong = Experiment("mine", lag_joint, loops={"position": {"at": "motor.tau_ref", "t_opp": 0.5}})
     with pytest.raises(ModelError, match=r"loop 'position' of mine: unknown key\(s\) t_opp; a loop spec has at: "):
         check_specs(wrong)
-    missing = Experiment("mine", lag_joint, passivity={"tool": {"input": "link.tau_drive"}})
+    missing = Experiment("mine", lag_joint, passivity={"tool": {"input": "drive.tau"}})
     with pytest.raises(ModelError, match=r"passivity port 'tool' of mine: missing output"):
         check_specs(missing)
     model = tmp_path / "mine.py"
@@ -186,7 +196,7 @@ def test_a_wrong_key_in_a_loop_or_port_spec_is_one_line(tmp_path, capsys):
 
 
 def test_a_passivity_result_names_the_friction_stuck_at_its_operating_point():
-    p = passivity(bldc_joint(ViscousCoulomb()), "link.tau_drive", "link.flange.w", lmi=False)
+    p = passivity(bldc_joint(ViscousCoulomb()), "push.tau", "link.w", lmi=False)
     assert p.stuck == ["joint/friction (stuck)"] and p.as_json()["stuck_friction"] == p.stuck
-    held = passivity(bldc_joint(ViscousCoulomb()), "link.tau_drive", "link.flange.w", lmi=False, friction="held")
+    held = passivity(bldc_joint(ViscousCoulomb()), "push.tau", "link.w", lmi=False, friction="held")
     assert held.as_json()["friction"] == "held" and held.min_eig != p.min_eig  # the models differ

@@ -18,8 +18,6 @@ def test_flexible_arm_with_friction_and_damping_only_loses_energy():
     E = mechanical_energy(r, d)
     assert E[-1] < E[0] - 1.0  # it dissipated a joule or more while swinging down
     assert np.max(np.diff(E)) < 1e-6 * np.ptp(E)  # never rises (integration error aside)
-    ledger = {e.connection: e for e in r.ledger}
-    assert all(e.created_j == 0.0 for e in ledger.values()) and len(ledger) == 4  # each joint's link flange
 
 
 def test_flexible_arm_without_losses_conserves_energy():
@@ -61,7 +59,7 @@ def test_joint_step_current_and_torque_follow_the_command():
     r = joint_step.build().simulate()
     kt, ratio = 0.1018, 160.0
     assert r["joint/motor.i_q"][-1] == pytest.approx(30.0 / ratio / kt, rel=1e-3)
-    assert r["link.flange.w"][-1] > 0.5
+    assert r["link.w"][-1] > 0.5
     assert np.max(r["joint.tau"]) > 10.0
 
 

@@ -18,18 +18,19 @@ def test_docs_blocks_md_is_the_current_catalogue():
 
 def test_every_block_is_in_the_catalogue_with_units():
     names = {e.name for e in catalogue.entries()}
-    assert {"Rotor", "HarmonicDrive", "TorsionalSpring", "FBCSIC", "AdaptiveJointController", "Manipulator"} <= names
+    assert {"Rotor", "DriveFriction", "JointSpring", "AngleToTorqueAdaptor", "FBCSIC", "AdaptiveJointController",
+            "Manipulator"} <= names
     rotor = catalogue.entry(catalogue.block_classes()["Rotor"])
     assert ("in", "tau", "Torque", "N.m") in rotor.ports
     assert {p.name: p.unit for p in rotor.parameters}["J"] == "kg.m2"
 
 
 def test_blocks_and_describe_commands(capsys):
-    assert main(["blocks", "HarmonicDrive"]) == 0
+    assert main(["blocks", "JointSpring"]) == 0
     out = capsys.readouterr().out
-    assert "flange out" in out and "ratio" in out and "(> 0)" in out
-    assert main(["blocks", "HarmnicDrive"]) == 2
-    assert "did you mean 'HarmonicDrive'" in capsys.readouterr().err
+    assert "flange flange_a" in out and "stiffness" in out and "(> 0)" in out
+    assert main(["blocks", "JointSprng"]) == 2
+    assert "did you mean 'JointSpring'" in capsys.readouterr().err
     assert main(["describe", "joint_torque"]) == 0
     out = capsys.readouterr().out
     assert "--set joint/spring.K=" in out and "[N.m/rad]" in out  # the names --set takes
@@ -282,11 +283,7 @@ def test_every_connection_of_a_diagram_is_in_its_svg_with_its_two_ends(tmp_path)
         root = ET.parse(tmp_path / "d.svg").getroot()
         titles = "\n".join(t.text or "" for t in root.iter("{http://www.w3.org/2000/svg}title"))
         flat = d.flatten()
-        flange_ports = {(p, port.name) for p, b in flat.blocks.items() for fl in b.flanges.values()
-                        for port in fl.signal_ports()}
         for c in flat.connections:
-            if (c.src, c.src_port) in flange_ports and (c.dst, c.dst_port) in flange_ports:
-                continue  # a physical connection: its flange line is titled with the two blocks
             assert f"{c.src}.{c.src_port} -> {c.dst}.{c.dst_port}" in titles, (d.name, c)
 
 

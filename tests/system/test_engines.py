@@ -4,8 +4,8 @@ someone else computed: an exact solution and python-control's discrete-time simu
 import control
 import numpy as np
 import pytest
+from jointsim.components import rotational
 from jointsim.components.basic import DiscretePI, MassSpringDamper, PDController, Rotor
-from jointsim.components.physics import Inertia, SpringDamperToGround
 from jointsim.components.ports import Angle, Torque
 from jointsim.components.sources import Chirp, Step
 from jointsim.systems import Diagram, DivergenceError
@@ -92,35 +92,41 @@ def test_discrete_pi_at_a_slower_rate_matches_python_control():
     assert np.max(np.abs(r["plant.v"] - resp.outputs)) < 1e-9
 
 
-def test_ledger_integrated_coupling_creates_no_energy_and_closes():
+def sprung_rotor(sample_period: float | None, d_spring: float = 0.0) -> Diagram:
+    """A network rotor on a causal spring (a PD law) through an audited adaptor: the coupling's work."""
     d = Diagram("osc")
-    d.add(Inertia("rotor", J=0.01, w0=1.0))
-    d.add(SpringDamperToGround("spring", k=1.0, d=0.002))
-    d.connect("rotor.flange", "spring.flange")
-    r = d.simulate(2.0, step=1e-3)
-    (entry,) = r.ledger
-    assert entry.coupled and entry.created_j == 0.0
+    d.add(rotational.Inertia("rotor", J=0.01, w_start=1.0))
+    d.add(rotational.TorqueToAngleAdaptor("coupling", energy=True))
+    d.add(PDController("spring", kp=1.0, kd=d_spring, sample_period=sample_period))
+    d.connect("rotor.flange_b", "coupling.flange")
+    d.connect("coupling.phi", "spring.phi")
+    d.connect("coupling.w", "spring.w")
+    d.connect("spring.tau", "coupling.tau")
+    return d
+
+
+def test_an_integrated_coupling_does_the_work_the_rotor_receives():
+    r = sprung_rotor(None, d_spring=0.002).simulate(2.0, step=1e-3)
     ke = 0.5 * 0.01 * r["rotor.w"] ** 2
-    # the only torque on the rotor is the flange torque: energy received = change of kinetic energy
-    assert entry.energy_motion_j == pytest.approx(ke[-1] - ke[0], rel=1e-4)
-    assert r.power[entry.connection].shape == r.time.shape
+    # the only torque on the rotor comes through the coupling: its work = the change of kinetic energy
+    assert float(r["coupling.work_coupling"][-1]) == pytest.approx(float(ke[-1] - ke[0]), rel=1e-4)
 
 
-def test_ledger_held_coupling_reports_created_energy_that_shrinks_with_h():
+def test_a_held_coupling_creates_energy_that_both_engines_book_alike():
+    """The spring sampled at 1 ms (a co-simulation split): the pair gains energy; the compiled and
+    the stepwise engine book the coupling's work alike, and it is the rotor's change of energy."""
     created = []
     for h in (2e-4, 1e-4):
-        d = Diagram("osc")
-        d.add(Inertia("rotor", J=0.01, w0=1.0))
-        d.add(SpringDamperToGround("spring", k=1.0, sample_period=1e-3))
-        d.connect("rotor.flange", "spring.flange")
+        d = sprung_rotor(1e-3)
         a = d.simulate(2.0, step=h, engine="compiled")
         b = d.simulate(2.0, step=h, engine="stepwise")
-        assert not a.ledger[0].coupled
-        assert a.ledger[0].created_j == pytest.approx(b.ledger[0].created_j, rel=1e-9)
-        ke = 0.5 * 0.01 * a["rotor.w"] ** 2
-        assert a.ledger[0].energy_motion_j == pytest.approx(ke[-1] - ke[0], rel=1e-6)
-        created.append(abs(a.ledger[0].created_j))
-    assert created[0] > 0
+        work = float(a["coupling.work_coupling"][-1])
+        assert work == pytest.approx(float(b["coupling.work_coupling"][-1]), rel=1e-9)
+        ke = 0.5 * 0.01 * a["rotor.w"].ravel() ** 2
+        assert work == pytest.approx(ke[-1] - ke[0], rel=1e-6)
+        pe = 0.5 * a["coupling.phi"].ravel() ** 2
+        created.append((ke[-1] + pe[-1]) - (ke[0] + pe[0]))
+    assert created[0] > 0 and created[1] > 0
 
 
 def test_implicit_method_on_a_stiff_contact_like_spring():

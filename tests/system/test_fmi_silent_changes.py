@@ -271,7 +271,7 @@ def test_exported_vector_parameters_carry_one_unit_per_element_and_units_their_b
     from jointsim.experiments import joint_adaptive
     from jointsim.fmus.export import export_fmu
 
-    path = export_fmu(joint_adaptive.build(), tmp_path / "ja.fmu", outputs=["link.flange.phi"])
+    path = export_fmu(joint_adaptive.build(), tmp_path / "ja.fmu", outputs=["link.phi"])
     md = read_model_description(str(path), validate=True)
     units = {v.name: v.unit for v in md.modelVariables if v.name.startswith("ctrl.K_nominal")}
     assert units == {"ctrl.K_nominal[0]": "N.m", "ctrl.K_nominal[1]": "N.m", "ctrl.K_nominal[2]": "N.m.s/rad",

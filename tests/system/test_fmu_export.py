@@ -116,13 +116,14 @@ def test_the_shipped_sources_rebuild_the_same_fmu(rotor_fmu, tmp_path):
 
 
 def test_inputs_stay_inputs_and_act(tmp_path):
-    path = export_fmu(joint_torque.build(), tmp_path / "jt.fmu", outputs=["link.flange.phi"])
+    """An element's input opened as the FMU's (the torque on the link, inside the joint's network)."""
+    path = export_fmu(joint_torque.build(), tmp_path / "jt.fmu", outputs=["link.phi"], inputs=["load.tau"])
     md = fmpy.read_model_description(str(path))
-    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["link.tau_drive"]
-    free = fmpy.simulate_fmu(str(path), stop_time=0.1, step_size=50e-6, output=["link.flange.phi"])
-    pushed = fmpy.simulate_fmu(str(path), stop_time=0.1, step_size=50e-6, output=["link.flange.phi"],
-                               start_values={"link.tau_drive": 10.0})
-    assert abs(pushed["link.flange.phi"][-1] - free["link.flange.phi"][-1]) > 1e-3
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["load.tau"]
+    free = fmpy.simulate_fmu(str(path), stop_time=0.1, step_size=50e-6, output=["link.phi"])
+    pushed = fmpy.simulate_fmu(str(path), stop_time=0.1, step_size=50e-6, output=["link.phi"],
+                               start_values={"load.tau": 10.0})
+    assert abs(pushed["link.phi"][-1] - free["link.phi"][-1]) > 1e-3
 
 
 def test_exported_impact_run_reproduces_jointsim(tmp_path, capsys):

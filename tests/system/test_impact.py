@@ -93,12 +93,14 @@ def test_analysis_at_the_operating_point_agrees_with_simulation():
 
 def test_analysis_table_is_strict_json_with_null_for_an_infinite_margin(tmp_path):
     rows = impact.analyse_matrix(tmp_path, ("stiffness",))
-    assert any(np.isinf(r["joint2_gain_margin_db"]) for r in rows)  # the case this guards
+    infinite = [(i, k) for i, r in enumerate(rows) for k in ("joint2_gain_margin_db", "joint2_phase_margin_deg")
+                if np.isinf(r[k])]
+    assert infinite  # the case this guards (no phase crossover without compensation)
     def refuse(constant: str) -> None:
         raise ValueError(f"non-JSON constant {constant}")
     written = json.loads((tmp_path / "analysis.json").read_text(), parse_constant=refuse)
     assert [r["scheme"] for r in written] == ["stiffness", "stiffness"]
-    assert None in [r["joint2_gain_margin_db"] for r in written]
+    assert all(written[i][k] is None for i, k in infinite)
     assert (tmp_path / "analysis.md").exists()
 
 
@@ -131,7 +133,9 @@ def test_energy_audit_closes_and_does_not_change_the_run():
     audited, r1, _ = impact.run("fb-js-ic", True, energy=True)
     assert np.array_equal(r0["surface.force_n"], r1["surface.force_n"])  # the audit only observes
     e = audited["energy_balance"]
-    assert abs(e["relative_residual"]) < 1e-3 and e["dissipated_j"] > 0 and e["created_at_couplings_j"] == 0.0
+    # the drives' adaptors and the arm integrate the joint power together: the coupling creates only round-off
+    assert abs(e["relative_residual"]) < 1e-3 and e["dissipated_j"] > 0
+    assert abs(e["created_at_couplings_j"]) < 1e-9 * abs(e["actuators_j"])
     assert e["environment_j"] < 0  # pressing into the damped surface: energy leaves the arm
     assert "energy_balance" not in plain
 

@@ -12,7 +12,7 @@ def test_baseline_and_compiled_engine_give_the_same_trajectories():
     assert np.allclose(r.time, b["t"], atol=1e-12)
     assert np.ptp(b["tau"]) > 20.0  # the step really happened
     for ours, theirs, tol in (("joint.tau", "tau", 1e-4), ("joint.tau_meas", "tau_meas", 1e-4),
-                              ("joint/motor.i_q", "i_q", 1e-4), ("link.flange.w", "w", 1e-6)):
+                              ("joint/motor.i_q", "i_q", 1e-4), ("link.w", "w", 1e-6)):
         assert np.max(np.abs(r[ours] - b[theirs])) < tol, ours
 
 

@@ -39,7 +39,7 @@ def test_the_ssd_validates_and_carries_units_steps_and_parameters(joint_ssp):
     assert steps["joint__tsens"] == pytest.approx(50e-6) and steps["ctrl"] == pytest.approx(50e-6)
     values = {p.get("name"): float(p.find("ssv:Real", NS).get("value"))
               for p in root.iterfind(".//ssv:Parameter", NS)}
-    assert values["network.spring.K"] == pytest.approx(72154.0)
+    assert next(v for k, v in values.items() if k.endswith("spring.K")) == pytest.approx(72154.0)
 
 
 def test_base_units_of_our_unit_strings():
@@ -51,7 +51,7 @@ def test_base_units_of_our_unit_strings():
 def test_our_ssp_reimports_with_its_input_defaults_and_steps_and_runs_to_the_jointsim_result(joint_ssp):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        back = from_ssp(joint_ssp)  # failed before: unconnected input(s): link.link.tau_drive
+        back = from_ssp(joint_ssp)  # failed before: unconnected input(s)
         ours = joint_torque.build().simulate(t_end=0.1)
         again = back.simulate(t_end=0.1, step=back.scenario["step"])
     assert back.scenario["step"] == pytest.approx(50e-6)

@@ -459,7 +459,7 @@ def test_a_bad_urdf_on_the_command_line_is_one_line_and_exit_code_2(tmp_path, ca
     assert not out.exists()
 
 
-def test_a_prismatic_joint_has_a_translational_flange_and_its_own_units():
+def test_a_prismatic_joint_has_translational_signals_and_its_own_units():
     """A slider's position is metres and its effort newtons, not radians and N.m: the arm's joint
     vectors carry one unit per element, its flange is translational, and a controller built for the
     arm takes the same units (a revolute-only signal into it is refused, naming both ends)."""
@@ -470,7 +470,8 @@ def test_a_prismatic_joint_has_a_translational_flange_and_its_own_units():
 
     arm = Manipulator.from_urdf(OWN, q0=[0.0, 0.1, 0.0])
     assert arm.outputs_spec["q"].unit == "rad, m, rad" and arm.outputs_spec["dq"].unit == "rad/s, m/s, rad/s"
-    assert arm.flanges["j2"].kind == "translational" and "j2.f" in arm.inputs and "j1.tau" in arm.inputs
+    assert arm.joint_signals[1] == ("j2.s", "j2.v", "j2.f") and "j2.f" in arm.inputs and "j1.tau" in arm.inputs
+    assert arm.outputs_spec["j2.s"].unit == "m" and arm.inputs["j2.f"].unit == "N"
     assert next(p for p in arm.parameters if p.name == "q0").unit == "rad, m, rad"
     pd = GravityCompensatedPD("pd", arm.arm)
     assert pd.inputs["q_ref"].unit == "rad, m, rad" and pd.outputs_spec["tau"].unit == "N.m, N, N.m"

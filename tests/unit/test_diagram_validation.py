@@ -1,9 +1,9 @@
 """Every validation error of a diagram, provoked and its message checked."""
 
 import pytest
+from jointsim.components import rotational, translational
 from jointsim.components.basic import DiscretePI, FirstOrderLag, Gain, PDController, Rotor
 from jointsim.components.block import ModelError
-from jointsim.components.physics import Inertia, SpringDamperToGround
 from jointsim.components.ports import Angle
 from jointsim.components.sources import Step
 from jointsim.systems import Diagram
@@ -118,17 +118,21 @@ def test_t_end_must_be_positive():
         d.simulate(1.0, step=0.0)
 
 
-def test_flange_causality_and_kind_checks():
+def test_flanges_join_any_flange_of_their_kind_and_nothing_else():
+    """One way to connect physical things: flanges into network nodes (two inertias directly too);
+    a flange to a signal port or to a flange of the other domain is refused, naming both ends."""
     d = Diagram("mech")
-    d.add(Inertia("j1"))
-    d.add(Inertia("j2"))
-    d.add(SpringDamperToGround("s"))
-    with pytest.raises(ModelError, match="causality conflict: j1.flange and j2.flange are both motion-causal"):
-        d.connect("j1.flange", "j2.flange")
+    d.add(rotational.Inertia("j1"))
+    d.add(rotational.Inertia("j2"))
+    d.add(rotational.AngleSensor("s"))
+    d.add(translational.Mass("m"))
+    d.connect("j1.flange_b", "j2.flange_a")  # two inertias: one rigid body, no causality to choose
     with pytest.raises(ModelError, match="a flange connects only to a flange"):
-        d.connect("j1.flange", "s.flange.phi")
-    d.connect("s.flange", "j1.flange")  # either order
-    assert [pc.label for pc in d.physical] == ["j1.flange<->s.flange"]
+        d.connect("j1.flange_a", "s.phi")
+    with pytest.raises(ModelError, match=r"cannot connect j1.flange_a \(rotational\) to m.flange_a \(translational\)"):
+        d.connect("j1.flange_a", "m.flange_a")
+    d.connect("s.flange", "j1.flange_a")
+    assert d.acausal == [(("j1", "flange_b"), ("j2", "flange_a")), (("s", "flange"), ("j1", "flange_a"))]
 
 
 def test_subsystem_exports_and_connection_table():

@@ -3,10 +3,11 @@
 import casadi as ca
 import numpy as np
 import pytest
+from jointsim.components import rotational
 from jointsim.components.basic import DiscretePI, FirstOrderLag, PDController, Rotor
 from jointsim.components.block import Block, ModelError, Parameter, symmetric_positive_definite
-from jointsim.components.physics import Inertia, SpringDamperToGround
-from jointsim.components.ports import Angle, FlangeSpec, Torque, Wrench
+from jointsim.components.physics import Manipulator
+from jointsim.components.ports import Angle, Torque, Wrench
 
 
 def test_quantities_carry_si_units_and_sizes():
@@ -15,23 +16,21 @@ def test_quantities_carry_si_units_and_sizes():
     assert Wrench.size == 6
 
 
-def test_flange_expands_into_causal_signal_ports():
-    motion = {s.name: s.direction for s in FlangeSpec("f", "rotational", "motion").signal_ports()}
-    force = {s.name: s.direction for s in FlangeSpec("f", "rotational", "force").signal_ports()}
-    assert motion == {"f.phi": "out", "f.w": "out", "f.tau": "in"}
-    assert force == {"f.phi": "in", "f.w": "in", "f.tau": "out"}
-    trans = [s.name for s in FlangeSpec("g", "translational", "motion").signal_ports()]
-    assert trans == ["g.s", "g.v", "g.f"]
+def test_an_element_has_flanges_and_no_signal_ports_for_them_and_the_arm_has_joint_signals():
+    """A flange is a network connector: its variables are the network's, not ports of the element;
+    the rigid arm gives each joint's angle and speed and takes its torque as signals."""
+    inertia = rotational.Inertia("j")
+    assert set(inertia.flanges) == {"flange_a", "flange_b"} and not inertia.inputs
+    arm = Manipulator.from_params("sooss_4dof")
+    assert arm.joint_signals[0] == ("j1.phi", "j1.w", "j1.tau")
+    assert arm.outputs_spec["j1.phi"].direction == "out" and arm.inputs["j1.tau"].default == (0.0,)
 
 
 def test_feedthrough_comes_from_the_jacobian_sparsity():
     assert PDController("pd").feedthrough() == {("ref", "tau"), ("phi", "tau"), ("w", "tau")}
     assert Rotor("r").feedthrough() == set()
-    assert SpringDamperToGround("s", d=0.1).feedthrough() == {("flange.phi", "flange.tau"),
-                                                              ("flange.w", "flange.tau")}
-    assert SpringDamperToGround("s", d=0.0).feedthrough() == {("flange.phi", "flange.tau"),
-                                                              ("flange.w", "flange.tau")}
-    assert Inertia("j").feedthrough() == set()
+    arm = Manipulator.from_params("sooss_4dof")
+    assert not any(out in ("j1.phi", "j1.w") for _inp, out in arm.feedthrough())  # its motion is state
 
 
 def test_block_equations_evaluate_numerically():

@@ -46,7 +46,7 @@ def test_every_generated_operation_matches_casadi_bit_for_bit(tmp_path):
 
 def test_simulate_many_is_bit_for_bit_the_single_native_runs():
     """Batched runs (issue 20): five rotor_pd runs (two groups of lanes, one diverging) and three of the
-    4-DOF arm, each equal to ``simulate(params=p, native=True)`` in every record, state and ledger entry."""
+    4-DOF arm, each equal to ``simulate(params=p, native=True)`` in every record and state."""
     import warnings
 
     import pytest
@@ -67,7 +67,6 @@ def test_simulate_many_is_bit_for_bit_the_single_native_runs():
             assert r.info["batched"] == 4 and len(r.time) == len(single.time)
             for name in single.signals:
                 assert np.array_equal(single.signals[name], r.signals[name], equal_nan=True), name
-            assert [e.energy_motion_j for e in single.ledger] == [e.energy_motion_j for e in r.ledger]
     d = rotor_pd.build()  # several records per hyperperiod, and several hyperperiods per record
     for output_step in (1e-4, 5e-3):
         many = d.simulate_many([{"pd.kp": 3.0}], t_end=0.5, output_step=output_step)

@@ -20,7 +20,6 @@ def test_streamed_records_equal_the_in_memory_ones(tmp_path, build, t_end):
     assert set(kept.signals) == set(streamed.signals)
     for name in kept.signals:
         assert np.array_equal(kept.signals[name], streamed.signals[name]), name
-    assert [e.energy_motion_j for e in kept.ledger] == [e.energy_motion_j for e in streamed.ledger]
     kept.write_npz(tmp_path / "a.npz")
     streamed.write_npz(tmp_path / "b.npz")
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
