@@ -18,15 +18,11 @@ from collections.abc import Iterator
 from typing import Any
 
 import casadi as ca
-from jointsim.components.basic import Gain
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
-from jointsim.components.control import FOCCurrentController
-from jointsim.components.physics import BLDCMotor, Encoder, TorqueLagMotor, TorqueSensor
 from jointsim.components.physics.friction import FrictionModel, karnopp
 from jointsim.components.physics.friction import from_params as friction_from_params
-from jointsim.components.physics.motor import motor_params
 from jointsim.components.ports import Angle, AngularVelocity, Torque
-from jointsim.systems.arm import MOTORS, at_joint
+from jointsim.systems.arm import MOTORS, add_motor_and_sensors, at_joint
 from jointsim.systems.diagram import Diagram
 
 
@@ -34,8 +30,8 @@ class HarmonicDrive(Block):
     """Motor-side inertia in link-side units driven by the motor torque through the gear.
 
     Input ``tau_motor`` is the motor shaft torque [N.m]; the link-side drive torque is
-    ratio * tau_motor. Flange ``out`` (motion-causal) sends theta, dtheta to the spring and
-    receives its cut torque. Static friction models stick (Karnopp): while |dtheta| < v_eps and
+    ratio * tau_motor. Its ``out.phi``, ``out.w`` signals go to the spring, whose torque comes back
+    as ``out.tau``. Static friction models stick (Karnopp): while |dtheta| < v_eps and
     the applied torque is below breakaway, friction cancels it and damps dtheta to zero within
     t_stick; LuGre sticks through its bristle state."""
 
@@ -168,46 +164,18 @@ def causal_flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int
     joined by a causal bond (systems.arm.flexible_joint's signature)."""
     if motor not in MOTORS:
         raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
-    jp, cl = data["joint"], data.get("current_loop", {})
-    sp, fp = data.get("sensors", {}), data.get("friction", {"model": "none"})
+    jp, fp = data["joint"], data.get("friction", {"model": "none"})
     ratio = at_joint(jp, "gear_ratio", joint)
-    stiffness = at_joint(jp, "stiffness_Nm_per_rad", joint)
     d = Diagram(name)
-    d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
-    hd = d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
-                             B=at_joint(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
-    d.add(TorsionalSpring("spring", K=stiffness, D=at_joint(jp, "spring_damping_Nms_per_rad", joint, 0.0),
-                          energy=energy))
-    d.add(TorqueSensor("tsens", noise=at_joint(sp, "torque_noise_Nm", joint, 0.0),
-                       cutoff=at_joint(sp, "torque_filter_Hz", joint, 2000.0),
-                       seed=float(int(at_joint(sp, "seed", joint, 1.0)) * 97 + joint + 1),
-                       sample_period=sensor_period or at_joint(cl, "sample_period_s", joint, 50e-6)))
-    d.add(Encoder("enc_m", counts=at_joint(sp, "motor_encoder_counts", joint, 4096.0), ratio=ratio))
-    bandwidth = at_joint(cl, "bandwidth_Hz", joint, 1000.0)
-    if motor == "bldc":
-        mp = motor_params(data["motor"], joint)
-        d.add(BLDCMotor("motor", **mp))
-        d.add(FOCCurrentController("foc", R=mp["R"], L=mp["Lq"], kt=mp["kt"], pole_pairs=mp["pole_pairs"],
-                                   bandwidth=bandwidth, v_dc=at_joint(data["motor"], "voltage_V", joint),
-                                   i_max=at_joint(data["motor"], "current_limit_A", joint),
-                                   sample_period=at_joint(cl, "sample_period_s", joint, 50e-6)))
-        d.connect("gear.y", "foc.tau_ref")
-        d.connect("foc.v_d", "motor.v_d")
-        d.connect("foc.v_q", "motor.v_q")
-        d.connect("motor.i_d", "foc.i_d")
-        d.connect("motor.i_q", "foc.i_q")
-        d.connect("hd.motor_speed", "foc.w_m")
-        d.connect("hd.motor_speed", "motor.w_m")
-        d.connect("hd.motor_angle", "motor.theta_m")
-    else:
-        d.add(TorqueLagMotor("motor", bandwidth=bandwidth))
-        d.connect("gear.y", "motor.tau_ref")
+    d.add(HarmonicDrive("hd", friction=friction or friction_from_params(fp, joint, ratio), ratio=ratio,
+                        B=at_joint(jp, "motor_side_inertia_kgm2", joint), theta0=theta0, energy=energy))
+    d.add(TorsionalSpring("spring", K=at_joint(jp, "stiffness_Nm_per_rad", joint),
+                          D=at_joint(jp, "spring_damping_Nms_per_rad", joint, 0.0), energy=energy))
+    add_motor_and_sensors(d, data, joint, motor, "hd.motor_angle", "hd.motor_speed", sensor_period)
     d.connect("motor.tau", "hd.tau_motor")
     for signal in ("phi", "w"):
         d.connect(f"hd.out.{signal}", f"spring.a.{signal}")
     d.connect("spring.a.tau", "hd.out.tau")
-    d.connect("spring.tau", "tsens.tau")
-    d.connect("hd.motor_angle", "enc_m.phi")
     d.export("tau_m", "gear.u")
     d.export("link_phi", "spring.b.phi")
     d.export("link_w", "spring.b.w")
@@ -217,7 +185,6 @@ def causal_flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int
     d.export("theta_meas", "enc_m.phi_meas")
     d.export("theta", "hd.out.phi")
     d.export("dtheta", "hd.out.w")
-    _ = hd
     return d
 
 

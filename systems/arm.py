@@ -58,12 +58,10 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     (exact stuck phase, load: the spring's torque) and the compliance to flange ``link``."""
     if motor not in MOTORS:
         raise ModelError(f"joint {name}: motor model '{motor}' is not one of {', '.join(MOTORS)}")
-    jp, cl = data["joint"], data.get("current_loop", {})
-    sp, fp = data.get("sensors", {}), data.get("friction", {"model": "none"})
+    jp, fp = data["joint"], data.get("friction", {"model": "none"})
     ratio = at_joint(jp, "gear_ratio", joint)
     stiffness = at_joint(jp, "stiffness_Nm_per_rad", joint)
     d = Diagram(name)
-    d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
     d.add(rotational.Torque("drive", energy=energy))  # the motor's shaft torque on its rotor
     d.add(rotational.Inertia("rotor", J=at_joint(jp, "motor_side_inertia_kgm2", joint) / ratio**2,
                              phi_start=ratio * theta0, energy=energy))  # B is the rotor's inertia times N^2
@@ -76,6 +74,27 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
     d.connect("rotor.flange_b", "hd.flange_a")
     d.connect("hd.flange_b", "friction.flange_a")
     d.connect("friction.flange_b", "spring.flange_b")
+    add_motor_and_sensors(d, data, joint, motor, "rotor.phi", "rotor.w", sensor_period)
+    d.connect("motor.tau", "drive.tau")
+    d.export("tau_m", "gear.u")
+    d.export("link", "spring.flange_a")
+    d.export("tau", "spring.tau")
+    d.export("tau_meas", "tsens.tau_meas")
+    d.export("theta_meas", "enc_m.phi_meas")
+    d.export("theta", "friction.phi")
+    d.export("dtheta", "friction.w")
+    return d
+
+
+def add_motor_and_sensors(d: Diagram, data: dict[str, dict[str, Any]], joint: int, motor: str, angle: str,
+                          speed: str, sensor_period: float | None = None) -> None:
+    """Into joint diagram ``d``: the command's gear scaling ``gear`` (link-side torque -> shaft), the
+    motor (``bldc``: BLDC + FOC at the current loop's period, reading the rotor's ``angle`` and
+    ``speed`` signals; ``lag``: a torque lag), the torque sensor ``tsens`` (reading ``spring.tau``) and
+    the motor encoder ``enc_m``; the shaft torque is ``motor.tau``."""
+    jp, cl, sp = data["joint"], data.get("current_loop", {}), data.get("sensors", {})
+    ratio = at_joint(jp, "gear_ratio", joint)
+    d.add(Gain("gear", k=1.0 / ratio, quantity=Torque))
     d.add(TorqueSensor("tsens", noise=at_joint(sp, "torque_noise_Nm", joint, 0.0),
                        cutoff=at_joint(sp, "torque_filter_Hz", joint, 2000.0),
                        seed=float(int(at_joint(sp, "seed", joint, 1.0)) * 97 + joint + 1),
@@ -94,23 +113,14 @@ def flexible_joint(name: str, data: dict[str, dict[str, Any]], joint: int, motor
         d.connect("foc.v_q", "motor.v_q")
         d.connect("motor.i_d", "foc.i_d")
         d.connect("motor.i_q", "foc.i_q")
-        d.connect("rotor.w", "foc.w_m")
-        d.connect("rotor.w", "motor.w_m")
-        d.connect("rotor.phi", "motor.theta_m")
+        d.connect(speed, "foc.w_m")
+        d.connect(speed, "motor.w_m")
+        d.connect(angle, "motor.theta_m")
     else:
         d.add(TorqueLagMotor("motor", bandwidth=bandwidth))
         d.connect("gear.y", "motor.tau_ref")
-    d.connect("motor.tau", "drive.tau")
     d.connect("spring.tau", "tsens.tau")
-    d.connect("rotor.phi", "enc_m.phi")
-    d.export("tau_m", "gear.u")
-    d.export("link", "spring.flange_a")
-    d.export("tau", "spring.tau")
-    d.export("tau_meas", "tsens.tau_meas")
-    d.export("theta_meas", "enc_m.phi_meas")
-    d.export("theta", "friction.phi")
-    d.export("dtheta", "friction.w")
-    return d
+    d.connect(angle, "enc_m.phi")
 
 
 def drive_data(drives: str | Path, arm: Manipulator) -> dict[str, dict[str, Any]]:

@@ -3,8 +3,8 @@
 Inverse dynamics is the recursive Newton-Euler algorithm (Luh, Walker, Paul), O(n); from it:
 M(q) (exact Jacobian of RNEA in ddq), g(q), C(q, dq) from the Christoffel symbols of M (so that
 dM/dt - 2C is skew-symmetric), forward kinematics, the geometric Jacobian and dJ/dt. The block
-integrates M ddq = tau + J^T F_ext - C dq - g with the joint torques arriving through one
-motion-causal flange per joint (an unconnected flange is a free joint).
+integrates M ddq = tau + J^T F_ext - C dq - g with the joint torques arriving as signals, one per
+joint (``jN.tau``, default 0: a free joint); a drive's network joins them through an adaptor.
 """
 
 from __future__ import annotations
