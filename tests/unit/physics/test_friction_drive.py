@@ -224,3 +224,35 @@ def test_a_drive_coming_to_rest_sticks_instead_of_chattering_at_the_step_rate():
     W = {"actuator": r["t.work_actuator"][-1], "friction": r["friction.work_friction"][-1]}
     stored = r["rotor.energy_stored"]
     assert abs(stored[-1] - stored[0] - W["actuator"] + W["friction"]) < 1e-9 * W["actuator"]  # was 2e-6
+
+
+def test_a_drive_friction_whose_load_is_not_a_spring_of_its_network_is_refused_by_name():
+    """The law's load torque is the flow of a compliant element beside it: a name that is not one is
+    one line naming the element and its network's members."""
+    d = add_drive(Diagram("loaded"), PaperBFriction())
+    d._leaf_block("friction").load_element = "rotor"  # an inertia: its torque needs the accelerations
+    d.add(Constant("u", 0.0, quantity=Torque))
+    d.connect("u.y", "t.tau")
+    with pytest.raises(ModelError, match=r"element friction: its load 'rotor' is not a spring or damper of its "
+                                         r"network \(t, rotor, hd, friction\)"):
+        d.simulate(0.01, step=1e-4)
+
+
+def test_the_spring_torque_raises_the_breakaway_of_a_load_dependent_law():
+    """Paper B Eq. 16's g(tau) = 1 + g1 |tau|: a drive holding a 100 N.m spring preload with 10 N.m
+    more on it stays stuck under g1 = 0.02 (breakaway 6 + 3 (1 + 2) = 15 N.m) and breaks away with
+    g1 = 0 (9 N.m)."""
+    travel = {}
+    for g1 in (0.02, 0.0):
+        d = add_drive(Diagram("preloaded"), PaperBFriction(a0=6.0, a1=3.0, a2=0.0, H=0.0, v_s=0.02, g1=g1))
+        d._leaf_block("friction").load_element = "spring"
+        d.add(JointSpring("spring", K=1e4, D=0.0))
+        d.add(rotational.Fixed("link"))
+        d.connect("friction.flange_b", "spring.flange_b")
+        d.connect("spring.flange_a", "link.flange")
+        d.set("rotor.phi_start", RATIO * 0.01)  # 1e4 N.m/rad x 0.01 rad = 100 N.m in the spring
+        d.add(Constant("u", 110.0 / RATIO, quantity=Torque))  # holds the preload and pushes 10 N.m more
+        d.connect("u.y", "t.tau")
+        r = d.simulate(0.2, step=1e-4)
+        travel[g1] = float(np.max(np.abs(r["friction.phi"] - 0.01)))
+    assert travel[0.02] < 1e-12 and travel[0.0] > 1e-5
