@@ -509,9 +509,16 @@ def command_rate(quick: bool = False) -> dict[str, dict[str, Any]]:
     with tempfile.TemporaryDirectory() as tmp:
         run = ["run", "collision", "--out", str(Path(tmp) / "out")]
         _timed_command([*run, "--t-end", str(short)])  # the C and the figure fonts cached
-        walls = {t: min(_timed_command([*run, "--t-end", str(t)]) for _ in range(1 if quick else 2))
-                 for t in (short, long)}
+        times: dict[float, list[float]] = {short: [], long: []}
+        for _ in range(1 if quick else 3):  # in turn, so a slow spell of the VM hits both
+            for t in (short, long):
+                times[t].append(_timed_command([*run, "--t-end", str(t)]))
+        walls = {t: min(v) for t, v in times.items()}
         rate = (long - short) / max(walls[long] - walls[short], 1e-9)
+        # the start-up (~7 s) dwarfs the 36 s of simulation's cost (~1.2 s): a scatter of the start-up
+        # as large as the difference makes the rate meaningless (once measured 157x for a true ~30x)
+        scatter = max(max(v) - min(v) for v in times.values())
+        doubtful = walls[long] - walls[short] <= 2 * scatter
         peaks = {}
         for t in ((2.0, 20.0) if quick else (40.0, 400.0)):
             proc = subprocess.run([sys.executable, "-c", PEAK_MEMORY, str(t), tmp], check=True, capture_output=True,
@@ -519,9 +526,12 @@ def command_rate(quick: bool = False) -> dict[str, dict[str, Any]]:
             peaks[t] = float(proc.stdout.split()[-1])
     lo, hi = sorted(peaks)
     growth = peaks[hi] / peaks[lo]
+    why = (f"; doubtful: the runs scatter by {scatter:.2f} s, the difference is {walls[long] - walls[short]:.2f} s"
+           if doubtful else "")
     return {"command.collision_marginal_realtime": {
-                "value": rate, "target": 50.0, "met": rate >= 50.0,
-                "unit": f"x real time (`jointsim run collision`, {short:g} s vs {long:g} s, whole command)"},
+                "value": rate, "target": 50.0, "met": rate >= 50.0 and not doubtful,
+                "unit": f"x real time (`jointsim run collision`, {short:g} s vs {long:g} s, whole command, best of "
+                        f"{len(times[short])}{why})"},
             f"command.collision_{long:g}s_wall_s": {"value": walls[long], "unit": "s (the whole command)"},
             f"memory.collision_{lo:g}s_peak_mb": {"value": peaks[lo], "unit": "MB (streamed records)"},
             f"memory.collision_{hi:g}s_peak_mb": {"value": peaks[hi], "unit": "MB (streamed records)"},
