@@ -503,9 +503,13 @@ class NetworkBlock(Block):
                                          "them through a Spring or Damper, or build that side from network elements")
 
     def _partition(self) -> None:
-        """Which variables need the inputs (the readout's) and which do not (this block's)."""
+        """Which variables need the inputs (the readout's) and which do not (this block's); the
+        variables as one function, which both blocks' outputs call (the network solved once)."""
         xs, u, p = self._symbols()
         values = self.variables(0.0, xs, u, p, direct_modes)
+        names = [(rel, var) for rel, vars_ in values.items() for var in vars_]
+        self._values_fn = (ca.Function("network_values", [xs, *u.values(), *p.values()],
+                                       [ca.SX(values[rel][var]) for rel, var in names]), names)
         inputs = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
         for rel, vars_ in values.items():
             for var, expr in vars_.items():
@@ -514,6 +518,15 @@ class NetworkBlock(Block):
         for rel, names in self.state_vars.items():
             for var in names:
                 _put(self, PortSpec(f"{rel}.{var}", "out", self.members[rel].variables[var]))
+
+    def direct_variables(self, xs: Any, u: SymDict, p: SymDict) -> dict[str, dict[str, Any]]:
+        """``variables`` with the modes evaluated where used (direct_modes), by the function built once."""
+        fn, names = self._values_fn
+        out = fn(xs, *[u[k] for k in self.inputs], *[p[prm.name] for prm in self.parameters])
+        values: dict[str, dict[str, Any]] = {}
+        for (rel, var), expr in zip(names, out if isinstance(out, (list, tuple)) else [out]):
+            values.setdefault(rel, {})[var] = expr
+        return values
 
     def variables(self, t: Any, xs: Any, u: SymDict, p: SymDict, mode: Callable[..., Any]) -> dict[str, dict[str, Any]]:
         q, qd, own = _Symbols.states(self, xs)
@@ -534,7 +547,7 @@ class NetworkBlock(Block):
 
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         xs = self.state_vector(x)
-        values = self.variables(t, xs, u, p, direct_modes)
+        values = self.direct_variables(xs, u, p)
         out: SymDict = {"state": xs, "params": ca.vertcat(*[ca.reshape(p[prm.name], -1, 1) for prm in self.parameters])
                         if self.parameters else ca.SX(0, 1)}
         for rel, names in self.state_vars.items():
@@ -634,7 +647,7 @@ class NetworkReadout(Block):
             flat = u["params"][at:at + size]
             pd[prm.name] = ca.reshape(flat, *prm.shape) if len(prm.shape) == 2 else flat
             at += size
-        values = hub.variables(t, u["state"], u, pd, direct_modes)
+        values = hub.direct_variables(u["state"], u, pd)
         return {f"{rel}.{var}": values[rel][var] for rel, names in hub.readout_vars.items() for var in names}
 
 
