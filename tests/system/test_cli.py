@@ -73,12 +73,15 @@ def test_bench_flagship_reports_every_issue_9_target():
     assert "target" not in figures["collision.realtime_factor"]  # withdrawn (issue 33); the figure is still reported
     assert set(targets) >= {"collision.realtime_tab4_deviation",
                             "collision.cold_start_s", "collision.compiled_over_stepwise", "analyse.collision_s",
-                            "baseline.compiled_over_solve_ivp"}
+                            "baseline.compiled_over_solve_ivp", "collision.joints_elements_over_causal"}
     lower_is_better = {"collision.cold_start_s", "analyse.collision_s", "baseline.max_torque_difference_nm",
                        "memory.growth_10x_longer"}
     for name, fig in targets.items():
-        if name == "collision.realtime_tab4_deviation":
-            assert fig["met"] == (fig["value"] <= fig["target"])
+        if name in ("collision.realtime_tab4_deviation", "collision.joints_elements_over_causal"):
+            assert fig["met"] == (fig["value"] <= fig["target"]), name  # at most the target
+            continue
+        if name == "command.collision_marginal_realtime":  # met only when above it and not doubtful
+            assert not fig["met"] or fig["value"] >= fig["target"]
             continue
         better = fig["value"] < fig["target"] if name in lower_is_better else fig["value"] >= fig["target"]
         assert fig["met"] == better, name
