@@ -68,9 +68,9 @@ def audited(diagram: Diagram) -> bool:
 def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy balance per run") -> str:
     """One row per run from ``EnergyBalance.as_json()`` dicts: what the actuators did, what was
     dissipated and exchanged, the stored change, what couplings created, and the residual."""
-    lines = [f"## {title}", "", "Blocks audited with energy=True: links (kinetic + gravity), drives (motor-side "
-             "inertia, friction), springs (elastic, damping); environment = work of the contact wrench on the "
-             "tool.", "",
+    lines = [f"## {title}", "", "Blocks audited with energy=True: links (kinetic + gravity), the drives' elements "
+             "(motor torque, rotor inertia, friction), springs (elastic, damping), the adaptors joining them to the "
+             "arm; environment = work of the contact wrench on the tool.", "",
              "| run | actuators [J] | dissipated [J] | environment [J] | stored change [J] | created at couplings [J] "
              "| residual [J] | closes |", "|---|---|---|---|---|---|---|---|"]
     for label, e in rows:
@@ -79,8 +79,9 @@ def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy 
                      f"{e['residual_j']:.3g} | {'yes' if e['closes'] else '**no**'} |")
     lines += ["", f"closes: |residual| < {CLOSES:g} of the largest term. The residual is the integrator's own "
               "energy error (it shrinks when the step is halved, e.g. `--step 25e-6`), largest at contact onsets "
-              "inside a step; static friction that would stop within a step sticks in it (Karnopp with the run's "
-              "step), so friction adds none of its own; no held coupling creates energy in these runs."]
+              "inside a step; a friction that would stop within a step sticks in it (the drives' exact stuck phase; "
+              "Karnopp with the run's step for the environment's objects), so friction adds none of its own; the "
+              "couplings between the arm and its drives (adaptors) create only round-off in these runs."]
     return "\n".join(lines) + "\n"
 
 
