@@ -21,6 +21,7 @@ import casadi as ca
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
 from jointsim.components.physics.friction import FrictionModel, karnopp
 from jointsim.components.physics.friction import from_params as friction_from_params
+from jointsim.components.physics.harmonic_drive import elastic_energy, elastic_torque, spring_parameters
 from jointsim.components.ports import Angle, AngularVelocity, Torque
 from jointsim.systems.arm import MOTORS, add_motor_and_sensors, at_joint
 from jointsim.systems.diagram import Diagram
@@ -102,18 +103,7 @@ class TorsionalSpring(Block):
         if curve not in ("linear", "three_segment"):
             raise ModelError(f"block {name}: spring curve '{curve}' must be linear or three_segment")
         self.curve = curve
-        base = (Parameter("D", 20.0, "N.m.s/rad", "damping", lower=0.0),)
-        if curve == "linear":
-            self.parameters = (Parameter("K", 72154.0, "N.m/rad", "stiffness (paper B Tab. 2, read "
-                                         "as kN.m/rad)", positive=True),) + base
-        else:
-            self.parameters = (
-                Parameter("K1", 3.1e4, "N.m/rad", "stiffness below T1", positive=True),
-                Parameter("K2", 5.0e4, "N.m/rad", "stiffness between T1 and T2", positive=True),
-                Parameter("K3", 5.7e4, "N.m/rad", "stiffness above T2", positive=True),
-                Parameter("T1", 14.0, "N.m", "first breakpoint torque", positive=True),
-                Parameter("T2", 48.0, "N.m", "second breakpoint torque", positive=True),
-            ) + base
+        self.parameters = spring_parameters(curve)
         super().__init__(name, **params)
         if curve == "three_segment" and self.values["T2"] <= self.values["T1"]:
             raise ModelError(f"block {name}: T2 must be larger than T1")
@@ -125,33 +115,10 @@ class TorsionalSpring(Block):
             self.add_output(f"{side}.tau", Torque)
         self.add_output("tau", Torque, description="transmitted joint torque")
 
-    def elastic_torque(self, delta: Any, p: SymDict) -> Any:
-        if self.curve == "linear":
-            return p["K"] * delta
-        d1 = p["T1"] / p["K1"]
-        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
-        mag = ca.fabs(delta)
-        t = ca.if_else(mag <= d1, p["K1"] * mag,
-                       ca.if_else(mag <= d2, p["T1"] + p["K2"] * (mag - d1), p["T2"] + p["K3"] * (mag - d2)))
-        return ca.sign(delta) * t
-
     def outputs(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
-        tau = self.elastic_torque(u["a.phi"] - u["b.phi"], p) + p["D"] * (u["a.w"] - u["b.w"])
+        tau = elastic_torque(self.curve, u["a.phi"] - u["b.phi"], p) + p["D"] * (u["a.w"] - u["b.w"])
         return self.audited({"a.tau": -tau, "b.tau": tau, "tau": tau},
-                            stored=self.elastic_energy(u["a.phi"] - u["b.phi"], p))
-
-    def elastic_energy(self, delta: Any, p: SymDict) -> Any:
-        """Energy stored at deflection ``delta``: the integral of the elastic torque (piecewise for the
-        three-segment curve)."""
-        if self.curve == "linear":
-            return 0.5 * p["K"] * delta**2
-        d1 = p["T1"] / p["K1"]
-        d2 = d1 + (p["T2"] - p["T1"]) / p["K2"]
-        mag = ca.fabs(delta)
-        e1, e2 = 0.5 * p["K1"] * d1**2, 0.5 * (p["T1"] + p["T2"]) * (d2 - d1)
-        return ca.if_else(mag <= d1, 0.5 * p["K1"] * mag**2,
-                          ca.if_else(mag <= d2, e1 + (p["T1"] + 0.5 * p["K2"] * (mag - d1)) * (mag - d1),
-                                     e1 + e2 + (p["T2"] + 0.5 * p["K3"] * (mag - d2)) * (mag - d2)))
+                            stored=elastic_energy(self.curve, u["a.phi"] - u["b.phi"], p))
 
     def derivatives(self, t: ca.SX, x: SymDict, u: SymDict, p: SymDict) -> SymDict:
         return self.audited({}, damping=p["D"] * (u["a.w"] - u["b.w"]) ** 2)

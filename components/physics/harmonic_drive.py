@@ -101,18 +101,7 @@ class JointSpring(CompliantBase):
         if curve not in ("linear", "three_segment"):
             raise ModelError(f"block {name}: spring curve '{curve}' must be linear or three_segment")
         self.curve = curve
-        base = (Parameter("D", 20.0, "N.m.s/rad", "damping", lower=0.0),)
-        if curve == "linear":
-            self.parameters = (Parameter("K", 72154.0, "N.m/rad", "stiffness (paper B Tab. 2, read "
-                                         "as kN.m/rad)", positive=True),) + base
-        else:
-            self.parameters = (
-                Parameter("K1", 3.1e4, "N.m/rad", "stiffness below T1", positive=True),
-                Parameter("K2", 5.0e4, "N.m/rad", "stiffness between T1 and T2", positive=True),
-                Parameter("K3", 5.7e4, "N.m/rad", "stiffness above T2", positive=True),
-                Parameter("T1", 14.0, "N.m", "first breakpoint torque", positive=True),
-                Parameter("T2", 48.0, "N.m", "second breakpoint torque", positive=True),
-            ) + base
+        self.parameters = spring_parameters(curve)
         super().__init__(name, **params)
         if curve == "three_segment" and self.values["T2"] <= self.values["T1"]:
             raise ModelError(f"block {name}: T2 must be larger than T1")
@@ -122,6 +111,21 @@ class JointSpring(CompliantBase):
 
     def stored(self, rel: Kinematics, p: dict[str, Any]) -> Any:
         return elastic_energy(self.curve, rel.pos, p)
+
+
+def spring_parameters(curve: str) -> tuple[Parameter, ...]:
+    """The joint spring's parameters for ``curve`` ("linear": K; "three_segment": K1..K3, T1, T2), and D."""
+    damping = (Parameter("D", 20.0, "N.m.s/rad", "damping", lower=0.0),)
+    if curve == "linear":
+        return (Parameter("K", 72154.0, "N.m/rad", "stiffness (paper B Tab. 2, read as kN.m/rad)",
+                          positive=True),) + damping
+    return (
+        Parameter("K1", 3.1e4, "N.m/rad", "stiffness below T1", positive=True),
+        Parameter("K2", 5.0e4, "N.m/rad", "stiffness between T1 and T2", positive=True),
+        Parameter("K3", 5.7e4, "N.m/rad", "stiffness above T2", positive=True),
+        Parameter("T1", 14.0, "N.m", "first breakpoint torque", positive=True),
+        Parameter("T2", 48.0, "N.m", "second breakpoint torque", positive=True),
+    ) + damping
 
 
 def _breakpoints(p: dict[str, Any]) -> tuple[Any, Any]:
