@@ -55,14 +55,15 @@ class EnergyBalance:
                 "closes": abs(self.residual_j) < CLOSES * self.scale_j, "terms_j": self.terms}
 
 
-def _audited_blocks(diagram: Diagram) -> dict[str, Any]:
-    """The leaf blocks built with ``energy=True``, by path (FMU blocks are never audited)."""
-    return {path: b for path, b in diagram.flatten().blocks.items() if getattr(b, "energy_audit", False)}
+def _audited_blocks(flat: Any) -> dict[str, Any]:
+    """The leaf blocks of a flattened diagram built with ``energy=True``, by path (FMU blocks are
+    never audited)."""
+    return {path: b for path, b in flat.blocks.items() if getattr(b, "energy_audit", False)}
 
 
 def audited(diagram: Diagram) -> bool:
     """Whether any block of the diagram was built with ``energy=True``."""
-    return bool(_audited_blocks(diagram))
+    return bool(_audited_blocks(diagram.flatten()))
 
 
 def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy balance per run") -> str:
@@ -87,14 +88,15 @@ def markdown_table(rows: list[tuple[str, dict[str, Any]]], title: str = "Energy 
 
 def energy_balance(result: Result, diagram: Diagram) -> EnergyBalance:
     """The balance of every block audited with ``energy=True`` (a diagram with none is an error)."""
-    audited = _audited_blocks(diagram)
+    flat = diagram.flatten()
+    audited = _audited_blocks(flat)
     if not audited:
         raise ModelError(f"diagram {diagram.name}: no block was built with energy=True, nothing to balance")
     start = end = 0.0
     by_kind: dict[str, float] = {}
     terms: dict[str, float] = {}
     stored: dict[str, tuple[float, float]] = {}
-    both = _coupled_both_sides(diagram, audited)
+    both = _coupled_both_sides(flat, audited)
     created = boundary = 0.0
     for path, blk in audited.items():
         E = np.asarray(result[f"{path}.energy_stored"], float)
@@ -112,12 +114,11 @@ def energy_balance(result: Result, diagram: Diagram) -> EnergyBalance:
     return EnergyBalance(start, end, by_kind, created, boundary, terms, stored)
 
 
-def _coupled_both_sides(diagram: Diagram, audited: dict[str, Any]) -> set[str]:
+def _coupled_both_sides(flat: Any, audited: dict[str, Any]) -> set[str]:
     """The audited blocks whose coupling terms have an audited other side: an adaptor
     (components.acausal) whose causal model is audited, and a causal model whose adaptors all are."""
     from jointsim.components.acausal import EffortAdaptorBase, MotionAdaptorBase
 
-    flat = diagram.flatten()
     partner: dict[str, str] = {}  # adaptor -> the causal block feeding it
     for c in flat.connections:
         blk = flat.blocks[c.dst]

@@ -21,7 +21,12 @@ import casadi as ca
 from jointsim.components.block import Block, ModelError, Parameter, SymDict
 from jointsim.components.physics.friction import FrictionModel, karnopp
 from jointsim.components.physics.friction import from_params as friction_from_params
-from jointsim.components.physics.harmonic_drive import elastic_energy, elastic_torque, spring_parameters
+from jointsim.components.physics.harmonic_drive import (
+    check_breakpoints,
+    elastic_energy,
+    elastic_torque,
+    spring_parameters,
+)
 from jointsim.components.ports import Angle, AngularVelocity, Torque
 from jointsim.systems.arm import MOTORS, add_motor_and_sensors, at_joint
 from jointsim.systems.diagram import Diagram
@@ -100,13 +105,10 @@ class TorsionalSpring(Block):
     energy_flows = (("damping", "dissipated"),)
 
     def __init__(self, name: str, curve: str = "linear", **params: Any) -> None:
-        if curve not in ("linear", "three_segment"):
-            raise ModelError(f"block {name}: spring curve '{curve}' must be linear or three_segment")
         self.curve = curve
-        self.parameters = spring_parameters(curve)
+        self.parameters = spring_parameters(name, curve)
         super().__init__(name, **params)
-        if curve == "three_segment" and self.values["T2"] <= self.values["T1"]:
-            raise ModelError(f"block {name}: T2 must be larger than T1")
+        check_breakpoints(name, curve, self.values)
 
     def declare(self) -> None:
         for side in ("a", "b"):  # the causal bond's signals: motion in, torque out

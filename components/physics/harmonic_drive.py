@@ -46,16 +46,18 @@ class DriveFriction(FrictionBase, WithSupport):
     def rigid(self, p: dict[str, Any]) -> list[tuple[dict[str, Any], Any]]:
         return [({"flange_b": 1.0, "flange_a": -1.0}, 0.0)]
 
-    def _law_context(self, k: dict[str, Kinematics], ctx: dict[str, Any]) -> dict[str, Any]:
-        return {"tau": ctx.get("tau", 0.0), "theta": k["flange_a"].pos - k["support"].pos}
+    @staticmethod
+    def _law_context(ctx: dict[str, Any], theta: Any) -> dict[str, Any]:
+        """What the law reads (components.physics.friction's ctx): the load torque and the link angle."""
+        return {"tau": ctx.get("tau", 0.0), "theta": theta}
 
     def sliding_flow(self, w, direction, u, p, ctx):  # type: ignore[no-untyped-def]
         v = ca.if_else(w * direction > 0, w, direction * self.BREAKING_SPEED)  # breaking away: the law's start
-        law = self.friction.kinetic(v, p, {"tau": ctx.get("tau", 0.0), "theta": ctx["phi"]})
+        law = self.friction.kinetic(v, p, self._law_context(ctx, ctx["phi"]))
         return ca.if_else(direction == 0, 0.0, law)
 
     def breakaway_levels(self, u, p, ctx):  # type: ignore[no-untyped-def]
-        law_ctx = {"tau": ctx.get("tau", 0.0), "theta": ctx["phi"]}
+        law_ctx = self._law_context(ctx, ctx["phi"])
         return self.friction.breakaway(+1, p, law_ctx), self.friction.breakaway(-1, p, law_ctx)
 
     def _stateful_torque(self, k: dict[str, Kinematics], x: dict[str, Any], p: dict[str, Any],
@@ -65,7 +67,7 @@ class DriveFriction(FrictionBase, WithSupport):
             return 0.0
         v = k["flange_a"].vel - k["support"].vel
         fx = {s: x[f"fr_{s}"] for s in self.friction.states}
-        return self.friction.torque_with_state(v, fx, p, self._law_context(k, ctx))
+        return self.friction.torque_with_state(v, fx, p, self._law_context(ctx, k["flange_a"].pos - k["support"].pos))
 
     def loads(self, k, x, u, p, ctx):  # type: ignore[no-untyped-def]
         if self.cut is not None:
@@ -98,13 +100,10 @@ class JointSpring(CompliantBase):
     up to T2, K3 beyond; odd-symmetric)."""
 
     def __init__(self, name: str, curve: str = "linear", **params: Any) -> None:
-        if curve not in ("linear", "three_segment"):
-            raise ModelError(f"block {name}: spring curve '{curve}' must be linear or three_segment")
         self.curve = curve
-        self.parameters = spring_parameters(curve)
+        self.parameters = spring_parameters(name, curve)
         super().__init__(name, **params)
-        if curve == "three_segment" and self.values["T2"] <= self.values["T1"]:
-            raise ModelError(f"block {name}: T2 must be larger than T1")
+        check_breakpoints(name, curve, self.values)
 
     def law(self, rel: Kinematics, p: dict[str, Any]) -> Any:
         return elastic_torque(self.curve, rel.pos, p) + p["D"] * rel.vel
@@ -113,8 +112,11 @@ class JointSpring(CompliantBase):
         return elastic_energy(self.curve, rel.pos, p)
 
 
-def spring_parameters(curve: str) -> tuple[Parameter, ...]:
-    """The joint spring's parameters for ``curve`` ("linear": K; "three_segment": K1..K3, T1, T2), and D."""
+def spring_parameters(name: str, curve: str) -> tuple[Parameter, ...]:
+    """The joint spring's parameters for ``curve`` ("linear": K; "three_segment": K1..K3, T1, T2), and D;
+    another curve is an error naming block ``name``."""
+    if curve not in ("linear", "three_segment"):
+        raise ModelError(f"block {name}: spring curve '{curve}' must be linear or three_segment")
     damping = (Parameter("D", 20.0, "N.m.s/rad", "damping", lower=0.0),)
     if curve == "linear":
         return (Parameter("K", 72154.0, "N.m/rad", "stiffness (paper B Tab. 2, read as kN.m/rad)",
@@ -126,6 +128,12 @@ def spring_parameters(curve: str) -> tuple[Parameter, ...]:
         Parameter("T1", 14.0, "N.m", "first breakpoint torque", positive=True),
         Parameter("T2", 48.0, "N.m", "second breakpoint torque", positive=True),
     ) + damping
+
+
+def check_breakpoints(name: str, curve: str, values: dict[str, Any]) -> None:
+    """The three-segment curve's breakpoints must rise (T2 > T1)."""
+    if curve == "three_segment" and values["T2"] <= values["T1"]:
+        raise ModelError(f"block {name}: T2 must be larger than T1")
 
 
 def _breakpoints(p: dict[str, Any]) -> tuple[Any, Any]:
